@@ -1,0 +1,75 @@
+"""2D SPH smoothing kernels (Müller, Charypar & Gross 2003), normalised for two dimensions.
+
+Every kernel has support radius ``h`` (Space units) and vanishes for ``r >= h``. The constants are
+the 2D ones: the 3D constants 315/(64 π h⁹) and 45/(π h⁶) that many "2D" codes ship do not
+integrate to one over a disc.
+
+=========================  =====================================
+poly6        W(r)          4/(π h⁸) (h² − r²)³
+spiky        W(r)          10/(π h⁵) (h − r)³
+spiky        ∇W(r)         −30/(π h⁵) (h − r)² r̂
+viscosity    ∇²W(r)        40/(π h⁵) (h − r)
+poly6        ∇W(r)         −24/(π h⁸) (h² − r²)² r
+=========================  =====================================
+
+The functions are pure and vectorised: they take arrays of distances ``r`` (or squared distances)
+and return arrays of the same shape. Values outside the support are zero.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "poly6",
+    "poly6_r2",
+    "poly6_gradient_factor",
+    "spiky",
+    "spiky_gradient_factor",
+    "viscosity_laplacian",
+]
+
+
+def poly6_r2(r2: np.ndarray, h: float) -> np.ndarray:
+    """Poly6 kernel W(r) = 4/(π h⁸)(h² − r²)³ from the squared distance ``r2`` (units⁻²)."""
+    q = np.maximum(h * h - np.asarray(r2, dtype=float), 0.0)
+    return (4.0 / (math.pi * h**8)) * q * q * q
+
+
+def poly6(r: np.ndarray, h: float) -> np.ndarray:
+    """Poly6 kernel W(r) = 4/(π h⁸)(h² − r²)³ for distances ``r`` (units⁻²); Müller 2003 eq. 20."""
+    r = np.asarray(r, dtype=float)
+    return poly6_r2(r * r, h)
+
+
+def poly6_gradient_factor(r: np.ndarray, h: float) -> np.ndarray:
+    """Scalar ``g`` with ∇W_poly6(r⃗) = g · r⃗, i.e. g = −24/(π h⁸)(h² − r²)² (units⁻⁴).
+
+    Used for the colour-field normal of Müller's surface tension.
+    """
+    r = np.asarray(r, dtype=float)
+    q = np.maximum(h * h - r * r, 0.0)
+    return (-24.0 / (math.pi * h**8)) * q * q
+
+
+def spiky(r: np.ndarray, h: float) -> np.ndarray:
+    """Spiky kernel W(r) = 10/(π h⁵)(h − r)³ (units⁻²); Müller 2003 eq. 21, 2D constant."""
+    q = np.maximum(h - np.asarray(r, dtype=float), 0.0)
+    return (10.0 / (math.pi * h**5)) * q * q * q
+
+
+def spiky_gradient_factor(r: np.ndarray, h: float) -> np.ndarray:
+    """Scalar ``g`` with ∇W_spiky(r⃗) = g · r̂, i.e. g = −30/(π h⁵)(h − r)² (units⁻³).
+
+    Multiply by the unit vector r̂ = r⃗/r from the neighbour to the particle.
+    """
+    q = np.maximum(h - np.asarray(r, dtype=float), 0.0)
+    return (-30.0 / (math.pi * h**5)) * q * q
+
+
+def viscosity_laplacian(r: np.ndarray, h: float) -> np.ndarray:
+    """Viscosity kernel Laplacian ∇²W(r) = 40/(π h⁵)(h − r) (units⁻⁴); Müller 2003 eq. 22, 2D."""
+    q = np.maximum(h - np.asarray(r, dtype=float), 0.0)
+    return (40.0 / (math.pi * h**5)) * q

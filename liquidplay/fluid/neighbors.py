@@ -1,0 +1,95 @@
+"""Vectorised neighbour search: all unique pairs closer than a radius, in pure numpy.
+
+Particles are binned into cells ``radius/2`` wide and ``radius`` tall, keyed in row-major order
+and sorted by key. Two points closer than ``radius`` are then at most 2 columns and 1 row apart,
+so every pair is found exactly once from two contiguous ranges of the sorted array:
+
+* the rest of the particle's own row, columns c … c+2, after the particle itself;
+* the next row, columns c−2 … c+2.
+
+No Python loop runs per particle or per cell. Callers that keep their arrays in the returned cell
+order (the fluid does, re-sorting at each rebuild) get cache-friendly gathers, and the sort runs on
+nearly sorted keys.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["cell_order", "pairs_sorted", "find_pairs"]
+
+
+def _cell_keys(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, int]:
+    if radius <= 0 or not np.isfinite(radius):
+        raise ValueError(f"neighbour radius must be a positive finite number, got {radius!r}")
+    inv_w = 2.0 / radius
+    inv_h = 1.0 / radius
+    cx = ((x - x.min()) * inv_w).astype(np.intp)
+    cy = ((y - y.min()) * inv_h).astype(np.intp)
+    # Two spare columns on the right so that c + 2 never wraps into the next row.
+    ncols = int(cx.max()) + 3
+    return cy * ncols + cx, ncols
+
+
+def cell_order(x: np.ndarray, y: np.ndarray, radius: float) -> np.ndarray:
+    """Permutation that sorts points into row-major cell order for ``pairs_sorted``."""
+    if len(x) == 0:
+        return np.zeros(0, dtype=np.intp)
+    keys, _ = _cell_keys(x, y, radius)
+    return np.argsort(keys, kind="stable")
+
+
+def pairs_sorted(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Unique pairs ``(i, j)``, ``i < j``, with distance < ``radius``, for points in cell order.
+
+    The points must already be sorted by ``cell_order`` (computed with the same radius or a
+    smaller one on the same positions); unsorted input gives missing pairs. Returns two intp
+    arrays of equal length.
+    """
+    n = len(x)
+    if n < 2:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty
+    keys, ncols = _cell_keys(x, y, radius)
+    if np.any(keys[1:] < keys[:-1]):
+        raise ValueError("pairs_sorted needs points in cell order (see cell_order)")
+    col = keys % ncols
+    row_start = keys - col
+    own_end = np.searchsorted(keys, keys + 2, side="right")
+    next_row = row_start + ncols
+    lo = np.searchsorted(keys, next_row + np.maximum(col - 2, 0), side="left")
+    hi = np.searchsorted(keys, next_row + col + 2, side="right")
+
+    idx = np.arange(n, dtype=np.intp)
+    starts = np.concatenate((idx + 1, lo))
+    counts = np.concatenate((own_end - idx - 1, hi - lo))
+    owners = np.concatenate((idx, idx))
+    total = int(counts.sum())
+    if total == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty
+    i = np.repeat(owners, counts)
+    # j runs start, start+1, … within each owner's range.
+    shift = starts - (np.cumsum(counts) - counts)
+    j = np.repeat(shift, counts) + np.arange(total, dtype=np.intp)
+
+    dx = x.take(i) - x.take(j)
+    dy = y.take(i) - y.take(j)
+    close = np.flatnonzero(dx * dx + dy * dy < radius * radius)
+    return i.take(close), j.take(close)
+
+
+def find_pairs(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Unique pairs ``(i, j)``, ``i < j``, of rows of ``points`` (n, 2) closer than ``radius``.
+
+    Indices refer to the caller's order. Coincident points are pairs (distance 0 < radius).
+    """
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"points must have shape (n, 2), got {pts.shape}")
+    x = np.ascontiguousarray(pts[:, 0])
+    y = np.ascontiguousarray(pts[:, 1])
+    order = cell_order(x, y, radius)
+    i, j = pairs_sorted(x[order], y[order], radius)
+    a, b = order.take(i), order.take(j)
+    return np.minimum(a, b), np.maximum(a, b)
