@@ -1,0 +1,637 @@
+"""Diggable material grid: digging, vectorised point queries and chunked pymunk collision geometry.
+
+The terrain is a ``uint8`` grid of :class:`Material` values, ``rows × cols`` cells of ``cell_size``
+Space units each. Cell ``(r, c)`` covers ``x ∈ [c·s, (c+1)·s)`` and ``y ∈ [r·s, (r+1)·s)``: the
+origin is the grid's top-left corner and y grows downward, as everywhere in liquidplay. Every
+material except ``EMPTY`` is solid; everything outside the grid counts as ``EMPTY``.
+
+Collision geometry for rigid bodies is a set of static ``pymunk.Segment`` shapes on
+``space.static_body`` that trace every cell edge between a solid and an empty cell. The grid is cut
+into square chunks; each chunk owns a fixed set of cell edges, so a change rebuilds only the chunks
+that own an edge next to a changed cell, and segments of neighbouring chunks end on the same seam
+coordinates (no gaps). The edges are found by a vectorised comparison of the grid with its shifted
+copy, and collinear runs of edges are merged into one segment per run and material. This is exact
+for hard-edged cells, which is what ``pymunk.autogeometry.march_hard`` would produce too; the
+benchmark (``benchmarks/bench_terrain.py``) times both, and the numpy extraction is the faster one
+because march_hard calls a Python sample function once per sample.
+
+Example::
+
+    >>> t = Terrain.from_rows(["....", ".##.", ".#R."], DEFAULT_LEGEND, cell_size=8.0)
+    >>> t.material_at(np.array([[12.0, 12.0], [20.0, 20.0], [-1.0, 0.0]])).tolist()
+    [1, 2, 0]
+    >>> t.dig([(12.0, 12.0)], radius=3.0)
+    1
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from enum import IntEnum
+
+import numpy as np
+import pymunk
+
+__all__ = ["Material", "DEFAULT_LEGEND", "Terrain"]
+
+
+class Material(IntEnum):
+    """What a terrain cell is made of. Everything except ``EMPTY`` is solid."""
+
+    EMPTY = 0
+    DIRT = 1  # the only diggable material
+    ROCK = 2
+    ALGAE = 3
+    HOT = 4
+    COLD = 5
+
+
+DEFAULT_LEGEND: Mapping[str, Material] = {
+    ".": Material.EMPTY,
+    "#": Material.DIRT,
+    "R": Material.ROCK,
+    "A": Material.ALGAE,
+    "H": Material.HOT,
+    "C": Material.COLD,
+}
+
+_N_MATERIALS = len(Material)
+# Offset added to a run label when the solid cell lies below/right of the edge: keeps edges whose
+# solid side differs in separate segments, so each segment has one outward normal and one material.
+_SIDE = 16
+
+
+def _as_points(points) -> np.ndarray:
+    """Points as a float64 (n, 2) array (copy only when needed)."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim == 1 and p.size == 2:
+        p = p.reshape(1, 2)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"points must have shape (n, 2), got {p.shape}")
+    return p
+
+
+def _runs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Maximal runs of equal non-zero labels along axis 1 of a 2-D int array.
+
+    Returns ``(line, start, stop)``: the row of each run, its first index and one past its last.
+    """
+    n_lines, width = labels.shape
+    padded = np.zeros((n_lines, width + 2), dtype=labels.dtype)
+    padded[:, 1:-1] = labels
+    inner = padded[:, 1:-1]
+    nonzero = inner != 0
+    starts = nonzero & (inner != padded[:, :-2])
+    stops = nonzero & (inner != padded[:, 2:])
+    # np.nonzero walks row-major, so the k-th start and the k-th stop belong to the same run.
+    line, start = np.nonzero(starts)
+    _, last = np.nonzero(stops)
+    return line, start, last + 1
+
+
+class Terrain:
+    """A material grid with digging, point queries and chunked pymunk segments.
+
+    Parameters
+    ----------
+    grid:
+        ``(rows, cols)`` array of :class:`Material` values (copied, stored as ``uint8``).
+    cell_size:
+        Edge length of one square cell in Space units (px); typical 2–16, must be > 0.
+    chunk_cells:
+        Edge length of one collision chunk in cells (dimensionless, typical 8–32). A dig rebuilds
+        only the chunks it touches, so smaller chunks make digs cheaper and the space fuller.
+    """
+
+    def __init__(self, grid, cell_size: float, chunk_cells: int = 16) -> None:
+        g = np.asarray(grid)
+        if g.ndim != 2 or g.shape[0] < 1 or g.shape[1] < 1:
+            raise ValueError(f"terrain grid must be a non-empty 2-D array, got shape {g.shape}")
+        if not np.issubdtype(g.dtype, np.integer):
+            raise ValueError(f"terrain grid must hold integer materials, got dtype {g.dtype}")
+        bad = (g < 0) | (g >= _N_MATERIALS)
+        if bad.any():
+            r, c = (int(v) for v in np.argwhere(bad)[0])
+            raise ValueError(
+                f"terrain grid holds {int(g[r, c])} at row {r}, column {c}; "
+                f"materials are 0..{_N_MATERIALS - 1} ({', '.join(m.name for m in Material)})"
+            )
+        cell_size = float(cell_size)
+        if not (math.isfinite(cell_size) and cell_size > 0.0):
+            raise ValueError(f"cell_size must be a finite number > 0 px, got {cell_size!r}")
+        if int(chunk_cells) != chunk_cells or chunk_cells < 1:
+            raise ValueError(f"chunk_cells must be a positive integer, got {chunk_cells!r}")
+        self._grid = np.ascontiguousarray(g, dtype=np.uint8).copy()
+        self.cell_size = cell_size
+        self.chunk_cells = int(chunk_cells)
+        self.rows, self.cols = self._grid.shape
+        self.chunk_rows = -(-self.rows // self.chunk_cells)
+        self.chunk_cols = -(-self.cols // self.chunk_cells)
+        #: Incremented on every change of the grid, so users can cache derived data.
+        self.version = 0
+        #: Chunks ``(chunk_row, chunk_col)`` whose geometry the last change rebuilt, sorted.
+        self.last_rebuilt_chunks: tuple[tuple[int, int], ...] = ()
+        self._space: pymunk.Space | None = None
+        self._friction = 0.7
+        self._radius = 0.0
+        self._elasticity = 0.0
+        self._chunk_shapes: dict[tuple[int, int], list[pymunk.Segment]] = {}
+        self._shape_material: dict[pymunk.Shape, Material] = {}
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_rows(
+        cls,
+        rows: Sequence[str],
+        legend: Mapping[str, Material] = DEFAULT_LEGEND,
+        cell_size: float = 8.0,
+        chunk_cells: int = 16,
+    ) -> Terrain:
+        """Build a terrain from rows of characters, each mapped to a material by ``legend``.
+
+        Raises ``ValueError`` naming the row, column and character of the first unknown
+        character, or the row whose length differs from the first row's.
+        """
+        if isinstance(rows, str) or len(rows) == 0:
+            raise ValueError("terrain rows must be a non-empty list of strings")
+        lut = np.full(256, 255, dtype=np.int16)  # Latin-1 lookup table; wider characters use `wide`
+        wide: dict[str, int] = {}
+        for key, value in legend.items():
+            if not isinstance(key, str) or len(key) != 1:
+                raise ValueError(f"legend keys must be single characters, got {key!r}")
+            try:
+                mat = Material(value)
+            except ValueError:
+                raise ValueError(
+                    f"legend maps {key!r} to {value!r}, which is not a Material "
+                    f"({', '.join(f'{m.name}={m.value}' for m in Material)})"
+                ) from None
+            if ord(key) < 256:
+                lut[ord(key)] = int(mat)
+            else:
+                wide[key] = int(mat)
+        width = None
+        grid_rows = []
+        for r, row in enumerate(rows):
+            if not isinstance(row, str):
+                raise ValueError(f"terrain row {r} must be a string, got {type(row).__name__}")
+            if width is None:
+                width = len(row)
+                if width == 0:
+                    raise ValueError("terrain row 0 is empty")
+            elif len(row) != width:
+                raise ValueError(f"terrain row {r} has {len(row)} characters, expected {width} like row 0")
+            codes = np.frombuffer(row.encode("utf-32-le"), dtype=np.uint32).astype(np.int64)
+            vals = np.where(codes < 256, lut[np.minimum(codes, 255)], 255).astype(np.int16)
+            if wide:
+                for c in np.flatnonzero(codes >= 256):
+                    vals[c] = wide.get(row[c], 255)
+            unknown = np.flatnonzero(vals == 255)
+            if unknown.size:
+                c = int(unknown[0])
+                raise ValueError(
+                    f"terrain row {r}, column {c}: character {row[c]!r} is not in the legend "
+                    f"(known: {''.join(sorted(legend))!r})"
+                )
+            grid_rows.append(vals)
+        return cls(np.stack(grid_rows).astype(np.uint8), cell_size, chunk_cells)
+
+    def to_rows(self, legend: Mapping[str, Material] = DEFAULT_LEGEND) -> list[str]:
+        """The grid as rows of characters (inverse of :meth:`from_rows` for the same legend)."""
+        inverse: dict[int, str] = {}
+        for key, value in legend.items():
+            inverse.setdefault(int(value), key)
+        present = np.unique(self._grid)
+        missing = [Material(int(v)).name for v in present if int(v) not in inverse]
+        if missing:
+            raise ValueError(f"legend has no character for {', '.join(missing)}")
+        chars = np.array([inverse.get(i, "?") for i in range(_N_MATERIALS)])
+        return ["".join(line) for line in chars[self._grid]]
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def grid(self) -> np.ndarray:
+        """Read-only view of the ``(rows, cols)`` uint8 material grid; change it via dig/set_cells."""
+        view = self._grid.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def width(self) -> float:
+        """Width of the grid in Space units (px)."""
+        return self.cols * self.cell_size
+
+    @property
+    def height(self) -> float:
+        """Height of the grid in Space units (px)."""
+        return self.rows * self.cell_size
+
+    @property
+    def space(self) -> pymunk.Space | None:
+        """The space the collision segments live in, or None when detached."""
+        return self._space
+
+    # ------------------------------------------------------------------ point queries
+    def _cells_of(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row and column of each point's cell (clamped to the grid) and an inside-the-grid mask."""
+        inv = 1.0 / self.cell_size
+        fx = p[:, 0] * inv
+        fy = p[:, 1] * inv
+        # Comparisons are False for NaN, so NaN points count as outside.
+        inside = (fx >= 0.0) & (fx < self.cols) & (fy >= 0.0) & (fy < self.rows)
+        col = np.floor(np.where(inside, fx, 0.0)).astype(np.intp)
+        row = np.floor(np.where(inside, fy, 0.0)).astype(np.intp)
+        # fx < cols can still floor to cols after rounding when x is a hair below the edge.
+        np.minimum(col, self.cols - 1, out=col)
+        np.minimum(row, self.rows - 1, out=row)
+        return row, col, inside
+
+    def material_at(self, points) -> np.ndarray:
+        """Material (uint8) of the cell under each of the ``(n, 2)`` points; EMPTY outside the grid."""
+        p = _as_points(points)
+        row, col, inside = self._cells_of(p)
+        mats = self._grid.ravel().take(row * self.cols + col)
+        mats[~inside] = Material.EMPTY
+        return mats
+
+    def solid_at(self, points) -> np.ndarray:
+        """True for each of the ``(n, 2)`` points that lies in a solid (non-EMPTY) cell."""
+        return self.material_at(points) != Material.EMPTY
+
+    def push_out(self, points, margin: float = 1e-6, search_cells: int = 4) -> np.ndarray:
+        """Move every point inside a solid cell to the nearest point of the nearest empty cell.
+
+        ``points`` is ``(n, 2)`` in px; a new array is returned, points already in empty cells (or
+        outside the grid) are unchanged. The target is the nearest point of the nearest in-grid
+        empty cell, moved ``margin`` px (clamped to under half a cell) into that cell so it is
+        strictly inside. The search first scans ``search_cells`` cells around each point (exact
+        within that window), then widens for the rare deeper points, so no point is left inside
+        a solid cell unless the grid has no empty cell at all.
+        """
+        p = _as_points(points)
+        out = p.copy()
+        row, col, inside = self._cells_of(p)
+        flat = row * self.cols + col
+        stuck = np.flatnonzero(inside & (self._grid.ravel().take(flat) != Material.EMPTY))
+        if stuck.size == 0 or not (self._grid == Material.EMPTY).any():
+            return out
+        margin = min(max(float(margin), 0.0), 0.49 * self.cell_size)
+        reach = max(int(search_cells), 1)
+        limit = max(self.rows, self.cols)
+        while stuck.size:
+            found, target = self._nearest_empty(p[stuck], row[stuck], col[stuck], reach, margin)
+            out[stuck[found]] = target[found]
+            stuck = stuck[~found]
+            if reach >= limit:
+                break
+            reach = min(reach * 4, limit)
+        return out
+
+    def _nearest_empty(self, p, row, col, reach, margin):
+        """Nearest point of the nearest empty cell within ``reach`` cells (Chebyshev) of each point.
+
+        Returns ``(found, target)``; works in batches so the (points × window) arrays stay small.
+        """
+        s = self.cell_size
+        d = np.arange(-reach, reach + 1, dtype=np.intp)
+        dr = np.repeat(d, d.size)
+        dc = np.tile(d, d.size)
+        window = dr.size
+        batch = max(1, 2_000_000 // window)
+        found = np.zeros(len(p), dtype=bool)
+        target = np.empty_like(p)
+        empty = self._grid.ravel() == Material.EMPTY
+        for lo in range(0, len(p), batch):
+            sl = slice(lo, lo + batch)
+            rr = row[sl, None] + dr[None, :]
+            cc = col[sl, None] + dc[None, :]
+            valid = (rr >= 0) & (rr < self.rows) & (cc >= 0) & (cc < self.cols)
+            idx = np.where(valid, rr * self.cols + cc, 0)
+            valid &= empty[idx]
+            px = p[sl, 0:1]
+            py = p[sl, 1:2]
+            # Distance from the point to each candidate cell's box, per axis (0 inside the slab).
+            gx = np.maximum(np.maximum(cc * s - px, px - (cc + 1) * s), 0.0)
+            gy = np.maximum(np.maximum(rr * s - py, py - (rr + 1) * s), 0.0)
+            dist2 = np.where(valid, gx * gx + gy * gy, np.inf)
+            best = np.argmin(dist2, axis=1)  # first minimum: a fixed, deterministic tie-break
+            ok = valid[np.arange(len(best)), best]
+            br = rr[np.arange(len(best)), best]
+            bc = cc[np.arange(len(best)), best]
+            tx = np.clip(px[:, 0], bc * s + margin, (bc + 1) * s - margin)
+            ty = np.clip(py[:, 0], br * s + margin, (br + 1) * s - margin)
+            found[sl] = ok
+            target[sl, 0] = tx
+            target[sl, 1] = ty
+        return found, target
+
+    def _touch_pairs(self, p: np.ndarray, radius: float, material):
+        """(point index, flat cell index) of every cell of ``material`` a disc of ``radius`` overlaps."""
+        radius = float(radius)
+        if not (math.isfinite(radius) and radius >= 0.0):
+            raise ValueError(f"radius must be a finite number >= 0 px, got {radius!r}")
+        s = self.cell_size
+        span = int(math.floor(2.0 * radius / s)) + 2
+        d = np.arange(span, dtype=np.intp)
+        dr = np.repeat(d, span)
+        dc = np.tile(d, span)
+        finite = np.isfinite(p).all(axis=1)
+        q = np.where(finite[:, None], p, -1e9)
+        r0 = np.floor((q[:, 1] - radius) / s)
+        c0 = np.floor((q[:, 0] - radius) / s)
+        r0 = np.clip(r0, -span - 1, self.rows + 1).astype(np.intp)
+        c0 = np.clip(c0, -span - 1, self.cols + 1).astype(np.intp)
+        rr = r0[:, None] + dr[None, :]
+        cc = c0[:, None] + dc[None, :]
+        valid = (rr >= 0) & (rr < self.rows) & (cc >= 0) & (cc < self.cols)
+        idx = np.where(valid, rr * self.cols + cc, 0)
+        valid &= self._grid.ravel()[idx] == int(material)
+        px = q[:, 0:1]
+        py = q[:, 1:2]
+        gx = np.maximum(np.maximum(cc * s - px, px - (cc + 1) * s), 0.0)
+        gy = np.maximum(np.maximum(rr * s - py, py - (rr + 1) * s), 0.0)
+        valid &= gx * gx + gy * gy <= radius * radius
+        pi, k = np.nonzero(valid)
+        return pi, idx[pi, k], valid
+
+    def cells_touching(self, points, radius: float, material) -> tuple[np.ndarray, np.ndarray]:
+        """Cells of ``material`` that discs of ``radius`` px around the points overlap.
+
+        Returns ``(cells, counts)``: sorted flat cell indices (``row * cols + col``, int64) and, for
+        each, how many of the points touch it. Use ``np.unravel_index(cells, terrain.grid.shape)``
+        for rows and columns.
+        """
+        p = _as_points(points)
+        if p.shape[0] == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        _, cells, _ = self._touch_pairs(p, radius, material)
+        cells, counts = np.unique(cells, return_counts=True)
+        return cells.astype(np.int64), counts.astype(np.int64)
+
+    def touches(self, points, radius: float, material) -> np.ndarray:
+        """True for each point whose disc of ``radius`` px overlaps a cell of ``material``."""
+        p = _as_points(points)
+        if p.shape[0] == 0:
+            return np.zeros(0, bool)
+        _, _, valid = self._touch_pairs(p, radius, material)
+        return valid.any(axis=1)
+
+    # ------------------------------------------------------------------ changes
+    def dig(self, points, radius: float) -> int:
+        """Carve a capsule stroke out of DIRT; returns the number of cells that became EMPTY.
+
+        ``points`` is a polyline ``(k, 2)`` in px (one point digs a disc); ``radius`` is the brush
+        radius in px. A cell is carved when its centre lies within ``radius`` of the polyline and
+        it holds DIRT; rock, algae, hot and cold are not diggable. The attached space's segments are
+        rebuilt for the touched chunks before this returns (see :attr:`last_rebuilt_chunks`).
+        """
+        p = _as_points(points)
+        radius = float(radius)
+        if not (math.isfinite(radius) and radius >= 0.0):
+            raise ValueError(f"dig radius must be a finite number >= 0 px, got {radius!r}")
+        if p.shape[0] == 0:
+            raise ValueError("dig needs at least one point")
+        if not np.isfinite(p).all():
+            raise ValueError("dig points must be finite")
+        s = self.cell_size
+        # Cells whose centre can be within radius: the stroke's bounding box grown by radius.
+        c0 = max(int(math.floor((p[:, 0].min() - radius) / s - 0.5)), 0)
+        c1 = min(int(math.ceil((p[:, 0].max() + radius) / s + 0.5)), self.cols)
+        r0 = max(int(math.floor((p[:, 1].min() - radius) / s - 0.5)), 0)
+        r1 = min(int(math.ceil((p[:, 1].max() + radius) / s + 0.5)), self.rows)
+        self.last_rebuilt_chunks = ()
+        if c0 >= c1 or r0 >= r1:
+            return 0
+        block = self._grid[r0:r1, c0:c1]
+        cx = (np.arange(c0, c1) + 0.5) * s
+        cy = (np.arange(r0, r1) + 0.5) * s
+        dist2 = _capsules_dist2(cx, cy, p)
+        carve = (dist2 <= radius * radius) & (block == Material.DIRT)
+        n = int(np.count_nonzero(carve))
+        if n == 0:
+            return 0
+        block[carve] = Material.EMPTY
+        rr, cc = np.nonzero(carve)
+        self._changed(rr + r0, cc + c0)
+        return n
+
+    def set_cells(self, cells, material) -> int:
+        """Set cells to ``material`` (for rules: algae growing, ooze turning algae to rock).
+
+        ``cells`` is a boolean ``(rows, cols)`` mask, a 1-D array of flat indices
+        (``row * cols + col``) or a ``(k, 2)`` integer array of ``(row, col)`` pairs. Returns the
+        number of cells whose material changed; their chunks are rebuilt in the attached space.
+        """
+        mat = Material(material)
+        a = np.asarray(cells)
+        if a.dtype == bool:
+            if a.shape != self._grid.shape:
+                raise ValueError(f"cell mask must have shape {self._grid.shape}, got {a.shape}")
+            flat = np.flatnonzero(a)
+        elif a.size == 0:
+            flat = np.zeros(0, np.intp)
+        elif np.issubdtype(a.dtype, np.integer):
+            if a.ndim == 2 and a.shape[1] == 2:
+                r, c = a[:, 0].astype(np.intp), a[:, 1].astype(np.intp)
+                if ((r < 0) | (r >= self.rows) | (c < 0) | (c >= self.cols)).any():
+                    raise ValueError("cell (row, col) pairs must lie inside the grid")
+                flat = r * self.cols + c
+            elif a.ndim == 1:
+                flat = a.astype(np.intp)
+                if ((flat < 0) | (flat >= self._grid.size)).any():
+                    raise ValueError(f"flat cell indices must lie in 0..{self._grid.size - 1}")
+            else:
+                raise ValueError(f"cell indices must be 1-D or (k, 2), got shape {a.shape}")
+        else:
+            raise ValueError(f"cells must be a boolean mask or integer indices, got dtype {a.dtype}")
+        g = self._grid.ravel()
+        flat = np.unique(flat)
+        flat = flat[g[flat] != mat]
+        self.last_rebuilt_chunks = ()
+        if flat.size == 0:
+            return 0
+        g[flat] = mat
+        self._changed(flat // self.cols, flat % self.cols)
+        return int(flat.size)
+
+    def _changed(self, rows: np.ndarray, cols: np.ndarray) -> None:
+        """Bookkeeping after cells changed: bump the version and rebuild the affected chunks."""
+        self.version += 1
+        k = self.chunk_cells
+        # A cell's four edges are owned by its own chunk and, for its bottom and right edges, by
+        # the chunk below / to the right when the cell sits on a seam (see _chunk_segments).
+        cr = np.concatenate([rows, np.minimum(rows + 1, self.rows - 1), rows]) // k
+        cc = np.concatenate([cols, cols, np.minimum(cols + 1, self.cols - 1)]) // k
+        keys = np.unique(cr * self.chunk_cols + cc)
+        chunks = tuple((int(v // self.chunk_cols), int(v % self.chunk_cols)) for v in keys)
+        self.last_rebuilt_chunks = chunks
+        if self._space is not None:
+            self._rebuild(chunks)
+
+    # ------------------------------------------------------------------ geometry
+    def chunk_segments(self, chunk_row: int, chunk_col: int):
+        """Boundary segments owned by one chunk: ``(a, b, material)``.
+
+        ``a`` and ``b`` are ``(m, 2)`` float64 endpoints in px and ``material`` the uint8 material of
+        the solid cell each segment borders. A chunk owns the horizontal cell edges on its rows'
+        top lines and the vertical edges on its columns' left lines (plus the grid's bottom / right
+        border for the last chunk row / column), so every edge has exactly one owner.
+        """
+        k = self.chunk_cells
+        s = self.cell_size
+        r0, c0 = chunk_row * k, chunk_col * k
+        r1, c1 = min(r0 + k, self.rows), min(c0 + k, self.cols)
+        # Edge lines owned: horizontal lines y = i·s for i in [r0, h1), vertical x = j·s, j in [c0, v1).
+        h1 = r1 + 1 if r1 == self.rows else r1
+        v1 = c1 + 1 if c1 == self.cols else c1
+        # The grid padded with EMPTY on every side: outside the grid is empty.
+        pad = np.zeros((r1 - r0 + 2, c1 - c0 + 2), dtype=np.int16)
+        pr0, pc0 = max(r0 - 1, 0), max(c0 - 1, 0)
+        pr1, pc1 = min(r1 + 1, self.rows), min(c1 + 1, self.cols)
+        pad[pr0 - (r0 - 1) : pr1 - (r0 - 1), pc0 - (c0 - 1) : pc1 - (c0 - 1)] = self._grid[pr0:pr1, pc0:pc1]
+        a_parts, b_parts, m_parts = [], [], []
+
+        # Horizontal edges: line i separates cell rows i-1 (above) and i (below).
+        above = pad[0 : h1 - r0, 1 : c1 - c0 + 1]
+        below = pad[1 : h1 - r0 + 1, 1 : c1 - c0 + 1]
+        lab = _edge_labels(above, below)
+        line, start, stop = _runs(lab)
+        if line.size:
+            y = (line + r0) * s
+            a_parts.append(np.column_stack([(start + c0) * s, y]))
+            b_parts.append(np.column_stack([(stop + c0) * s, y]))
+            m_parts.append(lab[line, start] % _SIDE)
+
+        # Vertical edges: line j separates cell columns j-1 (left) and j (right); runs go down.
+        left = pad[1 : r1 - r0 + 1, 0 : v1 - c0]
+        right = pad[1 : r1 - r0 + 1, 1 : v1 - c0 + 1]
+        lab = _edge_labels(left, right).T.copy()
+        line, start, stop = _runs(lab)
+        if line.size:
+            x = (line + c0) * s
+            a_parts.append(np.column_stack([x, (start + r0) * s]))
+            b_parts.append(np.column_stack([x, (stop + r0) * s]))
+            m_parts.append(lab[line, start] % _SIDE)
+
+        if not a_parts:
+            z = np.zeros((0, 2))
+            return z, z.copy(), np.zeros(0, np.uint8)
+        return (
+            np.concatenate(a_parts).astype(np.float64),
+            np.concatenate(b_parts).astype(np.float64),
+            np.concatenate(m_parts).astype(np.uint8),
+        )
+
+    def segments(self):
+        """All boundary segments ``(a, b, material)`` of the grid, chunk by chunk in row-major order."""
+        parts = [self.chunk_segments(i, j) for i in range(self.chunk_rows) for j in range(self.chunk_cols)]
+        return tuple(np.concatenate([q[n] for q in parts]) for n in range(3))
+
+    def attach(
+        self,
+        space: pymunk.Space,
+        friction: float = 0.7,
+        radius: float = 0.0,
+        elasticity: float = 0.0,
+    ) -> None:
+        """Add static segments tracing the solid cells to ``space.static_body``.
+
+        ``friction`` and ``elasticity`` are pymunk's dimensionless coefficients (typical 0–1),
+        ``radius`` the segments' thickness radius in px (0–2; a thicker segment keeps fast small
+        bodies from tunnelling but reaches that far into empty cells). Collision types and filters
+        stay at pymunk defaults. A terrain lives in one space at a time: attaching again detaches
+        first.
+        """
+        for name, v in (("friction", friction), ("radius", radius), ("elasticity", elasticity)):
+            if not (math.isfinite(float(v)) and float(v) >= 0.0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        self.detach()
+        self._space = space
+        self._friction = float(friction)
+        self._radius = float(radius)
+        self._elasticity = float(elasticity)
+        self._rebuild(tuple((i, j) for i in range(self.chunk_rows) for j in range(self.chunk_cols)))
+
+    def detach(self) -> None:
+        """Remove every terrain segment from the attached space (no-op when detached)."""
+        if self._space is not None:
+            shapes = [sh for lst in self._chunk_shapes.values() for sh in lst]
+            if shapes:
+                self._space.remove(*shapes)
+        self._chunk_shapes = {}
+        self._shape_material = {}
+        self._space = None
+
+    def shapes(self) -> list[pymunk.Segment]:
+        """Every terrain segment currently in the attached space, chunk by chunk (row-major)."""
+        return [sh for key in sorted(self._chunk_shapes) for sh in self._chunk_shapes[key]]
+
+    def chunk_shapes(self, chunk_row: int, chunk_col: int) -> list[pymunk.Segment]:
+        """The segments currently in the space for one chunk (a copy of the list)."""
+        return list(self._chunk_shapes.get((chunk_row, chunk_col), ()))
+
+    def shape_material(self, shape: pymunk.Shape) -> Material | None:
+        """The material of the solid cells a terrain segment borders; None for any other shape."""
+        return self._shape_material.get(shape)
+
+    def _rebuild(self, chunks) -> None:
+        space = self._space
+        body = space.static_body
+        removed: list[pymunk.Segment] = []
+        added: list[pymunk.Segment] = []
+        materials = tuple(Material)
+        for key in chunks:
+            old = self._chunk_shapes.pop(key, None)
+            if old:
+                removed.extend(old)
+                for sh in old:
+                    del self._shape_material[sh]
+            a, b, mat = self.chunk_segments(*key)
+            new = []
+            # One Python call per segment is unavoidable: pymunk creates shapes one by one.
+            for (ax, ay), (bx, by), m in zip(a.tolist(), b.tolist(), mat.tolist()):
+                sh = pymunk.Segment(body, (ax, ay), (bx, by), self._radius)
+                sh.friction = self._friction
+                sh.elasticity = self._elasticity
+                self._shape_material[sh] = materials[m]
+                new.append(sh)
+            if new:
+                self._chunk_shapes[key] = new
+                added.extend(new)
+        if removed:
+            space.remove(*removed)
+        if added:
+            space.add(*added)
+
+
+def _edge_labels(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """Label of the edge between two cell arrays: 0 when both or neither are solid, else the solid
+    cell's material, plus ``_SIDE`` when the solid cell is the second one (below / right)."""
+    solid1 = first != 0
+    solid2 = second != 0
+    lab = np.where(solid1 & ~solid2, first, 0)
+    lab = np.where(solid2 & ~solid1, second + _SIDE, lab)
+    return lab.astype(np.int16)
+
+
+def _capsules_dist2(cx: np.ndarray, cy: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Squared distance from each grid point (cy[i], cx[j]) to a polyline (union of its segments).
+
+    Returns a ``(len(cy), len(cx))`` array. A one-point polyline is a point (a disc when
+    thresholded).
+    """
+    px = cx[None, :, None]
+    py = cy[:, None, None]
+    if poly.shape[0] == 1:
+        return ((px - poly[0, 0]) ** 2 + (py - poly[0, 1]) ** 2)[:, :, 0]
+    ax, ay = poly[:-1, 0], poly[:-1, 1]
+    ex, ey = poly[1:, 0] - ax, poly[1:, 1] - ay
+    len2 = ex * ex + ey * ey
+    safe = np.where(len2 > 0.0, len2, 1.0)
+    # Project onto each segment and clamp to its ends (a zero-length segment projects to its start).
+    t = np.clip(((px - ax) * ex + (py - ay) * ey) / safe, 0.0, 1.0)
+    t = np.where(len2 > 0.0, t, 0.0)
+    dx = px - (ax + t * ex)
+    dy = py - (ay + t * ey)
+    return (dx * dx + dy * dy).min(axis=2)
