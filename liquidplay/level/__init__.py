@@ -1,0 +1,81 @@
+"""The liquidplay level format: definitions, a hardened loader and the shipped JSON Schema.
+
+``load_level(path)`` and ``parse_level(text_or_dict)`` return a validated, frozen
+:class:`Level`; every rejection is a :class:`LevelError` with the file, the JSON path, the value,
+what was expected and a hint. ``schema.json`` (JSON Schema draft 2020-12, see :func:`schema`)
+describes the same format for editors and other tools; ``docs/levels.md`` documents every field.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+
+from liquidplay.level.elements import (
+    DEFAULT_FLUIDS,
+    DEFAULT_LEGEND,
+    DEFAULT_REACTIONS,
+    MATERIAL_CODE,
+    MATERIALS,
+    BodyDef,
+    BodyTrigger,
+    DigAction,
+    DrainDef,
+    DuckDef,
+    FieldDef,
+    FlockDef,
+    FluidKindDef,
+    FluidTrigger,
+    GateDef,
+    Level,
+    PoolDef,
+    ReactionDef,
+    RulesDef,
+    ShapeDef,
+    SpoutDef,
+    SwitchAction,
+    SwitchDef,
+    TapAction,
+    TerrainDef,
+    WorldDef,
+)
+from liquidplay.level.load import FORMAT_VERSION, LevelError, load_level, parse_level
+
+__all__ = [
+    "FORMAT_VERSION",
+    "LevelError",
+    "load_level",
+    "parse_level",
+    "schema",
+    "MATERIALS",
+    "MATERIAL_CODE",
+    "DEFAULT_LEGEND",
+    "DEFAULT_FLUIDS",
+    "DEFAULT_REACTIONS",
+    "Level",
+    "WorldDef",
+    "TerrainDef",
+    "FluidKindDef",
+    "ReactionDef",
+    "PoolDef",
+    "SpoutDef",
+    "DrainDef",
+    "DuckDef",
+    "FluidTrigger",
+    "BodyTrigger",
+    "SwitchAction",
+    "SwitchDef",
+    "ShapeDef",
+    "BodyDef",
+    "GateDef",
+    "FlockDef",
+    "FieldDef",
+    "RulesDef",
+    "DigAction",
+    "TapAction",
+]
+
+
+def schema() -> dict:
+    """The level format's JSON Schema (draft 2020-12) as a dict, read from the package."""
+    return json.loads(resources.files(__package__).joinpath("schema.json").read_text("utf-8"))

@@ -1,0 +1,495 @@
+"""Level definitions: frozen dataclasses with complete defaults, no pymunk objects yet.
+
+A :class:`Level` is what :func:`liquidplay.level.load_level` returns after validation; the game
+builds a pymunk scene from it. Every field states its unit (or "dimensionless") and the range the
+loader accepts. Units: lengths in Space units (px at zoom 1), **y grows downward**, time in
+seconds, angles in degrees measured from +x towards +y (so 90° points straight down on screen),
+densities in mass per px² (pymunk convention).
+
+Sequences are tuples and mappings are tuples of pairs, so every definition is hashable and compares
+by value; two loads of the same file give equal Levels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional, Tuple, Union
+
+import numpy as np
+
+__all__ = [
+    "MATERIALS",
+    "MATERIAL_CODE",
+    "DEFAULT_LEGEND",
+    "DEFAULT_FLUIDS",
+    "DEFAULT_REACTIONS",
+    "Vec2",
+    "Box",
+    "WorldDef",
+    "TerrainDef",
+    "FluidKindDef",
+    "ReactionDef",
+    "PoolDef",
+    "SpoutDef",
+    "DrainDef",
+    "DuckDef",
+    "FluidTrigger",
+    "BodyTrigger",
+    "SwitchAction",
+    "SwitchDef",
+    "ShapeDef",
+    "BodyDef",
+    "GateDef",
+    "FlockDef",
+    "FieldDef",
+    "RulesDef",
+    "DigAction",
+    "TapAction",
+    "Level",
+]
+
+Vec2 = Tuple[float, float]
+"""A point or vector ``(x, y)`` in px (y down)."""
+
+Box = Tuple[float, float, float, float]
+"""An axis-aligned region ``(x0, y0, x1, y1)`` in px with ``x0 < x1`` and ``y0 < y1``."""
+
+MATERIALS: Tuple[str, ...] = ("empty", "dirt", "rock", "algae", "hot", "cold")
+"""Terrain materials; the index of a name is its code in :meth:`TerrainDef.grid`."""
+
+MATERIAL_CODE = {name: code for code, name in enumerate(MATERIALS)}
+"""Material name -> integer code (0 = empty … 5 = cold)."""
+
+DEFAULT_LEGEND: Tuple[Tuple[str, str], ...] = (
+    (".", "empty"),
+    ("#", "dirt"),
+    ("R", "rock"),
+    ("A", "algae"),
+    ("H", "hot"),
+    ("C", "cold"),
+)
+"""Terrain characters understood without a ``legend`` entry."""
+
+
+@dataclass(frozen=True)
+class WorldDef:
+    """The simulated rectangle and its global constants."""
+
+    size: Vec2 = (800.0, 600.0)
+    """Width and height in px; each in [64, 8192]. The world spans [0, w] × [0, h]."""
+    gravity: Vec2 = (0.0, 980.0)
+    """Gravity in px/s² (y down); each component in [-10000, 10000]."""
+    spacing: float = 6.0
+    """Rest distance between fluid particles in px; [3, 20]. Sets the particle budget."""
+    seed: int = 0
+    """Seed for ``numpy.random.default_rng``; [0, 2**63 - 1]."""
+    time_limit: Optional[float] = None
+    """Seconds until the level is lost; None = no limit; (0, 3600]."""
+    par_time: float = 20.0
+    """Seconds for the full time bonus; (0, 3600]."""
+
+
+@dataclass(frozen=True)
+class TerrainDef:
+    """A material grid written as rows of characters."""
+
+    cell_size: float = 10.0
+    """Edge of one square cell in px; [2, 100]. rows × cell_size equals the world size."""
+    rows: Tuple[str, ...] = ()
+    """Grid rows from top (y = 0) to bottom, all the same length; one character per cell."""
+    legend: Tuple[Tuple[str, str], ...] = DEFAULT_LEGEND
+    """(character, material) pairs; the level's entries extend/override :data:`DEFAULT_LEGEND`."""
+
+    @property
+    def shape(self) -> Tuple[int, int]:
+        """(rows, columns) of the grid (dimensionless counts)."""
+        return (len(self.rows), len(self.rows[0]) if self.rows else 0)
+
+    def grid(self) -> np.ndarray:
+        """Material codes as a ``(rows, columns)`` uint8 array (index = :data:`MATERIALS`).
+
+        Row 0 is the top of the world; cell (i, j) covers x in [j, j+1)·cell_size and y in
+        [i, i+1)·cell_size.
+        """
+        n_rows, n_cols = self.shape
+        if n_rows == 0:
+            return np.zeros((0, 0), dtype=np.uint8)
+        # One lookup table over code points: vectorised, no per-cell Python work.
+        chars = np.array([list(row) for row in self.rows], dtype="<U1").reshape(n_rows, n_cols)
+        out = np.zeros((n_rows, n_cols), dtype=np.uint8)
+        for char, material in self.legend:
+            out[chars == char] = MATERIAL_CODE[material]
+        return out
+
+
+@dataclass(frozen=True)
+class FluidKindDef:
+    """One kind of fluid particle."""
+
+    name: str = "water"
+    """Identifier used by pools, spouts, goals and reactions; not a material name."""
+    gravity_scale: float = 1.0
+    """Multiplier on world gravity (dimensionless); [-2, 2]; negative rises (steam -0.3)."""
+    color: Tuple[int, int, int] = (60, 140, 255)
+    """Display colour as 8-bit RGB, each in [0, 255] (renderers only)."""
+
+
+DEFAULT_FLUIDS: Tuple[FluidKindDef, ...] = (
+    FluidKindDef("water", 1.0, (60, 140, 255)),
+    FluidKindDef("poison", 1.0, (150, 60, 200)),
+    FluidKindDef("ooze", 1.0, (90, 200, 60)),
+    FluidKindDef("steam", -0.3, (220, 220, 230)),
+)
+"""Fluids every level has; a level's ``fluids`` entry with the same name overrides one."""
+
+
+@dataclass(frozen=True)
+class ReactionDef:
+    """What happens when a particle of fluid ``a`` touches ``b`` (a fluid or a material).
+
+    Outcomes: ``"keep"``; ``"destroy"`` (the particle is removed; a material cell becomes empty);
+    a fluid name (the particle turns into it); for a material ``b`` also a material name (the
+    cell turns into it) or ``"grow"`` (the material spreads into a neighbouring empty cell).
+    """
+
+    a: str = "poison"
+    """The fluid that touches."""
+    b: str = "water"
+    """The fluid or material touched."""
+    a_becomes: str = "keep"
+    """Outcome for the ``a`` particle."""
+    b_becomes: str = "poison"
+    """Outcome for the ``b`` particle or cell."""
+    chance: float = 1.0
+    """Probability per contact per frame (dimensionless); (0, 1]."""
+
+
+DEFAULT_REACTIONS: Tuple[ReactionDef, ...] = (
+    ReactionDef("poison", "water", "keep", "poison"),
+    ReactionDef("ooze", "water", "destroy", "destroy"),
+    ReactionDef("water", "hot", "steam", "keep"),
+    ReactionDef("steam", "cold", "water", "keep"),
+    ReactionDef("ooze", "algae", "keep", "rock"),
+    ReactionDef("water", "algae", "destroy", "grow"),
+    ReactionDef("poison", "algae", "keep", "empty"),
+)
+"""Rules every level has unless it sets ``"default_reactions": false``; a level rule for the same
+(a, b) pair replaces the default one."""
+
+
+@dataclass(frozen=True)
+class PoolDef:
+    """A block of fluid present at the start: exactly one of ``box`` and ``circle`` is set."""
+
+    fluid: str = "water"
+    """Fluid name."""
+    box: Optional[Box] = None
+    """Region (x0, y0, x1, y1) in px, filled at the world spacing."""
+    circle: Optional[Tuple[float, float, float]] = None
+    """Disc (cx, cy, r) in px, filled at the world spacing."""
+
+    @property
+    def area(self) -> float:
+        """Covered area in px²."""
+        if self.box is not None:
+            x0, y0, x1, y1 = self.box
+            return (x1 - x0) * (y1 - y0)
+        if self.circle is not None:
+            return float(np.pi) * self.circle[2] ** 2
+        return 0.0
+
+
+@dataclass(frozen=True)
+class SpoutDef:
+    """A source that emits fluid particles."""
+
+    id: str = "spout"
+    """Unique identifier (letters, digits, ``_``, ``-``; ≤ 40 chars)."""
+    position: Vec2 = (0.0, 0.0)
+    """Nozzle in px, inside the world."""
+    fluid: str = "water"
+    """Fluid name."""
+    rate: float = 8.0
+    """Particles per second; (0, 200]."""
+    speed: float = 150.0
+    """Exit speed in px/s; [0, 5000]."""
+    angle: float = 90.0
+    """Direction in degrees from +x towards +y (90 = down); [-360, 360]."""
+    spread: float = 10.0
+    """Full cone width in degrees; [0, 180]."""
+    count: Optional[int] = None
+    """Particles in total, [1, 20000]; None = endless."""
+    enabled: bool = True
+    """Emitting at the start."""
+    tap_to_release: bool = False
+    """Emits only while enabled by a player tap on the nozzle (taps toggle it)."""
+
+
+@dataclass(frozen=True)
+class DrainDef:
+    """A goal region that swallows fluid."""
+
+    id: str = "drain"
+    """Unique identifier."""
+    box: Box = (0.0, 0.0, 10.0, 10.0)
+    """Region (x0, y0, x1, y1) in px, inside the world."""
+    accepts: Tuple[str, ...] = ("water",)
+    """Fluids that count towards ``amount``; at least one."""
+    amount: int = 50
+    """Accepted particles needed to fill it; [1, 20000]."""
+    forbidden: Tuple[str, ...] = ("poison", "ooze")
+    """Fluids whose arrival loses the level; disjoint from ``accepts``."""
+
+
+@dataclass(frozen=True)
+class DuckDef:
+    """A collectible that fills when enough accepted fluid touches it (one star each)."""
+
+    id: str = "duck"
+    """Unique identifier."""
+    position: Vec2 = (0.0, 0.0)
+    """Centre in px, inside the world."""
+    radius: float = 16.0
+    """Touch radius in px; [2, 200]."""
+    accepts: Tuple[str, ...] = ("water",)
+    """Fluids that fill it; at least one."""
+    amount: int = 5
+    """Particles needed to fill it; [1, 1000]."""
+    ruined_by: Tuple[str, ...] = ("poison",)
+    """Fluids whose touch ruins it; disjoint from ``accepts``."""
+
+
+@dataclass(frozen=True)
+class FluidTrigger:
+    """Fires when ``amount`` particles of ``fluids`` are in ``region`` or touch shape ``shape``.
+
+    Exactly one of ``region`` and ``shape`` is set.
+    """
+
+    region: Optional[Box] = None
+    """Region (x0, y0, x1, y1) in px."""
+    shape: Optional[str] = None
+    """Id of a body or gate whose shape the fluid must touch."""
+    fluids: Tuple[str, ...] = ("water",)
+    """Fluids that count; at least one."""
+    amount: int = 1
+    """Particles needed; [1, 20000]."""
+
+
+@dataclass(frozen=True)
+class BodyTrigger:
+    """Fires while the body ``body`` overlaps ``region``."""
+
+    region: Box = (0.0, 0.0, 10.0, 10.0)
+    """Region (x0, y0, x1, y1) in px."""
+    body: str = "body"
+    """Id of a body."""
+
+
+@dataclass(frozen=True)
+class SwitchAction:
+    """One effect of a switch."""
+
+    kind: str = "open_gate"
+    """One of ``open_gate``, ``close_gate``, ``toggle_gate`` (target a gate), ``toggle_spout``
+    (a spout) and ``toggle_field`` (a field)."""
+    target: str = "gate"
+    """Id of the gate, spout or field."""
+
+
+@dataclass(frozen=True)
+class SwitchDef:
+    """A trigger and the actions it runs."""
+
+    id: str = "switch"
+    """Unique identifier."""
+    trigger: Union[FluidTrigger, BodyTrigger] = field(default_factory=FluidTrigger)
+    """What fires it."""
+    mode: str = "latching"
+    """``latching``: fires once and stays on; ``momentary``: actions run again (undoing toggles,
+    closing opened gates) when the trigger stops."""
+    actions: Tuple[SwitchAction, ...] = ()
+    """Effects in order; 1 to 16."""
+
+
+@dataclass(frozen=True)
+class ShapeDef:
+    """A collision shape in its body's local frame (px)."""
+
+    kind: str = "box"
+    """``box``, ``circle``, ``poly`` or ``segment``."""
+    size: Optional[Vec2] = None
+    """Box width and height in px, each in (0, 8192]; box only."""
+    radius: float = 0.0
+    """Circle radius, or segment half-thickness, in px; circle (0, 4096], segment [0, 100]."""
+    vertices: Tuple[Vec2, ...] = ()
+    """Poly: 3–32 vertices of a convex polygon; segment: its 2 end points. Local px."""
+
+
+@dataclass(frozen=True)
+class BodyDef:
+    """A rigid body with one shape."""
+
+    id: str = "body"
+    """Unique identifier."""
+    type: str = "static"
+    """``static``, ``dynamic`` or ``kinematic``."""
+    shape: ShapeDef = field(default_factory=lambda: ShapeDef("box", (40.0, 40.0)))
+    """Collision shape, local to ``position``."""
+    position: Vec2 = (0.0, 0.0)
+    """Body origin in px, inside the world."""
+    angle: float = 0.0
+    """Initial rotation in degrees (towards +y, i.e. clockwise on screen); [-360, 360]."""
+    density: float = 0.001
+    """Mass per px² (dynamic bodies); (0, 100]."""
+    friction: float = 0.7
+    """Coulomb friction coefficient (dimensionless); [0, 10]."""
+    elasticity: float = 0.1
+    """Restitution (dimensionless); [0, 1]."""
+    pinned: bool = False
+    """Dynamic bodies only: a pivot joint to the static world at ``position``."""
+    motor_rate: Optional[float] = None
+    """Pinned bodies only: motor angular velocity in rad/s, [-100, 100]; None = free pivot."""
+
+
+@dataclass(frozen=True)
+class GateDef:
+    """A kinematic body that moves along a path: at ``path[0]`` closed, at ``path[-1]`` open."""
+
+    id: str = "gate"
+    """Unique identifier (also the id of its body)."""
+    body: BodyDef = field(default_factory=lambda: BodyDef("gate", "kinematic"))
+    """Its body: type ``kinematic``, position = ``path[0]``."""
+    path: Tuple[Vec2, ...] = ((0.0, 0.0), (0.0, -40.0))
+    """2–64 points in px, inside the world, visited in order when opening."""
+    speed: float = 60.0
+    """Travel speed along the path in px/s; (0, 5000]."""
+    open: bool = False
+    """Starts open (at the end of the path)."""
+
+
+@dataclass(frozen=True)
+class FlockDef:
+    """A group of boids (fish swim in fluid, birds fly in air)."""
+
+    id: str = "flock"
+    """Unique identifier."""
+    kind: str = "fish"
+    """``fish`` or ``bird``."""
+    count: int = 10
+    """Agents; [1, 2000] (all flocks together ≤ 2000)."""
+    region: Box = (0.0, 0.0, 100.0, 100.0)
+    """Spawn region (x0, y0, x1, y1) in px."""
+    goal: Optional[Box] = None
+    """Region the flock must reach to win, or None."""
+    must_survive: bool = False
+    """The level is lost if an agent dies (e.g. a fish left without water)."""
+
+
+@dataclass(frozen=True)
+class FieldDef:
+    """A flow primitive acting on particles and agents.
+
+    Types and the keys they use: ``uniform`` (strength, direction, region), ``source`` / ``sink``
+    / ``vortex`` (strength, position, core_radius, region) and ``fan`` (strength, position,
+    direction, spread, range).
+    """
+
+    id: str = "field"
+    """Unique identifier."""
+    type: str = "uniform"
+    """``uniform``, ``source``, ``sink``, ``vortex`` or ``fan``."""
+    strength: float = 300.0
+    """Peak acceleration in px/s²; [0, 100000]."""
+    position: Optional[Vec2] = None
+    """Centre or nozzle in px, inside the world (required for all but uniform)."""
+    direction: float = 0.0
+    """Push direction in degrees from +x towards +y; [-360, 360] (uniform, fan)."""
+    core_radius: float = 20.0
+    """Radius in px inside which the strength ramps linearly to zero; [1, 4096]."""
+    spread: float = 30.0
+    """Fan cone full width in degrees; (0, 180]."""
+    range: float = 200.0
+    """Fan reach in px; (0, 8192]."""
+    region: Optional[Box] = None
+    """Limit to this region; None = whole world (uniform, source, sink, vortex)."""
+    enabled: bool = True
+    """Active at the start (switches toggle it)."""
+
+
+@dataclass(frozen=True)
+class RulesDef:
+    """Win and lose conditions beyond the defaults."""
+
+    win_requires: str = "all_goals"
+    """``all_goals``: every drain full and every flock goal reached; ``any_drain``: one drain."""
+    min_ducks: int = 0
+    """Ducks that must be filled to win; [0, number of ducks]."""
+    wins_without_input: bool = False
+    """True if the level may be won with no player action (``check`` tests that it is not)."""
+    allow_digging: bool = True
+    """False for a no-dig challenge: dig actions are ignored."""
+
+
+@dataclass(frozen=True)
+class DigAction:
+    """A dig stroke: a capsule polyline carved out of dirt at frame ``frame``."""
+
+    frame: int = 0
+    """Fixed frame index; [0, 1_000_000]."""
+    points: Tuple[Vec2, ...] = ()
+    """1–256 points in px, inside the world."""
+    radius: float = 10.0
+    """Brush radius in px; [1, 100]."""
+
+
+@dataclass(frozen=True)
+class TapAction:
+    """A tap (releases a tap-to-release spout under it) at frame ``frame``."""
+
+    frame: int = 0
+    """Fixed frame index; [0, 1_000_000]."""
+    position: Vec2 = (0.0, 0.0)
+    """Tap point in px, inside the world."""
+
+
+@dataclass(frozen=True)
+class Level:
+    """A validated level: every list is a tuple, in file order."""
+
+    format: int = 1
+    """Format version (only 1 exists)."""
+    name: str = ""
+    """Title shown to players; ≤ 80 chars."""
+    description: str = ""
+    """One-paragraph hint or story; ≤ 1000 chars."""
+    world: WorldDef = field(default_factory=WorldDef)
+    terrain: TerrainDef = field(default_factory=TerrainDef)
+    fluids: Tuple[FluidKindDef, ...] = DEFAULT_FLUIDS
+    reactions: Tuple[ReactionDef, ...] = DEFAULT_REACTIONS
+    pools: Tuple[PoolDef, ...] = ()
+    spouts: Tuple[SpoutDef, ...] = ()
+    drains: Tuple[DrainDef, ...] = ()
+    ducks: Tuple[DuckDef, ...] = ()
+    switches: Tuple[SwitchDef, ...] = ()
+    gates: Tuple[GateDef, ...] = ()
+    bodies: Tuple[BodyDef, ...] = ()
+    flocks: Tuple[FlockDef, ...] = ()
+    fields: Tuple[FieldDef, ...] = ()
+    rules: RulesDef = field(default_factory=RulesDef)
+    solution: Tuple[Union[DigAction, TapAction], ...] = ()
+    """Recorded player actions, frames non-decreasing."""
+    source: str = "<string>"
+    """Where it was loaded from (file path or ``"<string>"``)."""
+
+    def fluid(self, name: str) -> FluidKindDef:
+        """The fluid kind called ``name`` (KeyError if none)."""
+        for kind in self.fluids:
+            if kind.name == name:
+                return kind
+        raise KeyError(name)
+
+    def pool_particle_estimate(self) -> int:
+        """Particles the pools imply at the world spacing (area / spacing²), dimensionless."""
+        s2 = self.world.spacing**2
+        return int(sum(pool.area for pool in self.pools) / s2)

@@ -1,0 +1,1078 @@
+"""Parse and validate level files into :class:`~liquidplay.level.elements.Level` definitions.
+
+Levels come from strangers, so the loader treats its input as hostile: sizes are capped before
+anything is allocated (file bytes, nesting depth, grid cells, particles, agents, list and string
+lengths), NaN / Infinity / overflowing numbers are refused, unknown keys are refused with the
+closest valid key as a hint, and the only file it opens besides the level is a solution file that
+must sit inside the level's folder. There is no eval, no pickle and no import driven by data.
+
+Every rejection is a :class:`LevelError` naming the file, the JSON path of the offending value
+(``$.switches[2].trigger.fluid.region``), the value (shortened), what was expected and a hint.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import os
+import re
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from liquidplay.level.elements import (
+    DEFAULT_FLUIDS,
+    DEFAULT_LEGEND,
+    DEFAULT_REACTIONS,
+    MATERIALS,
+    BodyDef,
+    BodyTrigger,
+    DigAction,
+    DrainDef,
+    DuckDef,
+    FieldDef,
+    FlockDef,
+    FluidKindDef,
+    FluidTrigger,
+    GateDef,
+    Level,
+    PoolDef,
+    ReactionDef,
+    RulesDef,
+    ShapeDef,
+    SpoutDef,
+    SwitchAction,
+    SwitchDef,
+    TapAction,
+    TerrainDef,
+    WorldDef,
+)
+
+__all__ = [
+    "LevelError",
+    "load_level",
+    "parse_level",
+    "FORMAT_VERSION",
+    "MAX_FILE_BYTES",
+    "MAX_DEPTH",
+    "MAX_GRID_CELLS",
+    "MAX_POOL_PARTICLES",
+    "MAX_AGENTS",
+]
+
+FORMAT_VERSION = 1
+MAX_FILE_BYTES = 2 * 1024 * 1024
+"""Largest level or solution file, in bytes, checked before reading."""
+MAX_DEPTH = 24
+"""Deepest nesting of arrays/objects; the format itself needs 6."""
+MAX_GRID_CELLS = 200_000
+"""Largest terrain grid (rows × columns)."""
+MAX_POOL_PARTICLES = 20_000
+"""Largest particle count implied by all pools together (area / spacing²)."""
+MAX_AGENTS = 2_000
+"""Largest number of flock agents in a level."""
+MAX_SPOUT_COUNT = 20_000
+"""Largest finite particle count of one spout."""
+MAX_STRING = 1000
+"""Longest free-text string (description); names and ids are shorter."""
+
+_ID_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]{0,39}\Z")
+_VALUE_CHARS = 60
+_MISSING = object()
+
+
+class _Note(str):
+    """A pre-rendered description of a value (``<3 MB>``) that LevelError shows as is."""
+
+
+class LevelError(ValueError):
+    """A level was rejected.
+
+    Attributes: ``file`` (path or ``"<string>"``), ``json_path`` (``$.a.b[2]``), ``value`` (the
+    offending value, shortened to ~60 characters), ``expected`` and ``hint`` (may be empty).
+    """
+
+    def __init__(self, file: str, json_path: str, value: Any, expected: str, hint: str = ""):
+        self.file = str(file)
+        self.json_path = json_path
+        self.value = str(value) if isinstance(value, _Note) else _shorten(value)
+        self.expected = expected
+        self.hint = hint
+        message = f"{self.file}: {json_path}: got {self.value}: expected {expected}"
+        if hint:
+            message += f" — hint: {hint}"
+        super().__init__(message)
+
+    def __reduce__(self):
+        # Rebuild from the five fields so the error survives multiprocessing (check --jobs N).
+        return (_rebuild_error, (self.file, self.json_path, self.value, self.expected, self.hint))
+
+
+def _rebuild_error(file, json_path, value, expected, hint):
+    err = LevelError.__new__(LevelError)
+    err.file, err.json_path, err.value, err.expected, err.hint = file, json_path, value, expected, hint
+    message = f"{file}: {json_path}: got {value}: expected {expected}"
+    if hint:
+        message += f" — hint: {hint}"
+    ValueError.__init__(err, message)
+    return err
+
+
+def _shorten(value: Any, limit: int = _VALUE_CHARS) -> str:
+    """A JSON-like rendering of ``value`` cut to about ``limit`` characters.
+
+    Walks at most a few levels and items, so a hostile 2 MB or deeply nested value costs little.
+    """
+    if value is _MISSING:
+        return "<missing>"
+    parts: List[str] = []
+    budget = [limit + 1]
+
+    def emit(text: str) -> bool:
+        parts.append(text)
+        budget[0] -= len(text)
+        return budget[0] > 0
+
+    def walk(v: Any, depth: int) -> bool:
+        if isinstance(v, bool) or v is None:
+            return emit(json.dumps(v))
+        if isinstance(v, (int, float)):
+            if isinstance(v, int) and abs(v) > 10**30:
+                return emit("<huge int>")
+            return emit(repr(v) if isinstance(v, float) else str(v))
+        if isinstance(v, str):
+            return emit(json.dumps(v[: limit + 1]))
+        if isinstance(v, (list, tuple)):
+            if depth > 3:
+                return emit("[...]")
+            if not emit("["):
+                return False
+            for i, item in enumerate(v):
+                if i and not emit(", "):
+                    return False
+                if not walk(item, depth + 1):
+                    return False
+            return emit("]")
+        if isinstance(v, dict):
+            if depth > 3:
+                return emit("{...}")
+            if not emit("{"):
+                return False
+            for i, (k, item) in enumerate(v.items()):
+                if i and not emit(", "):
+                    return False
+                if not emit(json.dumps(str(k)[:limit]) + ": ") or not walk(item, depth + 1):
+                    return False
+            return emit("}")
+        return emit(f"<{type(v).__name__}>")
+
+    walk(value, 0)
+    text = "".join(parts)
+    if len(text) > limit:
+        text = text[: limit - 1] + "…"
+    return text
+
+
+def _key_path(path: str, key: str) -> str:
+    if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
+        return f"{path}.{key}"
+    return f"{path}[{json.dumps(key[:40])}]"
+
+
+# --------------------------------------------------------------------------------------------
+# Reading untrusted text
+# --------------------------------------------------------------------------------------------
+
+
+class _Reject(Exception):
+    """Raised inside json hooks; turned into a LevelError at ``$`` by the caller."""
+
+    def __init__(self, value: str, expected: str, hint: str):
+        super().__init__(value)
+        self.value, self.expected, self.hint = value, expected, hint
+
+
+def _reject_constant(name: str):
+    raise _Reject(name, "a finite number", "JSON has no NaN or Infinity; write a number")
+
+
+def _parse_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise _Reject(text[:40], "a finite number", "the number overflows a 64-bit float")
+    return value
+
+
+def _parse_int(text: str) -> int:
+    if len(text.lstrip("-")) > 19:
+        raise _Reject(text[:40], "an integer of at most 19 digits", "use a smaller number")
+    return int(text)
+
+
+def _unique_keys(pairs: List[Tuple[str, Any]]) -> Dict[str, Any]:
+    out: Dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _Reject(json.dumps(key[:40]), "each key once per object", "remove the duplicate key")
+        out[key] = value
+    return out
+
+
+_STRING_RE = re.compile(rb'"(?:[^"\\]|\\.)*"', re.S)
+
+
+def _max_depth_of_text(raw: bytes) -> int:
+    """Deepest bracket nesting outside string literals, without recursion (vectorised)."""
+    stripped = _STRING_RE.sub(b'""', raw)
+    codes = np.frombuffer(stripped, dtype=np.uint8)
+    step = np.zeros(codes.shape, dtype=np.int32)
+    step[(codes == ord("[")) | (codes == ord("{"))] = 1
+    step[(codes == ord("]")) | (codes == ord("}"))] = -1
+    if step.size == 0:
+        return 0
+    return int(np.cumsum(step).max(initial=0))
+
+
+def _max_depth_of_value(value: Any, cap: int) -> int:
+    """Nesting depth of a Python JSON value, stopping once ``cap`` is exceeded (no recursion).
+
+    Works on cyclic structures too: a cycle is infinitely deep, so the walk stops at the cap.
+    """
+    deepest = 0
+    stack = [(value, 1)]
+    while stack:
+        v, depth = stack.pop()
+        if isinstance(v, dict):
+            children: Iterable[Any] = v.values()
+        elif isinstance(v, (list, tuple)):
+            children = v
+        else:
+            continue
+        deepest = max(deepest, depth)
+        if deepest > cap:
+            return deepest
+        stack.extend((child, depth + 1) for child in children)
+    return deepest
+
+
+def _decode(raw: bytes, file: str) -> Any:
+    if len(raw) > MAX_FILE_BYTES:
+        raise LevelError(file, "$", _Note(f"<{len(raw)} bytes>"), f"at most {MAX_FILE_BYTES} bytes",
+                         "levels are small; describe terrain with rows of characters")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise LevelError(file, "$", _Note(f"<byte 0x{raw[exc.start]:02x} at offset {exc.start}>"),
+                         "UTF-8 text", "save the file as UTF-8") from None
+    depth = _max_depth_of_text(raw)
+    if depth > MAX_DEPTH:
+        raise LevelError(file, "$", _Note(f"<nesting depth {depth}>"), f"nesting depth at most {MAX_DEPTH}",
+                         "the level format needs only a few levels of nesting")
+    try:
+        return json.loads(text, parse_constant=_reject_constant, parse_float=_parse_float,
+                          parse_int=_parse_int, object_pairs_hook=_unique_keys)
+    except _Reject as exc:
+        raise LevelError(file, "$", _Note(f"<{exc.value}>"), exc.expected, exc.hint) from None
+    except json.JSONDecodeError as exc:
+        raise LevelError(file, "$", _Note(f"<line {exc.lineno} column {exc.colno}>"), "valid JSON",
+                         exc.msg) from None
+    except (RecursionError, ValueError) as exc:
+        # The text pre-scan bounds depth, but keep the guarantee even if it were bypassed.
+        raise LevelError(file, "$", _Note("<unparsable>"), "valid JSON", type(exc).__name__) from None
+
+
+def _read_capped(path: Path, file: str) -> bytes:
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise LevelError(file, "$", _Note("<unreadable>"), "a readable file", exc.strerror or str(exc)) from None
+    if size > MAX_FILE_BYTES:
+        raise LevelError(file, "$", _Note(f"<{size} bytes>"), f"at most {MAX_FILE_BYTES} bytes",
+                         "levels are small; describe terrain with rows of characters")
+    try:
+        with open(path, "rb") as handle:
+            # Read one byte past the cap: the file may have grown since stat().
+            raw = handle.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise LevelError(file, "$", _Note("<unreadable>"), "a readable file", exc.strerror or str(exc)) from None
+    return raw
+
+
+# --------------------------------------------------------------------------------------------
+# Typed field readers: each takes (path, value) and returns a clean Python value or raises
+# --------------------------------------------------------------------------------------------
+
+
+def _as_float(value: Any) -> Optional[float]:
+    """``value`` as a finite float, or None (bools, non-numbers, NaN, inf and huge ints)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        v = float(value)
+    except OverflowError:
+        return None
+    return v if math.isfinite(v) else None
+
+
+class _Reader:
+    """Validation state for one level: the file name, the world bounds, the ids seen."""
+
+    def __init__(self, file: str, base_dir: Optional[Path]):
+        self.file = file
+        self.base_dir = base_dir
+        self.world_size: Tuple[float, float] = (8192.0, 8192.0)
+        self.ids: Dict[str, str] = {}
+        self.fluid_names: Tuple[str, ...] = tuple(k.name for k in DEFAULT_FLUIDS)
+
+    def fail(self, path: str, value: Any, expected: str, hint: str = ""):
+        raise LevelError(self.file, path, value, expected, hint)
+
+    # -- structure ----------------------------------------------------------------------------
+    def obj(self, path: str, value: Any, required: Sequence[str], optional: Sequence[str],
+            what: str) -> Dict[str, Any]:
+        if not isinstance(value, dict):
+            self.fail(path, value, f"an object ({what})")
+        allowed = list(required) + list(optional)
+        for key in value:
+            if not isinstance(key, str):
+                self.fail(path, key, "string keys")
+            if key not in allowed:
+                close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+                hint = f"did you mean {close[0]!r}?" if close else f"valid keys: {', '.join(allowed)}"
+                self.fail(_key_path(path, key), key, f"a key of {what}", hint)
+        for key in required:
+            if key not in value:
+                self.fail(_key_path(path, key), _MISSING, f"the required key {key!r} of {what}")
+        return value
+
+    def list(self, path: str, value: Any, what: str, lo: int = 0, hi: int = 64) -> list:
+        if not isinstance(value, list):
+            self.fail(path, value, f"a list of {what}")
+        if not lo <= len(value) <= hi:
+            self.fail(path, _Note(f"<list of {len(value)}>"), f"{lo} to {hi} {what}")
+        return value
+
+    # -- scalars ------------------------------------------------------------------------------
+    def number(self, path: str, value: Any, lo: float, hi: float, *, lo_open: bool = False,
+               what: str = "a number", hint: str = "") -> float:
+        v = _as_float(value)
+        if v is None or v > hi or v < lo or (lo_open and v == lo):
+            self.fail(path, value, f"{what} in {'(' if lo_open else '['}{lo:g}, {hi:g}]", hint)
+        return v
+
+    def integer(self, path: str, value: Any, lo: int, hi: int, hint: str = "") -> int:
+        if isinstance(value, float) and value.is_integer() and abs(value) < 2**53:
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            self.fail(path, value, f"an integer in [{lo}, {hi}]", hint)
+        return int(value)
+
+    def boolean(self, path: str, value: Any) -> bool:
+        if not isinstance(value, bool):
+            self.fail(path, value, "true or false")
+        return value
+
+    def string(self, path: str, value: Any, max_len: int = 80) -> str:
+        if not isinstance(value, str):
+            self.fail(path, value, f"a string of at most {max_len} characters")
+        if len(value) > max_len:
+            self.fail(path, value, f"a string of at most {max_len} characters")
+        return value
+
+    def choice(self, path: str, value: Any, options: Sequence[str], what: str) -> str:
+        if not isinstance(value, str) or value not in options:
+            close = difflib.get_close_matches(value, options, n=1) if isinstance(value, str) else []
+            hint = f"did you mean {close[0]!r}?" if close else ""
+            self.fail(path, value, f"{what}: one of {', '.join(options)}", hint)
+        return value
+
+    def new_id(self, path: str, value: Any, kind: str) -> str:
+        if not isinstance(value, str) or not _ID_RE.match(value):
+            self.fail(path, value, "an id: a letter or _, then letters, digits, _ or -, ≤ 40 chars")
+        if value in self.ids:
+            self.fail(path, value, "an id not used before",
+                      f"{value!r} is already the id of a {self.ids[value]}")
+        self.ids[value] = kind
+        return value
+
+    def ref(self, path: str, value: Any, kinds: Sequence[str], what: str) -> str:
+        if not isinstance(value, str):
+            self.fail(path, value, f"the id of a {what}")
+        if self.ids.get(value) not in kinds:
+            known = sorted(k for k, v in self.ids.items() if v in kinds)
+            close = difflib.get_close_matches(value, known, n=1)
+            if close:
+                hint = f"did you mean {close[0]!r}?"
+            else:
+                hint = f"known {what} ids: {', '.join(known[:8])}" if known else f"the level has no {what}"
+            self.fail(path, value, f"the id of a {what}", hint)
+        return value
+
+    def fluid(self, path: str, value: Any) -> str:
+        return self.choice(path, value, self.fluid_names, "a fluid")
+
+    def fluids(self, path: str, value: Any, lo: int = 1) -> Tuple[str, ...]:
+        items = self.list(path, value, "fluid names", lo, 16)
+        out = tuple(self.fluid(f"{path}[{i}]", v) for i, v in enumerate(items))
+        if len(set(out)) != len(out):
+            self.fail(path, value, "each fluid once")
+        return out
+
+    # -- geometry -----------------------------------------------------------------------------
+    def vec2(self, path: str, value: Any, lo: float = -1e5, hi: float = 1e5,
+             what: str = "2 numbers [x, y]") -> Tuple[float, float]:
+        if not isinstance(value, list) or len(value) != 2 or any(_as_float(v) is None for v in value):
+            self.fail(path, value, what)
+        x = self.number(f"{path}[0]", value[0], lo, hi)
+        y = self.number(f"{path}[1]", value[1], lo, hi)
+        return (x, y)
+
+    def point(self, path: str, value: Any) -> Tuple[float, float]:
+        """A point that must lie inside the world rectangle."""
+        x, y = self.vec2(path, value)
+        w, h = self.world_size
+        if not (0.0 <= x <= w and 0.0 <= y <= h):
+            self.fail(path, value, f"a point inside the world [0, {w:g}] × [0, {h:g}]")
+        return (x, y)
+
+    def box(self, path: str, value: Any) -> Tuple[float, float, float, float]:
+        """A region ``[x0, y0, x1, y1]`` inside the world with x0 < x1, y0 < y1."""
+        if (not isinstance(value, list) or len(value) != 4
+                or any(_as_float(v) is None for v in value)):
+            self.fail(path, value, "4 numbers [x0, y0, x1, y1]",
+                      "a region is its top-left and bottom-right corners in px")
+        x0, y0, x1, y1 = (float(v) for v in value)
+        if not (x0 < x1 and y0 < y1):
+            self.fail(path, value, "x0 < x1 and y0 < y1", "y grows downward: y0 is the top edge")
+        w, h = self.world_size
+        if x0 < 0 or y0 < 0 or x1 > w or y1 > h:
+            self.fail(path, value, f"a region inside the world [0, {w:g}] × [0, {h:g}]")
+        return (x0, y0, x1, y1)
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------------------------
+
+
+def _world(r: _Reader, path: str, value: Any) -> WorldDef:
+    d = r.obj(path, value, ["size"], ["gravity", "spacing", "seed", "time_limit", "par_time"], "world")
+    size = r.vec2(f"{path}.size", d["size"], 64, 8192, "2 numbers [width, height] in px")
+    default = WorldDef()
+    gravity = default.gravity
+    if "gravity" in d:
+        gravity = r.vec2(f"{path}.gravity", d["gravity"], -10000, 10000, "2 numbers [gx, gy] in px/s²")
+    spacing = default.spacing
+    if "spacing" in d:
+        spacing = r.number(f"{path}.spacing", d["spacing"], 3, 20, what="a spacing in px")
+    seed = r.integer(f"{path}.seed", d["seed"], 0, 2**63 - 1) if "seed" in d else default.seed
+    time_limit = None
+    if d.get("time_limit") is not None:
+        time_limit = r.number(f"{path}.time_limit", d["time_limit"], 0, 3600, lo_open=True,
+                              what="seconds (or null)")
+    par_time = default.par_time
+    if "par_time" in d:
+        par_time = r.number(f"{path}.par_time", d["par_time"], 0, 3600, lo_open=True, what="seconds")
+    r.world_size = size
+    return WorldDef(size, gravity, spacing, seed, time_limit, par_time)
+
+
+def _terrain(r: _Reader, path: str, value: Any, world: WorldDef) -> TerrainDef:
+    d = r.obj(path, value, ["cell_size", "rows"], ["legend"], "terrain")
+    cell = r.number(f"{path}.cell_size", d["cell_size"], 2, 100, what="a cell size in px")
+    legend = dict(DEFAULT_LEGEND)
+    if "legend" in d:
+        lp = f"{path}.legend"
+        entries = r.obj(lp, d["legend"], [], [], "legend") if not isinstance(d["legend"], dict) else d["legend"]
+        if len(entries) > 64:
+            r.fail(lp, _Note(f"<{len(entries)} entries>"), "at most 64 legend entries")
+        for char, material in entries.items():
+            if not isinstance(char, str):
+                r.fail(lp, char, "single-character string keys")
+            kp = _key_path(lp, char)
+            if len(char) != 1 or not char.isprintable() or char in ' "\\':
+                r.fail(kp, char, "a single printable character (not space, quote or backslash)")
+            legend[char] = r.choice(kp, material, MATERIALS, "a material")
+    # Cap before touching the rows: len() of a list is free, the rows may be huge.
+    rows_value = d["rows"]
+    rp = f"{path}.rows"
+    rows = r.list(rp, rows_value, "rows (strings)", 1, 4096)
+    w, h = world.size
+    n_cols_expected = w / cell
+    n_rows_expected = h / cell
+    if len(rows) != n_rows_expected:
+        r.fail(rp, _Note(f"<{len(rows)} rows>"), f"{n_rows_expected:g} rows (world height {h:g} / cell_size {cell:g})",
+               "rows × cell_size must equal the world size")
+    if not float(n_cols_expected).is_integer():
+        r.fail(f"{path}.cell_size", d["cell_size"], f"a cell size dividing the world width {w:g}")
+    n_cols = int(n_cols_expected)
+    if n_cols * len(rows) > MAX_GRID_CELLS:
+        r.fail(rp, _Note(f"<{n_cols} × {len(rows)} cells>"), f"at most {MAX_GRID_CELLS} grid cells",
+               "use a larger cell_size")
+    known = set(legend)
+    for i, row in enumerate(rows):
+        ip = f"{rp}[{i}]"
+        if not isinstance(row, str):
+            r.fail(ip, row, "a string of terrain characters")
+        if len(row) != n_cols:
+            r.fail(ip, row, f"{n_cols} characters (world width {w:g} / cell_size {cell:g})",
+                   f"row 0 sets the width; this row has {len(row)}")
+        unknown = set(row) - known
+        if unknown:
+            char = min(unknown)
+            r.fail(ip, row, f"characters from the legend ({''.join(sorted(known))})",
+                   f"{char!r} at column {row.index(char)} is not in the legend")
+    return TerrainDef(cell, tuple(rows), tuple(sorted(legend.items())))
+
+
+def _fluid_kinds(r: _Reader, path: str, value: Any) -> Tuple[FluidKindDef, ...]:
+    kinds = {k.name: k for k in DEFAULT_FLUIDS}
+    order = [k.name for k in DEFAULT_FLUIDS]
+    given = set()
+    for i, item in enumerate(r.list(path, value, "fluid kinds", 0, 16)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["name"], ["gravity_scale", "color"], "fluid kind")
+        name = d["name"]
+        if not isinstance(name, str) or not _ID_RE.match(name):
+            r.fail(f"{ip}.name", name, "a fluid name: a letter or _, then letters, digits, _ or -")
+        if name in MATERIALS:
+            r.fail(f"{ip}.name", name, "a name that is not a material", "reactions would be ambiguous")
+        if name in given:
+            r.fail(f"{ip}.name", name, "each fluid name once")
+        given.add(name)
+        base = kinds.get(name, FluidKindDef(name, 1.0, (128, 128, 128)))
+        scale = base.gravity_scale
+        if "gravity_scale" in d:
+            scale = r.number(f"{ip}.gravity_scale", d["gravity_scale"], -2, 2, what="a gravity scale")
+        color = base.color
+        if "color" in d:
+            cp = f"{ip}.color"
+            if not isinstance(d["color"], list) or len(d["color"]) != 3:
+                r.fail(cp, d["color"], "3 integers [r, g, b] in [0, 255]")
+            color = tuple(r.integer(f"{cp}[{j}]", c, 0, 255) for j, c in enumerate(d["color"]))
+        kinds[name] = FluidKindDef(name, scale, color)
+        if name not in order:
+            order.append(name)
+    return tuple(kinds[n] for n in order)
+
+
+_FLUID_OUTCOMES = ("keep", "destroy")
+_MATERIAL_OUTCOMES = ("keep", "destroy", "grow")
+
+
+def _reactions(r: _Reader, path: str, value: Any, use_defaults: bool) -> Tuple[ReactionDef, ...]:
+    rules: Dict[Tuple[str, str], ReactionDef] = {}
+    order: List[Tuple[str, str]] = []
+    if use_defaults:
+        for rule in DEFAULT_REACTIONS:
+            rules[(rule.a, rule.b)] = rule
+            order.append((rule.a, rule.b))
+    seen = set()
+    fluids = r.fluid_names
+    for i, item in enumerate(r.list(path, value, "reaction rules", 0, 64)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["when", "result"], ["chance"], "reaction rule")
+        wp = f"{ip}.when"
+        when = d["when"]
+        if not isinstance(when, list) or len(when) != 2:
+            r.fail(wp, when, "2 names [fluid, fluid or material]")
+        a = r.fluid(f"{wp}[0]", when[0])
+        b = r.choice(f"{wp}[1]", when[1], fluids + MATERIALS, "a fluid or material")
+        if (a, b) in seen:
+            r.fail(wp, when, "each [a, b] pair once")
+        seen.add((a, b))
+        b_is_fluid = b in fluids
+        b_options = (_FLUID_OUTCOMES + fluids) if b_is_fluid else (_MATERIAL_OUTCOMES + MATERIALS)
+        a_options = _FLUID_OUTCOMES + fluids
+        rp = f"{ip}.result"
+        result = d["result"]
+        if isinstance(result, str):
+            # Shorthands: "destroy_both" / "destroy_first" / "destroy_second", or a fluid name X:
+            # touching turns the touched particle into X (poison + water -> poison).
+            shorthands = {"destroy_both": ("destroy", "destroy"),
+                          "destroy_first": ("destroy", "keep"),
+                          "destroy_second": ("keep", "destroy")}
+            if result in shorthands:
+                a_out, b_out = shorthands[result]
+            elif b_is_fluid and result in fluids:
+                a_out, b_out = "keep", result
+            elif not b_is_fluid and result in fluids:
+                a_out, b_out = result, "keep"
+            else:
+                opts = list(shorthands) + list(fluids)
+                r.choice(rp, result, opts, "a reaction result")
+        else:
+            rd = r.obj(rp, result, [], ["first", "second"], "reaction result")
+            if not rd:
+                r.fail(rp, result, "a result with 'first' and/or 'second'")
+            a_out = r.choice(f"{rp}.first", rd["first"], a_options, "an outcome for the fluid") \
+                if "first" in rd else "keep"
+            b_out = r.choice(f"{rp}.second", rd["second"], b_options, "an outcome for the second") \
+                if "second" in rd else "keep"
+        chance = r.number(f"{ip}.chance", d["chance"], 0, 1, lo_open=True, what="a probability") \
+            if "chance" in d else 1.0
+        if (a, b) not in rules:
+            order.append((a, b))
+        rules[(a, b)] = ReactionDef(a, b, a_out, b_out, chance)
+    # Default rules may name fluids the level redefined, but every default fluid always exists.
+    return tuple(rules[k] for k in order)
+
+
+def _pools(r: _Reader, path: str, value: Any, spacing: float) -> Tuple[PoolDef, ...]:
+    out = []
+    total = 0.0
+    for i, item in enumerate(r.list(path, value, "pools", 0, 64)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["fluid"], ["box", "circle"], "pool")
+        fluid = r.fluid(f"{ip}.fluid", d["fluid"])
+        if ("box" in d) == ("circle" in d):
+            r.fail(ip, item, "exactly one of 'box' and 'circle'")
+        if "box" in d:
+            pool = PoolDef(fluid, box=r.box(f"{ip}.box", d["box"]))
+        else:
+            cp = f"{ip}.circle"
+            c = d["circle"]
+            if not isinstance(c, list) or len(c) != 3:
+                r.fail(cp, c, "3 numbers [cx, cy, r]")
+            cx, cy = r.point(cp, c[:2])
+            rad = r.number(f"{cp}[2]", c[2], 0, 4096, lo_open=True, what="a radius in px")
+            w, h = r.world_size
+            if cx - rad < 0 or cy - rad < 0 or cx + rad > w or cy + rad > h:
+                r.fail(cp, c, "a disc inside the world")
+            pool = PoolDef(fluid, circle=(cx, cy, rad))
+        total += pool.area / spacing**2
+        if total > MAX_POOL_PARTICLES:
+            r.fail(ip, item, f"pools of at most {MAX_POOL_PARTICLES} particles in total",
+                   f"at spacing {spacing:g} px that is {MAX_POOL_PARTICLES * spacing**2:g} px² of fluid")
+        out.append(pool)
+    return tuple(out)
+
+
+def _spouts(r: _Reader, path: str, value: Any) -> Tuple[SpoutDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "spouts", 0, 32)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "position", "fluid"],
+                  ["rate", "speed", "angle", "spread", "count", "enabled", "tap_to_release"], "spout")
+        sid = r.new_id(f"{ip}.id", d["id"], "spout")
+        pos = r.point(f"{ip}.position", d["position"])
+        fluid = r.fluid(f"{ip}.fluid", d["fluid"])
+        s = SpoutDef()
+        rate = r.number(f"{ip}.rate", d["rate"], 0, 200, lo_open=True, what="particles/s") if "rate" in d else s.rate
+        speed = r.number(f"{ip}.speed", d["speed"], 0, 5000, what="px/s") if "speed" in d else s.speed
+        angle = r.number(f"{ip}.angle", d["angle"], -360, 360, what="degrees") if "angle" in d else s.angle
+        spread = r.number(f"{ip}.spread", d["spread"], 0, 180, what="degrees") if "spread" in d else s.spread
+        count = None
+        if d.get("count") is not None:
+            count = r.integer(f"{ip}.count", d["count"], 1, MAX_SPOUT_COUNT, "null means endless")
+        enabled = r.boolean(f"{ip}.enabled", d["enabled"]) if "enabled" in d else s.enabled
+        tap = r.boolean(f"{ip}.tap_to_release", d["tap_to_release"]) if "tap_to_release" in d else False
+        out.append(SpoutDef(sid, pos, fluid, rate, speed, angle, spread, count, enabled, tap))
+    return tuple(out)
+
+
+def _drains(r: _Reader, path: str, value: Any) -> Tuple[DrainDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "drains", 0, 16)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "box"], ["accepts", "amount", "forbidden"], "drain")
+        did = r.new_id(f"{ip}.id", d["id"], "drain")
+        box = r.box(f"{ip}.box", d["box"])
+        dd = DrainDef()
+        accepts = r.fluids(f"{ip}.accepts", d["accepts"]) if "accepts" in d else dd.accepts
+        amount = r.integer(f"{ip}.amount", d["amount"], 1, 20000) if "amount" in d else dd.amount
+        if "forbidden" in d:
+            forbidden = r.fluids(f"{ip}.forbidden", d["forbidden"], 0)
+        else:
+            forbidden = tuple(f for f in dd.forbidden if f not in accepts)
+        both = set(accepts) & set(forbidden)
+        if both:
+            r.fail(f"{ip}.forbidden", d.get("forbidden"), "fluids not also in 'accepts'",
+                   f"{sorted(both)[0]!r} is both accepted and forbidden")
+        out.append(DrainDef(did, box, accepts, amount, forbidden))
+    return tuple(out)
+
+
+def _ducks(r: _Reader, path: str, value: Any) -> Tuple[DuckDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "ducks (stars are 0–3)", 0, 3)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "position"], ["radius", "accepts", "amount", "ruined_by"], "duck")
+        did = r.new_id(f"{ip}.id", d["id"], "duck")
+        pos = r.point(f"{ip}.position", d["position"])
+        dd = DuckDef()
+        radius = r.number(f"{ip}.radius", d["radius"], 2, 200, what="px") if "radius" in d else dd.radius
+        accepts = r.fluids(f"{ip}.accepts", d["accepts"]) if "accepts" in d else dd.accepts
+        amount = r.integer(f"{ip}.amount", d["amount"], 1, 1000) if "amount" in d else dd.amount
+        if "ruined_by" in d:
+            ruined = r.fluids(f"{ip}.ruined_by", d["ruined_by"], 0)
+        else:
+            ruined = tuple(f for f in dd.ruined_by if f not in accepts)
+        both = set(accepts) & set(ruined)
+        if both:
+            r.fail(f"{ip}.ruined_by", d.get("ruined_by"), "fluids not also in 'accepts'",
+                   f"{sorted(both)[0]!r} both fills and ruins the duck")
+        out.append(DuckDef(did, pos, radius, accepts, amount, ruined))
+    return tuple(out)
+
+
+_SHAPE_KEYS = ("box", "circle", "poly", "segment")
+
+
+def _convex(vertices: Sequence[Tuple[float, float]]) -> bool:
+    """True when the polygon turns one way only and has non-zero area (either winding)."""
+    pts = np.asarray(vertices, dtype=float)
+    edges = np.roll(pts, -1, axis=0) - pts
+    cross = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    area2 = float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]))
+    if abs(area2) < 1e-9:
+        return False
+    tol = 1e-9 * float(np.max(np.abs(cross))) if cross.size else 0.0
+    return bool(np.all(cross >= -tol) or np.all(cross <= tol))
+
+
+def _shape(r: _Reader, path: str, value: Any) -> ShapeDef:
+    if not isinstance(value, dict):
+        r.fail(path, value, "a shape: {\"box\": [w, h]}, {\"circle\": r}, {\"poly\": [[x, y], ...]} "
+                            "or {\"segment\": [[x, y], [x, y]], \"radius\": r}")
+    kinds = [k for k in _SHAPE_KEYS if k in value]
+    if len(kinds) != 1:
+        r.fail(path, value, "exactly one of 'box', 'circle', 'poly', 'segment'")
+    kind = kinds[0]
+    d = r.obj(path, value, [kind], ["radius"] if kind == "segment" else [], f"{kind} shape")
+    kp = f"{path}.{kind}"
+    if kind == "box":
+        size = r.vec2(kp, d["box"], 0, 8192, "2 numbers [width, height] in px")
+        if min(size) <= 0:
+            r.fail(kp, d["box"], "a positive width and height")
+        return ShapeDef("box", size=size)
+    if kind == "circle":
+        return ShapeDef("circle", radius=r.number(kp, d["circle"], 0, 4096, lo_open=True, what="a radius in px"))
+    if kind == "poly":
+        items = r.list(kp, d["poly"], "vertices [x, y]", 3, 32)
+        verts = tuple(r.vec2(f"{kp}[{i}]", v, -8192, 8192) for i, v in enumerate(items))
+        if not _convex(verts):
+            r.fail(kp, d["poly"], "a convex polygon with non-zero area", "split a concave shape into bodies")
+        return ShapeDef("poly", vertices=verts)
+    items = r.list(kp, d["segment"], "end points [x, y]", 2, 2)
+    verts = tuple(r.vec2(f"{kp}[{i}]", v, -8192, 8192) for i, v in enumerate(items))
+    if verts[0] == verts[1]:
+        r.fail(kp, d["segment"], "two distinct end points")
+    radius = r.number(f"{path}.radius", d["radius"], 0, 100, what="a radius in px") if "radius" in d else 0.0
+    return ShapeDef("segment", radius=radius, vertices=verts)
+
+
+def _body(r: _Reader, path: str, value: Any) -> BodyDef:
+    d = r.obj(path, value, ["id", "shape", "position"],
+              ["type", "angle", "density", "friction", "elasticity", "pinned", "motor_rate"], "body")
+    bid = r.new_id(f"{path}.id", d["id"], "body")
+    b = BodyDef()
+    btype = r.choice(f"{path}.type", d["type"], ("static", "dynamic", "kinematic"), "a body type") \
+        if "type" in d else b.type
+    shape = _shape(r, f"{path}.shape", d["shape"])
+    pos = r.point(f"{path}.position", d["position"])
+    angle = r.number(f"{path}.angle", d["angle"], -360, 360, what="degrees") if "angle" in d else 0.0
+    density = r.number(f"{path}.density", d["density"], 0, 100, lo_open=True, what="mass per px²") \
+        if "density" in d else b.density
+    friction = r.number(f"{path}.friction", d["friction"], 0, 10, what="a friction coefficient") \
+        if "friction" in d else b.friction
+    elasticity = r.number(f"{path}.elasticity", d["elasticity"], 0, 1, what="an elasticity") \
+        if "elasticity" in d else b.elasticity
+    pinned = r.boolean(f"{path}.pinned", d["pinned"]) if "pinned" in d else False
+    if pinned and btype != "dynamic":
+        r.fail(f"{path}.pinned", True, "pinned only for dynamic bodies", "set \"type\": \"dynamic\"")
+    motor = None
+    if d.get("motor_rate") is not None:
+        motor = r.number(f"{path}.motor_rate", d["motor_rate"], -100, 100, what="rad/s")
+        if not pinned:
+            r.fail(f"{path}.motor_rate", d["motor_rate"], "a motor only on a pinned body",
+                   "add \"pinned\": true")
+    return BodyDef(bid, btype, shape, pos, angle, density, friction, elasticity, pinned, motor)
+
+
+def _gates(r: _Reader, path: str, value: Any) -> Tuple[GateDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "gates", 0, 32)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "body", "path"], ["speed", "open"], "gate")
+        gid = r.new_id(f"{ip}.id", d["id"], "gate")
+        bp = f"{ip}.body"
+        bd = r.obj(bp, d["body"], ["shape"], ["angle", "friction", "elasticity"], "gate body")
+        pts = r.list(f"{ip}.path", d["path"], "points [x, y]", 2, 64)
+        path_pts = tuple(r.point(f"{ip}.path[{j}]", p) for j, p in enumerate(pts))
+        shape = _shape(r, f"{bp}.shape", bd["shape"])
+        b = BodyDef()
+        angle = r.number(f"{bp}.angle", bd["angle"], -360, 360, what="degrees") if "angle" in bd else 0.0
+        friction = r.number(f"{bp}.friction", bd["friction"], 0, 10, what="a friction coefficient") \
+            if "friction" in bd else b.friction
+        elasticity = r.number(f"{bp}.elasticity", bd["elasticity"], 0, 1, what="an elasticity") \
+            if "elasticity" in bd else b.elasticity
+        body = BodyDef(gid, "kinematic", shape, path_pts[0], angle, b.density, friction, elasticity)
+        speed = r.number(f"{ip}.speed", d["speed"], 0, 5000, lo_open=True, what="px/s") \
+            if "speed" in d else GateDef().speed
+        is_open = r.boolean(f"{ip}.open", d["open"]) if "open" in d else False
+        out.append(GateDef(gid, body, path_pts, speed, is_open))
+    return tuple(out)
+
+
+def _flocks(r: _Reader, path: str, value: Any) -> Tuple[FlockDef, ...]:
+    out = []
+    total = 0
+    for i, item in enumerate(r.list(path, value, "flocks", 0, 16)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "kind", "count", "region"], ["goal", "must_survive"], "flock")
+        fid = r.new_id(f"{ip}.id", d["id"], "flock")
+        kind = r.choice(f"{ip}.kind", d["kind"], ("fish", "bird"), "a flock kind")
+        count = r.integer(f"{ip}.count", d["count"], 1, MAX_AGENTS)
+        total += count
+        if total > MAX_AGENTS:
+            r.fail(f"{ip}.count", count, f"at most {MAX_AGENTS} agents in all flocks together")
+        region = r.box(f"{ip}.region", d["region"])
+        goal = r.box(f"{ip}.goal", d["goal"]) if d.get("goal") is not None else None
+        survive = r.boolean(f"{ip}.must_survive", d["must_survive"]) if "must_survive" in d else False
+        out.append(FlockDef(fid, kind, count, region, goal, survive))
+    return tuple(out)
+
+
+_FIELD_KEYS = {
+    "uniform": (["strength", "direction", "region", "enabled"], False),
+    "source": (["strength", "position", "core_radius", "region", "enabled"], True),
+    "sink": (["strength", "position", "core_radius", "region", "enabled"], True),
+    "vortex": (["strength", "position", "core_radius", "region", "enabled"], True),
+    "fan": (["strength", "position", "direction", "spread", "range", "enabled"], True),
+}
+
+
+def _fields(r: _Reader, path: str, value: Any) -> Tuple[FieldDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "fields", 0, 32)):
+        ip = f"{path}[{i}]"
+        if not isinstance(item, dict):
+            r.fail(ip, item, "an object (field)")
+        ftype = r.choice(f"{ip}.type", item.get("type", _MISSING), tuple(_FIELD_KEYS), "a field type")
+        keys, needs_position = _FIELD_KEYS[ftype]
+        required = ["id", "type"] + (["position"] if needs_position else [])
+        d = r.obj(ip, item, required, [k for k in keys if k != "position" or not needs_position],
+                  f"{ftype} field")
+        fid = r.new_id(f"{ip}.id", d["id"], "field")
+        f = FieldDef()
+        strength = r.number(f"{ip}.strength", d["strength"], 0, 100000, what="px/s²") \
+            if "strength" in d else f.strength
+        position = r.point(f"{ip}.position", d["position"]) if "position" in d else None
+        direction = r.number(f"{ip}.direction", d["direction"], -360, 360, what="degrees") \
+            if "direction" in d else f.direction
+        core = r.number(f"{ip}.core_radius", d["core_radius"], 1, 4096, what="px") \
+            if "core_radius" in d else f.core_radius
+        spread = r.number(f"{ip}.spread", d["spread"], 0, 180, lo_open=True, what="degrees") \
+            if "spread" in d else f.spread
+        reach = r.number(f"{ip}.range", d["range"], 0, 8192, lo_open=True, what="px") \
+            if "range" in d else f.range
+        region = r.box(f"{ip}.region", d["region"]) if d.get("region") is not None else None
+        enabled = r.boolean(f"{ip}.enabled", d["enabled"]) if "enabled" in d else True
+        out.append(FieldDef(fid, ftype, strength, position, direction, core, spread, reach, region, enabled))
+    return tuple(out)
+
+
+_ACTION_TARGETS = {
+    "open_gate": ("gate",),
+    "close_gate": ("gate",),
+    "toggle_gate": ("gate",),
+    "toggle_spout": ("spout",),
+    "toggle_field": ("field",),
+}
+
+
+def _switches(r: _Reader, path: str, value: Any) -> Tuple[SwitchDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "switches", 0, 32)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "trigger", "actions"], ["mode"], "switch")
+        sid = r.new_id(f"{ip}.id", d["id"], "switch")
+        tp = f"{ip}.trigger"
+        t = d["trigger"]
+        r.obj(tp, t, [], ["fluid", "body"], "trigger")
+        if len(t) != 1:
+            r.fail(tp, t, "an object with one key: 'fluid' or 'body'")
+        if "fluid" in t:
+            fp = f"{tp}.fluid"
+            fd = r.obj(fp, t["fluid"], [], ["region", "shape", "fluids", "amount"], "fluid trigger")
+            if ("region" in fd) == ("shape" in fd):
+                r.fail(fp, t["fluid"], "exactly one of 'region' and 'shape'")
+            region = r.box(f"{fp}.region", fd["region"]) if "region" in fd else None
+            shape = r.ref(f"{fp}.shape", fd["shape"], ("body", "gate"), "body or gate") \
+                if "shape" in fd else None
+            fluids = r.fluids(f"{fp}.fluids", fd["fluids"]) if "fluids" in fd else ("water",)
+            amount = r.integer(f"{fp}.amount", fd["amount"], 1, 20000) if "amount" in fd else 1
+            trigger: Union[FluidTrigger, BodyTrigger] = FluidTrigger(region, shape, fluids, amount)
+        else:
+            bp = f"{tp}.body"
+            bd = r.obj(bp, t["body"], ["region", "body"], [], "body trigger")
+            trigger = BodyTrigger(r.box(f"{bp}.region", bd["region"]),
+                                  r.ref(f"{bp}.body", bd["body"], ("body",), "body"))
+        mode = r.choice(f"{ip}.mode", d["mode"], ("latching", "momentary"), "a switch mode") \
+            if "mode" in d else "latching"
+        actions = []
+        ap = f"{ip}.actions"
+        for j, a in enumerate(r.list(ap, d["actions"], "actions", 1, 16)):
+            jp = f"{ap}[{j}]"
+            r.obj(jp, a, [], list(_ACTION_TARGETS), "action")
+            if len(a) != 1:
+                r.fail(jp, a, "an object with one key: " + ", ".join(_ACTION_TARGETS))
+            kind = next(iter(a))
+            kinds = _ACTION_TARGETS[kind]
+            actions.append(SwitchAction(kind, r.ref(_key_path(jp, kind), a[kind], kinds, kinds[0])))
+        out.append(SwitchDef(sid, trigger, mode, tuple(actions)))
+    return tuple(out)
+
+
+def _rules(r: _Reader, path: str, value: Any, n_ducks: int) -> RulesDef:
+    d = r.obj(path, value, [], ["win_requires", "min_ducks", "wins_without_input", "allow_digging"], "rules")
+    win = r.choice(f"{path}.win_requires", d["win_requires"], ("all_goals", "any_drain"), "a win rule") \
+        if "win_requires" in d else "all_goals"
+    min_ducks = r.integer(f"{path}.min_ducks", d["min_ducks"], 0, n_ducks,
+                          f"the level has {n_ducks} ducks") if "min_ducks" in d else 0
+    wins = r.boolean(f"{path}.wins_without_input", d["wins_without_input"]) \
+        if "wins_without_input" in d else False
+    dig = r.boolean(f"{path}.allow_digging", d["allow_digging"]) if "allow_digging" in d else True
+    return RulesDef(win, min_ducks, wins, dig)
+
+
+def _solution(r: _Reader, path: str, value: Any) -> Tuple[Union[DigAction, TapAction], ...]:
+    out: List[Union[DigAction, TapAction]] = []
+    last = 0
+    for i, item in enumerate(r.list(path, value, "solution actions", 0, 10000)):
+        ip = f"{path}[{i}]"
+        if not isinstance(item, dict):
+            r.fail(ip, item, "an action {\"frame\": n, \"dig\": {...}} or {\"frame\": n, \"tap\": [x, y]}")
+        kind = "tap" if "tap" in item and "dig" not in item else "dig"
+        d = r.obj(ip, item, ["frame", kind], [], f"{kind} action")
+        frame = r.integer(f"{ip}.frame", d["frame"], 0, 1_000_000)
+        if frame < last:
+            r.fail(f"{ip}.frame", frame, f"a frame ≥ {last}", "actions are listed in frame order")
+        last = frame
+        if kind == "tap":
+            out.append(TapAction(frame, r.point(f"{ip}.tap", d["tap"])))
+        else:
+            dp = f"{ip}.dig"
+            dd = r.obj(dp, d["dig"], ["points"], ["radius"], "dig stroke")
+            pts = r.list(f"{dp}.points", dd["points"], "points [x, y]", 1, 256)
+            points = tuple(r.point(f"{dp}.points[{j}]", p) for j, p in enumerate(pts))
+            radius = r.number(f"{dp}.radius", dd["radius"], 1, 100, what="a brush radius in px") \
+                if "radius" in dd else DigAction().radius
+            out.append(DigAction(frame, points, radius))
+    return tuple(out)
+
+
+def _solution_from_file(r: _Reader, path: str, name: Any) -> Tuple[Union[DigAction, TapAction], ...]:
+    if not isinstance(name, str) or not name or len(name) > 255 or "\x00" in name:
+        r.fail(path, name, "a file name beside the level, e.g. \"01_first_dig.solution.json\"")
+    if r.base_dir is None:
+        r.fail(path, name, "an inline \"solution\"", "solution_file works only with load_level(path)")
+    base = r.base_dir.resolve()
+    target = (base / name).resolve()
+    if os.path.isabs(name) or (target != base and base not in target.parents):
+        r.fail(path, name, "a path inside the level's folder", "no absolute paths and no '..'")
+    if not target.is_file():
+        r.fail(path, name, "an existing file beside the level")
+    file = str(Path(r.file).parent / name) if r.file != "<string>" else str(target)
+    data = _decode(_read_capped(target, file), file)
+    if _max_depth_of_value(data, MAX_DEPTH) > MAX_DEPTH:
+        raise LevelError(file, "$", _Note("<deep>"), f"nesting depth at most {MAX_DEPTH}")
+    sub = _Reader(file, None)
+    sub.world_size = r.world_size
+    if isinstance(data, dict):
+        d = sub.obj("$", data, ["solution"], ["format", "level"], "solution file")
+        if "format" in d and d["format"] != FORMAT_VERSION:
+            sub.fail("$.format", d["format"], f"format {FORMAT_VERSION}")
+        if "level" in d:
+            sub.string("$.level", d["level"], 255)
+        return _solution(sub, "$.solution", d["solution"])
+    return _solution(sub, "$", data)
+
+
+_TOP_REQUIRED = ["format", "world", "terrain"]
+_TOP_OPTIONAL = ["name", "description", "fluids", "reactions", "default_reactions", "pools", "spouts",
+                 "drains", "ducks", "switches", "gates", "bodies", "flocks", "fields", "rules",
+                 "solution", "solution_file"]
+
+
+def _level(r: _Reader, value: Any) -> Level:
+    d = r.obj("$", value, _TOP_REQUIRED, _TOP_OPTIONAL, "level")
+    fmt = d["format"]
+    if isinstance(fmt, bool) or fmt != FORMAT_VERSION:
+        r.fail("$.format", fmt, f"the format version {FORMAT_VERSION}",
+               "this liquidplay reads format 1 only")
+    name = r.string("$.name", d["name"], 80) if "name" in d else ""
+    description = r.string("$.description", d["description"], MAX_STRING) if "description" in d else ""
+    world = _world(r, "$.world", d["world"])
+    terrain = _terrain(r, "$.terrain", d["terrain"], world)
+    fluids = _fluid_kinds(r, "$.fluids", d["fluids"]) if "fluids" in d else tuple(DEFAULT_FLUIDS)
+    r.fluid_names = tuple(k.name for k in fluids)
+    use_defaults = r.boolean("$.default_reactions", d["default_reactions"]) if "default_reactions" in d else True
+    reactions = _reactions(r, "$.reactions", d.get("reactions", []), use_defaults)
+    pools = _pools(r, "$.pools", d.get("pools", []), world.spacing)
+    spouts = _spouts(r, "$.spouts", d.get("spouts", []))
+    drains = _drains(r, "$.drains", d.get("drains", []))
+    ducks = _ducks(r, "$.ducks", d.get("ducks", []))
+    # Bodies and gates before switches and fields before switches: switches refer to them.
+    bodies = tuple(_body(r, f"$.bodies[{i}]", b)
+                   for i, b in enumerate(r.list("$.bodies", d.get("bodies", []), "bodies", 0, 256)))
+    gates = _gates(r, "$.gates", d.get("gates", []))
+    flocks = _flocks(r, "$.flocks", d.get("flocks", []))
+    fields = _fields(r, "$.fields", d.get("fields", []))
+    switches = _switches(r, "$.switches", d.get("switches", []))
+    rules = _rules(r, "$.rules", d.get("rules", {}), len(ducks))
+    if not drains and not any(f.goal is not None for f in flocks):
+        r.fail("$.drains", d.get("drains", _MISSING), "at least one drain (or a flock with a goal)",
+               "a level needs a goal to win")
+    if not pools and not spouts and drains:
+        r.fail("$.pools", d.get("pools", _MISSING), "at least one pool or spout",
+               "the drains need fluid to fill them")
+    if "solution" in d and "solution_file" in d:
+        r.fail("$.solution_file", d["solution_file"], "either 'solution' or 'solution_file', not both")
+    if "solution_file" in d:
+        solution = _solution_from_file(r, "$.solution_file", d["solution_file"])
+    else:
+        solution = _solution(r, "$.solution", d.get("solution", []))
+    return Level(FORMAT_VERSION, name, description, world, terrain, fluids, reactions, pools, spouts,
+                 drains, ducks, switches, gates, bodies, flocks, fields, rules, solution, r.file)
+
+
+# --------------------------------------------------------------------------------------------
+# Public entry points
+# --------------------------------------------------------------------------------------------
+
+
+def parse_level(text_or_dict: Union[str, bytes, Dict[str, Any]], source: str = "<string>",
+                base_dir: Union[str, os.PathLike, None] = None) -> Level:
+    """Validate a level given as JSON text (str or bytes) or as an already-parsed dict.
+
+    ``source`` names the input in error messages; ``base_dir`` is the folder a
+    ``solution_file`` is looked up in (None: solution files are refused). Raises
+    :class:`LevelError` for every invalid input and never anything else.
+    """
+    base = Path(base_dir) if base_dir is not None else None
+    if isinstance(text_or_dict, (str, bytes)):
+        raw = text_or_dict.encode("utf-8", "surrogatepass") if isinstance(text_or_dict, str) else text_or_dict
+        if isinstance(text_or_dict, str) and len(text_or_dict) > MAX_FILE_BYTES:
+            raise LevelError(source, "$", _Note(f"<{len(text_or_dict)} characters>"),
+                             f"at most {MAX_FILE_BYTES} bytes")
+        data = _decode(raw, source)
+    else:
+        data = text_or_dict
+        if _max_depth_of_value(data, MAX_DEPTH) > MAX_DEPTH:
+            raise LevelError(source, "$", _Note("<deeply nested value>"), f"nesting depth at most {MAX_DEPTH}")
+    try:
+        return _level(_Reader(source, base), data)
+    except RecursionError:
+        raise LevelError(source, "$", _Note("<deeply nested value>"), f"nesting depth at most {MAX_DEPTH}") from None
+
+
+def load_level(path: Union[str, os.PathLike]) -> Level:
+    """Read, parse and validate the level file at ``path`` (size-capped before reading)."""
+    p = Path(path)
+    file = str(path)
+    raw = _read_capped(p, file)
+    return parse_level(raw, source=file, base_dir=p.parent)
