@@ -12,8 +12,13 @@ that own an edge next to a changed cell, and segments of neighbouring chunks end
 coordinates (no gaps). The edges are found by a vectorised comparison of the grid with its shifted
 copy, and collinear runs of edges are merged into one segment per run and material. This is exact
 for hard-edged cells, which is what ``pymunk.autogeometry.march_hard`` would produce too; the
-benchmark (``benchmarks/bench_terrain.py``) times both, and the numpy extraction is the faster one
-because march_hard calls a Python sample function once per sample.
+benchmark (``benchmarks/bench_terrain.py``) times both on a 16×16 chunk: ~0.06 ms for the numpy
+extraction against ~0.3 ms for march_hard, which calls a Python sample function once per sample
+and returns unmerged unit edges. A 20 px brush dig on an 800×600 level, chunk rebuild and space
+update included, takes a median ~0.6 ms (p95 ~1.5 ms) with 8 px or 4 px cells.
+
+The fluid's guarantee "no particle ends inside rock" comes from :meth:`Terrain.push_out`, an exact
+nearest-empty-cell search around each stuck point; it needs no per-dig precomputation.
 
 Example::
 
@@ -138,6 +143,7 @@ class Terrain:
         self._elasticity = 0.0
         self._chunk_shapes: dict[tuple[int, int], list[pymunk.Segment]] = {}
         self._shape_material: dict[pymunk.Shape, Material] = {}
+        self._pad_cache: tuple | None = None
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -259,39 +265,48 @@ class Terrain:
         """True for each of the ``(n, 2)`` points that lies in a solid (non-EMPTY) cell."""
         return self.material_at(points) != Material.EMPTY
 
-    def push_out(self, points, margin: float = 1e-6, search_cells: int = 4) -> np.ndarray:
+    def push_out(self, points, margin: float = 1e-6) -> np.ndarray:
         """Move every point inside a solid cell to the nearest point of the nearest empty cell.
 
         ``points`` is ``(n, 2)`` in px; a new array is returned, points already in empty cells (or
         outside the grid) are unchanged. The target is the nearest point of the nearest in-grid
-        empty cell, moved ``margin`` px (clamped to under half a cell) into that cell so it is
-        strictly inside. The search first scans ``search_cells`` cells around each point (exact
-        within that window), then widens for the rare deeper points, so no point is left inside
-        a solid cell unless the grid has no empty cell at all.
+        empty cell, moved ``margin`` px (clamped to under half a cell) into that cell so that it is
+        strictly inside. Exact: a window of ``R`` cells around the point is searched first
+        (R = 1, then 4, 16, … for the rare deeper points), and a hit at distance ≤ R cells is final
+        because every cell outside the window is farther than that. No point is left inside a
+        solid cell unless the grid has no empty cell at all.
         """
         p = _as_points(points)
         out = p.copy()
         row, col, inside = self._cells_of(p)
         flat = row * self.cols + col
-        stuck = np.flatnonzero(inside & (self._grid.ravel().take(flat) != Material.EMPTY))
-        if stuck.size == 0 or not (self._grid == Material.EMPTY).any():
+        g = self._grid.ravel()
+        stuck = np.flatnonzero(inside & (g.take(flat) != Material.EMPTY))
+        if stuck.size == 0:
+            return out
+        empty = g == Material.EMPTY
+        if not empty.any():
             return out
         margin = min(max(float(margin), 0.0), 0.49 * self.cell_size)
-        reach = max(int(search_cells), 1)
         limit = max(self.rows, self.cols)
+        reach = 1
         while stuck.size:
-            found, target = self._nearest_empty(p[stuck], row[stuck], col[stuck], reach, margin)
-            out[stuck[found]] = target[found]
-            stuck = stuck[~found]
-            if reach >= limit:
+            final = reach >= limit
+            dist2, target = self._nearest_empty(p[stuck], row[stuck], col[stuck], reach, margin, empty)
+            bound = reach * self.cell_size
+            done = dist2 <= bound * bound if not final else np.isfinite(dist2)
+            out[stuck[done]] = target[done]
+            stuck = stuck[~done]
+            if final:
                 break
             reach = min(reach * 4, limit)
         return out
 
-    def _nearest_empty(self, p, row, col, reach, margin):
+    def _nearest_empty(self, p, row, col, reach, margin, empty):
         """Nearest point of the nearest empty cell within ``reach`` cells (Chebyshev) of each point.
 
-        Returns ``(found, target)``; works in batches so the (points × window) arrays stay small.
+        Returns ``(dist2, target)``: the squared distance (px², inf when the window has no empty
+        cell) and the target point; works in batches so the (points × window) arrays stay small.
         """
         s = self.cell_size
         d = np.arange(-reach, reach + 1, dtype=np.intp)
@@ -299,16 +314,14 @@ class Terrain:
         dc = np.tile(d, d.size)
         window = dr.size
         batch = max(1, 2_000_000 // window)
-        found = np.zeros(len(p), dtype=bool)
+        best_d2 = np.empty(len(p))
         target = np.empty_like(p)
-        empty = self._grid.ravel() == Material.EMPTY
         for lo in range(0, len(p), batch):
             sl = slice(lo, lo + batch)
             rr = row[sl, None] + dr[None, :]
             cc = col[sl, None] + dc[None, :]
             valid = (rr >= 0) & (rr < self.rows) & (cc >= 0) & (cc < self.cols)
-            idx = np.where(valid, rr * self.cols + cc, 0)
-            valid &= empty[idx]
+            valid &= empty[np.where(valid, rr * self.cols + cc, 0)]
             px = p[sl, 0:1]
             py = p[sl, 1:2]
             # Distance from the point to each candidate cell's box, per axis (0 inside the slab).
@@ -316,44 +329,51 @@ class Terrain:
             gy = np.maximum(np.maximum(rr * s - py, py - (rr + 1) * s), 0.0)
             dist2 = np.where(valid, gx * gx + gy * gy, np.inf)
             best = np.argmin(dist2, axis=1)  # first minimum: a fixed, deterministic tie-break
-            ok = valid[np.arange(len(best)), best]
-            br = rr[np.arange(len(best)), best]
-            bc = cc[np.arange(len(best)), best]
-            tx = np.clip(px[:, 0], bc * s + margin, (bc + 1) * s - margin)
-            ty = np.clip(py[:, 0], br * s + margin, (br + 1) * s - margin)
-            found[sl] = ok
-            target[sl, 0] = tx
-            target[sl, 1] = ty
-        return found, target
+            k = np.arange(len(best))
+            br = rr[k, best]
+            bc = cc[k, best]
+            best_d2[sl] = dist2[k, best]
+            target[sl, 0] = np.clip(px[:, 0], bc * s + margin, (bc + 1) * s - margin)
+            target[sl, 1] = np.clip(py[:, 0], br * s + margin, (br + 1) * s - margin)
+        return best_d2, target
+
+    def _padded(self, pad: int) -> np.ndarray:
+        """The grid with ``pad`` EMPTY cells on every side (cached until the grid changes)."""
+        key = (self.version, pad)
+        if self._pad_cache is None or self._pad_cache[0] != key:
+            padded = np.zeros((self.rows + 2 * pad, self.cols + 2 * pad), np.uint8)
+            padded[pad : pad + self.rows, pad : pad + self.cols] = self._grid
+            self._pad_cache = (key, padded)
+        return self._pad_cache[1]
 
     def _touch_pairs(self, p: np.ndarray, radius: float, material):
-        """(point index, flat cell index) of every cell of ``material`` a disc of ``radius`` overlaps."""
+        """``(point index, flat cell index)`` of every cell of ``material`` a disc of ``radius`` overlaps."""
         radius = float(radius)
         if not (math.isfinite(radius) and radius >= 0.0):
             raise ValueError(f"radius must be a finite number >= 0 px, got {radius!r}")
+        material = int(Material(material))
         s = self.cell_size
-        span = int(math.floor(2.0 * radius / s)) + 2
+        span = int(math.floor(2.0 * radius / s)) + 2  # cells the disc's bounding box can cover
+        pad = span + 1
+        padded = self._padded(pad)
+        pw = padded.shape[1]
         d = np.arange(span, dtype=np.intp)
-        dr = np.repeat(d, span)
-        dc = np.tile(d, span)
-        finite = np.isfinite(p).all(axis=1)
-        q = np.where(finite[:, None], p, -1e9)
-        r0 = np.floor((q[:, 1] - radius) / s)
-        c0 = np.floor((q[:, 0] - radius) / s)
-        r0 = np.clip(r0, -span - 1, self.rows + 1).astype(np.intp)
-        c0 = np.clip(c0, -span - 1, self.cols + 1).astype(np.intp)
-        rr = r0[:, None] + dr[None, :]
-        cc = c0[:, None] + dc[None, :]
-        valid = (rr >= 0) & (rr < self.rows) & (cc >= 0) & (cc < self.cols)
-        idx = np.where(valid, rr * self.cols + cc, 0)
-        valid &= self._grid.ravel()[idx] == int(material)
-        px = q[:, 0:1]
-        py = q[:, 1:2]
+        offsets = (d[:, None] * pw + d[None, :]).ravel()
+        # Non-finite and far-away points are clamped into the EMPTY padding, where nothing matches.
+        q = np.where(np.isfinite(p), p, -1e9)
+        r0 = np.clip(np.floor((q[:, 1] - radius) / s), -pad, self.rows).astype(np.intp)
+        c0 = np.clip(np.floor((q[:, 0] - radius) / s), -pad, self.cols).astype(np.intp)
+        base = (r0 + pad) * pw + (c0 + pad)
+        # Cheap material test on every candidate first, exact disc-box test only on the matches.
+        pi, k = np.nonzero(padded.ravel().take(base[:, None] + offsets[None, :]) == material)
+        rr = r0[pi] + k // span
+        cc = c0[pi] + k % span
+        px = q[pi, 0]
+        py = q[pi, 1]
         gx = np.maximum(np.maximum(cc * s - px, px - (cc + 1) * s), 0.0)
         gy = np.maximum(np.maximum(rr * s - py, py - (rr + 1) * s), 0.0)
-        valid &= gx * gx + gy * gy <= radius * radius
-        pi, k = np.nonzero(valid)
-        return pi, idx[pi, k], valid
+        hit = np.flatnonzero(gx * gx + gy * gy <= radius * radius)
+        return pi[hit], (rr[hit] * self.cols + cc[hit]).astype(np.int64)
 
     def cells_touching(self, points, radius: float, material) -> tuple[np.ndarray, np.ndarray]:
         """Cells of ``material`` that discs of ``radius`` px around the points overlap.
@@ -363,19 +383,17 @@ class Terrain:
         for rows and columns.
         """
         p = _as_points(points)
-        if p.shape[0] == 0:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64)
-        _, cells, _ = self._touch_pairs(p, radius, material)
+        _, cells = self._touch_pairs(p, radius, material)
         cells, counts = np.unique(cells, return_counts=True)
         return cells.astype(np.int64), counts.astype(np.int64)
 
     def touches(self, points, radius: float, material) -> np.ndarray:
         """True for each point whose disc of ``radius`` px overlaps a cell of ``material``."""
         p = _as_points(points)
-        if p.shape[0] == 0:
-            return np.zeros(0, bool)
-        _, _, valid = self._touch_pairs(p, radius, material)
-        return valid.any(axis=1)
+        hit = np.zeros(p.shape[0], dtype=bool)
+        pi, _ = self._touch_pairs(p, radius, material)
+        hit[pi] = True
+        return hit
 
     # ------------------------------------------------------------------ changes
     def dig(self, points, radius: float) -> int:

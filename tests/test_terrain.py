@@ -319,9 +319,13 @@ def test_set_cells_accepts_masks_flat_indices_and_pairs_and_rebuilds():
     mask = t.grid == Material.ALGAE
     assert t.set_cells(mask, Material.ROCK) == 3
     assert {t.shape_material(s) for s in space.shapes} == {Material.ROCK}
+    assert t.touches([(4.5 * 8.0, 1.5 * 8.0)], 1.0, Material.ALGAE).tolist() == [False]
     assert t.set_cells(np.array([1 * 6 + 4]), Material.ALGAE) == 1  # algae grows to (1, 4)
     assert t.set_cells(np.array([[1, 4], [1, 1]]), Material.ALGAE) == 1  # (1, 4) already algae
     assert t.grid[1].tolist() == [0, 3, 2, 2, 3, 0]
+    # Queries see the change at once (no stale cached grid).
+    assert t.touches([(4.5 * 8.0, 1.5 * 8.0)], 1.0, Material.ALGAE).tolist() == [True]
+    assert t.touches([(2.5 * 8.0, 1.5 * 8.0)], 1.0, Material.ALGAE).tolist() == [False]
     assert shape_endpoints(t) == shape_endpoints(_attached_copy(t))
     with pytest.raises(ValueError):
         t.set_cells(np.array([[5, 0]]), Material.ROCK)
@@ -375,7 +379,11 @@ def test_push_out_leaves_no_point_inside_solid_and_picks_the_nearest_empty_point
     t = Terrain(grid, cell_size=CELL)
     pts = rng.uniform(0, t.width, size=(2000, 2))
     pts[0] = (15.5 * CELL, 15.2 * CELL)  # the block's centre: 10 cells from any empty cell
+    pts[1] = (float("nan"), 10.0)  # NaN and off-grid points are left alone
+    pts[2] = (-3.0, 10.0)
     out = t.push_out(pts, margin=0.01)
+    assert np.isnan(out[1, 0]) and out[1, 1] == 10.0 and tuple(out[2]) == (-3.0, 10.0)
+    pts, out = pts[[0] + list(range(3, len(pts)))], out[[0] + list(range(3, len(out)))]
     assert not t.solid_at(out).any()
     was_empty = ~t.solid_at(pts)
     assert np.array_equal(out[was_empty], pts[was_empty])
@@ -396,6 +404,8 @@ def test_cells_touching_matches_a_brute_force_disc_box_test():
     grid = random_grid(rng, 15, 18)
     t = Terrain(grid, cell_size=CELL)
     pts = rng.uniform(-5, [t.width + 5, t.height + 5], size=(400, 2))
+    pts[0] = (float("nan"), 3.0)  # a NaN point touches nothing
+    pts[1] = (1e12, -1e12)  # so does a point very far away
     radius = 5.0
     cells, counts = t.cells_touching(pts, radius, Material.ALGAE)
     want = {}

@@ -1,0 +1,148 @@
+"""Terrain benchmark: one 20 px brush dig (with chunk rebuild and space update) on an 800×600 level.
+
+Target (issue 5): ≤ 3 ms per dig segment. Also times the point queries the fluid calls each frame
+and compares the numpy boundary extraction with ``pymunk.autogeometry.march_hard`` on one chunk.
+Run as ``python benchmarks/bench_terrain.py``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pymunk
+import pymunk.autogeometry
+
+from liquidplay.terrain import Material, Terrain
+
+WORLD_W, WORLD_H = 800.0, 600.0  # px
+BRUSH_RADIUS = 10.0  # px: a 20 px wide brush
+STROKE_LENGTH = 20.0  # px: one mouse segment per frame
+N_DIGS = 200
+N_POINTS = 5000  # particles in the query timings
+SEED = 1
+
+
+def make_level(cell_size: float, seed: int = SEED) -> Terrain:
+    """An 800×600 level: open sky over dirt, with rock lumps and a rock border."""
+    rng = np.random.default_rng(seed)
+    rows, cols = int(WORLD_H / cell_size), int(WORLD_W / cell_size)
+    grid = np.full((rows, cols), Material.DIRT, np.uint8)
+    grid[: rows // 3] = Material.EMPTY
+    yy, xx = np.mgrid[0:rows, 0:cols] * cell_size
+    for cx, cy, r in zip(rng.uniform(0, WORLD_W, 12), rng.uniform(WORLD_H / 3, WORLD_H, 12), rng.uniform(20, 50, 12)):
+        grid[(xx - cx) ** 2 + (yy - cy) ** 2 < r * r] = Material.ROCK
+    grid[:, 0] = grid[:, -1] = grid[-1, :] = Material.ROCK
+    return Terrain(grid, cell_size=cell_size, chunk_cells=16)
+
+
+def _median_ms(samples) -> float:
+    return float(np.median(samples) * 1e3)
+
+
+def bench_dig(cell_size: float) -> dict:
+    terrain = make_level(cell_size)
+    space = pymunk.Space()
+    t0 = time.perf_counter()
+    terrain.attach(space, friction=0.7, radius=0.5)
+    attach_ms = (time.perf_counter() - t0) * 1e3
+    n_shapes = len(space.shapes)
+    rng = np.random.default_rng(SEED + 1)
+    times, cells, chunks = [], [], []
+    for _ in range(N_DIGS):
+        start = rng.uniform([40.0, WORLD_H / 3 + 20.0], [WORLD_W - 60.0, WORLD_H - 40.0])
+        angle = rng.uniform(0.0, 2.0 * np.pi)
+        stroke = np.array([start, start + STROKE_LENGTH * np.array([np.cos(angle), np.sin(angle)])])
+        t0 = time.perf_counter()
+        changed = terrain.dig(stroke, BRUSH_RADIUS)
+        dt = time.perf_counter() - t0
+        if changed:  # a stroke on already-dug ground does no work worth timing
+            times.append(dt)
+            cells.append(changed)
+            chunks.append(len(terrain.last_rebuilt_chunks))
+    space.step(1.0 / 60.0)  # the space accepts the rebuilt geometry
+    return {
+        "name": f"dig 20px brush segment, {terrain.cols}x{terrain.rows} cells of {cell_size:g} px",
+        "median_ms": _median_ms(times),
+        "p95_ms": float(np.percentile(times, 95) * 1e3),
+        "max_ms": float(np.max(times) * 1e3),
+        "digs": len(times),
+        "mean_cells_changed": float(np.mean(cells)),
+        "mean_chunks_rebuilt": float(np.mean(chunks)),
+        "attach_ms": attach_ms,
+        "shapes_at_start": n_shapes,
+        "target_ms": 3.0,
+    }
+
+
+def _march_hard_chunk(terrain: Terrain, chunk_row: int, chunk_col: int):
+    """The chunk's boundary via march_hard: samples at cell centres, one cell of overlap each side."""
+    k, s = terrain.chunk_cells, terrain.cell_size
+    r0, c0 = chunk_row * k - 1, chunk_col * k - 1
+    n = k + 2
+    grid = terrain.grid
+
+    def sample(p):
+        c, r = int(p[0] // s), int(p[1] // s)
+        inside = 0 <= r < terrain.rows and 0 <= c < terrain.cols
+        return 1.0 if inside and grid[r, c] != 0 else 0.0
+
+    bb = pymunk.BB((c0 + 0.5) * s, (r0 + 0.5) * s, (c0 + n - 0.5) * s, (r0 + n - 0.5) * s)
+    lines = pymunk.autogeometry.march_hard(bb, n, n, 0.5, sample)
+    return sum(len(line) - 1 for line in lines)
+
+
+def bench_extraction(cell_size: float, repeats: int = 50) -> dict:
+    terrain = make_level(cell_size)
+    key = (terrain.chunk_rows // 2, terrain.chunk_cols // 2)
+    terrain.dig([(400.0, 380.0), (440.0, 420.0)], 30.0)  # give the chunk some boundary
+    t_np, t_mh = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        a, _, _ = terrain.chunk_segments(*key)
+        t_np.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        n_mh = _march_hard_chunk(terrain, *key)
+        t_mh.append(time.perf_counter() - t0)
+    return {
+        "name": f"boundary of one 16x16 chunk, {cell_size:g} px cells",
+        "numpy_ms": _median_ms(t_np),
+        "numpy_segments": len(a),
+        "march_hard_ms": _median_ms(t_mh),
+        "march_hard_segments": n_mh,
+    }
+
+
+def bench_queries(cell_size: float, repeats: int = 30) -> dict:
+    terrain = make_level(cell_size)
+    rng = np.random.default_rng(SEED + 2)
+    pts = rng.uniform([0.0, 0.0], [WORLD_W, WORLD_H / 3 + 8.0], size=(N_POINTS, 2))
+    result = {"name": f"queries on {N_POINTS} points, {cell_size:g} px cells"}
+    for label, fn in (
+        ("material_at_ms", lambda: terrain.material_at(pts)),
+        ("push_out_ms", lambda: terrain.push_out(pts)),
+        ("cells_touching_ms", lambda: terrain.cells_touching(pts, 3.0, Material.DIRT)),
+    ):
+        samples = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            samples.append(time.perf_counter() - t0)
+        result[label] = _median_ms(samples)
+    result["points_inside_solid"] = int(terrain.solid_at(pts).sum())
+    return result
+
+
+def run() -> list[dict]:
+    """Run every terrain benchmark, print one line each and return the figures."""
+    results = []
+    for cell in (8.0, 4.0):
+        results += [bench_dig(cell), bench_extraction(cell), bench_queries(cell)]
+    for r in results:
+        print(r["name"] + ": " + ", ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}"
+                                           for k, v in r.items() if k != "name"))
+    return results
+
+
+if __name__ == "__main__":
+    run()
