@@ -402,7 +402,9 @@ class Terrain:
         ``points`` is a polyline ``(k, 2)`` in px (one point digs a disc); ``radius`` is the brush
         radius in px. A cell is carved when its centre lies within ``radius`` of the polyline and
         it holds DIRT; rock, algae, hot and cold are not diggable. The attached space's segments are
-        rebuilt for the touched chunks before this returns (see :attr:`last_rebuilt_chunks`).
+        rebuilt for the touched chunks before this returns (see :attr:`last_rebuilt_chunks`), so
+        call it between ``space.step`` calls, not from a collision callback (pymunk forbids
+        adding or removing shapes during a step).
         """
         p = _as_points(points)
         radius = float(radius)

@@ -422,3 +422,12 @@ def test_cells_touching_matches_a_brute_force_disc_box_test():
     assert cells.tolist() == sorted(want)
     assert counts.tolist() == [want[k] for k in sorted(want)]
     assert t.touches(pts, radius, Material.ALGAE).tolist() == touched
+
+
+def test_module_docstring_example_runs():
+    import doctest
+
+    import liquidplay.terrain
+
+    result = doctest.testmod(liquidplay.terrain)
+    assert result.attempted >= 3 and result.failed == 0
