@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["cell_order", "pairs_sorted", "find_pairs"]
+__all__ = ["cell_keys", "cell_order", "candidate_ranges", "ranges_from_keys", "pairs_sorted", "find_pairs"]
 
 
-def _cell_keys(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, int]:
+def cell_keys(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, int]:
+    """Row-major cell key of each point (cells radius/2 wide, radius tall) and the row width."""
     if radius <= 0 or not np.isfinite(radius):
         raise ValueError(f"neighbour radius must be a positive finite number, got {radius!r}")
     inv_w = 2.0 / radius
@@ -35,31 +36,43 @@ def cell_order(x: np.ndarray, y: np.ndarray, radius: float) -> np.ndarray:
     """Permutation that sorts points into row-major cell order for ``pairs_sorted``."""
     if len(x) == 0:
         return np.zeros(0, dtype=np.intp)
-    keys, _ = _cell_keys(x, y, radius)
+    keys, _ = cell_keys(x, y, radius)
     return np.argsort(keys, kind="stable")
+
+
+def candidate_ranges(x: np.ndarray, y: np.ndarray, radius: float):
+    """For points in cell order: the two candidate index ranges of each point.
+
+    Returns ``(own_end, lo, hi)``: point ``k`` may pair with ``k+1 … own_end[k]−1`` (its own row)
+    and ``lo[k] … hi[k]−1`` (the next row). Raises ValueError if the points are not sorted.
+    """
+    keys, ncols = cell_keys(x, y, radius)
+    if np.any(keys[1:] < keys[:-1]):
+        raise ValueError("pairs_sorted needs points in cell order (see cell_order)")
+    return ranges_from_keys(keys, ncols)
+
+
+def ranges_from_keys(keys: np.ndarray, ncols: int):
+    """``candidate_ranges`` from already sorted cell keys (saves recomputing them)."""
+    col = keys % ncols
+    own_end = np.searchsorted(keys, keys + 2, side="right")
+    next_row = keys - col + ncols
+    lo = np.searchsorted(keys, next_row + np.maximum(col - 2, 0), side="left")
+    hi = np.searchsorted(keys, next_row + col + 2, side="right")
+    return own_end, lo, hi
 
 
 def pairs_sorted(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """Unique pairs ``(i, j)``, ``i < j``, with distance < ``radius``, for points in cell order.
 
-    The points must already be sorted by ``cell_order`` (computed with the same radius or a
-    smaller one on the same positions); unsorted input gives missing pairs. Returns two intp
-    arrays of equal length.
+    The points must already be sorted by ``cell_order`` (computed with the same radius on the
+    same positions); unsorted input raises ValueError. Returns two intp arrays of equal length.
     """
     n = len(x)
     if n < 2:
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty
-    keys, ncols = _cell_keys(x, y, radius)
-    if np.any(keys[1:] < keys[:-1]):
-        raise ValueError("pairs_sorted needs points in cell order (see cell_order)")
-    col = keys % ncols
-    row_start = keys - col
-    own_end = np.searchsorted(keys, keys + 2, side="right")
-    next_row = row_start + ncols
-    lo = np.searchsorted(keys, next_row + np.maximum(col - 2, 0), side="left")
-    hi = np.searchsorted(keys, next_row + col + 2, side="right")
-
+    own_end, lo, hi = candidate_ranges(x, y, radius)
     idx = np.arange(n, dtype=np.intp)
     starts = np.concatenate((idx + 1, lo))
     counts = np.concatenate((own_end - idx - 1, hi - lo))

@@ -1,0 +1,224 @@
+"""Compiled pair loops for the fluid (numba), the same equations as ``pbf.py`` and ``sph.py``.
+
+Optional: installed with the ``fast`` extra. The numpy modules are the reference; these loops
+compute the same sums without the temporaries (one pass over the pairs instead of ~40 array
+operations), which is what makes 10,000 particles fit in a 60 fps frame. Tests check both
+backends agree. Compiled once and cached on disk (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+GOLDEN = 2.399963229728653
+
+
+@nb.njit(cache=True)
+def ranges_from_keys(keys, ncols):
+    """``neighbors.ranges_from_keys`` by a linear merge: the three range bounds only grow with k."""
+    n = keys.shape[0]
+    own_end = np.empty(n, dtype=np.intp)
+    lo = np.empty(n, dtype=np.intp)
+    hi = np.empty(n, dtype=np.intp)
+    a = 0
+    b = 0
+    c = 0
+    for k in range(n):
+        key = keys[k]
+        col = key % ncols
+        t_own = key + 2
+        t_lo = key - col + ncols + max(col - 2, 0)
+        t_hi = key - col + ncols + col + 2
+        if a < k + 1:
+            a = k + 1
+        while a < n and keys[a] <= t_own:
+            a += 1
+        while b < n and keys[b] < t_lo:
+            b += 1
+        if c < b:
+            c = b
+        while c < n and keys[c] <= t_hi:
+            c += 1
+        own_end[k] = a
+        lo[k] = b
+        hi[k] = c
+    return own_end, lo, hi
+
+
+@nb.njit(cache=True)
+def pairs_from_ranges(x, y, own_end, lo, hi, radius):
+    """Unique pairs closer than ``radius`` from the candidate ranges of ``candidate_ranges``."""
+    n = x.shape[0]
+    total = 0
+    for k in range(n):
+        total += own_end[k] - k - 1 + hi[k] - lo[k]
+    pi = np.empty(total, dtype=np.intp)
+    pj = np.empty(total, dtype=np.intp)
+    r2max = radius * radius
+    m = 0
+    for k in range(n):
+        xk = x[k]
+        yk = y[k]
+        for q in range(k + 1, own_end[k]):
+            dx = xk - x[q]
+            dy = yk - y[q]
+            if dx * dx + dy * dy < r2max:
+                pi[m] = k
+                pj[m] = q
+                m += 1
+        for q in range(lo[k], hi[k]):
+            dx = xk - x[q]
+            dy = yk - y[q]
+            if dx * dx + dy * dy < r2max:
+                pi[m] = k
+                pj[m] = q
+                m += 1
+    return pi[:m].copy(), pj[:m].copy()
+
+
+@nb.njit(cache=True)
+def density(z, pi, pj, h, mass):
+    """ρ_i = Σ m W_poly6, self term included."""
+    n = z.shape[0]
+    c6 = 4.0 / (math.pi * h**8)
+    h2 = h * h
+    rho = np.full(n, c6 * h2 * h2 * h2)
+    for m in range(pi.shape[0]):
+        a = pi[m]
+        b = pj[m]
+        d = z[a] - z[b]
+        q = h2 - (d.real * d.real + d.imag * d.imag)
+        if q > 0.0:
+            w = c6 * q * q * q
+            rho[a] += w
+            rho[b] += w
+    for k in range(n):
+        rho[k] *= mass
+    return rho
+
+
+@nb.njit(cache=True)
+def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref):
+    """One Jacobi PBF density iteration, in place on ``z``; returns the densities it saw."""
+    n = z.shape[0]
+    npairs = pi.shape[0]
+    c6 = 4.0 / (math.pi * h**8)
+    cs = -30.0 / (math.pi * h**5)
+    h2 = h * h
+    vol = mass / rho0
+    rho = np.full(n, c6 * h2 * h2 * h2)
+    gsum = np.zeros(n, dtype=np.complex128)
+    g2sum = np.zeros(n)
+    gvec = np.empty(npairs, dtype=np.complex128)
+    wpair = np.empty(npairs)
+    for m in range(npairs):
+        a = pi[m]
+        b = pj[m]
+        d = z[a] - z[b]
+        r2 = d.real * d.real + d.imag * d.imag
+        r = math.sqrt(r2)
+        q = h2 - r2
+        if q <= 0.0:
+            gvec[m] = 0.0
+            wpair[m] = 0.0
+            continue
+        w = c6 * q * q * q
+        wpair[m] = w
+        rho[a] += w
+        rho[b] += w
+        if r < 1e-9:
+            u = complex(math.cos(GOLDEN * a), math.sin(GOLDEN * a))
+        else:
+            u = d / r
+        s = h - r
+        g = vol * cs * s * s
+        gv = g * u
+        gvec[m] = gv
+        gsum[a] += gv
+        gsum[b] -= gv
+        g2sum[a] += g * g
+        g2sum[b] += g * g
+    ref = grad_ref * vol * vol
+    lam = np.empty(n)
+    for k in range(n):
+        rho[k] *= mass
+        c = rho[k] / rho0 - 1.0
+        if c < 0.0:
+            c = 0.0
+        gs = gsum[k]
+        denom = gs.real * gs.real + gs.imag * gs.imag + g2sum[k]
+        lam[k] = -c / (denom + relaxation * ref)
+    w_dq = 0.0
+    if scorr_k > 0.0:
+        qd = h2 - scorr_dq * scorr_dq
+        w_dq = c6 * qd * qd * qd
+    dz = np.zeros(n, dtype=np.complex128)
+    for m in range(npairs):
+        a = pi[m]
+        b = pj[m]
+        coef = lam[a] + lam[b]
+        if scorr_k > 0.0:
+            coef -= scorr_k * (wpair[m] / w_dq) ** scorr_n / ref
+        step = coef * gvec[m]
+        dz[a] += step
+        dz[b] -= step
+    for k in range(n):
+        z[k] += dz[k]
+    return rho
+
+
+@nb.njit(cache=True)
+def xsph(v, z, pi, pj, rho, h, mass, strength):
+    """XSPH smoothing with the pair's mean density (momentum-conserving); returns new v."""
+    n = v.shape[0]
+    c6 = 4.0 / (math.pi * h**8)
+    h2 = h * h
+    out = v.copy()
+    for m in range(pi.shape[0]):
+        a = pi[m]
+        b = pj[m]
+        d = z[a] - z[b]
+        q = h2 - (d.real * d.real + d.imag * d.imag)
+        if q <= 0.0:
+            continue
+        w = strength * mass * c6 * q * q * q * 2.0 / (rho[a] + rho[b])
+        dv = w * (v[b] - v[a])
+        out[a] += dv
+        out[b] -= dv
+    return out
+
+
+@nb.njit(cache=True)
+def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_negative):
+    """Müller 2003 pressure + viscosity accelerations and densities (see sph.py)."""
+    n = z.shape[0]
+    rho = density(z, pi, pj, h, mass)
+    p = np.empty(n)
+    for k in range(n):
+        p[k] = stiffness * (rho[k] - rho0)
+        if clamp_negative and p[k] < 0.0:
+            p[k] = 0.0
+    cs = -30.0 / (math.pi * h**5)
+    cv = 40.0 / (math.pi * h**5)
+    acc = np.zeros(n, dtype=np.complex128)
+    for m in range(pi.shape[0]):
+        a = pi[m]
+        b = pj[m]
+        d = z[a] - z[b]
+        r = math.sqrt(d.real * d.real + d.imag * d.imag)
+        if r >= h:
+            continue
+        if r < 1e-9:
+            u = complex(math.cos(GOLDEN * a), math.sin(GOLDEN * a))
+        else:
+            u = d / r
+        inv = 1.0 / (rho[a] * rho[b])
+        s = h - r
+        f = -0.5 * mass * (p[a] + p[b]) * inv * cs * s * s * u
+        f += viscosity * mass * inv * cv * s * (v[b] - v[a])
+        acc[a] += f
+        acc[b] -= f
+    return acc, rho

@@ -1,0 +1,95 @@
+"""The pair loops of the solvers, in numpy (reference) or compiled with numba (``fast`` extra).
+
+Both backends implement the same four operations on particles held in cell order:
+``pairs``, ``pbf_iteration``, ``xsph`` and ``sph_accelerations``. ``"auto"`` picks numba when it
+is installed. Results agree to rounding (summation order differs); each backend alone is
+bit-deterministic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from liquidplay.fluid import pbf, sph
+from liquidplay.fluid.neighbors import cell_keys, pairs_sorted
+
+__all__ = ["NumpyBackend", "NumbaBackend", "get_backend", "numba_available"]
+
+
+def numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except Exception:
+        return False
+    return True
+
+
+class NumpyBackend:
+    name = "numpy"
+
+    def pairs(self, z, h, keys=None, ncols=None):
+        """Unique pairs closer than ``h`` of positions ``z`` in cell order.
+
+        ``keys``/``ncols`` are the sorted cell keys of the sort that put them in order, if known.
+        """
+        return pairs_sorted(z.real, z.imag, h)
+
+    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref):
+        return pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref)
+
+    def xsph(self, v, z, i, j, rho, h, mass, strength):
+        if strength <= 0.0 or len(i) == 0:
+            return v
+        _, r2, _ = pbf.pair_geometry(z, i, j)
+        return pbf.xsph_viscosity(v, i, j, r2, rho, h, mass, strength)
+
+    def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold):
+        return sph.accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold)
+
+
+class NumbaBackend(NumpyBackend):
+    name = "numba"
+
+    def __init__(self) -> None:
+        from liquidplay.fluid import _numba
+
+        self._nb = _numba
+
+    def pairs(self, z, h, keys=None, ncols=None):
+        if len(z) < 2:
+            empty = np.zeros(0, dtype=np.intp)
+            return empty, empty
+        x = np.ascontiguousarray(z.real)
+        y = np.ascontiguousarray(z.imag)
+        if keys is None:
+            keys, ncols = cell_keys(x, y, h)
+        own_end, lo, hi = self._nb.ranges_from_keys(keys, ncols)
+        return self._nb.pairs_from_ranges(x, y, own_end, lo, hi, h)
+
+    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref):
+        return self._nb.pbf_iteration(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref)
+
+    def xsph(self, v, z, i, j, rho, h, mass, strength):
+        if strength <= 0.0 or len(i) == 0:
+            return v
+        return self._nb.xsph(v, z, i, j, rho, h, mass, strength)
+
+    def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold):
+        if surface_tension > 0.0:
+            # The colour field lives in the numpy reference only.
+            return super().sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity,
+                                             surface_tension, threshold)
+        return self._nb.sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, True)
+
+
+def get_backend(name: str):
+    """``"numpy"``, ``"numba"`` or ``"auto"`` (numba when installed)."""
+    if name == "numpy":
+        return NumpyBackend()
+    if name == "numba":
+        if not numba_available():
+            raise ImportError("backend 'numba' needs numba: pip install 'liquidplay[fast]'")
+        return NumbaBackend()
+    if name == "auto":
+        return NumbaBackend() if numba_available() else NumpyBackend()
+    raise ValueError(f"unknown backend {name!r}: expected 'auto', 'numpy' or 'numba'")

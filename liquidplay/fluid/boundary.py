@@ -1,0 +1,317 @@
+"""Particles against pymunk shapes: vectorised distances, push-out and anti-tunnelling.
+
+Every collider is reduced to a *rounded convex polygon*: a core polygon of K vertices inflated by a
+radius. A ``Segment`` is K = 2, a ``Circle`` K = 1 and a ``Poly`` its own vertices, each with the
+shape's radius. A particle of radius ``r`` touches a collider when its centre is closer than
+``shape radius + r`` to the core.
+
+Particles are projected out of colliders after every position change (PBF iteration or SPH
+integration). The projection looks at where the particle *came from* (its position at the start
+of the substep), which makes it tunnel-proof for thin walls at any speed:
+
+* a particle whose path crossed a segment's core line inside the segment is put back on the side
+  it came from, even if it is now far beyond it;
+* a particle inside a polygon's core leaves through the edge it entered by (the edge whose outer
+  half-plane held the start point), not through the nearest edge, so a fast particle cannot be
+  squeezed out of the far side of a thin plank.
+
+Candidate (particle, collider) pairs come from a uniform grid over the colliders' bounding boxes,
+inflated by the largest distance a particle may travel in one substep (the fluid caps speeds to
+keep that bound true). No pymunk query runs per particle: these cost ~2 µs each.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+
+__all__ = ["Colliders", "Contacts", "shape_outline"]
+
+
+def shape_outline(shape: pymunk.Shape) -> tuple[np.ndarray, float] | None:
+    """Core vertices (K, complex, in the *body's* frame) and radius of a pymunk shape.
+
+    Returns None for shapes liquidplay does not collide with.
+    """
+    if isinstance(shape, pymunk.Circle):
+        o = shape.offset
+        return np.array([complex(o.x, o.y)]), float(shape.radius)
+    if isinstance(shape, pymunk.Segment):
+        a, b = shape.a, shape.b
+        return np.array([complex(a.x, a.y), complex(b.x, b.y)]), float(shape.radius)
+    if isinstance(shape, pymunk.Poly):
+        verts = shape.get_vertices()
+        return np.array([complex(v.x, v.y) for v in verts]), float(shape.radius)
+    return None
+
+
+@dataclass
+class Contacts:
+    """Which particles a collision pass moved, and how (arrays over the particles of the pass).
+
+    ``touched`` is the collider index each particle last touched (−1 for none), ``normal`` the
+    unit push-out direction (complex), both valid for the particles listed in ``particles``.
+    """
+
+    particles: np.ndarray  # intp indices of particles in contact
+    collider: np.ndarray  # intp collider index per contact
+    normal: np.ndarray  # complex unit normal per contact, pointing out of the collider
+
+
+def _edge_frames(verts: np.ndarray, counts: np.ndarray):
+    """Edges a→b and outward unit normals of padded convex polygons (m, K) complex.
+
+    Padding repeats the last vertex, which makes zero-length edges; their normals copy the
+    previous edge so the half-plane tests stay valid.
+    """
+    a = verts
+    b = np.roll(verts, -1, axis=1)
+    # The closing edge of a padded polygon runs from its last real vertex back to vertex 0.
+    m, k = verts.shape
+    idx = np.arange(k)
+    last = (counts - 1)[:, None]
+    b = np.where(idx[None, :] == last, verts[:, :1], np.where(idx[None, :] > last, a, b))
+    e = b - a
+    n = -1j * e  # rotate by −90°; orientation fixed below
+    length = np.abs(n)
+    real = idx[None, :] < counts[:, None]
+    centroid = (np.where(real, verts, 0).sum(axis=1) / np.maximum(counts, 1))[:, None]
+    safe = np.where(length > 0, length, 1.0)
+    n = n / safe
+    # Outward: the centroid lies on the negative side of every edge.
+    flip = ((centroid - a) * np.conj(n)).real > 0
+    n = np.where(flip, -n, n)
+    # Degenerate edges copy their predecessor's normal.
+    for col in range(1, k):
+        bad = length[:, col] == 0
+        n[bad, col] = n[bad, col - 1]
+    return a, b, n, length
+
+
+class Colliders:
+    """A batch of rounded convex polygons in world coordinates, with a grid broadphase.
+
+    Built from pymunk shapes (``from_shapes``); rebuild it when the shapes move. Collider ``c``
+    corresponds to ``shapes[c]``.
+    """
+
+    def __init__(
+        self,
+        shapes: list[pymunk.Shape],
+        world_verts: list[np.ndarray],
+        radii: np.ndarray,
+        margin: float,
+    ) -> None:
+        self.shapes = shapes
+        self.margin = float(margin)
+        m = len(world_verts)
+        self.count = m
+        self.radii = np.asarray(radii, dtype=float)
+        counts = np.array([len(v) for v in world_verts], dtype=np.intp)
+        self.vertex_counts = counts
+        kmax = int(counts.max()) if m else 1
+        verts = np.zeros((m, kmax), dtype=complex)
+        for r, v in enumerate(world_verts):
+            verts[r, : len(v)] = v
+            verts[r, len(v) :] = v[-1]
+        self.verts = verts
+        self.edge_a, self.edge_b, self.edge_n, self.edge_len = _edge_frames(verts, counts)
+        self.solid = counts >= 3
+        self._build_grid()
+
+    @classmethod
+    def from_shapes(cls, shapes, margin: float) -> "Colliders":
+        """Colliders for ``shapes`` at their bodies' current transforms.
+
+        ``margin`` (Space units) is how far a particle may be from a collider and still be a
+        candidate: the particle radius plus the largest substep displacement.
+        """
+        kept, verts, radii = [], [], []
+        for shape in shapes:
+            outline = shape_outline(shape)
+            if outline is None:
+                continue
+            local, radius = outline
+            body = shape.body
+            rot = complex(body.rotation_vector.x, body.rotation_vector.y)
+            pos = complex(body.position.x, body.position.y)
+            kept.append(shape)
+            verts.append(local * rot + pos)
+            radii.append(radius)
+        return cls(kept, verts, np.array(radii, dtype=float), margin)
+
+    # -- broadphase -------------------------------------------------------------------------
+    def _build_grid(self) -> None:
+        m = self.count
+        if m == 0:
+            self._cell = 1.0
+            return
+        pad = self.radii + self.margin
+        re, im = self.verts.real, self.verts.imag
+        x0 = re.min(axis=1) - pad
+        x1 = re.max(axis=1) + pad
+        y0 = im.min(axis=1) - pad
+        y1 = im.max(axis=1) + pad
+        # Cell size: about the median collider extent, never below the margin, so that a typical
+        # collider covers a few cells and a typical cell holds a few colliders.
+        extent = np.maximum(x1 - x0, y1 - y0)
+        cell = max(float(np.median(extent)), 2.0 * self.margin, 1e-6)
+        self._cell = cell
+        self._ox = float(x0.min())
+        self._oy = float(y0.min())
+        cx0 = np.floor((x0 - self._ox) / cell).astype(np.intp)
+        cx1 = np.floor((x1 - self._ox) / cell).astype(np.intp)
+        cy0 = np.floor((y0 - self._oy) / cell).astype(np.intp)
+        cy1 = np.floor((y1 - self._oy) / cell).astype(np.intp)
+        self._ncols = int(cx1.max()) + 1
+        self._nrows = int(cy1.max()) + 1
+        wx = cx1 - cx0 + 1
+        wy = cy1 - cy0 + 1
+        per = wx * wy
+        owner = np.repeat(np.arange(m, dtype=np.intp), per)
+        local = np.arange(int(per.sum()), dtype=np.intp) - np.repeat(np.cumsum(per) - per, per)
+        cx = np.repeat(cx0, per) + local % np.repeat(wx, per)
+        cy = np.repeat(cy0, per) + local // np.repeat(wx, per)
+        keys = cy * self._ncols + cx
+        order = np.argsort(keys, kind="stable")
+        self._cell_keys = keys[order]
+        self._cell_items = owner[order]
+
+    def candidates(self, z: np.ndarray, subset: np.ndarray | None = None):
+        """(particle, collider) candidate pairs for positions ``z`` (complex)."""
+        empty = np.zeros(0, dtype=np.intp)
+        if self.count == 0 or len(z) == 0:
+            return empty, empty
+        if subset is None:
+            subset = np.arange(len(z), dtype=np.intp)
+        zz = z.take(subset)
+        cx = np.floor((zz.real - self._ox) / self._cell)
+        cy = np.floor((zz.imag - self._oy) / self._cell)
+        inside = np.flatnonzero((cx >= 0) & (cy >= 0) & (cx < self._ncols) & (cy < self._nrows))
+        if len(inside) == 0:
+            return empty, empty
+        keys = cy.take(inside).astype(np.intp) * self._ncols + cx.take(inside).astype(np.intp)
+        lo = np.searchsorted(self._cell_keys, keys, side="left")
+        hi = np.searchsorted(self._cell_keys, keys, side="right")
+        counts = hi - lo
+        total = int(counts.sum())
+        if total == 0:
+            return empty, empty
+        p = np.repeat(subset.take(inside), counts)
+        slot = np.repeat(lo - (np.cumsum(counts) - counts), counts) + np.arange(total, dtype=np.intp)
+        return p, self._cell_items.take(slot)
+
+    # -- narrowphase -------------------------------------------------------------------------
+    def project(self, z: np.ndarray, z_start: np.ndarray, particle_radius: float, passes: int = 2):
+        """Move particles out of the colliders; returns the contacts of the last pass.
+
+        ``z`` (complex positions) is updated in place. ``z_start`` are the positions at the start
+        of the substep, known to be outside every collider, used to decide sides.
+        """
+        contacts = Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex))
+        if self.count == 0 or len(z) == 0:
+            return contacts
+        pi, ci = self.candidates(z)
+        if len(pi) == 0:
+            return contacts
+        all_p, all_c, all_n = [], [], []
+        for _ in range(passes):
+            moved, normal, hit = self._resolve(z, z_start, pi, ci, particle_radius)
+            if len(hit) == 0:
+                break
+            # Average the corrections of a particle touching several colliders (a corner), then
+            # repeat: summing would overshoot where two segments share an endpoint.
+            n_per = np.bincount(pi.take(hit), minlength=len(z))
+            delta = np.zeros(len(z), dtype=complex)
+            np.add.at(delta, pi.take(hit), moved)
+            touched = np.flatnonzero(n_per)
+            z[touched] += delta.take(touched) / n_per.take(touched)
+            all_p.append(pi.take(hit))
+            all_c.append(ci.take(hit))
+            all_n.append(normal)
+        if all_p:
+            contacts = Contacts(np.concatenate(all_p), np.concatenate(all_c), np.concatenate(all_n))
+        return contacts
+
+    def _resolve(self, z, z_start, pi, ci, particle_radius):
+        """Corrections (complex displacement), normals and the indices of pairs in contact."""
+        p = z.take(pi)
+        p0 = z_start.take(pi)
+        reach = self.radii.take(ci) + particle_radius
+        a = self.edge_a[ci]  # (P, K)
+        b = self.edge_b[ci]
+        n = self.edge_n[ci]
+        e = b - a
+        ee = (e * np.conj(e)).real
+        safe = np.where(ee > 0, ee, 1.0)
+        # Closest point on each edge of the core.
+        rel = p[:, None] - a
+        t = np.clip((rel * np.conj(e)).real / safe, 0.0, 1.0)
+        q = a + t * e
+        d = p[:, None] - q
+        dist2 = (d * np.conj(d)).real
+        k = np.argmin(dist2, axis=1)
+        rows = np.arange(len(pi))
+        q_best = q[rows, k]
+        d_best = d[rows, k]
+        dist = np.sqrt(dist2[rows, k])
+
+        # Signed distances to the edge lines (positive outside).
+        side_now = (rel * np.conj(n)).real
+        side_start = ((p0[:, None] - a) * np.conj(n)).real
+        solid = self.solid.take(ci)
+        inside = solid & np.all(side_now < 0, axis=1)
+
+        correction = np.zeros(len(pi), dtype=complex)
+        normal = np.zeros(len(pi), dtype=complex)
+        contact = np.zeros(len(pi), dtype=bool)
+
+        # 1. Outside the core but within reach: push radially from the closest core point.
+        near = ~inside & (dist < reach)
+        safe_dist = np.where(dist > 1e-12, dist, 1.0)
+        radial = np.where(dist > 1e-12, d_best / safe_dist, 0)
+        # A particle exactly on the core has no radial direction: use the side it came from.
+        start_dir = p0 - q_best
+        start_len = np.abs(start_dir)
+        fallback = np.where(start_len > 1e-12, start_dir / np.where(start_len > 0, start_len, 1), n[rows, k])
+        radial = np.where(dist > 1e-12, radial, fallback)
+        correction = np.where(near, q_best + radial * reach - p, correction)
+        normal = np.where(near, radial, normal)
+        contact |= near
+
+        # 2. Inside a polygon's core: leave through the edge the start point was outside of.
+        if np.any(inside):
+            entry = np.argmax(side_start, axis=1)
+            s_entry = side_now[rows, entry]
+            n_entry = n[rows, entry]
+            correction = np.where(inside, n_entry * (reach - s_entry), correction)
+            normal = np.where(inside, n_entry, normal)
+            contact |= inside
+
+        # 3. A segment's core line crossed between start and now: back to the starting side.
+        seg = self.vertex_counts.take(ci) == 2
+        if np.any(seg):
+            n0 = n[:, 0]
+            s0 = side_start[:, 0]
+            s1 = side_now[:, 0]
+            crossed = seg & (np.sign(s0) != np.sign(s1)) & (s0 != 0)
+            if np.any(crossed):
+                # Where along the segment did the path cross the line?
+                denom = np.where(s0 != s1, s0 - s1, 1.0)
+                hit = p0 + (p - p0) * (s0 / denom)
+                e0 = e[:, 0]
+                ee0 = safe[:, 0]
+                th = ((hit - a[:, 0]) * np.conj(e0)).real / ee0
+                crossed &= (th >= 0) & (th <= 1)
+                out = np.where(s0 > 0, n0, -n0)
+                # Put the particle at the reach distance on the start side of the line.
+                s_target = np.abs(s1) + reach
+                fix = out * s_target
+                correction = np.where(crossed, fix, correction)
+                normal = np.where(crossed, out, normal)
+                contact |= crossed
+
+        hit_idx = np.flatnonzero(contact)
+        return correction.take(hit_idx), normal.take(hit_idx), hit_idx

@@ -1,0 +1,488 @@
+"""The ``Fluid``: particles as parallel numpy arrays beside a user's ``pymunk.Space``.
+
+One call, ``fluid.step(dt)``, advances the particles by ``dt`` seconds in a fixed order:
+
+1. spouts emit (new particles join before the solver sees the frame);
+2. substeps of the chosen solver ("pbf" by default, "sph" for the lecture's Müller model), each:
+   gravity → predict → walls → neighbour search → pressure → walls → velocity update;
+3. drains remove the particles inside them and count them by kind.
+
+Walls are the static shapes of the Space (Segment, Poly, Circle, each with its radius) plus the
+world bounds. The particle arrays are re-sorted into spatial cell order at every neighbour search,
+so an index is valid only until the next ``step``: follow a particle by its entry in ``ids``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+
+from liquidplay.fluid import pbf, sph
+from liquidplay.fluid.backend import get_backend
+from liquidplay.fluid.boundary import Colliders
+from liquidplay.fluid.neighbors import cell_keys, cell_order, pairs_sorted
+from liquidplay.fluid.sources import Drain, Spout, SpoutDef
+
+__all__ = ["Fluid", "FluidDef", "FluidKind"]
+
+
+@dataclass(frozen=True)
+class FluidKind:
+    """A kind of fluid sharing the solver with the others (water, poison, steam, …)."""
+
+    name: str = "water"
+    gravity_scale: float = 1.0
+    """Multiplier on the Space's gravity, dimensionless; negative rises (steam ≈ −0.3). Range −2…2."""
+
+
+@dataclass(frozen=True)
+class FluidDef:
+    """Everything that defines a fluid; complete defaults suit a game at 1/60 s frames."""
+
+    spacing: float = 6.0
+    """Rest distance between neighbouring particles (Space units); also the particle diameter. 2–40."""
+    smoothing_ratio: float = 2.0
+    """Kernel support h as a multiple of ``spacing``, dimensionless. 1.8–2.6."""
+    rest_density: float = 1.0
+    """ρ0, mass per Space unit² (pymunk's shape density convention: water next to a body of
+    density 0.5 makes it float half submerged). 0.01–100."""
+    solver: str = "pbf"
+    """"pbf" (Position Based Fluids, default, stable at 1/60 s with ≤ 4 substeps) or "sph"
+    (Müller 2003 weakly compressible SPH, substeps from the CFL bound)."""
+    substeps: int = 4
+    """PBF substeps per ``step`` call. 1–16."""
+    iterations: int = 2
+    """PBF constraint iterations per substep. 1–10."""
+    relaxation: float = 0.05
+    """PBF constraint relaxation ε, dimensionless (relative to a rest particle's gradient sum).
+    Larger is softer. 0.001–1."""
+    scorr_k: float = 0.002
+    """PBF artificial-pressure strength, dimensionless (a constraint violation). 0–0.05."""
+    scorr_dq: float = 0.2
+    """PBF artificial-pressure reference distance Δq as a fraction of h. 0.1–0.3."""
+    xsph: float = 0.05
+    """XSPH viscosity c, dimensionless. 0–0.5."""
+    sound_speed: float = 2500.0
+    """SPH only: speed of sound c (units/s); stiffness k = c². Compression ≈ g·depth/c²."""
+    viscosity: float = 0.8
+    """SPH only: dynamic viscosity μ, mass/(unit·s). 0–20."""
+    surface_tension: float = 0.0
+    """SPH only: Müller colour-field surface tension σ, mass·unit/s². 0 disables. 0–50."""
+    courant: float = 0.4
+    """SPH only: CFL number λ in dt ≤ λ h / (c + v_max). 0.1–0.5."""
+    max_sph_substeps: int = 200
+    """SPH only: cap on substeps per ``step`` call (a bound on the frame cost)."""
+    friction: float = 1.0
+    """Multiplies each wall shape's ``friction`` (pymunk convention: contact friction is the
+    product), and is the friction of the world bounds. Coulomb μ, dimensionless. 0–2."""
+    restitution: float = 0.0
+    """Normal bounce of particles off walls, dimensionless. 0–1."""
+    max_speed: float = 0.0
+    """Speed cap (units/s); 0 picks the largest safe value, half a kernel radius per substep."""
+    kinds: tuple[FluidKind, ...] = (FluidKind(),)
+    """The fluid kinds; a particle's ``kind`` indexes this tuple."""
+    max_particles: int = 200_000
+    """Hard cap on the particle count; adding past it raises ``ValueError``."""
+    seed: int = 0
+    """Seed for spout jitter, the only randomness in the fluid."""
+    backend: str = "auto"
+    """Pair loops: "numpy" (reference), "numba" (compiled, the ``fast`` extra) or "auto"."""
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("spacing", 0.5 <= self.spacing <= 1000),
+            ("smoothing_ratio", 1.2 <= self.smoothing_ratio <= 4.0),
+            ("rest_density", 0 < self.rest_density < 1e6),
+            ("solver", self.solver in ("pbf", "sph")),
+            ("substeps", 1 <= self.substeps <= 64),
+            ("iterations", 1 <= self.iterations <= 50),
+            ("relaxation", 0 < self.relaxation <= 100),
+            ("sound_speed", self.sound_speed > 0),
+            ("courant", 0 < self.courant <= 1),
+            ("kinds", len(self.kinds) >= 1),
+            ("backend", self.backend in ("auto", "numpy", "numba")),
+        ]
+        for name, ok in checks:
+            if not ok:
+                raise ValueError(f"FluidDef.{name}: invalid value {getattr(self, name)!r}")
+        for value in (self.spacing, self.rest_density, self.relaxation, self.xsph, self.friction):
+            if not math.isfinite(value):
+                raise ValueError(f"FluidDef: non-finite value {value!r}")
+
+    @property
+    def h(self) -> float:
+        """Kernel support radius (Space units)."""
+        return self.spacing * self.smoothing_ratio
+
+
+class Fluid:
+    """A particle fluid living beside ``space``; the Space stays the user's.
+
+    ``bounds`` (x0, y0, x1, y1) is the box the particles may occupy (a wall on all four sides).
+    Gravity is read from ``space.gravity`` at every step. The fluid adds nothing to the Space.
+    """
+
+    def __init__(self, space: pymunk.Space, definition: FluidDef | None = None,
+                 bounds: tuple[float, float, float, float] = (0.0, 0.0, 800.0, 600.0)) -> None:
+        self.space = space
+        self.definition = d = definition or FluidDef()
+        x0, y0, x1, y1 = (float(b) for b in bounds)
+        if not (x1 - x0 > d.spacing and y1 - y0 > d.spacing):
+            raise ValueError(f"bounds {bounds!r} must be larger than one particle spacing")
+        self.bounds = (x0, y0, x1, y1)
+        self.h = d.h
+        self.radius = 0.5 * d.spacing
+        lattice_w, self._grad_ref = pbf.rest_lattice_sums(d.spacing, self.h)
+        # Mass calibrated so that particles on the rest lattice are exactly at rest density.
+        self.mass = d.rest_density / lattice_w
+        self._gravity_scale = np.array([k.gravity_scale for k in d.kinds], dtype=float)
+        self._rng = np.random.default_rng(d.seed)
+        self.backend = get_backend(d.backend)
+        self._z = np.zeros(0, dtype=complex)
+        self._v = np.zeros(0, dtype=complex)
+        self._kind = np.zeros(0, dtype=np.int16)
+        self._ids = np.zeros(0, dtype=np.int64)
+        self._rho = np.zeros(0, dtype=float)
+        self._next_id = 0
+        self._walls: Colliders | None = None
+        self._walls_key: tuple = ()
+        self.spouts: list[Spout] = []
+        self.drains: list[Drain] = []
+        self.time = 0.0
+        self.frame = 0
+        self.last_substeps = 0
+        self.emitted = np.zeros(len(d.kinds), dtype=np.int64)
+        self.drained = np.zeros(len(d.kinds), dtype=np.int64)
+        self.removed = np.zeros(len(d.kinds), dtype=np.int64)
+        self.wall_contacts = np.zeros(0, dtype=bool)
+
+    # -- read-only views ------------------------------------------------------------------
+    @staticmethod
+    def _frozen(a: np.ndarray) -> np.ndarray:
+        view = a.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def count(self) -> int:
+        """Number of particles."""
+        return len(self._z)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(n, 2) float64 positions (Space units), read-only view."""
+        return self._frozen(self._z.view(np.float64).reshape(-1, 2))
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(n, 2) float64 velocities (Space units/s), read-only view."""
+        return self._frozen(self._v.view(np.float64).reshape(-1, 2))
+
+    @property
+    def kinds(self) -> np.ndarray:
+        """(n,) int16 kind index into ``definition.kinds``, read-only view."""
+        return self._frozen(self._kind)
+
+    @property
+    def ids(self) -> np.ndarray:
+        """(n,) int64 stable particle ids (unique over the fluid's life), read-only view."""
+        return self._frozen(self._ids)
+
+    @property
+    def densities(self) -> np.ndarray:
+        """(n,) densities from the last solver pass (mass/unit²), read-only view."""
+        return self._frozen(self._rho)
+
+    def kind_index(self, name: str) -> int:
+        """Index of the fluid kind called ``name``."""
+        for k, kind in enumerate(self.definition.kinds):
+            if kind.name == name:
+                return k
+        raise KeyError(f"no fluid kind {name!r}; kinds are {[k.name for k in self.definition.kinds]}")
+
+    # -- adding and removing ---------------------------------------------------------------
+    def add_particles(self, positions, velocities=None, kind: int = 0) -> np.ndarray:
+        """Append particles; returns their ids. Positions (n, 2) in Space units."""
+        pts = np.asarray(positions, dtype=float).reshape(-1, 2)
+        n = len(pts)
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("particle positions must be finite")
+        if not 0 <= int(kind) < len(self.definition.kinds):
+            raise ValueError(f"kind {kind} out of range 0..{len(self.definition.kinds) - 1}")
+        if self.count + n > self.definition.max_particles:
+            raise ValueError(
+                f"adding {n} particles would exceed max_particles={self.definition.max_particles}"
+            )
+        vel = np.zeros((n, 2)) if velocities is None else np.broadcast_to(
+            np.asarray(velocities, dtype=float), (n, 2))
+        z = pts[:, 0] + 1j * pts[:, 1]
+        x0, y0, x1, y1 = self.bounds
+        r = self.radius
+        z = np.clip(z.real, x0 + r, x1 - r) + 1j * np.clip(z.imag, y0 + r, y1 - r)
+        ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
+        self._next_id += n
+        self._z = np.concatenate((self._z, z))
+        self._v = np.concatenate((self._v, vel[:, 0] + 1j * vel[:, 1]))
+        self._kind = np.concatenate((self._kind, np.full(n, kind, dtype=np.int16)))
+        self._ids = np.concatenate((self._ids, ids))
+        self._rho = np.concatenate((self._rho, np.full(n, self.definition.rest_density)))
+        self.wall_contacts = np.concatenate((self.wall_contacts, np.zeros(n, dtype=bool)))
+        return ids
+
+    def _lattice(self, x0, y0, x1, y1) -> np.ndarray:
+        s = self.definition.spacing
+        xs = np.arange(x0 + 0.5 * s, x1 - 0.25 * s, s)
+        ys = np.arange(y0 + 0.5 * s, y1 - 0.25 * s, s)
+        gx, gy = np.meshgrid(xs, ys)
+        return np.stack((gx.ravel(), gy.ravel()), axis=1)
+
+    def _outside_walls(self, pts: np.ndarray) -> np.ndarray:
+        """Rows of ``pts`` not within reach of any wall (so fills never start inside one)."""
+        walls = self._current_walls()
+        if walls.count == 0 or len(pts) == 0:
+            return pts
+        z = pts[:, 0] + 1j * pts[:, 1]
+        moved = z.copy()
+        walls.project(moved, z.copy(), self.radius * 0.999, passes=1)
+        return pts[np.abs(moved - z) < 1e-9]
+
+    def add_box(self, box, kind: int = 0, velocity=(0.0, 0.0)) -> np.ndarray:
+        """Fill the box (x0, y0, x1, y1) at rest spacing, skipping points inside walls; ids."""
+        x0, y0, x1, y1 = (float(b) for b in box)
+        pts = self._outside_walls(self._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1)))
+        return self.add_particles(pts, velocity, kind)
+
+    def add_circle(self, center, radius: float, kind: int = 0, velocity=(0.0, 0.0)) -> np.ndarray:
+        """Fill a disc at rest spacing, skipping points inside walls; returns the new ids."""
+        cx, cy = (float(c) for c in center)
+        pts = self._lattice(cx - radius, cy - radius, cx + radius, cy + radius)
+        pts = pts[np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) <= radius]
+        return self.add_particles(self._outside_walls(pts), velocity, kind)
+
+    def remove(self, indices) -> int:
+        """Remove particles by current index; returns how many were removed."""
+        idx = np.unique(np.asarray(indices, dtype=np.intp))
+        if len(idx) == 0:
+            return 0
+        keep = np.ones(self.count, dtype=bool)
+        keep[idx] = False
+        self._keep(np.flatnonzero(keep))
+        return len(idx)
+
+    def _keep(self, keep: np.ndarray) -> None:
+        self._z = self._z.take(keep)
+        self._v = self._v.take(keep)
+        self._kind = self._kind.take(keep)
+        self._ids = self._ids.take(keep)
+        self._rho = self._rho.take(keep)
+        self.wall_contacts = self.wall_contacts.take(keep)
+
+    def set_kinds(self, indices, kind: int) -> None:
+        """Change the kind of the particles at ``indices`` (reactions: water → poison, …)."""
+        if not 0 <= int(kind) < len(self.definition.kinds):
+            raise ValueError(f"kind {kind} out of range")
+        self._kind[np.asarray(indices, dtype=np.intp)] = kind
+
+    def add_velocity(self, dv) -> None:
+        """Add ``dv`` (n, 2) units/s to every particle's velocity (fields, explosions, …)."""
+        d = np.asarray(dv, dtype=float).reshape(-1, 2)
+        if len(d) != self.count:
+            raise ValueError(f"dv has {len(d)} rows for {self.count} particles")
+        self._v += d[:, 0] + 1j * d[:, 1]
+
+    def add_spout(self, spout: SpoutDef) -> Spout:
+        """Attach a spout that emits particles during ``step``; returns its live state."""
+        s = Spout(spout)
+        self.spouts.append(s)
+        return s
+
+    def add_drain(self, box) -> Drain:
+        """A region (x0, y0, x1, y1) that removes the particles entering it, counted by kind."""
+        d = Drain(tuple(float(b) for b in box), len(self.definition.kinds))
+        self.drains.append(d)
+        return d
+
+    # -- walls -------------------------------------------------------------------------------
+    def _max_travel(self, dt_sub: float) -> float:
+        d = self.definition
+        travel = 0.5 * self.h
+        if d.max_speed > 0:
+            travel = min(travel, d.max_speed * dt_sub)
+        return travel
+
+    def _wall_shapes(self) -> list[pymunk.Shape]:
+        return [
+            s for s in self.space.shapes
+            if s.body is not None and s.body.body_type == pymunk.Body.STATIC and not s.sensor
+        ]
+
+    def _current_walls(self) -> Colliders:
+        shapes = self._wall_shapes()
+        key = tuple((id(s), s.bb) for s in shapes)
+        if self._walls is None or key != self._walls_key:
+            self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h)
+            self._walls_friction = np.array([s.friction for s in self._walls.shapes], dtype=float)
+            self._walls_key = key
+        return self._walls
+
+    def walls_changed(self) -> None:
+        """Force the wall colliders to be rebuilt at the next step (after moving static shapes)."""
+        self._walls = None
+
+    def _collide(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders):
+        """Project ``z`` out of walls and bounds; returns per-particle contact normal and μ."""
+        n = len(z)
+        normal = np.zeros(n, dtype=complex)
+        mu = np.zeros(n, dtype=float)
+        contacts = walls.project(z, z_start, self.radius)
+        if len(contacts.particles):
+            normal[contacts.particles] = contacts.normal
+            mu[contacts.particles] = self._walls_friction.take(contacts.collider) * self.definition.friction
+        x0, y0, x1, y1 = self.bounds
+        r = self.radius
+        xr = np.clip(z.real, x0 + r, x1 - r)
+        yr = np.clip(z.imag, y0 + r, y1 - r)
+        hit_x = np.flatnonzero(xr != z.real)
+        hit_y = np.flatnonzero(yr != z.imag)
+        if len(hit_x) or len(hit_y):
+            normal[hit_x] = np.where(z.real[hit_x] < x0 + r, 1.0, -1.0)
+            normal[hit_y] = np.where(z.imag[hit_y] < y0 + r, 1j, -1j)
+            mu[hit_x] = self.definition.friction
+            mu[hit_y] = self.definition.friction
+            z[:] = xr + 1j * yr
+        return normal, mu
+
+    # -- stepping ----------------------------------------------------------------------------
+    def step(self, dt: float) -> None:
+        """Advance the fluid by ``dt`` seconds (keep dt fixed: a varying step adds energy)."""
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        for spout in self.spouts:
+            spout.emit(self, dt, self._rng)
+        if self.count:
+            if self.definition.solver == "pbf":
+                self._step_pbf(dt)
+            else:
+                self._step_sph(dt)
+        for drain in self.drains:
+            drain.collect(self)
+        self.time += dt
+        self.frame += 1
+
+    def _sort(self) -> None:
+        """Re-sort all particle arrays into cell order (fast gathers, valid pair search)."""
+        order = cell_order(self._z.real, self._z.imag, self.h)
+        self._keep(order)
+
+    def _gravity(self) -> np.ndarray:
+        g = complex(self.space.gravity.x, self.space.gravity.y)
+        return g * self._gravity_scale.take(self._kind)
+
+    def _cap_speed(self, v: np.ndarray, dt_sub: float) -> np.ndarray:
+        vmax = self._max_travel(dt_sub) / dt_sub
+        speed = np.abs(v)
+        fast = speed > vmax
+        if np.any(fast):
+            v = np.where(fast, v * (vmax / np.where(fast, speed, 1.0)), v)
+        return v
+
+    def _wall_velocity(self, v: np.ndarray, v_in: np.ndarray, normal: np.ndarray, mu: np.ndarray):
+        """Coulomb friction and restitution for particles whose position a wall corrected."""
+        hit = np.flatnonzero(normal != 0)
+        if len(hit) == 0:
+            return v
+        n = normal.take(hit)
+        vh = v.take(hit)
+        vn_in = (v_in.take(hit) * np.conj(n)).real  # < 0 when the particle was moving into the wall
+        vn = (vh * np.conj(n)).real
+        vt = vh - vn * n
+        lost = np.maximum(-vn_in, 0.0)
+        speed_t = np.abs(vt)
+        scale = np.maximum(0.0, 1.0 - mu.take(hit) * lost / np.where(speed_t > 0, speed_t, 1.0))
+        e = self.definition.restitution
+        vn_out = np.maximum(vn, e * lost)
+        v[hit] = vt * scale + vn_out * n
+        return v
+
+    def _step_pbf(self, dt: float) -> None:
+        d = self.definition
+        walls = self._current_walls()
+        be = self.backend
+        dt_sub = dt / d.substeps
+        for _ in range(d.substeps):
+            v = self._v + self._gravity() * dt_sub
+            v = self._cap_speed(v, dt_sub)
+            p = self._z + v * dt_sub
+            self._collide(p, self._z, walls)
+            # Sort by the predicted positions: the pair search and every later gather use them.
+            keys, ncols = cell_keys(p.real, p.imag, self.h)
+            order = np.argsort(keys, kind="stable")
+            self._keep(order)
+            x, v, p = self._z, v.take(order), p.take(order)
+            i, j = be.pairs(p, self.h, keys.take(order), ncols)
+            rho = self._rho
+            for _ in range(d.iterations):
+                rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
+                                       d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref)
+                normal, mu = self._collide(p, x, walls)
+            v_new = (p - x) / dt_sub
+            v_new = self._wall_velocity(v_new, v, normal, mu)
+            v_new = be.xsph(v_new, p, i, j, rho, self.h, self.mass, d.xsph)
+            self._z = p
+            self._v = v_new
+            self._rho = rho
+            self.wall_contacts = normal != 0
+        self.last_substeps = d.substeps
+
+    def _step_sph(self, dt: float) -> None:
+        d = self.definition
+        walls = self._current_walls()
+        v_max = float(np.abs(self._v).max()) if self.count else 0.0
+        dt_cfl = sph.cfl_substep(self.h, d.sound_speed, v_max, d.courant)
+        n_sub = min(max(1, math.ceil(dt / dt_cfl)), d.max_sph_substeps)
+        dt_sub = dt / n_sub
+        k = d.sound_speed ** 2
+        for _ in range(n_sub):
+            self._sort()
+            x = self._z
+            i, j = self.backend.pairs(x, self.h)
+            acc, rho = self.backend.sph_accelerations(x, self._v, i, j, self.h, self.mass,
+                                                      d.rest_density, k, d.viscosity,
+                                                      d.surface_tension, 0.0)
+            # Symplectic Euler: velocity first, then position with the new velocity.
+            v = self._v + (acc + self._gravity()) * dt_sub
+            v = self._cap_speed(v, dt_sub)
+            p = x + v * dt_sub
+            normal, mu = self._collide(p, x, walls)
+            v = self._wall_velocity(v, v, normal, mu)
+            self._z = p
+            self._v = v
+            self._rho = rho
+            self.wall_contacts = normal != 0
+        self.last_substeps = n_sub
+
+    # -- diagnostics ---------------------------------------------------------------------------
+    def compute_densities(self) -> np.ndarray:
+        """Densities recomputed at the current positions, in the current particle order."""
+        if self.count == 0:
+            return np.zeros(0)
+        order = cell_order(self._z.real, self._z.imag, self.h)
+        z = self._z.take(order)
+        i, j = pairs_sorted(z.real, z.imag, self.h)
+        _, r2, _ = pbf.pair_geometry(z, i, j)
+        rho_sorted = pbf.density(len(z), i, j, r2, self.h, self.mass)
+        rho = np.empty_like(rho_sorted)
+        rho[order] = rho_sorted
+        return rho
+
+    def kinetic_energy(self) -> float:
+        """Total kinetic energy ½ Σ m |v|² (mass·unit²/s²)."""
+        return 0.5 * self.mass * float((self._v.real ** 2 + self._v.imag ** 2).sum())
+
+    def momentum(self) -> np.ndarray:
+        """Total momentum Σ m v as (px, py)."""
+        p = self.mass * self._v.sum()
+        return np.array([p.real, p.imag])

@@ -1,0 +1,111 @@
+"""Where particles come from and where they go: spouts (emitters) and drains (sinks)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["SpoutDef", "Spout", "Drain"]
+
+
+@dataclass(frozen=True)
+class SpoutDef:
+    """A nozzle that emits particles at a rate, with a speed, a direction and a spread."""
+
+    position: tuple[float, float] = (0.0, 0.0)
+    """Nozzle centre (Space units)."""
+    angle: float = 90.0
+    """Emission direction in degrees from +x toward +y (y down: 90° points down the screen)."""
+    speed: float = 200.0
+    """Exit speed (units/s). 0–3000."""
+    rate: float = 30.0
+    """Particles per second. 0–2000."""
+    spread: float = 5.0
+    """Full cone angle of the random direction jitter, degrees. 0–180."""
+    width: float = 0.0
+    """Nozzle width across the direction (units); 0 uses one particle spacing."""
+    kind: int = 0
+    """Fluid kind index of the emitted particles."""
+    count: int | None = None
+    """Total particles to emit; None emits without end."""
+    enabled: bool = True
+    """Whether the spout starts open."""
+
+
+class Spout:
+    """A spout's live state: how much it has emitted, whether it is on."""
+
+    def __init__(self, definition: SpoutDef) -> None:
+        self.definition = definition
+        self.enabled = definition.enabled
+        self.emitted = 0
+        self._carry = 0.0
+
+    @property
+    def exhausted(self) -> bool:
+        """True when a finite spout has emitted its whole count."""
+        c = self.definition.count
+        return c is not None and self.emitted >= c
+
+    def emit(self, fluid, dt: float, rng: np.random.Generator) -> int:
+        """Emit this frame's particles into ``fluid``; returns how many."""
+        d = self.definition
+        if not self.enabled or self.exhausted or d.rate <= 0:
+            return 0
+        self._carry += d.rate * dt
+        n = int(self._carry)
+        if d.count is not None:
+            n = min(n, d.count - self.emitted)
+        n = min(n, fluid.definition.max_particles - fluid.count)
+        if n <= 0:
+            return 0
+        self._carry -= n
+        base = math.radians(d.angle)
+        angles = base + np.radians(d.spread) * (rng.random(n) - 0.5)
+        direction = np.exp(1j * angles)
+        width = d.width if d.width > 0 else fluid.definition.spacing
+        across = 1j * np.exp(1j * base) * width * (rng.random(n) - 0.5)
+        # Spread the frame's particles along the jet as if emitted at even times in the frame,
+        # so a fast spout does not stack them on one point.
+        age = (np.arange(n) + 0.5) / n * dt
+        z = complex(*d.position) + across + direction * d.speed * age
+        v = direction * d.speed
+        fluid.add_particles(np.stack((z.real, z.imag), 1), np.stack((v.real, v.imag), 1), d.kind)
+        fluid.emitted[d.kind] += n
+        self.emitted += n
+        return n
+
+
+class Drain:
+    """A box that removes the particles inside it at the end of each step, counting them."""
+
+    def __init__(self, box: tuple[float, float, float, float], n_kinds: int) -> None:
+        x0, y0, x1, y1 = box
+        self.box = (min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1))
+        self.counts = np.zeros(n_kinds, dtype=np.int64)
+        """Particles removed so far, per kind."""
+        self.last = np.zeros(n_kinds, dtype=np.int64)
+        """Particles removed in the last step, per kind."""
+        self.enabled = True
+
+    @property
+    def total(self) -> int:
+        return int(self.counts.sum())
+
+    def collect(self, fluid) -> int:
+        self.last[:] = 0
+        if not self.enabled or fluid.count == 0:
+            return 0
+        x0, y0, x1, y1 = self.box
+        p = fluid.positions
+        inside = np.flatnonzero((p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1))
+        if len(inside) == 0:
+            return 0
+        got = np.bincount(fluid.kinds.take(inside), minlength=len(self.counts))
+        self.last += got
+        self.counts += got
+        fluid.drained += got
+        fluid.remove(inside)
+        return len(inside)

@@ -1,0 +1,105 @@
+"""The lecture's solver: weakly compressible SPH after Müller, Charypar & Gross (2003).
+
+    ρ_i = Σ_j m W_poly6(r_ij)                                   density (eq. 3)
+    p_i = k (ρ_i − ρ0)                                           equation of state (eq. 12)
+    f_i^p = −Σ_j m (p_i + p_j)/(2 ρ_j) ∇W_spiky(r_ij)            pressure (eq. 10)
+    f_i^v = μ Σ_j m (v_j − v_i)/ρ_j ∇²W_visc(r_ij)               viscosity (eq. 14)
+    a_i = (f_i^p + f_i^v + f_i^s)/ρ_i + g                        then symplectic Euler
+
+Dividing the pressure and viscosity forces by ρ_i makes each pair's accelerations equal and
+opposite (both carry 1/(ρ_i ρ_j)), so momentum is conserved. Pressure is clamped at zero below rest
+density when ``clamp_negative`` is set: negative pressure at a free surface clumps particles.
+Optional surface tension uses Müller's colour field (eq. 15–19).
+
+The stable substep is the CFL bound dt ≤ λ h / (c + v_max) with c = √k (Becker & Teschner 2007).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from liquidplay.fluid.kernels import (
+    poly6_gradient_factor,
+    poly6_r2,
+    spiky_gradient_factor,
+    viscosity_laplacian,
+)
+from liquidplay.fluid.pbf import _unit, density
+
+__all__ = ["accelerations", "cfl_substep"]
+
+
+def cfl_substep(h: float, sound_speed: float, v_max: float, courant: float = 0.4) -> float:
+    """Largest stable substep (s) for smoothing radius ``h`` and speeds in Space units/s."""
+    return courant * h / (sound_speed + v_max)
+
+
+def accelerations(
+    z: np.ndarray,
+    v: np.ndarray,
+    i: np.ndarray,
+    j: np.ndarray,
+    h: float,
+    mass: float,
+    rho0: float,
+    stiffness: float,
+    viscosity: float,
+    surface_tension: float = 0.0,
+    surface_threshold: float = 0.0,
+    clamp_negative: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pressure, viscosity and surface-tension accelerations (complex, units/s²) and densities.
+
+    ``stiffness`` k is in units²/s² (k = c²), ``viscosity`` μ in mass/(unit·s) — with densities in
+    mass/unit² the 2D analogue of Pa·s — and ``surface_tension`` σ in mass·unit/s².
+    """
+    n = len(z)
+    dz = z.take(i) - z.take(j)
+    r2 = dz.real * dz.real + dz.imag * dz.imag
+    r = np.sqrt(r2)
+    rho = density(n, i, j, r2, h, mass)
+    p = stiffness * (rho - rho0)
+    if clamp_negative:
+        p = np.maximum(p, 0.0)
+    unit = _unit(dz, r, i)
+    inv = 1.0 / (rho.take(i) * rho.take(j))
+    # Pressure: a_i = −m (p_i + p_j)/(2 ρ_i ρ_j) ∇W_spiky; ∇W points along ±unit.
+    fp = (-0.5 * mass) * (p.take(i) + p.take(j)) * inv * spiky_gradient_factor(r, h)
+    acc = fp * unit
+    # Viscosity: a_i = μ m (v_j − v_i)/(ρ_i ρ_j) ∇²W_visc.
+    if viscosity > 0.0:
+        acc_v = (viscosity * mass) * inv * viscosity_laplacian(r, h) * (v.take(j) - v.take(i))
+    else:
+        acc_v = np.zeros_like(acc)
+    ax = np.bincount(i, weights=acc.real + acc_v.real, minlength=n) - np.bincount(
+        j, weights=acc.real + acc_v.real, minlength=n
+    )
+    ay = np.bincount(i, weights=acc.imag + acc_v.imag, minlength=n) - np.bincount(
+        j, weights=acc.imag + acc_v.imag, minlength=n
+    )
+    out = ax + 1j * ay
+    if surface_tension > 0.0:
+        out += _surface_tension(n, i, j, dz, r2, rho, h, mass, surface_tension, surface_threshold)
+    return out, rho
+
+
+def _surface_tension(n, i, j, dz, r2, rho, h, mass, sigma, threshold):
+    """Müller's colour-field surface force f = −σ ∇²c n̂ where |n| exceeds ``threshold``."""
+    # Colour field c = Σ (m/ρ_j) W; its gradient is the surface normal, its Laplacian the curvature.
+    gfac = poly6_gradient_factor(np.sqrt(r2), h)
+    grad = gfac * dz
+    vol_j = mass / rho.take(j)
+    vol_i = mass / rho.take(i)
+    nx = np.bincount(i, weights=vol_j * grad.real, minlength=n) - np.bincount(j, weights=vol_i * grad.real, minlength=n)
+    ny = np.bincount(i, weights=vol_j * grad.imag, minlength=n) - np.bincount(j, weights=vol_i * grad.imag, minlength=n)
+    q = h * h - r2
+    lap = (-48.0 / (np.pi * h**8)) * q * (h * h - 3.0 * r2)
+    lap_self = (-48.0 / (np.pi * h**8)) * h**4
+    lap_c = np.bincount(i, weights=vol_j * lap, minlength=n) + np.bincount(j, weights=vol_i * lap, minlength=n)
+    lap_c += (mass / rho) * lap_self
+    norm = np.hypot(nx, ny)
+    surface = norm > max(threshold, 1e-12)
+    f = np.zeros(n, dtype=complex)
+    safe = np.where(surface, norm, 1.0)
+    f[surface] = (-sigma * lap_c[surface] / safe[surface]) * (nx[surface] + 1j * ny[surface])
+    return f / rho
