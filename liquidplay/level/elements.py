@@ -388,31 +388,37 @@ class FlockDef:
 
 @dataclass(frozen=True)
 class FieldDef:
-    """A flow primitive acting on particles and agents.
+    """A flow primitive (see :mod:`liquidplay.fields`): a velocity field that drags particles,
+    agents and bodies towards its local flow.
 
-    Types and the keys they use: ``uniform`` (strength, direction, region), ``source`` / ``sink``
-    / ``vortex`` (strength, position, core_radius, region) and ``fan`` (strength, position,
-    direction, spread, range).
+    Types and the keys they use: ``uniform`` (speed, direction, region), ``source`` / ``sink``
+    (strength, position, core_radius, region), ``vortex`` (strength, position, core_radius,
+    region) and ``fan`` (speed, position, direction, spread, range, falloff, region).
     """
 
     id: str = "field"
     """Unique identifier."""
     type: str = "uniform"
     """``uniform``, ``source``, ``sink``, ``vortex`` or ``fan``."""
-    strength: float = 300.0
-    """Peak acceleration in px/s²; [0, 100000]."""
+    speed: float = 300.0
+    """Flow speed in px/s (uniform: everywhere; fan: at the nozzle); [0, 5000]."""
+    strength: float = 20000.0
+    """Source/sink: volume flux Q in px²/s, [0, 1e7] (a sink pulls in); vortex: circulation Γ in
+    px²/s, [-1e7, 1e7], positive turns clockwise on the y-down screen."""
     position: Optional[Vec2] = None
-    """Centre or nozzle in px, inside the world (required for all but uniform)."""
+    """Centre or fan nozzle in px, inside the world (required for all but uniform)."""
     direction: float = 0.0
-    """Push direction in degrees from +x towards +y; [-360, 360] (uniform, fan)."""
-    core_radius: float = 20.0
-    """Radius in px inside which the strength ramps linearly to zero; [1, 4096]."""
-    spread: float = 30.0
-    """Fan cone full width in degrees; (0, 180]."""
-    range: float = 200.0
+    """Flow direction in degrees from +x towards +y; [-360, 360] (uniform, fan)."""
+    core_radius: float = 10.0
+    """Radius in px inside which the flow falls linearly to zero (Rankine core); [1, 4096]."""
+    spread: float = 40.0
+    """Fan cone full opening in degrees; (0, 180)."""
+    range: float = 400.0
     """Fan reach in px; (0, 8192]."""
+    falloff: float = 1.0
+    """Fan exponent of (1 − r/range), dimensionless; [0, 3]."""
     region: Optional[Box] = None
-    """Limit to this region; None = whole world (uniform, source, sink, vortex)."""
+    """Confine to this region; None = everywhere."""
     enabled: bool = True
     """Active at the start (switches toggle it)."""
 

@@ -837,11 +837,11 @@ def _flocks(r: _Reader, path: str, value: Any) -> Tuple[FlockDef, ...]:
 
 
 _FIELD_KEYS = {
-    "uniform": (["strength", "direction", "region", "enabled"], False),
+    "uniform": (["speed", "direction", "region", "enabled"], False),
     "source": (["strength", "position", "core_radius", "region", "enabled"], True),
     "sink": (["strength", "position", "core_radius", "region", "enabled"], True),
     "vortex": (["strength", "position", "core_radius", "region", "enabled"], True),
-    "fan": (["strength", "position", "direction", "spread", "range", "enabled"], True),
+    "fan": (["speed", "position", "direction", "spread", "range", "falloff", "region", "enabled"], True),
 }
 
 
@@ -854,24 +854,30 @@ def _fields(r: _Reader, path: str, value: Any) -> Tuple[FieldDef, ...]:
         ftype = r.choice(f"{ip}.type", item.get("type", _MISSING), tuple(_FIELD_KEYS), "a field type")
         keys, needs_position = _FIELD_KEYS[ftype]
         required = ["id", "type"] + (["position"] if needs_position else [])
-        d = r.obj(ip, item, required, [k for k in keys if k != "position" or not needs_position],
-                  f"{ftype} field")
+        d = r.obj(ip, item, required, [k for k in keys if k not in required], f"{ftype} field")
         fid = r.new_id(f"{ip}.id", d["id"], "field")
         f = FieldDef()
-        strength = r.number(f"{ip}.strength", d["strength"], 0, 100000, what="px/s²") \
-            if "strength" in d else f.strength
+
+        def num(key, lo, hi, what, lo_open=False, default=None):
+            if key not in d:
+                return getattr(f, key) if default is None else default
+            return r.number(f"{ip}.{key}", d[key], lo, hi, lo_open=lo_open, what=what)
+
+        speed = num("speed", 0, 5000, "px/s")
+        lo = -1e7 if ftype == "vortex" else 0.0
+        strength = num("strength", lo, 1e7, "px²/s")
         position = r.point(f"{ip}.position", d["position"]) if "position" in d else None
-        direction = r.number(f"{ip}.direction", d["direction"], -360, 360, what="degrees") \
-            if "direction" in d else f.direction
-        core = r.number(f"{ip}.core_radius", d["core_radius"], 1, 4096, what="px") \
-            if "core_radius" in d else f.core_radius
-        spread = r.number(f"{ip}.spread", d["spread"], 0, 180, lo_open=True, what="degrees") \
-            if "spread" in d else f.spread
-        reach = r.number(f"{ip}.range", d["range"], 0, 8192, lo_open=True, what="px") \
-            if "range" in d else f.range
+        direction = num("direction", -360, 360, "degrees")
+        core = num("core_radius", 1, 4096, "px")
+        spread = num("spread", 0, 180, "degrees", lo_open=True)
+        if spread >= 180:
+            r.fail(f"{ip}.spread", d.get("spread"), "degrees in (0, 180)")
+        reach = num("range", 0, 8192, "px", lo_open=True)
+        falloff = num("falloff", 0, 3, "an exponent")
         region = r.box(f"{ip}.region", d["region"]) if d.get("region") is not None else None
         enabled = r.boolean(f"{ip}.enabled", d["enabled"]) if "enabled" in d else True
-        out.append(FieldDef(fid, ftype, strength, position, direction, core, spread, reach, region, enabled))
+        out.append(FieldDef(fid, ftype, speed, strength, position, direction, core, spread, reach,
+                            falloff, region, enabled))
     return tuple(out)
 
 
