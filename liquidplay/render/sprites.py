@@ -253,7 +253,7 @@ def _transformed(name: str, step: int, zoom: float, flip: bool) -> pygame.Surfac
             _TRANSFORMED.clear()  # bound memory if zoom keeps changing (window resizes)
         base = load_sprite(name)
         if flip:
-            base = pygame.transform.flip(base, False, True)
+            base = pygame.transform.flip(base, True, False)
         # pygame rotates counter-clockwise on screen; a positive angle with y down is clockwise.
         img = pygame.transform.rotozoom(base, -360.0 * step / _ANGLE_STEPS, zoom)
         _TRANSFORMED[key] = img
@@ -284,7 +284,10 @@ def draw_agents(surface: pygame.Surface, view: View, name: str, positions, veloc
         return
     heading = np.arctan2(vel[:, 1], vel[:, 0])
     left = vel[:, 0] < 0
-    steps = np.rint(heading / (2 * np.pi) * _ANGLE_STEPS).astype(np.int64) % _ANGLE_STEPS
+    # Heading left: the mirrored sprite turned by heading − π. Same picture as the upside-down
+    # sprite turned by the heading, but a mirror is exact where a 180° resample is not.
+    turn = np.where(left, heading - np.pi, heading)
+    steps = np.rint(turn / (2 * np.pi) * _ANGLE_STEPS).astype(np.int64) % _ANGLE_STEPS
     zoom = scale * view.scale
     centres = view.to_screen(pos)
     # A handful of distinct (step, flip) images are shared by all agents.

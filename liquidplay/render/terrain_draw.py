@@ -111,12 +111,14 @@ def terrain_rgba(
     px_per_cell: int,
     palette: Sequence[Sequence[int]] = TERRAIN_PALETTE,
     seed: int = 7,
+    window: tuple[int, int, int, int] | None = None,
 ) -> np.ndarray:
     """The terrain image as uint8 ``(rows * p, cols * p, 4)`` RGBA, ``p = px_per_cell`` pixels.
 
     Deterministic for a given grid, ``p`` and ``seed``; empty cells have alpha 0. Solid pixels
-    within about a third of a cell of empty space are darkened (the dug edge), darkest at the
-    boundary.
+    within half a cell of empty space are darkened (the dug edge), darkest at the boundary.
+    ``window = (r0, r1, c0, c1)`` renders only cells ``[r0:r1, c0:c1]``, pixel-identical to the
+    same part of the whole image (used to patch the cached image after a dig).
     """
     grid = np.asarray(grid, dtype=np.uint8)
     if grid.ndim != 2:
@@ -125,12 +127,17 @@ def terrain_rgba(
     if grid.size and int(grid.max()) >= len(palette):
         raise ValueError(f"terrain material {int(grid.max())} has no palette entry")
     p = max(1, int(px_per_cell))
-    mat = np.repeat(np.repeat(grid, p, axis=0), p, axis=1)
+    rows, cols = grid.shape
+    r0, r1, c0, c1 = (0, rows, 0, cols) if window is None else window
+    # One cell of margin: the rim (reach ≤ p/2 pixels) of a cell depends on its neighbours.
+    e0, e1, f0, f1 = max(0, r0 - 1), min(rows, r1 + 1), max(0, c0 - 1), min(cols, c1 + 1)
+    mat = np.repeat(np.repeat(grid[e0:e1, f0:f1], p, axis=0), p, axis=1)
     h, w = mat.shape
-    tex = _textures_for((h, w), p, palette, seed).reshape(-1, 3)
-    flat = mat.ravel().astype(np.intp) * (h * w) + np.arange(h * w)
+    tex = _textures_for((rows * p, cols * p), p, palette, seed)
     out = np.empty((h * w, 4), dtype=np.uint8)
-    out[:, :3] = tex.take(flat, axis=0)
+    ys = np.arange(e0 * p, e1 * p)[:, None]
+    xs = np.arange(f0 * p, f1 * p)[None, :]
+    out[:, :3] = tex[mat, ys, xs].reshape(-1, 3)
 
     # Rim: distance (chessboard, in pixels) from the nearest empty pixel, up to r.
     empty = mat == EMPTY
@@ -153,39 +160,75 @@ def terrain_rgba(
         f = _RIM[m] + (1 - _RIM[m]) * t
         out[rim, :3] = np.clip(out[rim, :3] * f[:, None], 0, 255)
     out[:, 3] = np.where(empty.ravel(), 0, 255)
-    return out.reshape(h, w, 4)
+    out = out.reshape(h, w, 4)
+    return out[(r0 - e0) * p:(r1 - e0) * p, (c0 - f0) * p:(c1 - f0) * p]
 
 
 class TerrainCache:
-    """Keeps the last drawn terrain image; rebuilt only when the grid, view or palette change."""
+    """Keeps the last drawn terrain image and the grid it shows.
+
+    When only the grid changed (same size, view and palette) and the image is at texture
+    resolution, the cells that differ are re-rendered into the image in place — a dig patches a
+    few cells instead of rebuilding the whole screen-sized image.
+    """
 
     def __init__(self) -> None:
-        self._key: tuple | None = None
+        self._base: tuple | None = None
+        self._stamp: tuple | None = None
+        self._grid: np.ndarray | None = None
         self._image: pygame.Surface | None = None
+        self._patchable = False
         self.rebuilds = 0
-        """How many times the image was rebuilt (for tests and profiling)."""
+        """Full rebuilds of the image so far (for tests and profiling)."""
+        self.patches = 0
+        """In-place patches of the image after a grid change (for tests and profiling)."""
 
-    def image(self, key: tuple, build) -> pygame.Surface:
-        if key != self._key or self._image is None:
-            self._image = build()
-            self._key = key
-            self.rebuilds += 1
+    def image(self, base: tuple, stamp: tuple, grid: np.ndarray, build, patch) -> pygame.Surface:
+        """The cached image, rebuilt by ``build(grid)`` or updated by ``patch(image, window)``."""
+        if self._image is not None and base == self._base:
+            if stamp == self._stamp:
+                return self._image
+            if self._patchable and self._grid.shape == grid.shape:
+                changed = grid != self._grid
+                rows = np.flatnonzero(changed.any(axis=1))
+                if len(rows) == 0:
+                    self._stamp = stamp
+                    return self._image
+                cols = np.flatnonzero(changed.any(axis=0))
+                # Grow by one cell: a dug cell changes the dark rim of its neighbours too.
+                n_rows, n_cols = grid.shape
+                patch(self._image, (max(0, int(rows[0]) - 1), min(n_rows, int(rows[-1]) + 2),
+                                    max(0, int(cols[0]) - 1), min(n_cols, int(cols[-1]) + 2)))
+                self._grid = grid.copy()
+                self._stamp = stamp
+                self.patches += 1
+                return self._image
+        self._image, self._patchable = build(grid)
+        self._base, self._stamp, self._grid = base, stamp, grid.copy()
+        self.rebuilds += 1
         return self._image
 
 
 _DEFAULT_CACHE = TerrainCache()
 
 
-def _rgba_surface(rgba: np.ndarray) -> pygame.Surface:
+# Empty cells become this colour key. Terrain colours are earthy: none is pure magenta.
+_KEY = (255, 0, 255)
+
+
+def _keyed_surface(rgba: np.ndarray) -> pygame.Surface:
+    """An opaque surface with empty pixels set to a colour key.
+
+    The terrain's alpha is all-or-nothing, and a colour-keyed blit costs a fraction of a
+    per-pixel-alpha blit of the same size — this layer covers the whole screen every frame.
+    """
     h, w = rgba.shape[:2]
-    surf = pygame.Surface((w, h), pygame.SRCALPHA, 32)
+    surf = pygame.Surface((w, h), 0, 32)
+    rgb = np.where(rgba[..., 3:] > 0, rgba[..., :3], np.uint8(_KEY))
     # surfarray is indexed (x, y): transpose rows/cols.
     pix = pygame.surfarray.pixels3d(surf)
-    pix[...] = rgba[..., :3].transpose(1, 0, 2)
+    pix[...] = rgb.transpose(1, 0, 2)
     del pix
-    alpha = pygame.surfarray.pixels_alpha(surf)
-    alpha[...] = rgba[..., 3].T
-    del alpha
     return surf
 
 
@@ -216,15 +259,28 @@ def draw_terrain(
     size = (int(round(scr1[0])) - x0, int(round(scr1[1])) - y0)
     if size[0] <= 0 or size[1] <= 0:
         return
-    key = (stamp, grid.shape, float(cell_size), size,
-           tuple(tuple(int(c) for c in col) for col in palette))
+    base = (grid.shape, float(cell_size), size, tuple(tuple(int(c) for c in col) for col in palette))
+    # Texture at about one texel per screen pixel, then resampled once to the exact size.
+    p = max(1, int(round(cell_size * view.scale)))
 
-    def build() -> pygame.Surface:
-        # Texture at about one texel per screen pixel, then resampled once to the exact size.
-        p = max(1, int(round(cell_size * view.scale)))
-        img = _rgba_surface(terrain_rgba(grid, p, palette))
-        if img.get_size() != size:
-            img = pygame.transform.smoothscale(img, size)
-        return img
+    def build(g: np.ndarray):
+        img = _keyed_surface(terrain_rgba(g, p, palette))
+        exact = img.get_size() == size
+        if not exact:
+            # Nearest-neighbour keeps the colour key exact (smoothing would blend it in).
+            img = pygame.transform.scale(img, size)
+        # No RLEACCEL: writing pixels into an RLE-encoded surface (the patch) crashed pygame-ce
+        # 2.5.8 here, and the plain colour-keyed blit is already ~0.3 ms at 960×640.
+        img.set_colorkey(_KEY)
+        return img, exact
 
-    surface.blit(cache.image(key, build), (x0, y0))
+    def patch(img: pygame.Surface, window: tuple[int, int, int, int]) -> None:
+        r0, r1, c0, c1 = window
+        rgba = terrain_rgba(grid, p, palette, window=window)
+        rgb = np.where(rgba[..., 3:] > 0, rgba[..., :3], np.uint8(_KEY))
+        pix = pygame.surfarray.pixels3d(img)
+        pix[c0 * p:c1 * p, r0 * p:r1 * p] = rgb.transpose(1, 0, 2)
+        del pix
+
+    surface.blit(cache.image(base, stamp, np.asarray(grid, dtype=np.uint8), build, patch),
+                 (x0, y0))

@@ -29,6 +29,8 @@ from liquidplay.render.view import View
 __all__ = [
     "FLUID_COLORS",
     "FLUID_ALPHA",
+    "FLUID_COLORS_BY_NAME",
+    "colors_for",
     "FluidStyle",
     "splat_density",
     "blur_field",
@@ -45,6 +47,26 @@ FLUID_COLORS: tuple[tuple[int, int, int], ...] = (
 )
 # Opacity of each kind's body, 0–255: steam is a thin veil, ooze nearly opaque.
 FLUID_ALPHA: tuple[int, ...] = (200, 215, 235, 120)
+# The same colours by fluid name, for kinds listed by name (``FluidKind.name``).
+FLUID_COLORS_BY_NAME: dict[str, tuple[int, int, int]] = {
+    "water": FLUID_COLORS[0],
+    "poison": FLUID_COLORS[1],
+    "ooze": FLUID_COLORS[2],
+    "steam": FLUID_COLORS[3],
+}
+
+
+def colors_for(names: Sequence[str]) -> tuple[tuple[tuple[int, int, int], ...], tuple[int, ...]]:
+    """Colours and opacities for kinds given by name, in that order (unknown names: water's).
+
+    >>> colors_for(["steam", "water"])[1]
+    (120, 200)
+    """
+    order = ("water", "poison", "ooze", "steam")
+    idx = [order.index(n) if n in order else 0 for n in names]
+    return tuple(FLUID_COLORS[i] for i in idx), tuple(FLUID_ALPHA[i] for i in idx)
+
+
 # The surface edge colour is the body colour mixed towards this tint (poison gets a green rim).
 _EDGE_TINTS: tuple[tuple[int, int, int], ...] = (
     (200, 235, 255),
@@ -123,24 +145,24 @@ def _gaussian_taps(sigma: float) -> np.ndarray:
 
 
 def blur_field(field: np.ndarray, sigma: float) -> np.ndarray:
-    """Separable Gaussian blur of the last two axes, ``sigma`` in cells; zero outside the grid.
+    """Separable Gaussian blur of a 2-D grid, ``sigma`` in cells; zero outside the grid.
 
     The kernel sums to 1, so the total mass inside the grid is kept except what spills out.
     """
     taps = _gaussian_taps(sigma)
     r = len(taps) // 2
-    out = field
-    for axis in (-1, -2):
-        pad = [(0, 0)] * out.ndim
-        pad[axis] = (r, r)
-        p = np.pad(out, pad)
-        n = out.shape[axis]
-        acc = np.zeros_like(out)
-        for i, t in enumerate(taps):
-            sl = [slice(None)] * out.ndim
-            sl[axis] = slice(i, i + n)
-            acc += t * p[tuple(sl)]
-        out = acc
+    h, w = field.shape
+    # One padded buffer per axis (cheaper than np.pad); the zero border is "no fluid".
+    p = np.zeros((h, w + 2 * r), dtype=np.float32)
+    p[:, r:r + w] = field
+    acc = taps[0] * p[:, 0:w]
+    for i in range(1, len(taps)):
+        acc += taps[i] * p[:, i:i + w]
+    q = np.zeros((h + 2 * r, w), dtype=np.float32)
+    q[r:r + h] = acc
+    out = taps[0] * q[0:h]
+    for i in range(1, len(taps)):
+        out += taps[i] * q[i:i + h]
     return out
 
 
@@ -259,11 +281,13 @@ def draw_fluid(
         code = np.clip(field * (_FIELD_FULL_U8 / rest), 0, 255).astype(np.uint8)
         if not code.any():
             continue
-        _draw_code(surface, code, (x0, y0), ds, colors[k],
-                   _EDGE_TINTS[k] if k < len(_EDGE_TINTS) else (255, 255, 255),
-                   (alphas[k] if alphas is not None else
-                    FLUID_ALPHA[k] if k < len(FLUID_ALPHA) else 200),
-                   style)
+        color = tuple(int(c) for c in colors[k][:3])
+        # Known fluid colours keep their own rim tint and opacity whatever their kind index.
+        known = FLUID_COLORS.index(color) if color in FLUID_COLORS else None
+        tint = _EDGE_TINTS[known] if known is not None else (255, 255, 255)
+        alpha = (alphas[k] if alphas is not None else
+                 FLUID_ALPHA[known] if known is not None else 200)
+        _draw_code(surface, code, (x0, y0), ds, color, tint, alpha, style)
 
 
 def _draw_code(surface, code, origin, ds, color, tint, alpha, style) -> None:
