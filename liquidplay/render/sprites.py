@@ -301,6 +301,6 @@ def draw_agents(surface: pygame.Surface, view: View, name: str, positions, veloc
 
 
 if __name__ == "__main__":
-    pygame.init()
+    pygame.display.init()  # no audio: headless machines have no sound card
     for p in generate_assets():
         print(p)

@@ -199,7 +199,9 @@ def fluid_lut(
     a = np.clip(alpha * ramp * rim, 0, 255)
     lut[:, :3] = rgb
     lut[:, 3] = a
-    lut[ramp == 0] = 0
+    # Transparent entries keep the rim colour: smoothscale interpolates RGB and alpha without
+    # premultiplying, so transparent black would leave a dark fringe around the liquid.
+    lut[ramp == 0, 3] = 0
     return np.rint(lut).astype(np.uint8)
 
 
