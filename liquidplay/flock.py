@@ -1,0 +1,1044 @@
+"""Boids: Reynolds flocking and steering behaviours in a pymunk world, plus the Vicsek model.
+
+Agents are parallel numpy arrays (``positions``, ``velocities`` (n, 2) float64, ``kinds`` (n,)).
+One :meth:`Flock.step` is a fixed pipeline:
+
+1. **sync** agents attached to pymunk bodies (their position is the body's);
+2. **media**: sample the fluid on a grid (wet / dry, local current, direction to water);
+3. **neighbours** within the largest rule radius (``liquidplay.fluid.neighbors``), filtered by
+   each agent's field of view (a blind cone behind it);
+4. **steering** (Reynolds, "Steering Behaviors For Autonomous Characters", GDC 1999): every
+   behaviour asks for ``desired − velocity`` truncated to ``max_force``. Urgent requests
+   (obstacles, medium, containment, flee) are served first from the ``max_force`` budget, the
+   weighted flocking sum gets what is left (Reynolds 1987, *prioritized acceleration allocation*:
+   a flock must not push an agent through a wall);
+5. **integrate**: ``v += a dt``, speed clamped to ``[min_speed, max_speed]``,
+   ``x += (v + current + wind) dt``;
+6. **constraints**: moves that cross or enter a shape are rejected, agents closer to a shape than
+   ``agent_radius`` are pushed out; water agents cannot leave the water and air agents cannot
+   enter it under their own steering; bounds are hard walls;
+7. **media bookkeeping**: time out of water, *stranded* / *rescued* events in ``flock.events``.
+
+Units: px, s, px/s, px/s²; y grows downward. The Vicsek model (:func:`vicsek_step`,
+:func:`run_vicsek`) works in its own dimensionless periodic box.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from liquidplay.fluid.neighbors import find_pairs
+
+__all__ = [
+    "AgentKind",
+    "FlockDef",
+    "FlockEvent",
+    "Flock",
+    "order_parameter",
+    "vicsek_step",
+    "run_vicsek",
+    "shape_edges",
+    "distance_to_edges",
+]
+
+MEDIA = ("air", "water", "any")
+
+
+@dataclass(frozen=True)
+class AgentKind:
+    """A kind of agent and the medium it lives in."""
+
+    name: str = "bird"  #: key for ``Flock.add(kind=...)``
+    medium: str = "air"  #: "air" (avoids water), "water" (stays in water), "any"
+    stranded_time: float = 2.0  #: s out of water before a water agent is stranded, 0.1–30
+    carried_by_fluid: bool = True  #: in water, add the local fluid velocity to the agent's motion
+
+
+@dataclass(frozen=True)
+class FlockDef:
+    """Rule parameters of a flock. Weights are dimensionless (0 switches a rule off, 0–5)."""
+
+    kinds: tuple[AgentKind, ...] = (AgentKind("bird", "air"), AgentKind("fish", "water"))
+    separation_radius: float = 25.0  #: px, 5–100
+    separation_weight: float = 2.0  #: dimensionless
+    alignment_radius: float = 50.0  #: px, 10–200
+    alignment_weight: float = 1.0  #: dimensionless
+    cohesion_radius: float = 50.0  #: px, 10–200
+    cohesion_weight: float = 0.5  #: dimensionless (below alignment: strong centring makes mills)
+    view_angle: float = math.radians(270.0)  #: full field of view, rad, (0, 2π]; 2π sees all round
+    min_speed: float = 40.0  #: px/s, ≥ 0
+    max_speed: float = 120.0  #: px/s, > min_speed
+    max_force: float = 400.0  #: max steering acceleration, px/s², ~1–10 × max_speed per s
+    agent_radius: float = 3.0  #: px, body radius kept clear of shapes, 0–20
+    avoid_distance: float = 40.0  #: px, start steering away from shapes this far out, 5–200
+    avoid_weight: float = 3.0  #: dimensionless, urgent
+    containment_margin: float = 40.0  #: px, start turning back this far inside the bounds
+    containment_weight: float = 3.0  #: dimensionless, urgent
+    goal_weight: float = 1.0  #: dimensionless (used when ``flock.goal`` is set)
+    arrival_radius: float = 60.0  #: px, slow down inside it when seeking a goal or leader
+    flee_radius: float = 120.0  #: px, flee predators / ``flock.flee_point`` closer than this
+    flee_weight: float = 3.0  #: dimensionless, urgent
+    wander_weight: float = 0.1  #: dimensionless
+    wander_rate: float = 3.0  #: random-walk rate of the wander angle, rad/√s, 0–10
+    leader_weight: float = 1.5  #: dimensionless (used when ``flock.leader`` is set)
+    leader_distance: float = 30.0  #: px, followers aim this far behind the leader
+    medium_weight: float = 4.0  #: dimensionless, urgent: fish back to water, birds off it
+    medium_lookahead: float = 40.0  #: px, probe distance ahead for the edge of the water
+    wet_count: float = 1.0  #: fluid particles per h×h cell that count as water, 0.2–4
+    wind_response: float = 1.0  #: fraction of ``fields`` flow added to dry agents, 0–1
+
+    def __post_init__(self):
+        if not self.kinds:
+            raise ValueError("FlockDef.kinds needs at least one AgentKind")
+        for k in self.kinds:
+            if k.medium not in MEDIA:
+                raise ValueError(f"AgentKind {k.name!r}: medium must be one of {MEDIA}, got {k.medium!r}")
+        if not (0.0 <= self.min_speed < self.max_speed):
+            raise ValueError("FlockDef needs 0 <= min_speed < max_speed (px/s)")
+        if not (0.0 < self.view_angle <= 2.0 * math.pi):
+            raise ValueError("FlockDef.view_angle must be in (0, 2π] rad")
+
+
+@dataclass(frozen=True)
+class FlockEvent:
+    """Something that happened to an agent during the last step."""
+
+    type: str  #: "stranded" or "rescued"
+    index: int  #: agent index
+    kind: str  #: the agent's kind name
+    time: float  #: flock time at the end of the step, s
+
+
+# --------------------------------------------------------------------------------------------
+# Geometry: distances from many points to the shapes of a pymunk Space, vectorised over edges.
+
+
+def shape_edges(space, exclude_bodies=()) -> tuple[np.ndarray, ...]:
+    """Edges of the non-sensor shapes of ``space`` in world coordinates.
+
+    Returns ``(a, b, radius, poly, poly_start)``: edge endpoints (m, 2) px, the rounding radius
+    (m,) px (segment radius, poly radius, circle radius; a circle is a zero-length edge), the
+    polygon index (m,) of each polygon edge (-1 for segments and circles), and the first edge of
+    each polygon (p,) (polygon edges are contiguous). Shapes of ``exclude_bodies`` are skipped.
+    """
+    import pymunk
+
+    excluded = [id(b) for b in exclude_bodies]
+    a_parts, b_parts, r_parts, p_parts, starts = [], [], [], [], []
+    m = 0
+    for shape in space.shapes:
+        body = shape.body
+        if shape.sensor or body is None or id(body) in excluded:
+            continue
+        c, s = math.cos(body.angle), math.sin(body.angle)
+        px, py = body.position
+        if isinstance(shape, pymunk.Poly):
+            v = np.array([tuple(p) for p in shape.get_vertices()], dtype=float)
+            w = np.empty_like(v)
+            w[:, 0] = px + c * v[:, 0] - s * v[:, 1]
+            w[:, 1] = py + s * v[:, 0] + c * v[:, 1]
+            k = len(w)
+            a_parts.append(w)
+            b_parts.append(np.roll(w, -1, axis=0))
+            r_parts.append(np.full(k, shape.radius))
+            p_parts.append(np.full(k, len(starts)))
+            starts.append(m)
+            m += k
+        elif isinstance(shape, pymunk.Segment):
+            ends = np.array([tuple(shape.a), tuple(shape.b)], dtype=float)
+            w = np.empty_like(ends)
+            w[:, 0] = px + c * ends[:, 0] - s * ends[:, 1]
+            w[:, 1] = py + s * ends[:, 0] + c * ends[:, 1]
+            a_parts.append(w[:1])
+            b_parts.append(w[1:])
+            r_parts.append(np.array([shape.radius]))
+            p_parts.append(np.array([-1]))
+            m += 1
+        elif isinstance(shape, pymunk.Circle):
+            ox, oy = shape.offset
+            w = np.array([[px + c * ox - s * oy, py + s * ox + c * oy]])
+            a_parts.append(w)
+            b_parts.append(w.copy())
+            r_parts.append(np.array([shape.radius]))
+            p_parts.append(np.array([-1]))
+            m += 1
+    if m == 0:
+        z2 = np.zeros((0, 2))
+        zi = np.zeros(0, dtype=np.intp)
+        return z2, z2, np.zeros(0), zi, zi
+    return (
+        np.concatenate(a_parts),
+        np.concatenate(b_parts),
+        np.concatenate(r_parts),
+        np.concatenate(p_parts).astype(np.intp),
+        np.array(starts, dtype=np.intp),
+    )
+
+
+_FAR = 1e30
+
+
+def distance_to_edges(points: np.ndarray, edges) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance (n,) px from ``points`` (n, 2) to the nearest shape surface, and its
+    outward unit normal (n, 2). Negative inside a shape. ``edges`` from :func:`shape_edges`.
+
+    Works on the (n, m) point–edge table at once; ``inf`` distance when there are no shapes.
+    """
+    a, b, rad, poly, poly_start = edges
+    n, m = len(points), len(a)
+    normal = np.zeros((n, 2))
+    if m == 0 or n == 0:
+        return np.full(n, np.inf), normal
+    px = points[:, 0:1]
+    py = points[:, 1:2]
+    ex = b[:, 0] - a[:, 0]
+    ey = b[:, 1] - a[:, 1]
+    ll = ex * ex + ey * ey
+    inv_ll = np.where(ll > 0.0, 1.0 / np.where(ll > 0.0, ll, 1.0), 0.0)
+    rx = px - a[:, 0]
+    ry = py - a[:, 1]
+    t = np.clip((rx * ex + ry * ey) * inv_ll, 0.0, 1.0)
+    qx = rx - t * ex  # point minus its closest point on the edge
+    qy = ry - t * ey
+    dist = np.sqrt(qx * qx + qy * qy)
+    val = dist - rad
+    inside_edge = None
+    if len(poly_start):
+        # Inside a convex polygon: on the inner side of all its edges (positive area winding,
+        # outward normal (e_y, −e_x)).
+        side = rx * ey - ry * ex
+        # Edges of each polygon are contiguous; reduce over them.
+        cols = np.flatnonzero(poly >= 0)
+        starts = np.searchsorted(cols, poly_start)
+        inside = np.maximum.reduceat(side[:, cols], starts, axis=1) < 0.0  # (n, p)
+        inside_edge = np.zeros((n, m), dtype=bool)
+        inside_edge[:, cols] = inside[:, poly[cols]]
+        # Inside a polygon its nearest edge must win over every outside distance.
+        val = np.where(inside_edge, dist - _FAR, val)
+    k = np.argmin(val, axis=1)
+    rows = np.arange(n)
+    d = dist[rows, k]
+    r = rad[k]
+    sx = qx[rows, k]
+    sy = qy[rows, k]
+    if inside_edge is not None:
+        inn = inside_edge[rows, k]
+        sd = np.where(inn, -d - r, d - r)
+        sign = np.where(inn, -1.0, 1.0)
+    else:
+        sd = d - r
+        sign = np.ones(n)
+    ok = d > 1e-9
+    inv_d = np.where(ok, 1.0 / np.where(ok, d, 1.0), 0.0)
+    normal[:, 0] = sign * sx * inv_d
+    normal[:, 1] = sign * sy * inv_d
+    # On the centre line of a segment: use the edge normal.
+    bad = np.flatnonzero(~ok)
+    if len(bad):
+        kb = k[bad]
+        nx, ny = ey[kb], -ex[kb]
+        ln = np.hypot(nx, ny)
+        ln = np.where(ln > 0.0, ln, 1.0)
+        normal[bad, 0] = np.where(ln > 0.0, nx / ln, 1.0)
+        normal[bad, 1] = ny / ln
+    return sd, normal
+
+
+def _crosses_edges(p0: np.ndarray, p1: np.ndarray, edges) -> np.ndarray:
+    """Mask (n,) of moves p0→p1 that properly cross some edge's centre line."""
+    a, b = edges[0], edges[1]
+    n = len(p0)
+    if n == 0 or len(a) == 0:
+        return np.zeros(n, dtype=bool)
+    ex = b[:, 0] - a[:, 0]
+    ey = b[:, 1] - a[:, 1]
+    mx = (p1[:, 0] - p0[:, 0])[:, None]
+    my = (p1[:, 1] - p0[:, 1])[:, None]
+    # Orientation signs of the move's ends against the edge, and of the edge's ends against
+    # the move: a proper crossing has both pairs on opposite sides.
+    o0 = (p0[:, 0:1] - a[:, 0]) * ey - (p0[:, 1:2] - a[:, 1]) * ex
+    o1 = (p1[:, 0:1] - a[:, 0]) * ey - (p1[:, 1:2] - a[:, 1]) * ex
+    q0 = (a[:, 0] - p0[:, 0:1]) * my - (a[:, 1] - p0[:, 1:2]) * mx
+    q1 = (b[:, 0] - p0[:, 0:1]) * my - (b[:, 1] - p0[:, 1:2]) * mx
+    hit = (o0 * o1 <= 0.0) & (q0 * q1 <= 0.0) & ((ex * ex + ey * ey) > 0.0) & (o0 != o1)
+    return hit.any(axis=1)
+
+
+# --------------------------------------------------------------------------------------------
+# Fluid sampling: fluid particles binned on an h-grid, sampled bilinearly at the agents.
+
+
+class _FluidGrid:
+    """Particle count and mean velocity of a duck-typed fluid on cells ``h`` wide."""
+
+    def __init__(self, fluid):
+        n = int(fluid.count)
+        pos = np.asarray(fluid.positions, dtype=float)[:n]
+        vel = np.asarray(fluid.velocities, dtype=float)[:n]
+        self.h = float(fluid.h)
+        self.empty = n == 0
+        if self.empty:
+            return
+        h = self.h
+        # One spare cell round the water so that interpolation falls to zero at the edge.
+        self.x0 = float(pos[:, 0].min()) - 2.0 * h
+        self.y0 = float(pos[:, 1].min()) - 2.0 * h
+        self.nx = int((pos[:, 0].max() - self.x0) / h) + 3
+        self.ny = int((pos[:, 1].max() - self.y0) / h) + 3
+        cx = ((pos[:, 0] - self.x0) / h).astype(np.intp)
+        cy = ((pos[:, 1] - self.y0) / h).astype(np.intp)
+        cell = cy * self.nx + cx
+        size = self.nx * self.ny
+        self.count = np.bincount(cell, minlength=size).astype(float)
+        self.sum_vx = np.bincount(cell, weights=vel[:, 0], minlength=size)
+        self.sum_vy = np.bincount(cell, weights=vel[:, 1], minlength=size)
+
+    def sample(self, x: np.ndarray, y: np.ndarray):
+        """Interpolated count, its gradient (per px) and the mean velocity at points."""
+        n = len(x)
+        if self.empty or n == 0:
+            z = np.zeros(n)
+            return z, z, z, z, z
+        h = self.h
+        # Cell-centred nodes: node (i, j) sits at x0 + (i + ½) h.
+        fx = (x - self.x0) / h - 0.5
+        fy = (y - self.y0) / h - 0.5
+        ix = np.floor(fx)
+        iy = np.floor(fy)
+        tx = fx - ix
+        ty = fy - iy
+        ix = ix.astype(np.intp)
+        iy = iy.astype(np.intp)
+        inside = (ix >= 0) & (iy >= 0) & (ix < self.nx - 1) & (iy < self.ny - 1)
+        ix = np.where(inside, ix, 0)
+        iy = np.where(inside, iy, 0)
+        c00 = iy * self.nx + ix
+        c10 = c00 + 1
+        c01 = c00 + self.nx
+        c11 = c01 + 1
+        w00 = (1 - tx) * (1 - ty) * inside
+        w10 = tx * (1 - ty) * inside
+        w01 = (1 - tx) * ty * inside
+        w11 = tx * ty * inside
+
+        def interp(g):
+            return g[c00] * w00 + g[c10] * w10 + g[c01] * w01 + g[c11] * w11
+
+        g = self.count
+        count = interp(g)
+        gx = ((g[c10] - g[c00]) * (1 - ty) + (g[c11] - g[c01]) * ty) * inside / h
+        gy = ((g[c01] - g[c00]) * (1 - tx) + (g[c11] - g[c10]) * tx) * inside / h
+        inv = np.where(count > 1e-9, 1.0 / np.maximum(count, 1e-9), 0.0)
+        return count, gx, gy, interp(self.sum_vx) * inv, interp(self.sum_vy) * inv
+
+    def wet_cells(self, wet_count: float, limit: int = 4096) -> np.ndarray:
+        """Centres (k, 2) of cells holding at least ``wet_count`` particles (subsampled)."""
+        if self.empty:
+            return np.zeros((0, 2))
+        cells = np.flatnonzero(self.count >= wet_count)
+        if len(cells) > limit:
+            cells = cells[:: -(-len(cells) // limit)]
+        out = np.empty((len(cells), 2))
+        out[:, 0] = self.x0 + (cells % self.nx + 0.5) * self.h
+        out[:, 1] = self.y0 + (cells // self.nx + 0.5) * self.h
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# Steering helpers on x/y component arrays.
+
+
+def _truncate(x: np.ndarray, y: np.ndarray, limit: float):
+    m2 = x * x + y * y
+    scale = np.where(m2 > limit * limit, limit / np.sqrt(np.maximum(m2, 1e-300)), 1.0)
+    return x * scale, y * scale
+
+
+def _seek(dx, dy, vx, vy, speed: float, limit: float):
+    """Steering toward direction (dx, dy) at ``speed``: truncate(desired − v, limit)."""
+    m = np.sqrt(dx * dx + dy * dy)
+    inv = np.where(m > 1e-12, speed / np.maximum(m, 1e-12), 0.0)
+    sx = dx * inv - vx
+    sy = dy * inv - vy
+    sx = np.where(m > 1e-12, sx, 0.0)
+    sy = np.where(m > 1e-12, sy, 0.0)
+    return _truncate(sx, sy, limit)
+
+
+def order_parameter(velocities: np.ndarray) -> float:
+    """Vicsek polarisation φ = |Σ vᵢ| / Σ |vᵢ| (dimensionless, 0 disordered … 1 aligned)."""
+    v = np.asarray(velocities, dtype=float).reshape(-1, 2)
+    total = float(np.hypot(v[:, 0], v[:, 1]).sum())
+    if total == 0.0:
+        return 0.0
+    return float(np.hypot(v[:, 0].sum(), v[:, 1].sum()) / total)
+
+
+class Flock:
+    """A flock of agents beside a pymunk Space.
+
+    ``Flock(space, FlockDef(), bounds=(x0, y0, x1, y1), seed=0)``; ``space`` may be None (no
+    obstacles). ``bounds`` are walls the agents turn back from (containment), or with
+    ``wrap=True`` a periodic world (an agent leaving one side enters at the other and sees
+    neighbours across the seam). Run-time controls (plain attributes): ``goal`` (x, y) or None, ``flee_point``
+    (x, y) or None, ``predators`` (list of other Flocks to flee), ``leader`` (agent index or None).
+    """
+
+    def __init__(self, space=None, definition: FlockDef | None = None,
+                 bounds: tuple[float, float, float, float] | None = None, seed: int = 0,
+                 wrap: bool = False):
+        self.space = space
+        self.definition = definition if definition is not None else FlockDef()
+        if bounds is not None and not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+            raise ValueError(f"bounds must be (x0, y0, x1, y1) with x0 < x1, y0 < y1, got {bounds}")
+        if wrap:
+            if bounds is None:
+                raise ValueError("wrap=True needs bounds")
+            reach = 2.0 * max(self.definition.separation_radius, self.definition.alignment_radius,
+                              self.definition.cohesion_radius)
+            if min(bounds[2] - bounds[0], bounds[3] - bounds[1]) <= reach:
+                raise ValueError("wrapped bounds must be wider than twice the largest rule radius")
+        self.bounds = bounds
+        #: periodic bounds (a torus, as in the Vicsek model) instead of containment walls
+        self.wrap = bool(wrap)
+        self.rng = np.random.default_rng(seed)
+        self.positions = np.zeros((0, 2))
+        self.velocities = np.zeros((0, 2))
+        self.kinds = np.zeros(0, dtype=np.intp)
+        self.wander_angle = np.zeros(0)
+        self.dry_time = np.zeros(0)  #: s each agent has spent out of water
+        self.stranded = np.zeros(0, dtype=bool)
+        self.in_water = np.zeros(0, dtype=bool)
+        self.events: list[FlockEvent] = []
+        self.time = 0.0
+        self.goal: tuple[float, float] | None = None
+        self.flee_point: tuple[float, float] | None = None
+        self.predators: list[Flock] = []
+        self.leader: int | None = None
+        self._attached: list[tuple[int, object]] = []
+        self._static_key: tuple = ()
+        self._static_edges = None
+        self._n_static = 0
+        d = self.definition
+        self._medium = np.array([MEDIA.index(k.medium) for k in d.kinds], dtype=np.intp)
+        self._stranded_time = np.array([k.stranded_time for k in d.kinds])
+        self._carried = np.array([k.carried_by_fluid for k in d.kinds])
+
+    @property
+    def count(self) -> int:
+        """Number of agents."""
+        return len(self.positions)
+
+    def kind_index(self, kind: int | str) -> int:
+        """Index into ``definition.kinds`` of a kind given by name or index."""
+        if isinstance(kind, str):
+            for k, spec in enumerate(self.definition.kinds):
+                if spec.name == kind:
+                    return k
+            raise KeyError(f"no agent kind named {kind!r}")
+        if not 0 <= int(kind) < len(self.definition.kinds):
+            raise IndexError(f"kind index {kind} out of range")
+        return int(kind)
+
+    def add(self, positions, velocities=None, kind: int | str = 0) -> np.ndarray:
+        """Add agents at ``positions`` (k, 2) px; ``velocities`` (k, 2) px/s or None for seeded
+        random headings at the mean of min and max speed. Returns the new indices."""
+        pos = np.asarray(positions, dtype=float).reshape(-1, 2)
+        k = len(pos)
+        if velocities is None:
+            d = self.definition
+            ang = self.rng.uniform(0.0, 2.0 * math.pi, k)
+            s = 0.5 * (d.min_speed + d.max_speed)
+            vel = np.stack((s * np.cos(ang), s * np.sin(ang)), axis=1)
+        else:
+            vel = np.asarray(velocities, dtype=float).reshape(-1, 2)
+            if len(vel) != k:
+                raise ValueError("velocities must match positions in length")
+        ki = self.kind_index(kind)
+        start = self.count
+        self.positions = np.concatenate((self.positions, pos))
+        self.velocities = np.concatenate((self.velocities, vel))
+        self.kinds = np.concatenate((self.kinds, np.full(k, ki, dtype=np.intp)))
+        self.wander_angle = np.concatenate((self.wander_angle, self.rng.uniform(-math.pi, math.pi, k)))
+        self.dry_time = np.concatenate((self.dry_time, np.zeros(k)))
+        self.stranded = np.concatenate((self.stranded, np.zeros(k, dtype=bool)))
+        self.in_water = np.concatenate((self.in_water, np.zeros(k, dtype=bool)))
+        return np.arange(start, start + k)
+
+    def attach(self, index: int, body) -> None:
+        """Tie agent ``index`` to a pymunk body: the agent takes the body's position and
+        velocity, and its steering acceleration is applied to the body as a force (mass × a)."""
+        self.detach(index)
+        self._attached.append((int(index), body))
+        self.positions[index] = tuple(body.position)
+        self.velocities[index] = tuple(body.velocity)
+
+    def detach(self, index: int) -> None:
+        """Free agent ``index`` from its body (if any)."""
+        self._attached = [(i, b) for i, b in self._attached if i != int(index)]
+
+    # ---------------------------------------------------------------------------------------
+
+    def _edges(self):
+        """World edges of the Space's shapes; static ones cached until the static set changes."""
+        if self.space is None:
+            return shape_edges_empty()
+        import pymunk
+
+        shapes = self.space.shapes
+        static = [s for s in shapes if s.body is not None and s.body.body_type == pymunk.Body.STATIC]
+        # Static shapes do not move: their edges are rebuilt only when the set of them changes
+        # (call invalidate_static() after moving a static body by hand).
+        key = tuple(id(s) for s in static)
+        if key != self._static_key or self._static_edges is None:
+            self._static_edges = shape_edges(_ShapeList(static))
+            self._static_key = key
+        moving = [s for s in shapes if s.body is not None and s.body.body_type != pymunk.Body.STATIC]
+        dyn = shape_edges(_ShapeList(moving))
+        # Static edges first: _resolve_obstacles uses the prefix to give static walls priority.
+        self._n_static = len(self._static_edges[0])
+        return _merge_edges(self._static_edges, dyn)
+
+    def invalidate_static(self) -> None:
+        """Forget the cached static geometry (after moving a static body by hand)."""
+        self._static_edges = None
+
+    def neighbours(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Directed neighbour pairs ``(owner, other, dx, dy)``: ``other`` is within the largest
+        rule radius of ``owner`` and inside its field of view; (dx, dy) = x_other − x_owner, px."""
+        d = self.definition
+        radius = max(d.separation_radius, d.alignment_radius, d.cohesion_radius)
+        pos = self.positions
+        if self.wrap:
+            x0, y0, x1, y1 = self.bounds
+            i, j, dx, dy = _periodic_pairs(pos, radius, (x1 - x0, y1 - y0), (x0, y0))
+        else:
+            i, j = find_pairs(pos, radius)
+            x = pos[:, 0]
+            y = pos[:, 1]
+            dx = x.take(j) - x.take(i)
+            dy = y.take(j) - y.take(i)
+        if d.view_angle >= 2.0 * math.pi:
+            owner = np.concatenate((i, j))
+            other = np.concatenate((j, i))
+            return owner, other, np.concatenate((dx, -dx)), np.concatenate((dy, -dy))
+        vx = self.velocities[:, 0]
+        vy = self.velocities[:, 1]
+        sp = np.sqrt(vx * vx + vy * vy)
+        inv = np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
+        hx = vx * inv
+        hy = vy * inv
+        dist = np.sqrt(dx * dx + dy * dy)
+        c = math.cos(0.5 * d.view_angle)
+        # j is seen by i if the angle between i's heading and d_ij is within half the view angle.
+        see_ij = hx.take(i) * dx + hy.take(i) * dy >= dist * c
+        see_ji = -(hx.take(j) * dx + hy.take(j) * dy) >= dist * c
+        a = np.flatnonzero(see_ij)
+        b = np.flatnonzero(see_ji)
+        owner = np.concatenate((i.take(a), j.take(b)))
+        other = np.concatenate((j.take(a), i.take(b)))
+        return (owner, other, np.concatenate((dx.take(a), -dx.take(b))),
+                np.concatenate((dy.take(a), -dy.take(b))))
+
+    def step(self, dt: float, fluid=None, fields=None) -> None:
+        """Advance the flock by ``dt`` s. ``fluid``: duck-typed (``positions``, ``velocities``,
+        ``count``, ``h``) or None; ``fields``: a :class:`liquidplay.fields.Fields` or None."""
+        self.events = []
+        n = self.count
+        if n == 0:
+            self.time += dt
+            return
+        d = self.definition
+        fmax = d.max_force
+        # 1. sync attached agents
+        att_idx = np.array([i for i, _ in self._attached], dtype=np.intp)
+        for i, body in self._attached:
+            self.positions[i] = tuple(body.position)
+            self.velocities[i] = tuple(body.velocity)
+        pos = self.positions
+        vel = self.velocities
+        x = pos[:, 0].copy()
+        y = pos[:, 1].copy()
+        vx = vel[:, 0].copy()
+        vy = vel[:, 1].copy()
+        medium = self._medium[self.kinds]
+        water_kind = medium == 1
+        air_kind = medium == 0
+        active = ~self.stranded
+
+        # 2. media
+        grid = _FluidGrid(fluid) if fluid is not None and int(fluid.count) > 0 else None
+        if grid is not None:
+            cnt, gx, gy, fvx, fvy = grid.sample(x, y)
+        else:
+            cnt = gx = gy = fvx = fvy = np.zeros(n)
+        wet = cnt >= d.wet_count
+        self.in_water = wet
+
+        # Steering requests, served in this order from the max_force budget (Reynolds 1987).
+        urgent: list[tuple[np.ndarray, np.ndarray]] = []
+
+        # Obstacles: steer away from the nearest surface when closing in on it.
+        edges = self._edges() if self.space is not None else None
+        if edges is not None and len(edges[0]) and d.avoid_weight > 0:
+            clear, normal = distance_to_edges(pos, edges)
+            gap = clear - d.agent_radius
+            urgency = np.clip(1.0 - gap / d.avoid_distance, 0.0, 1.0)
+            nx, ny = normal[:, 0], normal[:, 1]
+            vn = vx * nx + vy * ny
+            # Desired: keep the tangential part of the motion, replace the inward part with an
+            # outward one that grows as the gap closes.
+            tx = vx - np.minimum(vn, 0.0) * nx
+            ty = vy - np.minimum(vn, 0.0) * ny
+            sx, sy = _seek(tx + nx * d.max_speed * urgency, ty + ny * d.max_speed * urgency,
+                           vx, vy, d.max_speed, fmax)
+            w = d.avoid_weight * urgency
+            # An attached agent sits inside its own body: the body's contacts handle obstacles.
+            w[att_idx] = 0.0
+            urgent.append((sx * w, sy * w))
+        else:
+            clear = np.full(n, np.inf)
+
+        # Medium: water agents head for water, air agents away from it.
+        if d.medium_weight > 0 and (water_kind.any() or (air_kind.any() and grid is not None)):
+            sp = np.sqrt(vx * vx + vy * vy)
+            inv = np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
+            probe_x = x + vx * inv * d.medium_lookahead
+            probe_y = y + vy * inv * d.medium_lookahead
+            if grid is not None:
+                pc, pgx, pgy, _, _ = grid.sample(probe_x, probe_y)
+            else:
+                pc = pgx = pgy = np.zeros(n)
+            probe_wet = pc >= d.wet_count
+            mx = np.zeros(n)
+            my = np.zeros(n)
+            # Fish about to leave the water: turn up the count gradient (into the water).
+            leaving = water_kind & wet & ~probe_wet
+            ggx = np.where(leaving, gx + pgx, 0.0)
+            ggy = np.where(leaving, gy + pgy, 0.0)
+            flat = leaving & (ggx * ggx + ggy * ggy < 1e-18)
+            mx += np.where(flat, -vx, ggx)
+            my += np.where(flat, -vy, ggy)
+            # Fish out of water: toward the nearest wet cell.
+            lost = np.flatnonzero(water_kind & ~wet & active)
+            if len(lost) and grid is not None:
+                cells = grid.wet_cells(d.wet_count)
+                if len(cells):
+                    ddx = cells[None, :, 0] - x[lost, None]
+                    ddy = cells[None, :, 1] - y[lost, None]
+                    k = np.argmin(ddx * ddx + ddy * ddy, axis=1)
+                    rows = np.arange(len(lost))
+                    mx[lost] = ddx[rows, k]
+                    my[lost] = ddy[rows, k]
+            # Birds about to touch water: turn down the count gradient.
+            diving = air_kind & probe_wet
+            bgx = np.where(diving, -(gx + pgx), 0.0)
+            bgy = np.where(diving, -(gy + pgy), 0.0)
+            bflat = diving & (bgx * bgx + bgy * bgy < 1e-18)
+            mx += np.where(bflat, -vx, bgx)
+            my += np.where(bflat, -vy, bgy)
+            sx, sy = _seek(mx, my, vx, vy, d.max_speed, fmax)
+            urgent.append((sx * d.medium_weight, sy * d.medium_weight))
+
+        # Containment in the bounds.
+        if self.bounds is not None and not self.wrap and d.containment_weight > 0:
+            x0, y0, x1, y1 = self.bounds
+            mgn = d.containment_margin
+            px_ = (np.maximum(0.0, x0 + mgn - x) - np.maximum(0.0, x - (x1 - mgn))) / mgn
+            py_ = (np.maximum(0.0, y0 + mgn - y) - np.maximum(0.0, y - (y1 - mgn))) / mgn
+            urg = np.minimum(np.sqrt(px_ * px_ + py_ * py_), 1.0)
+            sx, sy = _seek(px_, py_, vx, vy, d.max_speed, fmax)
+            w = d.containment_weight * urg
+            urgent.append((sx * w, sy * w))
+
+        # Flee from a point and from predators.
+        if d.flee_weight > 0 and (self.flee_point is not None or self.predators):
+            threats = []
+            if self.flee_point is not None:
+                threats.append(np.asarray(self.flee_point, dtype=float).reshape(1, 2))
+            threats += [p.positions for p in self.predators if p.count]
+            if threats:
+                tp = np.concatenate(threats)
+                both = np.concatenate((pos, tp))
+                i, j = find_pairs(both, d.flee_radius)
+                cross = np.flatnonzero((i < n) & (j >= n))
+                i, j = i.take(cross), j.take(cross)
+                ax_ = x.take(i) - both[j, 0]
+                ay_ = y.take(i) - both[j, 1]
+                r2 = np.maximum(ax_ * ax_ + ay_ * ay_, 1e-12)
+                # Weight by 1/r: the nearest threat dominates.
+                fx = np.bincount(i, weights=ax_ / r2, minlength=n)
+                fy = np.bincount(i, weights=ay_ / r2, minlength=n)
+                sx, sy = _seek(fx, fy, vx, vy, d.max_speed, fmax)
+                urgent.append((sx * d.flee_weight, sy * d.flee_weight))
+
+        # 3.–4. Flocking rules, goals and wander: a weighted sum of steering requests (each
+        # truncated to max_force), served after the urgent requests above.
+        ax = np.zeros(n)
+        ay = np.zeros(n)
+        owner, other, ox, oy = self.neighbours()
+        d2 = ox * ox + oy * oy
+        if d.separation_weight > 0 and len(owner):
+            s = np.flatnonzero(d2 < d.separation_radius ** 2)
+            so = owner.take(s)
+            inv2 = 1.0 / np.maximum(d2.take(s), 1e-12)
+            # Σ −d/|d|²: the nearest neighbours dominate the direction (Reynolds 1999).
+            rx = np.bincount(so, weights=-ox.take(s) * inv2, minlength=n)
+            ry = np.bincount(so, weights=-oy.take(s) * inv2, minlength=n)
+            sx, sy = _seek(rx, ry, vx, vy, d.max_speed, fmax)
+            ax += d.separation_weight * sx
+            ay += d.separation_weight * sy
+        if d.alignment_weight > 0 and len(owner):
+            s = np.flatnonzero(d2 < d.alignment_radius ** 2)
+            so, sj = owner.take(s), other.take(s)
+            mvx = np.bincount(so, weights=vx.take(sj), minlength=n)
+            mvy = np.bincount(so, weights=vy.take(sj), minlength=n)
+            sx, sy = _seek(mvx, mvy, vx, vy, d.max_speed, fmax)
+            ax += d.alignment_weight * sx
+            ay += d.alignment_weight * sy
+        if d.cohesion_weight > 0 and len(owner):
+            s = np.flatnonzero(d2 < d.cohesion_radius ** 2)
+            so = owner.take(s)
+            cx = np.bincount(so, weights=ox.take(s), minlength=n)
+            cy = np.bincount(so, weights=oy.take(s), minlength=n)
+            # Seek the neighbours' centre (the sum points the same way as the mean offset).
+            sx, sy = _seek(cx, cy, vx, vy, d.max_speed, fmax)
+            ax += d.cohesion_weight * sx
+            ay += d.cohesion_weight * sy
+        if self.leader is not None and d.leader_weight > 0 and 0 <= self.leader < n:
+            L = int(self.leader)
+            lv = math.hypot(vx[L], vy[L])
+            hx, hy = (vx[L] / lv, vy[L] / lv) if lv > 1e-12 else (0.0, 0.0)
+            tx = x[L] - hx * d.leader_distance
+            ty = y[L] - hy * d.leader_distance
+            sx, sy = self._arrive(tx - x, ty - y, vx, vy)
+            sx[L] = 0.0
+            sy[L] = 0.0
+            ax += d.leader_weight * sx
+            ay += d.leader_weight * sy
+        if self.goal is not None and d.goal_weight > 0:
+            sx, sy = self._arrive(self.goal[0] - x, self.goal[1] - y, vx, vy)
+            ax += d.goal_weight * sx
+            ay += d.goal_weight * sy
+        if d.wander_weight > 0:
+            self.wander_angle += self.rng.normal(0.0, d.wander_rate * math.sqrt(dt), n)
+            sp = np.sqrt(vx * vx + vy * vy)
+            inv = np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
+            # Reynolds' wander: a target on a circle ahead of the agent, jittered each step.
+            wx = vx * inv * 1.5 + np.cos(self.wander_angle)
+            wy = vy * inv * 1.5 + np.sin(self.wander_angle)
+            sx, sy = _seek(wx, wy, vx, vy, d.max_speed, fmax)
+            ax += d.wander_weight * sx
+            ay += d.wander_weight * sy
+        urgent.append((ax, ay))
+
+        # Prioritised allocation of the max_force budget.
+        budget = np.full(n, float(fmax))
+        accx = np.zeros(n)
+        accy = np.zeros(n)
+        for rx, ry in urgent:
+            m = np.sqrt(rx * rx + ry * ry)
+            take = np.minimum(m, budget)
+            f = np.where(m > 1e-12, take / np.maximum(m, 1e-12), 0.0)
+            accx += rx * f
+            accy += ry * f
+            budget -= take
+        accx[self.stranded] = 0.0
+        accy[self.stranded] = 0.0
+
+        # Attached agents push their bodies instead of moving themselves.
+        for i, body in self._attached:
+            body.apply_force_at_world_point((float(accx[i] * body.mass), float(accy[i] * body.mass)),
+                                            body.position)
+
+        # 5. integrate
+        vx += accx * dt
+        vy += accy * dt
+        sp = np.sqrt(vx * vx + vy * vy)
+        target = np.clip(sp, d.min_speed, d.max_speed)
+        scale = np.where(sp > 1e-12, target / np.maximum(sp, 1e-12), 0.0)
+        vx *= scale
+        vy *= scale
+        # An agent with no speed at all picks its wander heading rather than stopping forever.
+        still = sp <= 1e-12
+        if still.any() and d.min_speed > 0:
+            vx[still] = d.min_speed * np.cos(self.wander_angle[still])
+            vy[still] = d.min_speed * np.sin(self.wander_angle[still])
+        vx[self.stranded] = 0.0
+        vy[self.stranded] = 0.0
+        carry = wet & self._carried[self.kinds] & water_kind
+        mvx = vx + np.where(carry, fvx, 0.0)
+        mvy = vy + np.where(carry, fvy, 0.0)
+        if fields is not None and d.wind_response > 0:
+            wind = fields.velocity_at(np.stack((x, y), axis=1))
+            dry = ~wet
+            mvx += np.where(dry, d.wind_response * wind[:, 0], 0.0)
+            mvy += np.where(dry, d.wind_response * wind[:, 1], 0.0)
+        nx_ = x + mvx * dt
+        ny_ = y + mvy * dt
+
+        # 6. constraints
+        if grid is not None or water_kind.any():
+            if grid is not None:
+                ncnt, ngx, ngy, _, _ = grid.sample(nx_, ny_)
+            else:
+                ncnt = ngx = ngy = np.zeros(n)
+            nwet = ncnt >= d.wet_count
+            # A fish does not swim out of the water, a bird does not fly into it.
+            back = (water_kind & wet & ~nwet) | (air_kind & ~wet & nwet)
+            b = np.flatnonzero(back & active)
+            if len(b):
+                sgn = np.where(water_kind[b], 1.0, -1.0)
+                hx_ = sgn * (gx[b] + ngx[b])
+                hy_ = sgn * (gy[b] + ngy[b])
+                hn = np.sqrt(hx_ * hx_ + hy_ * hy_)
+                ok = hn > 1e-12
+                hx_ = np.where(ok, hx_ / np.where(ok, hn, 1.0), 0.0)
+                hy_ = np.where(ok, hy_ / np.where(ok, hn, 1.0), 0.0)
+                vdot = vx[b] * hx_ + vy[b] * hy_
+                refl = ok & (vdot < 0.0)
+                vx[b] = np.where(refl, vx[b] - 2.0 * vdot * hx_, np.where(ok, vx[b], -vx[b]))
+                vy[b] = np.where(refl, vy[b] - 2.0 * vdot * hy_, np.where(ok, vy[b], -vy[b]))
+                nx_[b] = x[b]
+                ny_[b] = y[b]
+        # Bounds before shapes: shapes get the last word, so a clamp cannot put an agent into a
+        # wall that runs along the bounds.
+        if self.bounds is not None and not self.wrap:
+            x0, y0, x1, y1 = self.bounds
+            r = d.agent_radius
+            for p, v, lo, hi in ((nx_, vx, x0 + r, x1 - r), (ny_, vy, y0 + r, y1 - r)):
+                low = p < lo
+                high = p > hi
+                p[low] = lo
+                p[high] = hi
+                v[low] = np.abs(v[low])
+                v[high] = -np.abs(v[high])
+        if edges is not None and len(edges[0]):
+            self._resolve_obstacles(x, y, nx_, ny_, vx, vy, clear, edges, att_idx)
+        if self.wrap:
+            x0, y0, x1, y1 = self.bounds
+            nx_ = x0 + np.mod(nx_ - x0, x1 - x0)
+            ny_ = y0 + np.mod(ny_ - y0, y1 - y0)
+
+        # Attached agents stay where their bodies are.
+        if len(att_idx):
+            nx_[att_idx] = x[att_idx]
+            ny_[att_idx] = y[att_idx]
+            vx[att_idx] = vel[att_idx, 0]
+            vy[att_idx] = vel[att_idx, 1]
+        self.positions = np.stack((nx_, ny_), axis=1)
+        self.velocities = np.stack((vx, vy), axis=1)
+        self.time += dt
+
+        # 7. media bookkeeping (on the state at the start of the step, where `wet` was sampled).
+        dry_fish = water_kind & ~wet
+        self.dry_time = np.where(dry_fish, self.dry_time + dt, 0.0)
+        limit = self._stranded_time[self.kinds]
+        now_stranded = dry_fish & (self.dry_time >= limit)
+        newly = np.flatnonzero(now_stranded & ~self.stranded)
+        rescued = np.flatnonzero(self.stranded & ~dry_fish)
+        names = [k.name for k in d.kinds]
+        for i in newly:
+            self.events.append(FlockEvent("stranded", int(i), names[self.kinds[i]], self.time))
+        for i in rescued:
+            self.events.append(FlockEvent("rescued", int(i), names[self.kinds[i]], self.time))
+        self.stranded = now_stranded
+
+    def _arrive(self, dx, dy, vx, vy, radius: float | None = None):
+        """Reynolds' arrival: seek at full speed, slowing linearly inside ``arrival_radius``."""
+        d = self.definition
+        radius = d.arrival_radius if radius is None else radius
+        dist = np.sqrt(dx * dx + dy * dy)
+        speed = d.max_speed * np.minimum(dist / radius, 1.0)
+        inv = np.where(dist > 1e-12, speed / np.maximum(dist, 1e-12), 0.0)
+        return _truncate(dx * inv - vx, dy * inv - vy, d.max_force)
+
+    def _resolve_obstacles(self, x, y, nx_, ny_, vx, vy, clear, edges, att_idx):
+        """Reject moves through shapes and push agents out to ``agent_radius`` (in place)."""
+        r = self.definition.agent_radius
+        step = np.sqrt((nx_ - x) ** 2 + (ny_ - y) ** 2)
+        # Only agents whose move could reach a surface need the exact test: the disc of radius
+        # `clear` round the start is free of shapes.
+        near = np.flatnonzero(step + r >= clear - 1e-9)
+        if len(att_idx) and len(near):
+            near = near[~np.isin(near, att_idx)]
+        if len(near) == 0:
+            return
+        p0 = np.stack((x[near], y[near]), axis=1)
+        p1 = np.stack((nx_[near], ny_[near]), axis=1)
+        cross = _crosses_edges(p0, p1, edges)
+        sd1, n1 = distance_to_edges(p1, edges)
+        # Landing inside a shape also counts as passing into it: stay put and bounce.
+        reject = cross | (sd1 < 0.0)
+        start_ok = clear[near] >= 0.0
+        undo = reject & start_ok
+        if undo.any():
+            u = near[undo]
+            p1[undo] = p0[undo]
+            _, n0 = distance_to_edges(p0[undo], edges)
+            vn = vx[u] * n0[:, 0] + vy[u] * n0[:, 1]
+            vn = np.minimum(vn, 0.0)
+            vx[u] -= 2.0 * vn * n0[:, 0]
+            vy[u] -= 2.0 * vn * n0[:, 1]
+        # Push out whatever is within agent_radius of a surface (including agents a moving body
+        # swept over), a few passes for corners between shapes.
+        for _ in range(3):
+            sd1, n1 = distance_to_edges(p1, edges)
+            close = sd1 < r
+            if not close.any():
+                break
+            depth = (r - sd1[close])[:, None]
+            p1[close] += n1[close] * depth
+            c = near[close]
+            vn = np.minimum(vx[c] * n1[close, 0] + vy[c] * n1[close, 1], 0.0)
+            vx[c] -= vn * n1[close, 0]
+            vy[c] -= vn * n1[close, 1]
+        # Static walls have the last word: an agent pinched between a moving body and a wall
+        # may be pushed toward the wall, never through it. Undo such moves and push out of the
+        # static shapes alone (the agent may then overlap the body until the gap opens).
+        ns = self._n_static
+        if ns:
+            static = _edge_prefix(edges, ns)
+            bad = _crosses_edges(p0, p1, static)
+            sd_s, n_s = distance_to_edges(p1, static)
+            bad |= sd_s < 0.0
+            if bad.any():
+                sd0, _ = distance_to_edges(p0[bad], static)
+                q = np.where((sd0 >= 0.0)[:, None], p0[bad], p1[bad])
+                for _ in range(2):
+                    sq, nq = distance_to_edges(q, static)
+                    push = np.maximum(r - sq, 0.0)[:, None]
+                    q += nq * push
+                p1[bad] = q
+        nx_[near] = p1[:, 0]
+        ny_[near] = p1[:, 1]
+
+
+def _edge_prefix(edges, k: int):
+    """The first ``k`` edges of an edge table (whole polygons only, as built by ``_edges``)."""
+    a, b, rad, poly, starts = edges
+    return a[:k], b[:k], rad[:k], poly[:k], starts[starts < k]
+
+
+class _ShapeList:
+    """Minimal stand-in for a Space exposing ``shapes`` (for :func:`shape_edges`)."""
+
+    def __init__(self, shapes):
+        self.shapes = shapes
+
+
+def shape_edges_empty():
+    """An edge table with no edges."""
+    z2 = np.zeros((0, 2))
+    zi = np.zeros(0, dtype=np.intp)
+    return z2, z2, np.zeros(0), zi, zi
+
+
+def _merge_edges(e1, e2):
+    a1, b1, r1, p1, s1 = e1
+    a2, b2, r2, p2, s2 = e2
+    if len(a2) == 0:
+        return e1
+    if len(a1) == 0:
+        return e2
+    np1 = len(s1)
+    p2 = np.where(p2 >= 0, p2 + np1, -1)
+    return (np.concatenate((a1, a2)), np.concatenate((b1, b2)), np.concatenate((r1, r2)),
+            np.concatenate((p1, p2)), np.concatenate((s1, s2 + len(a1))))
+
+
+# --------------------------------------------------------------------------------------------
+# The Vicsek model (Vicsek et al., PRL 75, 1226, 1995).
+
+
+def _periodic_pairs(pos: np.ndarray, radius: float, size: tuple[float, float],
+                    origin: tuple[float, float] = (0.0, 0.0)):
+    """Unique pairs ``(i, j, dx, dy)``, i < j, closer than ``radius`` in a periodic rectangle
+    ``origin + [0, size)``; (dx, dy) is the shortest (minimum-image) offset x_j − x_i.
+
+    Ghost copies of the points within ``radius`` of a side, shifted by a period, turn the
+    periodic neighbours into ordinary ones for ``find_pairs``. Needs sides > 2 radius.
+    """
+    n = len(pos)
+    w, h = size
+    lx = pos[:, 0] - origin[0]
+    ly = pos[:, 1] - origin[1]
+    pts = [np.stack((lx, ly), axis=1)]
+    ids = [np.arange(n)]
+    for sx in (-1, 0, 1):
+        for sy in (-1, 0, 1):
+            if sx == 0 and sy == 0:
+                continue
+            m = np.ones(n, dtype=bool)
+            if sx == 1:
+                m &= lx < radius
+            elif sx == -1:
+                m &= lx > w - radius
+            if sy == 1:
+                m &= ly < radius
+            elif sy == -1:
+                m &= ly > h - radius
+            k = np.flatnonzero(m)
+            pts.append(np.stack((lx[k] + sx * w, ly[k] + sy * h), axis=1))
+            ids.append(k)
+    allp = np.concatenate(pts)
+    allid = np.concatenate(ids)
+    i, j = find_pairs(allp, radius)
+    # Real points come first in allp and find_pairs gives i < j, so every pair with a real
+    # member has it as i; ghost–ghost pairs repeat pairs found elsewhere.
+    a = allid.take(i)
+    b = allid.take(j)
+    keep = np.flatnonzero((i < n) & (a != b))
+    a, b = a.take(keep), b.take(keep)
+    dx = allp[j.take(keep), 0] - allp[i.take(keep), 0]
+    dy = allp[j.take(keep), 1] - allp[i.take(keep), 1]
+    flip = a > b
+    a2 = np.where(flip, b, a)
+    b2 = np.where(flip, a, b)
+    dx = np.where(flip, -dx, dx)
+    dy = np.where(flip, -dy, dy)
+    # With sides > 2 radius each neighbour pair has one minimum image; duplicates come only from
+    # the mirrored ghost pair, which has the same key: keep the first of each key.
+    key = a2 * n + b2
+    _, first = np.unique(key, return_index=True)
+    return a2.take(first), b2.take(first), dx.take(first), dy.take(first)
+
+
+def vicsek_step(positions: np.ndarray, angles: np.ndarray, speed: float, radius: float,
+                eta: float, box: float, rng: np.random.Generator):
+    """One Vicsek update: each agent takes the mean heading of all agents within ``radius``
+    (itself included), plus uniform noise in ``[−η/2, η/2]``, then moves ``speed`` along it in a
+    periodic box of side ``box``. Returns new ``(positions (n, 2), angles (n,))``."""
+    n = len(angles)
+    i, j, _, _ = _periodic_pairs(positions, radius, (box, box))
+    c = np.cos(angles)
+    s = np.sin(angles)
+    sc = c + np.bincount(i, weights=c.take(j), minlength=n) + np.bincount(j, weights=c.take(i), minlength=n)
+    ss = s + np.bincount(i, weights=s.take(j), minlength=n) + np.bincount(j, weights=s.take(i), minlength=n)
+    new_angles = np.arctan2(ss, sc) + eta * rng.uniform(-0.5, 0.5, n)
+    new_pos = positions + speed * np.stack((np.cos(new_angles), np.sin(new_angles)), axis=1)
+    return np.mod(new_pos, box), new_angles
+
+
+def run_vicsek(n: int = 300, eta: float = 0.5, steps: int = 500, density: float = 4.0,
+               speed: float = 0.03, radius: float = 1.0, seed: int = 0,
+               average_last: int = 100) -> tuple[float, np.ndarray, np.ndarray]:
+    """Run the Vicsek model from random positions and headings.
+
+    ``density`` agents per radius² sets the box side ``sqrt(n/density)``; ``speed`` is the step
+    length per update (radius units). Returns ``(φ averaged over the last `average_last` steps,
+    positions, angles)``.
+    """
+    rng = np.random.default_rng(seed)
+    box = math.sqrt(n / density)
+    pos = rng.uniform(0.0, box, size=(n, 2))
+    ang = rng.uniform(-math.pi, math.pi, n)
+    phis = []
+    for k in range(steps):
+        pos, ang = vicsek_step(pos, ang, speed, radius, eta, box, rng)
+        if k >= steps - average_last:
+            phis.append(order_parameter(np.stack((np.cos(ang), np.sin(ang)), axis=1)))
+    return float(np.mean(phis)), pos, ang
