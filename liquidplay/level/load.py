@@ -220,7 +220,9 @@ def _unique_keys(pairs: List[Tuple[str, Any]]) -> Dict[str, Any]:
     return out
 
 
-_STRING_RE = re.compile(rb'"(?:[^"\\]|\\.)*"', re.S)
+# Unrolled "normal* (special normal*)*" form: one regex step per run of plain characters, not
+# one alternation per character, so a 2 MB string literal costs milliseconds.
+_STRING_RE = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.S)
 
 
 def _max_depth_of_text(raw: bytes) -> int:
