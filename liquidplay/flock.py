@@ -178,7 +178,8 @@ def shape_edges(space, exclude_bodies=()) -> tuple[np.ndarray, ...]:
     )
 
 
-_FAR = 1e30
+# Inside-polygon offset: larger than any distance in a scene, small enough to keep precision.
+_FAR = 1e7
 
 
 def distance_to_edges(points: np.ndarray, edges) -> tuple[np.ndarray, np.ndarray]:
@@ -751,8 +752,11 @@ class Flock:
 
         # Attached agents push their bodies instead of moving themselves.
         for i, body in self._attached:
-            body.apply_force_at_world_point((float(accx[i] * body.mass), float(accy[i] * body.mass)),
-                                            body.position)
+            # Kinematic and static bodies go where their owner moves them; only dynamic ones
+            # can be pushed.
+            if body.body_type == body.DYNAMIC:
+                body.apply_force_at_world_point(
+                    (float(accx[i] * body.mass), float(accy[i] * body.mass)), body.position)
 
         # 5. integrate
         vx += accx * dt
