@@ -8,6 +8,7 @@ import pickle
 import re
 from pathlib import Path
 
+import jsonschema  # test-only dependency: the loader itself never uses it
 import numpy as np
 import pytest
 
@@ -77,7 +78,6 @@ def test_terrain_grid_codes_follow_the_rows():
 
 
 def test_example_level_validates_against_the_shipped_schema(example):
-    jsonschema = pytest.importorskip("jsonschema")
     validator = jsonschema.Draft202012Validator(schema())
     jsonschema.Draft202012Validator.check_schema(schema())
     assert list(validator.iter_errors(example)) == []
@@ -92,7 +92,6 @@ def _doc_level() -> dict:
 
 
 def test_documented_level_loads_and_matches_the_schema():
-    jsonschema = pytest.importorskip("jsonschema")
     data = _doc_level()
     level = parse_level(data)
     assert level.drains and level.solution
@@ -171,7 +170,6 @@ def test_every_element_kind_parses(example):
     assert level.switches[1].trigger.body == "crate"
     assert isinstance(level.solution[0], TapAction)
     assert level.spouts[0].count is None and level.spouts[0].rate == 8.0
-    jsonschema = pytest.importorskip("jsonschema")
     assert list(jsonschema.Draft202012Validator(schema()).iter_errors(data)) == []
 
 
@@ -342,7 +340,6 @@ SCHEMA_VISIBLE = [
 
 
 def test_structural_errors_are_rejected_by_both_schema_and_loader(example):
-    jsonschema = pytest.importorskip("jsonschema")
     validator = jsonschema.Draft202012Validator(schema())
     table = {name: mutate for name, mutate, _ in MUTATIONS}
     for name in SCHEMA_VISIBLE:
