@@ -101,7 +101,7 @@ def density(z, pi, pj, h, mass):
 
 
 @nb.njit(cache=True)
-def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref):
+def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega):
     """One Jacobi PBF density iteration, in place on ``z``; returns the densities it saw."""
     n = z.shape[0]
     npairs = pi.shape[0]
@@ -109,64 +109,86 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
     cs = -30.0 / (math.pi * h**5)
     h2 = h * h
     vol = mass / rho0
+    x = z.real.copy()
+    y = z.imag.copy()
     rho = np.full(n, c6 * h2 * h2 * h2)
-    gsum = np.zeros(n, dtype=np.complex128)
+    gxs = np.zeros(n)
+    gys = np.zeros(n)
     g2sum = np.zeros(n)
-    gvec = np.empty(npairs, dtype=np.complex128)
+    gx = np.empty(npairs)
+    gy = np.empty(npairs)
     wpair = np.empty(npairs)
     for m in range(npairs):
         a = pi[m]
         b = pj[m]
-        d = z[a] - z[b]
-        r2 = d.real * d.real + d.imag * d.imag
-        r = math.sqrt(r2)
+        dx = x[a] - x[b]
+        dy = y[a] - y[b]
+        r2 = dx * dx + dy * dy
         q = h2 - r2
         if q <= 0.0:
-            gvec[m] = 0.0
+            gx[m] = 0.0
+            gy[m] = 0.0
             wpair[m] = 0.0
             continue
         w = c6 * q * q * q
         wpair[m] = w
         rho[a] += w
         rho[b] += w
+        r = math.sqrt(r2)
         if r < 1e-9:
-            u = complex(math.cos(GOLDEN * a), math.sin(GOLDEN * a))
+            ux = math.cos(GOLDEN * a)
+            uy = math.sin(GOLDEN * a)
         else:
-            u = d / r
+            inv = 1.0 / r
+            ux = dx * inv
+            uy = dy * inv
         s = h - r
         g = vol * cs * s * s
-        gv = g * u
-        gvec[m] = gv
-        gsum[a] += gv
-        gsum[b] -= gv
-        g2sum[a] += g * g
-        g2sum[b] += g * g
+        vx = g * ux
+        vy = g * uy
+        gx[m] = vx
+        gy[m] = vy
+        gxs[a] += vx
+        gys[a] += vy
+        gxs[b] -= vx
+        gys[b] -= vy
+        g2 = g * g
+        g2sum[a] += g2
+        g2sum[b] += g2
     ref = grad_ref * vol * vol
+    soft = relaxation * ref
     lam = np.empty(n)
     for k in range(n):
         rho[k] *= mass
         c = rho[k] / rho0 - 1.0
         if c < 0.0:
             c = 0.0
-        gs = gsum[k]
-        denom = gs.real * gs.real + gs.imag * gs.imag + g2sum[k]
-        lam[k] = -c / (denom + relaxation * ref)
-    w_dq = 0.0
-    if scorr_k > 0.0:
+        lam[k] = -omega * c / (gxs[k] * gxs[k] + gys[k] * gys[k] + g2sum[k] + soft)
+    dx_acc = np.zeros(n)
+    dy_acc = np.zeros(n)
+    use_scorr = scorr_k > 0.0
+    scorr_scale = 0.0
+    inv_wdq = 0.0
+    if use_scorr:
         qd = h2 - scorr_dq * scorr_dq
-        w_dq = c6 * qd * qd * qd
-    dz = np.zeros(n, dtype=np.complex128)
+        inv_wdq = 1.0 / (c6 * qd * qd * qd)
+        scorr_scale = omega * scorr_k / ref
     for m in range(npairs):
         a = pi[m]
         b = pj[m]
         coef = lam[a] + lam[b]
-        if scorr_k > 0.0:
-            coef -= scorr_k * (wpair[m] / w_dq) ** scorr_n / ref
-        step = coef * gvec[m]
-        dz[a] += step
-        dz[b] -= step
+        if use_scorr:
+            ratio = wpair[m] * inv_wdq
+            power = 1.0
+            for _ in range(scorr_n):
+                power *= ratio
+            coef -= scorr_scale * power
+        dx_acc[a] += coef * gx[m]
+        dy_acc[a] += coef * gy[m]
+        dx_acc[b] -= coef * gx[m]
+        dy_acc[b] -= coef * gy[m]
     for k in range(n):
-        z[k] += dz[k]
+        z[k] += complex(dx_acc[k], dy_acc[k])
     return rho
 
 
@@ -192,7 +214,7 @@ def xsph(v, z, pi, pj, rho, h, mass, strength):
 
 
 @nb.njit(cache=True)
-def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_negative):
+def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_negative, monaghan):
     """Müller 2003 pressure + viscosity accelerations and densities (see sph.py)."""
     n = z.shape[0]
     rho = density(z, pi, pj, h, mass)
@@ -217,7 +239,11 @@ def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_n
             u = d / r
         inv = 1.0 / (rho[a] * rho[b])
         s = h - r
-        f = -0.5 * mass * (p[a] + p[b]) * inv * cs * s * s * u
+        if monaghan:
+            pp = p[a] / (rho[a] * rho[a]) + p[b] / (rho[b] * rho[b])
+        else:
+            pp = 0.5 * (p[a] + p[b]) * inv
+        f = -mass * pp * cs * s * s * u
         f += viscosity * mass * inv * cv * s * (v[b] - v[a])
         acc[a] += f
         acc[b] -= f

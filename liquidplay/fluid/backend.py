@@ -34,8 +34,8 @@ class NumpyBackend:
         """
         return pairs_sorted(z.real, z.imag, h)
 
-    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref):
-        return pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref)
+    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega):
+        return pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega)
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
@@ -43,8 +43,10 @@ class NumpyBackend:
         _, r2, _ = pbf.pair_geometry(z, i, j)
         return pbf.xsph_viscosity(v, i, j, r2, rho, h, mass, strength)
 
-    def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold):
-        return sph.accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold)
+    def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
+                          pressure_form="muller"):
+        return sph.accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
+                                 True, pressure_form)
 
 
 class NumbaBackend(NumpyBackend):
@@ -66,20 +68,22 @@ class NumbaBackend(NumpyBackend):
         own_end, lo, hi = self._nb.ranges_from_keys(keys, ncols)
         return self._nb.pairs_from_ranges(x, y, own_end, lo, hi, h)
 
-    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref):
-        return self._nb.pbf_iteration(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref)
+    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega):
+        return self._nb.pbf_iteration(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega)
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
             return v
         return self._nb.xsph(v, z, i, j, rho, h, mass, strength)
 
-    def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold):
+    def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
+                          pressure_form="muller"):
         if surface_tension > 0.0:
             # The colour field lives in the numpy reference only.
             return super().sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity,
-                                             surface_tension, threshold)
-        return self._nb.sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, True)
+                                             surface_tension, threshold, pressure_form)
+        return self._nb.sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, True,
+                                          pressure_form == "monaghan")
 
 
 def get_backend(name: str):

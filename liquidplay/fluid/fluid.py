@@ -54,21 +54,30 @@ class FluidDef:
     (Müller 2003 weakly compressible SPH, substeps from the CFL bound)."""
     substeps: int = 4
     """PBF substeps per ``step`` call. 1–16."""
-    iterations: int = 2
+    iterations: int = 4
     """PBF constraint iterations per substep. 1–10."""
+    omega: float = 0.75
+    """PBF under-relaxation of each Jacobi iteration's correction, dimensionless. 0.3–1. Below 1
+    it damps the checkerboard mode that makes deep water jitter when iterations are many."""
     relaxation: float = 0.05
     """PBF constraint relaxation ε, dimensionless (relative to a rest particle's gradient sum).
     Larger is softer. 0.001–1."""
-    scorr_k: float = 0.002
-    """PBF artificial-pressure strength, dimensionless (a constraint violation). 0–0.05."""
+    scorr_k: float = 0.0
+    """PBF artificial-pressure strength s_corr, dimensionless (a constraint violation). 0–0.05.
+    Off by default: with compression-only constraints nothing clumps, and s_corr is a repulsion
+    that adds kinetic energy (measured: +0.09 % per frame in a spinning blob)."""
     scorr_dq: float = 0.2
     """PBF artificial-pressure reference distance Δq as a fraction of h. 0.1–0.3."""
     xsph: float = 0.05
     """XSPH viscosity c, dimensionless. 0–0.5."""
     sound_speed: float = 2500.0
     """SPH only: speed of sound c (units/s); stiffness k = c². Compression ≈ g·depth/c²."""
-    viscosity: float = 0.8
-    """SPH only: dynamic viscosity μ, mass/(unit·s). 0–20."""
+    viscosity: float = 800.0
+    """SPH only: dynamic viscosity μ, mass/(unit·s). 0–5000. Weakly compressible SPH needs it
+    to damp its sound waves: about 0.02–0.03·ρ0·h·c (600–900 at the defaults)."""
+    pressure_form: str = "muller"
+    """SPH only: "muller" — the lecture's (p_i + p_j)/(2ρ_j), which carries half the pressure
+    gradient in the bulk — or "monaghan" — p_i/ρ_i² + p_j/ρ_j², the full gradient."""
     surface_tension: float = 0.0
     """SPH only: Müller colour-field surface tension σ, mass·unit/s². 0 disables. 0–50."""
     courant: float = 0.4
@@ -104,6 +113,7 @@ class FluidDef:
             ("courant", 0 < self.courant <= 1),
             ("kinds", len(self.kinds) >= 1),
             ("backend", self.backend in ("auto", "numpy", "numba")),
+            ("pressure_form", self.pressure_form in ("muller", "monaghan")),
         ]
         for name, ok in checks:
             if not ok:
@@ -426,7 +436,7 @@ class Fluid:
             rho = self._rho
             for _ in range(d.iterations):
                 rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
-                                       d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref)
+                                       d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref, d.omega)
                 normal, mu = self._collide(p, x, walls)
             v_new = (p - x) / dt_sub
             v_new = self._wall_velocity(v_new, v, normal, mu)
@@ -451,7 +461,7 @@ class Fluid:
             i, j = self.backend.pairs(x, self.h)
             acc, rho = self.backend.sph_accelerations(x, self._v, i, j, self.h, self.mass,
                                                       d.rest_density, k, d.viscosity,
-                                                      d.surface_tension, 0.0)
+                                                      d.surface_tension, 0.0, d.pressure_form)
             # Symplectic Euler: velocity first, then position with the new velocity.
             v = self._v + (acc + self._gravity()) * dt_sub
             v = self._cap_speed(v, dt_sub)

@@ -85,6 +85,7 @@ def project_density(
     scorr_dq: float,
     scorr_n: int,
     grad_ref: float,
+    omega: float = 1.0,
 ) -> np.ndarray:
     """One Jacobi iteration of the PBF density constraint; returns the densities it saw.
 
@@ -114,7 +115,7 @@ def project_density(
         # Artificial pressure pushes close pairs apart (anti-clumping). Dividing by the lattice
         # gradient sum makes k the constraint violation it is equivalent to.
         coef -= scorr_k * ratio**scorr_n / ref
-    step = coef * gvec
+    step = (omega * coef) * gvec
     dx = np.bincount(i, weights=step.real, minlength=n) - np.bincount(j, weights=step.real, minlength=n)
     dy = np.bincount(i, weights=step.imag, minlength=n) - np.bincount(j, weights=step.imag, minlength=n)
     z += dx + 1j * dy

@@ -7,7 +7,13 @@
     a_i = (f_i^p + f_i^v + f_i^s)/ρ_i + g                        then symplectic Euler
 
 Dividing the pressure and viscosity forces by ρ_i makes each pair's accelerations equal and
-opposite (both carry 1/(ρ_i ρ_j)), so momentum is conserved. Pressure is clamped at zero below rest
+opposite (both carry 1/(ρ_i ρ_j)), so momentum is conserved.
+
+The symmetrised pressure (p_i + p_j)/2 carries only *half* the pressure gradient in the bulk:
+Σ V_j (p_i + p_j)/2 ∇W_ij = p_i/2 Σ V_j ∇W_ij + ½ Σ V_j p_j ∇W_ij ≈ 0 + ½ ∇p. A column at rest
+therefore settles where the equation-of-state pressure is 2 ρ0 g d, twice hydrostatic (the tests
+check exactly this). ``pressure_form="monaghan"`` uses Monaghan's p_i/ρ_i² + p_j/ρ_j², which
+is also momentum-conserving and carries the full gradient (p = ρ0 g d). Pressure is clamped at zero below rest
 density when ``clamp_negative`` is set: negative pressure at a free surface clumps particles.
 Optional surface tension uses Müller's colour field (eq. 15–19).
 
@@ -47,6 +53,7 @@ def accelerations(
     surface_tension: float = 0.0,
     surface_threshold: float = 0.0,
     clamp_negative: bool = True,
+    pressure_form: str = "muller",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pressure, viscosity and surface-tension accelerations (complex, units/s²) and densities.
 
@@ -63,8 +70,13 @@ def accelerations(
         p = np.maximum(p, 0.0)
     unit = _unit(dz, r, i)
     inv = 1.0 / (rho.take(i) * rho.take(j))
-    # Pressure: a_i = −m (p_i + p_j)/(2 ρ_i ρ_j) ∇W_spiky; ∇W points along ±unit.
-    fp = (-0.5 * mass) * (p.take(i) + p.take(j)) * inv * spiky_gradient_factor(r, h)
+    if pressure_form == "muller":
+        # Pressure: a_i = −m (p_i + p_j)/(2 ρ_i ρ_j) ∇W_spiky; ∇W points along ±unit.
+        pp = 0.5 * (p.take(i) + p.take(j)) * inv
+    else:
+        # Monaghan (1992): a_i = −m (p_i/ρ_i² + p_j/ρ_j²) ∇W, consistent for a linear field.
+        pp = p.take(i) / rho.take(i) ** 2 + p.take(j) / rho.take(j) ** 2
+    fp = -mass * pp * spiky_gradient_factor(r, h)
     acc = fp * unit
     # Viscosity: a_i = μ m (v_j − v_i)/(ρ_i ρ_j) ∇²W_visc.
     if viscosity > 0.0:

@@ -1,0 +1,202 @@
+"""The fluid against independent numbers: hydrostatics, Martin & Moyce's dam break, conservation."""
+
+import numpy as np
+import pymunk
+import pytest
+
+from liquidplay import Fluid, FluidDef
+
+G = 980.0
+DT = 1 / 60
+
+
+def _space(gravity=G):
+    space = pymunk.Space()
+    space.gravity = (0, gravity)
+    return space
+
+
+@pytest.fixture(scope="module", params=["numba", "numpy"])
+def settled_tank(request):
+    """A tank 30 particles wide and 40 deep, settled for 5 s."""
+    s = 6.0
+    width, height = 30 * s, 48 * s
+    fluid = Fluid(_space(), FluidDef(spacing=s, backend=request.param), bounds=(0, 0, width, height))
+    fluid.add_box((0, height - 40 * s, width, height))
+    start_count = fluid.count
+    energies = []
+    for _ in range(300):
+        fluid.step(DT)
+        energies.append(fluid.kinetic_energy())
+    return fluid, np.array(energies), start_count
+
+
+def test_still_water_settles_and_kinetic_energy_decays(settled_tank):
+    fluid, energies, _ = settled_tank
+    # Energy at the end is a small fraction of the settling peak, and still falling overall.
+    assert energies[-60:].mean() < 0.05 * energies.max()
+    assert energies[-30:].mean() < energies[60:90].mean()
+
+
+def test_still_water_density_error_within_bounds(settled_tank):
+    fluid, _, _ = settled_tank
+    compression = np.maximum(fluid.compute_densities() / fluid.definition.rest_density - 1.0, 0.0)
+    assert compression.mean() <= 0.01
+    assert compression.max() <= 0.05
+
+
+def test_still_water_stays_in_the_tank_and_finite(settled_tank):
+    fluid, _, start_count = settled_tank
+    x0, y0, x1, y1 = fluid.bounds
+    p = fluid.positions
+    assert fluid.count == start_count
+    assert np.all(np.isfinite(p)) and np.all(np.isfinite(fluid.velocities))
+    r = fluid.radius
+    assert np.all((p[:, 0] >= x0 + r - 1e-9) & (p[:, 0] <= x1 - r + 1e-9))
+    assert np.all((p[:, 1] >= y0 + r - 1e-9) & (p[:, 1] <= y1 - r + 1e-9))
+
+
+def test_settled_surface_height_matches_the_volume(settled_tank):
+    # Incompressible: the particles' volume N m/ρ0 spread over the tank width gives the depth.
+    # Tolerance 1.5 spacings: ≤ 1 % compression over 40 rows (0.4 spacing) plus the roughness of
+    # the free surface, whose top particles sit up to a radius below it. A fluid 10 % compressed
+    # would miss by 4 spacings.
+    fluid, _, _ = settled_tank
+    s = fluid.definition.spacing
+    width = fluid.bounds[2] - fluid.bounds[0]
+    expected = fluid.count * fluid.mass / fluid.definition.rest_density / width
+    surface = np.percentile(fluid.positions[:, 1], 1) - fluid.radius
+    depth = fluid.bounds[3] - surface
+    assert depth == pytest.approx(expected, abs=1.5 * s)
+
+
+# Martin & Moyce (1952), column width a and height 2a: Z = z/a at T = t √(2g/a).
+MARTIN_MOYCE_T = np.array([0.832, 1.219, 1.997, 2.547, 3.345])
+MARTIN_MOYCE_Z = np.array([1.217, 1.474, 2.292, 2.995, 4.134])
+
+
+def _dam_break(a, backend="auto"):
+    fluid = Fluid(_space(), FluidDef(backend=backend), bounds=(0, 0, 7 * a, 2.6 * a))
+    fluid.add_box((0, 2.6 * a - 2 * a, a, 2.6 * a))
+    scale = np.sqrt(2 * G / a)
+    t, samples = 0.0, []
+    while t * scale < MARTIN_MOYCE_T[-1] + 0.2:
+        fluid.step(DT)
+        t += DT
+        front = (fluid.positions[:, 0].max() + fluid.radius) / a
+        samples.append((t * scale, front))
+    return np.array(samples)
+
+
+@pytest.mark.parametrize("a", [120.0, 180.0])
+def test_dam_break_front_follows_martin_and_moyce(a):
+    samples = _dam_break(a)
+    z = np.interp(MARTIN_MOYCE_T, samples[:, 0], samples[:, 1])
+    assert np.all(np.abs(z / MARTIN_MOYCE_Z - 1) <= 0.15), z
+    # The shallow-water (Ritter) solution bounds every real front from above.
+    assert np.all(samples[:, 1] < 1 + 2 * samples[:, 0])
+
+
+def _lattice_gradient_consistency(ratio):
+    """How much of a linear field's gradient the spiky-kernel SPH sum recovers on the rest lattice.
+
+    Σ_j V (x_j − x_i) ∂W/∂x_i for f = x should be 1; with h = 2 spacings it is ≈ 0.87. Computed
+    from the kernel alone, independently of the solver.
+    """
+    from liquidplay.fluid.kernels import poly6_r2, spiky_gradient_factor
+
+    h = ratio
+    g = np.arange(-8, 9, dtype=float)
+    x, y = np.meshgrid(g, g)
+    x, y = x.ravel(), y.ravel()
+    r = np.hypot(x, y)
+    volume = 1.0 / poly6_r2(r[r < h] ** 2, h).sum()
+    m = (r > 0) & (r < h)
+    # Neighbour j at offset x_j: f_j − f_i = x_j and ∂W(x_i − x_j)/∂x_i = W'(r)·(−x_j)/r.
+    return float(np.sum(volume * x[m] * spiky_gradient_factor(r[m], h) * (-x[m]) / r[m]))
+
+
+@pytest.mark.parametrize("form, factor", [("monaghan", 1.0), ("muller", 2.0)])
+def test_hydrostatic_pressure_grows_as_rho_g_depth_in_sph(form, factor):
+    """The lecture's solver at rest: p = k(ρ − ρ0) grows linearly with depth d.
+
+    Monaghan's pressure term gives p = ρ0 g d (within 15 %, the kernel's own discretisation
+    error). The lecture's symmetrised (p_i + p_j)/2 carries half the gradient in the bulk, so it
+    settles at p = 2 ρ0 g d. Both match the discrete prediction factor·ρ0 g / K within 5 %, K the
+    lattice gradient consistency of the kernel.
+    """
+    s = 6.0
+    width, height = 20 * s, 30 * s
+    d = FluidDef(spacing=s, solver="sph", sound_speed=2500.0, pressure_form=form)
+    fluid = Fluid(_space(), d, bounds=(0, 0, width, height))
+    fluid.add_box((0, height - 24 * s, width, height))
+    for _ in range(300):
+        fluid.step(DT)
+    assert fluid.last_substeps > 1
+    p = d.sound_speed**2 * (fluid.compute_densities() - d.rest_density)
+    y = fluid.positions[:, 1]
+    depth = y - np.percentile(y, 2)
+    x = fluid.positions[:, 0]
+    # Away from the floor and the side walls, where the kernel support is complete.
+    inner = (depth > 3 * s) & (depth < 20 * s) & (x > 3 * s) & (x < width - 3 * s)
+    slope, _ = np.polyfit(depth[inner], p[inner], 1)
+    residual = p[inner] - np.polyval(np.polyfit(depth[inner], p[inner], 1), depth[inner])
+    assert np.std(residual) < 0.1 * np.ptp(p[inner])  # linear in depth
+    k = _lattice_gradient_consistency(d.smoothing_ratio)
+    assert slope == pytest.approx(factor * d.rest_density * G / k, rel=0.05)
+    if form == "monaghan":
+        assert slope == pytest.approx(d.rest_density * G, rel=0.15)
+
+
+@pytest.mark.parametrize("solver", ["pbf", "sph"])
+def test_free_blob_conserves_momentum_and_never_gains_energy(solver):
+    """Zero gravity, no walls touched: momentum drifts < 1e-3 of Σm|v|, energy never rises.
+
+    The blob starts on the rest lattice (no stored pressure energy) moving as a rigid body
+    (translation + spin), so any rise in kinetic energy would be energy the solver made.
+    """
+    s = 6.0
+    d = FluidDef(spacing=s, solver=solver, sound_speed=800.0)
+    fluid = Fluid(_space(0.0), d, bounds=(0, 0, 2000, 2000))
+    ids = fluid.add_circle((1000, 1000), 60)
+    rel = fluid.positions - np.array([1000.0, 1000.0])
+    spin = 0.8  # rad/s
+    v = np.array([20.0, -10.0]) + spin * np.stack((-rel[:, 1], rel[:, 0]), 1)
+    fluid.add_velocity(v)
+    p0 = fluid.momentum()
+    scale = fluid.mass * np.abs(fluid.velocities).sum()
+    energy = fluid.kinetic_energy()
+    for _ in range(200):
+        fluid.step(DT)
+        e = fluid.kinetic_energy()
+        assert e <= energy * (1 + 1e-9)
+        energy = e
+    assert np.abs(fluid.momentum() - p0).max() < 1e-3 * scale
+    assert not fluid.wall_contacts.any()
+
+
+def test_same_scene_twice_is_bit_identical():
+    def run():
+        space = _space()
+        space.add(pymunk.Segment(space.static_body, (100, 250), (300, 330), 3))
+        fluid = Fluid(space, FluidDef(), bounds=(0, 0, 400, 400))
+        fluid.add_box((20, 20, 200, 200))
+        for _ in range(600):
+            fluid.step(DT)
+        return fluid.positions.copy(), fluid.velocities.copy(), fluid.ids.copy()
+
+    a, b = run(), run()
+    for x, y in zip(a, b):
+        assert x.tobytes() == y.tobytes()
+
+
+def test_numpy_and_numba_backends_agree():
+    def run(backend):
+        fluid = Fluid(_space(), FluidDef(backend=backend), bounds=(0, 0, 300, 300))
+        fluid.add_box((0, 150, 150, 300))
+        for _ in range(20):
+            fluid.step(DT)
+        order = np.argsort(fluid.ids)
+        return fluid.positions[order]
+
+    assert np.abs(run("numpy") - run("numba")).max() < 1e-6

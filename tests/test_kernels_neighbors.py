@@ -1,0 +1,117 @@
+"""The 2D SPH kernels and the neighbour search, against analytic integrals and brute force."""
+
+import math
+
+import numpy as np
+import pytest
+
+from liquidplay.fluid import kernels
+from liquidplay.fluid.neighbors import cell_order, find_pairs, pairs_sorted
+
+
+def _disc_integral(values_of_r, h, n=4000):
+    # ∫_disc f(r) dA = ∫_0^h f(r) 2π r dr, midpoint rule.
+    r = (np.arange(n) + 0.5) * (h / n)
+    return float(np.sum(values_of_r(r) * 2 * math.pi * r) * (h / n))
+
+
+@pytest.mark.parametrize("h", [0.5, 1.0, 12.0])
+def test_poly6_integrates_to_one_over_its_disc(h):
+    assert _disc_integral(lambda r: kernels.poly6(r, h), h) == pytest.approx(1.0, rel=1e-5)
+
+
+@pytest.mark.parametrize("h", [0.5, 1.0, 12.0])
+def test_spiky_integrates_to_one_over_its_disc(h):
+    assert _disc_integral(lambda r: kernels.spiky(r, h), h) == pytest.approx(1.0, rel=1e-5)
+
+
+def test_3d_constant_would_not_integrate_to_one():
+    # The control: the 3D poly6 constant in 2D is wrong by a large factor.
+    h = 1.0
+    wrong = _disc_integral(lambda r: 315 / (64 * math.pi * h**9) * np.maximum(h * h - r * r, 0) ** 3, h)
+    assert abs(wrong - 1.0) > 0.2
+
+
+def test_kernels_vanish_outside_support():
+    h = 2.0
+    r = np.array([2.0, 2.5, 10.0])
+    for f in (kernels.poly6, kernels.spiky, kernels.viscosity_laplacian, kernels.spiky_gradient_factor):
+        assert np.all(f(r, h) == 0)
+
+
+@pytest.mark.parametrize("r", [0.1, 0.37, 0.8, 0.99])
+def test_spiky_gradient_matches_finite_difference(r):
+    h, eps = 1.0, 1e-6
+    fd = (kernels.spiky(r + eps, h) - kernels.spiky(r - eps, h)) / (2 * eps)
+    assert kernels.spiky_gradient_factor(r, h) == pytest.approx(fd, rel=1e-5)
+
+
+@pytest.mark.parametrize("r", [0.1, 0.37, 0.8, 0.99])
+def test_poly6_gradient_matches_finite_difference(r):
+    h, eps = 1.0, 1e-6
+    fd = (kernels.poly6(r + eps, h) - kernels.poly6(r - eps, h)) / (2 * eps)
+    # ∇W = g · r⃗, so dW/dr = g · r.
+    assert kernels.poly6_gradient_factor(r, h) * r == pytest.approx(fd, rel=1e-5)
+
+
+@pytest.mark.parametrize("r", [0.2, 0.5, 0.9])
+def test_viscosity_laplacian_is_the_laplacian_of_its_log_kernel(r):
+    # 40/(π h⁵)(h − r) is the 2D Laplacian W'' + W'/r of the Müller viscosity kernel family; check
+    # it numerically against the radial Laplacian of its potential W(r) = ∫∫ (closed form below).
+    h, eps = 1.0, 1e-4
+    c = 40 / (math.pi * h**5)
+
+    def w(s):  # a radial function whose 2D Laplacian is c (h − s): W = c (h s²/4 − s³/9)
+        return c * (h * s * s / 4 - s**3 / 9)
+
+    lap = (w(r + eps) - 2 * w(r) + w(r - eps)) / eps**2 + (w(r + eps) - w(r - eps)) / (2 * eps) / r
+    assert kernels.viscosity_laplacian(r, h) == pytest.approx(lap, rel=1e-4)
+
+
+def _brute(points, radius):
+    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    a, b = np.nonzero(np.triu(d < radius, k=1))
+    return set(zip(a.tolist(), b.tolist()))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_pairs_match_brute_force_on_random_points(seed):
+    rng = np.random.default_rng(seed)
+    pts = rng.random((400, 2)) * 20 - 5
+    i, j = find_pairs(pts, 1.3)
+    assert set(zip(i.tolist(), j.tolist())) == _brute(pts, 1.3)
+    assert np.all(i < j)
+
+
+def test_pairs_include_coincident_points_and_points_on_cell_borders():
+    radius = 1.0
+    # A lattice exactly on cell borders (multiples of radius/2), duplicated: coincident pairs.
+    g = np.arange(0, 5, 0.5)
+    x, y = np.meshgrid(g, g)
+    pts = np.stack((x.ravel(), y.ravel()), 1)
+    pts = np.concatenate((pts, pts[:10]))
+    i, j = find_pairs(pts, radius)
+    assert set(zip(i.tolist(), j.tolist())) == _brute(pts, radius)
+    assert len(_brute(pts, radius)) > 0
+
+
+def test_pairs_sorted_rejects_unsorted_input():
+    pts = np.array([[5.0, 5.0], [0.0, 0.0], [0.2, 0.1]])
+    with pytest.raises(ValueError):
+        pairs_sorted(pts[:, 0], pts[:, 1], 1.0)
+    order = cell_order(pts[:, 0], pts[:, 1], 1.0)
+    i, j = pairs_sorted(pts[order, 0], pts[order, 1], 1.0)
+    assert len(i) == 1
+
+
+def test_numba_pairs_equal_numpy_pairs():
+    from liquidplay.fluid.backend import NumbaBackend, NumpyBackend
+
+    rng = np.random.default_rng(3)
+    pts = rng.random((3000, 2)) * 60
+    pts[:300] = np.round(pts[:300])
+    order = cell_order(pts[:, 0], pts[:, 1], 2.0)
+    z = (pts[order, 0] + 1j * pts[order, 1]).copy()
+    a = NumpyBackend().pairs(z, 2.0)
+    b = NumbaBackend().pairs(z, 2.0)
+    assert set(zip(*map(np.ndarray.tolist, a))) == set(zip(*map(np.ndarray.tolist, b)))
