@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid.neighbors import find_pairs
+from liquidplay.fluid.neighbors import cell_keys, find_pairs, ranges_from_keys
 
 __all__ = [
     "AgentKind",
@@ -248,6 +248,53 @@ def distance_to_edges(points: np.ndarray, edges) -> tuple[np.ndarray, np.ndarray
     return sd, normal
 
 
+def _cell_pairs(x: np.ndarray, y: np.ndarray, radius: float):
+    """Pairs closer than ``radius`` in cell order, with their offsets.
+
+    Returns ``(order, i, j, dz, d2)``: ``order`` sorts the points into the row-major cell order
+    of ``liquidplay.fluid.neighbors``; i < j index the *sorted* points, dz = z_j − z_i (complex,
+    px) and d2 = |dz|². Working in sorted order keeps the later gathers cache-friendly and reuses the
+    offsets the distance test already computed.
+    """
+    n = len(x)
+    empty = np.zeros(0, dtype=np.intp)
+    if n < 2:
+        return np.arange(n), empty, empty, np.zeros(0, complex), np.zeros(0)
+    keys, ncols = cell_keys(x, y, radius)
+    order = np.argsort(keys, kind="stable")
+    keys = keys.take(order)
+    # 2D vectors as complex numbers: one gather per vector instead of two.
+    zs = (x + 1j * y).take(order)
+    own_end, lo, hi = ranges_from_keys(keys, ncols)
+    idx = np.arange(n, dtype=np.intp)
+    starts = np.concatenate((idx + 1, lo))
+    counts = np.concatenate((own_end - idx - 1, hi - lo))
+    total = int(counts.sum())
+    if total == 0:
+        return order, empty, empty, np.zeros(0, complex), np.zeros(0)
+    i = np.repeat(np.concatenate((idx, idx)), counts)
+    shift = starts - (np.cumsum(counts) - counts)
+    j = np.repeat(shift, counts) + np.arange(total, dtype=np.intp)
+    dz = zs.take(j) - zs.take(i)
+    d2 = dz.real * dz.real + dz.imag * dz.imag
+    close = np.flatnonzero(d2 < radius * radius)
+    return order, i.take(close), j.take(close), dz.take(close), d2.take(close)
+
+
+def _near_edges(x: np.ndarray, y: np.ndarray, edges, margin: float) -> np.ndarray:
+    """Indices of points inside the bounding box of some edge grown by its radius + ``margin``."""
+    a, b, rad = edges[0], edges[1], edges[2]
+    g = rad + margin
+    lo_x = np.minimum(a[:, 0], b[:, 0]) - g
+    hi_x = np.maximum(a[:, 0], b[:, 0]) + g
+    lo_y = np.minimum(a[:, 1], b[:, 1]) - g
+    hi_y = np.maximum(a[:, 1], b[:, 1]) + g
+    # One box per shape would do as well; per edge keeps it simple and still cheap (4 compares).
+    inx = (x[:, None] >= lo_x) & (x[:, None] <= hi_x)
+    inside = inx & (y[:, None] >= lo_y) & (y[:, None] <= hi_y)
+    return np.flatnonzero(inside.any(axis=1))
+
+
 def _crosses_edges(p0: np.ndarray, p1: np.ndarray, edges) -> np.ndarray:
     """Mask (n,) of moves p0→p1 that properly cross some edge's centre line."""
     a, b = edges[0], edges[1]
@@ -297,12 +344,26 @@ class _FluidGrid:
         self.sum_vx = np.bincount(cell, weights=vel[:, 0], minlength=size)
         self.sum_vy = np.bincount(cell, weights=vel[:, 1], minlength=size)
 
-    def sample(self, x: np.ndarray, y: np.ndarray):
-        """Interpolated count, its gradient (per px) and the mean velocity at points."""
+    def sample(self, x: np.ndarray, y: np.ndarray, velocity: bool = True):
+        """Interpolated count, its gradient (per px) and (if asked) the mean velocity at points;
+        zeros outside the grid."""
         n = len(x)
         if self.empty or n == 0:
             z = np.zeros(n)
             return z, z, z, z, z
+        # Most agents are usually far from the water: interpolate only those over the grid.
+        x1 = self.x0 + self.nx * self.h
+        y1 = self.y0 + self.ny * self.h
+        over = np.flatnonzero((x >= self.x0) & (x < x1) & (y >= self.y0) & (y < y1))
+        if len(over) < n:
+            outs = [np.zeros(n) for _ in range(5)]
+            if len(over):
+                for out, part in zip(outs, self._sample(x[over], y[over], velocity)):
+                    out[over] = part
+            return tuple(outs)
+        return self._sample(x, y, velocity)
+
+    def _sample(self, x: np.ndarray, y: np.ndarray, velocity: bool):
         h = self.h
         # Cell-centred nodes: node (i, j) sits at x0 + (i + ½) h.
         fx = (x - self.x0) / h - 0.5
@@ -332,6 +393,9 @@ class _FluidGrid:
         count = interp(g)
         gx = ((g[c10] - g[c00]) * (1 - ty) + (g[c11] - g[c01]) * ty) * inside / h
         gy = ((g[c01] - g[c00]) * (1 - tx) + (g[c11] - g[c10]) * tx) * inside / h
+        if not velocity:
+            z = np.zeros(len(x))
+            return count, gx, gy, z, z
         inv = np.where(count > 1e-9, 1.0 / np.maximum(count, 1e-9), 0.0)
         return count, gx, gy, interp(self.sum_vx) * inv, interp(self.sum_vy) * inv
 
@@ -507,38 +571,51 @@ class Flock:
         """Forget the cached static geometry (after moving a static body by hand)."""
         self._static_edges = None
 
-    def neighbours(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Directed neighbour pairs ``(owner, other, dx, dy)``: ``other`` is within the largest
-        rule radius of ``owner`` and inside its field of view; (dx, dy) = x_other − x_owner, px."""
+    def _visible_pairs(self):
+        """Unique pairs within the largest rule radius, with who sees whom.
+
+        Returns ``(order, i, j, dz, d2, see_ij, see_ji)``. ``order`` is a permutation of the
+        agents (cell order; identity in a wrapped world) and i < j index the agents *in that
+        order*; dz = z_j − z_i (complex, px), d2 = |dz|²; boolean arrays for "i sees j" and
+        "j sees i" (None when the view angle is a full turn). Undirected pairs halve the
+        gathers of a directed list.
+        """
         d = self.definition
         radius = max(d.separation_radius, d.alignment_radius, d.cohesion_radius)
         pos = self.positions
         if self.wrap:
             x0, y0, x1, y1 = self.bounds
             i, j, dx, dy = _periodic_pairs(pos, radius, (x1 - x0, y1 - y0), (x0, y0))
+            dz = dx + 1j * dy
+            d2 = dx * dx + dy * dy
+            order = np.arange(len(pos))
         else:
-            i, j = find_pairs(pos, radius)
-            x = pos[:, 0]
-            y = pos[:, 1]
-            dx = x.take(j) - x.take(i)
-            dy = y.take(j) - y.take(i)
+            order, i, j, dz, d2 = _cell_pairs(pos[:, 0], pos[:, 1], radius)
         if d.view_angle >= 2.0 * math.pi:
-            owner = np.concatenate((i, j))
-            other = np.concatenate((j, i))
-            return owner, other, np.concatenate((dx, -dx)), np.concatenate((dy, -dy))
-        vx = self.velocities[:, 0]
-        vy = self.velocities[:, 1]
-        sp = np.sqrt(vx * vx + vy * vy)
-        inv = np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
-        hx = vx * inv
-        hy = vy * inv
-        dist = np.sqrt(dx * dx + dy * dy)
-        c = math.cos(0.5 * d.view_angle)
-        # j is seen by i if the angle between i's heading and d_ij is within half the view angle.
-        see_ij = hx.take(i) * dx + hy.take(i) * dy >= dist * c
-        see_ji = -(hx.take(j) * dx + hy.take(j) * dy) >= dist * c
-        a = np.flatnonzero(see_ij)
-        b = np.flatnonzero(see_ji)
+            return order, i, j, dz, d2, None, None
+        v = (self.velocities[:, 0] + 1j * self.velocities[:, 1]).take(order)
+        sp = np.abs(v)
+        h = v * np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
+        # j is seen by i when the angle between i's heading and d_ij is within half the view
+        # angle: ĥᵢ·d ≥ |d| cos(FOV/2), with ĥ·d = Re(conj(ĥ) d). (A resting agent has ĥ = 0: it
+        # sees all round when the view angle exceeds 180°, nothing otherwise.)
+        lim = np.sqrt(d2) * math.cos(0.5 * d.view_angle)
+        hc = h.conj()
+        see_ij = (hc.take(i) * dz).real >= lim
+        see_ji = (hc.take(j) * dz).real <= -lim
+        return order, i, j, dz, d2, see_ij, see_ji
+
+    def neighbours(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Directed neighbour pairs ``(owner, other, dx, dy)``: ``other`` is within the largest
+        rule radius of ``owner`` and inside its field of view; (dx, dy) = x_other − x_owner, px."""
+        order, i, j, dz, _, see_ij, see_ji = self._visible_pairs()
+        i, j = order.take(i), order.take(j)
+        dx, dy = dz.real, dz.imag
+        if see_ij is None:
+            a = b = np.arange(len(i))
+        else:
+            a = np.flatnonzero(see_ij)
+            b = np.flatnonzero(see_ji)
         owner = np.concatenate((i.take(a), j.take(b)))
         other = np.concatenate((j.take(a), i.take(b)))
         return (owner, other, np.concatenate((dx.take(a), -dx.take(b))),
@@ -585,21 +662,33 @@ class Flock:
         # Obstacles: steer away from the nearest surface when closing in on it.
         edges = self._edges() if self.space is not None else None
         if edges is not None and len(edges[0]) and d.avoid_weight > 0:
-            clear, normal = distance_to_edges(pos, edges)
-            gap = clear - d.agent_radius
-            urgency = np.clip(1.0 - gap / d.avoid_distance, 0.0, 1.0)
-            nx, ny = normal[:, 0], normal[:, 1]
-            vn = vx * nx + vy * ny
-            # Desired: keep the tangential part of the motion, replace the inward part with an
-            # outward one that grows as the gap closes.
-            tx = vx - np.minimum(vn, 0.0) * nx
-            ty = vy - np.minimum(vn, 0.0) * ny
-            sx, sy = _seek(tx + nx * d.max_speed * urgency, ty + ny * d.max_speed * urgency,
-                           vx, vy, d.max_speed, fmax)
-            w = d.avoid_weight * urgency
-            # An attached agent sits inside its own body: the body's contacts handle obstacles.
-            w[att_idx] = 0.0
-            urgent.append((sx * w, sy * w))
+            # Only agents inside some edge's box grown by the avoidance reach can feel it; the
+            # rest get that reach as a lower bound of their clearance (urgency 0).
+            reach = d.avoid_distance + d.agent_radius
+            cand = _near_edges(x, y, edges, reach)
+            clear = np.full(n, reach)
+            if len(cand):
+                cl, normal = distance_to_edges(pos[cand], edges)
+                clear[cand] = cl
+                gap = cl - d.agent_radius
+                urgency = np.clip(1.0 - gap / d.avoid_distance, 0.0, 1.0)
+                nx, ny = normal[:, 0], normal[:, 1]
+                cvx, cvy = vx[cand], vy[cand]
+                vn = np.minimum(cvx * nx + cvy * ny, 0.0)
+                # Desired: keep the tangential part of the motion, replace the inward part with
+                # an outward one that grows as the gap closes.
+                push = d.max_speed * urgency
+                sx, sy = _seek(cvx - vn * nx + nx * push, cvy - vn * ny + ny * push,
+                               cvx, cvy, d.max_speed, fmax)
+                w = d.avoid_weight * urgency
+                # An attached agent sits inside its own body: the body's contacts handle that.
+                if len(att_idx):
+                    w[np.isin(cand, att_idx)] = 0.0
+                rx = np.zeros(n)
+                ry = np.zeros(n)
+                rx[cand] = sx * w
+                ry[cand] = sy * w
+                urgent.append((rx, ry))
         else:
             clear = np.full(n, np.inf)
 
@@ -610,7 +699,7 @@ class Flock:
             probe_x = x + vx * inv * d.medium_lookahead
             probe_y = y + vy * inv * d.medium_lookahead
             if grid is not None:
-                pc, pgx, pgy, _, _ = grid.sample(probe_x, probe_y)
+                pc, pgx, pgy, _, _ = grid.sample(probe_x, probe_y, velocity=False)
             else:
                 pc = pgx = pgy = np.zeros(n)
             probe_wet = pc >= d.wet_count
@@ -663,16 +752,25 @@ class Flock:
             threats += [p.positions for p in self.predators if p.count]
             if threats:
                 tp = np.concatenate(threats)
-                both = np.concatenate((pos, tp))
-                i, j = find_pairs(both, d.flee_radius)
-                cross = np.flatnonzero((i < n) & (j >= n))
-                i, j = i.take(cross), j.take(cross)
-                ax_ = x.take(i) - both[j, 0]
-                ay_ = y.take(i) - both[j, 1]
-                r2 = np.maximum(ax_ * ax_ + ay_ * ay_, 1e-12)
-                # Weight by 1/r: the nearest threat dominates.
-                fx = np.bincount(i, weights=ax_ / r2, minlength=n)
-                fy = np.bincount(i, weights=ay_ / r2, minlength=n)
+                if len(tp) <= 64:
+                    # Few threats: the (n, k) table is cheaper than a pair search at flee_radius.
+                    ax_ = x[:, None] - tp[None, :, 0]
+                    ay_ = y[:, None] - tp[None, :, 1]
+                    r2 = ax_ * ax_ + ay_ * ay_
+                    # Weight by 1/r: the nearest threat dominates.
+                    wgt = np.where(r2 < d.flee_radius ** 2, 1.0 / np.maximum(r2, 1e-12), 0.0)
+                    fx = (ax_ * wgt).sum(axis=1)
+                    fy = (ay_ * wgt).sum(axis=1)
+                else:
+                    both = np.concatenate((pos, tp))
+                    i, j = find_pairs(both, d.flee_radius)
+                    cross = np.flatnonzero((i < n) & (j >= n))
+                    i, j = i.take(cross), j.take(cross)
+                    ax_ = x.take(i) - both[j, 0]
+                    ay_ = y.take(i) - both[j, 1]
+                    r2 = np.maximum(ax_ * ax_ + ay_ * ay_, 1e-12)
+                    fx = np.bincount(i, weights=ax_ / r2, minlength=n)
+                    fy = np.bincount(i, weights=ay_ / r2, minlength=n)
                 sx, sy = _seek(fx, fy, vx, vy, d.max_speed, fmax)
                 urgent.append((sx * d.flee_weight, sy * d.flee_weight))
 
@@ -680,35 +778,55 @@ class Flock:
         # truncated to max_force), served after the urgent requests above.
         ax = np.zeros(n)
         ay = np.zeros(n)
-        owner, other, ox, oy = self.neighbours()
-        d2 = ox * ox + oy * oy
-        if d.separation_weight > 0 and len(owner):
-            s = np.flatnonzero(d2 < d.separation_radius ** 2)
-            so = owner.take(s)
-            inv2 = 1.0 / np.maximum(d2.take(s), 1e-12)
-            # Σ −d/|d|²: the nearest neighbours dominate the direction (Reynolds 1999).
-            rx = np.bincount(so, weights=-ox.take(s) * inv2, minlength=n)
-            ry = np.bincount(so, weights=-oy.take(s) * inv2, minlength=n)
-            sx, sy = _seek(rx, ry, vx, vy, d.max_speed, fmax)
-            ax += d.separation_weight * sx
-            ay += d.separation_weight * sy
-        if d.alignment_weight > 0 and len(owner):
-            s = np.flatnonzero(d2 < d.alignment_radius ** 2)
-            so, sj = owner.take(s), other.take(s)
-            mvx = np.bincount(so, weights=vx.take(sj), minlength=n)
-            mvy = np.bincount(so, weights=vy.take(sj), minlength=n)
-            sx, sy = _seek(mvx, mvy, vx, vy, d.max_speed, fmax)
-            ax += d.alignment_weight * sx
-            ay += d.alignment_weight * sy
-        if d.cohesion_weight > 0 and len(owner):
-            s = np.flatnonzero(d2 < d.cohesion_radius ** 2)
-            so = owner.take(s)
-            cx = np.bincount(so, weights=ox.take(s), minlength=n)
-            cy = np.bincount(so, weights=oy.take(s), minlength=n)
-            # Seek the neighbours' centre (the sum points the same way as the mean offset).
-            sx, sy = _seek(cx, cy, vx, vy, d.max_speed, fmax)
-            ax += d.cohesion_weight * sx
-            ay += d.cohesion_weight * sy
+        order, pi, pj, dz, d2, see_ij, see_ji = self._visible_pairs()
+        search2 = max(d.separation_radius, d.alignment_radius, d.cohesion_radius) ** 2
+
+        def gather(val_i, val_j):
+            """Σ over the neighbours each agent sees (complex): i collects val_i, j val_j;
+            returned as (x, y) in the agents' own order."""
+            acc = np.zeros(n, dtype=complex)
+            # np.add.at on complex scatters both components at the cost of one bincount.
+            np.add.at(acc, pi, val_i)
+            np.add.at(acc, pj, val_j)
+            out = np.empty(n, dtype=complex)
+            out[order] = acc
+            return out.real, out.imag
+
+        def sees(radius):
+            """Visibility weights (i sees j, j sees i) restricted to pairs within radius."""
+            if radius * radius >= search2:
+                if see_ij is None:
+                    one = np.ones(len(pi))
+                    return one, one
+                return see_ij, see_ji
+            m = d2 < radius * radius
+            if see_ij is None:
+                return m, m
+            return see_ij & m, see_ji & m
+
+        if len(pi):
+            if d.separation_weight > 0:
+                w_i, w_j = sees(d.separation_radius)
+                # Σ −d/|d|²: the nearest neighbours dominate the direction (Reynolds 1999).
+                q = dz / np.maximum(d2, 1e-12)
+                rx, ry = gather(-(q * w_i), q * w_j)
+                sx, sy = _seek(rx, ry, vx, vy, d.max_speed, fmax)
+                ax += d.separation_weight * sx
+                ay += d.separation_weight * sy
+            if d.alignment_weight > 0:
+                w_i, w_j = sees(d.alignment_radius)
+                sv = (vx + 1j * vy).take(order)
+                mvx, mvy = gather(sv.take(pj) * w_i, sv.take(pi) * w_j)
+                sx, sy = _seek(mvx, mvy, vx, vy, d.max_speed, fmax)
+                ax += d.alignment_weight * sx
+                ay += d.alignment_weight * sy
+            if d.cohesion_weight > 0:
+                w_i, w_j = sees(d.cohesion_radius)
+                # Seek the neighbours' centre (the sum of offsets points the same way).
+                cx, cy = gather(dz * w_i, -(dz * w_j))
+                sx, sy = _seek(cx, cy, vx, vy, d.max_speed, fmax)
+                ax += d.cohesion_weight * sx
+                ay += d.cohesion_weight * sy
         if self.leader is not None and d.leader_weight > 0 and 0 <= self.leader < n:
             L = int(self.leader)
             lv = math.hypot(vx[L], vy[L])
@@ -787,7 +905,7 @@ class Flock:
         # 6. constraints
         if grid is not None or water_kind.any():
             if grid is not None:
-                ncnt, ngx, ngy, _, _ = grid.sample(nx_, ny_)
+                ncnt, ngx, ngy, _, _ = grid.sample(nx_, ny_, velocity=False)
             else:
                 ncnt = ngx = ngy = np.zeros(n)
             nwet = ncnt >= d.wet_count
