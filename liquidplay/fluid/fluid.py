@@ -426,18 +426,24 @@ class Fluid:
             v = self._v + self._gravity() * dt_sub
             v = self._cap_speed(v, dt_sub)
             p = self._z + v * dt_sub
-            self._collide(p, self._z, walls)
+            normal0, mu0 = self._collide(p, self._z, walls)
             # Sort by the predicted positions: the pair search and every later gather use them.
             keys, ncols = cell_keys(p.real, p.imag, self.h)
             order = np.argsort(keys, kind="stable")
             self._keep(order)
             x, v, p = self._z, v.take(order), p.take(order)
+            normal0, mu0 = normal0.take(order), mu0.take(order)
             i, j = be.pairs(p, self.h, keys.take(order), ncols)
             rho = self._rho
             for _ in range(d.iterations):
                 rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
                                        d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref, d.omega)
                 normal, mu = self._collide(p, x, walls)
+            # A particle that touched a wall at any point of the substep feels its friction; the
+            # last projection alone misses those already resting exactly on the surface.
+            touched = (normal == 0) & (normal0 != 0)
+            normal = np.where(touched, normal0, normal)
+            mu = np.where(touched, mu0, mu)
             v_new = (p - x) / dt_sub
             v_new = self._wall_velocity(v_new, v, normal, mu)
             v_new = be.xsph(v_new, p, i, j, rho, self.h, self.mass, d.xsph)

@@ -1,0 +1,126 @@
+"""Particles against the static shapes of the user's Space: confinement, push-out, friction."""
+
+import numpy as np
+import pymunk
+import pytest
+
+from liquidplay import Fluid, FluidDef
+from liquidplay.fluid.sources import SpoutDef
+
+DT = 1 / 60
+
+
+def _fire_at_wall(with_wall: bool, thickness_in_radii: float = 1.0, angle_deg: float = 0.0):
+    space = pymunk.Space()
+    space.gravity = (0, 0)
+    d = FluidDef(spacing=6.0)
+    fluid = Fluid(space, d, bounds=(0, 0, 400, 2600))
+    wall_x = 200.0
+    if with_wall:
+        # A wall one particle radius thick: a segment whose radius is half a particle radius.
+        space.add(pymunk.Segment(space.static_body, (wall_x, -50), (wall_x, 2650),
+                                 0.5 * thickness_in_radii * fluid.radius))
+    # 100 particles, far enough apart not to interact, at sub-pixel start offsets.
+    k = np.arange(100)
+    start = np.stack((wall_x - 40.0 - 0.0137 * k, 300.0 + 20.0 * k), 1)
+    a = np.radians(angle_deg)
+    # Far above the speed cap: the fluid clamps it to its maximum.
+    v = 1e6 * np.array([np.cos(a), np.sin(a)])
+    fluid.add_particles(start, np.broadcast_to(v, start.shape))
+    for _ in range(30):
+        fluid.step(DT)
+    return fluid, wall_x
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0, -45.0])
+def test_fast_particles_never_pass_a_thin_wall_and_all_pass_without_it(angle):
+    fluid, wall_x = _fire_at_wall(True, angle_deg=angle)
+    assert np.sum(fluid.positions[:, 0] > wall_x) == 0
+    control, _ = _fire_at_wall(False, angle_deg=angle)
+    assert np.sum(control.positions[:, 0] > wall_x) == control.count == 100
+
+
+def test_fired_particles_move_at_the_speed_cap_of_half_a_kernel_per_substep():
+    fluid = Fluid(pymunk.Space(), FluidDef(spacing=6.0), bounds=(0, 0, 4000, 400))
+    fluid.add_particles([(10.0, 200.0)], [(1e6, 0.0)])
+    fluid.step(DT)
+    cap = 0.5 * fluid.h * fluid.definition.substeps / DT
+    assert np.hypot(*fluid.velocities[0]) == pytest.approx(cap, rel=1e-9)
+    assert fluid.positions[0, 0] == pytest.approx(10.0 + cap * DT, rel=1e-9)
+
+
+def _scene_with_shapes():
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    body = space.static_body
+    shapes = [
+        pymunk.Segment(body, (40, 300), (260, 380), 2.0),
+        pymunk.Segment(body, (360, 420), (560, 330), 0.0),
+        pymunk.Circle(body, 30, offset=(300, 250)),
+        pymunk.Poly(body, [(420, 180), (520, 200), (500, 260), (400, 240)], radius=3.0),
+        pymunk.Poly.create_box_bb(body, pymunk.BB(100, 480, 500, 500), radius=1.0),
+    ]
+    for s in shapes:
+        s.friction = 0.5
+    space.add(*shapes)
+    return space, shapes
+
+
+def test_no_particle_ends_a_frame_inside_a_segment_circle_or_poly():
+    space, shapes = _scene_with_shapes()
+    fluid = Fluid(space, FluidDef(), bounds=(0, 0, 600, 600))
+    spout = fluid.add_spout(SpoutDef(position=(300, 20), angle=90, speed=600, rate=600, spread=60, width=400))
+    worst = np.inf
+    for frame in range(150):
+        fluid.step(DT)
+        if frame % 10 == 9:
+            # pymunk's own point queries are the independent reference here.
+            for p in fluid.positions:
+                for s in shapes:
+                    worst = min(worst, s.point_query(tuple(p)).distance)
+    assert spout.emitted > 500
+    assert worst >= fluid.radius - 1e-6
+
+
+def test_fills_skip_points_inside_walls():
+    space, shapes = _scene_with_shapes()
+    fluid = Fluid(space, FluidDef(), bounds=(0, 0, 600, 600))
+    fluid.add_box((0, 150, 600, 520))
+    for p in fluid.positions:
+        for s in shapes:
+            assert s.point_query(tuple(p)).distance >= fluid.radius - 1e-6
+
+
+def test_wall_friction_slows_particles_sliding_on_a_floor():
+    def slide(friction):
+        space = pymunk.Space()
+        space.gravity = (0, 980)
+        floor = pymunk.Segment(space.static_body, (-10, 300), (5000, 300), 0)
+        floor.friction = friction
+        space.add(floor)
+        fluid = Fluid(space, FluidDef(), bounds=(0, 0, 5000, 400))
+        fluid.add_particles([(50, 300 - fluid.radius)], [(400, 0)])
+        for _ in range(60):
+            fluid.step(DT)
+        return fluid.positions[0, 0]
+
+    # Coulomb: on a frictionless floor the particle keeps its speed; with μ = 0.5 it decelerates
+    # at μg, stopping after v²/(2μg) ≈ 163 px.
+    assert slide(0.0) == pytest.approx(50 + 400 * 60 * DT, rel=0.02)
+    assert slide(0.5) == pytest.approx(50 + 400**2 / (2 * 0.5 * 980), rel=0.1)
+
+
+def test_spout_emits_at_its_rate_and_drain_counts_by_kind():
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    kinds = (FluidDef().kinds[0], type(FluidDef().kinds[0])("poison"))
+    fluid = Fluid(space, FluidDef(kinds=kinds), bounds=(0, 0, 400, 400))
+    fluid.add_spout(SpoutDef(position=(100, 50), rate=60, speed=100, kind=0))
+    fluid.add_spout(SpoutDef(position=(300, 50), rate=30, speed=100, kind=1, count=20))
+    drain = fluid.add_drain((0, 350, 400, 400))
+    for _ in range(120):
+        fluid.step(DT)
+    assert fluid.emitted.tolist() == [120, 20]
+    assert drain.counts[0] > 50 and drain.counts[1] == 20
+    # Conservation of particles: present = emitted − drained.
+    assert fluid.count == fluid.emitted.sum() - drain.total
