@@ -282,17 +282,49 @@ def _cell_pairs(x: np.ndarray, y: np.ndarray, radius: float):
 
 
 def _near_edges(x: np.ndarray, y: np.ndarray, edges, margin: float) -> np.ndarray:
-    """Indices of points inside the bounding box of some edge grown by its radius + ``margin``."""
+    """Indices of points that may lie within ``margin`` of some edge's rounded surface.
+
+    Each edge's bounding box, grown by its radius + ``margin``, is painted onto a coarse grid of
+    cells ``margin`` wide over the points (a 2D difference array, so no loop over edges or
+    cells), and every point looks up its cell: O(n + m + cells) instead of an (n, m) table.
+    """
+    n = len(x)
     a, b, rad = edges[0], edges[1], edges[2]
+    if n == 0 or len(a) == 0:
+        return np.zeros(0, dtype=np.intp)
+    x0, x1 = float(x.min()), float(x.max())
+    y0, y1 = float(y.min()), float(y.max())
+    c = float(margin)
+    gw = int((x1 - x0) / c) + 1
+    gh = int((y1 - y0) / c) + 1
     g = rad + margin
     lo_x = np.minimum(a[:, 0], b[:, 0]) - g
     hi_x = np.maximum(a[:, 0], b[:, 0]) + g
     lo_y = np.minimum(a[:, 1], b[:, 1]) - g
     hi_y = np.maximum(a[:, 1], b[:, 1]) + g
-    # One box per shape would do as well; per edge keeps it simple and still cheap (4 compares).
-    inx = (x[:, None] >= lo_x) & (x[:, None] <= hi_x)
-    inside = inx & (y[:, None] >= lo_y) & (y[:, None] <= hi_y)
-    return np.flatnonzero(inside.any(axis=1))
+    if gw * gh > 4 * n + 4096:
+        # Points spread far apart: the grid would be mostly empty; test the boxes directly.
+        inx = (x[:, None] >= lo_x) & (x[:, None] <= hi_x)
+        inside = inx & (y[:, None] >= lo_y) & (y[:, None] <= hi_y)
+        return np.flatnonzero(inside.any(axis=1))
+    # Cell ranges each box covers, clipped to the grid; empty ranges drop out.
+    cx0 = np.clip(np.floor((lo_x - x0) / c), 0, gw).astype(np.intp)
+    cx1 = np.clip(np.floor((hi_x - x0) / c) + 1, 0, gw).astype(np.intp)
+    cy0 = np.clip(np.floor((lo_y - y0) / c), 0, gh).astype(np.intp)
+    cy1 = np.clip(np.floor((hi_y - y0) / c) + 1, 0, gh).astype(np.intp)
+    ok = (cx1 > cx0) & (cy1 > cy0)
+    cx0, cx1, cy0, cy1 = cx0[ok], cx1[ok], cy0[ok], cy1[ok]
+    diff = np.zeros((gh + 1, gw + 1), dtype=np.intp)
+    np.add.at(diff, (cy0, cx0), 1)
+    np.add.at(diff, (cy0, cx1), -1)
+    np.add.at(diff, (cy1, cx0), -1)
+    np.add.at(diff, (cy1, cx1), 1)
+    covered = np.cumsum(np.cumsum(diff, axis=0), axis=1)[:gh, :gw] > 0
+    ix = ((x - x0) / c).astype(np.intp)
+    iy = ((y - y0) / c).astype(np.intp)
+    np.minimum(ix, gw - 1, out=ix)
+    np.minimum(iy, gh - 1, out=iy)
+    return np.flatnonzero(covered.ravel().take(iy * gw + ix))
 
 
 def _crosses_edges(p0: np.ndarray, p1: np.ndarray, edges) -> np.ndarray:
@@ -703,35 +735,35 @@ class Flock:
             else:
                 pc = pgx = pgy = np.zeros(n)
             probe_wet = pc >= d.wet_count
-            mx = np.zeros(n)
-            my = np.zeros(n)
-            # Fish about to leave the water: turn up the count gradient (into the water).
-            leaving = water_kind & wet & ~probe_wet
-            ggx = np.where(leaving, gx + pgx, 0.0)
-            ggy = np.where(leaving, gy + pgy, 0.0)
-            flat = leaving & (ggx * ggx + ggy * ggy < 1e-18)
-            mx += np.where(flat, -vx, ggx)
-            my += np.where(flat, -vy, ggy)
-            # Fish out of water: toward the nearest wet cell.
-            lost = np.flatnonzero(water_kind & ~wet & active)
-            if len(lost) and grid is not None:
-                cells = grid.wet_cells(d.wet_count)
-                if len(cells):
+            # Fish about to leave the water turn up the count gradient (into the water), birds
+            # about to touch it turn down it; with no gradient to follow, they turn back.
+            edge = np.flatnonzero((water_kind & wet & ~probe_wet) | (air_kind & probe_wet))
+            lost = np.flatnonzero(water_kind & ~wet & active) if grid is not None else edge[:0]
+            cells = grid.wet_cells(d.wet_count) if len(lost) else np.zeros((0, 2))
+            if len(cells) == 0:
+                lost = lost[:0]
+            act = np.concatenate((edge, lost))
+            if len(act):
+                sgn = np.where(water_kind[edge], 1.0, -1.0)
+                ex_ = sgn * (gx[edge] + pgx[edge])
+                ey_ = sgn * (gy[edge] + pgy[edge])
+                flat = ex_ * ex_ + ey_ * ey_ < 1e-18
+                mx = np.concatenate((np.where(flat, -vx[edge], ex_), np.zeros(len(lost))))
+                my = np.concatenate((np.where(flat, -vy[edge], ey_), np.zeros(len(lost))))
+                if len(lost):
+                    # Fish out of water: toward the nearest wet cell.
                     ddx = cells[None, :, 0] - x[lost, None]
                     ddy = cells[None, :, 1] - y[lost, None]
                     k = np.argmin(ddx * ddx + ddy * ddy, axis=1)
                     rows = np.arange(len(lost))
-                    mx[lost] = ddx[rows, k]
-                    my[lost] = ddy[rows, k]
-            # Birds about to touch water: turn down the count gradient.
-            diving = air_kind & probe_wet
-            bgx = np.where(diving, -(gx + pgx), 0.0)
-            bgy = np.where(diving, -(gy + pgy), 0.0)
-            bflat = diving & (bgx * bgx + bgy * bgy < 1e-18)
-            mx += np.where(bflat, -vx, bgx)
-            my += np.where(bflat, -vy, bgy)
-            sx, sy = _seek(mx, my, vx, vy, d.max_speed, fmax)
-            urgent.append((sx * d.medium_weight, sy * d.medium_weight))
+                    mx[len(edge):] = ddx[rows, k]
+                    my[len(edge):] = ddy[rows, k]
+                sx, sy = _seek(mx, my, vx[act], vy[act], d.max_speed, fmax)
+                rx = np.zeros(n)
+                ry = np.zeros(n)
+                rx[act] = sx * d.medium_weight
+                ry[act] = sy * d.medium_weight
+                urgent.append((rx, ry))
 
         # Containment in the bounds.
         if self.bounds is not None and not self.wrap and d.containment_weight > 0:
