@@ -465,6 +465,23 @@ def _seek(dx, dy, vx, vy, speed: float, limit: float):
     return _truncate(sx, sy, limit)
 
 
+def _steer_rows(dx, dy, vx, vy, speed: float, limit: float, inv_radius):
+    """Batched Reynolds steering for rows (k, n) of desired directions.
+
+    Row r wants to move along (dx, dy) at ``speed`` (px/s), slowing linearly within
+    ``1/inv_radius[r]`` px of the target (arrival; a huge ``inv_radius`` never slows). Returns
+    ``truncate(desired − v, limit)`` per row; rows with no direction give zero steering.
+    """
+    m = np.sqrt(dx * dx + dy * dy)
+    ok = m > 1e-12
+    f = np.where(ok, speed * np.minimum(m * inv_radius, 1.0) / np.maximum(m, 1e-12), 0.0)
+    sx = dx * f - vx * ok
+    sy = dy * f - vy * ok
+    m2 = sx * sx + sy * sy
+    scale = np.minimum(1.0, limit / np.sqrt(np.maximum(m2, 1e-300)))
+    return sx * scale, sy * scale
+
+
 def order_parameter(velocities: np.ndarray) -> float:
     """Vicsek polarisation φ = |Σ vᵢ| / Σ |vᵢ| (dimensionless, 0 disordered … 1 aligned)."""
     v = np.asarray(velocities, dtype=float).reshape(-1, 2)
@@ -654,8 +671,14 @@ class Flock:
                 np.concatenate((dy.take(a), -dy.take(b))))
 
     def step(self, dt: float, fluid=None, fields=None) -> None:
-        """Advance the flock by ``dt`` s. ``fluid``: duck-typed (``positions``, ``velocities``,
-        ``count``, ``h``) or None; ``fields``: a :class:`liquidplay.fields.Fields` or None."""
+        """Advance the flock by ``dt`` s (fixed dt; 1/120–1/30 s).
+
+        ``fluid``: duck-typed, read-only ``positions`` (n, 2) px, ``velocities`` (n, 2) px/s,
+        ``count`` and ``h`` (smoothing radius, px), or None (everything is dry). ``fields``: a
+        :class:`liquidplay.fields.Fields` whose flow is added to the motion of dry agents, or None.
+        Call after ``space.step`` so that obstacles are where the bodies now are. Afterwards
+        ``events`` lists this step's :class:`FlockEvent` s and ``in_water`` (n,) tells who is wet.
+        """
         self.events = []
         n = self.count
         if n == 0:
@@ -808,8 +831,6 @@ class Flock:
 
         # 3.–4. Flocking rules, goals and wander: a weighted sum of steering requests (each
         # truncated to max_force), served after the urgent requests above.
-        ax = np.zeros(n)
-        ay = np.zeros(n)
         order, pi, pj, dz, d2, see_ij, see_ji = self._visible_pairs()
         search2 = max(d.separation_radius, d.alignment_radius, d.cohesion_radius) ** 2
 
@@ -836,67 +857,69 @@ class Flock:
                 return m, m
             return see_ij & m, see_ji & m
 
+        # Each rule contributes a desired direction row; one batched steer turns them all into
+        # truncated steering forces (the per-call overhead of ten small passes would dominate).
+        rows_x, rows_y, weights, inv_r = [], [], [], []
+        seek_all = 1e30  # inverse arrival radius that means "always full speed"
         if len(pi):
             if d.separation_weight > 0:
                 w_i, w_j = sees(d.separation_radius)
                 # Σ −d/|d|²: the nearest neighbours dominate the direction (Reynolds 1999).
                 q = dz / np.maximum(d2, 1e-12)
                 rx, ry = gather(-(q * w_i), q * w_j)
-                sx, sy = _seek(rx, ry, vx, vy, d.max_speed, fmax)
-                ax += d.separation_weight * sx
-                ay += d.separation_weight * sy
+                rows_x.append(rx), rows_y.append(ry), weights.append(d.separation_weight)
+                inv_r.append(seek_all)
             if d.alignment_weight > 0:
                 w_i, w_j = sees(d.alignment_radius)
                 sv = (vx + 1j * vy).take(order)
                 mvx, mvy = gather(sv.take(pj) * w_i, sv.take(pi) * w_j)
-                sx, sy = _seek(mvx, mvy, vx, vy, d.max_speed, fmax)
-                ax += d.alignment_weight * sx
-                ay += d.alignment_weight * sy
+                rows_x.append(mvx), rows_y.append(mvy), weights.append(d.alignment_weight)
+                inv_r.append(seek_all)
             if d.cohesion_weight > 0:
                 w_i, w_j = sees(d.cohesion_radius)
                 # Seek the neighbours' centre (the sum of offsets points the same way).
                 cx, cy = gather(dz * w_i, -(dz * w_j))
-                sx, sy = _seek(cx, cy, vx, vy, d.max_speed, fmax)
-                ax += d.cohesion_weight * sx
-                ay += d.cohesion_weight * sy
+                rows_x.append(cx), rows_y.append(cy), weights.append(d.cohesion_weight)
+                inv_r.append(seek_all)
         if self.leader is not None and d.leader_weight > 0 and 0 <= self.leader < n:
             L = int(self.leader)
             lv = math.hypot(vx[L], vy[L])
             hx, hy = (vx[L] / lv, vy[L] / lv) if lv > 1e-12 else (0.0, 0.0)
-            tx = x[L] - hx * d.leader_distance
-            ty = y[L] - hy * d.leader_distance
-            sx, sy = self._arrive(tx - x, ty - y, vx, vy)
-            sx[L] = 0.0
-            sy[L] = 0.0
-            ax += d.leader_weight * sx
-            ay += d.leader_weight * sy
+            lx = x[L] - hx * d.leader_distance - x
+            ly = y[L] - hy * d.leader_distance - y
+            lx[L] = 0.0  # the leader does not follow itself
+            ly[L] = 0.0
+            rows_x.append(lx), rows_y.append(ly), weights.append(d.leader_weight)
+            inv_r.append(1.0 / d.arrival_radius)
         if self.goal is not None and d.goal_weight > 0:
-            sx, sy = self._arrive(self.goal[0] - x, self.goal[1] - y, vx, vy)
-            ax += d.goal_weight * sx
-            ay += d.goal_weight * sy
+            rows_x.append(self.goal[0] - x), rows_y.append(self.goal[1] - y)
+            weights.append(d.goal_weight)
+            inv_r.append(1.0 / d.arrival_radius)
         if d.wander_weight > 0:
             self.wander_angle += self.rng.normal(0.0, d.wander_rate * math.sqrt(dt), n)
             sp = np.sqrt(vx * vx + vy * vy)
             inv = np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
             # Reynolds' wander: a target on a circle ahead of the agent, jittered each step.
-            wx = vx * inv * 1.5 + np.cos(self.wander_angle)
-            wy = vy * inv * 1.5 + np.sin(self.wander_angle)
-            sx, sy = _seek(wx, wy, vx, vy, d.max_speed, fmax)
-            ax += d.wander_weight * sx
-            ay += d.wander_weight * sy
-        urgent.append((ax, ay))
+            rows_x.append(vx * inv * 1.5 + np.cos(self.wander_angle))
+            rows_y.append(vy * inv * 1.5 + np.sin(self.wander_angle))
+            weights.append(d.wander_weight)
+            inv_r.append(seek_all)
+        if rows_x:
+            sx, sy = _steer_rows(np.array(rows_x), np.array(rows_y), vx, vy, d.max_speed, fmax,
+                                 np.array(inv_r)[:, None])
+            w = np.array(weights)
+            urgent.append((w @ sx, w @ sy))
 
-        # Prioritised allocation of the max_force budget.
-        budget = np.full(n, float(fmax))
-        accx = np.zeros(n)
-        accy = np.zeros(n)
-        for rx, ry in urgent:
-            m = np.sqrt(rx * rx + ry * ry)
-            take = np.minimum(m, budget)
-            f = np.where(m > 1e-12, take / np.maximum(m, 1e-12), 0.0)
-            accx += rx * f
-            accy += ry * f
-            budget -= take
+        # Prioritised allocation of the max_force budget: request k gets what requests 0…k−1
+        # left of max_force (all requests at once, via a running sum down the rows).
+        rx = np.array([r[0] for r in urgent])
+        ry = np.array([r[1] for r in urgent])
+        m = np.sqrt(rx * rx + ry * ry)
+        before = np.cumsum(m, axis=0) - m
+        take = np.clip(fmax - before, 0.0, m)
+        f = np.where(m > 1e-12, take / np.maximum(m, 1e-12), 0.0)
+        accx = (rx * f).sum(axis=0)
+        accy = (ry * f).sum(axis=0)
         accx[self.stranded] = 0.0
         accy[self.stranded] = 0.0
 
@@ -1000,15 +1023,6 @@ class Flock:
         for i in rescued:
             self.events.append(FlockEvent("rescued", int(i), names[self.kinds[i]], self.time))
         self.stranded = now_stranded
-
-    def _arrive(self, dx, dy, vx, vy, radius: float | None = None):
-        """Reynolds' arrival: seek at full speed, slowing linearly inside ``arrival_radius``."""
-        d = self.definition
-        radius = d.arrival_radius if radius is None else radius
-        dist = np.sqrt(dx * dx + dy * dy)
-        speed = d.max_speed * np.minimum(dist / radius, 1.0)
-        inv = np.where(dist > 1e-12, speed / np.maximum(dist, 1e-12), 0.0)
-        return _truncate(dx * inv - vx, dy * inv - vy, d.max_force)
 
     def _resolve_obstacles(self, x, y, nx_, ny_, vx, vy, clear, edges, att_idx):
         """Reject moves through shapes and push agents out to ``agent_radius`` (in place)."""
