@@ -296,6 +296,17 @@ class Fluid:
             raise ValueError(f"kind {kind} out of range")
         self._kind[np.asarray(indices, dtype=np.intp)] = kind
 
+    def set_positions(self, indices, positions) -> None:
+        """Move the particles at ``indices`` to ``positions`` (k, 2) px (rules, terrain push-out).
+
+        Velocities are kept; the next step starts its walls test from the new positions.
+        """
+        idx = np.asarray(indices, dtype=np.intp)
+        pts = np.asarray(positions, dtype=float).reshape(-1, 2)
+        if len(idx) != len(pts) or not np.all(np.isfinite(pts)):
+            raise ValueError("set_positions needs one finite (x, y) per index")
+        self._z[idx] = pts[:, 0] + 1j * pts[:, 1]
+
     def add_velocity(self, dv) -> None:
         """Add ``dv`` (n, 2) units/s to every particle's velocity (fields, explosions, …)."""
         d = np.asarray(dv, dtype=float).reshape(-1, 2)
