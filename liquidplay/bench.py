@@ -1,0 +1,151 @@
+"""``liquidplay bench``: fixed scenes timed on this machine, printed as a table (or JSON).
+
+Fluid scenes are dam breaks in a closed tank (a column twice as tall as wide, released at t = 0),
+stepped at a fixed 1/60 s frame. Each scene is warmed up first (numba compiles on first use), then
+the median wall time of the measured frames is reported with the substeps, the mean and max
+compression (ρ/ρ0 − 1, clipped at 0) at the end, and the peak memory the scene allocated
+(tracemalloc, in a separate short run so that tracing does not slow the timed frames).
+
+Other subsystems add their scenes through ``SUITES`` (flock, terrain, render, coupling), each a
+function returning rows of dicts with at least ``name`` and ``ms``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import statistics
+import time
+import tracemalloc
+from dataclasses import replace
+
+import numpy as np
+import pymunk
+
+from liquidplay.fluid import Fluid, FluidDef
+
+__all__ = ["dam_break_scene", "bench_fluid", "run", "SUITES"]
+
+FRAME = 1 / 60
+GRAVITY = 980.0
+
+
+def dam_break_scene(n: int, definition: FluidDef) -> Fluid:
+    """A column of about ``n`` particles (width a, height 2a) at the left of a 4a × 2.5a tank."""
+    s = definition.spacing
+    cols = max(2, int(round(np.sqrt(n / 2))))
+    a = cols * s
+    space = pymunk.Space()
+    space.gravity = (0, GRAVITY)
+    fluid = Fluid(space, definition, bounds=(0, 0, 4 * a, 2.5 * a))
+    fluid.add_box((0, 0.5 * a, a, 2.5 * a))
+    return fluid
+
+
+def _compression(fluid: Fluid) -> tuple[float, float]:
+    c = np.maximum(fluid.compute_densities() / fluid.definition.rest_density - 1.0, 0.0)
+    return float(c.mean()), float(c.max())
+
+
+def bench_fluid(n: int, definition: FluidDef, frames: int = 40, warmup: int = 5) -> dict:
+    """Time one dam-break scene; returns a result row."""
+    fluid = dam_break_scene(n, definition)
+    for _ in range(warmup):
+        fluid.step(FRAME)
+    times = []
+    substeps = []
+    for _ in range(frames):
+        t0 = time.perf_counter()
+        fluid.step(FRAME)
+        times.append((time.perf_counter() - t0) * 1e3)
+        substeps.append(fluid.last_substeps)
+    mean_c, max_c = _compression(fluid)
+
+    traced = dam_break_scene(n, definition)
+    traced.step(FRAME)
+    tracemalloc.start()
+    for _ in range(3):
+        traced.step(FRAME)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return {
+        "suite": "fluid",
+        "name": f"dam break {definition.solver}/{fluid.backend.name}",
+        "particles": fluid.count,
+        "ms": statistics.median(times),
+        "ms_p90": float(np.percentile(times, 90)),
+        "substeps": int(statistics.median(substeps)),
+        "mean_compression": mean_c,
+        "max_compression": max_c,
+        "peak_mb": peak / 2**20,
+    }
+
+
+def fluid_suite(quick: bool = False) -> list[dict]:
+    pbf = FluidDef()
+    sizes = [1000, 5000] if quick else [1000, 5000, 10000, 20000]
+    rows = [bench_fluid(n, pbf) for n in sizes]
+    rows.append(bench_fluid(5000, replace(pbf, backend="numpy"), frames=10))
+    for n in ([1000] if quick else [1000, 5000]):
+        rows.append(bench_fluid(n, FluidDef(solver="sph"), frames=10, warmup=3))
+    targets = {5000: 8.0, 10000: 16.7}
+    for row in rows:
+        if row["name"].startswith("dam break pbf/numba"):
+            for size, target in targets.items():
+                if abs(row["particles"] - size) <= 0.05 * size:
+                    row["target_ms"] = target
+    return rows
+
+
+def _suite(module: str):
+    """A suite that lives in another module, imported only when run."""
+
+    def run_suite(quick: bool = False) -> list[dict]:
+        mod = importlib.import_module(module)
+        rows = mod.run()
+        for row in rows:
+            row.setdefault("suite", module.rsplit(".", 1)[-1])
+        return rows
+
+    return run_suite
+
+
+SUITES = {
+    "fluid": fluid_suite,
+}
+
+
+def _format(rows: list[dict]) -> str:
+    keys = ["suite", "name", "particles", "ms", "target_ms", "substeps", "mean_compression",
+            "max_compression", "peak_mb"]
+    present = [k for k in keys if any(k in r for r in rows)]
+    extra = sorted({k for r in rows for k in r} - set(present))
+    header = present + extra
+
+    def cell(v):
+        if isinstance(v, float):
+            if abs(v) < 0.1 and v != 0:
+                return f"{v:.4f}"
+            return f"{v:.2f}"
+        return "" if v is None else str(v)
+
+    table = [header] + [[cell(r.get(k)) for k in header] for r in rows]
+    widths = [max(len(row[c]) for row in table) for c in range(len(header))]
+    lines = ["  ".join(v.ljust(w) for v, w in zip(row, widths)) for row in table]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def run(suites: list[str] | None = None, json_path: str | None = None, quick: bool = False) -> list[dict]:
+    """Run the named suites (all by default), print a table, optionally write JSON."""
+    names = suites or list(SUITES)
+    rows: list[dict] = []
+    for name in names:
+        if name not in SUITES:
+            raise KeyError(f"unknown bench suite {name!r}; choose from {sorted(SUITES)}")
+        rows.extend(SUITES[name](quick=quick))
+    print(_format(rows))
+    if json_path:
+        with open(json_path, "w", encoding="utf-8") as fh:
+            json.dump(rows, fh, indent=2)
+    return rows

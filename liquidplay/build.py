@@ -1,0 +1,224 @@
+"""Turn a validated :class:`~liquidplay.level.Level` into live objects: a pymunk Space with the
+level's bodies and gates, a Terrain attached to it, a Fluid with its pools and spouts, flocks and
+fields. No rules here: :mod:`liquidplay.game` owns those.
+
+Building is deterministic: the same Level gives the same objects in the same order, which is
+what makes replays bit-identical (a copied pymunk Space is not: it keeps hidden contact caches).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+
+from liquidplay.fields import BoxRegion, FanFlow, Fields, SourceFlow, UniformFlow, VortexFlow
+from liquidplay.flock import AgentKind, Flock, FlockDef
+from liquidplay.fluid import Fluid, FluidDef, FluidKind
+from liquidplay.fluid.sources import SpoutDef as FluidSpoutDef
+from liquidplay.terrain import Terrain
+
+__all__ = ["Scene", "build_scene", "make_body"]
+
+FLOCK_KINDS = (AgentKind("fish", "water", stranded_time=2.0), AgentKind("bird", "air"))
+
+
+@dataclass
+class Gate:
+    """A kinematic body moving along a path between closed (path[0]) and open (path[-1])."""
+
+    id: str
+    body: pymunk.Body
+    path: np.ndarray  # (k, 2) px
+    speed: float  # px/s
+    open: bool
+    progress: float  # arc length along the path, px
+    length: float  # total path length, px
+
+    def point_at(self, s: float) -> np.ndarray:
+        seg = np.hypot(*np.diff(self.path, axis=0).T)
+        s = min(max(s, 0.0), self.length)
+        acc = 0.0
+        for k, L in enumerate(seg):
+            if s <= acc + L or k == len(seg) - 1:
+                t = 0.0 if L == 0 else (s - acc) / L
+                return self.path[k] + t * (self.path[k + 1] - self.path[k])
+            acc += L
+        return self.path[-1]
+
+    def drive(self, dt: float) -> None:
+        """Set the body's velocity so that it reaches its next path point after ``dt``."""
+        target = self.length if self.open else 0.0
+        step = self.speed * dt
+        new = self.progress + max(-step, min(step, target - self.progress))
+        here = np.array(self.body.position)
+        goal = self.point_at(new)
+        self.body.velocity = tuple((goal - here) / dt)
+        self.progress = new
+
+
+@dataclass
+class Scene:
+    """The live objects of one level; rebuilt from the Level for every run."""
+
+    space: pymunk.Space
+    terrain: Terrain
+    fluid: Fluid
+    bodies: dict[str, pymunk.Body] = field(default_factory=dict)
+    shapes: dict[str, list[pymunk.Shape]] = field(default_factory=dict)
+    gates: dict[str, Gate] = field(default_factory=dict)
+    spouts: dict[str, object] = field(default_factory=dict)
+    tap_spouts: dict[str, object] = field(default_factory=dict)
+    flock: Flock | None = None
+    flock_groups: dict[str, np.ndarray] = field(default_factory=dict)
+    fields: Fields | None = None
+    field_index: dict[str, int] = field(default_factory=dict)
+
+
+def make_body(bdef, space: pymunk.Space, body_type: str | None = None) -> tuple[pymunk.Body, list]:
+    """A pymunk body and its shape from a :class:`~liquidplay.level.BodyDef`, added to ``space``."""
+    kind = body_type or bdef.type
+    types = {"static": pymunk.Body.STATIC, "dynamic": pymunk.Body.DYNAMIC,
+             "kinematic": pymunk.Body.KINEMATIC}
+    body = pymunk.Body(body_type=types[kind])
+    body.position = tuple(bdef.position)
+    body.angle = math.radians(bdef.angle)
+    s = bdef.shape
+    if s.kind == "box":
+        shape = pymunk.Poly.create_box(body, tuple(s.size), radius=s.radius)
+    elif s.kind == "circle":
+        shape = pymunk.Circle(body, s.radius)
+    elif s.kind == "poly":
+        shape = pymunk.Poly(body, [tuple(v) for v in s.vertices], radius=s.radius)
+    elif s.kind == "segment":
+        a, b = s.vertices
+        shape = pymunk.Segment(body, tuple(a), tuple(b), max(s.radius, 1.0))
+    else:  # the loader only lets the four kinds through
+        raise ValueError(f"unknown shape kind {s.kind!r}")
+    if kind == "dynamic":
+        shape.density = bdef.density
+    shape.friction = bdef.friction
+    shape.elasticity = bdef.elasticity
+    space.add(body, shape)
+    return body, [shape]
+
+
+def _lattice(box, spacing):
+    x0, y0, x1, y1 = box
+    xs = np.arange(x0 + 0.5 * spacing, x1 - 0.25 * spacing, spacing)
+    ys = np.arange(y0 + 0.5 * spacing, y1 - 0.25 * spacing, spacing)
+    gx, gy = np.meshgrid(xs, ys)
+    return np.stack((gx.ravel(), gy.ravel()), axis=1)
+
+
+def _flow(fdef):
+    region = BoxRegion(*fdef.region) if fdef.region is not None else None
+    a = math.radians(fdef.direction)
+    if fdef.type == "uniform":
+        return UniformFlow((fdef.speed * math.cos(a), fdef.speed * math.sin(a)), region, fdef.enabled, fdef.id)
+    if fdef.type in ("source", "sink"):
+        q = fdef.strength if fdef.type == "source" else -fdef.strength
+        return SourceFlow(tuple(fdef.position), q, fdef.core_radius, region, fdef.enabled, fdef.id)
+    if fdef.type == "vortex":
+        return VortexFlow(tuple(fdef.position), fdef.strength, fdef.core_radius, region, fdef.enabled, fdef.id)
+    return FanFlow(tuple(fdef.position), (math.cos(a), math.sin(a)), fdef.speed,
+                   math.radians(fdef.spread) / 2, fdef.range, fdef.falloff, region, fdef.enabled, fdef.id)
+
+
+def build_scene(level, backend: str = "auto") -> Scene:
+    """Build every live object of ``level``."""
+    w, h = level.world.size
+    space = pymunk.Space()
+    space.gravity = tuple(level.world.gravity)
+
+    terrain = Terrain(level.terrain.grid(), level.terrain.cell_size)
+    terrain.attach(space)
+
+    scene_bodies: dict[str, pymunk.Body] = {}
+    scene_shapes: dict[str, list] = {}
+    for bdef in level.bodies:
+        body, shapes = make_body(bdef, space)
+        scene_bodies[bdef.id] = body
+        scene_shapes[bdef.id] = shapes
+        if bdef.pinned and bdef.type == "dynamic":
+            space.add(pymunk.PivotJoint(space.static_body, body, tuple(bdef.position)))
+            if bdef.motor_rate is not None:
+                motor = pymunk.SimpleMotor(space.static_body, body, bdef.motor_rate)
+                motor.max_force = 5e7
+                space.add(motor)
+
+    gates: dict[str, Gate] = {}
+    for gdef in level.gates:
+        path = np.array(gdef.path, dtype=float)
+        from dataclasses import replace
+
+        bdef = replace(gdef.body, position=tuple(path[0] if not gdef.open else path[-1]))
+        body, shapes = make_body(bdef, space, "kinematic")
+        length = float(np.hypot(*np.diff(path, axis=0).T).sum())
+        gates[gdef.id] = Gate(gdef.id, body, path, gdef.speed, gdef.open,
+                              length if gdef.open else 0.0, length)
+        scene_bodies[gdef.id] = body
+        scene_shapes[gdef.id] = shapes
+
+    kinds = tuple(FluidKind(k.name, k.gravity_scale) for k in level.fluids)
+    names = [k.name for k in kinds]
+    fluid = Fluid(space, FluidDef(spacing=level.world.spacing, kinds=kinds, seed=level.world.seed,
+                                  backend=backend), bounds=(0.0, 0.0, float(w), float(h)))
+    s = level.world.spacing
+    for pool in level.pools:
+        if pool.box is not None:
+            pts = _lattice(pool.box, s)
+        else:
+            cx, cy, r = pool.circle
+            pts = _lattice((cx - r, cy - r, cx + r, cy + r), s)
+            pts = pts[np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) <= r]
+        # Pools never start inside terrain or a body.
+        pts = pts[~terrain.solid_at(pts)]
+        inside_body = np.zeros(len(pts), dtype=bool)
+        for shapes in scene_shapes.values():
+            for shape in shapes:
+                bb = shape.bb
+                near = np.flatnonzero((pts[:, 0] > bb.left - s) & (pts[:, 0] < bb.right + s)
+                                      & (pts[:, 1] > bb.bottom - s) & (pts[:, 1] < bb.top + s))
+                for k in near:
+                    if shape.point_query(tuple(pts[k])).distance < 0.5 * s:
+                        inside_body[k] = True
+        pts = pts[~inside_body]
+        fluid.add_particles(pts, kind=names.index(pool.fluid))
+
+    spouts, tap_spouts = {}, {}
+    for sdef in level.spouts:
+        spout = fluid.add_spout(FluidSpoutDef(
+            position=tuple(sdef.position), angle=sdef.angle, speed=sdef.speed, rate=sdef.rate,
+            spread=sdef.spread, kind=names.index(sdef.fluid), count=sdef.count,
+            enabled=sdef.enabled and not sdef.tap_to_release))
+        spouts[sdef.id] = spout
+        if sdef.tap_to_release:
+            tap_spouts[sdef.id] = spout
+
+    flock = None
+    groups: dict[str, np.ndarray] = {}
+    if level.flocks:
+        flock = Flock(space, FlockDef(kinds=FLOCK_KINDS), bounds=(0.0, 0.0, float(w), float(h)),
+                      seed=level.world.seed)
+        rng = np.random.default_rng(level.world.seed + 1)
+        for fdef in level.flocks:
+            x0, y0, x1, y1 = fdef.region
+            pts = np.stack((rng.uniform(x0, x1, fdef.count), rng.uniform(y0, y1, fdef.count)), 1)
+            angle = rng.uniform(0, 2 * math.pi, fdef.count)
+            vel = 50.0 * np.stack((np.cos(angle), np.sin(angle)), 1)
+            start = flock.count
+            flock.add(pts, vel, kind=fdef.kind)
+            groups[fdef.id] = np.arange(start, flock.count)
+
+    fields = None
+    index: dict[str, int] = {}
+    if level.fields:
+        fields = Fields()
+        for fdef in level.fields:
+            index[fdef.id] = fields.add(_flow(fdef))
+
+    return Scene(space, terrain, fluid, scene_bodies, scene_shapes, gates, spouts, tap_spouts,
+                 flock, groups, fields, index)

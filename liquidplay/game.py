@@ -1,0 +1,412 @@
+"""A game session: a Level built into live objects, player actions, rules, events and replay.
+
+>>> game = Game(load_level("levels/01_first_dig.json"))        # doctest: +SKIP
+>>> game.dig([(150, 190), (260, 290)], radius=16)               # doctest: +SKIP
+>>> while game.status == "playing": game.step()                  # doctest: +SKIP
+
+One ``step()`` is one fixed frame of ``FRAME`` seconds, in this order (why in comments below):
+
+1. the frame's queued player actions (dig strokes, taps) — everything this frame sees them;
+2. switches read last frame's state and fire their actions (gates, spouts, fields);
+3. gates drive toward their target; fields nudge particles and push bodies;
+4. the fluid steps (spouts, solver substeps, drains); then agents; then ``space.step``;
+5. particles left inside solid terrain are pushed out; reactions; ducks absorb;
+6. goals and rules decide the status.
+
+The session is deterministic: the same Level and the same input log give the same
+``state_hash()`` in every run and process. Replays rebuild from the Level.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from liquidplay.build import build_scene
+from liquidplay.level import DigAction, TapAction
+from liquidplay.reactions import ReactionEngine
+
+__all__ = ["Game", "GameEvent", "FRAME"]
+
+FRAME = 1.0 / 60.0
+"""The fixed frame, s. Never feed variable clock deltas into the physics."""
+
+SPACE_SUBSTEPS = 2
+"""pymunk steps per frame: bodies resting in water are steadier at 1/120 s."""
+
+TAP_RADIUS = 30.0
+"""How close (px) a tap must be to a tappable spout."""
+
+
+@dataclass(frozen=True)
+class GameEvent:
+    """Something the rules noticed during a frame."""
+
+    frame: int
+    type: str  # "duck_filled", "duck_ruined", "switch_on", "switch_off", "delivered", "won", "lost", …
+    target: str = ""
+    detail: str = ""
+
+
+@dataclass
+class DuckState:
+    filled: int = 0
+    collected: bool = False
+    ruined: bool = False
+
+
+@dataclass
+class SwitchState:
+    on: bool = False
+    fired: bool = False
+
+
+@dataclass
+class Counters:
+    """Particle bookkeeping: present = initial + emitted − drained − consumed."""
+
+    initial: int = 0
+    consumed: int = 0  # absorbed by ducks and destroyed by reactions
+
+
+class Game:
+    """A playable session of ``level``; headless, no pygame."""
+
+    def __init__(self, level, backend: str = "auto") -> None:
+        self.level = level
+        self.scene = build_scene(level, backend)
+        fluid = self.scene.fluid
+        self.kind_names = [k.name for k in fluid.definition.kinds]
+        self.reactions = ReactionEngine(level.reactions, self.kind_names,
+                                        touch_distance=1.2 * level.world.spacing, seed=level.world.seed)
+        self.frame = 0
+        self.status = "playing"
+        self.reason = ""
+        self.events: list[GameEvent] = []
+        self.history: list[GameEvent] = []
+        self.input_log: list[DigAction | TapAction] = []
+        self._queued: list[DigAction | TapAction] = []
+        self.ducks = {d.id: DuckState() for d in level.ducks}
+        self.switches = {s.id: SwitchState() for s in level.switches}
+        self.delivered = {d.id: np.zeros(len(self.kind_names), dtype=np.int64) for d in level.drains}
+        self._drains = {d.id: fluid.add_drain(d.box) for d in level.drains}
+        self.counters = Counters(initial=fluid.count)
+        self._accepted = {d.id: [self.kind_names.index(f) for f in d.accepts] for d in level.drains}
+        self._forbidden = {d.id: [self.kind_names.index(f) for f in d.forbidden] for d in level.drains}
+        self.stranded = 0
+        self.flock_goal_reached = {f.id: False for f in level.flocks}
+
+    # -- player actions --------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time, s."""
+        return self.frame * FRAME
+
+    def dig(self, points, radius: float) -> None:
+        """Queue a dig stroke (polyline, px) with a brush ``radius`` (px) for the next frame."""
+        pts = tuple((float(x), float(y)) for x, y in points)
+        self._queued.append(DigAction(self.frame, pts, float(radius)))
+
+    def tap(self, position) -> None:
+        """Queue a tap at ``position`` (px) for the next frame (releases tap-to-release spouts)."""
+        self._queued.append(TapAction(self.frame, (float(position[0]), float(position[1]))))
+
+    def _perform(self, action) -> None:
+        if isinstance(action, DigAction):
+            if self.level.rules.allow_digging and len(action.points) > 0:
+                self.scene.terrain.dig(action.points, action.radius)
+        else:
+            for sid, spout in self.scene.tap_spouts.items():
+                sx, sy = spout.definition.position
+                if np.hypot(action.position[0] - sx, action.position[1] - sy) <= TAP_RADIUS:
+                    spout.enabled = not spout.enabled
+                    self._event("spout_tapped", sid, "on" if spout.enabled else "off")
+
+    # -- the frame ---------------------------------------------------------------------------
+    def step(self) -> str:
+        """Advance one fixed frame; returns the status ("playing", "won" or "lost")."""
+        self.events = []
+        if self.status != "playing":
+            return self.status
+        sc = self.scene
+        fluid = sc.fluid
+        # 1. Player input first, so particles and bodies see new terrain in this very frame.
+        for action in self._queued:
+            self._perform(action)
+            self.input_log.append(action)
+        self._queued = []
+        # 2-3. Switches act on what last frame left; gates then move toward their targets.
+        self._update_switches()
+        for gate in sc.gates.values():
+            gate.drive(FRAME)
+        if sc.fields is not None:
+            if fluid.count:
+                fluid.add_velocity(sc.fields.apply_to_particles(fluid.positions, fluid.velocities, FRAME))
+            sc.fields.apply_to_bodies(sc.space, FRAME)
+        # 4. Fluid before bodies: the bodies' step then sees this frame's water.
+        fluid.step(FRAME)
+        if sc.flock is not None:
+            sc.flock.step(FRAME, fluid=fluid, fields=sc.fields)
+        for _ in range(SPACE_SUBSTEPS):
+            sc.space.step(FRAME / SPACE_SUBSTEPS)
+        # 5. Terrain changed by digs or reactions must not hold particles inside it.
+        self._push_out_of_terrain()
+        result = self.reactions.step(fluid, sc.terrain)
+        self.counters.consumed += int(result.destroyed.sum())
+        self._update_ducks()
+        self._update_drains()
+        self._update_flocks()
+        self.frame += 1
+        self._update_status()
+        return self.status
+
+    def run(self, actions=(), frames: int | None = None, until_done: bool = True) -> str:
+        """Play ``actions`` (DigAction/TapAction with frames) for ``frames`` frames or until done."""
+        todo = sorted(actions, key=lambda a: a.frame)
+        k = 0
+        limit = frames if frames is not None else int(self._time_limit() / FRAME) + 1
+        while self.frame < limit:
+            while k < len(todo) and todo[k].frame <= self.frame:
+                a = todo[k]
+                if isinstance(a, DigAction):
+                    self.dig(a.points, a.radius)
+                else:
+                    self.tap(a.position)
+                k += 1
+            self.step()
+            if until_done and self.status != "playing":
+                break
+        return self.status
+
+    def _time_limit(self) -> float:
+        return self.level.world.time_limit or 120.0
+
+    # -- rules -------------------------------------------------------------------------------
+    def _event(self, type_: str, target: str = "", detail: str = "") -> None:
+        e = GameEvent(self.frame, type_, target, detail)
+        self.events.append(e)
+        self.history.append(e)
+
+    def _push_out_of_terrain(self) -> None:
+        fluid = self.scene.fluid
+        if fluid.count == 0:
+            return
+        pos = fluid.positions
+        stuck = np.flatnonzero(self.scene.terrain.solid_at(pos))
+        if len(stuck):
+            fluid.set_positions(stuck, self.scene.terrain.push_out(pos[stuck]))
+
+    def _update_ducks(self) -> None:
+        fluid = self.scene.fluid
+        if fluid.count == 0:
+            return
+        pos = fluid.positions
+        kinds = fluid.kinds
+        absorbed = []
+        for d in self.level.ducks:
+            state = self.ducks[d.id]
+            if state.collected or state.ruined:
+                continue
+            near = np.flatnonzero(np.hypot(pos[:, 0] - d.position[0], pos[:, 1] - d.position[1])
+                                  <= d.radius + fluid.radius)
+            if len(near) == 0:
+                continue
+            names = [self.kind_names[k] for k in kinds[near]]
+            if any(n in d.ruined_by for n in names):
+                state.ruined = True
+                self._event("duck_ruined", d.id)
+                continue
+            take = near[[n in d.accepts for n in names]]
+            take = take[: max(0, d.amount - state.filled)]
+            state.filled += len(take)
+            absorbed.append(take)
+            if state.filled >= d.amount:
+                state.collected = True
+                self._event("duck_filled", d.id)
+        if absorbed:
+            gone = np.unique(np.concatenate(absorbed))
+            if len(gone):
+                self.counters.consumed += fluid.remove(gone)
+
+    def _update_drains(self) -> None:
+        for d in self.level.drains:
+            got = self._drains[d.id].last
+            self.delivered[d.id] += got
+            bad = [self.kind_names[k] for k in self._forbidden[d.id] if got[k] > 0]
+            if bad:
+                self._lose(f"{bad[0]} reached the drain {d.id!r}")
+            if got.sum():
+                self._event("delivered", d.id, str(int(got.sum())))
+
+    def _update_flocks(self) -> None:
+        flock = self.scene.flock
+        if flock is None:
+            return
+        for e in flock.events:
+            if e.type == "stranded":
+                self.stranded += 1
+                self._event("agent_stranded", e.kind, str(e.index))
+        for fdef in self.level.flocks:
+            idx = self.scene.flock_groups[fdef.id]
+            if fdef.must_survive and np.any(flock.stranded[idx]):
+                self._lose(f"an agent of flock {fdef.id!r} was stranded")
+            if fdef.goal is not None and not self.flock_goal_reached[fdef.id]:
+                x0, y0, x1, y1 = fdef.goal
+                p = flock.positions[idx]
+                inside = (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
+                if inside.mean() >= 0.5:
+                    self.flock_goal_reached[fdef.id] = True
+                    self._event("flock_goal", fdef.id)
+
+    def _switch_condition(self, sdef) -> bool:
+        trig = sdef.trigger
+        sc = self.scene
+        if hasattr(trig, "body"):  # BodyTrigger
+            body = sc.bodies[trig.body]
+            x, y = body.position
+            x0, y0, x1, y1 = trig.region
+            return x0 <= x <= x1 and y0 <= y <= y1
+        fluid = sc.fluid
+        if fluid.count == 0:
+            return False
+        kinds = [self.kind_names.index(f) for f in trig.fluids]
+        mask = np.isin(fluid.kinds, kinds)
+        pos = fluid.positions
+        if trig.region is not None:
+            x0, y0, x1, y1 = trig.region
+            inside = mask & (pos[:, 0] >= x0) & (pos[:, 0] <= x1) & (pos[:, 1] >= y0) & (pos[:, 1] <= y1)
+            return int(inside.sum()) >= trig.amount
+        # Touching a shape: within one particle radius of its surface.
+        count = 0
+        reach = fluid.radius * 1.5
+        for shape in sc.shapes[trig.shape]:
+            bb = shape.bb
+            cand = np.flatnonzero(mask & (pos[:, 0] > bb.left - reach) & (pos[:, 0] < bb.right + reach)
+                                  & (pos[:, 1] > bb.bottom - reach) & (pos[:, 1] < bb.top + reach))
+            for k in cand:
+                if shape.point_query(tuple(pos[k])).distance <= reach:
+                    count += 1
+        return count >= trig.amount
+
+    def _update_switches(self) -> None:
+        for sdef in self.level.switches:
+            state = self.switches[sdef.id]
+            cond = self._switch_condition(sdef)
+            if sdef.mode == "latching":
+                if cond and not state.fired:
+                    state.fired = state.on = True
+                    self._event("switch_on", sdef.id)
+                    self._act(sdef.actions, forward=True)
+            else:
+                if cond != state.on:
+                    state.on = cond
+                    self._event("switch_on" if cond else "switch_off", sdef.id)
+                    self._act(sdef.actions, forward=cond)
+
+    def _act(self, actions, forward: bool) -> None:
+        sc = self.scene
+        for a in actions:
+            if a.kind in ("open_gate", "close_gate", "toggle_gate"):
+                gate = sc.gates[a.target]
+                if a.kind == "toggle_gate":
+                    gate.open = not gate.open
+                else:
+                    want = a.kind == "open_gate"
+                    gate.open = want if forward else not want
+            elif a.kind == "toggle_spout":
+                spout = sc.spouts[a.target]
+                spout.enabled = not spout.enabled
+            elif a.kind == "toggle_field" and sc.fields is not None:
+                k = sc.field_index[a.target]
+                sc.fields.set_enabled(k, not sc.fields.enabled[k])
+
+    def _lose(self, reason: str) -> None:
+        if self.status == "playing":
+            self.status = "lost"
+            self.reason = reason
+            self._event("lost", detail=reason)
+
+    def _goal_fill(self, drain_id: str) -> int:
+        return int(self.delivered[drain_id][self._accepted[drain_id]].sum())
+
+    def _update_status(self) -> None:
+        if self.status != "playing":
+            return
+        rules = self.level.rules
+        drains = self.level.drains
+        full = [self._goal_fill(d.id) >= d.amount for d in drains]
+        goals_ok = (all(full) if rules.win_requires == "all_goals" else any(full)) if drains else True
+        if rules.win_requires == "all_goals":
+            goals_ok = goals_ok and all(self.flock_goal_reached[f.id] for f in self.level.flocks
+                                        if f.goal is not None)
+        if goals_ok and self.stars >= rules.min_ducks:
+            self.status = "won"
+            self.reason = "every goal is full" if drains else "the flock reached its goal"
+            self._event("won", detail=self.reason)
+            return
+        # Too little usable fluid left to win?
+        for d in drains:
+            need = d.amount - self._goal_fill(d.id)
+            if need > 0 and self._usable(d.id) < need:
+                self._lose(f"not enough fluid left to fill {d.id!r}")
+                return
+        limit = self.level.world.time_limit
+        if limit is not None and self.time >= limit:
+            self._lose("time is up")
+
+    def _usable(self, drain_id: str) -> float:
+        """Particles that could still reach the drain: present, convertible, or yet to be emitted."""
+        usable = self.reactions.converts_to(set(self._accepted[drain_id]))
+        fluid = self.scene.fluid
+        present = int(np.isin(fluid.kinds, list(usable)).sum()) if fluid.count else 0
+        future = 0.0
+        for spout in self.scene.spouts.values():
+            if spout.definition.kind in usable:
+                if spout.definition.count is None:
+                    return float("inf")
+                future += spout.definition.count - spout.emitted
+        return present + future
+
+    # -- read-outs ---------------------------------------------------------------------------
+    @property
+    def stars(self) -> int:
+        """Ducks collected (0–3)."""
+        return sum(1 for s in self.ducks.values() if s.collected)
+
+    def goal_fraction(self) -> float:
+        """Mean fill of the drains, 0–1 (for the HUD)."""
+        if not self.level.drains:
+            return 0.0
+        return float(np.mean([min(1.0, self._goal_fill(d.id) / d.amount) for d in self.level.drains]))
+
+    def particle_balance(self) -> int:
+        """initial + emitted − drained − consumed − present: zero when no particle is lost."""
+        f = self.scene.fluid
+        return int(self.counters.initial + f.emitted.sum() - f.drained.sum()
+                   - self.counters.consumed - f.count)
+
+    def state_hash(self) -> str:
+        """SHA-256 of every piece of simulation state, in a fixed order."""
+        sc = self.scene
+        f = sc.fluid
+        h = hashlib.sha256()
+        h.update(np.int64(self.frame).tobytes())
+        order = np.argsort(f.ids, kind="stable")
+        for arr in (f.ids[order], f.positions[order], f.velocities[order], f.kinds[order]):
+            h.update(np.ascontiguousarray(arr).tobytes())
+        h.update(sc.terrain.grid.tobytes())
+        for bid in sorted(sc.bodies):
+            b = sc.bodies[bid]
+            h.update(np.array([*b.position, b.angle, *b.velocity, b.angular_velocity]).tobytes())
+        if sc.flock is not None:
+            h.update(sc.flock.positions.tobytes())
+            h.update(sc.flock.velocities.tobytes())
+        for did in sorted(self.ducks):
+            s = self.ducks[did]
+            h.update(f"{did}:{s.filled}:{s.collected}:{s.ruined};".encode())
+        for did in sorted(self.delivered):
+            h.update(self.delivered[did].tobytes())
+        h.update(f"{self.status}:{self.reason}".encode())
+        return h.hexdigest()
