@@ -22,6 +22,15 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_check(args) -> int:
+    from liquidplay import check
+
+    if args.jobs < 1:
+        print("liquidplay check: --jobs must be at least 1", file=sys.stderr)
+        return 2
+    return check.main(args.paths, jobs=args.jobs, as_json=args.json, soak_seconds=args.soak)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="liquidplay",
@@ -35,6 +44,15 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer and smaller scenes")
     bench.set_defaults(func=_cmd_bench)
+
+    check = sub.add_parser("check", help="validate levels headlessly: schema, no-input run, "
+                           "solution replay, soak, determinism")
+    check.add_argument("paths", nargs="*", help="level files or folders (default: the shipped levels)")
+    check.add_argument("--json", action="store_true", help="print the report as JSON")
+    check.add_argument("--jobs", type=int, default=1, help="check levels in N parallel processes")
+    check.add_argument("--soak", type=float, default=60.0, metavar="SECONDS",
+                       help="simulated seconds of the soak run (default 60)")
+    check.set_defaults(func=_cmd_check)
     return parser
 
 

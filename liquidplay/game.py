@@ -74,8 +74,10 @@ class Counters:
 class Game:
     """A playable session of ``level``; headless, no pygame."""
 
-    def __init__(self, level, backend: str = "auto") -> None:
+    def __init__(self, level, backend: str = "auto", stop_when_done: bool = True) -> None:
+        """``stop_when_done=False`` keeps simulating after a win or loss (soak tests, menus)."""
         self.level = level
+        self.stop_when_done = stop_when_done
         self.scene = build_scene(level, backend)
         fluid = self.scene.fluid
         self.kind_names = [k.name for k in fluid.definition.kinds]
@@ -128,7 +130,7 @@ class Game:
     def step(self) -> str:
         """Advance one fixed frame; returns the status ("playing", "won" or "lost")."""
         self.events = []
-        if self.status != "playing":
+        if self.status != "playing" and self.stop_when_done:
             return self.status
         sc = self.scene
         fluid = sc.fluid
