@@ -1,0 +1,208 @@
+"""The game session: rules, reactions, digging, events and determinism, on small inline levels."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from liquidplay.game import FRAME, Game
+from liquidplay.level import parse_level
+from liquidplay.terrain import Material
+
+ROWS = [
+    "R..................R",
+    "R..................R",
+    "R.RR.......RR......R",
+    "R.R.........R......R",
+    "R.RRRR##RRRRR######R",
+    "R###########.######R",
+    "R###########.######R",
+    "R##################R",
+    "R##################R",
+    "R#########.........R",
+    "R#########.........R",
+    "R#########.........R",
+    "R#########.........R",
+    "R#########RRRRRRRRRR",
+    "RRRRRRRRRRRRRRRRRRRR",
+]
+SOLUTION = [{"frame": 20, "dig": {"points": [[140, 90], [150, 115], [200, 115], [250, 125], [260, 205]], "radius": 12}}]
+
+
+def small_level(**changes) -> dict:
+    """The small level of docs/levels.md: a pool in a rock cup, a dirt plug, a duck, a drain chamber."""
+    level = {
+        "format": 1,
+        "name": "Small first dig",
+        "world": {"size": [400, 300], "gravity": [0, 980], "spacing": 6, "seed": 7, "par_time": 15,
+                  "time_limit": 30},
+        "terrain": {"cell_size": 20, "rows": list(ROWS)},
+        "pools": [{"fluid": "water", "box": [64, 44, 236, 78]}],
+        "drains": [{"id": "drain", "box": [220, 200, 370, 258], "accepts": ["water"], "amount": 40}],
+        "ducks": [{"id": "duck1", "position": [250, 160], "radius": 10, "amount": 5}],
+        "solution": SOLUTION,
+    }
+    level.update(changes)
+    return level
+
+
+def game_of(**changes) -> Game:
+    return Game(parse_level(small_level(**changes)))
+
+
+def test_recorded_solution_wins_and_collects_the_duck():
+    game = game_of()
+    game.run(game.level.solution)
+    assert game.status == "won", game.reason
+    assert game.stars == 1
+    assert game.delivered["drain"][0] >= 40
+    assert any(e.type == "duck_filled" for e in game.history)
+
+
+def test_no_input_does_not_win_and_water_stays_in_the_cup():
+    game = game_of()
+    game.run((), frames=300)
+    assert game.status == "playing"
+    assert game.delivered["drain"].sum() == 0
+    assert game.particle_balance() == 0
+
+
+def test_dig_is_seen_by_the_terrain_in_the_same_frame():
+    game = game_of()
+    cell = game.scene.terrain.cell_size
+    assert game.scene.terrain.material_at([[130, 90]])[0] == Material.DIRT
+    shapes_before = len(game.scene.space.shapes)
+    game.dig([(120, 90), (150, 90)], 12)
+    game.step()
+    assert game.scene.terrain.material_at([[130, 90]])[0] == Material.EMPTY
+    assert len(game.scene.space.shapes) != shapes_before
+    assert game.input_log[0].frame == 0 and cell == 20
+
+
+def test_no_digging_rule_ignores_dig_strokes():
+    game = game_of(rules={"allow_digging": False})
+    game.dig([(120, 90), (150, 90)], 12)
+    game.step()
+    assert game.scene.terrain.material_at([[130, 90]])[0] == Material.DIRT
+
+
+def test_poison_turns_touching_water_into_poison_and_conserves_particles():
+    game = game_of(pools=[{"fluid": "water", "box": [64, 44, 150, 78]},
+                          {"fluid": "poison", "box": [156, 44, 236, 78]}])
+    kinds = game.scene.fluid.kinds
+    water0 = int(np.sum(kinds == game.kind_names.index("water")))
+    game.run((), frames=120)
+    kinds = game.scene.fluid.kinds
+    assert int(np.sum(kinds == game.kind_names.index("water"))) < water0
+    assert game.particle_balance() == 0
+    assert game.scene.fluid.count == game.counters.initial
+
+
+def test_ooze_and_water_destroy_each_other_in_equal_numbers():
+    game = game_of(pools=[{"fluid": "water", "box": [64, 44, 150, 78]},
+                          {"fluid": "ooze", "box": [156, 44, 236, 78]}])
+    f = game.scene.fluid
+    w, o = game.kind_names.index("water"), game.kind_names.index("ooze")
+    before = np.bincount(f.kinds, minlength=4)
+    game.run((), frames=90)
+    after = np.bincount(f.kinds, minlength=4)
+    lost_w, lost_o = before[w] - after[w], before[o] - after[o]
+    assert lost_w > 0 and lost_w == lost_o
+    assert game.counters.consumed == lost_w + lost_o
+    assert game.particle_balance() == 0
+
+
+def test_hot_cells_boil_water_into_steam_that_rises():
+    rows = list(ROWS)
+    rows[3] = "R.RHHHHHHHHHR......R"  # the cup's floor is hot
+    game = game_of(terrain={"cell_size": 20, "rows": rows})
+    game.run((), frames=240)
+    f = game.scene.fluid
+    steam = f.kinds == game.kind_names.index("steam")
+    assert steam.sum() > 0.5 * f.count
+    # Steam rises: its mean height is above the cup (y smaller on screen).
+    assert f.positions[steam, 1].mean() < 60
+
+
+def test_algae_absorbs_water_and_grows():
+    rows = list(ROWS)
+    rows[3] = "R.RAAAA.....R......R"
+    game = game_of(terrain={"cell_size": 20, "rows": rows})
+    algae0 = int(np.sum(game.scene.terrain.grid == Material.ALGAE))
+    game.run((), frames=120)
+    assert int(np.sum(game.scene.terrain.grid == Material.ALGAE)) > algae0
+    assert game.counters.consumed > 0
+    assert game.particle_balance() == 0
+
+
+def test_poison_in_the_drain_loses_with_a_reason():
+    # An endless water spout onto the dirt keeps "not enough water" from deciding first.
+    game = game_of(pools=[{"fluid": "poison", "box": [64, 44, 236, 78]}],
+                   spouts=[{"id": "tap", "position": [340, 30], "fluid": "water", "rate": 2, "speed": 10}])
+    game.run(game.level.solution)
+    assert game.status == "lost"
+    assert "poison" in game.reason
+
+
+def test_poison_ruins_a_water_duck():
+    game = game_of(pools=[{"fluid": "poison", "box": [64, 44, 236, 78]}],
+                   drains=[{"id": "drain", "box": [220, 200, 370, 258], "accepts": ["poison"], "amount": 60,
+                            "forbidden": []}])
+    game.run(game.level.solution)
+    assert game.ducks["duck1"].ruined and game.stars == 0
+
+
+def test_time_limit_loses():
+    game = game_of(world={"size": [400, 300], "spacing": 6, "seed": 7, "time_limit": 2})
+    game.run(())
+    assert game.status == "lost" and game.reason == "time is up"
+    assert game.time == pytest.approx(2.0, abs=2 * FRAME)
+
+
+def test_too_little_water_left_loses():
+    game = game_of(drains=[{"id": "drain", "box": [220, 200, 370, 258], "accepts": ["water"],
+                            "amount": 20000}])
+    game.step()
+    assert game.status == "lost" and "not enough" in game.reason
+
+
+def test_switch_opens_a_gate_when_water_reaches_it():
+    level = small_level(
+        switches=[{"id": "s", "trigger": {"fluid": {"region": [40, 20, 260, 90], "fluids": ["water"],
+                                                    "amount": 10}},
+                   "actions": [{"open_gate": "g"}]}],
+        gates=[{"id": "g", "body": {"shape": {"box": [60, 10]}}, "path": [[300, 60], [300, 20]], "speed": 120}],
+    )
+    game = Game(parse_level(level))
+    y0 = game.scene.gates["g"].body.position.y
+    game.run((), frames=60)
+    assert game.switches["s"].on
+    assert game.scene.gates["g"].body.position.y == pytest.approx(20, abs=1.0) and y0 == pytest.approx(60)
+
+
+def _hash_after(level: dict, frames: int) -> str:
+    game = Game(parse_level(level))
+    game.run(parse_level(level).solution, frames=frames, until_done=False)
+    return game.state_hash()
+
+
+def test_same_level_and_inputs_give_the_same_hash_in_another_process():
+    level = small_level()
+    here = _hash_after(level, 90)
+    assert here == _hash_after(level, 90)
+    code = (
+        "import json, sys\n"
+        "from tests.test_game import _hash_after\n"
+        f"print(_hash_after(json.loads({json.dumps(json.dumps(level))}), 90))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=str(__import__("pathlib").Path(__file__).resolve().parent.parent))
+    assert out.stdout.strip() == here
+
+
+def test_different_inputs_give_different_hashes():
+    a = small_level()
+    b = small_level(solution=[{"frame": 21, "dig": SOLUTION[0]["dig"]}])
+    assert _hash_after(a, 60) != _hash_after(b, 60)
