@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-__all__ = ["Colliders", "Contacts", "shape_outline"]
+__all__ = ["Colliders", "Contacts", "edge_frames", "shape_outline"]
 
 
 def shape_outline(shape: pymunk.Shape) -> tuple[np.ndarray, float] | None:
@@ -58,9 +58,10 @@ class Contacts:
     particles: np.ndarray  # intp indices of particles in contact
     collider: np.ndarray  # intp collider index per contact
     normal: np.ndarray  # complex unit normal per contact, pointing out of the collider
+    displacement: np.ndarray  # complex share of the particle's move this contact caused (units)
 
 
-def _edge_frames(verts: np.ndarray, counts: np.ndarray):
+def edge_frames(verts: np.ndarray, counts: np.ndarray):
     """Edges a→b and outward unit normals of padded convex polygons (m, K) complex.
 
     Padding repeats the last vertex, which makes zero-length edges; their normals copy the
@@ -93,8 +94,15 @@ def _edge_frames(verts: np.ndarray, counts: np.ndarray):
 class Colliders:
     """A batch of rounded convex polygons in world coordinates, with a grid broadphase.
 
-    Built from pymunk shapes (``from_shapes``); rebuild it when the shapes move. Collider ``c``
-    corresponds to ``shapes[c]``.
+    Built from pymunk shapes (``from_shapes``) or padded vertex arrays (``from_arrays``); rebuild
+    it when the shapes move. Collider ``c`` corresponds to ``shapes[c]``.
+
+    Moving colliders (the shapes of dynamic and kinematic bodies) carry a *start transform*: the
+    rigid map ``z ↦ start_rot·z + start_shift`` that takes a point at rest relative to the body at
+    its previous pose to where it is relative to the body now. ``project`` maps each particle's
+    start position through it, so the sides are decided in the body's own frame, where the body
+    does not move (LiquidFun's SolveCollision does the same with the body's previous transform
+    ``m_xf0``). A paddle sweeping through water at any speed then cannot skip over a particle.
     """
 
     def __init__(
@@ -104,22 +112,49 @@ class Colliders:
         radii: np.ndarray,
         margin: float,
     ) -> None:
-        self.shapes = shapes
-        self.margin = float(margin)
         m = len(world_verts)
-        self.count = m
-        self.radii = np.asarray(radii, dtype=float)
         counts = np.array([len(v) for v in world_verts], dtype=np.intp)
-        self.vertex_counts = counts
         kmax = int(counts.max()) if m else 1
         verts = np.zeros((m, kmax), dtype=complex)
         for r, v in enumerate(world_verts):
             verts[r, : len(v)] = v
             verts[r, len(v) :] = v[-1]
+        self._setup(shapes, verts, counts, radii, margin, None, None, None)
+
+    def _setup(self, shapes, verts, counts, radii, margin, start_rot, start_shift, extra_pad,
+               edges=None) -> None:
+        self.shapes = shapes
+        self.margin = float(margin)
+        m = len(verts)
+        self.count = m
+        self.radii = np.asarray(radii, dtype=float)
+        self.vertex_counts = counts
         self.verts = verts
-        self.edge_a, self.edge_b, self.edge_n, self.edge_len = _edge_frames(verts, counts)
+        self.start_rot = start_rot  # (m,) complex or None for colliders at rest
+        self.start_shift = start_shift  # (m,) complex or None
+        self.extra_pad = extra_pad  # (m,) units the collider sweeps this substep, or None
+        if edges is None:
+            edges = edge_frames(verts, counts)
+        self.edge_a, self.edge_b, self.edge_n, self.edge_len = edges
         self.solid = counts >= 3
         self._build_grid()
+
+    @classmethod
+    def from_arrays(cls, shapes, verts: np.ndarray, counts: np.ndarray, radii: np.ndarray, margin: float,
+                    start_rot: np.ndarray | None = None, start_shift: np.ndarray | None = None,
+                    extra_pad: np.ndarray | None = None, edges=None) -> "Colliders":
+        """Colliders from padded world vertices ``verts`` (m, K) complex (rows padded by repeating
+        their last real vertex), ``counts`` (m,) real vertices per row, ``radii`` (m,) units.
+
+        ``start_rot``/``start_shift`` (m,) complex: the start transform of each collider (see the
+        class docstring); ``extra_pad`` (m,) units: how far the collider itself moved this
+        substep, added to its broadphase box. ``edges``: the ``edge_frames`` of ``verts`` if
+        known (a rigid motion of cached local frames is cheaper than recomputing them).
+        """
+        self = cls.__new__(cls)
+        self._setup(shapes, verts, np.asarray(counts, dtype=np.intp), radii, margin, start_rot, start_shift,
+                    extra_pad, edges)
+        return self
 
     @classmethod
     def from_shapes(cls, shapes, margin: float) -> "Colliders":
@@ -149,11 +184,15 @@ class Colliders:
             self._cell = 1.0
             return
         pad = self.radii + self.margin
+        if self.extra_pad is not None:
+            pad = pad + self.extra_pad
         re, im = self.verts.real, self.verts.imag
         x0 = re.min(axis=1) - pad
         x1 = re.max(axis=1) + pad
         y0 = im.min(axis=1) - pad
         y1 = im.max(axis=1) + pad
+        # Exact inflated boxes: the grid cells are coarse, this test keeps the narrowphase small.
+        self._box = (x0, x1, y0, y1)
         # Cell size: about the median collider extent, never below the margin, so that a typical
         # collider covers a few cells and a typical cell holds a few colliders.
         extent = np.maximum(x1 - x0, y1 - y0)
@@ -201,44 +240,65 @@ class Colliders:
             return empty, empty
         p = np.repeat(subset.take(inside), counts)
         slot = np.repeat(lo - (np.cumsum(counts) - counts), counts) + np.arange(total, dtype=np.intp)
-        return p, self._cell_items.take(slot)
+        c = self._cell_items.take(slot)
+        zp = z.take(p)
+        x, y = zp.real, zp.imag
+        x0, x1, y0, y1 = self._box
+        keep = np.flatnonzero((x >= x0.take(c)) & (x <= x1.take(c)) & (y >= y0.take(c)) & (y <= y1.take(c)))
+        return p.take(keep), c.take(keep)
 
     # -- narrowphase -------------------------------------------------------------------------
     def project(self, z: np.ndarray, z_start: np.ndarray, particle_radius: float, passes: int = 2):
-        """Move particles out of the colliders; returns the contacts of the last pass.
+        """Move particles out of the colliders; returns the contacts of every pass.
 
         ``z`` (complex positions) is updated in place. ``z_start`` are the positions at the start
         of the substep, known to be outside every collider, used to decide sides.
         """
-        contacts = Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex))
+        contacts = Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex),
+                            np.zeros(0, complex))
         if self.count == 0 or len(z) == 0:
             return contacts
         pi, ci = self.candidates(z)
         if len(pi) == 0:
             return contacts
-        all_p, all_c, all_n = [], [], []
-        for _ in range(passes):
-            moved, normal, hit = self._resolve(z, z_start, pi, ci, particle_radius)
+        if self.start_rot is not None:
+            # Each particle's start position as seen from the collider's current pose.
+            p0_pairs = z_start.take(pi) * self.start_rot.take(ci) + self.start_shift.take(ci)
+        else:
+            p0_pairs = None
+        all_p, all_c, all_n, all_d = [], [], [], []
+        for k in range(passes):
+            if k:
+                # Only particles the last pass moved can be in contact now: the others did not move.
+                again = np.flatnonzero(n_per.take(pi) > 0)
+                pi, ci = pi.take(again), ci.take(again)
+                if p0_pairs is not None:
+                    p0_pairs = p0_pairs.take(again)
+            moved, normal, hit = self._resolve(z, z_start, pi, ci, particle_radius, p0_pairs)
             if len(hit) == 0:
                 break
             # Average the corrections of a particle touching several colliders (a corner), then
             # repeat: summing would overshoot where two segments share an endpoint.
-            n_per = np.bincount(pi.take(hit), minlength=len(z))
+            ph = pi.take(hit)
+            n_per = np.bincount(ph, minlength=len(z))
             delta = np.zeros(len(z), dtype=complex)
-            np.add.at(delta, pi.take(hit), moved)
+            np.add.at(delta, ph, moved)
             touched = np.flatnonzero(n_per)
             z[touched] += delta.take(touched) / n_per.take(touched)
-            all_p.append(pi.take(hit))
+            all_p.append(ph)
             all_c.append(ci.take(hit))
             all_n.append(normal)
+            # The share of the move each contact caused: what the collider's impulse is made of.
+            all_d.append(moved / n_per.take(ph))
         if all_p:
-            contacts = Contacts(np.concatenate(all_p), np.concatenate(all_c), np.concatenate(all_n))
+            contacts = Contacts(np.concatenate(all_p), np.concatenate(all_c), np.concatenate(all_n),
+                                np.concatenate(all_d))
         return contacts
 
-    def _resolve(self, z, z_start, pi, ci, particle_radius):
+    def _resolve(self, z, z_start, pi, ci, particle_radius, p0_pairs=None):
         """Corrections (complex displacement), normals and the indices of pairs in contact."""
         p = z.take(pi)
-        p0 = z_start.take(pi)
+        p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
         reach = self.radii.take(ci) + particle_radius
         a = self.edge_a[ci]  # (P, K)
         b = self.edge_b[ci]

@@ -8,7 +8,13 @@ One call, ``fluid.step(dt)``, advances the particles by ``dt`` seconds in a fixe
 3. drains remove the particles inside them and count them by kind.
 
 Walls are the static shapes of the Space (Segment, Poly, Circle, each with its radius) plus the
-world bounds. The particle arrays are re-sorted into spatial cell order at every neighbour search,
+world bounds. The shapes of dynamic and kinematic bodies push the particles and are pushed back
+(``liquidplay.fluid.coupling``): inside each substep the bodies move at their velocities, the
+particles are projected out of them (tunnel-proof against the bodies' previous poses), and every
+impulse a particle receives goes, opposite, to the body at the contact point. ``shape.filter``
+against ``FluidDef.filter`` decides which shapes take part; sensors only report. After each step
+``fluid.contacts`` says which shapes the particles touched and the impulses they gave.
+The particle arrays are re-sorted into spatial cell order at every neighbour search,
 so an index is valid only until the next ``step``: follow a particle by its entry in ``ids``.
 """
 
@@ -23,10 +29,15 @@ import pymunk
 from liquidplay.fluid import pbf, sph
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.boundary import Colliders
+from liquidplay.fluid.coupling import BodyCoupling, FluidContacts, filters_collide
 from liquidplay.fluid.neighbors import cell_keys, cell_order, pairs_sorted
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 
-__all__ = ["Fluid", "FluidDef", "FluidKind"]
+__all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
+
+# A moving body whose pose jumped by more than this many kernel radii between steps was moved by
+# hand: the fluid does not sweep the water along the jump (see ``BodyCoupling``).
+_TELEPORT_H = 4.0
 
 
 @dataclass(frozen=True)
@@ -99,6 +110,9 @@ class FluidDef:
     """Seed for spout jitter, the only randomness in the fluid."""
     backend: str = "auto"
     """Pair loops: "numpy" (reference), "numba" (compiled, the ``fast`` extra) or "auto"."""
+    filter: pymunk.ShapeFilter = pymunk.ShapeFilter()
+    """The fluid's collision filter: a shape touches the particles iff pymunk's rule says the two
+    filters collide (same non-zero group: never; else categories against masks both ways)."""
 
     def __post_init__(self) -> None:
         checks = [
@@ -114,6 +128,7 @@ class FluidDef:
             ("kinds", len(self.kinds) >= 1),
             ("backend", self.backend in ("auto", "numpy", "numba")),
             ("pressure_form", self.pressure_form in ("muller", "monaghan")),
+            ("filter", isinstance(self.filter, pymunk.ShapeFilter)),
         ]
         for name, ok in checks:
             if not ok:
@@ -168,6 +183,13 @@ class Fluid:
         self.drained = np.zeros(len(d.kinds), dtype=np.int64)
         self.removed = np.zeros(len(d.kinds), dtype=np.int64)
         self.wall_contacts = np.zeros(0, dtype=bool)
+        self._touching = np.zeros(0, dtype=np.intp)
+        self._coupling = BodyCoupling(self.radius + 0.5 * self.h, _TELEPORT_H * self.h)
+        self._n_walls = 0
+        self._sensors: list[pymunk.Shape] = []
+        self._wall_impulse = np.zeros(0, dtype=complex)
+        self._contacts = FluidContacts((), np.zeros((0, len(d.kinds)), np.int64), np.zeros((0, 2)),
+                                       self._touching)
 
     # -- read-only views ------------------------------------------------------------------
     @staticmethod
@@ -206,6 +228,20 @@ class Fluid:
         """(n,) densities from the last solver pass (mass/unit²), read-only view."""
         return self._frozen(self._rho)
 
+    @property
+    def touching(self) -> np.ndarray:
+        """(n,) intp index into ``contacts.shapes`` of the shape each particle touched in the last
+        step (−1 none), reordered with the particles; read-only view."""
+        return self._frozen(self._touching)
+
+    @property
+    def contacts(self) -> FluidContacts:
+        """Contacts of the last step: shapes, counts per kind, impulses, per-particle touching."""
+        c = self._contacts
+        if len(c.touching) != self.count or c.touching.base is not self._touching:
+            c = FluidContacts(c.shapes, c.counts, c.impulses, self.touching)
+        return c
+
     def kind_index(self, name: str) -> int:
         """Index of the fluid kind called ``name``."""
         for k, kind in enumerate(self.definition.kinds):
@@ -240,6 +276,7 @@ class Fluid:
         self._ids = np.concatenate((self._ids, ids))
         self._rho = np.concatenate((self._rho, np.full(n, self.definition.rest_density)))
         self.wall_contacts = np.concatenate((self.wall_contacts, np.zeros(n, dtype=bool)))
+        self._touching = np.concatenate((self._touching, np.full(n, -1, dtype=np.intp)))
         return ids
 
     def _lattice(self, x0, y0, x1, y1) -> np.ndarray:
@@ -250,13 +287,16 @@ class Fluid:
         return np.stack((gx.ravel(), gy.ravel()), axis=1)
 
     def _outside_walls(self, pts: np.ndarray) -> np.ndarray:
-        """Rows of ``pts`` not within reach of any wall (so fills never start inside one)."""
-        walls = self._current_walls()
-        if walls.count == 0 or len(pts) == 0:
+        """Rows of ``pts`` not within reach of any wall or body (fills never start inside one)."""
+        wall_shapes, moving, _ = self._split_shapes()
+        walls = self._current_walls(wall_shapes)
+        if len(pts) == 0:
             return pts
         z = pts[:, 0] + 1j * pts[:, 1]
         moved = z.copy()
-        walls.project(moved, z.copy(), self.radius * 0.999, passes=1)
+        for colliders in (walls, Colliders.from_shapes(moving, margin=self.radius)):
+            if colliders.count:
+                colliders.project(moved, z.copy(), self.radius * 0.999, passes=1)
         return pts[np.abs(moved - z) < 1e-9]
 
     def add_box(self, box, kind: int = 0, velocity=(0.0, 0.0)) -> np.ndarray:
@@ -289,6 +329,7 @@ class Fluid:
         self._ids = self._ids.take(keep)
         self._rho = self._rho.take(keep)
         self.wall_contacts = self.wall_contacts.take(keep)
+        self._touching = self._touching.take(keep)
 
     def set_kinds(self, indices, kind: int) -> None:
         """Change the kind of the particles at ``indices`` (reactions: water → poison, …)."""
@@ -334,14 +375,29 @@ class Fluid:
             travel = min(travel, d.max_speed * dt_sub)
         return travel
 
-    def _wall_shapes(self) -> list[pymunk.Shape]:
-        return [
-            s for s in self.space.shapes
-            if s.body is not None and s.body.body_type == pymunk.Body.STATIC and not s.sensor
-        ]
+    def _split_shapes(self) -> tuple[list, list, list]:
+        """The Space's shapes the fluid sees: (static walls, shapes of moving bodies, sensors)."""
+        walls, moving, sensors = [], [], []
+        f = self.definition.filter
+        static = pymunk.Body.STATIC
+        for s in self.space.shapes:
+            body = s.body
+            if body is None or not filters_collide(f, s.filter):
+                continue
+            if s.sensor:
+                sensors.append(s)
+            elif body.body_type == static:
+                walls.append(s)
+            else:
+                moving.append(s)
+        return walls, moving, sensors
 
-    def _current_walls(self) -> Colliders:
-        shapes = self._wall_shapes()
+    def _wall_shapes(self) -> list[pymunk.Shape]:
+        return self._split_shapes()[0]
+
+    def _current_walls(self, shapes: list[pymunk.Shape] | None = None) -> Colliders:
+        if shapes is None:
+            shapes = self._wall_shapes()
         key = tuple((id(s), s.bb) for s in shapes)
         if self._walls is None or key != self._walls_key:
             self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h)
@@ -353,15 +409,40 @@ class Fluid:
         """Force the wall colliders to be rebuilt at the next step (after moving static shapes)."""
         self._walls = None
 
-    def _collide(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders):
-        """Project ``z`` out of walls and bounds; returns per-particle contact normal and μ."""
+    def _collide(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders, bodies: Colliders | None = None,
+                 dt_sub: float = 1.0, count_displacement: bool = True):
+        """Project ``z`` out of bodies, walls and bounds, in that order (static walls have the
+        last word); returns per-particle contact normal, μ, wall velocity (complex, or None when
+        no moving body was touched) and the touched shape's index in ``contacts.shapes`` (−1).
+
+        The impulse each contact gave its particle, m·Δz/dt, goes opposite to the body (and into
+        the walls' contact report).
+        """
         n = len(z)
         normal = np.zeros(n, dtype=complex)
         mu = np.zeros(n, dtype=float)
+        owner = np.full(n, -1, dtype=np.intp)
+        vw = None
+        per_dt = self.mass / dt_sub if count_displacement else 0.0
+        if bodies is not None:
+            c = bodies.project(z, z_start, self.radius)
+            if len(c.particles):
+                normal[c.particles] = c.normal
+                mu[c.particles] = self._coupling.friction.take(c.collider) * self.definition.friction
+                owner[c.particles] = c.collider + self._n_walls
+                # The contact point is on the shape's surface, a particle radius from the centre.
+                point = z.take(c.particles) - c.normal * self.radius
+                vw = np.zeros(n, dtype=complex)
+                vw[c.particles] = self._coupling.point_velocity(c.collider, point)
+                self._coupling.add_particle_impulses(c.collider, per_dt * c.displacement, point)
         contacts = walls.project(z, z_start, self.radius)
         if len(contacts.particles):
             normal[contacts.particles] = contacts.normal
             mu[contacts.particles] = self._walls_friction.take(contacts.collider) * self.definition.friction
+            owner[contacts.particles] = contacts.collider
+            if vw is not None:
+                vw[contacts.particles] = 0
+            np.add.at(self._wall_impulse, contacts.collider, -per_dt * contacts.displacement)
         x0, y0, x1, y1 = self.bounds
         r = self.radius
         xr = np.clip(z.real, x0 + r, x1 - r)
@@ -373,8 +454,13 @@ class Fluid:
             normal[hit_y] = np.where(z.imag[hit_y] < y0 + r, 1j, -1j)
             mu[hit_x] = self.definition.friction
             mu[hit_y] = self.definition.friction
+            owner[hit_x] = -1
+            owner[hit_y] = -1
+            if vw is not None:
+                vw[hit_x] = 0
+                vw[hit_y] = 0
             z[:] = xr + 1j * yr
-        return normal, mu
+        return normal, mu, vw, owner
 
     # -- stepping ----------------------------------------------------------------------------
     def step(self, dt: float) -> None:
@@ -383,15 +469,55 @@ class Fluid:
             raise ValueError(f"dt must be positive and finite, got {dt!r}")
         for spout in self.spouts:
             spout.emit(self, dt, self._rng)
+        wall_shapes, moving, sensors = self._split_shapes()
+        walls = self._current_walls(wall_shapes)
+        self._n_walls = walls.count
+        self._wall_impulse = np.zeros(walls.count, dtype=complex)
+        self._coupling.select(moving)
+        self._touching = np.full(self.count, -1, dtype=np.intp)
         if self.count:
             if self.definition.solver == "pbf":
-                self._step_pbf(dt)
+                self._step_pbf(dt, walls)
             else:
-                self._step_sph(dt)
+                self._step_sph(dt, walls)
+        else:
+            self._coupling.forget()
         for drain in self.drains:
             drain.collect(self)
+        self._report_contacts(walls, sensors)
         self.time += dt
         self.frame += 1
+
+    def _report_contacts(self, walls: Colliders, sensors: list[pymunk.Shape]) -> None:
+        """Build ``contacts`` from the last substep's solid contacts and a sensor pass."""
+        nk = len(self.definition.kinds)
+        cp = self._coupling
+        solid = list(walls.shapes) + list(cp.shapes)
+        n_solid = len(solid)
+        touching = self._touching
+        kind = self._kind.astype(np.intp)
+        sel = np.flatnonzero(touching >= 0)
+        counts = np.bincount(touching.take(sel) * nk + kind.take(sel), minlength=n_solid * nk)
+        counts = counts[: n_solid * nk].reshape(n_solid, nk)
+        impulses = np.concatenate((self._wall_impulse, cp.impulses))
+        shapes = solid
+        if sensors:
+            detector = Colliders.from_shapes(sensors, margin=self.radius)
+            ns = detector.count
+            sensor_counts = np.zeros((ns, nk), dtype=np.int64)
+            if ns and self.count:
+                # Sensors detect without pushing: project a throwaway copy, keep only who touched.
+                c = detector.project(self._z.copy(), self._z.copy(), self.radius, passes=1)
+                sensor_counts = np.bincount(c.collider * nk + kind.take(c.particles),
+                                            minlength=ns * nk)[: ns * nk].reshape(ns, nk)
+                free = c.particles[touching.take(c.particles) < 0]
+                free_c = c.collider[touching.take(c.particles) < 0]
+                touching[free] = n_solid + free_c
+            shapes = solid + list(detector.shapes)
+            counts = np.concatenate((counts, sensor_counts))
+            impulses = np.concatenate((impulses, np.zeros(ns, dtype=complex)))
+        imp = np.stack((impulses.real, impulses.imag), axis=1) if len(impulses) else np.zeros((0, 2))
+        self._contacts = FluidContacts(tuple(shapes), counts.astype(np.int64), imp, self.touching)
 
     def _sort(self) -> None:
         """Re-sort all particle arrays into cell order (fast gathers, valid pair search)."""
@@ -410,14 +536,25 @@ class Fluid:
             v = np.where(fast, v * (vmax / np.where(fast, speed, 1.0)), v)
         return v
 
-    def _wall_velocity(self, v: np.ndarray, v_in: np.ndarray, normal: np.ndarray, mu: np.ndarray):
-        """Coulomb friction and restitution for particles whose position a wall corrected."""
+    def _wall_velocity(self, v: np.ndarray, v_in: np.ndarray, normal: np.ndarray, mu: np.ndarray,
+                       vw: np.ndarray | None = None):
+        """Coulomb friction and restitution for particles whose position a wall corrected.
+
+        ``vw`` (complex, or None for walls at rest) is the wall's velocity at each particle: both
+        laws act on the velocity relative to it. Returns ``v`` (updated in place), the indices of
+        the particles in contact and the velocity change each got (complex).
+        """
         hit = np.flatnonzero(normal != 0)
         if len(hit) == 0:
-            return v
+            return v, hit, np.zeros(0, dtype=complex)
         n = normal.take(hit)
         vh = v.take(hit)
-        vn_in = (v_in.take(hit) * np.conj(n)).real  # < 0 when the particle was moving into the wall
+        vi = v_in.take(hit)
+        if vw is not None:
+            w = vw.take(hit)
+            vh = vh - w
+            vi = vi - w
+        vn_in = (vi * np.conj(n)).real  # < 0 when the particle was moving into the wall
         vn = (vh * np.conj(n)).real
         vt = vh - vn * n
         lost = np.maximum(-vn_in, 0.0)
@@ -425,53 +562,97 @@ class Fluid:
         scale = np.maximum(0.0, 1.0 - mu.take(hit) * lost / np.where(speed_t > 0, speed_t, 1.0))
         e = self.definition.restitution
         vn_out = np.maximum(vn, e * lost)
-        v[hit] = vt * scale + vn_out * n
-        return v
+        new = vt * scale + vn_out * n
+        v[hit] = new if vw is None else new + w
+        return v, hit, new - vh
 
-    def _step_pbf(self, dt: float) -> None:
+    def _fix_impulses(self, hit: np.ndarray, dv: np.ndarray, owner: np.ndarray, p: np.ndarray,
+                      normal: np.ndarray) -> None:
+        """The velocity fix m·Δv of each contact goes, opposite, to the shape it touched."""
+        if len(hit) == 0:
+            return
+        o = owner.take(hit)
+        jm = self.mass * dv
+        nw = self._n_walls
+        on_body = np.flatnonzero(o >= nw)
+        if len(on_body):
+            h = hit.take(on_body)
+            self._coupling.add_particle_impulses(o.take(on_body) - nw, jm.take(on_body),
+                                                 p.take(h) - normal.take(h) * self.radius)
+        on_wall = np.flatnonzero((o >= 0) & (o < nw))
+        if len(on_wall):
+            np.add.at(self._wall_impulse, o.take(on_wall), -jm.take(on_wall))
+
+    def _step_pbf(self, dt: float, walls: Colliders) -> None:
         d = self.definition
-        walls = self._current_walls()
         be = self.backend
         dt_sub = dt / d.substeps
+        cp = self._coupling
+        coupled = cp.count > 0
+        if coupled:
+            cp.begin_step(dt_sub)
+        bodies = None
         for _ in range(d.substeps):
             v = self._v + self._gravity() * dt_sub
             v = self._cap_speed(v, dt_sub)
             p = self._z + v * dt_sub
-            normal0, mu0 = self._collide(p, self._z, walls)
+            if coupled:
+                # The bodies' poses at the end of this substep, swept from the previous ones.
+                bodies = cp.colliders()
+            normal0, mu0, vw0, own0 = self._collide(p, self._z, walls, None, dt_sub)
             # Sort by the predicted positions: the pair search and every later gather use them.
             keys, ncols = cell_keys(p.real, p.imag, self.h)
             order = np.argsort(keys, kind="stable")
             self._keep(order)
             x, v, p = self._z, v.take(order), p.take(order)
-            normal0, mu0 = normal0.take(order), mu0.take(order)
+            normal0, mu0, own0 = normal0.take(order), mu0.take(order), own0.take(order)
+            if vw0 is not None:
+                vw0 = vw0.take(order)
             i, j = be.pairs(p, self.h, keys.take(order), ncols)
             rho = self._rho
-            for _ in range(d.iterations):
+            for it in range(d.iterations):
                 rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
                                        d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref, d.omega)
-                normal, mu = self._collide(p, x, walls)
+                # Bodies are projected after the last iteration only (sides are decided against
+                # the substep's start, so this stays tunnel-proof): a body pass costs as much as a
+                # wall pass, and the density iterations move particles by far less than a radius.
+                last = it == d.iterations - 1
+                normal, mu, vw, own = self._collide(p, x, walls, bodies if last else None, dt_sub)
             # A particle that touched a wall at any point of the substep feels its friction; the
             # last projection alone misses those already resting exactly on the surface.
             touched = (normal == 0) & (normal0 != 0)
             normal = np.where(touched, normal0, normal)
             mu = np.where(touched, mu0, mu)
+            own = np.where(touched, own0, own)
+            if vw is not None or vw0 is not None:
+                vw = np.where(touched, 0 if vw0 is None else vw0, 0 if vw is None else vw)
             v_new = (p - x) / dt_sub
-            v_new = self._wall_velocity(v_new, v, normal, mu)
+            v_new, hit, dv = self._wall_velocity(v_new, v, normal, mu, vw)
+            self._fix_impulses(hit, dv, own, p, normal)
             v_new = be.xsph(v_new, p, i, j, rho, self.h, self.mass, d.xsph)
             self._z = p
             self._v = v_new
             self._rho = rho
             self.wall_contacts = normal != 0
+            self._touching = own
+            if coupled:
+                cp.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
+        if coupled:
+            cp.end_step()
         self.last_substeps = d.substeps
 
-    def _step_sph(self, dt: float) -> None:
+    def _step_sph(self, dt: float, walls: Colliders) -> None:
         d = self.definition
-        walls = self._current_walls()
         v_max = float(np.abs(self._v).max()) if self.count else 0.0
         dt_cfl = sph.cfl_substep(self.h, d.sound_speed, v_max, d.courant)
         n_sub = min(max(1, math.ceil(dt / dt_cfl)), d.max_sph_substeps)
         dt_sub = dt / n_sub
         k = d.sound_speed ** 2
+        cp = self._coupling
+        coupled = cp.count > 0
+        if coupled:
+            cp.begin_step(dt_sub)
+        bodies = None
         for _ in range(n_sub):
             self._sort()
             x = self._z
@@ -483,12 +664,22 @@ class Fluid:
             v = self._v + (acc + self._gravity()) * dt_sub
             v = self._cap_speed(v, dt_sub)
             p = x + v * dt_sub
-            normal, mu = self._collide(p, x, walls)
-            v = self._wall_velocity(v, v, normal, mu)
+            if coupled:
+                bodies = cp.colliders()
+            # SPH carries momentum in v, not in the position change: only the velocity fix is an
+            # impulse here, so the projection's displacement is not counted.
+            normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, count_displacement=False)
+            v, hit, dv = self._wall_velocity(v, v, normal, mu, vw)
+            self._fix_impulses(hit, dv, own, p, normal)
             self._z = p
             self._v = v
             self._rho = rho
             self.wall_contacts = normal != 0
+            self._touching = own
+            if coupled:
+                cp.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
+        if coupled:
+            cp.end_step()
         self.last_substeps = n_sub
 
     # -- diagnostics ---------------------------------------------------------------------------

@@ -1,0 +1,80 @@
+"""Coupling cost: 5,000 particles with 50 dynamic bodies of mixed shapes against the same fluid alone.
+
+Run ``python benchmarks/bench_coupling.py``; ``run()`` returns the rows (the issue's target: the
+bodies add at most 25 % to the fluid-only frame time). Times are medians of repeated 1/60 s
+frames after a settling warm-up, on whatever machine runs it: numbers, never assertions.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pymunk
+
+from liquidplay.fluid import Fluid, FluidDef
+from liquidplay.world import World
+
+DT = 1 / 60
+PARTICLES = 5_000
+BODIES = 50
+WARMUP = 30
+FRAMES = 60
+
+
+def _scene(with_bodies: bool, seed: int = 0) -> World:
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    d = FluidDef()
+    width = 900.0
+    depth = PARTICLES * d.spacing ** 2 / width
+    height = depth + 200.0
+    fluid = Fluid(space, d, bounds=(0, 0, width, height))
+    fluid.add_box((0, height - depth, width, height))
+    if with_bodies:
+        rng = np.random.default_rng(seed)
+        for k in range(BODIES):
+            body = pymunk.Body()
+            # Two rows just above the surface, so both scenes hold the same particles.
+            body.position = (40.0 + (width - 80.0) * (k // 2) / (BODIES // 2 - 1),
+                             height - depth - 30.0 - 40.0 * (k % 2))
+            size = float(rng.uniform(10, 24))
+            kind = k % 3
+            if kind == 0:
+                shape = pymunk.Circle(body, size)
+            elif kind == 1:
+                shape = pymunk.Poly.create_box(body, (2 * size, size), radius=1.0)
+            else:
+                shape = pymunk.Segment(body, (-size, 0), (size, 0), 3.0)
+            shape.density = float(rng.choice([0.3, 0.6, 1.5])) * d.rest_density
+            space.add(body, shape)
+    return World(space, fluid=fluid)
+
+
+def _time(world: World) -> float:
+    for _ in range(WARMUP):
+        world.step(DT)
+    times = []
+    for _ in range(FRAMES):
+        t0 = time.perf_counter()
+        world.step(DT)
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
+
+
+def run() -> list[dict]:
+    """Rows: scene, particles, bodies, median ms/frame; the last row has the overhead %."""
+    alone = _scene(False)
+    coupled = _scene(True)
+    ms_alone = _time(alone)
+    ms_coupled = _time(coupled)
+    return [
+        {"scene": "fluid alone", "particles": alone.fluid.count, "bodies": 0, "ms_per_frame": ms_alone},
+        {"scene": "fluid + bodies", "particles": coupled.fluid.count, "bodies": BODIES,
+         "ms_per_frame": ms_coupled, "overhead_percent": 100.0 * (ms_coupled / ms_alone - 1.0)},
+    ]
+
+
+if __name__ == "__main__":
+    for row in run():
+        print(", ".join(f"{k}={v:.2f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
