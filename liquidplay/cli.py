@@ -31,6 +31,51 @@ def _cmd_check(args) -> int:
     return check.main(args.paths, jobs=args.jobs, as_json=args.json, soak_seconds=args.soak)
 
 
+def _cmd_play(args) -> int:
+    import os
+
+    if args.frames is not None:
+        # A fixed number of frames is the headless mode (CI, smoke tests): no window needed.
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    from liquidplay import play
+
+    return play.main(args.target, frames=args.frames)
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 960x640, got {text!r}") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise argparse.ArgumentTypeError(f"size {text!r} out of range 16..8192")
+    return (w, h)
+
+
+def _cmd_render(args) -> int:
+    import os
+
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    from liquidplay.level import LevelError
+    from liquidplay.play import render_level
+
+    if args.time is not None and not args.time >= 0:
+        print("liquidplay render: --time must be >= 0", file=sys.stderr)
+        return 2
+    if args.every < 1:
+        print("liquidplay render: --every must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        info = render_level(args.level, args.out, seconds=args.time, solution=args.solution,
+                            size=args.size, every=args.every, hud=not args.no_hud)
+    except (LevelError, OSError, ValueError, ImportError) as exc:
+        print(f"liquidplay render: {exc}", file=sys.stderr)
+        return 2
+    print(f"{info['path']}: {info['frames']} frames, {info['time']:.2f} s, {info['status']}, "
+          f"{info['stars']} ducks")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="liquidplay",
@@ -53,6 +98,26 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--soak", type=float, default=60.0, metavar="SECONDS",
                        help="simulated seconds of the soak run (default 60)")
     check.set_defaults(func=_cmd_check)
+
+    play = sub.add_parser("play", help="play the levels in a window (pygame)")
+    play.add_argument("target", nargs="?", help="a level file or a folder of levels "
+                      "(default: the shipped levels, with a level select)")
+    play.add_argument("--frames", type=int, metavar="N",
+                      help="run N frames headless and exit (smoke test)")
+    play.set_defaults(func=_cmd_play)
+
+    render = sub.add_parser("render", help="render a level headless to PNG or animated GIF")
+    render.add_argument("level", help="the level file")
+    render.add_argument("--out", required=True, help="output file, .png or .gif")
+    render.add_argument("--time", type=float, metavar="SECONDS",
+                        help="simulated time to render (default: the solution's win + 1 s with "
+                        "--solution, else 0 for PNG and 5 s for GIF)")
+    render.add_argument("--solution", action="store_true", help="play the recorded solution")
+    render.add_argument("--size", type=_parse_size, metavar="WxH", help="image size in pixels")
+    render.add_argument("--every", type=int, default=3, metavar="N",
+                        help="GIF: keep every N-th frame (default 3: 20 fps)")
+    render.add_argument("--no-hud", action="store_true", help="leave out the HUD")
+    render.set_defaults(func=_cmd_render)
     return parser
 
 

@@ -8,6 +8,7 @@ needs the ``gif`` extra (``pip install liquidplay[gif]``).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Sequence
 
 import pygame
 
@@ -52,7 +53,12 @@ class GifWriter:
     >>> #     gif.add(screen)
     """
 
-    def __init__(self, path: str | Path, fps: float = 30.0) -> None:
+    def __init__(self, path: str | Path, fps: float = 30.0, shared_palette: bool = False,
+                 palette_sources: Sequence[pygame.Surface] = ()) -> None:
+        """``shared_palette``: quantise every frame to one 255-colour palette made from the first
+        frame (and the ``palette_sources`` surfaces, for colours that appear only later) and write
+        unchanged pixels as transparent — a scene with a still background (a textured terrain)
+        shrinks many times over."""
         self.path = Path(path)
         if self.path.suffix.lower() != ".gif":
             raise ValueError(f"GifWriter writes GIF files; {self.path.name!r} does not end in .gif")
@@ -62,6 +68,10 @@ class GifWriter:
         self._image = _pillow()  # fail at construction, not after a long render
         self._frames: list = []
         self._size: tuple[int, int] | None = None
+        self._palette = None
+        self.shared_palette = bool(shared_palette)
+        self._sources = [self._image.frombytes("RGB", src.get_size(), surface_rgb_bytes(src))
+                         for src in palette_sources]
         self.closed = False
 
     def add(self, surface: pygame.Surface) -> None:
@@ -75,6 +85,25 @@ class GifWriter:
             raise ValueError(f"frame size {size} differs from the first frame's {self._size}")
         rgb = self._image.frombytes("RGB", size, surface_rgb_bytes(surface))
         # Quantise now: a palette image is 1 byte per pixel, a third of the RGB memory.
+        if self.shared_palette:
+            if self._palette is None:
+                sample = rgb
+                if self._sources:
+                    # Stack the sources under the frame: one image whose colours span them all.
+                    h = size[1] + sum(src.height for src in self._sources)
+                    w = max([size[0]] + [src.width for src in self._sources])
+                    sample = self._image.new("RGB", (w, h))
+                    sample.paste(rgb, (0, 0))
+                    y = size[1]
+                    for src in self._sources:
+                        sample.paste(src, (0, y))
+                        y += src.height
+                # 255 colours: one palette index stays free for "unchanged" (transparent).
+                self._palette = sample.quantize(colors=255, method=self._image.Quantize.MEDIANCUT,
+                                                dither=self._image.Dither.NONE)
+                self._sources = []
+            self._frames.append(rgb.quantize(palette=self._palette, dither=self._image.Dither.NONE))
+            return
         self._frames.append(rgb.quantize(colors=256, method=self._image.Quantize.MEDIANCUT,
                                          dither=self._image.Dither.NONE))
 
@@ -90,7 +119,8 @@ class GifWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         first, rest = self._frames[0], self._frames[1:]
         first.save(self.path, format="GIF", save_all=True, append_images=rest,
-                   duration=int(round(1000.0 / self.fps)), loop=0, optimize=False, disposal=1)
+                   duration=int(round(1000.0 / self.fps)), loop=0,
+                   optimize=self.shared_palette, disposal=1)
         self.closed = True
         self._frames = []
         return self.path
