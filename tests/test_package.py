@@ -1,0 +1,54 @@
+"""The package as a user meets it: imports, the console script, exit codes."""
+
+import subprocess
+import sys
+
+import pytest
+
+from liquidplay.cli import main
+
+
+def test_core_imports_without_pygame():
+    # A blocked pygame import raises ImportError: nothing in the core may need it.
+    code = ("import sys; sys.modules['pygame'] = None\n"
+            "import liquidplay, liquidplay.check, liquidplay.bench, liquidplay.world\n"
+            "print(len(liquidplay.__all__))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert int(out.stdout) > 10
+
+
+def test_help_lists_the_subcommands(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    for command in ("bench", "check"):
+        assert command in text
+
+
+def test_check_missing_file_is_a_usage_error(capsys):
+    assert main(["check", "no/such/level.json"]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_check_invalid_level_fails_with_its_json_path(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": 1, "world": {"size": [800, NaN]}}')
+    assert main(["check", str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL" in out and "bad.json" in out
+
+
+def test_check_a_valid_level_passes_and_reports_json(tmp_path, capsys):
+    import json
+
+    from tests.test_game import small_level
+
+    path = tmp_path / "small.json"
+    path.write_text(json.dumps(small_level()))
+    assert main(["check", str(path), "--json", "--soak", "5"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    level = report["levels"][0]
+    assert level["ok"] and level["solved"] and level["hash_equal"] and level["stars"] == 1
+    assert level["no_input"] == "lost"  # its 30 s time limit runs out with no input
