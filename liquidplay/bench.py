@@ -12,12 +12,13 @@ function returning rows of dicts with at least ``name`` and ``ms``.
 
 from __future__ import annotations
 
-import importlib
+import importlib.util
 import json
 import statistics
 import time
 import tracemalloc
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pymunk
@@ -97,14 +98,23 @@ def fluid_suite(quick: bool = False) -> list[dict]:
     return rows
 
 
-def _suite(module: str):
-    """A suite that lives in another module, imported only when run."""
+BENCHMARKS_DIR = Path(__file__).resolve().parent.parent / "benchmarks"
+"""The other suites are scripts in the checkout's ``benchmarks/`` folder (each runnable alone)."""
+
+
+def _script_suite(name: str):
+    """A suite from ``benchmarks/bench_<name>.py``, loaded by path only when run."""
 
     def run_suite(quick: bool = False) -> list[dict]:
-        mod = importlib.import_module(module)
-        rows = mod.run()
+        path = BENCHMARKS_DIR / f"bench_{name}.py"
+        if not path.is_file():
+            return [{"suite": name, "name": f"(needs a checkout: {path} not found)"}]
+        spec = importlib.util.spec_from_file_location(f"liquidplay_bench_{name}", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        rows = module.run()
         for row in rows:
-            row.setdefault("suite", module.rsplit(".", 1)[-1])
+            row.setdefault("suite", name)
         return rows
 
     return run_suite
@@ -112,28 +122,34 @@ def _suite(module: str):
 
 SUITES = {
     "fluid": fluid_suite,
+    "coupling": _script_suite("coupling"),
+    "flock": _script_suite("flock"),
+    "terrain": _script_suite("terrain"),
+    "render": _script_suite("render"),
 }
 
 
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4f}" if 0 < abs(v) < 0.1 else f"{v:.2f}"
+    return "" if v is None else str(v)
+
+
 def _format(rows: list[dict]) -> str:
-    keys = ["suite", "name", "particles", "ms", "target_ms", "substeps", "mean_compression",
-            "max_compression", "peak_mb"]
-    present = [k for k in keys if any(k in r for r in rows)]
-    extra = sorted({k for r in rows for k in r} - set(present))
-    header = present + extra
-
-    def cell(v):
-        if isinstance(v, float):
-            if abs(v) < 0.1 and v != 0:
-                return f"{v:.4f}"
-            return f"{v:.2f}"
-        return "" if v is None else str(v)
-
-    table = [header] + [[cell(r.get(k)) for k in header] for r in rows]
-    widths = [max(len(row[c]) for row in table) for c in range(len(header))]
-    lines = ["  ".join(v.ljust(w) for v, w in zip(row, widths)) for row in table]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    """One aligned table per suite, with the columns that suite's rows use."""
+    first = ["name", "particles", "agents", "ms", "median_ms", "target_ms", "substeps",
+             "mean_compression", "max_compression", "peak_mb"]
+    blocks = []
+    for suite in dict.fromkeys(r.get("suite", "") for r in rows):
+        mine = [r for r in rows if r.get("suite", "") == suite]
+        used = {k for r in mine for k in r} - {"suite"}
+        header = [k for k in first if k in used] + sorted(used - set(first))
+        table = [header] + [[_cell(r.get(k)) for k in header] for r in mine]
+        widths = [max(len(row[c]) for row in table) for c in range(len(header))]
+        lines = ["  ".join(v.ljust(w) for v, w in zip(row, widths)).rstrip() for row in table]
+        lines.insert(1, "  ".join("-" * w for w in widths))
+        blocks.append(f"[{suite}]\n" + "\n".join(lines))
+    return "\n\n".join(blocks)
 
 
 def run(suites: list[str] | None = None, json_path: str | None = None, quick: bool = False) -> list[dict]:
