@@ -1,4 +1,4 @@
-"""The ``liquidplay`` command: ``bench``, ``check``, ``render``, ``play``.
+"""The ``liquidplay`` command: ``bench``, ``check``, ``play``, ``render``, ``solve``.
 
 Exit codes: 0 success, 1 a check failed, 2 usage or unreadable input.
 """
@@ -29,6 +29,13 @@ def _cmd_check(args) -> int:
         print("liquidplay check: --jobs must be at least 1", file=sys.stderr)
         return 2
     return check.main(args.paths, jobs=args.jobs, as_json=args.json, soak_seconds=args.soak)
+
+
+def _cmd_solve(args) -> int:
+    from liquidplay import solve
+
+    config = solve.GAConfig(population=args.population, generations=args.generations, seed=args.seed)
+    return solve.main(args.level, config, args.out, args.seconds)
 
 
 def _cmd_play(args) -> int:
@@ -118,6 +125,15 @@ def build_parser() -> argparse.ArgumentParser:
                         help="GIF: keep every N-th frame (default 3: 20 fps)")
     render.add_argument("--no-hud", action="store_true", help="leave out the HUD")
     render.set_defaults(func=_cmd_render)
+
+    solve = sub.add_parser("solve", help="search for a winning dig stroke with a genetic algorithm")
+    solve.add_argument("level", help="the level file")
+    solve.add_argument("--population", type=int, default=16, help="individuals per generation")
+    solve.add_argument("--generations", type=int, default=10, help="generations")
+    solve.add_argument("--seed", type=int, default=0, help="random seed (the search is deterministic)")
+    solve.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per rollout")
+    solve.add_argument("--out", metavar="PATH", help="also write the report (with the solution) as JSON")
+    solve.set_defaults(func=_cmd_solve)
     return parser
 
 
