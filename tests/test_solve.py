@@ -37,3 +37,10 @@ def test_solve_level_returns_a_replayable_solution():
     again = parse_level(dict(small_level(), solution=report["solution"]))
     assert len(again.solution) == 1 and len(again.solution[0].points) == 4
     assert report == solve_level(level, GAConfig(population=4, generations=2, seed=0), seconds=2.0)
+
+
+def test_robustness_of_an_unjittered_winning_solution_is_one():
+    from liquidplay.solve import robustness
+
+    level = parse_level(small_level())
+    assert robustness(level, level.solution, trials=1, jitter=0.0) == 1.0
