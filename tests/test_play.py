@@ -30,7 +30,8 @@ def _data_dir(tmp_path, monkeypatch):
     """Every test keeps its progress in its own folder, never in the user's."""
     monkeypatch.setenv("LIQUIDPLAY_DATA_DIR", str(tmp_path / "data"))
     yield
-    pygame.event.clear()
+    if pygame.display.get_init():
+        pygame.event.clear()  # no event of this test may reach the next one
 
 
 def post(type_, **attrs):
@@ -292,3 +293,21 @@ def test_clicking_a_tap_spout_releases_it_instead_of_digging(tmp_path):
     assert spout.enabled
     assert [type(a) for a in app.game.input_log] == [TapAction]
     assert np.array_equal(app.game.scene.terrain.grid, grid)
+
+
+def test_without_argument_the_shipped_levels_are_listed_in_order():
+    assert find_levels() == sorted(LEVELS.glob("*.json"))
+    assert find_levels(FIRST) == [FIRST]
+
+
+def test_play_command_runs_headless_for_a_few_frames(tmp_path):
+    import subprocess
+    import sys
+
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy",
+               LIQUIDPLAY_DATA_DIR=str(tmp_path))
+    for target in (str(FIRST), str(LEVELS)):  # a level, and the level select of a folder
+        proc = subprocess.run([sys.executable, "-m", "liquidplay.cli", "play", target,
+                               "--frames", "3"], env=env, capture_output=True, text=True,
+                              timeout=120)
+        assert proc.returncode == 0, proc.stderr[-2000:]

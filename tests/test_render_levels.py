@@ -67,14 +67,30 @@ def test_level_render_shows_its_fluids_where_its_pools_are(path):
         s = level.world.spacing
         inner = mine & (pos[:, 0] > x0 + 2 * s) & (pos[:, 0] < x1 - 2 * s) \
             & (pos[:, 1] > y0 + 2 * s) & (pos[:, 1] < y1 - 2 * s)
-        pts = view.to_screen(pos[inner if inner.any() else mine])
+        sample = pos[inner if inner.any() else mine]
+        # Leave out what is drawn in front of the water: ducks, agents and bodies (each with
+        # a reach a little larger than its sprite or shape, in px).
+        front = [(*d.position, 1.4 * d.radius) for d in level.ducks]
+        if game.scene.flock is not None:
+            front += [(x, y, 16.0) for x, y in game.scene.flock.positions]
+        for shapes in game.scene.shapes.values():
+            front += [((sh.bb.left + sh.bb.right) / 2, (sh.bb.bottom + sh.bb.top) / 2,
+                       0.75 * max(sh.bb.right - sh.bb.left, sh.bb.top - sh.bb.bottom) + 4.0)
+                      for sh in shapes]
+        if front:
+            f = np.asarray(front, dtype=float)
+            gap = np.hypot(sample[:, None, 0] - f[None, :, 0], sample[:, None, 1] - f[None, :, 1])
+            sample = sample[np.all(gap > f[None, :, 2], axis=1)]
+        assert len(sample) >= 5
+        pts = view.to_screen(sample)
         px = img[pts[:, 1], pts[:, 0]]
         under = ref[pts[:, 1], pts[:, 0]]
         # Independent number: the fluid's colour alpha-blended over what is behind it.
         a = alphas[kind] / 255.0
         expected = under * (1 - a) + np.asarray(colors[kind]) * a
         err = np.abs(px - expected).max(axis=1)
-        assert np.median(err) < 30, (pool.fluid, np.median(err))
+        # (Measured: median error below 1 level; the surface rim and depth shading stay under 8.)
+        assert np.median(err) < 8, (pool.fluid, np.median(err))
         # And the pixels did change where the pool is (the fluid is not drawn invisibly).
         assert np.mean(np.abs(px - under).max(axis=1) > 20) > 0.9
 

@@ -224,6 +224,25 @@ class SceneRenderer:
         if hud:
             draw_hud(surface, game.goal_fraction(), game.stars, len(level.ducks), game.time,
                      status_text)
+        self._draw_tap_hints(surface, view, game)
+
+    @staticmethod
+    def _draw_tap_hints(surface, view, game) -> None:
+        """Every spout still waiting for a tap, again, with a pulsing ring; over the HUD, because
+        a spout near the top edge must stay findable."""
+        pulse = 0.5 + 0.5 * math.sin(game.time * 2 * math.pi)
+        for sdef in game.level.spouts:
+            spout = game.scene.spouts.get(sdef.id)
+            if sdef.tap_to_release and spout is not None and not spout.enabled:
+                a = math.radians(sdef.angle)
+                back = (sdef.position[0] - 16.0 * math.cos(a), sdef.position[1] - 16.0 * math.sin(a))
+                draw_sprite(surface, view, "spout", back, angle=a)
+                c = view.to_screen(sdef.position)
+                r = int(view.length_to_screen(22 + 6 * pulse))
+                centre = (int(c[0]), int(c[1]))
+                width = max(2, int(view.scale * 3))
+                pygame.draw.circle(surface, (40, 30, 20), centre, r + 1, width + 2)
+                pygame.draw.circle(surface, (255, 250, 200), centre, r, width)
 
     def _draw_flow_hints(self, surface, view, game) -> None:
         """Short streaks that drift along each enabled flow: where the air (or water) moves."""
@@ -249,18 +268,11 @@ class SceneRenderer:
     def _draw_devices(self, surface, view, game) -> None:
         level = game.level
         scene = game.scene
-        pulse = 0.5 + 0.5 * math.sin(game.time * 2 * math.pi)
         for sdef in level.spouts:
             a = math.radians(sdef.angle)
             # The sprite's nozzle is at its right edge (+x): put it where the fluid comes out.
             back = (sdef.position[0] - 16.0 * math.cos(a), sdef.position[1] - 16.0 * math.sin(a))
             draw_sprite(surface, view, "spout", back, angle=a)
-            spout = scene.spouts.get(sdef.id)
-            if sdef.tap_to_release and spout is not None and not spout.enabled:
-                c = view.to_screen(sdef.position)
-                r = int(view.length_to_screen(22 + 6 * pulse))
-                pygame.draw.circle(surface, (255, 250, 200), (int(c[0]), int(c[1])), r,
-                                   max(2, int(view.scale * 3)))
         for sdef in level.switches:
             on = game.switches[sdef.id].on
             pos = self._switch_position(sdef, scene)
