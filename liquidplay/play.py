@@ -378,17 +378,30 @@ class PlayApp:
             draw_debug(self.screen, self.fps, n,
                        f"physics {self.last_physics_ms:.1f} ms  draw {self.last_draw_ms:.1f} ms")
 
+    def _select_layout(self) -> tuple[int, int, int]:
+        """Columns, card height and top of the grid (px) so that every card fits the window."""
+        sw, sh = self.screen.get_size()
+        u = max(0.6, sh / 640.0)
+        gap, top, bottom = int(20 * u), int(110 * u), int(50 * u)
+        n = len(self.entries)
+        cols = 3 if sw >= 600 else 2
+        while True:
+            rows = -(-n // cols)
+            ch = min(int(120 * u), (sh - top - bottom - gap * (rows - 1)) // max(1, rows))
+            # Cards need room for a title and a row of ducks; else add a column.
+            if ch >= int(80 * u) or cols >= 6:
+                return cols, max(int(40 * u), ch), top
+            cols += 1
+
     def _select_columns(self) -> int:
-        return 3 if self.screen.get_width() >= 600 else 2
+        return self._select_layout()[0]
 
     def _card_rects(self) -> list[pygame.Rect]:
         sw, sh = self.screen.get_size()
         u = max(0.6, sh / 640.0)
-        cols = self._select_columns()
+        cols, ch, top = self._select_layout()
         gap = int(20 * u)
-        top = int(120 * u)
         cw = (sw - gap * (cols + 1)) // cols
-        ch = int(120 * u)
         rects = []
         for i in range(len(self.entries)):
             r, c = divmod(i, cols)
@@ -401,16 +414,18 @@ class PlayApp:
         u = max(0.6, sh / 640.0)
         s.fill((34, 52, 78))
         title = font(int(64 * u)).render("liquidplay", True, (200, 230, 255))
-        s.blit(title, title.get_rect(midtop=(sw // 2, int(24 * u))))
+        s.blit(title, title.get_rect(midtop=(sw // 2, int(20 * u))))
         unlocked = self.unlocked()
         icon = int(30 * u)
+        cols = self._select_columns()
+        title_size = int(28 * u) if cols <= 3 else int(22 * u)
         for i, (entry, rect) in enumerate(zip(self.entries, self._card_rects())):
             open_ = unlocked[i]
             color = (58, 84, 120) if open_ else (48, 56, 68)
             pygame.draw.rect(s, color, rect, border_radius=int(12 * u))
             edge = (255, 226, 120) if i == self.selected else (120, 150, 190)
             pygame.draw.rect(s, edge, rect, 3 if i == self.selected else 1, border_radius=int(12 * u))
-            f = font(int(28 * u))
+            f = font(title_size)
             s.blit(f.render(f"{i + 1}. {entry.title}", True, (240, 244, 250) if open_ else (140, 146, 156)),
                    (rect.x + int(14 * u), rect.y + int(12 * u)))
             if entry.level is None:

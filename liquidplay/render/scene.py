@@ -336,12 +336,24 @@ def draw_brush(surface: pygame.Surface, view: View, position, radius: float,
     pygame.draw.circle(surface, (255, 236, 170) if active else (255, 255, 255), centre, r, 2)
 
 
+_SHADES: dict[tuple[int, int], pygame.Surface] = {}
+
+
+def _shade(size: tuple[int, int]) -> pygame.Surface:
+    """A translucent dark veil of ``size`` px, kept per size (one window, a few sizes)."""
+    veil = _SHADES.get(size)
+    if veil is None:
+        if len(_SHADES) > 8:
+            _SHADES.clear()
+        veil = _SHADES[size] = pygame.Surface(size, pygame.SRCALPHA, 32)
+        veil.fill((10, 14, 24, 120))
+    return veil
+
+
 def _panel(surface, lines, title_color, duck_row: bool = False):
     sw, sh = surface.get_size()
     u = max(0.6, sh / 640.0)
-    shade = pygame.Surface((sw, sh), pygame.SRCALPHA, 32)
-    shade.fill((10, 14, 24, 120))
-    surface.blit(shade, (0, 0))
+    surface.blit(_shade((sw, sh)), (0, 0))
     rendered = []
     for i, (text, size) in enumerate(lines):
         color = title_color if i == 0 else (235, 238, 245)
