@@ -143,10 +143,10 @@ class PlayApp:
         if entry.level is None:
             raise ValueError(f"level {entry.path} cannot be played: {entry.error}")
         self.index = self.selected = index
+        self._drop_stroke()  # a drag in progress belongs to the old game, not the new one
         self.game = Game(entry.level)
         self.mode = "level"
         self.paused = False
-        self._end_stroke()
         self._accumulator = 0.0
         self._recorded = False
         if not self._user_sized:
@@ -163,9 +163,9 @@ class PlayApp:
     def to_select(self) -> None:
         """Leave the level for the level select."""
         self.mode = "select"
+        self._drop_stroke()
         self.game = None
         self.paused = False
-        self._end_stroke()
         if not self._user_sized and self.screen.get_size() != SELECT_SIZE:
             self.screen = pygame.display.set_mode(SELECT_SIZE, pygame.RESIZABLE)
         self._update_view()
@@ -183,6 +183,11 @@ class PlayApp:
         """A screen position (px) as a world point (Space units)."""
         w = self.view.to_world(screen_pos)
         return (float(w[0]), float(w[1]))
+
+    def _drop_stroke(self) -> None:
+        self._dragging = False
+        self._stroke = []
+        self._last_dug = None
 
     def _end_stroke(self) -> None:
         self._flush_stroke()

@@ -138,10 +138,15 @@ def test_r_restarts_to_the_initial_state_hash():
     post_stroke(app, [(150.0, 190.0), (260.0, 290.0)])
     app.run(frames=40)
     assert app.game.state_hash() != initial
+    # Restart in the middle of a drag: the unfinished stroke must not dig into the new game.
+    post(pygame.MOUSEBUTTONDOWN, pos=screen_pos(app, (400.0, 400.0)), button=1)
+    post(pygame.MOUSEMOTION, pos=screen_pos(app, (450.0, 420.0)), rel=(0, 0), buttons=(1, 0, 0))
     key(pygame.K_r)
-    app.tick(0.0)  # handle the key without stepping
+    app.tick(0.0)  # handle the events without stepping
     assert app.game.frame == 0
     assert app.game.state_hash() == initial
+    app.run(frames=1)
+    assert app.game.input_log == []
 
 
 def test_physics_advances_in_whole_fixed_frames_capped_per_tick():
