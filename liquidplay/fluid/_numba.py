@@ -248,3 +248,97 @@ def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_n
         acc[a] += f
         acc[b] -= f
     return acc, rho
+
+
+@nb.njit(cache=True)
+def resolve_contacts(z, p0, pi, ci, edge_a, edge_b, edge_n, vertex_counts, solid, radii, particle_radius):
+    """``boundary.Colliders._resolve`` for each (particle, collider) pair, in one pass.
+
+    Returns (correction, normal, contact) arrays over the pairs: the same three rules — radial
+    push from the closest core point, exit through the entry edge of a polygon core, and back to
+    the start side of a crossed segment line.
+    """
+    npairs = pi.shape[0]
+    kmax = edge_a.shape[1]
+    correction = np.zeros(npairs, dtype=np.complex128)
+    normal = np.zeros(npairs, dtype=np.complex128)
+    contact = np.zeros(npairs, dtype=np.bool_)
+    for m in range(npairs):
+        c = ci[m]
+        p = z[pi[m]]
+        q0 = p0[m]
+        reach = radii[c] + particle_radius
+        best = 1e300
+        qb = 0j
+        kb = 0
+        inside = solid[c]
+        best_start = -1e300
+        entry = 0
+        for k in range(kmax):
+            a = edge_a[c, k]
+            e = edge_b[c, k] - a
+            ee = e.real * e.real + e.imag * e.imag
+            rel = p - a
+            t = 0.0
+            if ee > 0.0:
+                t = (rel.real * e.real + rel.imag * e.imag) / ee
+                if t < 0.0:
+                    t = 0.0
+                elif t > 1.0:
+                    t = 1.0
+            q = a + t * e
+            d = p - q
+            d2 = d.real * d.real + d.imag * d.imag
+            if d2 < best:
+                best = d2
+                qb = q
+                kb = k
+            nk = edge_n[c, k]
+            s_now = rel.real * nk.real + rel.imag * nk.imag
+            if s_now >= 0.0:
+                inside = False
+            rs = q0 - a
+            s_start = rs.real * nk.real + rs.imag * nk.imag
+            if s_start > best_start:
+                best_start = s_start
+                entry = k
+        dist = math.sqrt(best)
+        if inside:
+            nk = edge_n[c, entry]
+            rel = p - edge_a[c, entry]
+            s_entry = rel.real * nk.real + rel.imag * nk.imag
+            correction[m] = nk * (reach - s_entry)
+            normal[m] = nk
+            contact[m] = True
+        elif dist < reach:
+            if dist > 1e-12:
+                radial = (p - qb) / dist
+            else:
+                sd = q0 - qb
+                sl = math.sqrt(sd.real * sd.real + sd.imag * sd.imag)
+                radial = sd / sl if sl > 1e-12 else edge_n[c, kb]
+            correction[m] = qb + radial * reach - p
+            normal[m] = radial
+            contact[m] = True
+        if vertex_counts[c] == 2:
+            a = edge_a[c, 0]
+            n0 = edge_n[c, 0]
+            rs = q0 - a
+            s0 = rs.real * n0.real + rs.imag * n0.imag
+            rn = p - a
+            s1 = rn.real * n0.real + rn.imag * n0.imag
+            if (s0 > 0.0 and s1 <= 0.0) or (s0 < 0.0 and s1 >= 0.0):
+                denom = s0 - s1 if s0 != s1 else 1.0
+                hit = q0 + (p - q0) * (s0 / denom)
+                e0 = edge_b[c, 0] - a
+                ee0 = e0.real * e0.real + e0.imag * e0.imag
+                if ee0 <= 0.0:
+                    ee0 = 1.0
+                rh = hit - a
+                th = (rh.real * e0.real + rh.imag * e0.imag) / ee0
+                if th >= 0.0 and th <= 1.0:
+                    out = n0 if s0 > 0.0 else -n0
+                    correction[m] = out * (abs(s1) + reach)
+                    normal[m] = out
+                    contact[m] = True
+    return correction, normal, contact
