@@ -194,11 +194,7 @@ class BodyCoupling:
                 # 1/inf = 0: a body with infinite moment does not turn.
                 inv_m[b] = 1.0 / body.mass if body.mass > 0 else 0.0
                 inv_i[b] = 1.0 / body.moment if body.moment > 0 else 0.0
-            last = self._last_pose.get(id(body))
-            if last is not None and last[0] is body and abs(last[1] - pos[b]) < self.teleport_distance:
-                prev_pos[b], prev_rot[b] = last[1], last[2]
-            else:
-                prev_pos[b], prev_rot[b] = pos[b], rot[b]
+            prev_pos[b], prev_rot[b] = pos[b], rot[b]
         self.friction = friction
         self.pos, self.rot, self.cog_local = prev_pos, prev_rot, cog
         # The pose of substep k is reached from the body's actual pose at the step's start; the
@@ -264,42 +260,52 @@ class BodyCoupling:
 
         The particles were projected as if each body were infinitely heavy. A body lighter than
         the water touching it would then get more velocity than the contacts can give (a plank
-        of one particle's mass under twenty particles is flung off). So each touching particle
-        moves with the body along its contact normal ``n`` for this correction, as in a
-        perfectly inelastic contact: the body's velocity change solves
-        (M·1 + Σ m n nᵀ) Δv = J, and each touching particle gets (Δv·n) n — linear momentum stays
-        exact, (M·Δv + Σ m (Δv·n) n = J), and particles sliding along a side are not dragged.
-        The spin change is Δω = τ / (I + Σ m (r × n)²); the angular share the particles would
-        carry is left out (a rotational damping only bodies lighter than their wet layer feel).
+        of one particle's mass under twenty particles is flung off, a pinned paddle spins up).
+        So each touching particle moves with the body along its contact normal ``n`` for this
+        correction, as in a perfectly inelastic contact. With u = (Δv, Δω) the body's velocity
+        change and g = (n, r × n) each contact's normal direction in body coordinates, u solves
+        (diag(M, M, I) + Σ m g gᵀ) u = (J, τ), and each touching particle gets (g·u) n. Linear and
+        angular momentum both stay exact: what the body does not take, its wet layer does.
 
         ``touching`` holds, per particle, its shape's index in the fluid's contact list, in which
         the bodies' shapes start at ``first_body_shape``; ``normals`` are the contact normals.
         """
         nb = len(self.bodies)
         sel = np.flatnonzero(touching >= first_body_shape)
-        b = self.owner.take(touching.take(sel) - first_body_shape)
+        shape = touching.take(sel) - first_body_shape
+        b = self.owner.take(shape)
         n = normals.take(sel)
         r = points.take(sel) - self.cog_world.take(b)
         m = particle_mass
-        # Contact mass matrix Σ m n nᵀ per body, and the rotational one Σ m (r × n)².
-        kxx = m * np.bincount(b, n.real * n.real, nb)
-        kxy = m * np.bincount(b, n.real * n.imag, nb)
-        kyy = m * np.bincount(b, n.imag * n.imag, nb)
-        rxn = (np.conj(r) * n).imag
-        k_rot = m * np.bincount(b, rxn * rxn, nb)
+        g = np.stack((n.real, n.imag, (np.conj(r) * n).imag), axis=1)  # (P, 3)
+        a = np.zeros((nb, 3, 3))
+        for row in range(3):
+            for col in range(row, 3):
+                a[:, row, col] = a[:, col, row] = m * np.bincount(b, g[:, row] * g[:, col], nb)
         dynamic = self.inv_m > 0
-        mass = np.where(dynamic, 1.0 / np.where(dynamic, self.inv_m, 1.0), 0.0)
-        axx, axy, ayy = mass + kxx, kxy, mass + kyy
-        det = axx * ayy - axy * axy
-        det = np.where(dynamic & (det > 0), det, np.inf)
-        jx, jy = self._j.real, self._j.imag
-        dv = ((ayy * jx - axy * jy) + 1j * (axx * jy - axy * jx)) / det
+        mass = np.where(dynamic, 1.0 / np.where(dynamic, self.inv_m, 1.0), 1.0)
         spins = self.inv_i > 0
-        moment = np.where(spins, 1.0 / np.where(spins, self.inv_i, 1.0), np.inf)
+        moment = np.where(spins, 1.0 / np.where(spins, self.inv_i, 1.0), 1.0)
+        a[:, 0, 0] += mass
+        a[:, 1, 1] += mass
+        a[:, 2, 2] += moment
+        # A body that cannot turn (infinite moment) keeps Δω = 0: drop that row and column.
+        a[~spins, 2, :] = 0.0
+        a[~spins, :, 2] = 0.0
+        a[~spins, 2, 2] = 1.0
+        rhs = np.stack((self._j.real, self._j.imag, np.where(spins, self._tau, 0.0)), axis=1)
+        u = np.linalg.solve(a, rhs[:, :, None])[:, :, 0]
+        u[~dynamic] = 0.0  # kinematic bodies are not moved by the water
+        dv = u[:, 0] + 1j * u[:, 1]
         self.vel = self.vel + dv
-        self.w = self.w + self._tau / (moment + k_rot)
+        self.w = self.w + u[:, 2]
         if len(sel):
-            velocities[sel] += (dv.take(b) * np.conj(n)).real * n
+            share = np.einsum("ij,ij->i", g, u.take(b, axis=0)) * n
+            velocities[sel] += share
+            # What went back to the particles is not part of the net impulse the shape got.
+            back = m * share
+            count = len(self.shapes)
+            self.impulses -= np.bincount(shape, back.real, count) + 1j * np.bincount(shape, back.imag, count)
         self._j[:] = 0
         self._tau[:] = 0
 

@@ -1,0 +1,444 @@
+"""Two-way coupling of the fluid with pymunk bodies, against independent numbers.
+
+Archimedes (draft = density ratio × height), volume conservation (displacement), Newton's third
+law (momentum), the direction of a torque, confinement by moving walls with a control that leaks,
+pymunk's filter rule, sensors, determinism.
+"""
+
+import numpy as np
+import pymunk
+import pytest
+
+from liquidplay import Fluid, FluidDef, FluidKind
+from liquidplay.fluid.coupling import filters_collide
+from liquidplay.fluid.sources import SpoutDef
+from liquidplay.world import World
+
+DT = 1 / 60
+G = 980.0
+
+
+def _tank(width, height, depth, gravity=G, definition=None):
+    """A fluid in bounds (0, 0, width, height) with pymunk walls there too (so bodies rest on the
+    same floor the water does); ``_fill`` it ``depth`` deep after adding the bodies (a fill skips
+    points inside bodies, so nothing starts overlapping)."""
+    space = pymunk.Space()
+    space.gravity = (0, gravity)
+    fluid = Fluid(space, definition or FluidDef(), bounds=(0, 0, width, height))
+    sb = space.static_body
+    walls = [pymunk.Segment(sb, (0, height), (width, height), 0.0),
+             pymunk.Segment(sb, (0, -200), (0, height), 0.0),
+             pymunk.Segment(sb, (width, -200), (width, height), 0.0)]
+    space.add(*walls)
+    return space, fluid
+
+
+def _fill(fluid, depth):
+    x0, _, x1, y1 = fluid.bounds
+    fluid.add_box((x0, y1 - depth, x1, y1))
+
+
+def _box_body(space, center, size, density, radius=0.0):
+    body = pymunk.Body()
+    body.position = center
+    shape = pymunk.Poly.create_box(body, size, radius=radius)
+    shape.density = density
+    shape.friction = 0.5
+    space.add(body, shape)
+    return body, shape
+
+
+def _surface_far_from(fluid, x_lo, x_hi):
+    """Free-surface height (y) from the particles in the strip x_lo..x_hi: their volume N·m/ρ0
+    over the strip width, measured up from the floor (robust to surface ripples)."""
+    x = fluid.positions[:, 0]
+    n = np.count_nonzero((x >= x_lo) & (x < x_hi))
+    depth = n * fluid.mass / fluid.definition.rest_density / (x_hi - x_lo)
+    return fluid.bounds[3] - depth
+
+
+def _surface_top(fluid, x_lo, x_hi):
+    """Free-surface height (y) in the strip x_lo..x_hi: the median top particle of its columns
+    plus one radius (a particle's cell reaches a radius above its centre)."""
+    p = fluid.positions
+    y = np.sort(p[(p[:, 0] >= x_lo) & (p[:, 0] < x_hi), 1])
+    columns = int((x_hi - x_lo) / fluid.definition.spacing)
+    return float(y[columns // 2]) - fluid.radius
+
+
+# -- Archimedes ---------------------------------------------------------------------------------
+
+TANK_W, TANK_TOP, TANK_D = 300.0, 200.0, 84.0
+BOX_W, BOX_H = 72.0, 36.0
+
+
+def _float_box(ratio, frames=200):
+    space, fluid = _tank(TANK_W, TANK_TOP, TANK_D)
+    # Start near the expected draft so the test measures the equilibrium, not a long bob.
+    body, shape = _box_body(space, (TANK_W / 2, TANK_TOP - TANK_D - BOX_H / 2 + ratio * BOX_H), (BOX_W, BOX_H),
+                            ratio * fluid.definition.rest_density)
+    _fill(fluid, TANK_D)
+    world = World(space, fluid)
+    drafts, angles, impulses = [], [], []
+    for frame in range(frames):
+        world.step(DT)
+        if frame >= frames - 80:
+            drafts.append(body.position.y + BOX_H / 2 - _surface_top(fluid, 0, 72))
+            angles.append(body.angle)
+            impulses.append(fluid.contacts.impulse_of(shape))
+    return fluid, body, np.mean(drafts), np.max(np.abs(angles)), np.mean(impulses, axis=0)
+
+
+_FLOATS = {}
+
+
+def _floating(ratio):
+    if ratio not in _FLOATS:
+        _FLOATS[ratio] = _float_box(ratio)
+    return _FLOATS[ratio]
+
+
+@pytest.mark.parametrize("ratio", [0.25, 0.5, 0.75])
+def test_box_floats_with_draft_equal_to_density_ratio_times_height(ratio):
+    fluid, body, draft, tilt, _ = _floating(ratio)
+    assert draft == pytest.approx(ratio * BOX_H, abs=fluid.definition.spacing)
+    # W/H = 2 is stable upright at every ratio: it rocks a little, it does not roll over.
+    assert tilt < 0.2
+
+
+def test_floating_body_receives_its_weight_as_impulse_from_the_water():
+    # Newton: in equilibrium the water's impulse per frame on a floating body is its weight × dt.
+    fluid, body, _, _, mean = _floating(0.5)
+    weight_dt = body.mass * G * DT
+    assert mean[1] == pytest.approx(-weight_dt, rel=0.1)
+    assert abs(mean[0]) < 0.05 * weight_dt
+
+
+def test_box_twice_as_dense_as_water_sinks_to_the_floor():
+    W, TOP, D = TANK_W, TANK_TOP, TANK_D
+    space, fluid = _tank(W, TOP, D)
+    body, shape = _box_body(space, (W / 2, TOP - D - 20), (BOX_W, BOX_H), 2.0 * fluid.definition.rest_density)
+    # Frictionless, so the last film of water beneath it can escape sideways.
+    shape.friction = 0.0
+    _fill(fluid, D)
+    world = World(space, fluid)
+    for _ in range(150):
+        world.step(DT)
+    # It goes under and down to the floor; a film of two or three particle rows stays trapped
+    # beneath it (boundaries add nothing to the particles' density, so a film between two walls
+    # carries load like a solid and drains slowly).
+    s = fluid.definition.spacing
+    assert TOP - 3 * s <= body.position.y + BOX_H / 2 <= TOP
+    assert body.position.y - BOX_H / 2 > _surface_top(fluid, 0, 72) + s
+    assert abs(body.velocity.y) < 20
+
+
+def test_circle_of_half_the_water_density_floats_half_submerged():
+    W, TOP, D = TANK_W, TANK_TOP, TANK_D
+    space, fluid = _tank(W, TOP, D)
+    R = 24.0
+    body = pymunk.Body()
+    body.position = (W / 2, TOP - D)
+    circle = pymunk.Circle(body, R)
+    circle.density = 0.5 * fluid.definition.rest_density
+    space.add(body, circle)
+    _fill(fluid, D)
+    world = World(space, fluid)
+    drafts = []
+    for frame in range(200):
+        world.step(DT)
+        if frame >= 120:
+            drafts.append(body.position.y + R - _surface_top(fluid, 0, 72))
+    assert np.mean(drafts) == pytest.approx(R, abs=fluid.definition.spacing)
+
+
+# -- displacement -------------------------------------------------------------------------------
+
+def test_lowering_a_body_raises_the_surface_by_submerged_area_over_tank_width():
+    W, TOP, D = 360.0, 260.0, 90.0
+    space, fluid = _tank(W, TOP, D)
+    bw, bh = 120.0, 60.0
+    body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+    body.position = (W / 2, TOP - D - bh / 2 - 10)
+    space.add(body, pymunk.Poly.create_box(body, (bw, bh)))
+    _fill(fluid, D)
+    world = World(space, fluid)
+    h0 = _surface_far_from(fluid, 0, 60)
+    # Lower the bottom 55 px at 110 px/s, then hold it there while the water settles.
+    body.velocity = (0, 110.0)
+    for frame in range(150):
+        if frame == 30:
+            body.velocity = (0, 0)
+        world.step(DT)
+    surfaces = []
+    for _ in range(30):
+        world.step(DT)
+        surfaces.append(_surface_far_from(fluid, 0, 60))
+    h1 = np.mean(surfaces)
+    bottom = body.position.y + bh / 2
+    submerged_area = bw * (bottom - h1)
+    rise = h0 - h1
+    assert submerged_area > 0.3 * bw * bh
+    assert rise == pytest.approx(submerged_area / W, rel=0.1)
+
+
+# -- momentum -----------------------------------------------------------------------------------
+
+def test_jet_gives_a_free_body_the_momentum_it_loses_in_zero_gravity():
+    space = pymunk.Space()
+    space.gravity = (0, 0)
+    fluid = Fluid(space, FluidDef(), bounds=(0, 0, 1200, 600))
+    body, _ = _box_body(space, (700, 300), (60, 120), 1.0)
+    # A jet 5 particles wide and 40 long, at 400 px/s toward the body.
+    fluid.add_box((300, 285, 540, 315), velocity=(400.0, 0.0))
+    world = World(space, fluid)
+    p_fluid0 = fluid.momentum()
+    for _ in range(90):
+        world.step(DT)
+    gained = body.mass * np.array(body.velocity)
+    lost = p_fluid0 - fluid.momentum()
+    assert gained[0] > 0.3 * p_fluid0[0]  # a real transfer happened
+    assert np.hypot(*(gained - lost)) <= 0.05 * np.hypot(*lost)
+
+
+# -- torque ---------------------------------------------------------------------------------------
+
+def _wheel(pool: bool):
+    W, TOP = 400.0, 400.0
+    space, fluid = _tank(W, TOP, 0)
+    center = (200.0, 190.0)
+    wheel = pymunk.Body()
+    wheel.position = center
+    paddles = [pymunk.Segment(wheel, (0, 0), (60 * np.cos(a), 60 * np.sin(a)), 3.0)
+               for a in 0.3 + np.arange(6) * np.pi / 3]
+    for s in paddles:
+        s.density = 1.0  # neutrally buoyant: only the stream and the water's drag turn it
+        s.friction = 0.5
+    space.add(wheel, *paddles, pymunk.PivotJoint(space.static_body, wheel, center))
+    surface = 240.0 if pool else 300.0
+    _fill(fluid, TOP - surface)  # at 240 the lowest paddle tips dip ~15 px into the pool
+    # Overflows at both side walls keep the pool level while the stream runs.
+    fluid.add_drain((W - 20, 0, W, surface - 4))
+    fluid.add_drain((0, 0, 20, surface - 4))
+    # The stream falls 45 px right of the axle, at rest spacing (130/s × 6² px² = 400 px/s × 12 px).
+    spout = fluid.add_spout(SpoutDef(position=(center[0] + 45, 20), angle=90, speed=400, rate=130,
+                                     width=12, spread=0))
+    world = World(space, fluid)
+    spins = []
+    for _ in range(90):
+        world.step(DT)
+        spins.append(wheel.angular_velocity)
+    spout.enabled = False
+    for _ in range(150):
+        world.step(DT)
+    return np.mean(spins[-30:]), wheel.angular_velocity
+
+
+def test_water_wheel_turns_the_way_the_stream_pushes_and_stops_when_it_stops():
+    # y grows downward: a push down on the right of the axle is a positive (clockwise on screen)
+    # angular velocity.
+    running, after = _wheel(pool=True)
+    assert running > 2.0
+    # The pool the paddle tips dip into damps the wheel to rest.
+    assert abs(after) < 0.1 * running
+
+
+def test_water_wheel_without_a_pool_keeps_spinning_after_the_stream():
+    # The control: nothing but water damps the wheel, so out of the water it spins on.
+    running, after = _wheel(pool=False)
+    assert running > 2.0
+    assert after > 0.9 * running
+
+
+# -- confinement ----------------------------------------------------------------------------------
+
+def _paddle_scene(with_paddle):
+    W, TOP = 400.0, 400.0
+    space, fluid = _tank(W, TOP, 0.0)
+    fluid.add_box((200, TOP - 100, W, TOP))
+    paddle = None
+    if with_paddle:
+        paddle = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        paddle.position = (150, 0)
+        # Thinner than a particle: only the swept projection keeps water from slipping through.
+        space.add(paddle, pymunk.Segment(paddle, (0, -40), (0, TOP + 40), 1.0))
+    world = World(space, fluid)
+    worst = np.inf
+    for frame in range(120):
+        if paddle is not None:
+            # 600 px/s, the fastest a level moves a paddle: 0.25 s right, 0.25 s back.
+            paddle.velocity = (600.0 if (frame // 15) % 2 == 0 else -600.0, 0.0)
+        world.step(DT)
+        wall_x = paddle.position.x if paddle is not None else 150.0
+        worst = min(worst, float(fluid.positions[:, 0].min() - wall_x))
+    return fluid, worst
+
+
+def test_fast_kinematic_paddle_pushes_water_and_lets_none_through_while_the_control_leaks():
+    fluid, worst = _paddle_scene(True)
+    assert worst >= fluid.radius - 1e-6
+    assert fluid.positions[:, 0].max() > 300  # it pushed the water
+    control, worst_control = _paddle_scene(False)
+    assert worst_control < 0  # without the paddle the water runs past its line
+
+
+def _wave_machine(with_box):
+    W, TOP = 600.0, 600.0
+    space = pymunk.Space()
+    space.gravity = (0, G)
+    fluid = Fluid(space, FluidDef(), bounds=(0, 0, W, TOP))
+    center = (W / 2, TOP / 2)
+    half = 100.0
+    box = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+    box.position = center
+    if with_box:
+        corners = [(-half, -half), (half, -half), (half, half), (-half, half)]
+        space.add(box, *[pymunk.Segment(box, corners[k], corners[(k + 1) % 4], 2.0) for k in range(4)])
+    else:
+        space.add(box)
+    fluid.add_box((center[0] - half + 6, center[1], center[0] + half - 6, center[1] + half - 6))
+    world = World(space, fluid)
+    leaked = 0
+    for frame in range(150):
+        # LiquidFun's wave machine rocks its box back and forth.
+        box.angular_velocity = 1.5 * np.cos(2.0 * frame * DT)
+        world.step(DT)
+        rel = (fluid.positions[:, 0] - box.position.x) + 1j * (fluid.positions[:, 1] - box.position.y)
+        local = rel * np.exp(-1j * box.angle)
+        outside = (np.abs(local.real) > half) | (np.abs(local.imag) > half)
+        leaked = max(leaked, int(np.count_nonzero(outside)))
+    return leaked, box
+
+
+def test_rotating_box_keeps_all_its_water_while_the_control_spills():
+    leaked, box = _wave_machine(True)
+    assert abs(box.angle) > 0.5  # it really rocked
+    assert leaked == 0
+    leaked_control, _ = _wave_machine(False)
+    assert leaked_control > 100
+
+
+# -- stability --------------------------------------------------------------------------------
+
+def test_very_light_and_very_heavy_bodies_stay_stable():
+    W, TOP, D = 360.0, 200.0, 84.0
+    space, fluid = _tank(W, TOP, D)
+    rho0 = fluid.definition.rest_density
+    light, _ = _box_body(space, (100, TOP - D - 10), (80, 40), 0.1 * rho0)
+    heavy, heavy_shape = _box_body(space, (260, TOP - D - 30), (80, 40), 10.0 * rho0)
+    heavy_shape.friction = 0.0
+    _fill(fluid, D)
+    world = World(space, fluid)
+    for _ in range(180):
+        world.step(DT)
+        assert np.all(np.isfinite(fluid.positions))
+    assert np.isfinite(light.position).all() and np.isfinite(heavy.position).all()
+    # On the floor, give or take the film of water trapped beneath it (see the sinking test).
+    assert TOP - 3 * fluid.definition.spacing <= heavy.position.y + 20 <= TOP
+    # The light box floats on top, its draft about a tenth of its height (within a spacing).
+    surface = _surface_top(fluid, 0, 60)
+    s = fluid.definition.spacing
+    assert -s <= light.position.y + 20 - surface <= 4.0 + s
+    assert abs(light.velocity.y) < 30 and abs(light.angular_velocity) < 1.0
+    assert np.abs(fluid.velocities).max() < 300
+
+
+# -- filters, sensors, contacts ----------------------------------------------------------------
+
+def test_pymunk_filter_rule():
+    everything = pymunk.ShapeFilter()
+    assert filters_collide(everything, everything)
+    assert not filters_collide(pymunk.ShapeFilter(categories=0b10), pymunk.ShapeFilter(mask=0b01))
+    assert not filters_collide(pymunk.ShapeFilter(group=2), pymunk.ShapeFilter(group=2))
+    assert filters_collide(pymunk.ShapeFilter(group=2), pymunk.ShapeFilter(group=3))
+
+
+def _shelf_scene(shelf_filter=None, sensor=False, body_type=pymunk.Body.KINEMATIC):
+    space = pymunk.Space()
+    space.gravity = (0, G)
+    fluid = Fluid(space, FluidDef(filter=pymunk.ShapeFilter(categories=0b100)), bounds=(0, 0, 300, 400))
+    body = space.static_body if body_type == pymunk.Body.STATIC else pymunk.Body(body_type=body_type)
+    # Wall to wall: water can only get below it through it.
+    shelf = pymunk.Poly(body, [(-10, 200), (310, 200), (310, 212), (-10, 212)])
+    if shelf_filter is not None:
+        shelf.filter = shelf_filter
+    shelf.sensor = sensor
+    space.add(shelf) if body_type == pymunk.Body.STATIC else space.add(body, shelf)
+    fluid.add_box((90, 100, 210, 160))
+    world = World(space, fluid)
+    touched = 0
+    for _ in range(60):
+        world.step(DT)
+        touched = max(touched, fluid.contacts.count_of(shelf))
+    below = int(np.count_nonzero(fluid.positions[:, 1] > 212))
+    return fluid, shelf, below, touched
+
+
+@pytest.mark.parametrize("body_type", [pymunk.Body.KINEMATIC, pymunk.Body.STATIC])
+def test_shape_whose_filter_excludes_the_fluid_lets_water_through(body_type):
+    fluid, _, below, touched = _shelf_scene(None, body_type=body_type)
+    assert below == 0 and touched > 0
+    fluid, _, below, touched = _shelf_scene(pymunk.ShapeFilter(mask=0b011), body_type=body_type)
+    assert below == fluid.count and touched == 0
+
+
+def test_sensor_reports_particles_but_does_not_push_them():
+    fluid, shelf, below, touched = _shelf_scene(sensor=True)
+    assert below == fluid.count
+    assert touched > 0
+    fluid2, shelf2, _, _ = _shelf_scene(sensor=True)
+    assert fluid2.contacts.impulse_of(shelf2).tolist() == [0.0, 0.0]
+
+
+def test_contacts_count_particles_by_kind_and_touching_follows_the_particles():
+    space = pymunk.Space()
+    space.gravity = (0, G)
+    kinds = (FluidKind("water"), FluidKind("poison"))
+    fluid = Fluid(space, FluidDef(kinds=kinds), bounds=(0, 0, 300, 300))
+    body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+    plate = pymunk.Segment(body, (-10, 250), (310, 250), 2.0)
+    space.add(body, plate)
+    fluid.add_box((30, 200, 150, 240), kind=0)
+    fluid.add_box((150, 200, 270, 240), kind=1)
+    world = World(space, fluid)
+    for _ in range(90):
+        world.step(DT)
+    c = fluid.contacts
+    k = c.index(plate)
+    assert k >= 0 and c.shapes[k] is plate
+    on_plate = fluid.touching == k
+    assert c.counts[k].tolist() == [np.count_nonzero(on_plate & (fluid.kinds == 0)),
+                                    np.count_nonzero(on_plate & (fluid.kinds == 1))]
+    # The bottom layer rests on the plate: one row of particles of both kinds (packed up to a
+    # radius apart along a wall), not the whole fluid.
+    assert c.counts[k, 0] >= 10 and c.counts[k, 1] >= 10
+    assert c.counts[k].sum() <= 300 / fluid.radius
+    assert np.all(fluid.positions[on_plate, 1] < 250)
+    assert np.all(fluid.positions[on_plate, 1] > 250 - 2 - 2 * fluid.radius)
+    # The plate carries the water's weight: impulse per frame ≈ total particle mass × g × dt.
+    assert c.impulse_of(plate)[1] == pytest.approx(fluid.count * fluid.mass * G * DT, rel=0.1)
+
+
+# -- determinism -------------------------------------------------------------------------------
+
+def test_scene_with_bodies_run_twice_is_bit_identical():
+    def run():
+        space, fluid = _tank(360, 300, 80)
+        _box_body(space, (120, 190), (60, 30), 0.5)
+        _fill(fluid, 80)
+        b = pymunk.Body()
+        b.position = (250, 180)
+        c = pymunk.Circle(b, 20)
+        c.density = 0.7
+        space.add(b, c)
+        _fill(fluid, 80)
+        fluid.add_spout(SpoutDef(position=(180, 20), rate=120, speed=200, spread=30))
+        world = World(space, fluid)
+        for _ in range(90):
+            world.step(DT)
+        bodies = np.array([[*bb.position, bb.angle, *bb.velocity] for bb in space.bodies])
+        return fluid.positions.copy(), fluid.velocities.copy(), fluid.touching.copy(), bodies
+
+    a, b = run(), run()
+    for x, y in zip(a, b):
+        assert x.tobytes() == y.tobytes()
