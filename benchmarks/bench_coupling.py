@@ -51,23 +51,26 @@ def _scene(with_bodies: bool, seed: int = 0) -> World:
     return World(space, fluid=fluid)
 
 
-def _time(world: World) -> float:
+def _time_interleaved(worlds: list[World]) -> list[float]:
+    """Median ms/frame of each world, stepping them in turn so that a shared, busy CPU slows
+    all of them alike (the overhead ratio is what matters)."""
     for _ in range(WARMUP):
-        world.step(DT)
-    times = []
+        for world in worlds:
+            world.step(DT)
+    times = [[] for _ in worlds]
     for _ in range(FRAMES):
-        t0 = time.perf_counter()
-        world.step(DT)
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
+        for world, row in zip(worlds, times):
+            t0 = time.perf_counter()
+            world.step(DT)
+            row.append(time.perf_counter() - t0)
+    return [1e3 * float(np.median(row)) for row in times]
 
 
 def run() -> list[dict]:
-    """Rows: scene, particles, bodies, median ms/frame; the last row has the overhead %."""
+    """Rows: scene, particles, bodies, median ms/frame; the coupled row has the overhead %."""
     alone = _scene(False)
     coupled = _scene(True)
-    ms_alone = _time(alone)
-    ms_coupled = _time(coupled)
+    ms_alone, ms_coupled = _time_interleaved([alone, coupled])
     return [
         {"scene": "fluid alone", "particles": alone.fluid.count, "bodies": 0, "ms_per_frame": ms_alone},
         {"scene": "fluid + bodies", "particles": coupled.fluid.count, "bodies": BODIES,

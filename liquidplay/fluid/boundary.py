@@ -22,6 +22,7 @@ keep that bound true). No pymunk query runs per particle: these cost ~2 µs each
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +92,145 @@ def edge_frames(verts: np.ndarray, counts: np.ndarray):
     return a, b, n, length
 
 
+def resolve_pairs_loop(z, p0, pi, ci, edge_a, edge_b, edge_n, counts, radii, solid, particle_radius):
+    """``Colliders._resolve`` as one loop over the (particle, collider) pairs, for numba.
+
+    Same three cases in the same precedence (near < inside < crossed segment), the same
+    tie-breaking (first minimal distance, first maximal entry side). Returns the correction and
+    normal per pair (complex) and whether it is a contact (bool).
+    """
+    n_pairs = pi.shape[0]
+    kmax = edge_a.shape[1]
+    correction = np.zeros(n_pairs, dtype=np.complex128)
+    normal = np.zeros(n_pairs, dtype=np.complex128)
+    contact = np.zeros(n_pairs, dtype=np.bool_)
+    for r in range(n_pairs):
+        c = ci[r]
+        p = z[pi[r]]
+        s = p0[r]
+        reach = radii[c] + particle_radius
+        best = 0
+        best_d2 = np.inf
+        q_best = 0j
+        all_in = True
+        entry = 0
+        entry_side = -np.inf
+        for k in range(kmax):
+            a = edge_a[c, k]
+            e = edge_b[c, k] - a
+            ee = e.real * e.real + e.imag * e.imag
+            safe = ee if ee > 0 else 1.0
+            rel = p - a
+            t = (rel.real * e.real + rel.imag * e.imag) / safe
+            t = min(max(t, 0.0), 1.0)
+            q = a + t * e
+            d = p - q
+            d2 = d.real * d.real + d.imag * d.imag
+            if d2 < best_d2:
+                best_d2 = d2
+                best = k
+                q_best = q
+            nk = edge_n[c, k]
+            if rel.real * nk.real + rel.imag * nk.imag >= 0:
+                all_in = False
+            side0 = (s.real - a.real) * nk.real + (s.imag - a.imag) * nk.imag
+            if side0 > entry_side:
+                entry_side = side0
+                entry = k
+        dist = math.sqrt(best_d2)
+        inside = solid[c] and all_in
+        if not inside and dist < reach:
+            if dist > 1e-12:
+                radial = (p - q_best) / dist
+            else:
+                start_dir = s - q_best
+                start_len = abs(start_dir)
+                radial = start_dir / start_len if start_len > 1e-12 else edge_n[c, best]
+            correction[r] = q_best + radial * reach - p
+            normal[r] = radial
+            contact[r] = True
+        if inside:
+            n_entry = edge_n[c, entry]
+            a = edge_a[c, entry]
+            s_entry = (p.real - a.real) * n_entry.real + (p.imag - a.imag) * n_entry.imag
+            correction[r] = n_entry * (reach - s_entry)
+            normal[r] = n_entry
+            contact[r] = True
+        if counts[c] == 2:
+            a = edge_a[c, 0]
+            n0 = edge_n[c, 0]
+            s0 = (s.real - a.real) * n0.real + (s.imag - a.imag) * n0.imag
+            s1 = (p.real - a.real) * n0.real + (p.imag - a.imag) * n0.imag
+            if np.sign(s0) != np.sign(s1) and s0 != 0:
+                denom = s0 - s1 if s0 != s1 else 1.0
+                hit = s + (p - s) * (s0 / denom)
+                e0 = edge_b[c, 0] - a
+                ee0 = e0.real * e0.real + e0.imag * e0.imag
+                if ee0 <= 0:
+                    ee0 = 1.0
+                th = ((hit.real - a.real) * e0.real + (hit.imag - a.imag) * e0.imag) / ee0
+                if 0 <= th <= 1:
+                    out = n0 if s0 > 0 else -n0
+                    correction[r] = out * (abs(s1) + reach)
+                    normal[r] = out
+                    contact[r] = True
+    return correction, normal, contact
+
+
+def candidates_loop(x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx0, bx1, by0, by1):
+    """``Colliders.candidates`` as two loops over the particles (count, then fill), for numba:
+    the colliders listed in each particle's grid cell whose inflated box holds the particle."""
+    n = x.shape[0]
+    total = 0
+    for stage in range(2):
+        if stage == 1:
+            out_p = np.empty(total, dtype=np.intp)
+            out_c = np.empty(total, dtype=np.intp)
+        k = 0
+        for i in range(n):
+            fx = math.floor((x[i] - ox) / cell)
+            fy = math.floor((y[i] - oy) / cell)
+            if fx < 0 or fy < 0 or fx >= ncols or fy >= nrows:
+                continue
+            key = int(fy) * ncols + int(fx)
+            for s in range(cell_start[key], cell_start[key + 1]):
+                c = cell_items[s]
+                if bx0[c] <= x[i] <= bx1[c] and by0[c] <= y[i] <= by1[c]:
+                    if stage == 1:
+                        out_p[k] = i
+                        out_c[k] = c
+                    k += 1
+        total = k
+    return out_p, out_c
+
+
+_COMPILED = {}
+
+
+def _compiled_resolve():
+    """The numba-compiled ``resolve_pairs_loop`` (cached on disk), or None without numba."""
+    if "resolve" not in _COMPILED:
+        try:
+            import numba
+        except Exception:  # numba is the optional ``fast`` extra
+            _COMPILED["resolve"] = None
+        else:
+            _COMPILED["resolve"] = numba.njit(cache=True)(resolve_pairs_loop)
+    return _COMPILED["resolve"]
+
+
+def _compiled_candidates():
+    """The numba-compiled ``candidates_loop``, or None without numba."""
+    if "candidates" not in _COMPILED:
+        try:
+            import numba
+        except Exception:
+            _COMPILED["candidates"] = None
+        else:
+            _COMPILED["candidates"] = numba.njit(cache=True)(candidates_loop)
+    return _COMPILED["candidates"]
+
+
 class Colliders:
     """A batch of rounded convex polygons in world coordinates, with a grid broadphase.
 
@@ -122,7 +262,7 @@ class Colliders:
         self._setup(shapes, verts, counts, radii, margin, None, None, None)
 
     def _setup(self, shapes, verts, counts, radii, margin, start_rot, start_shift, extra_pad,
-               edges=None) -> None:
+               edges=None, grid=None, grid_slack=None) -> None:
         self.shapes = shapes
         self.margin = float(margin)
         m = len(verts)
@@ -137,12 +277,15 @@ class Colliders:
             edges = edge_frames(verts, counts)
         self.edge_a, self.edge_b, self.edge_n, self.edge_len = edges
         self.solid = counts >= 3
-        self._build_grid()
+        # The compiled narrowphase (when numba is installed): same cases, one pass over pairs.
+        self.compiled = False
+        self._build_grid(grid, grid_slack)
 
     @classmethod
     def from_arrays(cls, shapes, verts: np.ndarray, counts: np.ndarray, radii: np.ndarray, margin: float,
                     start_rot: np.ndarray | None = None, start_shift: np.ndarray | None = None,
-                    extra_pad: np.ndarray | None = None, edges=None) -> "Colliders":
+                    extra_pad: np.ndarray | None = None, edges=None, grid: "Colliders | None" = None,
+                    grid_slack: np.ndarray | float | None = None) -> "Colliders":
         """Colliders from padded world vertices ``verts`` (m, K) complex (rows padded by repeating
         their last real vertex), ``counts`` (m,) real vertices per row, ``radii`` (m,) units.
 
@@ -150,10 +293,15 @@ class Colliders:
         class docstring); ``extra_pad`` (m,) units: how far the collider itself moved this
         substep, added to its broadphase box. ``edges``: the ``edge_frames`` of ``verts`` if
         known (a rigid motion of cached local frames is cheaper than recomputing them).
+
+        ``grid``: earlier Colliders of the same shapes whose broadphase grid is reused when every
+        collider's box still lies inside the box that grid was built for; ``grid_slack`` (units,
+        per collider or one number): how much larger than needed a newly built grid's boxes are,
+        so that moving colliders keep one grid for several substeps.
         """
         self = cls.__new__(cls)
         self._setup(shapes, verts, np.asarray(counts, dtype=np.intp), radii, margin, start_rot, start_shift,
-                    extra_pad, edges)
+                    extra_pad, edges, grid, grid_slack)
         return self
 
     @classmethod
@@ -178,7 +326,7 @@ class Colliders:
         return cls(kept, verts, np.array(radii, dtype=float), margin)
 
     # -- broadphase -------------------------------------------------------------------------
-    def _build_grid(self) -> None:
+    def _build_grid(self, grid: "Colliders | None" = None, slack=None) -> None:
         m = self.count
         if m == 0:
             self._cell = 1.0
@@ -193,6 +341,16 @@ class Colliders:
         y1 = im.max(axis=1) + pad
         # Exact inflated boxes: the grid cells are coarse, this test keeps the narrowphase small.
         self._box = (x0, x1, y0, y1)
+        if grid is not None and grid.count == m and getattr(grid, "_grid_box", None) is not None:
+            gx0, gx1, gy0, gy1 = grid._grid_box
+            if np.all((x0 >= gx0) & (x1 <= gx1) & (y0 >= gy0) & (y1 <= gy1)):
+                for name in ("_cell", "_ox", "_oy", "_ncols", "_nrows", "_cell_keys", "_cell_items", "_grid_box",
+                             "_cell_start"):
+                    setattr(self, name, getattr(grid, name))
+                return
+        if slack is not None:
+            x0, x1, y0, y1 = x0 - slack, x1 + slack, y0 - slack, y1 + slack
+        self._grid_box = (x0, x1, y0, y1)
         # Cell size: about the median collider extent, never below the margin, so that a typical
         # collider covers a few cells and a typical cell holds a few colliders.
         extent = np.maximum(x1 - x0, y1 - y0)
@@ -217,12 +375,22 @@ class Colliders:
         order = np.argsort(keys, kind="stable")
         self._cell_keys = keys[order]
         self._cell_items = owner[order]
+        # Where each cell's run of colliders starts in ``_cell_items`` (dense, for the loop).
+        self._cell_start = np.searchsorted(
+            self._cell_keys, np.arange(self._ncols * self._nrows + 1, dtype=np.intp)).astype(np.intp)
 
     def candidates(self, z: np.ndarray, subset: np.ndarray | None = None):
         """(particle, collider) candidate pairs for positions ``z`` (complex)."""
         empty = np.zeros(0, dtype=np.intp)
         if self.count == 0 or len(z) == 0:
             return empty, empty
+        if subset is None and self.compiled:
+            kernel = _compiled_candidates()
+            if kernel is not None:
+                x0, x1, y0, y1 = self._box
+                return kernel(np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag), self._ox, self._oy,
+                              self._cell, self._ncols, self._nrows, self._cell_start, self._cell_items,
+                              x0, x1, y0, y1)
         if subset is None:
             subset = np.arange(len(z), dtype=np.intp)
         zz = z.take(subset)
@@ -270,7 +438,7 @@ class Colliders:
         for k in range(passes):
             if k:
                 # Only particles the last pass moved can be in contact now: the others did not move.
-                again = np.flatnonzero(n_per.take(pi) > 0)
+                again = np.flatnonzero(np.isin(pi, touched))
                 pi, ci = pi.take(again), ci.take(again)
                 if p0_pairs is not None:
                     p0_pairs = p0_pairs.take(again)
@@ -278,18 +446,18 @@ class Colliders:
             if len(hit) == 0:
                 break
             # Average the corrections of a particle touching several colliders (a corner), then
-            # repeat: summing would overshoot where two segments share an endpoint.
+            # repeat: summing would overshoot where two segments share an endpoint. Work on the
+            # touched particles only: arrays the length of the whole fluid cost more than this.
             ph = pi.take(hit)
-            n_per = np.bincount(ph, minlength=len(z))
-            delta = np.zeros(len(z), dtype=complex)
-            np.add.at(delta, ph, moved)
-            touched = np.flatnonzero(n_per)
-            z[touched] += delta.take(touched) / n_per.take(touched)
+            touched, slot, n_per = np.unique(ph, return_inverse=True, return_counts=True)
+            delta = np.zeros(len(touched), dtype=complex)
+            np.add.at(delta, slot, moved)
+            z[touched] += delta / n_per
             all_p.append(ph)
             all_c.append(ci.take(hit))
             all_n.append(normal)
             # The share of the move each contact caused: what the collider's impulse is made of.
-            all_d.append(moved / n_per.take(ph))
+            all_d.append(moved / n_per.take(slot))
         if all_p:
             contacts = Contacts(np.concatenate(all_p), np.concatenate(all_c), np.concatenate(all_n),
                                 np.concatenate(all_d))
@@ -297,8 +465,15 @@ class Colliders:
 
     def _resolve(self, z, z_start, pi, ci, particle_radius, p0_pairs=None):
         """Corrections (complex displacement), normals and the indices of pairs in contact."""
-        p = z.take(pi)
         p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
+        if self.compiled:
+            kernel = _compiled_resolve()
+            if kernel is not None:
+                corr, nrm, contact = kernel(z, p0, pi, ci, self.edge_a, self.edge_b, self.edge_n,
+                                            self.vertex_counts, self.radii, self.solid, float(particle_radius))
+                hit_idx = np.flatnonzero(contact)
+                return corr.take(hit_idx), nrm.take(hit_idx), hit_idx
+        p = z.take(pi)
         reach = self.radii.take(ci) + particle_radius
         a = self.edge_a[ci]  # (P, K)
         b = self.edge_b[ci]

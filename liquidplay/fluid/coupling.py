@@ -35,12 +35,6 @@ from liquidplay.fluid.boundary import Colliders, edge_frames, shape_outline
 
 __all__ = ["BodyCoupling", "FluidContacts", "filters_collide"]
 
-# A body whose pose jumped farther than this (in kernel radii) since the fluid last saw it was
-# moved by hand (teleported): sweeping the water along such a jump would fling it, so the sweep
-# restarts from the new pose.
-_TELEPORT_H = 4.0
-
-
 def filters_collide(a: pymunk.ShapeFilter, b: pymunk.ShapeFilter) -> bool:
     """pymunk's rule for whether shapes with filters ``a`` and ``b`` collide.
 
@@ -110,14 +104,12 @@ class BodyCoupling:
     Orchestration only: geometry lives in ``Colliders``, the particle side in ``Fluid``.
     """
 
-    def __init__(self, margin: float, teleport_distance: float) -> None:
+    def __init__(self, margin: float) -> None:
         self.margin = float(margin)
-        self.teleport_distance = float(teleport_distance)
         self._key: tuple = ()
         self.shapes: list[pymunk.Shape] = []
         self.bodies: list[pymunk.Body] = []
-        # Pose the fluid last used for each body (by identity), to sweep from.
-        self._last_pose: dict[int, tuple[pymunk.Body, complex, complex]] = {}
+        self._grid: Colliders | None = None
         self.count = 0
 
     # -- once per step -------------------------------------------------------------------------
@@ -127,12 +119,9 @@ class BodyCoupling:
         if key != self._key:
             self._key = key
             self._build_static_tables(shapes)
+            self._grid = None
         self.count = len(self.shapes)
         self.impulses = np.zeros(self.count, dtype=complex)
-
-    def forget(self) -> None:
-        """Drop the remembered poses (a step without particles did not move the water)."""
-        self._last_pose = {}
 
     def _build_static_tables(self, shapes) -> None:
         kept, outlines = [], []
@@ -179,8 +168,6 @@ class BodyCoupling:
         inv_m = np.zeros(nb)
         inv_i = np.zeros(nb)
         friction = np.array([s.friction for s in self.shapes], dtype=float)
-        prev_pos = np.zeros(nb, dtype=complex)
-        prev_rot = np.ones(nb, dtype=complex)
         for b, body in enumerate(self.bodies):
             p = body.position
             pos[b] = complex(p.x, p.y)
@@ -194,11 +181,11 @@ class BodyCoupling:
                 # 1/inf = 0: a body with infinite moment does not turn.
                 inv_m[b] = 1.0 / body.mass if body.mass > 0 else 0.0
                 inv_i[b] = 1.0 / body.moment if body.moment > 0 else 0.0
-            prev_pos[b], prev_rot[b] = pos[b], rot[b]
         self.friction = friction
-        self.pos, self.rot, self.cog_local = prev_pos, prev_rot, cog
-        # The pose of substep k is reached from the body's actual pose at the step's start; the
-        # pose the fluid used last (prev) is only the start frame of the first sweep.
+        # Each step sweeps from the bodies' actual poses: the fluid advances them exactly as the
+        # coming space.step will (kinematic) or nearly (dynamic: contacts and joints differ), and
+        # sweeping from the fluid's own end pose instead would replay that difference as a push.
+        self.pos, self.rot, self.cog_local = pos.copy(), rot.copy(), cog
         self._pos_now, self._rot_now = pos, rot
         self.vel, self.w, self.inv_m, self.inv_i = vel, w, inv_m, inv_i
         self._v0, self._w0 = vel.copy(), w.copy()
@@ -230,8 +217,13 @@ class BodyCoupling:
         edges = (la * rs + ps, lb * rs + ps, ln * rs, ll)
         self.pos, self.rot = pos1, rot1
         self.cog_world = pos1 + rot1 * self.cog_local
-        return Colliders.from_arrays(self.shapes, verts, self.vertex_counts, self.radii, self.margin,
-                                     start_rot, start_shift, sweep, edges)
+        # One broadphase grid serves while every shape stays within its slack (half a kernel
+        # radius, plus a few substeps of its own motion); rebuilding it costs more than the rest.
+        colliders = Colliders.from_arrays(self.shapes, verts, self.vertex_counts, self.radii, self.margin,
+                                          start_rot, start_shift, sweep, edges, self._grid,
+                                          0.5 * self.margin + 8.0 * sweep)
+        self._grid = colliders
+        return colliders
 
     def point_velocity(self, collider: np.ndarray, points: np.ndarray) -> np.ndarray:
         """Velocity (complex) of the body of each ``collider`` at world ``points`` (complex)."""
@@ -318,7 +310,4 @@ class BodyCoupling:
                 v = body.velocity
                 body.velocity = (v.x + dv[b].real, v.y + dv[b].imag)
                 body.angular_velocity = body.angular_velocity + float(dw[b])
-        # The fluid ran each body forward to the step's end; space.step will take it there too.
-        self._last_pose = {id(body): (body, complex(self.pos[b]), complex(self.rot[b]))
-                           for b, body in enumerate(self.bodies)}
 

@@ -35,10 +35,6 @@ from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
 
-# A moving body whose pose jumped by more than this many kernel radii between steps was moved by
-# hand: the fluid does not sweep the water along the jump (see ``BodyCoupling``).
-_TELEPORT_H = 4.0
-
 
 @dataclass(frozen=True)
 class FluidKind:
@@ -184,7 +180,7 @@ class Fluid:
         self.removed = np.zeros(len(d.kinds), dtype=np.int64)
         self.wall_contacts = np.zeros(0, dtype=bool)
         self._touching = np.zeros(0, dtype=np.intp)
-        self._coupling = BodyCoupling(self.radius + 0.5 * self.h, _TELEPORT_H * self.h)
+        self._coupling = BodyCoupling(self.radius + 0.5 * self.h)
         self._n_walls = 0
         self._sensors: list[pymunk.Shape] = []
         self._wall_impulse = np.zeros(0, dtype=complex)
@@ -401,6 +397,7 @@ class Fluid:
         key = tuple((id(s), s.bb) for s in shapes)
         if self._walls is None or key != self._walls_key:
             self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h)
+            self._walls.compiled = self.backend.name == "numba"
             self._walls_friction = np.array([s.friction for s in self._walls.shapes], dtype=float)
             self._walls_key = key
         return self._walls
@@ -480,8 +477,7 @@ class Fluid:
                 self._step_pbf(dt, walls)
             else:
                 self._step_sph(dt, walls)
-        else:
-            self._coupling.forget()
+
         for drain in self.drains:
             drain.collect(self)
         self._report_contacts(walls, sensors)
@@ -599,6 +595,7 @@ class Fluid:
             if coupled:
                 # The bodies' poses at the end of this substep, swept from the previous ones.
                 bodies = cp.colliders()
+                bodies.compiled = self.backend.name == "numba"
             normal0, mu0, vw0, own0 = self._collide(p, self._z, walls, None, dt_sub)
             # Sort by the predicted positions: the pair search and every later gather use them.
             keys, ncols = cell_keys(p.real, p.imag, self.h)
@@ -666,6 +663,7 @@ class Fluid:
             p = x + v * dt_sub
             if coupled:
                 bodies = cp.colliders()
+                bodies.compiled = self.backend.name == "numba"
             # SPH carries momentum in v, not in the position change: only the velocity fix is an
             # impulse here, so the projection's displacement is not counted.
             normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, count_displacement=False)
