@@ -180,6 +180,7 @@ class Fluid:
         self.removed = np.zeros(len(d.kinds), dtype=np.int64)
         self.wall_contacts = np.zeros(0, dtype=bool)
         self._touching = np.zeros(0, dtype=np.intp)
+        self._no_owner_cache: np.ndarray | None = None
         self._coupling = BodyCoupling(self.radius + 0.5 * self.h)
         self._n_walls = 0
         self._sensors: list[pymunk.Shape] = []
@@ -418,14 +419,15 @@ class Fluid:
         n = len(z)
         normal = np.zeros(n, dtype=complex)
         mu = np.zeros(n, dtype=float)
-        owner = np.full(n, -1, dtype=np.intp)
+        owner = None  # allocated at the first shape contact: most collides in open water have none
         vw = None
         per_dt = self.mass / dt_sub if count_displacement else 0.0
         if bodies is not None:
-            c = bodies.project(z, z_start, self.radius)
+            c = bodies.project(z, z_start, self.radius, passes=1)
             if len(c.particles):
                 normal[c.particles] = c.normal
                 mu[c.particles] = self._coupling.friction.take(c.collider) * self.definition.friction
+                owner = np.full(n, -1, dtype=np.intp)
                 owner[c.particles] = c.collider + self._n_walls
                 # The contact point is on the shape's surface, a particle radius from the centre.
                 point = z.take(c.particles) - c.normal * self.radius
@@ -436,6 +438,8 @@ class Fluid:
         if len(contacts.particles):
             normal[contacts.particles] = contacts.normal
             mu[contacts.particles] = self._walls_friction.take(contacts.collider) * self.definition.friction
+            if owner is None:
+                owner = np.full(n, -1, dtype=np.intp)
             owner[contacts.particles] = contacts.collider
             if vw is not None:
                 vw[contacts.particles] = 0
@@ -451,13 +455,25 @@ class Fluid:
             normal[hit_y] = np.where(z.imag[hit_y] < y0 + r, 1j, -1j)
             mu[hit_x] = self.definition.friction
             mu[hit_y] = self.definition.friction
-            owner[hit_x] = -1
-            owner[hit_y] = -1
+            if owner is not None:
+                owner[hit_x] = -1
+                owner[hit_y] = -1
             if vw is not None:
                 vw[hit_x] = 0
                 vw[hit_y] = 0
             z[:] = xr + 1j * yr
+        if owner is None:
+            owner = self._no_owner(n)
         return normal, mu, vw, owner
+
+    def _no_owner(self, n: int) -> np.ndarray:
+        """A shared read-only (n,) array of −1: no particle touched a shape."""
+        cached = self._no_owner_cache
+        if cached is None or len(cached) != n:
+            cached = np.full(n, -1, dtype=np.intp)
+            cached.flags.writeable = False
+            self._no_owner_cache = cached
+        return cached
 
     # -- stepping ----------------------------------------------------------------------------
     def step(self, dt: float) -> None:
@@ -602,7 +618,9 @@ class Fluid:
             order = np.argsort(keys, kind="stable")
             self._keep(order)
             x, v, p = self._z, v.take(order), p.take(order)
-            normal0, mu0, own0 = normal0.take(order), mu0.take(order), own0.take(order)
+            normal0, mu0 = normal0.take(order), mu0.take(order)
+            if own0 is not self._no_owner_cache:
+                own0 = own0.take(order)
             if vw0 is not None:
                 vw0 = vw0.take(order)
             i, j = be.pairs(p, self.h, keys.take(order), ncols)
@@ -620,7 +638,8 @@ class Fluid:
             touched = (normal == 0) & (normal0 != 0)
             normal = np.where(touched, normal0, normal)
             mu = np.where(touched, mu0, mu)
-            own = np.where(touched, own0, own)
+            if own0 is not own:
+                own = np.where(touched, own0, own)
             if vw is not None or vw0 is not None:
                 vw = np.where(touched, 0 if vw0 is None else vw0, 0 if vw is None else vw)
             v_new = (p - x) / dt_sub
@@ -631,7 +650,7 @@ class Fluid:
             self._v = v_new
             self._rho = rho
             self.wall_contacts = normal != 0
-            self._touching = own
+            self._touching = own.copy() if own is self._no_owner_cache else own
             if coupled:
                 cp.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
         if coupled:
@@ -673,7 +692,7 @@ class Fluid:
             self._v = v
             self._rho = rho
             self.wall_contacts = normal != 0
-            self._touching = own
+            self._touching = own.copy() if own is self._no_owner_cache else own
             if coupled:
                 cp.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
         if coupled:
