@@ -4,7 +4,7 @@ Within one ``Fluid.step`` the bodies are advanced *inside the fluid* at their cu
 substep by substep (a kinematic paddle is where its velocity takes it; a dynamic body also feels
 the water's impulses at once). At each substep:
 
-1. ``colliders(k)`` builds the bodies' shapes at pose k as rounded convex polygons (vectorised,
+1. ``colliders()`` builds the bodies' shapes at the substep's end pose as rounded convex polygons (vectorised,
    from shape outlines cached in body frames) with the *start transform* of the previous pose, so
    that the projection decides sides in each body's own frame and is tunnel-proof for fast movers
    (LiquidFun's SolveCollision does the same with ``m_xf0``);
@@ -12,9 +12,13 @@ the water's impulses at once). At each substep:
    velocity fix (friction, restitution) it made; ``add_particle_impulses`` turns those into the
    impulse m·Δv each particle received and sums the opposite, with its angular part r × J, per
    body (Newton's third law: momentum leaves the fluid exactly as it enters the body);
-3. ``end_substep`` applies the summed impulse to the bodies' velocities (Δv = J/M, Δω = τ/I), so
-   the next substep sees the body moving away — the two-way feedback that lets a light body stay
-   stable.
+3. ``end_substep`` applies the summed impulse to the bodies' velocities at once, solving a small
+   contact-mass system per body so that the touching particles share the velocity change along
+   their normals (an inelastic contact: a body lighter than its wet layer stays stable), and the
+   next substep sees the body moving away.
+
+Each step sweeps from the bodies' actual poses at its start (pymunk's, after the last
+``space.step``); the compiled loops of ``boundary`` are used when numba is installed.
 
 ``end_step`` writes the velocities back to pymunk once; ``space.step`` (after the fluid, see
 ``liquidplay.world``) then moves the bodies along them. Buoyancy, drag, being carried by a
@@ -34,6 +38,7 @@ import pymunk
 from liquidplay.fluid.boundary import Colliders, edge_frames, shape_outline
 
 __all__ = ["BodyCoupling", "FluidContacts", "filters_collide"]
+
 
 def filters_collide(a: pymunk.ShapeFilter, b: pymunk.ShapeFilter) -> bool:
     """pymunk's rule for whether shapes with filters ``a`` and ``b`` collide.
