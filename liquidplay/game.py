@@ -8,8 +8,9 @@ One ``step()`` is one fixed frame of ``FRAME`` seconds, in this order (why in co
 
 1. the frame's queued player actions (dig strokes, taps) — everything this frame sees them;
 2. switches read last frame's state and fire their actions (gates, spouts, fields);
-3. gates drive toward their target; fields nudge particles and push bodies;
-4. the fluid steps (spouts, solver substeps, drains); then agents; then ``space.step``;
+3. gates drive toward their target;
+4. ``World.step``: fields, the fluid coupled to the bodies (spouts, substeps, drains), agents,
+   then ``space.step``;
 5. particles left inside solid terrain are pushed out; reactions; ducks absorb;
 6. goals and rules decide the status.
 
@@ -27,6 +28,7 @@ import numpy as np
 from liquidplay.build import build_scene
 from liquidplay.level import DigAction, TapAction
 from liquidplay.reactions import ReactionEngine
+from liquidplay.world import World
 
 __all__ = ["Game", "GameEvent", "FRAME"]
 
@@ -79,6 +81,8 @@ class Game:
         self.level = level
         self.stop_when_done = stop_when_done
         self.scene = build_scene(level, backend)
+        self.world = World(self.scene.space, self.scene.fluid, self.scene.flock, self.scene.fields,
+                           space_substeps=SPACE_SUBSTEPS)
         fluid = self.scene.fluid
         self.kind_names = [k.name for k in fluid.definition.kinds]
         self.reactions = ReactionEngine(level.reactions, self.kind_names,
@@ -143,16 +147,8 @@ class Game:
         self._update_switches()
         for gate in sc.gates.values():
             gate.drive(FRAME)
-        if sc.fields is not None:
-            if fluid.count:
-                fluid.add_velocity(sc.fields.apply_to_particles(fluid.positions, fluid.velocities, FRAME))
-            sc.fields.apply_to_bodies(sc.space, FRAME)
-        # 4. Fluid before bodies: the bodies' step then sees this frame's water.
-        fluid.step(FRAME)
-        if sc.flock is not None:
-            sc.flock.step(FRAME, fluid=fluid, fields=sc.fields)
-        for _ in range(SPACE_SUBSTEPS):
-            sc.space.step(FRAME / SPACE_SUBSTEPS)
+        # 4. Fields, fluid (coupled to the bodies), agents, then the Space: World's fixed order.
+        self.world.step(FRAME)
         # 5. Terrain changed by digs or reactions must not hold particles inside it.
         self._push_out_of_terrain()
         result = self.reactions.step(fluid, sc.terrain)
@@ -280,16 +276,12 @@ class Game:
             x0, y0, x1, y1 = trig.region
             inside = mask & (pos[:, 0] >= x0) & (pos[:, 0] <= x1) & (pos[:, 1] >= y0) & (pos[:, 1] <= y1)
             return int(inside.sum()) >= trig.amount
-        # Touching a shape: within one particle radius of its surface.
+        # Touching a shape: the fluid's contacts of the last step, counted by kind.
+        contacts = fluid.contacts
         count = 0
-        reach = fluid.radius * 1.5
         for shape in sc.shapes[trig.shape]:
-            bb = shape.bb
-            cand = np.flatnonzero(mask & (pos[:, 0] > bb.left - reach) & (pos[:, 0] < bb.right + reach)
-                                  & (pos[:, 1] > bb.bottom - reach) & (pos[:, 1] < bb.top + reach))
-            for k in cand:
-                if shape.point_query(tuple(pos[k])).distance <= reach:
-                    count += 1
+            if contacts.index(shape) >= 0:
+                count += sum(contacts.count_of(shape, k) for k in kinds)
         return count >= trig.amount
 
     def _update_switches(self) -> None:
