@@ -466,6 +466,16 @@ class Fluid:
             owner = self._no_owner(n)
         return normal, mu, vw, owner
 
+    def _project(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders) -> None:
+        """Walls and bounds only, no contact bookkeeping: the density iterations between the first
+        and the last projection need positions outside the walls, nothing more."""
+        if walls.count:
+            walls.project(z, z_start, self.radius)
+        x0, y0, x1, y1 = self.bounds
+        r = self.radius
+        np.clip(z.real, x0 + r, x1 - r, out=z.real)
+        np.clip(z.imag, y0 + r, y1 - r, out=z.imag)
+
     def _no_owner(self, n: int) -> np.ndarray:
         """A shared read-only (n,) array of −1: no particle touched a shape."""
         cached = self._no_owner_cache
@@ -632,7 +642,10 @@ class Fluid:
                 # the substep's start, so this stays tunnel-proof): a body pass costs as much as a
                 # wall pass, and the density iterations move particles by far less than a radius.
                 last = it == d.iterations - 1
-                normal, mu, vw, own = self._collide(p, x, walls, bodies if last else None, dt_sub)
+                if last:
+                    normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub)
+                else:
+                    self._project(p, x, walls)
             # A particle that touched a wall at any point of the substep feels its friction; the
             # last projection alone misses those already resting exactly on the surface.
             touched = (normal == 0) & (normal0 != 0)
