@@ -467,10 +467,10 @@ class Fluid:
         return normal, mu, vw, owner
 
     def _project(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders) -> None:
-        """Walls and bounds only, no contact bookkeeping: the density iterations between the first
-        and the last projection need positions outside the walls, nothing more."""
-        if walls.count:
-            walls.project(z, z_start, self.radius)
+        """Bounds only, between density iterations. Walls and bodies are projected after the
+        prediction and after the last iteration: sides are decided against the substep's start,
+        so that stays tunnel-proof, and an iteration moves a particle by far less than a radius.
+        (A wall pass costs ~0.3 ms; three per substep were 60 % of a level's frame.)"""
         x0, y0, x1, y1 = self.bounds
         r = self.radius
         np.clip(z.real, x0 + r, x1 - r, out=z.real)
