@@ -169,6 +169,9 @@ class Fluid:
         self._rho = np.zeros(0, dtype=float)
         self._next_id = 0
         self._walls: Colliders | None = None
+        self._split = None
+        self._split_key: tuple = ()
+        self._walls_source = None
         self._walls_key: tuple = ()
         self.spouts: list[Spout] = []
         self.drains: list[Drain] = []
@@ -373,7 +376,20 @@ class Fluid:
         return travel
 
     def _split_shapes(self) -> tuple[list, list, list]:
-        """The Space's shapes the fluid sees: (static walls, shapes of moving bodies, sensors)."""
+        """The Space's shapes the fluid sees: (static walls, shapes of moving bodies, sensors).
+
+        Cached on the identities of the Space's shapes: re-sorting ~200 shapes by type and filter
+        every frame cost ~0.4 ms. The cache holds the shapes, so no id can be reused while it
+        lives. After changing a shape's filter, sensor flag or body type, call ``walls_changed``.
+        """
+        ids = tuple(map(id, self.space.shapes))
+        if ids == self._split_key and self._split is not None:
+            return self._split
+        self._split = self._split_uncached()
+        self._split_key = ids
+        return self._split
+
+    def _split_uncached(self) -> tuple[list, list, list]:
         walls, moving, sensors = [], [], []
         f = self.definition.filter
         static = pymunk.Body.STATIC
@@ -395,17 +411,23 @@ class Fluid:
     def _current_walls(self, shapes: list[pymunk.Shape] | None = None) -> Colliders:
         if shapes is None:
             shapes = self._wall_shapes()
-        key = tuple((id(s), s.bb) for s in shapes)
-        if self._walls is None or key != self._walls_key:
-            self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h)
-            self._walls.compiled = self.backend.name == "numba"
-            self._walls_friction = np.array([s.friction for s in self._walls.shapes], dtype=float)
-            self._walls_key = key
+        # The cached split hands back the very same list while the Space's shapes are unchanged;
+        # a new list with the same shapes (another shape was added) keeps the colliders too.
+        if self._walls is None or shapes is not self._walls_source:
+            ids = tuple(map(id, shapes))
+            if self._walls is None or ids != self._walls_key:
+                self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h)
+                self._walls.compiled = self.backend.name == "numba"
+                self._walls_friction = np.array([s.friction for s in self._walls.shapes], dtype=float)
+                self._walls_key = ids
+            self._walls_source = shapes
         return self._walls
 
     def walls_changed(self) -> None:
-        """Force the wall colliders to be rebuilt at the next step (after moving static shapes)."""
+        """Force the wall colliders to be rebuilt at the next step (after moving static shapes
+        or changing a shape's filter, sensor flag or body type)."""
         self._walls = None
+        self._split = None
 
     def _collide(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders, bodies: Colliders | None = None,
                  dt_sub: float = 1.0, count_displacement: bool = True):
