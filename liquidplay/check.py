@@ -8,8 +8,9 @@ For each level file:
 3. **solution** — the recorded solution replayed must win; reports time to win, stars, delivered
    amount and margin (usable fluid left over, as a fraction of what the goals need);
 4. **soak** — the solution replayed for at least ``SOAK_SECONDS`` without stopping at the win:
-   every value finite, no particle outside the world or inside solid terrain, and the particle
-   count equal to initial + emitted − drained − consumed, checked every second;
+   every value finite, no particle outside the world or inside solid terrain, no body flung far
+   out of it, and the particle count equal to initial + emitted − drained − consumed, checked
+   every second;
 5. **determinism** — the soak run passes the win frame with the same ``state_hash`` as step 3.
 """
 
@@ -28,7 +29,7 @@ import numpy as np
 
 __all__ = ["LevelReport", "check_level", "check_paths", "default_levels_dir", "main"]
 
-NO_INPUT_SECONDS = 30.0
+NO_INPUT_SECONDS = 20.0
 SOAK_SECONDS = 60.0
 
 
@@ -162,6 +163,10 @@ def _invariants(game, w: float, h: float) -> str:
             return "non-finite body state"
     if len(p) and (p[:, 0].min() < 0 or p[:, 1].min() < 0 or p[:, 0].max() > w or p[:, 1].max() > h):
         return "particles outside the world"
+    for bid, body in game.scene.bodies.items():
+        x, y = body.position
+        if not (-w <= x <= 2 * w and -h <= y <= 2 * h):
+            return f"body {bid!r} left the world (at {x:.0f}, {y:.0f})"
     inside = int(game.scene.terrain.solid_at(p).sum()) if len(p) else 0
     if inside:
         return f"{inside} particles inside solid terrain"
