@@ -22,6 +22,9 @@ from liquidplay.terrain import Terrain
 
 __all__ = ["Scene", "build_scene", "make_body"]
 
+JOINT_ERROR_BIAS = (1.0 - 0.7) ** 60
+"""pymunk ``error_bias`` of the pins the builder makes: the error fraction left after 1 s."""
+
 FLOCK_KINDS = (AgentKind("fish", "water", stranded_time=2.0), AgentKind("bird", "air"))
 
 
@@ -143,7 +146,11 @@ def build_scene(level, backend: str = "auto") -> Scene:
         scene_bodies[bdef.id] = body
         scene_shapes[bdef.id] = shapes
         if bdef.pinned and bdef.type == "dynamic":
-            space.add(pymunk.PivotJoint(space.static_body, body, tuple(bdef.position)))
+            pivot = pymunk.PivotJoint(space.static_body, body, tuple(bdef.position))
+            # Stiff: fix 70 % of the joint's error per 1/60 s (pymunk's default is 10 %). The
+            # water moves bodies as if free; a soft pivot lets a light plank drift off it.
+            pivot.error_bias = JOINT_ERROR_BIAS
+            space.add(pivot)
             if bdef.motor_rate is not None:
                 motor = pymunk.SimpleMotor(space.static_body, body, bdef.motor_rate)
                 motor.max_force = 5e7

@@ -343,6 +343,42 @@ def test_very_light_and_very_heavy_bodies_stay_stable():
     assert np.abs(fluid.velocities).max() < 300
 
 
+def test_feather_light_pinned_plank_hit_by_a_dam_break_stays_on_its_pivot():
+    """A plank of 1/1000 the water's density on a PivotJoint under a dam break.
+
+    The contact solve treats bodies as free, so the joint must win back what the water takes:
+    the water cannot make a body faster than the particles' own speed cap, and a joint with a
+    stiff error bias (70 % of its error fixed per 1/60 s, as the level builder uses) holds the
+    pivot within a few particle spacings. With pymunk's default bias (10 % per frame) the same
+    plank drifts ~85 px off its pivot: the control.
+    """
+    def run(error_bias):
+        space = pymunk.Space()
+        space.gravity = (0, G)
+        fluid = Fluid(space, FluidDef(), bounds=(0, 0, 800, 400))
+        plank = pymunk.Body()
+        plank.position = (600, 300)
+        shape = pymunk.Poly.create_box(plank, (10, 100))
+        shape.density = 0.001 * fluid.definition.rest_density
+        pivot = pymunk.PivotJoint(space.static_body, plank, (600, 300))
+        if error_bias is not None:
+            pivot.error_bias = error_bias
+        space.add(plank, shape, pivot)
+        fluid.add_box((0, 150, 280, 400))
+        world = World(space, fluid)
+        cap = 0.5 * fluid.h * fluid.definition.substeps / DT
+        worst = 0.0
+        for _ in range(240):
+            world.step(DT)
+            worst = max(worst, np.hypot(plank.position.x - 600, plank.position.y - 300))
+            assert plank.velocity.length <= 2 * cap
+        assert np.all(np.isfinite(fluid.positions))
+        return worst
+
+    assert run((1 - 0.7) ** 60) < 4 * FluidDef().spacing
+    assert run(None) > 8 * FluidDef().spacing
+
+
 # -- filters, sensors, contacts ----------------------------------------------------------------
 
 def test_pymunk_filter_rule():

@@ -27,7 +27,7 @@ RICH = dict(copy.deepcopy(BASE), **{
     "spouts": [{"id": "tap1", "position": [400, 20], "fluid": "water", "rate": 10, "speed": 100,
                 "angle": 90, "spread": 5, "count": 200, "enabled": False, "tap_to_release": True}],
     "bodies": [{"id": "crate", "type": "dynamic", "shape": {"box": [30, 30]}, "position": [400, 40],
-                "density": 0.002, "friction": 0.5, "elasticity": 0.2, "angle": 10},
+                "density": 0.2, "friction": 0.5, "elasticity": 0.2, "angle": 10},
                {"id": "wheel", "type": "dynamic", "shape": {"circle": 20}, "position": [300, 40],
                 "pinned": True, "motor_rate": 2.0},
                {"id": "wedge", "shape": {"poly": [[0, 0], [40, 0], [0, 30]]}, "position": [500, 40]},

@@ -32,6 +32,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 import pymunk
 
@@ -187,6 +189,16 @@ class BodyCoupling:
                 inv_m[b] = 1.0 / body.mass if body.mass > 0 else 0.0
                 inv_i[b] = 1.0 / body.moment if body.moment > 0 else 0.0
         self.friction = friction
+        # Each body's reach from its centre of gravity (units): caps its spin in ``end_step``.
+        reach = np.ones(nb)
+        for k, shape in enumerate(self.shapes):
+            bb = shape.bb
+            b = self.owner[k]
+            body = self.bodies[b]
+            c = body.local_to_world(body.center_of_gravity)
+            r = max(abs(bb.left - c.x), abs(bb.right - c.x), abs(bb.top - c.y), abs(bb.bottom - c.y))
+            reach[b] = max(reach[b], r)
+        self._reach = reach
         # Each step sweeps from the bodies' actual poses: the fluid advances them exactly as the
         # coming space.step will (kinematic) or nearly (dynamic: contacts and joints differ), and
         # sweeping from the fluid's own end pose instead would replay that difference as a push.
@@ -306,8 +318,21 @@ class BodyCoupling:
         self._j[:] = 0
         self._tau[:] = 0
 
-    def end_step(self) -> None:
-        """Write the velocity changes back to the pymunk bodies and remember their poses."""
+    def end_step(self, max_speed: float = math.inf) -> None:
+        """Write the velocity changes back to the pymunk bodies and remember their poses.
+
+        The water cannot make a body faster than ``max_speed`` (units/s, the particles' own speed
+        cap), at its centre or at the rim of its turning. The contact solve treats bodies as free;
+        a very light body held by a joint (a pinned plank of 1/1000 the water's density) would
+        otherwise take velocities its joint then fights, and fly apart.
+        """
+        if math.isfinite(max_speed) and len(self.bodies):
+            speed = np.abs(self.vel)
+            fast = speed > max_speed
+            if np.any(fast):
+                self.vel = np.where(fast, self.vel * (max_speed / np.where(fast, speed, 1.0)), self.vel)
+            w_max = max_speed / self._reach
+            self.w = np.clip(self.w, -w_max, w_max)
         dv = self.vel - self._v0
         dw = self.w - self._w0
         for b, body in enumerate(self.bodies):

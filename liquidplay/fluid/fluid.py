@@ -689,7 +689,7 @@ class Fluid:
             if coupled:
                 cp.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
         if coupled:
-            cp.end_step()
+            cp.end_step(self._max_travel(dt_sub) / dt_sub)
         self.last_substeps = d.substeps
 
     def _step_sph(self, dt: float, walls: Colliders) -> None:
@@ -731,7 +731,7 @@ class Fluid:
             if coupled:
                 cp.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
         if coupled:
-            cp.end_step()
+            cp.end_step(self._max_travel(dt_sub) / dt_sub)
         self.last_substeps = n_sub
 
     # -- diagnostics ---------------------------------------------------------------------------

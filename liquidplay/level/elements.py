@@ -340,8 +340,10 @@ class BodyDef:
     """Body origin in px, inside the world."""
     angle: float = 0.0
     """Initial rotation in degrees (towards +y, i.e. clockwise on screen); [-360, 360]."""
-    density: float = 0.001
-    """Mass per px² (dynamic bodies); (0, 100]."""
+    density: float = 0.5
+    """Mass per px² (dynamic bodies); [0.01, 100]. Water's rest density is 1, so 0.5 floats half
+    submerged; bodies lighter than 1/100 of the water are refused (they cannot be simulated
+    stably against it)."""
     friction: float = 0.7
     """Coulomb friction coefficient (dimensionless); [0, 10]."""
     elasticity: float = 0.1

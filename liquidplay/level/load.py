@@ -776,7 +776,7 @@ def _body(r: _Reader, path: str, value: Any) -> BodyDef:
     shape = _shape(r, f"{path}.shape", d["shape"])
     pos = r.point(f"{path}.position", d["position"])
     angle = r.number(f"{path}.angle", d["angle"], -360, 360, what="degrees") if "angle" in d else 0.0
-    density = r.number(f"{path}.density", d["density"], 0, 100, lo_open=True, what="mass per px²") \
+    density = r.number(f"{path}.density", d["density"], 0.01, 100, what="mass per px²") \
         if "density" in d else b.density
     friction = r.number(f"{path}.friction", d["friction"], 0, 10, what="a friction coefficient") \
         if "friction" in d else b.friction
