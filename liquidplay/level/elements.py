@@ -170,7 +170,7 @@ DEFAULT_REACTIONS: Tuple[ReactionDef, ...] = (
     ReactionDef("water", "hot", "steam", "keep"),
     ReactionDef("steam", "cold", "water", "keep"),
     ReactionDef("ooze", "algae", "keep", "rock"),
-    ReactionDef("water", "algae", "destroy", "grow"),
+    ReactionDef("water", "algae", "destroy", "grow", 0.05),
     ReactionDef("poison", "algae", "keep", "empty"),
 )
 """Rules every level has unless it sets ``"default_reactions": false``; a level rule for the same
