@@ -16,7 +16,7 @@ import numpy as np
 GOLDEN = 2.399963229728653
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def ranges_from_keys(keys, ncols):
     """``neighbors.ranges_from_keys`` by a linear merge: the three range bounds only grow with k."""
     n = keys.shape[0]
@@ -48,7 +48,7 @@ def ranges_from_keys(keys, ncols):
     return own_end, lo, hi
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def pairs_from_ranges(x, y, own_end, lo, hi, radius):
     """Unique pairs closer than ``radius`` from the candidate ranges of ``candidate_ranges``."""
     n = x.shape[0]
@@ -79,7 +79,7 @@ def pairs_from_ranges(x, y, own_end, lo, hi, radius):
     return pi[:m].copy(), pj[:m].copy()
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def density(z, pi, pj, h, mass):
     """ρ_i = Σ m W_poly6, self term included."""
     n = z.shape[0]
@@ -100,24 +100,42 @@ def density(z, pi, pj, h, mass):
     return rho
 
 
-@nb.njit(cache=True)
-def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega):
-    """One Jacobi PBF density iteration, in place on ``z``; returns the densities it saw."""
+@nb.njit(cache=True, error_model="numpy")
+def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
+                  work_n, work_pairs):
+    """One Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
+
+    ``work_n`` (8, n) and ``work_pairs`` (3, pairs) are scratch arrays the caller reuses across
+    iterations (allocating and zeroing them every iteration cost ~10 % of the step).
+    """
     n = z.shape[0]
     npairs = pi.shape[0]
     c6 = 4.0 / (math.pi * h**8)
     cs = -30.0 / (math.pi * h**5)
     h2 = h * h
     vol = mass / rho0
-    x = z.real.copy()
-    y = z.imag.copy()
-    rho = np.full(n, c6 * h2 * h2 * h2)
-    gxs = np.zeros(n)
-    gys = np.zeros(n)
-    g2sum = np.zeros(n)
-    gx = np.empty(npairs)
-    gy = np.empty(npairs)
-    wpair = np.empty(npairs)
+    x = work_n[0]
+    y = work_n[1]
+    gxs = work_n[2]
+    gys = work_n[3]
+    g2sum = work_n[4]
+    lam = work_n[5]
+    dx_acc = work_n[6]
+    dy_acc = work_n[7]
+    gx = work_pairs[0]
+    gy = work_pairs[1]
+    wpair = work_pairs[2]
+    w0 = c6 * h2 * h2 * h2
+    rho = np.empty(n)
+    for k in range(n):
+        x[k] = z[k].real
+        y[k] = z[k].imag
+        rho[k] = w0
+        gxs[k] = 0.0
+        gys[k] = 0.0
+        g2sum[k] = 0.0
+        dx_acc[k] = 0.0
+        dy_acc[k] = 0.0
     for m in range(npairs):
         a = pi[m]
         b = pj[m]
@@ -157,15 +175,12 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
         g2sum[b] += g2
     ref = grad_ref * vol * vol
     soft = relaxation * ref
-    lam = np.empty(n)
     for k in range(n):
         rho[k] *= mass
         c = rho[k] / rho0 - 1.0
         if c < 0.0:
             c = 0.0
         lam[k] = -omega * c / (gxs[k] * gxs[k] + gys[k] * gys[k] + g2sum[k] + soft)
-    dx_acc = np.zeros(n)
-    dy_acc = np.zeros(n)
     use_scorr = scorr_k > 0.0
     scorr_scale = 0.0
     inv_wdq = 0.0
@@ -192,7 +207,7 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
     return rho
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def xsph(v, z, pi, pj, rho, h, mass, strength):
     """XSPH smoothing with the pair's mean density (momentum-conserving); returns new v."""
     n = v.shape[0]
@@ -213,7 +228,7 @@ def xsph(v, z, pi, pj, rho, h, mass, strength):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_negative, monaghan):
     """Müller 2003 pressure + viscosity accelerations and densities (see sph.py)."""
     n = z.shape[0]

@@ -56,6 +56,8 @@ class NumbaBackend(NumpyBackend):
         from liquidplay.fluid import _numba
 
         self._nb = _numba
+        self._work_n = np.empty((8, 0))
+        self._work_pairs = np.empty((3, 0))
 
     def pairs(self, z, h, keys=None, ncols=None):
         if len(z) < 2:
@@ -68,8 +70,18 @@ class NumbaBackend(NumpyBackend):
         own_end, lo, hi = self._nb.ranges_from_keys(keys, ncols)
         return self._nb.pairs_from_ranges(x, y, own_end, lo, hi, h)
 
+    def _work(self, n, npairs):
+        # Scratch for the compiled iteration, grown as needed and reused across calls.
+        if self._work_n.shape[1] < n:
+            self._work_n = np.empty((8, max(n, int(1.25 * self._work_n.shape[1]))))
+        if self._work_pairs.shape[1] < npairs:
+            self._work_pairs = np.empty((3, max(npairs, int(1.25 * self._work_pairs.shape[1]))))
+        return self._work_n[:, :n], self._work_pairs[:, :npairs]
+
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega):
-        return self._nb.pbf_iteration(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega)
+        work_n, work_pairs = self._work(len(z), len(i))
+        return self._nb.pbf_iteration(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref,
+                                      omega, work_n, work_pairs)
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
