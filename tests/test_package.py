@@ -51,4 +51,4 @@ def test_check_a_valid_level_passes_and_reports_json(tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     level = report["levels"][0]
     assert level["ok"] and level["solved"] and level["hash_equal"] and level["stars"] == 1
-    assert level["no_input"] == "lost"  # its 30 s time limit runs out with no input
+    assert level["no_input"] == "still playing"  # 20 s without input: not won, not yet out of time
