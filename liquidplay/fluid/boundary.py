@@ -182,14 +182,15 @@ def candidates_loop(x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx
     the colliders listed in each particle's grid cell whose inflated box holds the particle."""
     n = x.shape[0]
     total = 0
+    inv = 1.0 / cell
     for stage in range(2):
         if stage == 1:
             out_p = np.empty(total, dtype=np.intp)
             out_c = np.empty(total, dtype=np.intp)
         k = 0
         for i in range(n):
-            fx = math.floor((x[i] - ox) / cell)
-            fy = math.floor((y[i] - oy) / cell)
+            fx = math.floor((x[i] - ox) * inv)
+            fy = math.floor((y[i] - oy) * inv)
             if fx < 0 or fy < 0 or fx >= ncols or fy >= nrows:
                 continue
             key = int(fy) * ncols + int(fx)
@@ -215,7 +216,7 @@ def _compiled_resolve():
         except Exception:  # numba is the optional ``fast`` extra
             _COMPILED["resolve"] = None
         else:
-            _COMPILED["resolve"] = numba.njit(cache=True)(resolve_pairs_loop)
+            _COMPILED["resolve"] = numba.njit(cache=True, error_model="numpy")(resolve_pairs_loop)
     return _COMPILED["resolve"]
 
 
@@ -227,7 +228,7 @@ def _compiled_candidates():
         except Exception:
             _COMPILED["candidates"] = None
         else:
-            _COMPILED["candidates"] = numba.njit(cache=True)(candidates_loop)
+            _COMPILED["candidates"] = numba.njit(cache=True, error_model="numpy")(candidates_loop)
     return _COMPILED["candidates"]
 
 
@@ -388,9 +389,15 @@ class Colliders:
             kernel = _compiled_candidates()
             if kernel is not None:
                 x0, x1, y0, y1 = self._box
-                return kernel(np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag), self._ox, self._oy,
-                              self._cell, self._ncols, self._nrows, self._cell_start, self._cell_items,
-                              x0, x1, y0, y1)
+                # Only particles inside the union of the boxes can be candidates: floating bodies
+                # cover a band of the water, and the loop over every particle was the cost.
+                x, y = z.real, z.imag
+                near = np.flatnonzero((x >= x0.min()) & (x <= x1.max()) & (y >= y0.min()) & (y <= y1.max()))
+                if len(near) == 0:
+                    return empty, empty
+                p, c = kernel(x.take(near), y.take(near), self._ox, self._oy, self._cell, self._ncols,
+                              self._nrows, self._cell_start, self._cell_items, x0, x1, y0, y1)
+                return near.take(p), c
         if subset is None:
             subset = np.arange(len(z), dtype=np.intp)
         zz = z.take(subset)

@@ -37,6 +37,11 @@ import math
 import numpy as np
 import pymunk
 
+try:
+    import pymunk.batch as _batch
+except ImportError:  # pymunk without the batch module: read the bodies one by one
+    _batch = None
+
 from liquidplay.fluid.boundary import Colliders, edge_frames, shape_outline
 
 __all__ = ["BodyCoupling", "FluidContacts", "filters_collide"]
@@ -118,6 +123,8 @@ class BodyCoupling:
         self.bodies: list[pymunk.Body] = []
         self._grid: Colliders | None = None
         self.count = 0
+        self._layout = None
+        self._buffer = None
 
     # -- once per step -------------------------------------------------------------------------
     def select(self, shapes: list[pymunk.Shape]) -> None:
@@ -175,29 +182,28 @@ class BodyCoupling:
         inv_m = np.zeros(nb)
         inv_i = np.zeros(nb)
         friction = np.array([s.friction for s in self.shapes], dtype=float)
+        state = self._batch_state()
         for b, body in enumerate(self.bodies):
-            p = body.position
-            pos[b] = complex(p.x, p.y)
-            rot[b] = _rotation(body)
+            if state is None:
+                p = body.position
+                pos[b] = complex(p.x, p.y)
+                rot[b] = _rotation(body)
+                v = body.velocity
+                vel[b] = complex(v.x, v.y)
+                w[b] = body.angular_velocity
             c = body.center_of_gravity
             cog[b] = complex(c.x, c.y)
-            v = body.velocity
-            vel[b] = complex(v.x, v.y)
-            w[b] = body.angular_velocity
             if body.body_type == pymunk.Body.DYNAMIC:
                 # 1/inf = 0: a body with infinite moment does not turn.
                 inv_m[b] = 1.0 / body.mass if body.mass > 0 else 0.0
                 inv_i[b] = 1.0 / body.moment if body.moment > 0 else 0.0
+        if state is not None:
+            pos, angle, vel, w = state
+            rot = np.exp(1j * angle)
         self.friction = friction
-        # Each body's reach from its centre of gravity (units): caps its spin in ``end_step``.
+        # Each body's reach (units, from its origin): caps its spin in ``end_step``.
         reach = np.ones(nb)
-        for k, shape in enumerate(self.shapes):
-            bb = shape.bb
-            b = self.owner[k]
-            body = self.bodies[b]
-            c = body.local_to_world(body.center_of_gravity)
-            r = max(abs(bb.left - c.x), abs(bb.right - c.x), abs(bb.top - c.y), abs(bb.bottom - c.y))
-            reach[b] = max(reach[b], r)
+        np.maximum.at(reach, self.owner, self.reach)
         self._reach = reach
         # Each step sweeps from the bodies' actual poses: the fluid advances them exactly as the
         # coming space.step will (kinematic) or nearly (dynamic: contacts and joints differ), and
@@ -209,6 +215,42 @@ class BodyCoupling:
         self.impulses = np.zeros(len(self.shapes), dtype=complex)
         self._j = np.zeros(nb, dtype=complex)
         self._tau = np.zeros(nb)
+
+    def _batch_state(self):
+        """Positions, angles, velocities and angular velocities of ``self.bodies`` in one call
+        (``pymunk.batch``: ~100× cheaper than reading four properties per body), or None when
+        this pymunk has no batch module or a body is not in the Space."""
+        if _batch is None or not self.bodies:
+            return None
+        space = self.bodies[0].space
+        if space is None:
+            return None
+        F = _batch.BodyFields
+        flags = F.BODY_ID | F.POSITION | F.ANGLE | F.VELOCITY | F.ANGULAR_VELOCITY
+        if self._layout is None:
+            self._layout = _batch.get_body_layout(flags)
+            self._buffer = _batch.Buffer()
+        buf = self._buffer
+        buf.clear()
+        _batch.get_space_bodies(space, flags, buf)
+        ids = np.frombuffer(memoryview(buf.int_buf()).cast("B"), dtype=np.uintp)
+        rows = np.frombuffer(memoryview(buf.float_buf()).cast("B"), dtype=np.float64)
+        layout = self._layout
+        rows = rows.reshape(-1, layout.float_stride)
+        order = np.argsort(ids, kind="stable")
+        want = np.array([b.id for b in self.bodies], dtype=np.uintp)
+        at = np.searchsorted(ids, want, sorter=order)
+        if np.any(at >= len(ids)):
+            return None
+        idx = order[at]
+        if np.any(ids[idx] != want):
+            return None
+        r = rows[idx]
+        p0 = layout[F.POSITION][0]
+        v0 = layout[F.VELOCITY][0]
+        pos = r[:, p0] + 1j * r[:, p0 + 1]
+        vel = r[:, v0] + 1j * r[:, v0 + 1]
+        return pos, r[:, layout[F.ANGLE][0]].copy(), vel, r[:, layout[F.ANGULAR_VELOCITY][0]].copy()
 
     # -- once per substep ------------------------------------------------------------------------
     def colliders(self) -> Colliders | None:
