@@ -30,7 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid.neighbors import cell_keys, find_pairs, ranges_from_keys
+from liquidplay.fluid.backend import get_backend
+from liquidplay.fluid.neighbors import cell_keys, find_pairs
+
+_PAIRS = get_backend("auto")
+"""Neighbour pairs come from the fluid's backend: numba loops when installed, numpy otherwise."""
 
 __all__ = [
     "AgentKind",
@@ -265,20 +269,11 @@ def _cell_pairs(x: np.ndarray, y: np.ndarray, radius: float):
     keys = keys.take(order)
     # 2D vectors as complex numbers: one gather per vector instead of two.
     zs = (x + 1j * y).take(order)
-    own_end, lo, hi = ranges_from_keys(keys, ncols)
-    idx = np.arange(n, dtype=np.intp)
-    starts = np.concatenate((idx + 1, lo))
-    counts = np.concatenate((own_end - idx - 1, hi - lo))
-    total = int(counts.sum())
-    if total == 0:
-        return order, empty, empty, np.zeros(0, complex), np.zeros(0)
-    i = np.repeat(np.concatenate((idx, idx)), counts)
-    shift = starts - (np.cumsum(counts) - counts)
-    j = np.repeat(shift, counts) + np.arange(total, dtype=np.intp)
+    # The fluid's pair search (compiled when numba is installed) on the sorted points.
+    i, j = _PAIRS.pairs(zs, radius, keys, ncols)
     dz = zs.take(j) - zs.take(i)
     d2 = dz.real * dz.real + dz.imag * dz.imag
-    close = np.flatnonzero(d2 < radius * radius)
-    return order, i.take(close), j.take(close), dz.take(close), d2.take(close)
+    return order, i, j, dz, d2
 
 
 def _near_edges(x: np.ndarray, y: np.ndarray, edges, margin: float) -> np.ndarray:
