@@ -98,6 +98,71 @@ def fluid_suite(quick: bool = False) -> list[dict]:
     return rows
 
 
+def _big_tank_level(particles: int = 4000) -> dict:
+    """A level-shaped scene with about ``particles`` of water resting on a dirt floor, crates
+    floating in it, and a drain in the air above (the water stays; the frame cost is the point)."""
+    cols, rows = 40, 30
+    grid = ["R" + "." * (cols - 2) + "R" for _ in range(rows - 1)] + ["R" * cols]
+    for r in range(18, 22):
+        grid[r] = "R" + "#" * (cols - 2) + "R"
+    s = 6.0
+    depth = particles * s * s / 760.0
+    return {
+        "format": 1, "name": "bench tank",
+        "world": {"size": [800, 600], "spacing": s, "seed": 1, "time_limit": 60},
+        "terrain": {"cell_size": 20, "rows": grid},
+        "pools": [{"fluid": "water", "box": [20, 360 - depth, 780, 360]}],
+        "drains": [{"id": "drain", "box": [700, 20, 760, 40], "accepts": ["water"], "amount": 100}],
+        "bodies": [{"id": f"crate{k}", "type": "dynamic", "shape": {"box": [30, 20]},
+                    "position": [80 + 70 * k, 340 - depth], "density": 0.5} for k in range(6)],
+    }
+
+
+def level_suite(quick: bool = False) -> list[dict]:
+    """Headless Game frames: the shipped levels with their solutions, and a 4,000-particle tank.
+
+    ``realtime`` is simulated seconds per wall second (1/60 s frames over the median frame time).
+    """
+    from liquidplay.check import default_levels_dir
+    from liquidplay.game import Game
+    from liquidplay.level import load_level, parse_level
+
+    rows = []
+    paths = sorted(default_levels_dir().glob("*.json"))
+    levels = [(p.name, load_level(p)) for p in (paths[:3] if quick else paths)]
+    levels.append(("4,000-particle tank", parse_level(_big_tank_level())))
+    for name, level in levels:
+        game = Game(level, stop_when_done=False)
+        game.run(level.solution, frames=60, until_done=False)
+        times = []
+        todo = [a for a in level.solution if a.frame >= 60]
+        for _ in range(60 if quick else 180):
+            for a in [a for a in todo if a.frame == game.frame]:
+                game.dig(a.points, a.radius) if hasattr(a, "points") else game.tap(a.position)
+            t0 = time.perf_counter()
+            game.step()
+            times.append((time.perf_counter() - t0) * 1e3)
+        ms = statistics.median(times)
+        rows.append({"suite": "level", "name": name, "particles": game.scene.fluid.count, "ms": ms,
+                     "realtime": round(FRAME * 1e3 / ms, 2), "target_realtime": 3.0})
+    return rows
+
+
+def play_suite(quick: bool = False) -> list[dict]:
+    """The pygame play loop (physics + drawing per displayed frame) on the first shipped level."""
+    import os
+
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    from liquidplay.check import default_levels_dir
+    from liquidplay.play import measure_frame
+
+    path = sorted(default_levels_dir().glob("*.json"))[0]
+    r = measure_frame(path, frames=120 if quick else 240)
+    return [{"suite": "play", "name": r["level"], "particles": r["particles"],
+             "physics_ms": r["physics_ms"][0], "draw_ms": r["draw_ms"][0], "ms": r["tick_ms"][0],
+             "ms_p95": r["tick_ms"][1], "target_ms": 16.7}]
+
+
 BENCHMARKS_DIR = Path(__file__).resolve().parent.parent / "benchmarks"
 """The other suites are scripts in the checkout's ``benchmarks/`` folder (each runnable alone)."""
 
@@ -122,6 +187,8 @@ def _script_suite(name: str):
 
 SUITES = {
     "fluid": fluid_suite,
+    "level": level_suite,
+    "play": play_suite,
     "coupling": _script_suite("coupling"),
     "flock": _script_suite("flock"),
     "terrain": _script_suite("terrain"),

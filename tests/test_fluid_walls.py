@@ -124,3 +124,15 @@ def test_spout_emits_at_its_rate_and_drain_counts_by_kind():
     assert drain.counts[0] > 50 and drain.counts[1] == 20
     # Conservation of particles: present = emitted − drained.
     assert fluid.count == fluid.emitted.sum() - drain.total
+
+
+def test_compiled_and_numpy_wall_projection_agree():
+    def run(backend):
+        space, _ = _scene_with_shapes()
+        fluid = Fluid(space, FluidDef(backend=backend), bounds=(0, 0, 600, 600))
+        fluid.add_box((100, 100, 500, 240))
+        for _ in range(20):
+            fluid.step(DT)
+        return fluid.positions[np.argsort(fluid.ids)]
+
+    assert np.abs(run("numpy") - run("numba")).max() < 1e-6

@@ -205,6 +205,32 @@ def candidates_loop(x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx
     return out_p, out_c
 
 
+def average_corrections_loop(z, pi, correction, contact, n_per):
+    """Apply the mean correction of each particle's contacts to ``z``, for numba.
+
+    ``pi`` must be sorted (the candidates come particle by particle), so each particle's pairs
+    are one run. ``n_per`` receives, for every pair, how many contacts its particle has (0 for
+    none): the divisor of each contact's share and the "touched" flag for the next pass.
+    """
+    m = pi.shape[0]
+    k = 0
+    while k < m:
+        p = pi[k]
+        e = k
+        cnt = 0
+        total = 0j
+        while e < m and pi[e] == p:
+            if contact[e]:
+                cnt += 1
+                total += correction[e]
+            e += 1
+        if cnt:
+            z[p] += total / cnt
+        for q in range(k, e):
+            n_per[q] = cnt
+        k = e
+
+
 _COMPILED = {}
 
 
@@ -218,6 +244,18 @@ def _compiled_resolve():
         else:
             _COMPILED["resolve"] = numba.njit(cache=True, error_model="numpy")(resolve_pairs_loop)
     return _COMPILED["resolve"]
+
+
+def _compiled_average():
+    """The numba-compiled ``average_corrections_loop``, or None without numba."""
+    if "average" not in _COMPILED:
+        try:
+            import numba
+        except Exception:
+            _COMPILED["average"] = None
+        else:
+            _COMPILED["average"] = numba.njit(cache=True, error_model="numpy")(average_corrections_loop)
+    return _COMPILED["average"]
 
 
 def _compiled_candidates():
@@ -442,6 +480,10 @@ class Colliders:
         else:
             p0_pairs = None
         all_p, all_c, all_n, all_d = [], [], [], []
+        resolve, average = (_compiled_resolve(), _compiled_average()) if self.compiled else (None, None)
+        if resolve is not None and average is not None:
+            return self._project_compiled(z, z_start, pi, ci, p0_pairs, particle_radius, passes,
+                                          resolve, average)
         for k in range(passes):
             if k:
                 # Only particles the last pass moved can be in contact now: the others did not move.
@@ -469,6 +511,36 @@ class Colliders:
             contacts = Contacts(np.concatenate(all_p), np.concatenate(all_c), np.concatenate(all_n),
                                 np.concatenate(all_d))
         return contacts
+
+    def _project_compiled(self, z, z_start, pi, ci, p0_pairs, particle_radius, passes, resolve, average):
+        """``project`` with both loops compiled: per pass one resolve over the pairs and one
+        averaging sweep, instead of ~15 numpy calls (which were most of a level's wall cost)."""
+        p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
+        radius = float(particle_radius)
+        all_p, all_c, all_n, all_d = [], [], [], []
+        for k in range(passes):
+            if k:
+                # Only particles the last pass moved can be in contact now.
+                again = np.flatnonzero(n_per)
+                if len(again) == 0:
+                    break
+                pi, ci, p0 = pi.take(again), ci.take(again), p0.take(again)
+            corr, nrm, contact = resolve(z, p0, pi, ci, self.edge_a, self.edge_b, self.edge_n,
+                                         self.vertex_counts, self.radii, self.solid, radius)
+            n_per = np.zeros(len(pi), dtype=np.intp)
+            average(z, pi, corr, contact, n_per)
+            hit = np.flatnonzero(contact)
+            if len(hit) == 0:
+                break
+            all_p.append(pi.take(hit))
+            all_c.append(ci.take(hit))
+            all_n.append(nrm.take(hit))
+            all_d.append(corr.take(hit) / n_per.take(hit))
+        if not all_p:
+            return Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex),
+                            np.zeros(0, complex))
+        return Contacts(np.concatenate(all_p), np.concatenate(all_c), np.concatenate(all_n),
+                        np.concatenate(all_d))
 
     def _resolve(self, z, z_start, pi, ci, particle_radius, p0_pairs=None):
         """Corrections (complex displacement), normals and the indices of pairs in contact."""
