@@ -171,9 +171,8 @@ def _mutations(which: int):
     return st.tuples(st.just(which), st.lists(one, min_size=1, max_size=3))
 
 
-@fuzz(1300)
-@given(st.sampled_from(range(len(BASES))).flatmap(_mutations))
-def test_mutated_example_levels_load_or_raise_level_error(case):
+def apply_mutations(case):
+    """A deep copy of the chosen base with the case's mutations applied."""
     which, mutations = case
     data = copy.deepcopy(BASES[which])
     for path, op, value, factor in mutations:
@@ -191,6 +190,13 @@ def test_mutated_example_levels_load_or_raise_level_error(case):
             holder.insert(key, copy.deepcopy(holder[key]))
         elif op == "scale" and not isinstance(holder[key], bool) and isinstance(holder[key], (int, float)):
             holder[key] = holder[key] * factor
+    return data
+
+
+@fuzz(1300)
+@given(st.sampled_from(range(len(BASES))).flatmap(_mutations))
+def test_mutated_example_levels_load_or_raise_level_error(case):
+    data = apply_mutations(case)
     _parses_or_level_error(data)
     _parses_or_level_error(json.dumps(data))
 

@@ -4,7 +4,6 @@ The mutations are the loader fuzz test's (replace a subtree, delete a key, chang
 duplicate, scale); whatever survives validation is built into a Game and run for 60 frames.
 """
 
-import copy
 import math
 
 import numpy as np
@@ -13,28 +12,7 @@ from hypothesis import strategies as st
 
 from liquidplay.game import Game
 from liquidplay.level import LevelError, parse_level
-from tests.test_level_fuzz import BASES, _container, _mutations, _retype, fuzz
-
-
-def _mutate(case):
-    which, mutations = case
-    data = copy.deepcopy(BASES[which])
-    for path, op, value, factor in mutations:
-        holder = _container(data, path)
-        if holder is None:
-            continue
-        key = path[-1]
-        if op == "replace":
-            holder[key] = value
-        elif op == "delete":
-            del holder[key]
-        elif op == "retype":
-            holder[key] = _retype(holder[key])
-        elif op == "duplicate" and isinstance(holder, list):
-            holder.insert(key, copy.deepcopy(holder[key]))
-        elif op == "scale" and not isinstance(holder[key], bool) and isinstance(holder[key], (int, float)):
-            holder[key] = holder[key] * factor
-    return data
+from tests.test_level_fuzz import BASES, _mutations, apply_mutations, fuzz
 
 
 def _run_60_frames(level) -> Game:
@@ -58,7 +36,7 @@ def test_both_fuzz_bases_build_and_run():
 @given(st.sampled_from(range(len(BASES))).flatmap(_mutations))
 def test_valid_mutated_levels_build_and_run_60_frames(case):
     try:
-        level = parse_level(_mutate(case))
+        level = parse_level(apply_mutations(case))
     except LevelError:
         return
     _run_60_frames(level)
