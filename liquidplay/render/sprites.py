@@ -21,8 +21,16 @@ from liquidplay.render.view import View
 __all__ = ["ASSETS_DIR", "SPRITE_NAMES", "make_sprite", "generate_assets", "load_sprite",
            "draw_sprite", "draw_agents"]
 
-ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
-"""Where the generated PNGs live (the repository's ``assets/`` folder)."""
+def _assets_dir() -> Path:
+    # A checkout or editable install has the repository's assets/ beside the package; a plain
+    # install carries them inside it (pyproject maps assets/ to liquidplay/assets).
+    here = Path(__file__).resolve().parents[1]
+    repo = here.parent / "assets"
+    return repo if repo.is_dir() else here / "assets"
+
+
+ASSETS_DIR = _assets_dir()
+"""Where the generated PNGs live (the repository's ``assets/`` folder, or its installed copy)."""
 
 _SS = 4  # supersampling factor
 
