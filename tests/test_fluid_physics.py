@@ -200,3 +200,23 @@ def test_numpy_and_numba_backends_agree():
         return fluid.positions[order]
 
     assert np.abs(run("numpy") - run("numba")).max() < 1e-6
+
+
+@pytest.mark.parametrize("sigma", [0.0, 20000.0])
+def test_surface_tension_rounds_a_square_blob_into_the_circle_of_equal_area(sigma):
+    """Müller's colour-field surface tension (SPH): a 120 × 120 px square of water in zero gravity
+    pulls into a disc of the same area, radius 120/√π ≈ 67.7 px. Without it (the control) the
+    corners stay out near the square's half-diagonal, 85 px."""
+    d = FluidDef(solver="sph", surface_tension=sigma, sound_speed=800.0, viscosity=200.0, backend="numpy")
+    fluid = Fluid(_space(0.0), d, bounds=(0, 0, 1000, 1000))
+    fluid.add_box((440, 440, 560, 560))
+    for _ in range(120):
+        fluid.step(DT)
+    p = fluid.positions
+    r = np.hypot(*(p - p.mean(axis=0)).T)
+    disc = 120.0 / np.sqrt(np.pi)
+    if sigma > 0:
+        assert np.percentile(r, 99) == pytest.approx(disc, rel=0.05)
+    else:
+        assert np.percentile(r, 99) > 1.1 * disc
+    assert np.all(np.isfinite(p))

@@ -86,7 +86,8 @@ class FluidDef:
     """SPH only: "muller" — the lecture's (p_i + p_j)/(2ρ_j), which carries half the pressure
     gradient in the bulk — or "monaghan" — p_i/ρ_i² + p_j/ρ_j², the full gradient."""
     surface_tension: float = 0.0
-    """SPH only: Müller colour-field surface tension σ, mass·unit/s². 0 disables. 0–50."""
+    """SPH only: Müller colour-field surface tension σ, mass·unit/s². 0 disables. 0–50,000
+    (at the default spacing, ~5,000 visibly rounds a free blob within a second)."""
     courant: float = 0.4
     """SPH only: CFL number λ in dt ≤ λ h / (c + v_max). 0.1–0.5."""
     max_sph_substeps: int = 200
