@@ -68,7 +68,7 @@ def make_scene(n: int, seed: int = SEED):
     n_fish = n // 10
     flock.add(rng.uniform((0.1 * side, 0.88 * side), (0.4 * side, 0.96 * side), (n_fish, 2)), kind="fish")
     birds = rng.uniform((0.05 * side, 0.05 * side), (0.95 * side, 0.75 * side), (4 * n, 2))
-    from liquidplay.flock import distance_to_edges
+    from liquidplay.obstacles import distance_to_edges
 
     clear, _ = distance_to_edges(birds, flock._edges())
     flock.add(birds[clear > 10.0][: n - n_fish], kind="bird")

@@ -19,8 +19,8 @@ One :meth:`Flock.step` is a fixed pipeline:
    enter it under their own steering; bounds are hard walls;
 7. **media bookkeeping**: time out of water, *stranded* / *rescued* events in ``flock.events``.
 
-Units: px, s, px/s, px/s²; y grows downward. The Vicsek model (:func:`vicsek_step`,
-:func:`run_vicsek`) works in its own dimensionless periodic box.
+Units: px, s, px/s, px/s²; y grows downward. Obstacle geometry is in :mod:`liquidplay.obstacles`;
+the Vicsek model in :mod:`liquidplay.vicsek`.
 """
 
 from __future__ import annotations
@@ -32,6 +32,17 @@ import numpy as np
 
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.neighbors import cell_keys, find_pairs
+from liquidplay.obstacles import (
+    _crosses_edges,
+    _edge_prefix,
+    _merge_edges,
+    _near_edges,
+    _ShapeList,
+    distance_to_edges,
+    shape_edges,
+    shape_edges_empty,
+)
+from liquidplay.vicsek import order_parameter, periodic_pairs, run_vicsek, vicsek_step
 
 _PAIRS = get_backend("auto")
 """Neighbour pairs come from the fluid's backend: numba loops when installed, numpy otherwise."""
@@ -47,6 +58,7 @@ __all__ = [
     "shape_edges",
     "distance_to_edges",
 ]
+
 
 MEDIA = ("air", "water", "any")
 
@@ -117,139 +129,7 @@ class FlockEvent:
 
 
 # --------------------------------------------------------------------------------------------
-# Geometry: distances from many points to the shapes of a pymunk Space, vectorised over edges.
-
-
-def shape_edges(space, exclude_bodies=()) -> tuple[np.ndarray, ...]:
-    """Edges of the non-sensor shapes of ``space`` in world coordinates.
-
-    Returns ``(a, b, radius, poly, poly_start)``: edge endpoints (m, 2) px, the rounding radius
-    (m,) px (segment radius, poly radius, circle radius; a circle is a zero-length edge), the
-    polygon index (m,) of each polygon edge (-1 for segments and circles), and the first edge of
-    each polygon (p,) (polygon edges are contiguous). Shapes of ``exclude_bodies`` are skipped.
-    """
-    import pymunk
-
-    excluded = [id(b) for b in exclude_bodies]
-    a_parts, b_parts, r_parts, p_parts, starts = [], [], [], [], []
-    m = 0
-    for shape in space.shapes:
-        body = shape.body
-        if shape.sensor or body is None or id(body) in excluded:
-            continue
-        c, s = math.cos(body.angle), math.sin(body.angle)
-        px, py = body.position
-        if isinstance(shape, pymunk.Poly):
-            v = np.array([tuple(p) for p in shape.get_vertices()], dtype=float)
-            w = np.empty_like(v)
-            w[:, 0] = px + c * v[:, 0] - s * v[:, 1]
-            w[:, 1] = py + s * v[:, 0] + c * v[:, 1]
-            k = len(w)
-            a_parts.append(w)
-            b_parts.append(np.roll(w, -1, axis=0))
-            r_parts.append(np.full(k, shape.radius))
-            p_parts.append(np.full(k, len(starts)))
-            starts.append(m)
-            m += k
-        elif isinstance(shape, pymunk.Segment):
-            ends = np.array([tuple(shape.a), tuple(shape.b)], dtype=float)
-            w = np.empty_like(ends)
-            w[:, 0] = px + c * ends[:, 0] - s * ends[:, 1]
-            w[:, 1] = py + s * ends[:, 0] + c * ends[:, 1]
-            a_parts.append(w[:1])
-            b_parts.append(w[1:])
-            r_parts.append(np.array([shape.radius]))
-            p_parts.append(np.array([-1]))
-            m += 1
-        elif isinstance(shape, pymunk.Circle):
-            ox, oy = shape.offset
-            w = np.array([[px + c * ox - s * oy, py + s * ox + c * oy]])
-            a_parts.append(w)
-            b_parts.append(w.copy())
-            r_parts.append(np.array([shape.radius]))
-            p_parts.append(np.array([-1]))
-            m += 1
-    if m == 0:
-        z2 = np.zeros((0, 2))
-        zi = np.zeros(0, dtype=np.intp)
-        return z2, z2, np.zeros(0), zi, zi
-    return (
-        np.concatenate(a_parts),
-        np.concatenate(b_parts),
-        np.concatenate(r_parts),
-        np.concatenate(p_parts).astype(np.intp),
-        np.array(starts, dtype=np.intp),
-    )
-
-
-# Inside-polygon offset: larger than any distance in a scene, small enough to keep precision.
-_FAR = 1e7
-
-
-def distance_to_edges(points: np.ndarray, edges) -> tuple[np.ndarray, np.ndarray]:
-    """Signed distance (n,) px from ``points`` (n, 2) to the nearest shape surface, and its
-    outward unit normal (n, 2). Negative inside a shape. ``edges`` from :func:`shape_edges`.
-
-    Works on the (n, m) point–edge table at once; ``inf`` distance when there are no shapes.
-    """
-    a, b, rad, poly, poly_start = edges
-    n, m = len(points), len(a)
-    normal = np.zeros((n, 2))
-    if m == 0 or n == 0:
-        return np.full(n, np.inf), normal
-    px = points[:, 0:1]
-    py = points[:, 1:2]
-    ex = b[:, 0] - a[:, 0]
-    ey = b[:, 1] - a[:, 1]
-    ll = ex * ex + ey * ey
-    inv_ll = np.where(ll > 0.0, 1.0 / np.where(ll > 0.0, ll, 1.0), 0.0)
-    rx = px - a[:, 0]
-    ry = py - a[:, 1]
-    t = np.clip((rx * ex + ry * ey) * inv_ll, 0.0, 1.0)
-    qx = rx - t * ex  # point minus its closest point on the edge
-    qy = ry - t * ey
-    dist = np.sqrt(qx * qx + qy * qy)
-    val = dist - rad
-    inside_edge = None
-    if len(poly_start):
-        # Inside a convex polygon: on the inner side of all its edges (positive area winding,
-        # outward normal (e_y, −e_x)).
-        side = rx * ey - ry * ex
-        # Edges of each polygon are contiguous; reduce over them.
-        cols = np.flatnonzero(poly >= 0)
-        starts = np.searchsorted(cols, poly_start)
-        inside = np.maximum.reduceat(side[:, cols], starts, axis=1) < 0.0  # (n, p)
-        inside_edge = np.zeros((n, m), dtype=bool)
-        inside_edge[:, cols] = inside[:, poly[cols]]
-        # Inside a polygon its nearest edge must win over every outside distance.
-        val = np.where(inside_edge, dist - _FAR, val)
-    k = np.argmin(val, axis=1)
-    rows = np.arange(n)
-    d = dist[rows, k]
-    r = rad[k]
-    sx = qx[rows, k]
-    sy = qy[rows, k]
-    if inside_edge is not None:
-        inn = inside_edge[rows, k]
-        sd = np.where(inn, -d - r, d - r)
-        sign = np.where(inn, -1.0, 1.0)
-    else:
-        sd = d - r
-        sign = np.ones(n)
-    ok = d > 1e-9
-    inv_d = np.where(ok, 1.0 / np.where(ok, d, 1.0), 0.0)
-    normal[:, 0] = sign * sx * inv_d
-    normal[:, 1] = sign * sy * inv_d
-    # On the centre line of a segment: use the edge normal.
-    bad = np.flatnonzero(~ok)
-    if len(bad):
-        kb = k[bad]
-        nx, ny = ey[kb], -ex[kb]
-        ln = np.hypot(nx, ny)
-        ln = np.where(ln > 0.0, ln, 1.0)
-        normal[bad, 0] = np.where(ln > 0.0, nx / ln, 1.0)
-        normal[bad, 1] = ny / ln
-    return sd, normal
+# Neighbours.
 
 
 def _cell_pairs(x: np.ndarray, y: np.ndarray, radius: float):
@@ -274,76 +154,6 @@ def _cell_pairs(x: np.ndarray, y: np.ndarray, radius: float):
     dz = zs.take(j) - zs.take(i)
     d2 = dz.real * dz.real + dz.imag * dz.imag
     return order, i, j, dz, d2
-
-
-def _near_edges(x: np.ndarray, y: np.ndarray, edges, margin: float) -> np.ndarray:
-    """Indices of points that may lie within ``margin`` of some edge's rounded surface.
-
-    Each edge's bounding box, grown by its radius + ``margin``, is painted onto a coarse grid of
-    cells ``margin`` wide over the points (a 2D difference array, so no loop over edges or
-    cells), and every point looks up its cell: O(n + m + cells) instead of an (n, m) table.
-    """
-    n = len(x)
-    a, b, rad = edges[0], edges[1], edges[2]
-    if n == 0 or len(a) == 0:
-        return np.zeros(0, dtype=np.intp)
-    x0, x1 = float(x.min()), float(x.max())
-    y0, y1 = float(y.min()), float(y.max())
-    c = float(margin)
-    gw = int((x1 - x0) / c) + 1
-    gh = int((y1 - y0) / c) + 1
-    g = rad + margin
-    lo_x = np.minimum(a[:, 0], b[:, 0]) - g
-    hi_x = np.maximum(a[:, 0], b[:, 0]) + g
-    lo_y = np.minimum(a[:, 1], b[:, 1]) - g
-    hi_y = np.maximum(a[:, 1], b[:, 1]) + g
-    if gw * gh > 4 * n + 4096:
-        # Points spread far apart: the grid would be mostly empty; test the boxes directly.
-        inx = (x[:, None] >= lo_x) & (x[:, None] <= hi_x)
-        inside = inx & (y[:, None] >= lo_y) & (y[:, None] <= hi_y)
-        return np.flatnonzero(inside.any(axis=1))
-    # Cell ranges each box covers, clipped to the grid; empty ranges drop out.
-    cx0 = np.clip(np.floor((lo_x - x0) / c), 0, gw).astype(np.intp)
-    cx1 = np.clip(np.floor((hi_x - x0) / c) + 1, 0, gw).astype(np.intp)
-    cy0 = np.clip(np.floor((lo_y - y0) / c), 0, gh).astype(np.intp)
-    cy1 = np.clip(np.floor((hi_y - y0) / c) + 1, 0, gh).astype(np.intp)
-    ok = (cx1 > cx0) & (cy1 > cy0)
-    cx0, cx1, cy0, cy1 = cx0[ok], cx1[ok], cy0[ok], cy1[ok]
-    diff = np.zeros((gh + 1, gw + 1), dtype=np.intp)
-    np.add.at(diff, (cy0, cx0), 1)
-    np.add.at(diff, (cy0, cx1), -1)
-    np.add.at(diff, (cy1, cx0), -1)
-    np.add.at(diff, (cy1, cx1), 1)
-    covered = np.cumsum(np.cumsum(diff, axis=0), axis=1)[:gh, :gw] > 0
-    ix = ((x - x0) / c).astype(np.intp)
-    iy = ((y - y0) / c).astype(np.intp)
-    np.minimum(ix, gw - 1, out=ix)
-    np.minimum(iy, gh - 1, out=iy)
-    return np.flatnonzero(covered.ravel().take(iy * gw + ix))
-
-
-def _crosses_edges(p0: np.ndarray, p1: np.ndarray, edges) -> np.ndarray:
-    """Mask (n,) of moves p0→p1 that properly cross some edge's centre line."""
-    a, b = edges[0], edges[1]
-    n = len(p0)
-    if n == 0 or len(a) == 0:
-        return np.zeros(n, dtype=bool)
-    ex = b[:, 0] - a[:, 0]
-    ey = b[:, 1] - a[:, 1]
-    mx = (p1[:, 0] - p0[:, 0])[:, None]
-    my = (p1[:, 1] - p0[:, 1])[:, None]
-    # Orientation signs of the move's ends against the edge, and of the edge's ends against
-    # the move: a proper crossing has both pairs on opposite sides.
-    o0 = (p0[:, 0:1] - a[:, 0]) * ey - (p0[:, 1:2] - a[:, 1]) * ex
-    o1 = (p1[:, 0:1] - a[:, 0]) * ey - (p1[:, 1:2] - a[:, 1]) * ex
-    q0 = (a[:, 0] - p0[:, 0:1]) * my - (a[:, 1] - p0[:, 1:2]) * mx
-    q1 = (b[:, 0] - p0[:, 0:1]) * my - (b[:, 1] - p0[:, 1:2]) * mx
-    hit = (o0 * o1 <= 0.0) & (q0 * q1 <= 0.0) & ((ex * ex + ey * ey) > 0.0) & (o0 != o1)
-    return hit.any(axis=1)
-
-
-# --------------------------------------------------------------------------------------------
-# Fluid sampling: fluid particles binned on an h-grid, sampled bilinearly at the agents.
 
 
 class _FluidGrid:
@@ -475,15 +285,6 @@ def _steer_rows(dx, dy, vx, vy, speed: float, limit: float, inv_radius):
     m2 = sx * sx + sy * sy
     scale = np.minimum(1.0, limit / np.sqrt(np.maximum(m2, 1e-300)))
     return sx * scale, sy * scale
-
-
-def order_parameter(velocities: np.ndarray) -> float:
-    """Vicsek polarisation φ = |Σ vᵢ| / Σ |vᵢ| (dimensionless, 0 disordered … 1 aligned)."""
-    v = np.asarray(velocities, dtype=float).reshape(-1, 2)
-    total = float(np.hypot(v[:, 0], v[:, 1]).sum())
-    if total == 0.0:
-        return 0.0
-    return float(np.hypot(v[:, 0].sum(), v[:, 1].sum()) / total)
 
 
 class Flock:
@@ -629,7 +430,7 @@ class Flock:
         pos = self.positions
         if self.wrap:
             x0, y0, x1, y1 = self.bounds
-            i, j, dx, dy = _periodic_pairs(pos, radius, (x1 - x0, y1 - y0), (x0, y0))
+            i, j, dx, dy = periodic_pairs(pos, radius, (x1 - x0, y1 - y0), (x0, y0))
             dz = dx + 1j * dy
             d2 = dx * dx + dy * dy
             order = np.arange(len(pos))
@@ -1080,128 +881,3 @@ class Flock:
         ny_[near] = p1[:, 1]
 
 
-def _edge_prefix(edges, k: int):
-    """The first ``k`` edges of an edge table (whole polygons only, as built by ``_edges``)."""
-    a, b, rad, poly, starts = edges
-    return a[:k], b[:k], rad[:k], poly[:k], starts[starts < k]
-
-
-class _ShapeList:
-    """Minimal stand-in for a Space exposing ``shapes`` (for :func:`shape_edges`)."""
-
-    def __init__(self, shapes):
-        self.shapes = shapes
-
-
-def shape_edges_empty():
-    """An edge table with no edges."""
-    z2 = np.zeros((0, 2))
-    zi = np.zeros(0, dtype=np.intp)
-    return z2, z2, np.zeros(0), zi, zi
-
-
-def _merge_edges(e1, e2):
-    a1, b1, r1, p1, s1 = e1
-    a2, b2, r2, p2, s2 = e2
-    if len(a2) == 0:
-        return e1
-    if len(a1) == 0:
-        return e2
-    np1 = len(s1)
-    p2 = np.where(p2 >= 0, p2 + np1, -1)
-    return (np.concatenate((a1, a2)), np.concatenate((b1, b2)), np.concatenate((r1, r2)),
-            np.concatenate((p1, p2)), np.concatenate((s1, s2 + len(a1))))
-
-
-# --------------------------------------------------------------------------------------------
-# The Vicsek model (Vicsek et al., PRL 75, 1226, 1995).
-
-
-def _periodic_pairs(pos: np.ndarray, radius: float, size: tuple[float, float],
-                    origin: tuple[float, float] = (0.0, 0.0)):
-    """Unique pairs ``(i, j, dx, dy)``, i < j, closer than ``radius`` in a periodic rectangle
-    ``origin + [0, size)``; (dx, dy) is the shortest (minimum-image) offset x_j − x_i.
-
-    Ghost copies of the points within ``radius`` of a side, shifted by a period, turn the
-    periodic neighbours into ordinary ones for ``find_pairs``. Needs sides > 2 radius.
-    """
-    n = len(pos)
-    w, h = size
-    lx = pos[:, 0] - origin[0]
-    ly = pos[:, 1] - origin[1]
-    pts = [np.stack((lx, ly), axis=1)]
-    ids = [np.arange(n)]
-    for sx in (-1, 0, 1):
-        for sy in (-1, 0, 1):
-            if sx == 0 and sy == 0:
-                continue
-            m = np.ones(n, dtype=bool)
-            if sx == 1:
-                m &= lx < radius
-            elif sx == -1:
-                m &= lx > w - radius
-            if sy == 1:
-                m &= ly < radius
-            elif sy == -1:
-                m &= ly > h - radius
-            k = np.flatnonzero(m)
-            pts.append(np.stack((lx[k] + sx * w, ly[k] + sy * h), axis=1))
-            ids.append(k)
-    allp = np.concatenate(pts)
-    allid = np.concatenate(ids)
-    i, j = find_pairs(allp, radius)
-    # Real points come first in allp and find_pairs gives i < j, so every pair with a real
-    # member has it as i; ghost–ghost pairs repeat pairs found elsewhere.
-    a = allid.take(i)
-    b = allid.take(j)
-    keep = np.flatnonzero((i < n) & (a != b))
-    a, b = a.take(keep), b.take(keep)
-    dx = allp[j.take(keep), 0] - allp[i.take(keep), 0]
-    dy = allp[j.take(keep), 1] - allp[i.take(keep), 1]
-    flip = a > b
-    a2 = np.where(flip, b, a)
-    b2 = np.where(flip, a, b)
-    dx = np.where(flip, -dx, dx)
-    dy = np.where(flip, -dy, dy)
-    # With sides > 2 radius each neighbour pair has one minimum image; duplicates come only from
-    # the mirrored ghost pair, which has the same key: keep the first of each key.
-    key = a2 * n + b2
-    _, first = np.unique(key, return_index=True)
-    return a2.take(first), b2.take(first), dx.take(first), dy.take(first)
-
-
-def vicsek_step(positions: np.ndarray, angles: np.ndarray, speed: float, radius: float,
-                eta: float, box: float, rng: np.random.Generator):
-    """One Vicsek update: each agent takes the mean heading of all agents within ``radius``
-    (itself included), plus uniform noise in ``[−η/2, η/2]``, then moves ``speed`` along it in a
-    periodic box of side ``box``. Returns new ``(positions (n, 2), angles (n,))``."""
-    n = len(angles)
-    i, j, _, _ = _periodic_pairs(positions, radius, (box, box))
-    c = np.cos(angles)
-    s = np.sin(angles)
-    sc = c + np.bincount(i, weights=c.take(j), minlength=n) + np.bincount(j, weights=c.take(i), minlength=n)
-    ss = s + np.bincount(i, weights=s.take(j), minlength=n) + np.bincount(j, weights=s.take(i), minlength=n)
-    new_angles = np.arctan2(ss, sc) + eta * rng.uniform(-0.5, 0.5, n)
-    new_pos = positions + speed * np.stack((np.cos(new_angles), np.sin(new_angles)), axis=1)
-    return np.mod(new_pos, box), new_angles
-
-
-def run_vicsek(n: int = 300, eta: float = 0.5, steps: int = 500, density: float = 4.0,
-               speed: float = 0.03, radius: float = 1.0, seed: int = 0,
-               average_last: int = 100) -> tuple[float, np.ndarray, np.ndarray]:
-    """Run the Vicsek model from random positions and headings.
-
-    ``density`` agents per radius² sets the box side ``sqrt(n/density)``; ``speed`` is the step
-    length per update (radius units). Returns ``(φ averaged over the last `average_last` steps,
-    positions, angles)``.
-    """
-    rng = np.random.default_rng(seed)
-    box = math.sqrt(n / density)
-    pos = rng.uniform(0.0, box, size=(n, 2))
-    ang = rng.uniform(-math.pi, math.pi, n)
-    phis = []
-    for k in range(steps):
-        pos, ang = vicsek_step(pos, ang, speed, radius, eta, box, rng)
-        if k >= steps - average_last:
-            phis.append(order_parameter(np.stack((np.cos(ang), np.sin(ang)), axis=1)))
-    return float(np.mean(phis)), pos, ang

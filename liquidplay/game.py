@@ -21,7 +21,7 @@ The session is deterministic: the same Level and the same input log give the sam
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

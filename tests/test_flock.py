@@ -9,15 +9,9 @@ import pymunk
 import pytest
 
 from liquidplay.fields import Fields, UniformFlow
-from liquidplay.flock import (
-    AgentKind,
-    Flock,
-    FlockDef,
-    _periodic_pairs,
-    distance_to_edges,
-    order_parameter,
-    run_vicsek,
-)
+from liquidplay.flock import AgentKind, Flock, FlockDef
+from liquidplay.obstacles import distance_to_edges
+from liquidplay.vicsek import order_parameter, periodic_pairs, run_vicsek
 
 DT = 1.0 / 30.0
 
@@ -49,7 +43,7 @@ def _settle_wrapped(definition, seed, seconds=30.0, n=200, side=600.0):
         flock.step(DT)
         if k >= steps - 90:  # the last 3 s
             phis.append(order_parameter(flock.velocities))
-            _, _, dx, dy = _periodic_pairs(flock.positions, definition.separation_radius, (side, side))
+            _, _, dx, dy = periodic_pairs(flock.positions, definition.separation_radius, (side, side))
             if len(dx):
                 dmin = min(dmin, float(np.hypot(dx, dy).min()))
     return float(np.mean(phis)), dmin
@@ -96,7 +90,7 @@ def test_periodic_neighbours_match_minimum_image_brute_force():
     rng = np.random.default_rng(5)
     w, h, r = 300.0, 200.0, 40.0
     p = rng.uniform(0.0, 1.0, (300, 2)) * (w, h)
-    i, j, dx, dy = _periodic_pairs(p, r, (w, h))
+    i, j, dx, dy = periodic_pairs(p, r, (w, h))
     d = p[None, :, :] - p[:, None, :]
     d[..., 0] -= w * np.round(d[..., 0] / w)
     d[..., 1] -= h * np.round(d[..., 1] / h)

@@ -158,7 +158,7 @@ def test_free_blob_conserves_momentum_and_never_gains_energy(solver):
     s = 6.0
     d = FluidDef(spacing=s, solver=solver, sound_speed=800.0)
     fluid = Fluid(_space(0.0), d, bounds=(0, 0, 2000, 2000))
-    ids = fluid.add_circle((1000, 1000), 60)
+    fluid.add_circle((1000, 1000), 60)
     rel = fluid.positions - np.array([1000.0, 1000.0])
     spin = 0.8  # rad/s
     v = np.array([20.0, -10.0]) + spin * np.stack((-rel[:, 1], rel[:, 0]), 1)

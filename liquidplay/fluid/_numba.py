@@ -210,7 +210,6 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
 @nb.njit(cache=True, error_model="numpy")
 def xsph(v, z, pi, pj, rho, h, mass, strength):
     """XSPH smoothing with the pair's mean density (momentum-conserving); returns new v."""
-    n = v.shape[0]
     c6 = 4.0 / (math.pi * h**8)
     h2 = h * h
     out = v.copy()

@@ -480,6 +480,7 @@ class Colliders:
         else:
             p0_pairs = None
         all_p, all_c, all_n, all_d = [], [], [], []
+        touched = np.zeros(0, dtype=np.intp)  # particles the previous pass moved
         resolve, average = (_compiled_resolve(), _compiled_average()) if self.compiled else (None, None)
         if resolve is not None and average is not None:
             return self._project_compiled(z, z_start, pi, ci, p0_pairs, particle_radius, passes,
@@ -518,6 +519,7 @@ class Colliders:
         p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
         radius = float(particle_radius)
         all_p, all_c, all_n, all_d = [], [], [], []
+        n_per = np.zeros(0, dtype=np.intp)  # contacts per pair's particle in the previous pass
         for k in range(passes):
             if k:
                 # Only particles the last pass moved can be in contact now.

@@ -21,7 +21,7 @@ so an index is valid only until the next ``step``: follow a particle by its entr
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pymunk

@@ -26,7 +26,6 @@ import numpy as np
 
 from liquidplay.fluid.kernels import (
     poly6_gradient_factor,
-    poly6_r2,
     spiky_gradient_factor,
     viscosity_laplacian,
 )
