@@ -66,7 +66,7 @@ def default_levels_dir() -> Path:
 def _usable_total(game) -> float:
     total = 0.0
     for d in game.level.drains:
-        total += game._usable(d.id)
+        total += game.usable_fluid(d.id)
     return total
 
 
@@ -119,7 +119,7 @@ def _run_checks(level, report, frame_dt, Game, soak_seconds, no_input_seconds) -
     win_frame = game.frame
     win_hash = game.state_hash()
     report.time_to_win = round(game.time, 3)
-    report.delivered = int(sum(game._goal_fill(d.id) for d in level.drains))
+    report.delivered = int(sum(game.goal_fill(d.id) for d in level.drains))
     need = sum(d.amount for d in level.drains)
     if need:
         spare = _usable_total(game)

@@ -101,6 +101,12 @@ class Game:
         self.counters = Counters(initial=fluid.count)
         self._accepted = {d.id: [self.kind_names.index(f) for f in d.accepts] for d in level.drains}
         self._forbidden = {d.id: [self.kind_names.index(f) for f in d.forbidden] for d in level.drains}
+        # The rules are fixed for the session: which kinds can still become a drain's fluid.
+        self._usable_kinds = {d.id: np.array(sorted(self.reactions.converts_to(set(self._accepted[d.id]))))
+                              for d in level.drains}
+        self._duck_kinds = {d.id: (np.array([self.kind_names.index(f) for f in d.accepts], dtype=np.int16),
+                                   np.array([self.kind_names.index(f) for f in d.ruined_by], dtype=np.int16))
+                            for d in level.ducks}
         self.stranded = 0
         self.flock_goal_reached = {f.id: False for f in level.flocks}
 
@@ -211,12 +217,13 @@ class Game:
                                   <= d.radius + fluid.radius)
             if len(near) == 0:
                 continue
-            names = [self.kind_names[k] for k in kinds[near]]
-            if any(n in d.ruined_by for n in names):
+            accepts, ruins = self._duck_kinds[d.id]
+            near_kinds = kinds.take(near)
+            if np.isin(near_kinds, ruins).any():
                 state.ruined = True
                 self._event("duck_ruined", d.id)
                 continue
-            take = near[[n in d.accepts for n in names]]
+            take = near[np.isin(near_kinds, accepts)]
             take = take[: max(0, d.amount - state.filled)]
             state.filled += len(take)
             absorbed.append(take)
@@ -322,7 +329,8 @@ class Game:
             self.reason = reason
             self._event("lost", detail=reason)
 
-    def _goal_fill(self, drain_id: str) -> int:
+    def goal_fill(self, drain_id: str) -> int:
+        """Accepted particles delivered to drain ``drain_id`` so far."""
         return int(self.delivered[drain_id][self._accepted[drain_id]].sum())
 
     def _update_status(self) -> None:
@@ -330,7 +338,7 @@ class Game:
             return
         rules = self.level.rules
         drains = self.level.drains
-        full = [self._goal_fill(d.id) >= d.amount for d in drains]
+        full = [self.goal_fill(d.id) >= d.amount for d in drains]
         goals_ok = (all(full) if rules.win_requires == "all_goals" else any(full)) if drains else True
         if rules.win_requires == "all_goals":
             goals_ok = goals_ok and all(self.flock_goal_reached[f.id] for f in self.level.flocks
@@ -342,22 +350,22 @@ class Game:
             return
         # Too little usable fluid left to win?
         for d in drains:
-            need = d.amount - self._goal_fill(d.id)
-            if need > 0 and self._usable(d.id) < need:
+            need = d.amount - self.goal_fill(d.id)
+            if need > 0 and self.usable_fluid(d.id) < need:
                 self._lose(f"not enough fluid left to fill {d.id!r}")
                 return
         limit = self.level.world.time_limit
         if limit is not None and self.time >= limit:
             self._lose("time is up")
 
-    def _usable(self, drain_id: str) -> float:
+    def usable_fluid(self, drain_id: str) -> float:
         """Particles that could still reach the drain: present, convertible, or yet to be emitted."""
-        usable = self.reactions.converts_to(set(self._accepted[drain_id]))
+        usable = self._usable_kinds[drain_id]
         fluid = self.scene.fluid
-        present = int(np.isin(fluid.kinds, list(usable)).sum()) if fluid.count else 0
+        present = int(np.isin(fluid.kinds, usable).sum()) if fluid.count else 0
         future = 0.0
         for spout in self.scene.spouts.values():
-            if spout.definition.kind in usable:
+            if np.isin(spout.definition.kind, usable):
                 if spout.definition.count is None:
                     return float("inf")
                 future += spout.definition.count - spout.emitted
@@ -373,7 +381,7 @@ class Game:
         """Mean fill of the drains, 0–1 (for the HUD)."""
         if not self.level.drains:
             return 0.0
-        return float(np.mean([min(1.0, self._goal_fill(d.id) / d.amount) for d in self.level.drains]))
+        return float(np.mean([min(1.0, self.goal_fill(d.id) / d.amount) for d in self.level.drains]))
 
     def particle_balance(self) -> int:
         """initial + emitted − drained − consumed − present: zero when no particle is lost."""
