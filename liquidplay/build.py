@@ -108,14 +108,6 @@ def make_body(bdef, space: pymunk.Space, body_type: str | None = None) -> tuple[
     return body, [shape]
 
 
-def _lattice(box, spacing):
-    x0, y0, x1, y1 = box
-    xs = np.arange(x0 + 0.5 * spacing, x1 - 0.25 * spacing, spacing)
-    ys = np.arange(y0 + 0.5 * spacing, y1 - 0.25 * spacing, spacing)
-    gx, gy = np.meshgrid(xs, ys)
-    return np.stack((gx.ravel(), gy.ravel()), axis=1)
-
-
 def _flow(fdef):
     region = BoxRegion(*fdef.region) if fdef.region is not None else None
     a = math.radians(fdef.direction)
@@ -173,27 +165,14 @@ def build_scene(level, backend: str = "auto") -> Scene:
     names = [k.name for k in kinds]
     fluid = Fluid(space, FluidDef(spacing=level.world.spacing, kinds=kinds, seed=level.world.seed,
                                   backend=backend), bounds=(0.0, 0.0, float(w), float(h)))
-    s = level.world.spacing
     for pool in level.pools:
+        # Pools never start inside terrain (exclude) or inside a wall or body (the fill itself).
+        kind = names.index(pool.fluid)
         if pool.box is not None:
-            pts = _lattice(pool.box, s)
+            fluid.add_box(pool.box, kind, exclude=terrain.solid_at)
         else:
             cx, cy, r = pool.circle
-            pts = _lattice((cx - r, cy - r, cx + r, cy + r), s)
-            pts = pts[np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) <= r]
-        # Pools never start inside terrain or a body.
-        pts = pts[~terrain.solid_at(pts)]
-        inside_body = np.zeros(len(pts), dtype=bool)
-        for shapes in scene_shapes.values():
-            for shape in shapes:
-                bb = shape.bb
-                near = np.flatnonzero((pts[:, 0] > bb.left - s) & (pts[:, 0] < bb.right + s)
-                                      & (pts[:, 1] > bb.bottom - s) & (pts[:, 1] < bb.top + s))
-                for k in near:
-                    if shape.point_query(tuple(pts[k])).distance < 0.5 * s:
-                        inside_body[k] = True
-        pts = pts[~inside_body]
-        fluid.add_particles(pts, kind=names.index(pool.fluid))
+            fluid.add_circle((cx, cy), r, kind, exclude=terrain.solid_at)
 
     spouts, tap_spouts = {}, {}
     for sdef in level.spouts:

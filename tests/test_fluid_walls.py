@@ -136,3 +136,11 @@ def test_compiled_and_numpy_wall_projection_agree():
         return fluid.positions[np.argsort(fluid.ids)]
 
     assert np.abs(run("numpy") - run("numba")).max() < 1e-6
+
+
+def test_fill_exclude_drops_points_deep_inside_a_solid_region():
+    # A region far from any wall outline (a terrain cell's interior) is refused only by exclude.
+    fluid = Fluid(pymunk.Space(), FluidDef(), bounds=(0, 0, 300, 300))
+    ids = fluid.add_box((0, 0, 120, 60), exclude=lambda p: p[:, 0] < 60)
+    assert len(ids) == fluid.count == 10 * 10
+    assert fluid.positions[:, 0].min() > 60

@@ -300,18 +300,27 @@ class Fluid:
                 colliders.project(moved, z.copy(), self.radius * 0.999, passes=1)
         return pts[np.abs(moved - z) < 1e-9]
 
-    def add_box(self, box, kind: int = 0, velocity=(0.0, 0.0)) -> np.ndarray:
-        """Fill the box (x0, y0, x1, y1) at rest spacing, skipping points inside walls; ids."""
-        x0, y0, x1, y1 = (float(b) for b in box)
-        pts = self._outside_walls(self._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1)))
-        return self.add_particles(pts, velocity, kind)
+    def _fill(self, pts: np.ndarray, kind: int, velocity, exclude) -> np.ndarray:
+        if exclude is not None and len(pts):
+            pts = pts[~np.asarray(exclude(pts), dtype=bool)]
+        return self.add_particles(self._outside_walls(pts), velocity, kind)
 
-    def add_circle(self, center, radius: float, kind: int = 0, velocity=(0.0, 0.0)) -> np.ndarray:
-        """Fill a disc at rest spacing, skipping points inside walls; returns the new ids."""
+    def add_box(self, box, kind: int = 0, velocity=(0.0, 0.0), exclude=None) -> np.ndarray:
+        """Fill the box (x0, y0, x1, y1) at rest spacing, skipping points inside walls and
+        bodies; returns the new ids. ``exclude(points (n, 2)) -> bool (n,)`` drops more points
+        (a terrain's ``solid_at``: cells deep inside a solid are far from its outline)."""
+        x0, y0, x1, y1 = (float(b) for b in box)
+        pts = self._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1))
+        return self._fill(pts, kind, velocity, exclude)
+
+    def add_circle(self, center, radius: float, kind: int = 0, velocity=(0.0, 0.0),
+                   exclude=None) -> np.ndarray:
+        """Fill a disc at rest spacing, skipping points inside walls and bodies (and those
+        ``exclude`` marks, as in ``add_box``); returns the new ids."""
         cx, cy = (float(c) for c in center)
         pts = self._lattice(cx - radius, cy - radius, cx + radius, cy + radius)
         pts = pts[np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) <= radius]
-        return self.add_particles(self._outside_walls(pts), velocity, kind)
+        return self._fill(pts, kind, velocity, exclude)
 
     def remove(self, indices) -> int:
         """Remove particles by current index; returns how many were removed."""
@@ -682,13 +691,7 @@ class Fluid:
             v_new, hit, dv = self._wall_velocity(v_new, v, normal, mu, vw)
             self._fix_impulses(hit, dv, own, p, normal)
             v_new = be.xsph(v_new, p, i, j, rho, self.h, self.mass, d.xsph)
-            self._z = p
-            self._v = v_new
-            self._rho = rho
-            self.wall_contacts = normal != 0
-            self._touching = own.copy() if own is self._no_owner_cache else own
-            if coupled:
-                cp.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
+            self._end_substep(p, v_new, rho, normal, own, coupled)
         if coupled:
             cp.end_step(self._max_travel(dt_sub) / dt_sub)
         self.last_substeps = d.substeps
@@ -724,16 +727,21 @@ class Fluid:
             normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, count_displacement=False)
             v, hit, dv = self._wall_velocity(v, v, normal, mu, vw)
             self._fix_impulses(hit, dv, own, p, normal)
-            self._z = p
-            self._v = v
-            self._rho = rho
-            self.wall_contacts = normal != 0
-            self._touching = own.copy() if own is self._no_owner_cache else own
-            if coupled:
-                cp.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
+            self._end_substep(p, v, rho, normal, own, coupled)
         if coupled:
             cp.end_step(self._max_travel(dt_sub) / dt_sub)
         self.last_substeps = n_sub
+
+    def _end_substep(self, p, v, rho, normal, own, coupled: bool) -> None:
+        """Commit a substep's positions, velocities and contacts (both solvers end alike); the
+        bodies then share what the contacts gave them (``BodyCoupling.end_substep``)."""
+        self._z = p
+        self._v = v
+        self._rho = rho
+        self.wall_contacts = normal != 0
+        self._touching = own.copy() if own is self._no_owner_cache else own
+        if coupled:
+            self._coupling.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
 
     # -- diagnostics ---------------------------------------------------------------------------
     def compute_densities(self) -> np.ndarray:
