@@ -675,6 +675,25 @@ def _spouts(r: _Reader, path: str, value: Any) -> Tuple[SpoutDef, ...]:
     return tuple(out)
 
 
+def _accepts_and_refused(r: _Reader, ip: str, d: dict, refused_key: str, default_accepts,
+                         default_refused, clash: str):
+    """A drain's or duck's ``accepts`` and its refused fluids (``forbidden`` / ``ruined_by``).
+
+    The default refused list leaves out what the element accepts; an explicit one must not
+    overlap ``accepts`` (the hint names the first fluid in both).
+    """
+    accepts = r.fluids(f"{ip}.accepts", d["accepts"]) if "accepts" in d else default_accepts
+    if refused_key in d:
+        refused = r.fluids(f"{ip}.{refused_key}", d[refused_key], 0)
+    else:
+        refused = tuple(f for f in default_refused if f not in accepts)
+    both = set(accepts) & set(refused)
+    if both:
+        r.fail(f"{ip}.{refused_key}", d.get(refused_key), "fluids not also in 'accepts'",
+               f"{sorted(both)[0]!r} {clash}")
+    return accepts, refused
+
+
 def _drains(r: _Reader, path: str, value: Any) -> Tuple[DrainDef, ...]:
     out = []
     for i, item in enumerate(r.list(path, value, "drains", 0, 16)):
@@ -683,16 +702,9 @@ def _drains(r: _Reader, path: str, value: Any) -> Tuple[DrainDef, ...]:
         did = r.new_id(f"{ip}.id", d["id"], "drain")
         box = r.box(f"{ip}.box", d["box"])
         dd = DrainDef()
-        accepts = r.fluids(f"{ip}.accepts", d["accepts"]) if "accepts" in d else dd.accepts
+        accepts, forbidden = _accepts_and_refused(r, ip, d, "forbidden", dd.accepts, dd.forbidden,
+                                                  "is both accepted and forbidden")
         amount = r.integer(f"{ip}.amount", d["amount"], 1, 20000) if "amount" in d else dd.amount
-        if "forbidden" in d:
-            forbidden = r.fluids(f"{ip}.forbidden", d["forbidden"], 0)
-        else:
-            forbidden = tuple(f for f in dd.forbidden if f not in accepts)
-        both = set(accepts) & set(forbidden)
-        if both:
-            r.fail(f"{ip}.forbidden", d.get("forbidden"), "fluids not also in 'accepts'",
-                   f"{sorted(both)[0]!r} is both accepted and forbidden")
         out.append(DrainDef(did, box, accepts, amount, forbidden))
     return tuple(out)
 
@@ -706,16 +718,9 @@ def _ducks(r: _Reader, path: str, value: Any) -> Tuple[DuckDef, ...]:
         pos = r.point(f"{ip}.position", d["position"])
         dd = DuckDef()
         radius = r.number(f"{ip}.radius", d["radius"], 2, 200, what="px") if "radius" in d else dd.radius
-        accepts = r.fluids(f"{ip}.accepts", d["accepts"]) if "accepts" in d else dd.accepts
+        accepts, ruined = _accepts_and_refused(r, ip, d, "ruined_by", dd.accepts, dd.ruined_by,
+                                               "both fills and ruins the duck")
         amount = r.integer(f"{ip}.amount", d["amount"], 1, 1000) if "amount" in d else dd.amount
-        if "ruined_by" in d:
-            ruined = r.fluids(f"{ip}.ruined_by", d["ruined_by"], 0)
-        else:
-            ruined = tuple(f for f in dd.ruined_by if f not in accepts)
-        both = set(accepts) & set(ruined)
-        if both:
-            r.fail(f"{ip}.ruined_by", d.get("ruined_by"), "fluids not also in 'accepts'",
-                   f"{sorted(both)[0]!r} both fills and ruins the duck")
         out.append(DuckDef(did, pos, radius, accepts, amount, ruined))
     return tuple(out)
 
