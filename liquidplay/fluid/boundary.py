@@ -234,40 +234,30 @@ def average_corrections_loop(z, pi, correction, contact, n_per):
 _COMPILED = {}
 
 
-def _compiled_resolve():
-    """The numba-compiled ``resolve_pairs_loop`` (cached on disk), or None without numba."""
-    if "resolve" not in _COMPILED:
+def _compiled(loop):
+    """``loop`` compiled with numba (cached on disk, once per process), or None without numba
+    (the optional ``fast`` extra): callers then take the numpy path."""
+    name = loop.__name__
+    if name not in _COMPILED:
         try:
             import numba
-        except Exception:  # numba is the optional ``fast`` extra
-            _COMPILED["resolve"] = None
+        except Exception:
+            _COMPILED[name] = None
         else:
-            _COMPILED["resolve"] = numba.njit(cache=True, error_model="numpy")(resolve_pairs_loop)
-    return _COMPILED["resolve"]
+            _COMPILED[name] = numba.njit(cache=True, error_model="numpy")(loop)
+    return _COMPILED[name]
+
+
+def _compiled_resolve():
+    return _compiled(resolve_pairs_loop)
 
 
 def _compiled_average():
-    """The numba-compiled ``average_corrections_loop``, or None without numba."""
-    if "average" not in _COMPILED:
-        try:
-            import numba
-        except Exception:
-            _COMPILED["average"] = None
-        else:
-            _COMPILED["average"] = numba.njit(cache=True, error_model="numpy")(average_corrections_loop)
-    return _COMPILED["average"]
+    return _compiled(average_corrections_loop)
 
 
 def _compiled_candidates():
-    """The numba-compiled ``candidates_loop``, or None without numba."""
-    if "candidates" not in _COMPILED:
-        try:
-            import numba
-        except Exception:
-            _COMPILED["candidates"] = None
-        else:
-            _COMPILED["candidates"] = numba.njit(cache=True, error_model="numpy")(candidates_loop)
-    return _COMPILED["candidates"]
+    return _compiled(candidates_loop)
 
 
 class Colliders:
