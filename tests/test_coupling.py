@@ -478,3 +478,51 @@ def test_scene_with_bodies_run_twice_is_bit_identical():
     a, b = run(), run()
     for x, y in zip(a, b):
         assert x.tobytes() == y.tobytes()
+
+
+# -- compiled loops --------------------------------------------------------------------------
+
+def _mixed_bodies_scene():
+    """A tank with a box, a rounded box, a circle, a segment and a two-shape body in the water."""
+    space, fluid = _tank(420, 300, 100)
+    _box_body(space, (80, 200), (50, 24), 0.5)
+    _box_body(space, (160, 205), (40, 20), 0.8, radius=2.0)
+    for kind, x in (("circle", 240), ("segment", 310), ("pair", 370)):
+        body = pymunk.Body()
+        body.position = (x, 200)
+        if kind == "circle":
+            shapes = [pymunk.Circle(body, 14)]
+        elif kind == "segment":
+            shapes = [pymunk.Segment(body, (-20, 0), (20, 0), 3.0)]
+        else:
+            shapes = [pymunk.Circle(body, 8, offset=(-12, 0)), pymunk.Poly.create_box(body, (16, 16))]
+        for s in shapes:
+            s.density = 0.6
+        space.add(body, *shapes)
+    _fill(fluid, 100)
+    return space, fluid
+
+
+@pytest.mark.skipif(not __import__("liquidplay.fluid.backend", fromlist=["x"]).numba_available(),
+                    reason="needs numba (the fast extra)")
+def test_compiled_coupling_agrees_with_the_numpy_reference():
+    """The numba loops of the coupling (poses, contacts, the contact-mass solve) and the numpy
+    path give the same step from the same state, to rounding."""
+    runs = []
+    for compiled in (True, False):
+        space, fluid = _mixed_bodies_scene()
+        world = World(space, fluid)
+        for _ in range(40):  # both scenes identical (deterministic) until the switch below
+            world.step(DT)
+        fluid._coupling.compiled = compiled
+        world.step(DT)
+        bodies = np.array([[*b.position, b.angle, *b.velocity, b.angular_velocity] for b in space.bodies])
+        runs.append((fluid.positions.copy(), fluid.velocities.copy(), bodies, fluid.contacts.counts.copy(),
+                     fluid.contacts.impulses.copy()))
+    (pa, va, ba, ca, ia), (pb, vb, bb, cb, ib) = runs
+    assert np.count_nonzero(ca[-5:]) > 0  # the bodies are in the water
+    np.testing.assert_allclose(pa, pb, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(va, vb, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(ba, bb, rtol=1e-9, atol=1e-9)
+    assert ca.tolist() == cb.tolist()
+    np.testing.assert_allclose(ia, ib, rtol=1e-9, atol=1e-9)

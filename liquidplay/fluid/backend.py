@@ -13,7 +13,7 @@ import numpy as np
 from liquidplay.fluid import pbf, sph
 from liquidplay.fluid.neighbors import cell_keys, pairs_sorted
 
-__all__ = ["NumpyBackend", "NumbaBackend", "get_backend", "numba_available"]
+__all__ = ["NumpyBackend", "NumbaBackend", "compiled_loop", "get_backend", "numba_available"]
 
 
 def numba_available() -> bool:
@@ -22,6 +22,24 @@ def numba_available() -> bool:
     except Exception:
         return False
     return True
+
+
+_COMPILED: dict = {}
+
+
+def compiled_loop(loop):
+    """``loop`` (a plain Python function written for numba) compiled once per process and cached
+    on disk, or None without numba (the optional ``fast`` extra): callers then take their numpy
+    path. Compiling lazily keeps numba out of a pure-numpy session."""
+    key = (loop.__module__, loop.__qualname__)
+    if key not in _COMPILED:
+        if numba_available():
+            import numba
+
+            _COMPILED[key] = numba.njit(cache=True, error_model="numpy")(loop)
+        else:
+            _COMPILED[key] = None
+    return _COMPILED[key]
 
 
 class NumpyBackend:

@@ -28,6 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
+from liquidplay.fluid.backend import compiled_loop
+from liquidplay.fluid.neighbors import CellIndex
+
 __all__ = ["Colliders", "Contacts", "edge_frames", "shape_outline"]
 
 
@@ -205,59 +208,126 @@ def candidates_loop(x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx
     return out_p, out_c
 
 
+def indexed_candidates_loop(x, y, keyed_x, keyed_y, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx1, by0, by1):
+    """``Colliders.candidates`` from the particles' own ``CellIndex``, for numba: a loop over the
+    colliders, each scanning the key ranges of the rows its box covers, so the cost follows the
+    pairs found, not the particle count. Pairs come grouped by collider.
+
+    The boxes are widened by the farthest any particle moved since it was keyed (``keyed_x``,
+    ``keyed_y``): a particle now inside a box was keyed inside the widened box, so none is missed.
+    """
+    n = x.shape[0]
+    m = bx0.shape[0]
+    moved2 = 0.0
+    for i in range(n):
+        dx = x[i] - keyed_x[i]
+        dy = y[i] - keyed_y[i]
+        d2 = dx * dx + dy * dy
+        if d2 > moved2:
+            moved2 = d2
+    slack = math.sqrt(moved2)
+    nrows = keys[n - 1] // ncols + 1 if n else 0
+    total = 0
+    for stage in range(2):
+        if stage == 1:
+            out_p = np.empty(total, dtype=np.intp)
+            out_c = np.empty(total, dtype=np.intp)
+        k = 0
+        for c in range(m):
+            fx0 = math.floor((bx0[c] - slack - ox) * inv_w)
+            fx1 = math.floor((bx1[c] + slack - ox) * inv_w)
+            fy0 = math.floor((by0[c] - slack - oy) * inv_h)
+            fy1 = math.floor((by1[c] + slack - oy) * inv_h)
+            if fx1 < 0 or fy1 < 0 or fx0 >= ncols or fy0 >= nrows:
+                continue
+            cx0 = max(int(fx0), 0)
+            cx1 = min(int(fx1), ncols - 1)
+            cy0 = max(int(fy0), 0)
+            cy1 = min(int(fy1), nrows - 1)
+            for row in range(cy0, cy1 + 1):
+                last = row * ncols + cx1
+                s = np.searchsorted(keys, row * ncols + cx0)
+                while s < n and keys[s] <= last:
+                    if bx0[c] <= x[s] <= bx1[c] and by0[c] <= y[s] <= by1[c]:
+                        if stage == 1:
+                            out_p[k] = s
+                            out_c[k] = c
+                        k += 1
+                    s += 1
+        total = k
+    return out_p, out_c
+
+
 def average_corrections_loop(z, pi, correction, contact, n_per):
     """Apply the mean correction of each particle's contacts to ``z``, for numba.
 
-    ``pi`` must be sorted (the candidates come particle by particle), so each particle's pairs
-    are one run. ``n_per`` receives, for every pair, how many contacts its particle has (0 for
-    none): the divisor of each contact's share and the "touched" flag for the next pass.
+    The pairs may come in any order; each particle's corrections are summed in pair order.
+    ``n_per`` receives, for every pair, how many contacts its particle has (0 for none): the
+    divisor of each contact's share and the "touched" flag for the next pass.
     """
     m = pi.shape[0]
-    k = 0
-    while k < m:
-        p = pi[k]
-        e = k
-        cnt = 0
-        total = 0j
-        while e < m and pi[e] == p:
-            if contact[e]:
-                cnt += 1
-                total += correction[e]
-            e += 1
-        if cnt:
-            z[p] += total / cnt
-        for q in range(k, e):
-            n_per[q] = cnt
-        k = e
+    count = np.zeros(z.shape[0], dtype=np.intp)
+    total = np.zeros(z.shape[0], dtype=np.complex128)
+    for r in range(m):
+        if contact[r]:
+            count[pi[r]] += 1
+            total[pi[r]] += correction[r]
+    for r in range(m):
+        n_per[r] = count[pi[r]]
+    for r in range(m):
+        p = pi[r]
+        if count[p]:
+            z[p] += total[p] / count[p]
+            count[p] = 0
 
 
-_COMPILED = {}
+@dataclass(frozen=True)
+class _Grid:
+    """A uniform grid over collider boxes: cell ``k`` (row-major, ``ncols`` wide) lists the
+    colliders ``cell_items[cell_start[k]:cell_start[k + 1]]`` whose box reaches into it."""
 
+    cell: float
+    ox: float
+    oy: float
+    ncols: int
+    nrows: int
+    cell_keys: np.ndarray
+    cell_items: np.ndarray
+    cell_start: np.ndarray
+    box: tuple
+    """(x0, x1, y0, y1) per collider: the boxes the grid was built for (with any slack)."""
 
-def _compiled(loop):
-    """``loop`` compiled with numba (cached on disk, once per process), or None without numba
-    (the optional ``fast`` extra): callers then take the numpy path."""
-    name = loop.__name__
-    if name not in _COMPILED:
-        try:
-            import numba
-        except Exception:
-            _COMPILED[name] = None
-        else:
-            _COMPILED[name] = numba.njit(cache=True, error_model="numpy")(loop)
-    return _COMPILED[name]
-
-
-def _compiled_resolve():
-    return _compiled(resolve_pairs_loop)
-
-
-def _compiled_average():
-    return _compiled(average_corrections_loop)
-
-
-def _compiled_candidates():
-    return _compiled(candidates_loop)
+    @classmethod
+    def build(cls, boxes, margin: float, slack=None) -> "_Grid":
+        x0, x1, y0, y1 = boxes
+        if slack is not None:
+            x0, x1, y0, y1 = x0 - slack, x1 + slack, y0 - slack, y1 + slack
+        m = len(x0)
+        # Cell size: about the median collider extent, never below the margin, so that a typical
+        # collider covers a few cells and a typical cell holds a few colliders.
+        extent = np.maximum(x1 - x0, y1 - y0)
+        cell = max(float(np.median(extent)), 2.0 * margin, 1e-6)
+        ox = float(x0.min())
+        oy = float(y0.min())
+        cx0 = np.floor((x0 - ox) / cell).astype(np.intp)
+        cx1 = np.floor((x1 - ox) / cell).astype(np.intp)
+        cy0 = np.floor((y0 - oy) / cell).astype(np.intp)
+        cy1 = np.floor((y1 - oy) / cell).astype(np.intp)
+        ncols = int(cx1.max()) + 1
+        nrows = int(cy1.max()) + 1
+        wx = cx1 - cx0 + 1
+        wy = cy1 - cy0 + 1
+        per = wx * wy
+        owner = np.repeat(np.arange(m, dtype=np.intp), per)
+        local = np.arange(int(per.sum()), dtype=np.intp) - np.repeat(np.cumsum(per) - per, per)
+        cx = np.repeat(cx0, per) + local % np.repeat(wx, per)
+        cy = np.repeat(cy0, per) + local // np.repeat(wx, per)
+        keys = cy * ncols + cx
+        order = np.argsort(keys, kind="stable")
+        cell_keys = keys[order]
+        # Where each cell's run of colliders starts in ``cell_items`` (dense, for the loop).
+        cell_start = np.searchsorted(cell_keys, np.arange(ncols * nrows + 1, dtype=np.intp)).astype(np.intp)
+        return cls(cell, ox, oy, ncols, nrows, cell_keys, owner[order], cell_start, (x0, x1, y0, y1))
 
 
 class Colliders:
@@ -291,7 +361,7 @@ class Colliders:
         self._setup(shapes, verts, counts, radii, margin, None, None, None)
 
     def _setup(self, shapes, verts, counts, radii, margin, start_rot, start_shift, extra_pad,
-               edges=None, grid=None, grid_slack=None) -> None:
+               edges=None, grid=None, grid_slack=None, boxes=None) -> None:
         self.shapes = shapes
         self.margin = float(margin)
         m = len(verts)
@@ -308,13 +378,13 @@ class Colliders:
         self.solid = counts >= 3
         # The compiled narrowphase (when numba is installed): same cases, one pass over pairs.
         self.compiled = False
-        self._build_grid(grid, grid_slack)
+        self._build_boxes(grid, grid_slack, boxes)
 
     @classmethod
     def from_arrays(cls, shapes, verts: np.ndarray, counts: np.ndarray, radii: np.ndarray, margin: float,
                     start_rot: np.ndarray | None = None, start_shift: np.ndarray | None = None,
                     extra_pad: np.ndarray | None = None, edges=None, grid: "Colliders | None" = None,
-                    grid_slack: np.ndarray | float | None = None) -> "Colliders":
+                    grid_slack: np.ndarray | float | None = None, boxes: tuple | None = None) -> "Colliders":
         """Colliders from padded world vertices ``verts`` (m, K) complex (rows padded by repeating
         their last real vertex), ``counts`` (m,) real vertices per row, ``radii`` (m,) units.
 
@@ -326,11 +396,12 @@ class Colliders:
         ``grid``: earlier Colliders of the same shapes whose broadphase grid is reused when every
         collider's box still lies inside the box that grid was built for; ``grid_slack`` (units,
         per collider or one number): how much larger than needed a newly built grid's boxes are,
-        so that moving colliders keep one grid for several substeps.
+        so that moving colliders keep one grid for several substeps. ``boxes``: each collider's
+        inflated box (x0, x1, y0, y1), if the caller computed them (see ``_build_boxes``).
         """
         self = cls.__new__(cls)
         self._setup(shapes, verts, np.asarray(counts, dtype=np.intp), radii, margin, start_rot, start_shift,
-                    extra_pad, edges, grid, grid_slack)
+                    extra_pad, edges, grid, grid_slack, boxes)
         return self
 
     @classmethod
@@ -355,66 +426,64 @@ class Colliders:
         return cls(kept, verts, np.array(radii, dtype=float), margin)
 
     # -- broadphase -------------------------------------------------------------------------
-    def _build_grid(self, grid: "Colliders | None" = None, slack=None) -> None:
+    def _build_boxes(self, grid: "Colliders | None" = None, slack=None, boxes=None) -> None:
+        """Each collider's inflated box; the broadphase grid is built on first use (``_grid``):
+        a query through the particles' own ``CellIndex`` needs the boxes only."""
         m = self.count
+        self._reuse = None
+        self._grid_data = None
+        self._grid_slack = slack
         if m == 0:
-            self._cell = 1.0
+            self._box = (np.zeros(0),) * 4
             return
-        pad = self.radii + self.margin
-        if self.extra_pad is not None:
-            pad = pad + self.extra_pad
-        re, im = self.verts.real, self.verts.imag
-        x0 = re.min(axis=1) - pad
-        x1 = re.max(axis=1) + pad
-        y0 = im.min(axis=1) - pad
-        y1 = im.max(axis=1) + pad
+        if boxes is None:
+            pad = self.radii + self.margin
+            if self.extra_pad is not None:
+                pad = pad + self.extra_pad
+            re, im = self.verts.real, self.verts.imag
+            boxes = (re.min(axis=1) - pad, re.max(axis=1) + pad, im.min(axis=1) - pad, im.max(axis=1) + pad)
         # Exact inflated boxes: the grid cells are coarse, this test keeps the narrowphase small.
-        self._box = (x0, x1, y0, y1)
-        if grid is not None and grid.count == m and getattr(grid, "_grid_box", None) is not None:
-            gx0, gx1, gy0, gy1 = grid._grid_box
-            if np.all((x0 >= gx0) & (x1 <= gx1) & (y0 >= gy0) & (y1 <= gy1)):
-                for name in ("_cell", "_ox", "_oy", "_ncols", "_nrows", "_cell_keys", "_cell_items", "_grid_box",
-                             "_cell_start"):
-                    setattr(self, name, getattr(grid, name))
-                return
-        if slack is not None:
-            x0, x1, y0, y1 = x0 - slack, x1 + slack, y0 - slack, y1 + slack
-        self._grid_box = (x0, x1, y0, y1)
-        # Cell size: about the median collider extent, never below the margin, so that a typical
-        # collider covers a few cells and a typical cell holds a few colliders.
-        extent = np.maximum(x1 - x0, y1 - y0)
-        cell = max(float(np.median(extent)), 2.0 * self.margin, 1e-6)
-        self._cell = cell
-        self._ox = float(x0.min())
-        self._oy = float(y0.min())
-        cx0 = np.floor((x0 - self._ox) / cell).astype(np.intp)
-        cx1 = np.floor((x1 - self._ox) / cell).astype(np.intp)
-        cy0 = np.floor((y0 - self._oy) / cell).astype(np.intp)
-        cy1 = np.floor((y1 - self._oy) / cell).astype(np.intp)
-        self._ncols = int(cx1.max()) + 1
-        self._nrows = int(cy1.max()) + 1
-        wx = cx1 - cx0 + 1
-        wy = cy1 - cy0 + 1
-        per = wx * wy
-        owner = np.repeat(np.arange(m, dtype=np.intp), per)
-        local = np.arange(int(per.sum()), dtype=np.intp) - np.repeat(np.cumsum(per) - per, per)
-        cx = np.repeat(cx0, per) + local % np.repeat(wx, per)
-        cy = np.repeat(cy0, per) + local // np.repeat(wx, per)
-        keys = cy * self._ncols + cx
-        order = np.argsort(keys, kind="stable")
-        self._cell_keys = keys[order]
-        self._cell_items = owner[order]
-        # Where each cell's run of colliders starts in ``_cell_items`` (dense, for the loop).
-        self._cell_start = np.searchsorted(
-            self._cell_keys, np.arange(self._ncols * self._nrows + 1, dtype=np.intp)).astype(np.intp)
+        self._box = boxes
+        if grid is not None and grid.count == m:
+            # Only the grid's arrays are kept, never the older Colliders (no chain of them).
+            self._reuse = grid._grid_data if grid._grid_data is not None else grid._reuse
 
-    def candidates(self, z: np.ndarray, subset: np.ndarray | None = None):
-        """(particle, collider) candidate pairs for positions ``z`` (complex)."""
+    def _grid(self) -> "_Grid":
+        """The broadphase grid: the one handed over (``from_arrays``' ``grid``) while every box
+        still lies inside the box it was built for, else a new one."""
+        if self._grid_data is not None:
+            return self._grid_data
+        x0, x1, y0, y1 = self._box
+        old = self._reuse
+        if old is not None:
+            gx0, gx1, gy0, gy1 = old.box
+            if np.all((x0 >= gx0) & (x1 <= gx1) & (y0 >= gy0) & (y1 <= gy1)):
+                self._grid_data = old
+                return old
+        self._grid_data = _Grid.build(self._box, self.margin, self._grid_slack)
+        return self._grid_data
+
+    def candidates(self, z: np.ndarray, subset: np.ndarray | None = None, index: CellIndex | None = None):
+        """(particle, collider) candidate pairs for positions ``z`` (complex).
+
+        ``index``: the particles' own ``CellIndex`` (``z`` in its order), used by the compiled
+        path: a few colliders among many particles then cost what their pairs cost.
+        """
         empty = np.zeros(0, dtype=np.intp)
         if self.count == 0 or len(z) == 0:
             return empty, empty
+        if subset is None and self.compiled and index is not None and len(index.keys) == len(z):
+            kernel = compiled_loop(indexed_candidates_loop)
+            if kernel is not None:
+                x0, x1, y0, y1 = self._box
+                keyed = index.keyed
+                inv_w = 2.0 / index.radius
+                return kernel(np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag),
+                              np.ascontiguousarray(keyed.real), np.ascontiguousarray(keyed.imag), index.keys,
+                              index.origin.real, index.origin.imag, inv_w, 1.0 / index.radius, index.ncols,
+                              x0, x1, y0, y1)
         if subset is None and self.compiled:
-            kernel = _compiled_candidates()
+            kernel = compiled_loop(candidates_loop)
             if kernel is not None:
                 x0, x1, y0, y1 = self._box
                 # Only particles inside the union of the boxes can be candidates: floating bodies
@@ -423,27 +492,29 @@ class Colliders:
                 near = np.flatnonzero((x >= x0.min()) & (x <= x1.max()) & (y >= y0.min()) & (y <= y1.max()))
                 if len(near) == 0:
                     return empty, empty
-                p, c = kernel(x.take(near), y.take(near), self._ox, self._oy, self._cell, self._ncols,
-                              self._nrows, self._cell_start, self._cell_items, x0, x1, y0, y1)
+                g = self._grid()
+                p, c = kernel(x.take(near), y.take(near), g.ox, g.oy, g.cell, g.ncols, g.nrows, g.cell_start,
+                              g.cell_items, x0, x1, y0, y1)
                 return near.take(p), c
+        g = self._grid()
         if subset is None:
             subset = np.arange(len(z), dtype=np.intp)
         zz = z.take(subset)
-        cx = np.floor((zz.real - self._ox) / self._cell)
-        cy = np.floor((zz.imag - self._oy) / self._cell)
-        inside = np.flatnonzero((cx >= 0) & (cy >= 0) & (cx < self._ncols) & (cy < self._nrows))
+        cx = np.floor((zz.real - g.ox) / g.cell)
+        cy = np.floor((zz.imag - g.oy) / g.cell)
+        inside = np.flatnonzero((cx >= 0) & (cy >= 0) & (cx < g.ncols) & (cy < g.nrows))
         if len(inside) == 0:
             return empty, empty
-        keys = cy.take(inside).astype(np.intp) * self._ncols + cx.take(inside).astype(np.intp)
-        lo = np.searchsorted(self._cell_keys, keys, side="left")
-        hi = np.searchsorted(self._cell_keys, keys, side="right")
+        keys = cy.take(inside).astype(np.intp) * g.ncols + cx.take(inside).astype(np.intp)
+        lo = np.searchsorted(g.cell_keys, keys, side="left")
+        hi = np.searchsorted(g.cell_keys, keys, side="right")
         counts = hi - lo
         total = int(counts.sum())
         if total == 0:
             return empty, empty
         p = np.repeat(subset.take(inside), counts)
         slot = np.repeat(lo - (np.cumsum(counts) - counts), counts) + np.arange(total, dtype=np.intp)
-        c = self._cell_items.take(slot)
+        c = g.cell_items.take(slot)
         zp = z.take(p)
         x, y = zp.real, zp.imag
         x0, x1, y0, y1 = self._box
@@ -451,17 +522,19 @@ class Colliders:
         return p.take(keep), c.take(keep)
 
     # -- narrowphase -------------------------------------------------------------------------
-    def project(self, z: np.ndarray, z_start: np.ndarray, particle_radius: float, passes: int = 2):
+    def project(self, z: np.ndarray, z_start: np.ndarray, particle_radius: float, passes: int = 2,
+                index: CellIndex | None = None):
         """Move particles out of the colliders; returns the contacts of every pass.
 
         ``z`` (complex positions) is updated in place. ``z_start`` are the positions at the start
-        of the substep, known to be outside every collider, used to decide sides.
+        of the substep, known to be outside every collider, used to decide sides. ``index``: see
+        ``candidates``.
         """
         contacts = Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex),
                             np.zeros(0, complex))
         if self.count == 0 or len(z) == 0:
             return contacts
-        pi, ci = self.candidates(z)
+        pi, ci = self.candidates(z, index=index)
         if len(pi) == 0:
             return contacts
         if self.start_rot is not None:
@@ -471,7 +544,7 @@ class Colliders:
             p0_pairs = None
         all_p, all_c, all_n, all_d = [], [], [], []
         touched = np.zeros(0, dtype=np.intp)  # particles the previous pass moved
-        resolve, average = (_compiled_resolve(), _compiled_average()) if self.compiled else (None, None)
+        resolve, average = (compiled_loop(resolve_pairs_loop), compiled_loop(average_corrections_loop)) if self.compiled else (None, None)
         if resolve is not None and average is not None:
             return self._project_compiled(z, z_start, pi, ci, p0_pairs, particle_radius, passes,
                                           resolve, average)
@@ -534,11 +607,26 @@ class Colliders:
         return Contacts(np.concatenate(all_p), np.concatenate(all_c), np.concatenate(all_n),
                         np.concatenate(all_d))
 
+    def resolve_pairs(self, z: np.ndarray, p0: np.ndarray, pi: np.ndarray, ci: np.ndarray, particle_radius: float):
+        """Per candidate pair (particle ``pi``, collider ``ci``, start position ``p0`` seen from
+        the collider's current pose): the correction and normal (complex) and whether it is a
+        contact (bool), without moving anything."""
+        kernel = compiled_loop(resolve_pairs_loop) if self.compiled else None
+        if kernel is not None:
+            return kernel(z, p0, pi, ci, self.edge_a, self.edge_b, self.edge_n, self.vertex_counts, self.radii,
+                          self.solid, float(particle_radius))
+        corr, nrm, hit = self._resolve(z, None, pi, ci, particle_radius, p0)
+        correction = np.zeros(len(pi), dtype=complex)
+        normal = np.zeros(len(pi), dtype=complex)
+        contact = np.zeros(len(pi), dtype=bool)
+        correction[hit], normal[hit], contact[hit] = corr, nrm, True
+        return correction, normal, contact
+
     def _resolve(self, z, z_start, pi, ci, particle_radius, p0_pairs=None):
         """Corrections (complex displacement), normals and the indices of pairs in contact."""
         p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
         if self.compiled:
-            kernel = _compiled_resolve()
+            kernel = compiled_loop(resolve_pairs_loop)
             if kernel is not None:
                 corr, nrm, contact = kernel(z, p0, pi, ci, self.edge_a, self.edge_b, self.edge_n,
                                             self.vertex_counts, self.radii, self.solid, float(particle_radius))

@@ -42,6 +42,7 @@ try:
 except ImportError:  # pymunk without the batch module: read the bodies one by one
     _batch = None
 
+from liquidplay.fluid.backend import compiled_loop
 from liquidplay.fluid.boundary import Colliders, edge_frames, shape_outline
 
 __all__ = ["BodyCoupling", "FluidContacts", "filters_collide"]
@@ -105,6 +106,174 @@ class FluidContacts:
         return np.zeros(2) if k < 0 else self.impulses[k].copy()
 
 
+def body_poses_loop(pos, rot, cog_local, vel, w, dt, owner, local, edge_a, edge_b, edge_n, reach, radii,
+                    margin):
+    """``BodyCoupling.colliders``' geometry as loops, for numba: advance each body (pose ``pos``,
+    ``rot``) about its centre of gravity by ``dt``, then place every shape's cached local outline
+    and edge frames at the new pose, with its start transform, sweep and inflated box.
+    The same formulas as the numpy path of ``colliders``."""
+    nb = pos.shape[0]
+    m, kmax = local.shape
+    pos1 = np.empty(nb, dtype=np.complex128)
+    rot1 = np.empty(nb, dtype=np.complex128)
+    cog_world = np.empty(nb, dtype=np.complex128)
+    for b in range(nb):
+        cog0 = pos[b] + rot[b] * cog_local[b]
+        rot1[b] = rot[b] * np.exp(1j * w[b] * dt)
+        pos1[b] = cog0 + vel[b] * dt - rot1[b] * cog_local[b]
+        cog_world[b] = pos1[b] + rot1[b] * cog_local[b]
+    start_rot = np.empty(m, dtype=np.complex128)
+    start_shift = np.empty(m, dtype=np.complex128)
+    sweep = np.empty(m)
+    verts = np.empty((m, kmax), dtype=np.complex128)
+    ea = np.empty((m, kmax), dtype=np.complex128)
+    eb = np.empty((m, kmax), dtype=np.complex128)
+    en = np.empty((m, kmax), dtype=np.complex128)
+    x0 = np.empty(m)
+    x1 = np.empty(m)
+    y0 = np.empty(m)
+    y1 = np.empty(m)
+    for c in range(m):
+        b = owner[c]
+        r = rot1[b]
+        p = pos1[b]
+        rel = r / rot[b]
+        start_rot[c] = rel
+        start_shift[c] = p - rel * pos[b]
+        sweep[c] = abs(p - pos[b]) + abs(r - rot[b]) * reach[c]
+        lo_x = np.inf
+        hi_x = -np.inf
+        lo_y = np.inf
+        hi_y = -np.inf
+        for k in range(kmax):
+            v = local[c, k] * r + p
+            verts[c, k] = v
+            ea[c, k] = edge_a[c, k] * r + p
+            eb[c, k] = edge_b[c, k] * r + p
+            en[c, k] = edge_n[c, k] * r
+            lo_x = min(lo_x, v.real)
+            hi_x = max(hi_x, v.real)
+            lo_y = min(lo_y, v.imag)
+            hi_y = max(hi_y, v.imag)
+        pad = radii[c] + margin + sweep[c]
+        x0[c] = lo_x - pad
+        x1[c] = hi_x + pad
+        y0[c] = lo_y - pad
+        y1[c] = hi_y + pad
+    return pos1, rot1, cog_world, start_rot, start_shift, sweep, verts, ea, eb, en, (x0, x1, y0, y1)
+
+
+def contact_share_loop(touching, first, owner, points, normals, cog_world, inv_m, inv_i, j, tau, m,
+                       velocities, impulses, vel, w):
+    """``BodyCoupling.end_substep`` as loops over the touching particles and the bodies, for
+    numba: the same contact-mass system per body, solved by Gaussian elimination (it is symmetric
+    positive definite). Updates ``velocities``, ``impulses``, ``vel`` and ``w`` in place."""
+    nb = inv_m.shape[0]
+    n = touching.shape[0]
+    a = np.zeros((nb, 3, 3))
+    for p in range(n):
+        t = touching[p]
+        if t < first:
+            continue
+        b = owner[t - first]
+        nx = normals[p].real
+        ny = normals[p].imag
+        r = points[p] - cog_world[b]
+        g = (nx, ny, r.real * ny - r.imag * nx)
+        for row in range(3):
+            for col in range(3):
+                a[b, row, col] += m * g[row] * g[col]
+    u = np.zeros((nb, 3))
+    for b in range(nb):
+        if inv_m[b] <= 0.0:
+            continue  # kinematic (or massless) bodies are not moved by the water
+        spins = inv_i[b] > 0.0
+        a[b, 0, 0] += 1.0 / inv_m[b]
+        a[b, 1, 1] += 1.0 / inv_m[b]
+        rhs = np.array((j[b].real, j[b].imag, tau[b] if spins else 0.0))
+        if spins:
+            a[b, 2, 2] += 1.0 / inv_i[b]
+        else:
+            for k in range(3):
+                a[b, 2, k] = 0.0
+                a[b, k, 2] = 0.0
+            a[b, 2, 2] = 1.0
+        mat = a[b].copy()
+        for k in range(3):  # forward elimination
+            for row in range(k + 1, 3):
+                f = mat[row, k] / mat[k, k]
+                for col in range(k, 3):
+                    mat[row, col] -= f * mat[k, col]
+                rhs[row] -= f * rhs[k]
+        for k in range(2, -1, -1):  # back substitution
+            acc = rhs[k]
+            for col in range(k + 1, 3):
+                acc -= mat[k, col] * u[b, col]
+            u[b, k] = acc / mat[k, k]
+        vel[b] += complex(u[b, 0], u[b, 1])
+        w[b] += u[b, 2]
+    for p in range(n):
+        t = touching[p]
+        if t < first:
+            continue
+        b = owner[t - first]
+        nrm = normals[p]
+        r = points[p] - cog_world[b]
+        along = nrm.real * u[b, 0] + nrm.imag * u[b, 1] + (r.real * nrm.imag - r.imag * nrm.real) * u[b, 2]
+        share = along * nrm
+        velocities[p] += share
+        impulses[t - first] -= m * share
+
+
+def body_contacts_loop(z, pi, ci, correction, contact_normal, contact, owner_of, friction, vel, w, cog_world,
+                       radius, per_dt, mu_scale, first, normal, mu, impulses, j, tau):
+    """The end of ``BodyCoupling.collide`` as loops over the resolved (particle, collider) pairs,
+    for numba: average each particle's corrections into ``z``, then record every contact (normal,
+    μ, touched shape, the body's velocity at the contact) and give the body the opposite of the
+    impulse its contact gave the particle. Returns the number of contacts, the per-particle owner
+    (shape index in the contact list, −1) and body velocity (complex) arrays."""
+    n = z.shape[0]
+    m = pi.shape[0]
+    count = np.zeros(n, dtype=np.intp)
+    total = np.zeros(n, dtype=np.complex128)
+    hits = 0
+    for r in range(m):
+        if contact[r]:
+            count[pi[r]] += 1
+            total[pi[r]] += correction[r]
+            hits += 1
+    owner = np.full(n, -1, dtype=np.intp)
+    vw = np.zeros(n, dtype=np.complex128)
+    if hits == 0:
+        return hits, owner, vw
+    done = np.zeros(n, dtype=np.bool_)
+    for r in range(m):
+        p = pi[r]
+        if contact[r] and not done[p]:
+            z[p] += total[p] / count[p]
+            done[p] = True
+    for r in range(m):
+        if not contact[r]:
+            continue
+        p = pi[r]
+        c = ci[r]
+        b = owner_of[c]
+        nrm = contact_normal[r]
+        # The contact point is on the shape's surface, a particle radius from the centre.
+        point = z[p] - nrm * radius
+        arm = point - cog_world[b]
+        normal[p] = nrm
+        mu[p] = friction[c] * mu_scale
+        owner[p] = c + first
+        vw[p] = vel[b] + 1j * w[b] * arm
+        # The particle got per_dt · (its share of the move); the body gets the opposite.
+        jb = -per_dt * correction[r] / count[p]
+        impulses[c] += jb
+        j[b] += jb
+        tau[b] += arm.real * jb.imag - arm.imag * jb.real
+    return hits, owner, vw
+
+
 def _rotation(body: pymunk.Body) -> complex:
     r = body.rotation_vector
     return complex(r.x, r.y)
@@ -125,6 +294,8 @@ class BodyCoupling:
         self.count = 0
         self._layout = None
         self._buffer = None
+        self.compiled = False
+        """Use the numba loops (set by the fluid when its backend is numba)."""
 
     # -- once per step -------------------------------------------------------------------------
     def select(self, shapes: list[pymunk.Shape]) -> None:
@@ -208,8 +379,7 @@ class BodyCoupling:
         # Each step sweeps from the bodies' actual poses: the fluid advances them exactly as the
         # coming space.step will (kinematic) or nearly (dynamic: contacts and joints differ), and
         # sweeping from the fluid's own end pose instead would replay that difference as a push.
-        self.pos, self.rot, self.cog_local = pos.copy(), rot.copy(), cog
-        self._pos_now, self._rot_now = pos, rot
+        self.pos, self.rot, self.cog_local = pos, rot, cog
         self.vel, self.w, self.inv_m, self.inv_i = vel, w, inv_m, inv_i
         self._v0, self._w0 = vel.copy(), w.copy()
         self.impulses = np.zeros(len(self.shapes), dtype=complex)
@@ -258,31 +428,76 @@ class BodyCoupling:
         if self.count == 0:
             return None
         dt = self.dt_sub
-        # Advance about the centre of gravity: v is the velocity of the centre of gravity.
-        cog0 = self._pos_now + self._rot_now * self.cog_local
-        rot1 = self._rot_now * np.exp(1j * self.w * dt)
-        pos1 = cog0 + self.vel * dt - rot1 * self.cog_local
-        self._pos_now, self._rot_now = pos1, rot1
-        rot0, pos0 = self.rot, self.pos
-        rel = rot1 / rot0
-        o = self.owner
-        start_rot = rel.take(o)
-        start_shift = (pos1 - rel * pos0).take(o)
-        sweep = np.abs(pos1 - pos0).take(o) + np.abs(rot1 - rot0).take(o) * self.reach
-        rs = rot1.take(o)[:, None]
-        ps = pos1.take(o)[:, None]
-        verts = self.local * rs + ps
         la, lb, ln, ll = self._edges_local
-        edges = (la * rs + ps, lb * rs + ps, ln * rs, ll)
-        self.pos, self.rot = pos1, rot1
-        self.cog_world = pos1 + rot1 * self.cog_local
+        kernel = compiled_loop(body_poses_loop) if self.compiled else None
+        if kernel is not None:
+            pos1, rot1, cog_world, start_rot, start_shift, sweep, verts, ea, eb, en, boxes = kernel(
+                self.pos, self.rot, self.cog_local, self.vel, self.w, float(dt), self.owner, self.local, la, lb, ln,
+                self.reach, self.radii, self.margin)
+            edges = (ea, eb, en, ll)
+        else:
+            # Advance about the centre of gravity: v is the velocity of the centre of gravity.
+            rot0, pos0 = self.rot, self.pos
+            cog0 = pos0 + rot0 * self.cog_local
+            rot1 = rot0 * np.exp(1j * self.w * dt)
+            pos1 = cog0 + self.vel * dt - rot1 * self.cog_local
+            cog_world = pos1 + rot1 * self.cog_local
+            rel = rot1 / rot0
+            o = self.owner
+            start_rot = rel.take(o)
+            start_shift = (pos1 - rel * pos0).take(o)
+            sweep = np.abs(pos1 - pos0).take(o) + np.abs(rot1 - rot0).take(o) * self.reach
+            rs = rot1.take(o)[:, None]
+            ps = pos1.take(o)[:, None]
+            verts = self.local * rs + ps
+            edges = (la * rs + ps, lb * rs + ps, ln * rs, ll)
+            boxes = None
+        self.pos, self.rot, self.cog_world = pos1, rot1, cog_world
         # One broadphase grid serves while every shape stays within its slack (half a kernel
         # radius, plus a few substeps of its own motion); rebuilding it costs more than the rest.
         colliders = Colliders.from_arrays(self.shapes, verts, self.vertex_counts, self.radii, self.margin,
                                           start_rot, start_shift, sweep, edges, self._grid,
-                                          0.5 * self.margin + 8.0 * sweep)
+                                          0.5 * self.margin + 8.0 * sweep, boxes)
+        colliders.compiled = self.compiled
         self._grid = colliders
         return colliders
+
+    def collide(self, bodies: Colliders, z: np.ndarray, z_start: np.ndarray, radius: float, per_dt: float,
+                normal: np.ndarray, mu: np.ndarray, mu_scale: float, first: int, index=None):
+        """Project particles ``z`` (complex, in place) out of the bodies' ``colliders()`` and
+        record the contacts: ``normal`` and ``mu`` (per particle, in place) get each contact's
+        push-out direction and friction (shape friction × ``mu_scale``), and each body the
+        opposite of the impulse ``per_dt``·displacement its contact gave the particle.
+
+        Returns, per particle, the touched shape's index in the fluid's contact list (bodies'
+        shapes start at ``first``; −1 for none) and the body's velocity there (complex), or
+        (None, None) when no particle touched a body. ``index``: the particles' ``CellIndex``.
+        """
+        kernel = compiled_loop(body_contacts_loop) if self.compiled else None
+        if kernel is not None and index is not None and bodies.compiled:
+            pi, ci = bodies.candidates(z, index=index)
+            if len(pi) == 0:
+                return None, None
+            p0 = z_start.take(pi) * bodies.start_rot.take(ci) + bodies.start_shift.take(ci)
+            correction, contact_normal, contact = bodies.resolve_pairs(z, p0, pi, ci, radius)
+            hits, owner, vw = kernel(z, pi, ci, correction, contact_normal, contact, self.owner, self.friction,
+                                     self.vel, self.w, self.cog_world, float(radius), float(per_dt),
+                                     float(mu_scale), int(first), normal, mu, self.impulses, self._j, self._tau)
+            return (owner, vw) if hits else (None, None)
+        c = bodies.project(z, z_start, radius, passes=1, index=index)
+        if len(c.particles) == 0:
+            return None, None
+        n = len(z)
+        normal[c.particles] = c.normal
+        mu[c.particles] = self.friction.take(c.collider) * mu_scale
+        owner = np.full(n, -1, dtype=np.intp)
+        owner[c.particles] = c.collider + first
+        # The contact point is on the shape's surface, a particle radius from the centre.
+        point = z.take(c.particles) - c.normal * radius
+        vw = np.zeros(n, dtype=complex)
+        vw[c.particles] = self.point_velocity(c.collider, point)
+        self.add_particle_impulses(c.collider, per_dt * c.displacement, point)
+        return owner, vw
 
     def point_velocity(self, collider: np.ndarray, points: np.ndarray) -> np.ndarray:
         """Velocity (complex) of the body of each ``collider`` at world ``points`` (complex)."""
@@ -321,6 +536,14 @@ class BodyCoupling:
         ``touching`` holds, per particle, its shape's index in the fluid's contact list, in which
         the bodies' shapes start at ``first_body_shape``; ``normals`` are the contact normals.
         """
+        kernel = compiled_loop(contact_share_loop) if self.compiled else None
+        if kernel is not None:
+            kernel(touching, first_body_shape, self.owner, points, normals, self.cog_world, self.inv_m,
+                   self.inv_i, self._j, self._tau, float(particle_mass), velocities, self.impulses,
+                   self.vel, self.w)
+            self._j[:] = 0
+            self._tau[:] = 0
+            return
         nb = len(self.bodies)
         sel = np.flatnonzero(touching >= first_body_shape)
         shape = touching.take(sel) - first_body_shape

@@ -30,7 +30,7 @@ from liquidplay.fluid import pbf, sph
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.coupling import BodyCoupling, FluidContacts, filters_collide
-from liquidplay.fluid.neighbors import cell_keys, cell_order, pairs_sorted
+from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, pairs_sorted
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
@@ -186,6 +186,7 @@ class Fluid:
         self._touching = np.zeros(0, dtype=np.intp)
         self._no_owner_cache: np.ndarray | None = None
         self._coupling = BodyCoupling(self.radius + 0.5 * self.h)
+        self._coupling.compiled = self.backend.name == "numba"
         self._n_walls = 0
         self._sensors: list[pymunk.Shape] = []
         self._wall_impulse = np.zeros(0, dtype=complex)
@@ -440,10 +441,12 @@ class Fluid:
         self._split = None
 
     def _collide(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders, bodies: Colliders | None = None,
-                 dt_sub: float = 1.0, count_displacement: bool = True):
+                 dt_sub: float = 1.0, count_displacement: bool = True, index: CellIndex | None = None):
         """Project ``z`` out of bodies, walls and bounds, in that order (static walls have the
         last word); returns per-particle contact normal, μ, wall velocity (complex, or None when
         no moving body was touched) and the touched shape's index in ``contacts.shapes`` (−1).
+        ``index``: the particles' ``CellIndex`` if ``z`` is in cell order (finds body candidates
+        without a pass over every particle).
 
         The impulse each contact gave its particle, m·Δz/dt, goes opposite to the body (and into
         the walls' contact report).
@@ -455,17 +458,8 @@ class Fluid:
         vw = None
         per_dt = self.mass / dt_sub if count_displacement else 0.0
         if bodies is not None:
-            c = bodies.project(z, z_start, self.radius, passes=1)
-            if len(c.particles):
-                normal[c.particles] = c.normal
-                mu[c.particles] = self._coupling.friction.take(c.collider) * self.definition.friction
-                owner = np.full(n, -1, dtype=np.intp)
-                owner[c.particles] = c.collider + self._n_walls
-                # The contact point is on the shape's surface, a particle radius from the centre.
-                point = z.take(c.particles) - c.normal * self.radius
-                vw = np.zeros(n, dtype=complex)
-                vw[c.particles] = self._coupling.point_velocity(c.collider, point)
-                self._coupling.add_particle_impulses(c.collider, per_dt * c.displacement, point)
+            owner, vw = self._coupling.collide(bodies, z, z_start, self.radius, per_dt, normal, mu,
+                                               self.definition.friction, self._n_walls, index)
         contacts = walls.project(z, z_start, self.radius)
         if len(contacts.particles):
             normal[contacts.particles] = contacts.normal
@@ -653,7 +647,6 @@ class Fluid:
             if coupled:
                 # The bodies' poses at the end of this substep, swept from the previous ones.
                 bodies = cp.colliders()
-                bodies.compiled = self.backend.name == "numba"
             normal0, mu0, vw0, own0 = self._collide(p, self._z, walls, None, dt_sub)
             # Sort by the predicted positions: the pair search and every later gather use them.
             keys, ncols = cell_keys(p.real, p.imag, self.h)
@@ -665,7 +658,9 @@ class Fluid:
                 own0 = own0.take(order)
             if vw0 is not None:
                 vw0 = vw0.take(order)
-            i, j = be.pairs(p, self.h, keys.take(order), ncols)
+            keys = keys.take(order)
+            i, j = be.pairs(p, self.h, keys, ncols)
+            index = CellIndex.of_sorted(p, keys, ncols, self.h) if coupled else None
             rho = self._rho
             for it in range(d.iterations):
                 rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
@@ -675,7 +670,7 @@ class Fluid:
                 # wall pass, and the density iterations move particles by far less than a radius.
                 last = it == d.iterations - 1
                 if last:
-                    normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub)
+                    normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, index=index)
                 else:
                     self._project(p, x, walls)
             # A particle that touched a wall at any point of the substep feels its friction; the
@@ -721,7 +716,6 @@ class Fluid:
             p = x + v * dt_sub
             if coupled:
                 bodies = cp.colliders()
-                bodies.compiled = self.backend.name == "numba"
             # SPH carries momentum in v, not in the position change: only the velocity fix is an
             # impulse here, so the projection's displacement is not counted.
             normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, count_displacement=False)

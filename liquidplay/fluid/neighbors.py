@@ -14,9 +14,12 @@ nearly sorted keys.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["cell_keys", "cell_order", "candidate_ranges", "ranges_from_keys", "pairs_sorted", "find_pairs"]
+__all__ = ["CellIndex", "cell_keys", "cell_order", "candidate_ranges", "ranges_from_keys", "pairs_sorted",
+           "find_pairs"]
 
 
 def cell_keys(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, int]:
@@ -30,6 +33,33 @@ def cell_keys(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, 
     # Two spare columns on the right so that c + 2 never wraps into the next row.
     ncols = int(cx.max()) + 3
     return cy * ncols + cx, ncols
+
+
+@dataclass(frozen=True)
+class CellIndex:
+    """Points in row-major cell order, with the grid that ordered them: lets a query find every
+    point inside a box by scanning a few contiguous key ranges, without touching the others.
+
+    The points may have moved since they were keyed (the fluid's density iterations move them a
+    little); a query widens its box by the largest such move, so it stays exact.
+    """
+
+    keys: np.ndarray
+    """(n,) intp sorted cell keys, from ``cell_keys`` of ``keyed``."""
+    ncols: int
+    """Row width of the key grid (``cell_keys``' second result)."""
+    origin: complex
+    """Grid origin (the keyed points' minimal x and y), Space units."""
+    radius: float
+    """The radius ``cell_keys`` was given: cells are radius/2 wide and radius tall, Space units."""
+    keyed: np.ndarray
+    """(n,) complex positions the keys were computed from (a copy: later moves do not alter it)."""
+
+    @classmethod
+    def of_sorted(cls, z: np.ndarray, keys: np.ndarray, ncols: int, radius: float) -> "CellIndex":
+        """The index of points ``z`` (complex, already in cell order) and their sorted ``keys``."""
+        origin = complex(float(z.real.min()), float(z.imag.min())) if len(z) else 0j
+        return cls(keys, int(ncols), origin, float(radius), z.copy())
 
 
 def cell_order(x: np.ndarray, y: np.ndarray, radius: float) -> np.ndarray:
