@@ -294,6 +294,8 @@ class BodyCoupling:
         self.count = 0
         self._layout = None
         self._buffer = None
+        self._batch_ids = None
+        self._batch_rows = None
         self.compiled = False
         """Use the numba loops (set by the fluid when its backend is numba)."""
 
@@ -326,6 +328,9 @@ class BodyCoupling:
                 bodies.append(b)
             owner.append(body_of[id(b)])
         self.bodies = bodies
+        self._body_ids = np.array([b.id for b in bodies], dtype=np.uintp)
+        self._batch_ids = None  # the Space's body ids at the last read, and our rows among them
+        self._batch_rows = None
         self.owner = np.array(owner, dtype=np.intp)
         m = len(kept)
         self.vertex_counts = np.array([len(v) for v, _ in outlines], dtype=np.intp)
@@ -340,6 +345,9 @@ class BodyCoupling:
         self.radii = np.array([rad for _, rad in outlines], dtype=float)
         # Farthest point of each shape from its body's origin: bounds how far a rotation moves it.
         self.reach = np.abs(local).max(axis=1) + self.radii if m else np.zeros(0)
+        # Each body's reach (units, from its origin): caps its spin in ``end_step``.
+        self._reach = np.ones(len(bodies))
+        np.maximum.at(self._reach, self.owner, self.reach)
 
     def begin_step(self, dt_sub: float) -> None:
         """Read the bodies' state (once per step: a Python loop over bodies, not particles)."""
@@ -372,10 +380,6 @@ class BodyCoupling:
             pos, angle, vel, w = state
             rot = np.exp(1j * angle)
         self.friction = friction
-        # Each body's reach (units, from its origin): caps its spin in ``end_step``.
-        reach = np.ones(nb)
-        np.maximum.at(reach, self.owner, self.reach)
-        self._reach = reach
         # Each step sweeps from the bodies' actual poses: the fluid advances them exactly as the
         # coming space.step will (kinematic) or nearly (dynamic: contacts and joints differ), and
         # sweeping from the fluid's own end pose instead would replay that difference as a push.
@@ -407,15 +411,18 @@ class BodyCoupling:
         rows = np.frombuffer(memoryview(buf.float_buf()).cast("B"), dtype=np.float64)
         layout = self._layout
         rows = rows.reshape(-1, layout.float_stride)
-        order = np.argsort(ids, kind="stable")
-        want = np.array([b.id for b in self.bodies], dtype=np.uintp)
-        at = np.searchsorted(ids, want, sorter=order)
-        if np.any(at >= len(ids)):
-            return None
-        idx = order[at]
-        if np.any(ids[idx] != want):
-            return None
-        r = rows[idx]
+        # Where our bodies sit in the Space's order: recomputed only when that order changed.
+        if self._batch_ids is None or not np.array_equal(ids, self._batch_ids):
+            order = np.argsort(ids, kind="stable")
+            want = self._body_ids
+            at = np.searchsorted(ids, want, sorter=order)
+            if np.any(at >= len(ids)):
+                return None
+            idx = order[at]
+            if np.any(ids[idx] != want):
+                return None
+            self._batch_ids, self._batch_rows = ids.copy(), idx
+        r = rows[self._batch_rows]
         p0 = layout[F.POSITION][0]
         v0 = layout[F.VELOCITY][0]
         pos = r[:, p0] + 1j * r[:, p0 + 1]
@@ -600,9 +607,13 @@ class BodyCoupling:
             self.w = np.clip(self.w, -w_max, w_max)
         dv = self.vel - self._v0
         dw = self.w - self._w0
-        for b, body in enumerate(self.bodies):
-            if dv[b] != 0 or dw[b] != 0:
-                v = body.velocity
-                body.velocity = (v.x + dv[b].real, v.y + dv[b].imag)
-                body.angular_velocity = body.angular_velocity + float(dw[b])
+        changed = np.flatnonzero((dv != 0) | (dw != 0))
+        # The bodies still have the velocities read in ``begin_step`` (nothing else ran since):
+        # write v0 + Δv without reading them back.
+        v = self._v0.take(changed) + dv.take(changed)
+        w = self._w0.take(changed) + dw.take(changed)
+        for b, vx, vy, wb in zip(changed.tolist(), v.real.tolist(), v.imag.tolist(), w.tolist()):
+            body = self.bodies[b]
+            body.velocity = (vx, vy)
+            body.angular_velocity = wb
 
