@@ -27,16 +27,26 @@ def numba_available() -> bool:
 _COMPILED: dict = {}
 
 
-def compiled_loop(loop):
+def compiled_loop(loop, uses=()):
     """``loop`` (a plain Python function written for numba) compiled once per process and cached
     on disk, or None without numba (the optional ``fast`` extra): callers then take their numpy
-    path. Compiling lazily keeps numba out of a pure-numpy session."""
-    key = (loop.__module__, loop.__qualname__)
+    path. Compiling lazily keeps numba out of a pure-numpy session.
+
+    A loop that calls other such functions names them in ``uses``: they are compiled first and
+    bound under their names in the loop's module, so numba compiles the calls (the compiled
+    functions stay callable from Python). Call them once per loop, not per element: each call
+    passes and reference-counts every array argument. Keep a loop and its callees in one file:
+    numba's disk cache notices edits to the loop's own file only.
+    """
+    func = getattr(loop, "py_func", loop)
+    key = (func.__module__, func.__qualname__)
     if key not in _COMPILED:
         if numba_available():
             import numba
 
-            _COMPILED[key] = numba.njit(cache=True, error_model="numpy")(loop)
+            for callee in uses:
+                func.__globals__[getattr(callee, "py_func", callee).__name__] = compiled_loop(callee)
+            _COMPILED[key] = numba.njit(cache=True, error_model="numpy")(func)
         else:
             _COMPILED[key] = None
     return _COMPILED[key]

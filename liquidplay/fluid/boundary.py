@@ -208,54 +208,91 @@ def candidates_loop(x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx
     return out_p, out_c
 
 
-def indexed_candidates_loop(x, y, keyed_x, keyed_y, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx1, by0, by1):
+def indexed_candidates_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx1, by0, by1):
     """``Colliders.candidates`` from the particles' own ``CellIndex``, for numba: a loop over the
     colliders, each scanning the key ranges of the rows its box covers, so the cost follows the
     pairs found, not the particle count. Pairs come grouped by collider.
 
-    The boxes are widened by the farthest any particle moved since it was keyed (``keyed_x``,
-    ``keyed_y``): a particle now inside a box was keyed inside the widened box, so none is missed.
+    The boxes are widened by the farthest any particle moved since it was keyed (``keyed``): a
+    particle now inside a box was keyed inside the widened box, so none is missed.
     """
-    n = x.shape[0]
+    n = z.shape[0]
     m = bx0.shape[0]
     moved2 = 0.0
     for i in range(n):
-        dx = x[i] - keyed_x[i]
-        dy = y[i] - keyed_y[i]
-        d2 = dx * dx + dy * dy
+        d = z[i] - keyed[i]
+        d2 = d.real * d.real + d.imag * d.imag
         if d2 > moved2:
             moved2 = d2
     slack = math.sqrt(moved2)
     nrows = keys[n - 1] // ncols + 1 if n else 0
+    # The key ranges to scan (two binary searches per collider row), then one scan into arrays
+    # sized by the ranges' total: an upper bound on the pairs.
+    row_count = 0
+    for c in range(m):
+        fy0 = math.floor((by0[c] - slack - oy) * inv_h)
+        fy1 = math.floor((by1[c] + slack - oy) * inv_h)
+        row_count += max(0, min(fy1, nrows - 1) - max(fy0, 0) + 1)
+    start = np.empty(row_count, dtype=np.intp)
+    stop = np.empty(row_count, dtype=np.intp)
+    owner = np.empty(row_count, dtype=np.intp)
+    rows = 0
     total = 0
-    for stage in range(2):
-        if stage == 1:
-            out_p = np.empty(total, dtype=np.intp)
-            out_c = np.empty(total, dtype=np.intp)
-        k = 0
-        for c in range(m):
-            fx0 = math.floor((bx0[c] - slack - ox) * inv_w)
-            fx1 = math.floor((bx1[c] + slack - ox) * inv_w)
-            fy0 = math.floor((by0[c] - slack - oy) * inv_h)
-            fy1 = math.floor((by1[c] + slack - oy) * inv_h)
-            if fx1 < 0 or fy1 < 0 or fx0 >= ncols or fy0 >= nrows:
-                continue
-            cx0 = max(int(fx0), 0)
-            cx1 = min(int(fx1), ncols - 1)
-            cy0 = max(int(fy0), 0)
-            cy1 = min(int(fy1), nrows - 1)
-            for row in range(cy0, cy1 + 1):
-                last = row * ncols + cx1
-                s = np.searchsorted(keys, row * ncols + cx0)
-                while s < n and keys[s] <= last:
-                    if bx0[c] <= x[s] <= bx1[c] and by0[c] <= y[s] <= by1[c]:
-                        if stage == 1:
-                            out_p[k] = s
-                            out_c[k] = c
-                        k += 1
-                    s += 1
-        total = k
-    return out_p, out_c
+    for c in range(m):
+        fx0 = math.floor((bx0[c] - slack - ox) * inv_w)
+        fx1 = math.floor((bx1[c] + slack - ox) * inv_w)
+        fy0 = math.floor((by0[c] - slack - oy) * inv_h)
+        fy1 = math.floor((by1[c] + slack - oy) * inv_h)
+        if fx1 < 0 or fx0 >= ncols:
+            continue
+        cx0 = max(int(fx0), 0)
+        cx1 = min(int(fx1), ncols - 1)
+        for row in range(max(int(fy0), 0), min(int(fy1), nrows - 1) + 1):
+            a = np.searchsorted(keys, row * ncols + cx0)
+            b = np.searchsorted(keys, row * ncols + cx1, side="right")
+            if b > a:
+                start[rows] = a
+                stop[rows] = b
+                owner[rows] = c
+                rows += 1
+                total += b - a
+    out_p = np.empty(total, dtype=np.intp)
+    out_c = np.empty(total, dtype=np.intp)
+    k = 0
+    for r in range(rows):
+        c = owner[r]
+        for s in range(start[r], stop[r]):
+            x = z[s].real
+            y = z[s].imag
+            if bx0[c] <= x <= bx1[c] and by0[c] <= y <= by1[c]:
+                out_p[k] = s
+                out_c[k] = c
+                k += 1
+    return out_p[:k], out_c[:k]
+
+
+def indexed_contacts_loop(z, z_start, keyed, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx1, by0, by1,
+                          start_rot, start_shift, edge_a, edge_b, edge_n, counts, radii, solid, particle_radius):
+    """``indexed_candidates_loop`` and ``resolve_pairs_loop`` in one compiled call, for numba: the
+    contacts of moving colliders with the particles of a ``CellIndex``. Returns the contacts'
+    particle and collider indices, corrections and normals (nothing moved)."""
+    pi, ci = indexed_candidates_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx1, by0, by1)
+    m = pi.shape[0]
+    start = np.empty(m, dtype=np.complex128)
+    for r in range(m):
+        # The particle's start as seen from the collider's current pose (see Colliders).
+        start[r] = z_start[pi[r]] * start_rot[ci[r]] + start_shift[ci[r]]
+    correction, normal, contact = resolve_pairs_loop(z, start, pi, ci, edge_a, edge_b, edge_n, counts, radii,
+                                                     solid, particle_radius)
+    k = 0
+    for r in range(m):
+        if contact[r]:
+            pi[k] = pi[r]
+            ci[k] = ci[r]
+            correction[k] = correction[r]
+            normal[k] = normal[r]
+            k += 1
+    return pi[:k], ci[:k], correction[:k], normal[:k]
 
 
 def average_corrections_loop(z, pi, correction, contact, n_per):
@@ -279,6 +316,16 @@ def average_corrections_loop(z, pi, correction, contact, n_per):
         if count[p]:
             z[p] += total[p] / count[p]
             count[p] = 0
+
+
+def _resolve_kernel():
+    """The compiled ``resolve_pairs_loop``, or None without numba."""
+    return compiled_loop(resolve_pairs_loop)
+
+
+def _contacts_kernel():
+    """The compiled ``indexed_contacts_loop``, or None without numba."""
+    return compiled_loop(indexed_contacts_loop, uses=(indexed_candidates_loop, resolve_pairs_loop))
 
 
 @dataclass(frozen=True)
@@ -476,12 +523,8 @@ class Colliders:
             kernel = compiled_loop(indexed_candidates_loop)
             if kernel is not None:
                 x0, x1, y0, y1 = self._box
-                keyed = index.keyed
-                inv_w = 2.0 / index.radius
-                return kernel(np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag),
-                              np.ascontiguousarray(keyed.real), np.ascontiguousarray(keyed.imag), index.keys,
-                              index.origin.real, index.origin.imag, inv_w, 1.0 / index.radius, index.ncols,
-                              x0, x1, y0, y1)
+                return kernel(z, index.keyed, index.keys, index.origin.real, index.origin.imag,
+                              2.0 / index.radius, 1.0 / index.radius, index.ncols, x0, x1, y0, y1)
         if subset is None and self.compiled:
             kernel = compiled_loop(candidates_loop)
             if kernel is not None:
@@ -544,7 +587,7 @@ class Colliders:
             p0_pairs = None
         all_p, all_c, all_n, all_d = [], [], [], []
         touched = np.zeros(0, dtype=np.intp)  # particles the previous pass moved
-        resolve, average = (compiled_loop(resolve_pairs_loop), compiled_loop(average_corrections_loop)) if self.compiled else (None, None)
+        resolve, average = (_resolve_kernel(), compiled_loop(average_corrections_loop)) if self.compiled else (None, None)
         if resolve is not None and average is not None:
             return self._project_compiled(z, z_start, pi, ci, p0_pairs, particle_radius, passes,
                                           resolve, average)
@@ -607,11 +650,25 @@ class Colliders:
         return Contacts(np.concatenate(all_p), np.concatenate(all_c), np.concatenate(all_n),
                         np.concatenate(all_d))
 
+    def indexed_contacts(self, z: np.ndarray, z_start: np.ndarray, index: CellIndex, particle_radius: float):
+        """The contacts of these moving colliders (with a start transform) with particles ``z``
+        in ``index``'s order, found and resolved in one compiled pass: (particle, collider,
+        correction, normal) arrays, nothing moved. None when that pass is not available (no
+        numba, not ``compiled``, or ``index`` is not of ``z``); use ``project`` then."""
+        kernel = _contacts_kernel() if self.compiled and self.start_rot is not None else None
+        if kernel is None or len(index.keys) != len(z) or self.count == 0 or len(z) == 0:
+            return None
+        x0, x1, y0, y1 = self._box
+        return kernel(z, z_start, index.keyed, index.keys, index.origin.real, index.origin.imag,
+                      2.0 / index.radius, 1.0 / index.radius, index.ncols, x0, x1, y0, y1, self.start_rot,
+                      self.start_shift, self.edge_a, self.edge_b, self.edge_n, self.vertex_counts, self.radii,
+                      self.solid, float(particle_radius))
+
     def resolve_pairs(self, z: np.ndarray, p0: np.ndarray, pi: np.ndarray, ci: np.ndarray, particle_radius: float):
         """Per candidate pair (particle ``pi``, collider ``ci``, start position ``p0`` seen from
         the collider's current pose): the correction and normal (complex) and whether it is a
         contact (bool), without moving anything."""
-        kernel = compiled_loop(resolve_pairs_loop) if self.compiled else None
+        kernel = _resolve_kernel() if self.compiled else None
         if kernel is not None:
             return kernel(z, p0, pi, ci, self.edge_a, self.edge_b, self.edge_n, self.vertex_counts, self.radii,
                           self.solid, float(particle_radius))
@@ -626,7 +683,7 @@ class Colliders:
         """Corrections (complex displacement), normals and the indices of pairs in contact."""
         p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
         if self.compiled:
-            kernel = compiled_loop(resolve_pairs_loop)
+            kernel = _resolve_kernel()
             if kernel is not None:
                 corr, nrm, contact = kernel(z, p0, pi, ci, self.edge_a, self.edge_b, self.edge_n,
                                             self.vertex_counts, self.radii, self.solid, float(particle_radius))

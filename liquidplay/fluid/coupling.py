@@ -163,6 +163,18 @@ def body_poses_loop(pos, rot, cog_local, vel, w, dt, owner, local, edge_a, edge_
     return pos1, rot1, cog_world, start_rot, start_shift, sweep, verts, ea, eb, en, (x0, x1, y0, y1)
 
 
+def particle_impulses_loop(collider, impulse, point, owner_of, cog_world, impulses, j, tau):
+    """``BodyCoupling.add_particle_impulses`` as one loop, for numba (same sums, in order)."""
+    for k in range(collider.shape[0]):
+        c = collider[k]
+        b = owner_of[c]
+        jb = -impulse[k]
+        arm = point[k] - cog_world[b]
+        impulses[c] += jb
+        j[b] += jb
+        tau[b] += arm.real * jb.imag - arm.imag * jb.real
+
+
 def contact_share_loop(touching, first, owner, points, normals, cog_world, inv_m, inv_i, j, tau, m,
                        velocities, impulses, vel, w):
     """``BodyCoupling.end_substep`` as loops over the touching particles and the bodies, for
@@ -225,36 +237,29 @@ def contact_share_loop(touching, first, owner, points, normals, cog_world, inv_m
         impulses[t - first] -= m * share
 
 
-def body_contacts_loop(z, pi, ci, correction, contact_normal, contact, owner_of, friction, vel, w, cog_world,
-                       radius, per_dt, mu_scale, first, normal, mu, impulses, j, tau):
-    """The end of ``BodyCoupling.collide`` as loops over the resolved (particle, collider) pairs,
-    for numba: average each particle's corrections into ``z``, then record every contact (normal,
-    μ, touched shape, the body's velocity at the contact) and give the body the opposite of the
-    impulse its contact gave the particle. Returns the number of contacts, the per-particle owner
-    (shape index in the contact list, −1) and body velocity (complex) arrays."""
+def body_contacts_loop(z, pi, ci, correction, contact_normal, owner_of, friction, vel, w, cog_world, radius, per_dt,
+                       mu_scale, first, normal, mu, impulses, j, tau):
+    """The end of ``BodyCoupling.collide`` as loops over the contacts (particle ``pi``, collider
+    ``ci``, ``correction``, ``contact_normal``), for numba: move each particle by the mean of its
+    contacts' corrections, then record every contact (normal, μ, touched shape, the body's
+    velocity at the contact) and give the body the opposite of the impulse its contact gave the
+    particle. Returns the per-particle owner (shape index in the contact list, −1) and body
+    velocity (complex) arrays."""
     n = z.shape[0]
     m = pi.shape[0]
     count = np.zeros(n, dtype=np.intp)
     total = np.zeros(n, dtype=np.complex128)
-    hits = 0
     for r in range(m):
-        if contact[r]:
-            count[pi[r]] += 1
-            total[pi[r]] += correction[r]
-            hits += 1
+        count[pi[r]] += 1
+        total[pi[r]] += correction[r]
     owner = np.full(n, -1, dtype=np.intp)
     vw = np.zeros(n, dtype=np.complex128)
-    if hits == 0:
-        return hits, owner, vw
-    done = np.zeros(n, dtype=np.bool_)
     for r in range(m):
         p = pi[r]
-        if contact[r] and not done[p]:
+        if owner[p] == -1:  # first contact of this particle: apply its mean correction once
             z[p] += total[p] / count[p]
-            done[p] = True
+            owner[p] = -2  # the loop below gives every contact's particle its real owner
     for r in range(m):
-        if not contact[r]:
-            continue
         p = pi[r]
         c = ci[r]
         b = owner_of[c]
@@ -271,7 +276,7 @@ def body_contacts_loop(z, pi, ci, correction, contact_normal, contact, owner_of,
         impulses[c] += jb
         j[b] += jb
         tau[b] += arm.real * jb.imag - arm.imag * jb.real
-    return hits, owner, vw
+    return owner, vw
 
 
 def _rotation(body: pymunk.Body) -> complex:
@@ -288,6 +293,7 @@ class BodyCoupling:
     def __init__(self, margin: float) -> None:
         self.margin = float(margin)
         self._key: tuple = ()
+        self._source = None
         self.shapes: list[pymunk.Shape] = []
         self.bodies: list[pymunk.Body] = []
         self._grid: Colliders | None = None
@@ -301,12 +307,17 @@ class BodyCoupling:
 
     # -- once per step -------------------------------------------------------------------------
     def select(self, shapes: list[pymunk.Shape]) -> None:
-        """Take the solid (non-sensor) shapes of dynamic/kinematic bodies for this step."""
-        key = tuple((id(s), id(s.body)) for s in shapes)
-        if key != self._key:
-            self._key = key
-            self._build_static_tables(shapes)
-            self._grid = None
+        """Take the solid (non-sensor) shapes of dynamic/kinematic bodies for this step.
+
+        ``shapes`` comes from the fluid's cached split of the Space: the same list object means
+        the same shapes (a shape's body cannot change while it is in a Space)."""
+        if shapes is not self._source:
+            key = tuple((id(s), id(s.body)) for s in shapes)
+            if key != self._key:
+                self._key = key
+                self._build_static_tables(shapes)
+                self._grid = None
+            self._source = shapes
         self.count = len(self.shapes)
         self.impulses = np.zeros(self.count, dtype=complex)
 
@@ -362,6 +373,7 @@ class BodyCoupling:
         inv_i = np.zeros(nb)
         friction = np.array([s.friction for s in self.shapes], dtype=float)
         state = self._batch_state()
+        dynamic = pymunk.Body.DYNAMIC
         for b, body in enumerate(self.bodies):
             if state is None:
                 p = body.position
@@ -372,10 +384,11 @@ class BodyCoupling:
                 w[b] = body.angular_velocity
             c = body.center_of_gravity
             cog[b] = complex(c.x, c.y)
-            if body.body_type == pymunk.Body.DYNAMIC:
+            if body.body_type == dynamic:
                 # 1/inf = 0: a body with infinite moment does not turn.
-                inv_m[b] = 1.0 / body.mass if body.mass > 0 else 0.0
-                inv_i[b] = 1.0 / body.moment if body.moment > 0 else 0.0
+                mass, moment = body.mass, body.moment
+                inv_m[b] = 1.0 / mass if mass > 0 else 0.0
+                inv_i[b] = 1.0 / moment if moment > 0 else 0.0
         if state is not None:
             pos, angle, vel, w = state
             rot = np.exp(1j * angle)
@@ -480,17 +493,15 @@ class BodyCoupling:
         shapes start at ``first``; −1 for none) and the body's velocity there (complex), or
         (None, None) when no particle touched a body. ``index``: the particles' ``CellIndex``.
         """
-        kernel = compiled_loop(body_contacts_loop) if self.compiled else None
-        if kernel is not None and index is not None and bodies.compiled:
-            pi, ci = bodies.candidates(z, index=index)
+        found = bodies.indexed_contacts(z, z_start, index, radius) if index is not None and self.compiled else None
+        kernel = compiled_loop(body_contacts_loop) if found is not None else None
+        if kernel is not None:
+            pi, ci, correction, contact_normal = found
             if len(pi) == 0:
                 return None, None
-            p0 = z_start.take(pi) * bodies.start_rot.take(ci) + bodies.start_shift.take(ci)
-            correction, contact_normal, contact = bodies.resolve_pairs(z, p0, pi, ci, radius)
-            hits, owner, vw = kernel(z, pi, ci, correction, contact_normal, contact, self.owner, self.friction,
-                                     self.vel, self.w, self.cog_world, float(radius), float(per_dt),
-                                     float(mu_scale), int(first), normal, mu, self.impulses, self._j, self._tau)
-            return (owner, vw) if hits else (None, None)
+            return kernel(z, pi, ci, correction, contact_normal, self.owner, self.friction, self.vel, self.w,
+                          self.cog_world, float(radius), float(per_dt), float(mu_scale), int(first), normal, mu,
+                          self.impulses, self._j, self._tau)
         c = bodies.project(z, z_start, radius, passes=1, index=index)
         if len(c.particles) == 0:
             return None, None
@@ -515,6 +526,10 @@ class BodyCoupling:
         """Particles got ``impulse`` (complex, mass·unit/s) from ``collider`` at ``point``: the
         bodies get the opposite (summed now, applied in ``end_substep``)."""
         if len(collider) == 0:
+            return
+        kernel = compiled_loop(particle_impulses_loop) if self.compiled else None
+        if kernel is not None:
+            kernel(collider, impulse, point, self.owner, self.cog_world, self.impulses, self._j, self._tau)
             return
         nb = len(self.bodies)
         m = len(self.shapes)
