@@ -62,20 +62,20 @@ def pairs_from_ranges(x, y, own_end, lo, hi, radius):
     for k in range(n):
         xk = x[k]
         yk = y[k]
+        # Branch-free compaction: write every candidate, keep it by advancing m. In moving water
+        # the distance test is a coin flip the branch predictor cannot learn.
         for q in range(k + 1, own_end[k]):
             dx = xk - x[q]
             dy = yk - y[q]
-            if dx * dx + dy * dy < r2max:
-                pi[m] = k
-                pj[m] = q
-                m += 1
+            pi[m] = k
+            pj[m] = q
+            m += dx * dx + dy * dy < r2max
         for q in range(lo[k], hi[k]):
             dx = xk - x[q]
             dy = yk - y[q]
-            if dx * dx + dy * dy < r2max:
-                pi[m] = k
-                pj[m] = q
-                m += 1
+            pi[m] = k
+            pj[m] = q
+            m += dx * dx + dy * dy < r2max
     return pi[:m].copy(), pj[:m].copy()
 
 

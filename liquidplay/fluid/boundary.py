@@ -261,13 +261,15 @@ def indexed_candidates_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx
     k = 0
     for r in range(rows):
         c = owner[r]
+        x0, x1, y0, y1 = bx0[c], bx1[c], by0[c], by1[c]
         for s in range(start[r], stop[r]):
             x = z[s].real
             y = z[s].imag
-            if bx0[c] <= x <= bx1[c] and by0[c] <= y <= by1[c]:
-                out_p[k] = s
-                out_c[k] = c
-                k += 1
+            # Branch-free compaction (write, then keep by advancing k): the box test is
+            # unpredictable along a row.
+            out_p[k] = s
+            out_c[k] = c
+            k += (x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1)
     return out_p[:k], out_c[:k]
 
 
