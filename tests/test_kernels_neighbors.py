@@ -115,3 +115,19 @@ def test_numba_pairs_equal_numpy_pairs():
     a = NumpyBackend().pairs(z, 2.0)
     b = NumbaBackend().pairs(z, 2.0)
     assert set(zip(*map(np.ndarray.tolist, a))) == set(zip(*map(np.ndarray.tolist, b)))
+
+
+@pytest.mark.parametrize("spread", [60.0, 1e6])
+def test_compiled_ranges_equal_the_numpy_searchsorted_ranges(spread):
+    """Dense cell table (compact water) and linear merge (a few particles across a huge world)
+    both give exactly the numpy ranges."""
+    pytest.importorskip("numba")
+    from liquidplay.fluid import _numba
+    from liquidplay.fluid.neighbors import cell_keys, ranges_from_keys
+
+    rng = np.random.default_rng(5)
+    pts = rng.random((2000, 2)) * spread
+    keys, ncols = cell_keys(pts[:, 0], pts[:, 1], 2.0)
+    keys = np.sort(keys)
+    for got, want in zip(_numba.ranges_from_keys(keys, ncols), ranges_from_keys(keys, ncols)):
+        assert np.array_equal(got, want)

@@ -18,11 +18,32 @@ GOLDEN = 2.399963229728653
 
 @nb.njit(cache=True, error_model="numpy")
 def ranges_from_keys(keys, ncols):
-    """``neighbors.ranges_from_keys`` by a linear merge: the three range bounds only grow with k."""
+    """``neighbors.ranges_from_keys`` from a dense table of where each cell's run starts (three
+    branch-free lookups per particle), or by a linear merge when the grid is too sparse for a
+    table (more than 8 cells per particle)."""
     n = keys.shape[0]
     own_end = np.empty(n, dtype=np.intp)
     lo = np.empty(n, dtype=np.intp)
     hi = np.empty(n, dtype=np.intp)
+    if n == 0:
+        return own_end, lo, hi
+    # The lookups reach two columns right and one row down: keys up to last + ncols + 3.
+    cells = keys[n - 1] + ncols + 4
+    if cells <= 8 * n + 1024:
+        start = np.empty(cells + 1, dtype=np.intp)
+        k = 0
+        for cell in range(cells + 1):
+            while k < n and keys[k] < cell:
+                k += 1
+            start[cell] = k
+        for k in range(n):
+            key = keys[k]
+            col = key % ncols
+            row_next = key - col + ncols
+            own_end[k] = max(start[key + 3], k + 1)
+            lo[k] = start[row_next + max(col - 2, 0)]
+            hi[k] = start[row_next + col + 3]
+        return own_end, lo, hi
     a = 0
     b = 0
     c = 0
