@@ -2,7 +2,9 @@
 
 Run ``python benchmarks/bench_coupling.py``; ``run()`` returns the rows (the issue's target: the
 bodies add at most 25 % to the fluid-only frame time). Times are medians of repeated 1/60 s
-frames after a settling warm-up, on whatever machine runs it: numbers, never assertions.
+frames after a settling warm-up, on whatever machine runs it: numbers, never assertions. The
+overhead is the median of the per-frame ratios of the two scenes, stepped in turn, so that a
+burst of load on a shared machine, which slows both frames of a pair, cancels out.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ DT = 1 / 60
 PARTICLES = 5_000
 BODIES = 50
 WARMUP = 30
-FRAMES = 60
+FRAMES = 120
 
 
 def _scene(with_bodies: bool, seed: int = 0) -> World:
@@ -51,30 +53,33 @@ def _scene(with_bodies: bool, seed: int = 0) -> World:
     return World(space, fluid=fluid)
 
 
-def _time_interleaved(worlds: list[World]) -> list[float]:
-    """Median ms/frame of each world, stepping them in turn so that a shared, busy CPU slows
-    all of them alike (the overhead ratio is what matters)."""
+def _time_interleaved(worlds: list[World]) -> np.ndarray:
+    """Seconds per frame, (len(worlds), FRAMES), stepping the worlds in turn so that a shared,
+    busy CPU slows all of them alike (the overhead ratio is what matters)."""
     for _ in range(WARMUP):
         for world in worlds:
             world.step(DT)
-    times = [[] for _ in worlds]
-    for _ in range(FRAMES):
-        for world, row in zip(worlds, times):
+    times = np.zeros((len(worlds), FRAMES))
+    for f in range(FRAMES):
+        for w, world in enumerate(worlds):
             t0 = time.perf_counter()
             world.step(DT)
-            row.append(time.perf_counter() - t0)
-    return [1e3 * float(np.median(row)) for row in times]
+            times[w, f] = time.perf_counter() - t0
+    return times
 
 
 def run() -> list[dict]:
-    """Rows: scene, particles, bodies, median ms/frame; the coupled row has the overhead %."""
+    """Rows: scene, particles, bodies, median ms/frame; the coupled row has the overhead %
+    (median of the frame-by-frame ratios)."""
     alone = _scene(False)
     coupled = _scene(True)
-    ms_alone, ms_coupled = _time_interleaved([alone, coupled])
+    t_alone, t_coupled = _time_interleaved([alone, coupled])
+    overhead = 100.0 * (float(np.median(t_coupled / t_alone)) - 1.0)
     return [
-        {"scene": "fluid alone", "particles": alone.fluid.count, "bodies": 0, "ms_per_frame": ms_alone},
+        {"scene": "fluid alone", "particles": alone.fluid.count, "bodies": 0,
+         "ms_per_frame": 1e3 * float(np.median(t_alone))},
         {"scene": "fluid + bodies", "particles": coupled.fluid.count, "bodies": BODIES,
-         "ms_per_frame": ms_coupled, "overhead_percent": 100.0 * (ms_coupled / ms_alone - 1.0)},
+         "ms_per_frame": 1e3 * float(np.median(t_coupled)), "overhead_percent": overhead},
     ]
 
 

@@ -8,17 +8,22 @@ the water's impulses at once). At each substep:
    from shape outlines cached in body frames) with the *start transform* of the previous pose, so
    that the projection decides sides in each body's own frame and is tunnel-proof for fast movers
    (LiquidFun's SolveCollision does the same with ``m_xf0``);
-2. the fluid projects particles out of them and reports every contact's displacement and the
-   velocity fix (friction, restitution) it made; ``add_particle_impulses`` turns those into the
-   impulse m·Δv each particle received and sums the opposite, with its angular part r × J, per
-   body (Newton's third law: momentum leaves the fluid exactly as it enters the body);
+2. ``collide`` projects the particles out of them and records every contact's displacement;
+   the fluid's friction/restitution fix adds its velocity change. Both become the impulse m·Δv
+   each particle received, whose opposite, with its angular part r × J, is summed per body
+   (Newton's third law: momentum leaves the fluid exactly as it enters the body). The
+   candidates come from the fluid's own ``CellIndex`` (the sorted cell keys of its pair
+   search): each body scans the key ranges its box covers, so 50 bodies in 5,000 particles
+   cost what their ~1,500 candidate pairs cost, not a pass over every particle;
 3. ``end_substep`` applies the summed impulse to the bodies' velocities at once, solving a small
    contact-mass system per body so that the touching particles share the velocity change along
    their normals (an inelastic contact: a body lighter than its wet layer stays stable), and the
    next substep sees the body moving away.
 
 Each step sweeps from the bodies' actual poses at its start (pymunk's, after the last
-``space.step``); the compiled loops of ``boundary`` are used when numba is installed.
+``space.step``). With numba (the fluid's backend) the per-substep work runs as the compiled
+loops of this module and of ``boundary``; the numpy code beside them is the reference, and a test
+checks that both give the same step.
 
 ``end_step`` writes the velocities back to pymunk once; ``space.step`` (after the fluid, see
 ``liquidplay.world``) then moves the bodies along them. Buoyancy, drag, being carried by a
