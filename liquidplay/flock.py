@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid.backend import get_backend
+from liquidplay.fluid.backend import compiled_loop, get_backend
 from liquidplay.fluid.neighbors import cell_keys, find_pairs
 from liquidplay.obstacles import (
     _crosses_edges,
@@ -126,6 +126,40 @@ class FlockEvent:
     index: int  #: agent index
     kind: str  #: the agent's kind name
     time: float  #: flock time at the end of the step, s
+
+
+def rule_sums_loop(n, pi, pj, dz, d2, heading, cos_half, sv, r2_sep, r2_ali, r2_coh):
+    """The separation, alignment and cohesion sums of ``Flock.step`` as one loop over the
+    undirected pairs, for numba: each agent collects from the neighbours it sees within a rule's
+    radius Σ −d/|d|² (separation), Σ v_other (alignment) and Σ d (cohesion), d = z_other − z_self.
+    Agent i sees j when ĥᵢ·d ≥ |d| cos(FOV/2) (``heading`` ĥ: unit or zero, complex; ``cos_half``
+    below −1 for a full turn, as in ``Flock._visible_pairs``). A radius² of ``inf`` means every
+    pair. Complex (x + iy) sums, in the pairs' (sorted) order of agents."""
+    sep = np.zeros(n, dtype=np.complex128)
+    ali = np.zeros(n, dtype=np.complex128)
+    coh = np.zeros(n, dtype=np.complex128)
+    for m in range(pi.shape[0]):
+        a = pi[m]
+        b = pj[m]
+        d = dz[m]
+        r2 = d2[m]
+        lim = math.sqrt(r2) * cos_half
+        ha = heading[a]
+        hb = heading[b]
+        # Weights 1.0 or 0.0 instead of branches: who sees whom is a coin flip to the CPU.
+        wa = 1.0 if ha.real * d.real + ha.imag * d.imag >= lim else 0.0
+        wb = 1.0 if hb.real * d.real + hb.imag * d.imag <= -lim else 0.0
+        q = d / max(r2, 1e-12)
+        w = 1.0 if r2 < r2_sep else 0.0
+        sep[a] -= q * (wa * w)
+        sep[b] += q * (wb * w)
+        w = 1.0 if r2 < r2_ali else 0.0
+        ali[a] += sv[b] * (wa * w)
+        ali[b] += sv[a] * (wb * w)
+        w = 1.0 if r2 < r2_coh else 0.0
+        coh[a] += d * (wa * w)
+        coh[b] -= d * (wb * w)
+    return sep, ali, coh
 
 
 # --------------------------------------------------------------------------------------------
@@ -416,8 +450,15 @@ class Flock:
         """Forget the cached static geometry (after moving a static body by hand)."""
         self._static_edges = None
 
-    def _visible_pairs(self):
-        """Unique pairs within the largest rule radius, with who sees whom.
+    def _headings(self, order: np.ndarray) -> np.ndarray:
+        """Unit headings (complex, zero for a resting agent) of the agents in ``order``."""
+        v = (self.velocities[:, 0] + 1j * self.velocities[:, 1]).take(order)
+        sp = np.abs(v)
+        return v * np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
+
+    def _visible_pairs(self, sight: bool = True):
+        """Unique pairs within the largest rule radius, with who sees whom (``sight``; without
+        it both are None, as for a full-turn view angle).
 
         Returns ``(order, i, j, dz, d2, see_ij, see_ji)``. ``order`` is a permutation of the
         agents (cell order; identity in a wrapped world) and i < j index the agents *in that
@@ -436,11 +477,9 @@ class Flock:
             order = np.arange(len(pos))
         else:
             order, i, j, dz, d2 = _cell_pairs(pos[:, 0], pos[:, 1], radius)
-        if d.view_angle >= 2.0 * math.pi:
+        if d.view_angle >= 2.0 * math.pi or not sight:
             return order, i, j, dz, d2, None, None
-        v = (self.velocities[:, 0] + 1j * self.velocities[:, 1]).take(order)
-        sp = np.abs(v)
-        h = v * np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
+        h = self._headings(order)
         # j is seen by i when the angle between i's heading and d_ij is within half the view
         # angle: ĥᵢ·d ≥ |d| cos(FOV/2), with ĥ·d = Re(conj(ĥ) d). (A resting agent has ĥ = 0: it
         # sees all round when the view angle exceeds 180°, nothing otherwise.)
@@ -627,7 +666,8 @@ class Flock:
 
         # 3.–4. Flocking rules, goals and wander: a weighted sum of steering requests (each
         # truncated to max_force), served after the urgent requests above.
-        order, pi, pj, dz, d2, see_ij, see_ji = self._visible_pairs()
+        kernel = compiled_loop(rule_sums_loop) if _PAIRS.name == "numba" else None
+        order, pi, pj, dz, d2, see_ij, see_ji = self._visible_pairs(sight=kernel is None)
         search2 = max(d.separation_radius, d.alignment_radius, d.cohesion_radius) ** 2
 
         def gather(val_i, val_j):
@@ -657,7 +697,22 @@ class Flock:
         # truncated steering forces (the per-call overhead of ten small passes would dominate).
         rows_x, rows_y, weights, inv_r = [], [], [], []
         seek_all = 1e30  # inverse arrival radius that means "always full speed"
-        if len(pi):
+        if kernel is not None and len(pi):
+            # One compiled pass for the three neighbour rules and the view angle (the numpy
+            # path below is the reference; a test checks they agree).
+            radius2 = [np.inf if r * r >= search2 else r * r
+                       for r in (d.separation_radius, d.alignment_radius, d.cohesion_radius)]
+            full_turn = d.view_angle >= 2.0 * math.pi
+            cos_half = -2.0 if full_turn else math.cos(0.5 * d.view_angle)
+            sums = kernel(n, pi, pj, dz, d2, self._headings(order), cos_half, (vx + 1j * vy).take(order),
+                          *radius2)
+            for total, weight in zip(sums, (d.separation_weight, d.alignment_weight, d.cohesion_weight)):
+                if weight > 0:
+                    out = np.empty(n, dtype=complex)
+                    out[order] = total
+                    rows_x.append(out.real), rows_y.append(out.imag), weights.append(weight)
+                    inv_r.append(seek_all)
+        elif len(pi):  # numpy reference
             if d.separation_weight > 0:
                 w_i, w_j = sees(d.separation_radius)
                 # Σ −d/|d|²: the nearest neighbours dominate the direction (Reynolds 1999).

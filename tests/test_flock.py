@@ -373,3 +373,32 @@ def test_attached_agent_follows_and_pushes_its_body():
         np.testing.assert_array_equal(flock.positions[0], tuple(body.position))
         space.step(DT)
     assert body.position.x > 120.0  # the agent's steering moved the body toward its goal
+
+
+@pytest.mark.parametrize("view_angle", [math.radians(270.0), 2.0 * math.pi])
+def test_compiled_neighbour_rules_agree_with_the_numpy_reference(monkeypatch, view_angle):
+    """The numba pass over the pairs (separation, alignment, cohesion) and the numpy gathers
+    give the same step from the same state, to rounding; the rule radii differ, so the
+    per-rule radius cut is exercised."""
+    pytest.importorskip("numba")
+    import liquidplay.flock as flock_module
+    from liquidplay.fluid.backend import NumpyBackend
+
+    definition = FlockDef(view_angle=view_angle, separation_radius=14.0, alignment_radius=30.0,
+                          cohesion_radius=45.0)
+
+    def settled(seed=4):
+        flock = Flock(None, definition, bounds=(0.0, 0.0, 500.0, 500.0), seed=seed)
+        flock.add(np.random.default_rng(seed).uniform(50.0, 450.0, (300, 2)))
+        for _ in range(40):
+            flock.step(DT)
+        return flock
+
+    compiled, reference = settled(), settled()
+    assert compiled.positions.tobytes() == reference.positions.tobytes()
+    compiled.step(DT)
+    monkeypatch.setattr(flock_module, "_PAIRS", NumpyBackend())
+    reference.step(DT)
+    assert len(compiled.neighbours()[0]) > 300  # the agents do have neighbours
+    np.testing.assert_allclose(compiled.velocities, reference.velocities, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(compiled.positions, reference.positions, rtol=0, atol=1e-9)
