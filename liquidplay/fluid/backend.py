@@ -25,6 +25,7 @@ def numba_available() -> bool:
 
 
 _COMPILED: dict = {}
+_NO_CLAMP = np.zeros(0)
 
 
 def compiled_loop(loop, uses=()):
@@ -62,8 +63,16 @@ class NumpyBackend:
         """
         return pairs_sorted(z.real, z.imag, h)
 
-    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega):
-        return pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega)
+    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
+                      clamp=None):
+        """One PBF density iteration in place on ``z``; returns the densities. ``clamp``:
+        (x_lo, y_lo, x_hi, y_hi) box the moved particles are then clipped to, or None."""
+        rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega)
+        if clamp is not None:
+            x_lo, y_lo, x_hi, y_hi = clamp
+            np.clip(z.real, x_lo, x_hi, out=z.real)
+            np.clip(z.imag, y_lo, y_hi, out=z.imag)
+        return rho
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
@@ -106,10 +115,12 @@ class NumbaBackend(NumpyBackend):
             self._work_pairs = np.empty((3, max(npairs, int(1.25 * self._work_pairs.shape[1]))))
         return self._work_n[:, :n], self._work_pairs[:, :npairs]
 
-    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega):
+    def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
+                      clamp=None):
         work_n, work_pairs = self._work(len(z), len(i))
+        box = _NO_CLAMP if clamp is None else np.asarray(clamp, dtype=float)
         return self._nb.pbf_iteration(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref,
-                                      omega, work_n, work_pairs)
+                                      omega, work_n, work_pairs, box)
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:

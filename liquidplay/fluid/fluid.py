@@ -492,16 +492,6 @@ class Fluid:
             owner = self._no_owner(n)
         return normal, mu, vw, owner
 
-    def _project(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders) -> None:
-        """Bounds only, between density iterations. Walls and bodies are projected after the
-        prediction and after the last iteration: sides are decided against the substep's start,
-        so that stays tunnel-proof, and an iteration moves a particle by far less than a radius.
-        (A wall pass costs ~0.3 ms; three per substep were 60 % of a level's frame.)"""
-        x0, y0, x1, y1 = self.bounds
-        r = self.radius
-        np.clip(z.real, x0 + r, x1 - r, out=z.real)
-        np.clip(z.imag, y0 + r, y1 - r, out=z.imag)
-
     def _no_owner(self, n: int) -> np.ndarray:
         """A shared read-only (n,) array of −1: no particle touched a shape."""
         cached = self._no_owner_cache
@@ -662,17 +652,21 @@ class Fluid:
             i, j = be.pairs(p, self.h, keys, ncols)
             index = CellIndex.of_sorted(p, keys, ncols, self.h) if coupled else None
             rho = self._rho
+            x0, y0, x1, y1 = self.bounds
+            r = self.radius
+            inside_bounds = (x0 + r, y0 + r, x1 - r, y1 - r)
             for it in range(d.iterations):
-                rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
-                                       d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref, d.omega)
-                # Bodies are projected after the last iteration only (sides are decided against
-                # the substep's start, so this stays tunnel-proof): a body pass costs as much as a
-                # wall pass, and the density iterations move particles by far less than a radius.
+                # Between iterations only the bounds are enforced (inside the iteration's own
+                # pass). Walls and bodies are projected after the prediction and after the last
+                # iteration: sides are decided against the substep's start, so that stays
+                # tunnel-proof, and an iteration moves a particle by far less than a radius (a
+                # wall pass costs ~0.3 ms; three per substep were 60 % of a level's frame).
                 last = it == d.iterations - 1
+                rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
+                                       d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref, d.omega,
+                                       clamp=None if last else inside_bounds)
                 if last:
                     normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, index=index)
-                else:
-                    self._project(p, x, walls)
             # A particle that touched a wall at any point of the substep feels its friction; the
             # last projection alone misses those already resting exactly on the surface.
             touched = (normal == 0) & (normal0 != 0)
