@@ -526,3 +526,29 @@ def test_compiled_coupling_agrees_with_the_numpy_reference():
     np.testing.assert_allclose(ba, bb, rtol=1e-9, atol=1e-9)
     assert ca.tolist() == cb.tolist()
     np.testing.assert_allclose(ia, ib, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("friction", [0.0, 1.0])
+def test_moving_belt_carries_water_by_its_shape_friction(friction):
+    """A kinematic belt sliding at 60 px/s under a puddle: Coulomb friction against the belt's
+    own velocity drags the water along when the shape has friction, and not at all without."""
+    space = pymunk.Space()
+    space.gravity = (0, G)
+    fluid = Fluid(space, FluidDef(friction=1.0), bounds=(0, 0, 2000, 400))
+    belt = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+    belt.position = (1000, 300)
+    belt.velocity = (60.0, 0.0)
+    shape = pymunk.Poly.create_box(belt, (1800, 20))
+    shape.friction = friction
+    space.add(belt, shape)
+    fluid.add_box((900, 250, 1000, 289))
+    world = World(space, fluid)
+    for _ in range(60):
+        world.step(DT)
+    on_belt = fluid.touching == fluid.contacts.index(shape)
+    assert np.count_nonzero(on_belt) >= 10
+    mean_vx = float(fluid.velocities[:, 0].mean())
+    if friction:
+        assert mean_vx == pytest.approx(60.0, abs=12.0)
+    else:
+        assert abs(mean_vx) < 3.0
