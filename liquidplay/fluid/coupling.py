@@ -307,6 +307,7 @@ class BodyCoupling:
         self._buffer = None
         self._batch_ids = None
         self._batch_rows = None
+        self._space_velocities = None
         self.compiled = False
         """Use the numba loops (set by the fluid when its backend is numba)."""
 
@@ -412,6 +413,7 @@ class BodyCoupling:
         """Positions, angles, velocities and angular velocities of ``self.bodies`` in one call
         (``pymunk.batch``: ~100× cheaper than reading four properties per body), or None when
         this pymunk has no batch module or a body is not in the Space."""
+        self._space_velocities = None
         if _batch is None or not self.bodies:
             return None
         space = self.bodies[0].space
@@ -422,6 +424,7 @@ class BodyCoupling:
         if self._layout is None:
             self._layout = _batch.get_body_layout(flags)
             self._buffer = _batch.Buffer()
+            self._write_layout = _batch.get_body_layout(F.VELOCITY | F.ANGULAR_VELOCITY)
         buf = self._buffer
         buf.clear()
         _batch.get_space_bodies(space, flags, buf)
@@ -443,6 +446,9 @@ class BodyCoupling:
         r = rows[self._batch_rows]
         p0 = layout[F.POSITION][0]
         v0 = layout[F.VELOCITY][0]
+        w0 = layout[F.ANGULAR_VELOCITY][0]
+        # Every body's velocities as read, for ``end_step`` to write back in one batch call.
+        self._space_velocities = rows[:, [v0, v0 + 1, w0]].copy()
         pos = r[:, p0] + 1j * r[:, p0 + 1]
         vel = r[:, v0] + 1j * r[:, v0 + 1]
         return pos, r[:, layout[F.ANGLE][0]].copy(), vel, r[:, layout[F.ANGULAR_VELOCITY][0]].copy()
@@ -628,10 +634,29 @@ class BodyCoupling:
         dv = self.vel - self._v0
         dw = self.w - self._w0
         changed = np.flatnonzero((dv != 0) | (dw != 0))
+        if len(changed) == 0:
+            return
         # The bodies still have the velocities read in ``begin_step`` (nothing else ran since):
         # write v0 + Δv without reading them back.
         v = self._v0.take(changed) + dv.take(changed)
         w = self._w0.take(changed) + dw.take(changed)
+        space = self.bodies[0].space
+        if self._space_velocities is not None and space is not None and math.isinf(space.sleep_time_threshold):
+            # One batch call sets every body of the Space (the others to the values just read).
+            # Setting a velocity wakes a body, so a Space that sleeps bodies takes the loop below.
+            table = self._space_velocities
+            rows = self._batch_rows.take(changed)
+            table[rows, 0], table[rows, 1], table[rows, 2] = v.real, v.imag, w
+            F = _batch.BodyFields
+            layout = self._write_layout
+            out = np.empty((len(table), layout.float_stride))
+            out[:, layout[F.VELOCITY][0]] = table[:, 0]
+            out[:, layout[F.VELOCITY][0] + 1] = table[:, 1]
+            out[:, layout[F.ANGULAR_VELOCITY][0]] = table[:, 2]
+            buf = _batch.Buffer()
+            buf.set_float_buf(out.ravel())
+            _batch.set_space_bodies(space, F.VELOCITY | F.ANGULAR_VELOCITY, buf)
+            return
         for b, vx, vy, wb in zip(changed.tolist(), v.real.tolist(), v.imag.tolist(), w.tolist()):
             body = self.bodies[b]
             body.velocity = (vx, vy)
