@@ -552,3 +552,22 @@ def test_moving_belt_carries_water_by_its_shape_friction(friction):
         assert mean_vx == pytest.approx(60.0, abs=12.0)
     else:
         assert abs(mean_vx) < 3.0
+
+
+def test_velocities_reach_bodies_the_same_in_a_space_that_sleeps_bodies():
+    """A Space with sleeping enabled gets the bodies' velocities one by one (a batch write would
+    wake every body); the water's push arrives exactly as through the batch write."""
+    def run(sleep_time):
+        space, fluid = _tank(TANK_W, TANK_TOP, TANK_D)
+        space.sleep_time_threshold = sleep_time
+        body, _ = _box_body(space, (TANK_W / 2, TANK_TOP - TANK_D - 10), (BOX_W, BOX_H),
+                            0.5 * fluid.definition.rest_density)
+        _fill(fluid, TANK_D)
+        world = World(space, fluid)
+        for _ in range(20):
+            world.step(DT)
+        return np.array([*body.position, body.angle, *body.velocity, body.angular_velocity])
+
+    batch, one_by_one = run(float("inf")), run(10.0)
+    assert abs(batch[4]) > 1.0  # the body is moving in the water
+    assert batch.tobytes() == one_by_one.tobytes()
