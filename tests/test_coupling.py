@@ -506,8 +506,8 @@ def _mixed_bodies_scene():
 @pytest.mark.skipif(not __import__("liquidplay.fluid.backend", fromlist=["x"]).numba_available(),
                     reason="needs numba (the fast extra)")
 def test_compiled_coupling_agrees_with_the_numpy_reference():
-    """The numba loops of the coupling (poses, contacts, the contact-mass solve) and the numpy
-    path give the same step from the same state, to rounding."""
+    """The numba loops of the coupling (poses, contacts, friction and impulses, the contact-mass
+    solve) and the numpy path give the same step from the same state, to rounding."""
     runs = []
     for compiled in (True, False):
         space, fluid = _mixed_bodies_scene()
@@ -515,6 +515,7 @@ def test_compiled_coupling_agrees_with_the_numpy_reference():
         for _ in range(40):  # both scenes identical (deterministic) until the switch below
             world.step(DT)
         fluid._coupling.compiled = compiled
+        fluid._compiled_contacts = compiled
         world.step(DT)
         bodies = np.array([[*b.position, b.angle, *b.velocity, b.angular_velocity] for b in space.bodies])
         runs.append((fluid.positions.copy(), fluid.velocities.copy(), bodies, fluid.contacts.counts.copy(),

@@ -27,8 +27,8 @@ import numpy as np
 import pymunk
 
 from liquidplay.fluid import pbf, sph
-from liquidplay.fluid.backend import get_backend
-from liquidplay.fluid.boundary import Colliders
+from liquidplay.fluid.backend import compiled_loop, get_backend
+from liquidplay.fluid.boundary import Colliders, contact_velocity_loop
 from liquidplay.fluid.coupling import BodyCoupling, FluidContacts, filters_collide
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, pairs_sorted
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
@@ -187,6 +187,12 @@ class Fluid:
         self._no_owner_cache: np.ndarray | None = None
         self._coupling = BodyCoupling(self.radius + 0.5 * self.h)
         self._coupling.compiled = self.backend.name == "numba"
+        # The compiled end of a PBF substep's contacts (boundary.contact_velocity_loop); False
+        # takes the numpy reference (tests compare them).
+        self._compiled_contacts = True
+        self._no_vector = np.zeros(0, dtype=complex)
+        self._no_scalar = np.zeros(0)
+        self._no_index = np.zeros(0, dtype=np.intp)
         self._n_walls = 0
         self._sensors: list[pymunk.Shape] = []
         self._wall_impulse = np.zeros(0, dtype=complex)
@@ -669,16 +675,26 @@ class Fluid:
                     normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, index=index)
             # A particle that touched a wall at any point of the substep feels its friction; the
             # last projection alone misses those already resting exactly on the surface.
-            touched = (normal == 0) & (normal0 != 0)
-            normal = np.where(touched, normal0, normal)
-            mu = np.where(touched, mu0, mu)
-            if own0 is not own:
-                own = np.where(touched, own0, own)
-            if vw is not None or vw0 is not None:
-                vw = np.where(touched, 0 if vw0 is None else vw0, 0 if vw is None else vw)
-            v_new = (p - x) / dt_sub
-            v_new, hit, dv = self._wall_velocity(v_new, v, normal, mu, vw)
-            self._fix_impulses(hit, dv, own, p, normal)
+            kernel = compiled_loop(contact_velocity_loop) if be.name == "numba" and self._compiled_contacts else None
+            if kernel is not None:
+                none = self._no_vector
+                v_new, normal, own = kernel(
+                    p, x, v, dt_sub, normal, mu, none if vw is None else vw, own, normal0, mu0,
+                    none if vw0 is None else vw0, own0, d.restitution, self.mass, self.radius, self._n_walls,
+                    cp.owner if coupled else self._no_index, cp.cog_world if coupled else none,
+                    cp.impulses if coupled else none, cp._j if coupled else none,
+                    cp._tau if coupled else self._no_scalar, self._wall_impulse)
+            else:
+                touched = (normal == 0) & (normal0 != 0)
+                normal = np.where(touched, normal0, normal)
+                mu = np.where(touched, mu0, mu)
+                if own0 is not own:
+                    own = np.where(touched, own0, own)
+                if vw is not None or vw0 is not None:
+                    vw = np.where(touched, 0 if vw0 is None else vw0, 0 if vw is None else vw)
+                v_new = (p - x) / dt_sub
+                v_new, hit, dv = self._wall_velocity(v_new, v, normal, mu, vw)
+                self._fix_impulses(hit, dv, own, p, normal)
             v_new = be.xsph(v_new, p, i, j, rho, self.h, self.mass, d.xsph)
             self._end_substep(p, v_new, rho, normal, own, coupled)
         if coupled:
