@@ -279,7 +279,32 @@ def indexed_contacts_loop(z, z_start, keyed, keys, ox, oy, inv_w, inv_h, ncols, 
     contacts of moving colliders with the particles of a ``CellIndex``. Returns the contacts'
     particle and collider indices, corrections and normals (nothing moved)."""
     pi, ci = indexed_candidates_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx1, by0, by1)
-    m = pi.shape[0]
+    # A polygon or circle touches a particle only within its bounding circle grown by the
+    # reach (the box is grown further, by the travel margin): drop the other candidates before
+    # the costly resolve. A segment is kept whole: a particle may have crossed it from afar.
+    nc = bx0.shape[0]
+    centre = np.zeros(nc, dtype=np.complex128)
+    bound2 = np.full(nc, np.inf)
+    for c in range(nc):
+        k_real = counts[c]
+        if k_real == 2:
+            continue
+        for k in range(k_real):
+            centre[c] += edge_a[c, k]
+        centre[c] /= k_real
+        far = 0.0
+        for k in range(k_real):
+            far = max(far, abs(edge_a[c, k] - centre[c]))
+        grown = far + radii[c] + particle_radius
+        bound2[c] = grown * grown
+    m = 0
+    for r in range(pi.shape[0]):
+        d = z[pi[r]] - centre[ci[r]]
+        pi[m] = pi[r]
+        ci[m] = ci[r]
+        m += d.real * d.real + d.imag * d.imag <= bound2[ci[r]]
+    pi = pi[:m]
+    ci = ci[:m]
     start = np.empty(m, dtype=np.complex128)
     for r in range(m):
         # The particle's start as seen from the collider's current pose (see Colliders).
