@@ -190,26 +190,6 @@ def test_same_scene_twice_is_bit_identical():
         assert x.tobytes() == y.tobytes()
 
 
-def test_result_does_not_depend_on_the_number_of_threads():
-    """The compiled pair loops split their work into fixed chunks, so one thread and all threads
-    give bit-identical particles (a level replays the same on any machine)."""
-    numba = pytest.importorskip("numba")
-
-    def run(threads):
-        before = numba.get_num_threads()
-        numba.set_num_threads(threads)
-        try:
-            fluid = Fluid(_space(), FluidDef(backend="numba"), bounds=(0, 0, 600, 400))
-            fluid.add_box((0, 100, 300, 400))
-            for _ in range(60):
-                fluid.step(DT)
-            return fluid.positions.tobytes() + fluid.velocities.tobytes()
-        finally:
-            numba.set_num_threads(before)
-
-    assert run(1) == run(numba.config.NUMBA_NUM_THREADS)
-
-
 def test_numpy_and_numba_backends_agree():
     def run(backend):
         fluid = Fluid(_space(), FluidDef(backend=backend), bounds=(0, 0, 300, 300))

@@ -15,11 +15,6 @@ import numpy as np
 
 GOLDEN = 2.399963229728653
 
-CHUNKS = 2
-"""The pair loops that scatter into per-particle sums split their pairs into this many fixed
-chunks, each summed into its own scratch rows and combined in chunk order: numba's threads run
-the chunks in parallel, and the result does not depend on how many threads there are."""
-
 
 @nb.njit(cache=True, error_model="numpy")
 def ranges_from_keys(keys, ncols):
@@ -74,53 +69,35 @@ def ranges_from_keys(keys, ncols):
     return own_end, lo, hi
 
 
-@nb.njit(cache=True, error_model="numpy", parallel=True)
+@nb.njit(cache=True, error_model="numpy")
 def pairs_from_ranges(x, y, own_end, lo, hi, radius):
-    """Unique pairs closer than ``radius`` from the candidate ranges of ``candidate_ranges``, in
-    particle order (each chunk of particles fills its own slice; the slices are then joined in
-    order, so the pairs are the same whatever the thread count)."""
+    """Unique pairs closer than ``radius`` from the candidate ranges of ``candidate_ranges``."""
     n = x.shape[0]
-    start = np.zeros(CHUNKS + 1, dtype=np.intp)  # each chunk's first candidate slot
-    for t in range(CHUNKS):
-        total = 0
-        for k in range(t * n // CHUNKS, (t + 1) * n // CHUNKS):
-            total += own_end[k] - k - 1 + hi[k] - lo[k]
-        start[t + 1] = start[t] + total
-    pi = np.empty(start[CHUNKS], dtype=np.intp)
-    pj = np.empty(start[CHUNKS], dtype=np.intp)
-    found = np.zeros(CHUNKS, dtype=np.intp)
-    r2max = radius * radius
-    for t in nb.prange(CHUNKS):
-        m = start[t]
-        for k in range(t * n // CHUNKS, (t + 1) * n // CHUNKS):
-            xk = x[k]
-            yk = y[k]
-            # Branch-free compaction: write every candidate, keep it by advancing m. In moving
-            # water the distance test is a coin flip the branch predictor cannot learn.
-            for q in range(k + 1, own_end[k]):
-                dx = xk - x[q]
-                dy = yk - y[q]
-                pi[m] = k
-                pj[m] = q
-                m += dx * dx + dy * dy < r2max
-            for q in range(lo[k], hi[k]):
-                dx = xk - x[q]
-                dy = yk - y[q]
-                pi[m] = k
-                pj[m] = q
-                m += dx * dx + dy * dy < r2max
-        found[t] = m - start[t]
     total = 0
-    for t in range(CHUNKS):
-        total += found[t]
-    out_i = np.empty(total, dtype=np.intp)
-    out_j = np.empty(total, dtype=np.intp)
-    at = 0
-    for t in range(CHUNKS):
-        out_i[at:at + found[t]] = pi[start[t]:start[t] + found[t]]
-        out_j[at:at + found[t]] = pj[start[t]:start[t] + found[t]]
-        at += found[t]
-    return out_i, out_j
+    for k in range(n):
+        total += own_end[k] - k - 1 + hi[k] - lo[k]
+    pi = np.empty(total, dtype=np.intp)
+    pj = np.empty(total, dtype=np.intp)
+    r2max = radius * radius
+    m = 0
+    for k in range(n):
+        xk = x[k]
+        yk = y[k]
+        # Branch-free compaction: write every candidate, keep it by advancing m. In moving water
+        # the distance test is a coin flip the branch predictor cannot learn.
+        for q in range(k + 1, own_end[k]):
+            dx = xk - x[q]
+            dy = yk - y[q]
+            pi[m] = k
+            pj[m] = q
+            m += dx * dx + dy * dy < r2max
+        for q in range(lo[k], hi[k]):
+            dx = xk - x[q]
+            dy = yk - y[q]
+            pi[m] = k
+            pj[m] = q
+            m += dx * dx + dy * dy < r2max
+    return pi[:m].copy(), pj[:m].copy()
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -144,13 +121,13 @@ def density(z, pi, pj, h, mass):
     return rho
 
 
-@nb.njit(cache=True, error_model="numpy", parallel=True)
+@nb.njit(cache=True, error_model="numpy")
 def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                   work_n, work_pairs, clamp):
     """One Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
 
-    ``work_n`` (3 + 6·CHUNKS, n) and ``work_pairs`` (3, pairs) are scratch arrays the caller
-    reuses across iterations (allocating them every iteration cost ~10 % of the step). ``clamp``
+    ``work_n`` (8, n) and ``work_pairs`` (3, pairs) are scratch arrays the caller reuses across
+    iterations (allocating and zeroing them every iteration cost ~10 % of the step). ``clamp``
     (x_lo, y_lo, x_hi, y_hi) keeps the moved particles in that box (np.clip's rule), or is
     empty: the fluid's bounds between iterations, without two more passes over the particles.
     """
@@ -162,83 +139,71 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
     vol = mass / rho0
     x = work_n[0]
     y = work_n[1]
-    lam = work_n[2]
+    gxs = work_n[2]
+    gys = work_n[3]
+    g2sum = work_n[4]
+    lam = work_n[5]
+    dx_acc = work_n[6]
+    dy_acc = work_n[7]
     gx = work_pairs[0]
     gy = work_pairs[1]
     wpair = work_pairs[2]
     w0 = c6 * h2 * h2 * h2
     rho = np.empty(n)
-    for t in nb.prange(CHUNKS):
-        for k in range(t * n // CHUNKS, (t + 1) * n // CHUNKS):
-            x[k] = z[k].real
-            y[k] = z[k].imag
-    # Pass 1: density, constraint gradients, per chunk of pairs into the chunk's own rows.
-    for t in nb.prange(CHUNKS):
-        base = 3 + 6 * t
-        rho_t = work_n[base]
-        gxs = work_n[base + 1]
-        gys = work_n[base + 2]
-        g2sum = work_n[base + 3]
-        rho_t[:] = 0.0
-        gxs[:] = 0.0
-        gys[:] = 0.0
-        g2sum[:] = 0.0
-        for m in range(t * npairs // CHUNKS, (t + 1) * npairs // CHUNKS):
-            a = pi[m]
-            b = pj[m]
-            dx = x[a] - x[b]
-            dy = y[a] - y[b]
-            r2 = dx * dx + dy * dy
-            q = h2 - r2
-            if q <= 0.0:
-                gx[m] = 0.0
-                gy[m] = 0.0
-                wpair[m] = 0.0
-                continue
-            w = c6 * q * q * q
-            wpair[m] = w
-            rho_t[a] += w
-            rho_t[b] += w
-            r = math.sqrt(r2)
-            if r < 1e-9:
-                ux = math.cos(GOLDEN * a)
-                uy = math.sin(GOLDEN * a)
-            else:
-                inv = 1.0 / r
-                ux = dx * inv
-                uy = dy * inv
-            s = h - r
-            g = vol * cs * s * s
-            vx = g * ux
-            vy = g * uy
-            gx[m] = vx
-            gy[m] = vy
-            gxs[a] += vx
-            gys[a] += vy
-            gxs[b] -= vx
-            gys[b] -= vy
-            g2 = g * g
-            g2sum[a] += g2
-            g2sum[b] += g2
+    for k in range(n):
+        x[k] = z[k].real
+        y[k] = z[k].imag
+        rho[k] = w0
+        gxs[k] = 0.0
+        gys[k] = 0.0
+        g2sum[k] = 0.0
+        dx_acc[k] = 0.0
+        dy_acc[k] = 0.0
+    for m in range(npairs):
+        a = pi[m]
+        b = pj[m]
+        dx = x[a] - x[b]
+        dy = y[a] - y[b]
+        r2 = dx * dx + dy * dy
+        q = h2 - r2
+        if q <= 0.0:
+            gx[m] = 0.0
+            gy[m] = 0.0
+            wpair[m] = 0.0
+            continue
+        w = c6 * q * q * q
+        wpair[m] = w
+        rho[a] += w
+        rho[b] += w
+        r = math.sqrt(r2)
+        if r < 1e-9:
+            ux = math.cos(GOLDEN * a)
+            uy = math.sin(GOLDEN * a)
+        else:
+            inv = 1.0 / r
+            ux = dx * inv
+            uy = dy * inv
+        s = h - r
+        g = vol * cs * s * s
+        vx = g * ux
+        vy = g * uy
+        gx[m] = vx
+        gy[m] = vy
+        gxs[a] += vx
+        gys[a] += vy
+        gxs[b] -= vx
+        gys[b] -= vy
+        g2 = g * g
+        g2sum[a] += g2
+        g2sum[b] += g2
     ref = grad_ref * vol * vol
     soft = relaxation * ref
-    for t in nb.prange(CHUNKS):
-        for k in range(t * n // CHUNKS, (t + 1) * n // CHUNKS):
-            r_k = w0
-            gx_k = 0.0
-            gy_k = 0.0
-            g2_k = 0.0
-            for c in range(CHUNKS):  # combined in chunk order: deterministic
-                base = 3 + 6 * c
-                r_k += work_n[base, k]
-                gx_k += work_n[base + 1, k]
-                gy_k += work_n[base + 2, k]
-                g2_k += work_n[base + 3, k]
-            rho[k] = r_k * mass
-            cviol = rho[k] / rho0 - 1.0
-            if cviol < 0.0:
-                cviol = 0.0
-            lam[k] = -omega * cviol / (gx_k * gx_k + gy_k * gy_k + g2_k + soft)
+    for k in range(n):
+        rho[k] *= mass
+        c = rho[k] / rho0 - 1.0
+        if c < 0.0:
+            c = 0.0
+        lam[k] = -omega * c / (gxs[k] * gxs[k] + gys[k] * gys[k] + g2sum[k] + soft)
     use_scorr = scorr_k > 0.0
     scorr_scale = 0.0
     inv_wdq = 0.0
@@ -246,72 +211,49 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
         qd = h2 - scorr_dq * scorr_dq
         inv_wdq = 1.0 / (c6 * qd * qd * qd)
         scorr_scale = omega * scorr_k / ref
-    # Pass 2: position corrections, again per chunk of pairs.
-    for t in nb.prange(CHUNKS):
-        base = 3 + 6 * t
-        dx_acc = work_n[base + 4]
-        dy_acc = work_n[base + 5]
-        dx_acc[:] = 0.0
-        dy_acc[:] = 0.0
-        for m in range(t * npairs // CHUNKS, (t + 1) * npairs // CHUNKS):
-            a = pi[m]
-            b = pj[m]
-            coef = lam[a] + lam[b]
-            if use_scorr:
-                ratio = wpair[m] * inv_wdq
-                power = 1.0
-                for _ in range(scorr_n):
-                    power *= ratio
-                coef -= scorr_scale * power
-            dx_acc[a] += coef * gx[m]
-            dy_acc[a] += coef * gy[m]
-            dx_acc[b] -= coef * gx[m]
-            dy_acc[b] -= coef * gy[m]
-    boxed = clamp.shape[0] == 4
-    x_lo = clamp[0] if boxed else 0.0
-    y_lo = clamp[1] if boxed else 0.0
-    x_hi = clamp[2] if boxed else 0.0
-    y_hi = clamp[3] if boxed else 0.0
-    for t in nb.prange(CHUNKS):
-        for k in range(t * n // CHUNKS, (t + 1) * n // CHUNKS):
-            ddx = 0.0
-            ddy = 0.0
-            for c in range(CHUNKS):
-                ddx += work_n[3 + 6 * c + 4, k]
-                ddy += work_n[3 + 6 * c + 5, k]
-            zx = x[k] + ddx
-            zy = y[k] + ddy
-            if boxed:
-                zx = min(max(zx, x_lo), x_hi)
-                zy = min(max(zy, y_lo), y_hi)
+    for m in range(npairs):
+        a = pi[m]
+        b = pj[m]
+        coef = lam[a] + lam[b]
+        if use_scorr:
+            ratio = wpair[m] * inv_wdq
+            power = 1.0
+            for _ in range(scorr_n):
+                power *= ratio
+            coef -= scorr_scale * power
+        dx_acc[a] += coef * gx[m]
+        dy_acc[a] += coef * gy[m]
+        dx_acc[b] -= coef * gx[m]
+        dy_acc[b] -= coef * gy[m]
+    if clamp.shape[0] == 4:
+        x_lo, y_lo, x_hi, y_hi = clamp[0], clamp[1], clamp[2], clamp[3]
+        for k in range(n):
+            zx = min(max(x[k] + dx_acc[k], x_lo), x_hi)
+            zy = min(max(y[k] + dy_acc[k], y_lo), y_hi)
             z[k] = complex(zx, zy)
+    else:
+        for k in range(n):
+            z[k] += complex(dx_acc[k], dy_acc[k])
     return rho
 
 
-@nb.njit(cache=True, error_model="numpy", parallel=True)
+@nb.njit(cache=True, error_model="numpy")
 def xsph(v, z, pi, pj, rho, h, mass, strength):
     """XSPH smoothing with the pair's mean density (momentum-conserving); returns new v."""
     c6 = 4.0 / (math.pi * h**8)
     h2 = h * h
-    n = v.shape[0]
-    npairs = pi.shape[0]
-    change = np.zeros((CHUNKS, n), dtype=np.complex128)
-    for t in nb.prange(CHUNKS):
-        dv_t = change[t]
-        for m in range(t * npairs // CHUNKS, (t + 1) * npairs // CHUNKS):
-            a = pi[m]
-            b = pj[m]
-            d = z[a] - z[b]
-            q = h2 - (d.real * d.real + d.imag * d.imag)
-            if q <= 0.0:
-                continue
-            w = strength * mass * c6 * q * q * q * 2.0 / (rho[a] + rho[b])
-            dv = w * (v[b] - v[a])
-            dv_t[a] += dv
-            dv_t[b] -= dv
     out = v.copy()
-    for t in range(CHUNKS):  # combined in chunk order: deterministic
-        out += change[t]
+    for m in range(pi.shape[0]):
+        a = pi[m]
+        b = pj[m]
+        d = z[a] - z[b]
+        q = h2 - (d.real * d.real + d.imag * d.imag)
+        if q <= 0.0:
+            continue
+        w = strength * mass * c6 * q * q * q * 2.0 / (rho[a] + rho[b])
+        dv = w * (v[b] - v[a])
+        out[a] += dv
+        out[b] -= dv
     return out
 
 

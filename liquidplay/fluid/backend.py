@@ -87,10 +87,6 @@ class NumpyBackend:
 
 
 class NumbaBackend(NumpyBackend):
-    """The compiled loops. The pair search, the PBF iteration and XSPH split their work into
-    ``_numba.CHUNKS`` fixed chunks that numba's threads run in parallel (``NUMBA_NUM_THREADS``
-    caps them, e.g. 1 to keep a core free); the results do not depend on the thread count."""
-
     name = "numba"
 
     def __init__(self) -> None:
@@ -113,9 +109,8 @@ class NumbaBackend(NumpyBackend):
 
     def _work(self, n, npairs):
         # Scratch for the compiled iteration, grown as needed and reused across calls.
-        rows = 3 + 6 * self._nb.CHUNKS
-        if self._work_n.shape[1] < n or self._work_n.shape[0] != rows:
-            self._work_n = np.empty((rows, max(n, int(1.25 * self._work_n.shape[1]))))
+        if self._work_n.shape[1] < n:
+            self._work_n = np.empty((8, max(n, int(1.25 * self._work_n.shape[1]))))
         if self._work_pairs.shape[1] < npairs:
             self._work_pairs = np.empty((3, max(npairs, int(1.25 * self._work_pairs.shape[1]))))
         return self._work_n[:, :n], self._work_pairs[:, :npairs]
