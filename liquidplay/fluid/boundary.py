@@ -751,21 +751,6 @@ class Colliders:
                       self.start_shift, self.edge_a, self.edge_b, self.edge_n, self.vertex_counts, self.radii,
                       self.solid, float(particle_radius))
 
-    def resolve_pairs(self, z: np.ndarray, p0: np.ndarray, pi: np.ndarray, ci: np.ndarray, particle_radius: float):
-        """Per candidate pair (particle ``pi``, collider ``ci``, start position ``p0`` seen from
-        the collider's current pose): the correction and normal (complex) and whether it is a
-        contact (bool), without moving anything."""
-        kernel = _resolve_kernel() if self.compiled else None
-        if kernel is not None:
-            return kernel(z, p0, pi, ci, self.edge_a, self.edge_b, self.edge_n, self.vertex_counts, self.radii,
-                          self.solid, float(particle_radius))
-        corr, nrm, hit = self._resolve(z, None, pi, ci, particle_radius, p0)
-        correction = np.zeros(len(pi), dtype=complex)
-        normal = np.zeros(len(pi), dtype=complex)
-        contact = np.zeros(len(pi), dtype=bool)
-        correction[hit], normal[hit], contact[hit] = corr, nrm, True
-        return correction, normal, contact
-
     def _resolve(self, z, z_start, pi, ci, particle_radius, p0_pairs=None):
         """Corrections (complex displacement), normals and the indices of pairs in contact."""
         p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
