@@ -39,6 +39,7 @@ from liquidplay.obstacles import (
     _near_edges,
     _ShapeList,
     distance_to_edges,
+    periodic_images,
     shape_edges,
     shape_edges_empty,
 )
@@ -438,13 +439,23 @@ class Flock:
         # (call invalidate_static() after moving a static body by hand).
         key = tuple(id(s) for s in static)
         if key != self._static_key or self._static_edges is None:
-            self._static_edges = shape_edges(_ShapeList(static))
+            self._static_edges = self._wrapped(shape_edges(_ShapeList(static)))
             self._static_key = key
         moving = [s for s in shapes if s.body is not None and s.body.body_type != pymunk.Body.STATIC]
-        dyn = shape_edges(_ShapeList(moving))
+        dyn = self._wrapped(shape_edges(_ShapeList(moving)))
         # Static edges first: _resolve_obstacles uses the prefix to give static walls priority.
         self._n_static = len(self._static_edges[0])
         return _merge_edges(self._static_edges, dyn)
+
+    def _wrapped(self, edges):
+        """In a wrapped world, the edges plus the shapes' images across the seams, as far out as
+        an agent can feel or reach a shape within a step (avoidance reach, radius, a 1/30 s move
+        at full speed)."""
+        if not self.wrap:
+            return edges
+        d = self.definition
+        margin = d.avoid_distance + 2.0 * d.agent_radius + d.max_speed / 30.0
+        return periodic_images(edges, self.bounds, margin)
 
     def invalidate_static(self) -> None:
         """Forget the cached static geometry (after moving a static body by hand)."""

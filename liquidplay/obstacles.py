@@ -240,6 +240,49 @@ def shape_edges_empty():
     return z2, z2, np.zeros(0), zi, zi
 
 
+def periodic_images(edges, bounds, margin: float):
+    """``edges`` plus the images of its shapes shifted by the period of a wrapped world (±W, ±H
+    and both), keeping the images that come within ``margin`` px of the world box: an agent near
+    one side then sees, and cannot move into, a shape just across the seam. Whole shapes are
+    copied (a polygon's edges stay together), so inside tests keep working on the images."""
+    a, b, rad, poly, starts = edges
+    if len(a) == 0:
+        return edges
+    x0, y0, x1, y1 = bounds
+    width, height = x1 - x0, y1 - y0
+    n_poly = len(starts)
+    # One id per shape: a polygon's edges share its index, a segment or circle is its own shape.
+    loose = np.flatnonzero(poly < 0)
+    shape_id = poly.copy()
+    shape_id[loose] = n_poly + np.arange(len(loose))
+    n_shapes = n_poly + len(loose)
+    lo = np.full((n_shapes, 2), np.inf)
+    hi = np.full((n_shapes, 2), -np.inf)
+    grow = rad[:, None]
+    np.minimum.at(lo, shape_id, np.minimum(a, b) - grow)
+    np.maximum.at(hi, shape_id, np.maximum(a, b) + grow)
+    out = edges
+    for dx in (-width, 0.0, width):
+        for dy in (-height, 0.0, height):
+            if dx == 0.0 and dy == 0.0:
+                continue
+            near = ((lo[:, 0] + dx <= x1 + margin) & (hi[:, 0] + dx >= x0 - margin)
+                    & (lo[:, 1] + dy <= y1 + margin) & (hi[:, 1] + dy >= y0 - margin))
+            keep = np.flatnonzero(near[shape_id])
+            if len(keep) == 0:
+                continue
+            shift = np.array([dx, dy])
+            old_poly = poly[keep]
+            # Renumber the kept polygons 0, 1, … in order; their first edges are the new starts.
+            kept_polys, new_poly = np.unique(old_poly[old_poly >= 0], return_inverse=True)
+            image_poly = np.full(len(keep), -1, dtype=np.intp)
+            image_poly[old_poly >= 0] = new_poly
+            first = np.flatnonzero(np.r_[True, image_poly[1:] != image_poly[:-1]] & (image_poly >= 0))
+            image = (a[keep] + shift, b[keep] + shift, rad[keep], image_poly, first.astype(np.intp))
+            out = _merge_edges(out, image)
+    return out
+
+
 def _merge_edges(e1, e2):
     a1, b1, r1, p1, s1 = e1
     a2, b2, r2, p2, s2 = e2

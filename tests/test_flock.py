@@ -402,3 +402,33 @@ def test_compiled_neighbour_rules_agree_with_the_numpy_reference(monkeypatch, vi
     assert len(compiled.neighbours()[0]) > 300  # the agents do have neighbours
     np.testing.assert_allclose(compiled.velocities, reference.velocities, rtol=0, atol=1e-9)
     np.testing.assert_allclose(compiled.positions, reference.positions, rtol=0, atol=1e-9)
+
+
+def test_in_a_wrapped_world_a_wall_at_the_seam_blocks_agents_from_both_sides():
+    """A wall just inside the left edge of a periodic world: agents flying right reach it across
+    the seam, and must not cross it or land on it there either."""
+    side = 400.0
+    space = pymunk.Space()
+    wall = pymunk.Segment(space.static_body, (4.0, 0.0), (4.0, side), 2.0)
+    space.add(wall)
+    flock = Flock(space, FlockDef(), bounds=(0.0, 0.0, side, side), seed=3, wrap=True)
+    rng = np.random.default_rng(3)
+    flock.add(rng.uniform((200.0, 20.0), (380.0, 380.0), (150, 2)))
+    flock.goal = (side - 1.0, side / 2)  # pulls them right, toward the seam
+    flock.velocities[:, 0] = 100.0
+    wall_only = pymunk.ShapeFilter()
+    penetrations = crossings = 0
+    for _ in range(int(20.0 / DT)):
+        old = flock.positions.copy()
+        flock.step(DT)
+        new = flock.positions
+        # The wall is at x = 4: an agent may not be within its radius of it (pymunk's query), and
+        # no move may take it from x > 4 to x < 4 through the seam or directly.
+        for p in new.tolist():
+            info = space.point_query_nearest(p, 0.0, wall_only)
+            if info is not None and info.distance < FlockDef().agent_radius - 1e-6:
+                penetrations += 1
+        jumped = np.abs(new[:, 0] - old[:, 0]) > side / 2  # wrapped across the seam
+        crossings += int(np.count_nonzero(jumped))
+    assert penetrations == 0
+    assert crossings == 0
