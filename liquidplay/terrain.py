@@ -144,6 +144,7 @@ class Terrain:
         self._chunk_shapes: dict[tuple[int, int], list[pymunk.Segment]] = {}
         self._shape_material: dict[pymunk.Shape, Material] = {}
         self._pad_cache: tuple | None = None
+        self._count_cache: tuple | None = None
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -346,12 +347,22 @@ class Terrain:
             self._pad_cache = (key, padded)
         return self._pad_cache[1]
 
+    def count(self, material) -> int:
+        """Cells of ``material`` in the grid (counted once per change of the grid)."""
+        if self._count_cache is None or self._count_cache[0] != self.version:
+            self._count_cache = (self.version, np.bincount(self._grid.ravel(), minlength=_N_MATERIALS))
+        return int(self._count_cache[1][int(Material(material))])
+
     def _touch_pairs(self, p: np.ndarray, radius: float, material):
         """``(point index, flat cell index)`` of every cell of ``material`` a disc of ``radius`` overlaps."""
         radius = float(radius)
         if not (math.isfinite(radius) and radius >= 0.0):
             raise ValueError(f"radius must be a finite number >= 0 px, got {radius!r}")
         material = int(Material(material))
+        if self.count(material) == 0:
+            # Rules test every particle against hot, cold and algae each frame; most levels have
+            # none of some of them.
+            return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.int64)
         s = self.cell_size
         span = int(math.floor(2.0 * radius / s)) + 2  # cells the disc's bounding box can cover
         pad = span + 1

@@ -431,3 +431,18 @@ def test_module_docstring_example_runs():
 
     result = doctest.testmod(liquidplay.terrain)
     assert result.attempted >= 3 and result.failed == 0
+
+
+def test_material_counts_follow_digs_and_set_cells():
+    grid = np.full((10, 12), Material.DIRT, np.uint8)
+    grid[0, :] = Material.ROCK
+    t = Terrain(grid, cell_size=8.0)
+    assert t.count(Material.DIRT) == 108 and t.count(Material.ROCK) == 12 and t.count(Material.HOT) == 0
+    # No hot cell: nothing touches hot, even a point in the middle of the terrain.
+    assert not t.touches([[48.0, 40.0]], 4.0, Material.HOT).any()
+    carved = t.dig([[48.0, 40.0]], 10.0)
+    assert carved > 0 and t.count(Material.DIRT) == 108 - carved
+    assert t.count(Material.EMPTY) == carved
+    t.set_cells(np.array([5 * 12 + 5]), Material.HOT)
+    assert t.count(Material.HOT) == 1
+    assert t.touches([[5 * 8.0 + 4.0, 5 * 8.0 + 4.0]], 2.0, Material.HOT).all()
