@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid.neighbors import find_pairs
 from liquidplay.terrain import Material
 
 __all__ = ["CompiledRule", "ReactionEngine", "ReactionResult"]
@@ -112,7 +111,7 @@ class ReactionEngine:
             present = set(np.unique(kinds).tolist())
             wanted = [r for r in self.fluid_rules if r.a in present and r.b in present]
             if wanted:
-                i, j = find_pairs(fluid.positions, self.touch)
+                i, j = fluid.pairs_within(self.touch)
                 ki, kj = kinds.take(i), kinds.take(j)
                 for r in wanted:
                     fwd = (ki == r.a) & (kj == r.b)

@@ -131,3 +131,24 @@ def test_compiled_ranges_equal_the_numpy_searchsorted_ranges(spread):
     keys = np.sort(keys)
     for got, want in zip(_numba.ranges_from_keys(keys, ncols), ranges_from_keys(keys, ncols)):
         assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_fluid_pairs_within_any_radius_equal_brute_force(backend):
+    if backend == "numba":
+        pytest.importorskip("numba")
+    import pymunk
+
+    from liquidplay import Fluid, FluidDef
+
+    fluid = Fluid(pymunk.Space(), FluidDef(backend=backend), bounds=(0, 0, 300, 300))
+    fluid.add_box((10, 10, 150, 150))
+    jitter = np.random.default_rng(0).normal(0.0, 1.5, (fluid.count, 2))
+    fluid.set_positions(np.arange(fluid.count), fluid.positions + jitter)
+    p = fluid.positions
+    d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+    for radius in (4.0, 6.0, 15.0):
+        i, j = fluid.pairs_within(radius)
+        assert np.all(i < j)
+        want = set(zip(*map(np.ndarray.tolist, np.nonzero(np.triu(d < radius, 1)))))
+        assert set(zip(i.tolist(), j.tolist())) == want

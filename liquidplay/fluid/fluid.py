@@ -747,6 +747,18 @@ class Fluid:
         if coupled:
             self._coupling.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
 
+    def pairs_within(self, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Unique pairs ``(i, j)``, i < j, of particles closer than ``radius`` (Space units), in
+        the current particle order, from the fluid's own (compiled when available) pair search."""
+        if self.count < 2:
+            empty = np.zeros(0, dtype=np.intp)
+            return empty, empty
+        keys, ncols = cell_keys(self._z.real, self._z.imag, radius)
+        order = np.argsort(keys, kind="stable")
+        i, j = self.backend.pairs(self._z.take(order), radius, keys.take(order), ncols)
+        a, b = order.take(i), order.take(j)
+        return np.minimum(a, b), np.maximum(a, b)
+
     # -- diagnostics ---------------------------------------------------------------------------
     def compute_densities(self) -> np.ndarray:
         """Densities recomputed at the current positions, in the current particle order."""
