@@ -572,3 +572,19 @@ def test_velocities_reach_bodies_the_same_in_a_space_that_sleeps_bodies():
     batch, one_by_one = run(float("inf")), run(10.0)
     assert abs(batch[4]) > 1.0  # the body is moving in the water
     assert batch.tobytes() == one_by_one.tobytes()
+
+
+def test_box_floats_at_its_draft_with_the_sph_solver_too():
+    """The coupling does not depend on the solver: with Müller SPH (its own substeps and
+    collision pass) a box of half the water's density floats half submerged."""
+    space, fluid = _tank(TANK_W, TANK_TOP, TANK_D, definition=FluidDef(solver="sph"))
+    body, _ = _box_body(space, (TANK_W / 2, TANK_TOP - TANK_D), (BOX_W, BOX_H), 0.5 * fluid.definition.rest_density)
+    _fill(fluid, TANK_D)
+    world = World(space, fluid)
+    drafts = []
+    for frame in range(200):
+        world.step(DT)
+        if frame >= 120:
+            drafts.append(body.position.y + BOX_H / 2 - _surface_top(fluid, 0, 72))
+    assert np.mean(drafts) == pytest.approx(0.5 * BOX_H, abs=fluid.definition.spacing)
+    assert abs(body.angle) < 0.2
