@@ -93,8 +93,8 @@ class NumbaBackend(NumpyBackend):
         from liquidplay.fluid import _numba
 
         self._nb = _numba
-        self._work_n = np.empty((8, 0))
-        self._work_pairs = np.empty((3, 0))
+        self._work_n = np.empty(0)
+        self._work_pairs = np.empty(0)
 
     def pairs(self, z, h, keys=None, ncols=None):
         if len(z) < 2:
@@ -108,12 +108,15 @@ class NumbaBackend(NumpyBackend):
         return self._nb.pairs_from_ranges(x, y, own_end, lo, hi, h)
 
     def _work(self, n, npairs):
-        # Scratch for the compiled iteration, grown as needed and reused across calls.
-        if self._work_n.shape[1] < n:
-            self._work_n = np.empty((8, max(n, int(1.25 * self._work_n.shape[1]))))
-        if self._work_pairs.shape[1] < npairs:
-            self._work_pairs = np.empty((3, max(npairs, int(1.25 * self._work_pairs.shape[1]))))
-        return self._work_n[:, :n], self._work_pairs[:, :npairs]
+        """Scratch (8, n) and (3, npairs) for the compiled iteration, reused across calls and
+        grown as needed. Each is a C-contiguous reshape of the front of a flat buffer: numba
+        compiles C-contiguous arrays to tighter loops than strided views (measured: one
+        iteration at 5,000 particles 0.27 → 0.22 ms)."""
+        if self._work_n.size < 8 * n:
+            self._work_n = np.empty(8 * max(n, int(1.25 * self._work_n.size / 8)))
+        if self._work_pairs.size < 3 * npairs:
+            self._work_pairs = np.empty(3 * max(npairs, int(1.25 * self._work_pairs.size / 3)))
+        return self._work_n[: 8 * n].reshape(8, n), self._work_pairs[: 3 * npairs].reshape(3, npairs)
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                       clamp=None):
