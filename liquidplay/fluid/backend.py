@@ -110,8 +110,8 @@ class NumbaBackend(NumpyBackend):
     def _work(self, n, npairs):
         """Scratch (8, n) and (3, npairs) for the compiled iteration, reused across calls and
         grown as needed. Each is a C-contiguous reshape of the front of a flat buffer: numba
-        compiles C-contiguous arrays to tighter loops than strided views (measured: one
-        iteration at 5,000 particles 0.27 → 0.22 ms)."""
+        compiles C-contiguous arrays to tighter loops than strided views (measured in
+        isolation: one iteration at 5,000 particles 0.27 → 0.22 ms)."""
         if self._work_n.size < 8 * n:
             self._work_n = np.empty(8 * max(n, int(1.25 * self._work_n.size / 8)))
         if self._work_pairs.size < 3 * npairs:
