@@ -144,3 +144,38 @@ def test_fill_exclude_drops_points_deep_inside_a_solid_region():
     ids = fluid.add_box((0, 0, 120, 60), exclude=lambda p: p[:, 0] < 60)
     assert len(ids) == fluid.count == 10 * 10
     assert fluid.positions[:, 0].min() > 60
+
+
+def test_compiled_wall_projection_agrees_with_the_numpy_reference():
+    """The one-call compiled projection (grid candidates, two passes, averaged corners) moves
+    particles exactly as the numpy path does, with the same contacts."""
+    pytest.importorskip("numba")
+    from liquidplay.fluid.boundary import Colliders
+
+    rng = np.random.default_rng(0)
+    space = pymunk.Space()
+    shapes = []
+    for _ in range(60):
+        a = rng.uniform(0, 300, 2)
+        b = a + rng.uniform(-30, 30, 2)
+        shapes.append(pymunk.Segment(space.static_body, tuple(a), tuple(b), float(rng.uniform(0, 2))))
+    for _ in range(10):
+        c = rng.uniform(0, 300, 2)
+        corners = [(-8, -5), (8, -5), (8, 5), (-8, 5)]
+        shapes.append(pymunk.Poly(space.static_body, [tuple(c + v) for v in corners], radius=1.0))
+    shapes.append(pymunk.Circle(space.static_body, 12.0, (150, 150)))
+    space.add(*shapes)
+    start = rng.uniform(0, 300, 4000) + 1j * rng.uniform(0, 300, 4000)
+    moved = start + rng.normal(0, 3, 4000) + 1j * rng.normal(0, 3, 4000)
+    results = []
+    for compiled in (True, False):
+        colliders = Colliders.from_shapes(shapes, margin=9.0)
+        colliders.compiled = compiled
+        z = moved.copy()
+        c = colliders.project(z, start, 3.0)
+        results.append((z, c))
+    (za, ca), (zb, cb) = results
+    assert len(ca.particles) > 500
+    np.testing.assert_allclose(za, zb, rtol=0, atol=1e-9)
+    key = lambda c: sorted(zip(c.particles.tolist(), c.collider.tolist()))
+    assert key(ca) == key(cb)

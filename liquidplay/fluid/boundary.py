@@ -40,6 +40,11 @@ from liquidplay.fluid.neighbors import CellIndex
 
 __all__ = ["Colliders", "Contacts", "edge_frames", "shape_outline"]
 
+TOUCH_TOLERANCE = 1e-9
+"""Units inside the reach a particle must be to count as touching. A particle the last pass put
+exactly at the reach is not a contact: rounding would otherwise make it one now and then, and
+its zero correction would halve the real ones it is averaged with (a 0.7 px jump at a corner)."""
+
 
 def shape_outline(shape: pymunk.Shape) -> tuple[np.ndarray, float] | None:
     """Core vertices (K, complex, in the *body's* frame) and radius of a pymunk shape.
@@ -149,7 +154,7 @@ def resolve_pairs_loop(z, p0, pi, ci, edge_a, edge_b, edge_n, counts, radii, sol
                 entry = k
         dist = math.sqrt(best_d2)
         inside = solid[c] and all_in
-        if not inside and dist < reach:
+        if not inside and dist < reach - TOUCH_TOLERANCE:
             if dist > 1e-12:
                 radial = (p - q_best) / dist
             else:
@@ -389,6 +394,64 @@ def contact_velocity_loop(p, x, v_in, dt, normal, mu, vw, own, normal0, mu0, vw0
     return v, normal_out, own_out
 
 
+def grid_project_loop(z, z_start, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx0, bx1, by0, by1,
+                      edge_a, edge_b, edge_n, counts, radii, solid, particle_radius, passes):
+    """``Colliders.project`` for colliders at rest as one compiled call, for numba: the grid
+    candidates, then per pass the resolution and the averaged move (``z`` in place), the next
+    pass on the particles the last one moved. The same steps as ``_project_compiled``, without
+    its ~15 array calls a pass (most of a small level's wall cost). Returns the contacts'
+    particles, colliders, normals and displacement shares."""
+    n = z.shape[0]
+    x = np.empty(n)
+    y = np.empty(n)
+    for k in range(n):
+        x[k] = z[k].real
+        y[k] = z[k].imag
+    pi, ci = candidates_loop(x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx0, bx1, by0, by1)
+    m = pi.shape[0]
+    p0 = np.empty(m, dtype=np.complex128)
+    for r in range(m):
+        p0[r] = z_start[pi[r]]
+    out_p = np.empty(m * passes, dtype=np.intp)
+    out_c = np.empty(m * passes, dtype=np.intp)
+    out_n = np.empty(m * passes, dtype=np.complex128)
+    out_d = np.empty(m * passes, dtype=np.complex128)
+    t = 0
+    n_per = np.zeros(m, dtype=np.intp)
+    for k in range(passes):
+        if k:
+            # Only particles the last pass moved can be in contact now.
+            keep = 0
+            for r in range(m):
+                if n_per[r]:
+                    pi[keep] = pi[r]
+                    ci[keep] = ci[r]
+                    p0[keep] = p0[r]
+                    keep += 1
+            if keep == 0:
+                break
+            m = keep
+            pi = pi[:m]
+            ci = ci[:m]
+            p0 = p0[:m]
+        corr, nrm, contact = resolve_pairs_loop(z, p0, pi, ci, edge_a, edge_b, edge_n, counts, radii, solid,
+                                                particle_radius)
+        n_per = np.zeros(m, dtype=np.intp)
+        average_corrections_loop(z, pi, corr, contact, n_per)
+        hits = 0
+        for r in range(m):
+            if contact[r]:
+                out_p[t] = pi[r]
+                out_c[t] = ci[r]
+                out_n[t] = nrm[r]
+                out_d[t] = corr[r] / n_per[r]
+                t += 1
+                hits += 1
+        if hits == 0:
+            break
+    return out_p[:t], out_c[:t], out_n[:t], out_d[:t]
+
+
 def average_corrections_loop(z, pi, correction, contact, n_per):
     """Apply the mean correction of each particle's contacts to ``z``, for numba.
 
@@ -415,6 +478,11 @@ def average_corrections_loop(z, pi, correction, contact, n_per):
 def _resolve_kernel():
     """The compiled ``resolve_pairs_loop``, or None without numba."""
     return compiled_loop(resolve_pairs_loop)
+
+
+def _grid_project_kernel():
+    """The compiled ``grid_project_loop``, or None without numba."""
+    return compiled_loop(grid_project_loop, uses=(candidates_loop, resolve_pairs_loop, average_corrections_loop))
 
 
 def _contacts_kernel():
@@ -671,6 +739,14 @@ class Colliders:
                             np.zeros(0, complex))
         if self.count == 0 or len(z) == 0:
             return contacts
+        kernel = _grid_project_kernel() if self.compiled and self.start_rot is None else None
+        if kernel is not None:
+            g = self._grid()
+            x0, x1, y0, y1 = self._box
+            return Contacts(*kernel(z, z_start, g.ox, g.oy, g.cell, g.ncols, g.nrows, g.cell_start,
+                                    g.cell_items, x0, x1, y0, y1, self.edge_a, self.edge_b, self.edge_n,
+                                    self.vertex_counts, self.radii, self.solid, float(particle_radius),
+                                    int(passes)))
         pi, ci = self.candidates(z, index=index)
         if len(pi) == 0:
             return contacts
@@ -799,7 +875,7 @@ class Colliders:
         contact = np.zeros(len(pi), dtype=bool)
 
         # 1. Outside the core but within reach: push radially from the closest core point.
-        near = ~inside & (dist < reach)
+        near = ~inside & (dist < reach - TOUCH_TOLERANCE)
         safe_dist = np.where(dist > 1e-12, dist, 1.0)
         radial = np.where(dist > 1e-12, d_best / safe_dist, 0)
         # A particle exactly on the core has no radial direction: use the side it came from.
