@@ -284,6 +284,11 @@ def body_contacts_loop(z, pi, ci, correction, contact_normal, owner_of, friction
     return owner, vw
 
 
+_NO_INDEX = np.zeros(0, dtype=np.intp)
+_NO_VECTOR = np.zeros(0, dtype=complex)
+_NO_SCALAR = np.zeros(0)
+
+
 def _rotation(body: pymunk.Body) -> complex:
     r = body.rotation_vector
     return complex(r.x, r.y)
@@ -527,6 +532,14 @@ class BodyCoupling:
         vw[c.particles] = self.point_velocity(c.collider, point)
         self.add_particle_impulses(c.collider, per_dt * c.displacement, point)
         return owner, vw
+
+    def impulse_targets(self):
+        """``(owner, cog_world, impulses, j, tau)``: the arrays a compiled contact loop adds the
+        bodies' impulses to, in place (shape → body, each body's centre of gravity, per-shape
+        impulses, per-body impulse and torque sums), or empty arrays when no body takes part."""
+        if self.count == 0:
+            return _NO_INDEX, _NO_VECTOR, _NO_VECTOR, _NO_VECTOR, _NO_SCALAR
+        return self.owner, self.cog_world, self.impulses, self._j, self._tau
 
     def point_velocity(self, collider: np.ndarray, points: np.ndarray) -> np.ndarray:
         """Velocity (complex) of the body of each ``collider`` at world ``points`` (complex)."""

@@ -191,8 +191,6 @@ class Fluid:
         # takes the numpy reference (tests compare them).
         self._compiled_contacts = True
         self._no_vector = np.zeros(0, dtype=complex)
-        self._no_scalar = np.zeros(0)
-        self._no_index = np.zeros(0, dtype=np.intp)
         self._n_walls = 0
         self._sensors: list[pymunk.Shape] = []
         self._wall_impulse = np.zeros(0, dtype=complex)
@@ -681,9 +679,7 @@ class Fluid:
                 v_new, normal, own = kernel(
                     p, x, v, dt_sub, normal, mu, none if vw is None else vw, own, normal0, mu0,
                     none if vw0 is None else vw0, own0, d.restitution, self.mass, self.radius, self._n_walls,
-                    cp.owner if coupled else self._no_index, cp.cog_world if coupled else none,
-                    cp.impulses if coupled else none, cp._j if coupled else none,
-                    cp._tau if coupled else self._no_scalar, self._wall_impulse)
+                    *cp.impulse_targets(), self._wall_impulse)
             else:
                 touched = (normal == 0) & (normal0 != 0)
                 normal = np.where(touched, normal0, normal)
