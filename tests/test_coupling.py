@@ -503,11 +503,10 @@ def _mixed_bodies_scene():
     return space, fluid
 
 
-@pytest.mark.skipif(not __import__("liquidplay.fluid.backend", fromlist=["x"]).numba_available(),
-                    reason="needs numba (the fast extra)")
 def test_compiled_coupling_agrees_with_the_numpy_reference():
     """The numba loops of the coupling (poses, contacts, friction and impulses, the contact-mass
     solve) and the numpy path give the same step from the same state, to rounding."""
+    pytest.importorskip("numba")  # in the test extra: CI runs it
     runs = []
     for compiled in (True, False):
         space, fluid = _mixed_bodies_scene()
