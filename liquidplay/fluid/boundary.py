@@ -40,6 +40,8 @@ from liquidplay.fluid.neighbors import CellIndex
 
 __all__ = ["Colliders", "Contacts", "edge_frames", "shape_outline"]
 
+_AT_REST = np.zeros(0, dtype=complex)  # no start transform: colliders at rest
+
 TOUCH_TOLERANCE = 1e-9
 """Units inside the reach a particle must be to count as touching. A particle the last pass put
 exactly at the reach is not a contact: rounding would otherwise make it one now and then, and
@@ -221,9 +223,9 @@ def candidates_loop(x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx
 
 
 def indexed_candidates_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx1, by0, by1):
-    """``Colliders.candidates`` from the particles' own ``CellIndex``, for numba: a loop over the
-    colliders, each scanning the key ranges of the rows its box covers, so the cost follows the
-    pairs found, not the particle count. Pairs come grouped by collider.
+    """Candidate pairs from the particles' own ``CellIndex``, for numba (``indexed_contacts``):
+    a loop over the colliders, each scanning the key ranges of the rows its box covers, so the
+    cost follows the pairs found, not the particle count. Pairs come grouped by collider.
 
     The boxes are widened by the farthest any particle moved since it was keyed (``keyed``): a
     particle now inside a box was keyed inside the widened box, so none is missed.
@@ -395,12 +397,14 @@ def contact_velocity_loop(p, x, v_in, dt, normal, mu, vw, own, normal0, mu0, vw0
 
 
 def grid_project_loop(z, z_start, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx0, bx1, by0, by1,
-                      edge_a, edge_b, edge_n, counts, radii, solid, particle_radius, passes):
-    """``Colliders.project`` for colliders at rest as one compiled call, for numba: the grid
-    candidates, then per pass the resolution and the averaged move (``z`` in place), the next
-    pass on the particles the last one moved. The same steps as ``_project_compiled``, without
-    its ~15 array calls a pass (most of a small level's wall cost). Returns the contacts'
-    particles, colliders, normals and displacement shares."""
+                      start_rot, start_shift, edge_a, edge_b, edge_n, counts, radii, solid, particle_radius,
+                      passes):
+    """``Colliders.project`` as one compiled call, for numba: the grid candidates, then per pass
+    the resolution and the averaged move (``z`` in place), the next pass on the particles the last
+    one moved; the same steps as the numpy path, without its ~15 array calls a pass (most of a
+    small level's wall cost). ``start_rot``/``start_shift``: the colliders' start transforms, or
+    empty for colliders at rest. Returns the contacts' particles, colliders, normals and
+    displacement shares."""
     n = z.shape[0]
     x = np.empty(n)
     y = np.empty(n)
@@ -409,9 +413,11 @@ def grid_project_loop(z, z_start, ox, oy, cell, ncols, nrows, cell_start, cell_i
         y[k] = z[k].imag
     pi, ci = candidates_loop(x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx0, bx1, by0, by1)
     m = pi.shape[0]
+    moving = start_rot.shape[0] > 0
     p0 = np.empty(m, dtype=np.complex128)
     for r in range(m):
-        p0[r] = z_start[pi[r]]
+        # The particle's start as seen from the collider's current pose (see Colliders).
+        p0[r] = z_start[pi[r]] * start_rot[ci[r]] + start_shift[ci[r]] if moving else z_start[pi[r]]
     out_p = np.empty(m * passes, dtype=np.intp)
     out_c = np.empty(m * passes, dtype=np.intp)
     out_n = np.empty(m * passes, dtype=np.complex128)
@@ -473,11 +479,6 @@ def average_corrections_loop(z, pi, correction, contact, n_per):
         if count[p]:
             z[p] += total[p] / count[p]
             count[p] = 0
-
-
-def _resolve_kernel():
-    """The compiled ``resolve_pairs_loop``, or None without numba."""
-    return compiled_loop(resolve_pairs_loop)
 
 
 def _grid_project_kernel():
@@ -672,35 +673,13 @@ class Colliders:
         self._grid_data = _Grid.build(self._box, self.margin, self._grid_slack)
         return self._grid_data
 
-    def candidates(self, z: np.ndarray, subset: np.ndarray | None = None, index: CellIndex | None = None):
-        """(particle, collider) candidate pairs for positions ``z`` (complex).
-
-        ``index``: the particles' own ``CellIndex`` (``z`` in its order), used by the compiled
-        path: a few colliders among many particles then cost what their pairs cost.
-        """
+    def candidates(self, z: np.ndarray, subset: np.ndarray | None = None):
+        """(particle, collider) candidate pairs for positions ``z`` (complex), of the particles
+        in ``subset`` (indices, default all): the numpy broadphase (``grid_project_loop`` does the
+        same compiled, ``indexed_contacts`` from the particles' own cell index)."""
         empty = np.zeros(0, dtype=np.intp)
         if self.count == 0 or len(z) == 0:
             return empty, empty
-        if subset is None and self.compiled and index is not None and len(index.keys) == len(z):
-            kernel = compiled_loop(indexed_candidates_loop)
-            if kernel is not None:
-                x0, x1, y0, y1 = self._box
-                return kernel(z, index.keyed, index.keys, index.origin.real, index.origin.imag,
-                              2.0 / index.radius, 1.0 / index.radius, index.ncols, x0, x1, y0, y1)
-        if subset is None and self.compiled:
-            kernel = compiled_loop(candidates_loop)
-            if kernel is not None:
-                x0, x1, y0, y1 = self._box
-                # Only particles inside the union of the boxes can be candidates: floating bodies
-                # cover a band of the water, and the loop over every particle was the cost.
-                x, y = z.real, z.imag
-                near = np.flatnonzero((x >= x0.min()) & (x <= x1.max()) & (y >= y0.min()) & (y <= y1.max()))
-                if len(near) == 0:
-                    return empty, empty
-                g = self._grid()
-                p, c = kernel(x.take(near), y.take(near), g.ox, g.oy, g.cell, g.ncols, g.nrows, g.cell_start,
-                              g.cell_items, x0, x1, y0, y1)
-                return near.take(p), c
         g = self._grid()
         if subset is None:
             subset = np.arange(len(z), dtype=np.intp)
@@ -727,27 +706,29 @@ class Colliders:
         return p.take(keep), c.take(keep)
 
     # -- narrowphase -------------------------------------------------------------------------
-    def project(self, z: np.ndarray, z_start: np.ndarray, particle_radius: float, passes: int = 2,
-                index: CellIndex | None = None):
+    def project(self, z: np.ndarray, z_start: np.ndarray, particle_radius: float, passes: int = 2):
         """Move particles out of the colliders; returns the contacts of every pass.
 
         ``z`` (complex positions) is updated in place. ``z_start`` are the positions at the start
-        of the substep, known to be outside every collider, used to decide sides. ``index``: see
-        ``candidates``.
+        of the substep, known to be outside every collider, used to decide sides. With
+        ``compiled`` set (and numba installed) it runs as ``grid_project_loop``; below is the
+        numpy reference.
         """
         contacts = Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex),
                             np.zeros(0, complex))
         if self.count == 0 or len(z) == 0:
             return contacts
-        kernel = _grid_project_kernel() if self.compiled and self.start_rot is None else None
+        kernel = _grid_project_kernel() if self.compiled else None
         if kernel is not None:
             g = self._grid()
             x0, x1, y0, y1 = self._box
+            rot = _AT_REST if self.start_rot is None else self.start_rot
+            shift = _AT_REST if self.start_shift is None else self.start_shift
             return Contacts(*kernel(z, z_start, g.ox, g.oy, g.cell, g.ncols, g.nrows, g.cell_start,
-                                    g.cell_items, x0, x1, y0, y1, self.edge_a, self.edge_b, self.edge_n,
-                                    self.vertex_counts, self.radii, self.solid, float(particle_radius),
-                                    int(passes)))
-        pi, ci = self.candidates(z, index=index)
+                                    g.cell_items, x0, x1, y0, y1, rot, shift, self.edge_a, self.edge_b,
+                                    self.edge_n, self.vertex_counts, self.radii, self.solid,
+                                    float(particle_radius), int(passes)))
+        pi, ci = self.candidates(z)
         if len(pi) == 0:
             return contacts
         if self.start_rot is not None:
@@ -757,10 +738,6 @@ class Colliders:
             p0_pairs = None
         all_p, all_c, all_n, all_d = [], [], [], []
         touched = np.zeros(0, dtype=np.intp)  # particles the previous pass moved
-        resolve, average = (_resolve_kernel(), compiled_loop(average_corrections_loop)) if self.compiled else (None, None)
-        if resolve is not None and average is not None:
-            return self._project_compiled(z, z_start, pi, ci, p0_pairs, particle_radius, passes,
-                                          resolve, average)
         for k in range(passes):
             if k:
                 # Only particles the last pass moved can be in contact now: the others did not move.
@@ -789,37 +766,6 @@ class Colliders:
                                 np.concatenate(all_d))
         return contacts
 
-    def _project_compiled(self, z, z_start, pi, ci, p0_pairs, particle_radius, passes, resolve, average):
-        """``project`` with both loops compiled: per pass one resolve over the pairs and one
-        averaging sweep, instead of ~15 numpy calls (which were most of a level's wall cost)."""
-        p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
-        radius = float(particle_radius)
-        all_p, all_c, all_n, all_d = [], [], [], []
-        n_per = np.zeros(0, dtype=np.intp)  # contacts per pair's particle in the previous pass
-        for k in range(passes):
-            if k:
-                # Only particles the last pass moved can be in contact now.
-                again = np.flatnonzero(n_per)
-                if len(again) == 0:
-                    break
-                pi, ci, p0 = pi.take(again), ci.take(again), p0.take(again)
-            corr, nrm, contact = resolve(z, p0, pi, ci, self.edge_a, self.edge_b, self.edge_n,
-                                         self.vertex_counts, self.radii, self.solid, radius)
-            n_per = np.zeros(len(pi), dtype=np.intp)
-            average(z, pi, corr, contact, n_per)
-            hit = np.flatnonzero(contact)
-            if len(hit) == 0:
-                break
-            all_p.append(pi.take(hit))
-            all_c.append(ci.take(hit))
-            all_n.append(nrm.take(hit))
-            all_d.append(corr.take(hit) / n_per.take(hit))
-        if not all_p:
-            return Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex),
-                            np.zeros(0, complex))
-        return Contacts(np.concatenate(all_p), np.concatenate(all_c), np.concatenate(all_n),
-                        np.concatenate(all_d))
-
     def indexed_contacts(self, z: np.ndarray, z_start: np.ndarray, index: CellIndex, particle_radius: float):
         """The contacts of these moving colliders (with a start transform) with particles ``z``
         in ``index``'s order, found and resolved in one compiled pass: (particle, collider,
@@ -837,13 +783,6 @@ class Colliders:
     def _resolve(self, z, z_start, pi, ci, particle_radius, p0_pairs=None):
         """Corrections (complex displacement), normals and the indices of pairs in contact."""
         p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
-        if self.compiled:
-            kernel = _resolve_kernel()
-            if kernel is not None:
-                corr, nrm, contact = kernel(z, p0, pi, ci, self.edge_a, self.edge_b, self.edge_n,
-                                            self.vertex_counts, self.radii, self.solid, float(particle_radius))
-                hit_idx = np.flatnonzero(contact)
-                return corr.take(hit_idx), nrm.take(hit_idx), hit_idx
         p = z.take(pi)
         reach = self.radii.take(ci) + particle_radius
         a = self.edge_a[ci]  # (P, K)

@@ -518,7 +518,7 @@ class BodyCoupling:
             return kernel(z, pi, ci, correction, contact_normal, self.owner, self.friction, self.vel, self.w,
                           self.cog_world, float(radius), float(per_dt), float(mu_scale), int(first), normal, mu,
                           self.impulses, self._j, self._tau)
-        c = bodies.project(z, z_start, radius, passes=1, index=index)
+        c = bodies.project(z, z_start, radius, passes=1)
         if len(c.particles) == 0:
             return None, None
         n = len(z)

@@ -545,6 +545,7 @@ class Fluid:
         shapes = solid
         if sensors:
             detector = Colliders.from_shapes(sensors, margin=self.radius)
+            detector.compiled = self.backend.name == "numba"
             ns = detector.count
             sensor_counts = np.zeros((ns, nk), dtype=np.int64)
             if ns and self.count:
