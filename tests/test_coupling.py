@@ -66,6 +66,17 @@ def _surface_top(fluid, x_lo, x_hi):
     return float(y[columns // 2]) - fluid.radius
 
 
+def _settled_draft(world, body, half_height, frames=200, settle=120):
+    """Mean depth (px) of a floating body's bottom below the free surface far from it (strip
+    x 0..72), over the frames after ``settle``; ``half_height``: bottom below the body's centre."""
+    drafts = []
+    for frame in range(frames):
+        world.step(DT)
+        if frame >= settle:
+            drafts.append(body.position.y + half_height - _surface_top(world.fluid, 0, 72))
+    return float(np.mean(drafts))
+
+
 # -- Archimedes ---------------------------------------------------------------------------------
 
 TANK_W, TANK_TOP, TANK_D = 300.0, 200.0, 84.0
@@ -143,13 +154,8 @@ def test_circle_of_half_the_water_density_floats_half_submerged():
     circle.density = 0.5 * fluid.definition.rest_density
     space.add(body, circle)
     _fill(fluid, D)
-    world = World(space, fluid)
-    drafts = []
-    for frame in range(200):
-        world.step(DT)
-        if frame >= 120:
-            drafts.append(body.position.y + R - _surface_top(fluid, 0, 72))
-    assert np.mean(drafts) == pytest.approx(R, abs=fluid.definition.spacing)
+    draft = _settled_draft(World(space, fluid), body, R)
+    assert draft == pytest.approx(R, abs=fluid.definition.spacing)
 
 
 # -- displacement -------------------------------------------------------------------------------
@@ -482,9 +488,9 @@ def test_scene_with_bodies_run_twice_is_bit_identical():
 
 # -- compiled loops --------------------------------------------------------------------------
 
-def _mixed_bodies_scene():
+def _mixed_bodies_scene(solver="pbf"):
     """A tank with a box, a rounded box, a circle, a segment and a two-shape body in the water."""
-    space, fluid = _tank(420, 300, 100)
+    space, fluid = _tank(420, 300, 100, definition=FluidDef(solver=solver))
     _box_body(space, (80, 200), (50, 24), 0.5)
     _box_body(space, (160, 205), (40, 20), 0.8, radius=2.0)
     for kind, x in (("circle", 240), ("segment", 310), ("pair", 370)):
@@ -503,13 +509,15 @@ def _mixed_bodies_scene():
     return space, fluid
 
 
-def test_compiled_coupling_agrees_with_the_numpy_reference():
+@pytest.mark.parametrize("solver", ["pbf", "sph"])
+def test_compiled_coupling_agrees_with_the_numpy_reference(solver):
     """The numba loops of the coupling (poses, contacts, friction and impulses, the contact-mass
-    solve) and the numpy path give the same step from the same state, to rounding."""
+    solve) and the numpy path give the same step from the same state, to rounding, with both
+    solvers (PBF finds body contacts through its cell index, SPH through the grid)."""
     pytest.importorskip("numba")  # in the test extra: CI runs it
     runs = []
     for compiled in (True, False):
-        space, fluid = _mixed_bodies_scene()
+        space, fluid = _mixed_bodies_scene(solver)
         world = World(space, fluid)
         for _ in range(40):  # both scenes identical (deterministic) until the switch below
             world.step(DT)
@@ -579,11 +587,6 @@ def test_box_floats_at_its_draft_with_the_sph_solver_too():
     space, fluid = _tank(TANK_W, TANK_TOP, TANK_D, definition=FluidDef(solver="sph"))
     body, _ = _box_body(space, (TANK_W / 2, TANK_TOP - TANK_D), (BOX_W, BOX_H), 0.5 * fluid.definition.rest_density)
     _fill(fluid, TANK_D)
-    world = World(space, fluid)
-    drafts = []
-    for frame in range(200):
-        world.step(DT)
-        if frame >= 120:
-            drafts.append(body.position.y + BOX_H / 2 - _surface_top(fluid, 0, 72))
-    assert np.mean(drafts) == pytest.approx(0.5 * BOX_H, abs=fluid.definition.spacing)
+    draft = _settled_draft(World(space, fluid), body, BOX_H / 2)
+    assert draft == pytest.approx(0.5 * BOX_H, abs=fluid.definition.spacing)
     assert abs(body.angle) < 0.2
