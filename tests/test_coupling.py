@@ -522,7 +522,7 @@ def test_compiled_coupling_agrees_with_the_numpy_reference(solver):
         for _ in range(40):  # both scenes identical (deterministic) until the switch below
             world.step(DT)
         fluid._coupling.compiled = compiled
-        fluid._compiled_contacts = compiled
+        fluid._compiled = compiled
         world.step(DT)
         bodies = np.array([[*b.position, b.angle, *b.velocity, b.angular_velocity] for b in space.bodies])
         runs.append((fluid.positions.copy(), fluid.velocities.copy(), bodies, fluid.contacts.counts.copy(),

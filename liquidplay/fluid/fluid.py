@@ -186,10 +186,10 @@ class Fluid:
         self._touching = np.zeros(0, dtype=np.intp)
         self._no_owner_cache: np.ndarray | None = None
         self._coupling = BodyCoupling(self.radius + 0.5 * self.h)
-        self._coupling.compiled = self.backend.name == "numba"
-        # The compiled end of a PBF substep's contacts (boundary.contact_velocity_loop); False
-        # takes the numpy reference (tests compare them).
-        self._compiled_contacts = True
+        # Run the compiled collision and contact loops (numba backend); False takes their numpy
+        # references (tests compare the two).
+        self._compiled = self.backend.name == "numba"
+        self._coupling.compiled = self._compiled
         self._no_vector = np.zeros(0, dtype=complex)
         self._n_walls = 0
         self._sensors: list[pymunk.Shape] = []
@@ -432,7 +432,7 @@ class Fluid:
             ids = tuple(map(id, shapes))
             if self._walls is None or ids != self._walls_key:
                 self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h)
-                self._walls.compiled = self.backend.name == "numba"
+                self._walls.compiled = self._compiled
                 self._walls_friction = np.array([s.friction for s in self._walls.shapes], dtype=float)
                 self._walls_key = ids
             self._walls_source = shapes
@@ -545,7 +545,7 @@ class Fluid:
         shapes = solid
         if sensors:
             detector = Colliders.from_shapes(sensors, margin=self.radius)
-            detector.compiled = self.backend.name == "numba"
+            detector.compiled = self._compiled
             ns = detector.count
             sensor_counts = np.zeros((ns, nk), dtype=np.int64)
             if ns and self.count:
@@ -674,7 +674,7 @@ class Fluid:
                     normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, index=index)
             # A particle that touched a wall at any point of the substep feels its friction; the
             # last projection alone misses those already resting exactly on the surface.
-            kernel = compiled_loop(contact_velocity_loop) if be.name == "numba" and self._compiled_contacts else None
+            kernel = compiled_loop(contact_velocity_loop) if self._compiled else None
             if kernel is not None:
                 none = self._no_vector
                 v_new, normal, own = kernel(
