@@ -30,7 +30,7 @@ from liquidplay.fluid import pbf, sph
 from liquidplay.fluid.backend import compiled_loop, get_backend
 from liquidplay.fluid.boundary import Colliders, contact_velocity_loop
 from liquidplay.fluid.coupling import BodyCoupling, FluidContacts, filters_collide
-from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, pairs_sorted
+from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
@@ -747,14 +747,7 @@ class Fluid:
     def pairs_within(self, radius: float) -> tuple[np.ndarray, np.ndarray]:
         """Unique pairs ``(i, j)``, i < j, of particles closer than ``radius`` (Space units), in
         the current particle order, from the fluid's own (compiled when available) pair search."""
-        if self.count < 2:
-            empty = np.zeros(0, dtype=np.intp)
-            return empty, empty
-        keys, ncols = cell_keys(self._z.real, self._z.imag, radius)
-        order = np.argsort(keys, kind="stable")
-        i, j = self.backend.pairs(self._z.take(order), radius, keys.take(order), ncols)
-        a, b = order.take(i), order.take(j)
-        return np.minimum(a, b), np.maximum(a, b)
+        return find_pairs(self.positions, radius, self.backend)
 
     # -- diagnostics ---------------------------------------------------------------------------
     def compute_densities(self) -> np.ndarray:

@@ -122,17 +122,26 @@ def pairs_sorted(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarra
     return i.take(close), j.take(close)
 
 
-def find_pairs(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+def find_pairs(points: np.ndarray, radius: float, backend=None) -> tuple[np.ndarray, np.ndarray]:
     """Unique pairs ``(i, j)``, ``i < j``, of rows of ``points`` (n, 2) closer than ``radius``.
 
     Indices refer to the caller's order. Coincident points are pairs (distance 0 < radius).
+    ``backend``: a fluid backend whose ``pairs`` runs the search (the compiled one is faster);
+    by default the numpy ``pairs_sorted``.
     """
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise ValueError(f"points must have shape (n, 2), got {pts.shape}")
     x = np.ascontiguousarray(pts[:, 0])
     y = np.ascontiguousarray(pts[:, 1])
-    order = cell_order(x, y, radius)
-    i, j = pairs_sorted(x[order], y[order], radius)
+    if len(x) < 2:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty
+    keys, ncols = cell_keys(x, y, radius)
+    order = np.argsort(keys, kind="stable")
+    if backend is None:
+        i, j = pairs_sorted(x[order], y[order], radius)
+    else:
+        i, j = backend.pairs((x + 1j * y).take(order), radius, keys.take(order), ncols)
     a, b = order.take(i), order.take(j)
     return np.minimum(a, b), np.maximum(a, b)
