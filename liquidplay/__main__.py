@@ -1,0 +1,5 @@
+"""``python -m liquidplay``: the same command line as the ``liquidplay`` script."""
+
+from liquidplay.cli import main
+
+raise SystemExit(main())
