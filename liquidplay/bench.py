@@ -123,9 +123,8 @@ def level_suite(quick: bool = False) -> list[dict]:
 
     ``realtime`` is simulated seconds per wall second (1/60 s frames over the median frame time).
     """
-    from liquidplay.check import default_levels_dir
     from liquidplay.game import Game
-    from liquidplay.level import load_level, parse_level
+    from liquidplay.level import default_levels_dir, load_level, parse_level
 
     rows = []
     paths = sorted(default_levels_dir().glob("*.json"))
@@ -153,7 +152,7 @@ def play_suite(quick: bool = False) -> list[dict]:
     import os
 
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-    from liquidplay.check import default_levels_dir
+    from liquidplay.level import default_levels_dir
     from liquidplay.play import measure_frame
 
     path = sorted(default_levels_dir().glob("*.json"))[0]

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["LevelReport", "check_level", "check_paths", "default_levels_dir", "main"]
+__all__ = ["LevelReport", "check_level", "check_paths", "main"]
 
 NO_INPUT_SECONDS = 20.0
 SOAK_SECONDS = 60.0
@@ -52,15 +52,6 @@ class LevelReport:
     soak_seconds: float = 0.0
     hash_equal: bool = False
     seconds: float = 0.0  # wall time of the check
-
-
-def default_levels_dir() -> Path:
-    """The shipped levels: ``levels/`` beside the package (checkout) or inside it (install)."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here.parent / "levels", here / "levels"):
-        if candidate.is_dir():
-            return candidate
-    return here.parent / "levels"
 
 
 def _usable_total(game) -> float:
@@ -224,6 +215,8 @@ def _table(reports: list[LevelReport]) -> str:
 
 def main(paths: list[str], jobs: int = 1, as_json: bool = False, soak_seconds: float = SOAK_SECONDS) -> int:
     """The ``check`` subcommand; returns the exit code."""
+    from liquidplay.level import default_levels_dir
+
     t0 = time.perf_counter()
     try:
         reports = check_paths(paths or [str(default_levels_dir())], jobs, soak_seconds)

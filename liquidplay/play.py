@@ -67,7 +67,7 @@ class LevelEntry:
 def find_levels(target: str | Path | None = None) -> list[Path]:
     """Level files: ``target`` itself, the ``*.json`` of a folder (sorted), or the shipped ones."""
     if target is None:
-        from liquidplay.check import default_levels_dir
+        from liquidplay.level import default_levels_dir
 
         target = default_levels_dir()
     p = Path(target)

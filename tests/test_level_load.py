@@ -25,6 +25,7 @@ from liquidplay.level import (
     schema,
 )
 from liquidplay.level import load as load_module
+from liquidplay.level import safe_json
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "levels" / "01_first_dig.json"
@@ -416,7 +417,7 @@ def test_huge_file_is_rejected_before_reading(tmp_path, monkeypatch):
     def no_open(*args, **kwargs):
         raise AssertionError("the loader opened a file over the size cap")
 
-    monkeypatch.setattr(load_module, "open", no_open, raising=False)
+    monkeypatch.setattr(safe_json, "open", no_open, raising=False)
     with pytest.raises(LevelError) as info:
         load_level(big)
     assert "bytes" in info.value.expected

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from importlib import resources
+from pathlib import Path
 
 from liquidplay.level.elements import (
     DEFAULT_FLUIDS,
@@ -47,6 +48,7 @@ __all__ = [
     "load_level",
     "parse_level",
     "schema",
+    "default_levels_dir",
     "MATERIALS",
     "MATERIAL_CODE",
     "DEFAULT_LEGEND",
@@ -79,3 +81,12 @@ __all__ = [
 def schema() -> dict:
     """The level format's JSON Schema (draft 2020-12) as a dict, read from the package."""
     return json.loads(resources.files(__package__).joinpath("schema.json").read_text("utf-8"))
+
+
+def default_levels_dir() -> Path:
+    """The shipped levels: ``levels/`` at the top of a checkout, or ``liquidplay/levels/`` when installed."""
+    package = Path(__file__).resolve().parent.parent
+    for candidate in (package.parent / "levels", package / "levels"):
+        if candidate.is_dir():
+            return candidate
+    return package.parent / "levels"

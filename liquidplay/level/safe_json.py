@@ -1,0 +1,264 @@
+"""Decoding untrusted level JSON: size and depth caps, finite numbers, unique keys, LevelError.
+
+Levels come from strangers, so nothing here trusts its input: the file size is checked before
+reading, bracket nesting is measured on the raw bytes before parsing, NaN / Infinity / overflowing
+numbers and duplicate keys are refused by the decoder's hooks, and every rejection is a
+:class:`LevelError` naming the file, the JSON path, the (shortened) value, what was expected and a
+hint. There is no eval, no pickle and no import driven by data.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Tuple
+
+import numpy as np
+
+__all__ = [
+    "FORMAT_VERSION",
+    "MAX_FILE_BYTES",
+    "MAX_DEPTH",
+    "MAX_GRID_CELLS",
+    "MAX_POOL_PARTICLES",
+    "MAX_AGENTS",
+    "MAX_SPOUT_COUNT",
+    "MAX_STRING",
+    "MISSING",
+    "LevelError",
+    "Note",
+    "decode",
+    "max_depth_of_value",
+    "read_capped",
+    "shorten",
+]
+
+FORMAT_VERSION = 1
+MAX_FILE_BYTES = 2 * 1024 * 1024
+"""Largest level or solution file, in bytes, checked before reading."""
+MAX_DEPTH = 24
+"""Deepest nesting of arrays/objects; the format itself needs 6."""
+MAX_GRID_CELLS = 200_000
+"""Largest terrain grid (rows × columns)."""
+MAX_POOL_PARTICLES = 20_000
+"""Largest particle count implied by all pools together (area / spacing²)."""
+MAX_AGENTS = 2_000
+"""Largest number of flock agents in a level."""
+MAX_SPOUT_COUNT = 20_000
+"""Largest finite particle count of one spout."""
+MAX_STRING = 1000
+"""Longest free-text string (description); names and ids are shorter."""
+
+_VALUE_CHARS = 60
+MISSING = object()
+
+
+class Note(str):
+    """A pre-rendered description of a value (``<3 MB>``) that LevelError shows as is."""
+
+
+class LevelError(ValueError):
+    """A level was rejected.
+
+    Attributes: ``file`` (path or ``"<string>"``), ``json_path`` (``$.a.b[2]``), ``value`` (the
+    offending value, shortened to ~60 characters), ``expected`` and ``hint`` (may be empty).
+    """
+
+    def __init__(self, file: str, json_path: str, value: Any, expected: str, hint: str = ""):
+        self.file = str(file)
+        self.json_path = json_path
+        self.value = str(value) if isinstance(value, Note) else shorten(value)
+        self.expected = expected
+        self.hint = hint
+        message = f"{self.file}: {json_path}: got {self.value}: expected {expected}"
+        if hint:
+            message += f" — hint: {hint}"
+        super().__init__(message)
+
+    def __reduce__(self):
+        # Rebuild from the five fields so the error survives multiprocessing (check --jobs N).
+        return (_rebuild_error, (self.file, self.json_path, self.value, self.expected, self.hint))
+
+
+def _rebuild_error(file, json_path, value, expected, hint):
+    err = LevelError.__new__(LevelError)
+    err.file, err.json_path, err.value, err.expected, err.hint = file, json_path, value, expected, hint
+    message = f"{file}: {json_path}: got {value}: expected {expected}"
+    if hint:
+        message += f" — hint: {hint}"
+    ValueError.__init__(err, message)
+    return err
+
+
+def shorten(value: Any, limit: int = _VALUE_CHARS) -> str:
+    """A JSON-like rendering of ``value`` cut to about ``limit`` characters.
+
+    Walks at most a few levels and items, so a hostile 2 MB or deeply nested value costs little.
+    """
+    if value is MISSING:
+        return "<missing>"
+    parts: List[str] = []
+    budget = [limit + 1]
+
+    def emit(text: str) -> bool:
+        parts.append(text)
+        budget[0] -= len(text)
+        return budget[0] > 0
+
+    def walk(v: Any, depth: int) -> bool:
+        if isinstance(v, bool) or v is None:
+            return emit(json.dumps(v))
+        if isinstance(v, (int, float)):
+            if isinstance(v, int) and abs(v) > 10**30:
+                return emit("<huge int>")
+            return emit(repr(v) if isinstance(v, float) else str(v))
+        if isinstance(v, str):
+            return emit(json.dumps(v[: limit + 1]))
+        if isinstance(v, (list, tuple)):
+            if depth > 3:
+                return emit("[...]")
+            if not emit("["):
+                return False
+            for i, item in enumerate(v):
+                if i and not emit(", "):
+                    return False
+                if not walk(item, depth + 1):
+                    return False
+            return emit("]")
+        if isinstance(v, dict):
+            if depth > 3:
+                return emit("{...}")
+            if not emit("{"):
+                return False
+            for i, (k, item) in enumerate(v.items()):
+                if i and not emit(", "):
+                    return False
+                if not emit(json.dumps(str(k)[:limit]) + ": ") or not walk(item, depth + 1):
+                    return False
+            return emit("}")
+        return emit(f"<{type(v).__name__}>")
+
+    walk(value, 0)
+    text = "".join(parts)
+    if len(text) > limit:
+        text = text[: limit - 1] + "…"
+    return text
+
+
+class _Reject(Exception):
+    """Raised inside json hooks; turned into a LevelError at ``$`` by the caller."""
+
+    def __init__(self, value: str, expected: str, hint: str):
+        super().__init__(value)
+        self.value, self.expected, self.hint = value, expected, hint
+
+
+def _reject_constant(name: str):
+    raise _Reject(name, "a finite number", "JSON has no NaN or Infinity; write a number")
+
+
+def _parse_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise _Reject(text[:40], "a finite number", "the number overflows a 64-bit float")
+    return value
+
+
+def _parse_int(text: str) -> int:
+    if len(text.lstrip("-")) > 19:
+        raise _Reject(text[:40], "an integer of at most 19 digits", "use a smaller number")
+    return int(text)
+
+
+def _unique_keys(pairs: List[Tuple[str, Any]]) -> Dict[str, Any]:
+    out: Dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _Reject(json.dumps(key[:40]), "each key once per object", "remove the duplicate key")
+        out[key] = value
+    return out
+
+
+# Unrolled "normal* (special normal*)*" form: one regex step per run of plain characters, not
+# one alternation per character, so a 2 MB string literal costs milliseconds.
+_STRING_RE = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.S)
+
+
+def _max_depth_of_text(raw: bytes) -> int:
+    """Deepest bracket nesting outside string literals, without recursion (vectorised)."""
+    stripped = _STRING_RE.sub(b'""', raw)
+    codes = np.frombuffer(stripped, dtype=np.uint8)
+    step = np.zeros(codes.shape, dtype=np.int32)
+    step[(codes == ord("[")) | (codes == ord("{"))] = 1
+    step[(codes == ord("]")) | (codes == ord("}"))] = -1
+    if step.size == 0:
+        return 0
+    return int(np.cumsum(step).max(initial=0))
+
+
+def max_depth_of_value(value: Any, cap: int) -> int:
+    """Nesting depth of a Python JSON value, stopping once ``cap`` is exceeded (no recursion).
+
+    Works on cyclic structures too: a cycle is infinitely deep, so the walk stops at the cap.
+    """
+    deepest = 0
+    stack = [(value, 1)]
+    while stack:
+        v, depth = stack.pop()
+        if isinstance(v, dict):
+            children: Iterable[Any] = v.values()
+        elif isinstance(v, (list, tuple)):
+            children = v
+        else:
+            continue
+        deepest = max(deepest, depth)
+        if deepest > cap:
+            return deepest
+        stack.extend((child, depth + 1) for child in children)
+    return deepest
+
+
+def decode(raw: bytes, file: str) -> Any:
+    if len(raw) > MAX_FILE_BYTES:
+        raise LevelError(file, "$", Note(f"<{len(raw)} bytes>"), f"at most {MAX_FILE_BYTES} bytes",
+                         "levels are small; describe terrain with rows of characters")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise LevelError(file, "$", Note(f"<byte 0x{raw[exc.start]:02x} at offset {exc.start}>"),
+                         "UTF-8 text", "save the file as UTF-8") from None
+    depth = _max_depth_of_text(raw)
+    if depth > MAX_DEPTH:
+        raise LevelError(file, "$", Note(f"<nesting depth {depth}>"), f"nesting depth at most {MAX_DEPTH}",
+                         "the level format needs only a few levels of nesting")
+    try:
+        return json.loads(text, parse_constant=_reject_constant, parse_float=_parse_float,
+                          parse_int=_parse_int, object_pairs_hook=_unique_keys)
+    except _Reject as exc:
+        raise LevelError(file, "$", Note(f"<{exc.value}>"), exc.expected, exc.hint) from None
+    except json.JSONDecodeError as exc:
+        raise LevelError(file, "$", Note(f"<line {exc.lineno} column {exc.colno}>"), "valid JSON",
+                         exc.msg) from None
+    except (RecursionError, ValueError) as exc:
+        # The text pre-scan bounds depth, but keep the guarantee even if it were bypassed.
+        raise LevelError(file, "$", Note("<unparsable>"), "valid JSON", type(exc).__name__) from None
+
+
+def read_capped(path: Path, file: str) -> bytes:
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise LevelError(file, "$", Note("<unreadable>"), "a readable file", exc.strerror or str(exc)) from None
+    if size > MAX_FILE_BYTES:
+        raise LevelError(file, "$", Note(f"<{size} bytes>"), f"at most {MAX_FILE_BYTES} bytes",
+                         "levels are small; describe terrain with rows of characters")
+    try:
+        with open(path, "rb") as handle:
+            # Read one byte past the cap: the file may have grown since stat().
+            raw = handle.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise LevelError(file, "$", Note("<unreadable>"), "a readable file", exc.strerror or str(exc)) from None
+    return raw
+

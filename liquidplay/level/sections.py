@@ -1,0 +1,656 @@
+"""The level format's sections and elements, each read from JSON into its frozen definition.
+
+One function per section (``world``, ``terrain``, ``pools``, ``spouts``, ``switches``, …) checks
+its keys, ranges and cross references with a :class:`~liquidplay.level.reader.Reader` and returns
+the definitions of :mod:`liquidplay.level.elements`; :func:`read_level` reads a whole level in the
+order the references need (bodies, gates and fields before the switches that name them).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Dict, List, Sequence, Tuple, Union
+
+import numpy as np
+
+from liquidplay.level.elements import (
+    DEFAULT_FLUIDS,
+    DEFAULT_LEGEND,
+    DEFAULT_REACTIONS,
+    MATERIALS,
+    BodyDef,
+    BodyTrigger,
+    DigAction,
+    DrainDef,
+    DuckDef,
+    FieldDef,
+    FlockDef,
+    FluidKindDef,
+    FluidTrigger,
+    GateDef,
+    Level,
+    PoolDef,
+    ReactionDef,
+    RulesDef,
+    ShapeDef,
+    SpoutDef,
+    SwitchAction,
+    SwitchDef,
+    TapAction,
+    TerrainDef,
+    WorldDef,
+)
+from liquidplay.level.reader import ID_RE, Reader, key_path
+from liquidplay.level.safe_json import (
+    FORMAT_VERSION,
+    MAX_AGENTS,
+    MAX_DEPTH,
+    MAX_GRID_CELLS,
+    MAX_POOL_PARTICLES,
+    MAX_SPOUT_COUNT,
+    MAX_STRING,
+    MISSING,
+    LevelError,
+    Note,
+    decode,
+    max_depth_of_value,
+    read_capped,
+)
+
+__all__ = ["read_level"]
+
+
+def _world(r: Reader, path: str, value: Any) -> WorldDef:
+    d = r.obj(path, value, ["size"], ["gravity", "spacing", "seed", "time_limit", "par_time"], "world")
+    size = r.vec2(f"{path}.size", d["size"], 64, 8192, "2 numbers [width, height] in px")
+    default = WorldDef()
+    gravity = default.gravity
+    if "gravity" in d:
+        gravity = r.vec2(f"{path}.gravity", d["gravity"], -10000, 10000, "2 numbers [gx, gy] in px/s²")
+    spacing = default.spacing
+    if "spacing" in d:
+        spacing = r.number(f"{path}.spacing", d["spacing"], 3, 20, what="a spacing in px")
+    seed = r.integer(f"{path}.seed", d["seed"], 0, 2**63 - 1) if "seed" in d else default.seed
+    time_limit = None
+    if d.get("time_limit") is not None:
+        time_limit = r.number(f"{path}.time_limit", d["time_limit"], 0, 3600, lo_open=True,
+                              what="seconds (or null)")
+    par_time = default.par_time
+    if "par_time" in d:
+        par_time = r.number(f"{path}.par_time", d["par_time"], 0, 3600, lo_open=True, what="seconds")
+    r.world_size = size
+    return WorldDef(size, gravity, spacing, seed, time_limit, par_time)
+
+
+def _terrain(r: Reader, path: str, value: Any, world: WorldDef) -> TerrainDef:
+    d = r.obj(path, value, ["cell_size", "rows"], ["legend"], "terrain")
+    cell = r.number(f"{path}.cell_size", d["cell_size"], 2, 100, what="a cell size in px")
+    legend = dict(DEFAULT_LEGEND)
+    if "legend" in d:
+        lp = f"{path}.legend"
+        entries = r.obj(lp, d["legend"], [], [], "legend") if not isinstance(d["legend"], dict) else d["legend"]
+        if len(entries) > 64:
+            r.fail(lp, Note(f"<{len(entries)} entries>"), "at most 64 legend entries")
+        for char, material in entries.items():
+            if not isinstance(char, str):
+                r.fail(lp, char, "single-character string keys")
+            kp = key_path(lp, char)
+            if len(char) != 1 or not char.isprintable() or char in ' "\\':
+                r.fail(kp, char, "a single printable character (not space, quote or backslash)")
+            legend[char] = r.choice(kp, material, MATERIALS, "a material")
+    # Cap before touching the rows: len() of a list is free, the rows may be huge.
+    rows_value = d["rows"]
+    rp = f"{path}.rows"
+    rows = r.list(rp, rows_value, "rows (strings)", 1, 4096)
+    w, h = world.size
+    n_cols_expected = w / cell
+    n_rows_expected = h / cell
+    if len(rows) != n_rows_expected:
+        r.fail(rp, Note(f"<{len(rows)} rows>"), f"{n_rows_expected:g} rows (world height {h:g} / cell_size {cell:g})",
+               "rows × cell_size must equal the world size")
+    if not float(n_cols_expected).is_integer():
+        r.fail(f"{path}.cell_size", d["cell_size"], f"a cell size dividing the world width {w:g}")
+    n_cols = int(n_cols_expected)
+    if n_cols * len(rows) > MAX_GRID_CELLS:
+        r.fail(rp, Note(f"<{n_cols} × {len(rows)} cells>"), f"at most {MAX_GRID_CELLS} grid cells",
+               "use a larger cell_size")
+    known = set(legend)
+    for i, row in enumerate(rows):
+        ip = f"{rp}[{i}]"
+        if not isinstance(row, str):
+            r.fail(ip, row, "a string of terrain characters")
+        if len(row) != n_cols:
+            r.fail(ip, row, f"{n_cols} characters (world width {w:g} / cell_size {cell:g})",
+                   f"row 0 sets the width; this row has {len(row)}")
+        unknown = set(row) - known
+        if unknown:
+            char = min(unknown)
+            r.fail(ip, row, f"characters from the legend ({''.join(sorted(known))})",
+                   f"{char!r} at column {row.index(char)} is not in the legend")
+    return TerrainDef(cell, tuple(rows), tuple(sorted(legend.items())))
+
+
+def _fluid_kinds(r: Reader, path: str, value: Any) -> Tuple[FluidKindDef, ...]:
+    kinds = {k.name: k for k in DEFAULT_FLUIDS}
+    order = [k.name for k in DEFAULT_FLUIDS]
+    given = set()
+    for i, item in enumerate(r.list(path, value, "fluid kinds", 0, 16)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["name"], ["gravity_scale", "color"], "fluid kind")
+        name = d["name"]
+        if not isinstance(name, str) or not ID_RE.match(name):
+            r.fail(f"{ip}.name", name, "a fluid name: a letter or _, then letters, digits, _ or -")
+        if name in MATERIALS:
+            r.fail(f"{ip}.name", name, "a name that is not a material", "reactions would be ambiguous")
+        if name in given:
+            r.fail(f"{ip}.name", name, "each fluid name once")
+        given.add(name)
+        base = kinds.get(name, FluidKindDef(name, 1.0, (128, 128, 128)))
+        scale = base.gravity_scale
+        if "gravity_scale" in d:
+            scale = r.number(f"{ip}.gravity_scale", d["gravity_scale"], -2, 2, what="a gravity scale")
+        color = base.color
+        if "color" in d:
+            cp = f"{ip}.color"
+            if not isinstance(d["color"], list) or len(d["color"]) != 3:
+                r.fail(cp, d["color"], "3 integers [r, g, b] in [0, 255]")
+            color = tuple(r.integer(f"{cp}[{j}]", c, 0, 255) for j, c in enumerate(d["color"]))
+        kinds[name] = FluidKindDef(name, scale, color)
+        if name not in order:
+            order.append(name)
+    return tuple(kinds[n] for n in order)
+
+
+_FLUID_OUTCOMES = ("keep", "destroy")
+_MATERIAL_OUTCOMES = ("keep", "destroy", "grow")
+
+
+def _reactions(r: Reader, path: str, value: Any, use_defaults: bool) -> Tuple[ReactionDef, ...]:
+    rules: Dict[Tuple[str, str], ReactionDef] = {}
+    order: List[Tuple[str, str]] = []
+    if use_defaults:
+        for rule in DEFAULT_REACTIONS:
+            rules[(rule.a, rule.b)] = rule
+            order.append((rule.a, rule.b))
+    seen = set()
+    fluids = r.fluid_names
+    for i, item in enumerate(r.list(path, value, "reaction rules", 0, 64)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["when", "result"], ["chance"], "reaction rule")
+        wp = f"{ip}.when"
+        when = d["when"]
+        if not isinstance(when, list) or len(when) != 2:
+            r.fail(wp, when, "2 names [fluid, fluid or material]")
+        a = r.fluid(f"{wp}[0]", when[0])
+        b = r.choice(f"{wp}[1]", when[1], fluids + MATERIALS, "a fluid or material")
+        if (a, b) in seen:
+            r.fail(wp, when, "each [a, b] pair once")
+        seen.add((a, b))
+        b_is_fluid = b in fluids
+        b_options = (_FLUID_OUTCOMES + fluids) if b_is_fluid else (_MATERIAL_OUTCOMES + MATERIALS)
+        a_options = _FLUID_OUTCOMES + fluids
+        rp = f"{ip}.result"
+        result = d["result"]
+        if isinstance(result, str):
+            # Shorthands: "destroy_both" / "destroy_first" / "destroy_second", or a fluid name X:
+            # touching turns the touched particle into X (poison + water -> poison).
+            shorthands = {"destroy_both": ("destroy", "destroy"),
+                          "destroy_first": ("destroy", "keep"),
+                          "destroy_second": ("keep", "destroy")}
+            if result in shorthands:
+                a_out, b_out = shorthands[result]
+            elif b_is_fluid and result in fluids:
+                a_out, b_out = "keep", result
+            elif not b_is_fluid and result in fluids:
+                a_out, b_out = result, "keep"
+            else:
+                opts = list(shorthands) + list(fluids)
+                r.choice(rp, result, opts, "a reaction result")
+        else:
+            rd = r.obj(rp, result, [], ["first", "second"], "reaction result")
+            if not rd:
+                r.fail(rp, result, "a result with 'first' and/or 'second'")
+            a_out = r.choice(f"{rp}.first", rd["first"], a_options, "an outcome for the fluid") \
+                if "first" in rd else "keep"
+            b_out = r.choice(f"{rp}.second", rd["second"], b_options, "an outcome for the second") \
+                if "second" in rd else "keep"
+        chance = r.number(f"{ip}.chance", d["chance"], 0, 1, lo_open=True, what="a probability") \
+            if "chance" in d else 1.0
+        if (a, b) not in rules:
+            order.append((a, b))
+        rules[(a, b)] = ReactionDef(a, b, a_out, b_out, chance)
+    # Default rules may name fluids the level redefined, but every default fluid always exists.
+    return tuple(rules[k] for k in order)
+
+
+def _pools(r: Reader, path: str, value: Any, spacing: float) -> Tuple[PoolDef, ...]:
+    out = []
+    total = 0.0
+    for i, item in enumerate(r.list(path, value, "pools", 0, 64)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["fluid"], ["box", "circle"], "pool")
+        fluid = r.fluid(f"{ip}.fluid", d["fluid"])
+        if ("box" in d) == ("circle" in d):
+            r.fail(ip, item, "exactly one of 'box' and 'circle'")
+        if "box" in d:
+            pool = PoolDef(fluid, box=r.box(f"{ip}.box", d["box"]))
+        else:
+            cp = f"{ip}.circle"
+            c = d["circle"]
+            if not isinstance(c, list) or len(c) != 3:
+                r.fail(cp, c, "3 numbers [cx, cy, r]")
+            cx, cy = r.point(cp, c[:2])
+            rad = r.number(f"{cp}[2]", c[2], 0, 4096, lo_open=True, what="a radius in px")
+            w, h = r.world_size
+            if cx - rad < 0 or cy - rad < 0 or cx + rad > w or cy + rad > h:
+                r.fail(cp, c, "a disc inside the world")
+            pool = PoolDef(fluid, circle=(cx, cy, rad))
+        total += pool.area / spacing**2
+        if total > MAX_POOL_PARTICLES:
+            r.fail(ip, item, f"pools of at most {MAX_POOL_PARTICLES} particles in total",
+                   f"at spacing {spacing:g} px that is {MAX_POOL_PARTICLES * spacing**2:g} px² of fluid")
+        out.append(pool)
+    return tuple(out)
+
+
+def _spouts(r: Reader, path: str, value: Any) -> Tuple[SpoutDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "spouts", 0, 32)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "position", "fluid"],
+                  ["rate", "speed", "angle", "spread", "count", "enabled", "tap_to_release"], "spout")
+        sid = r.new_id(f"{ip}.id", d["id"], "spout")
+        pos = r.point(f"{ip}.position", d["position"])
+        fluid = r.fluid(f"{ip}.fluid", d["fluid"])
+        s = SpoutDef()
+        rate = r.number(f"{ip}.rate", d["rate"], 0, 200, lo_open=True, what="particles/s") if "rate" in d else s.rate
+        speed = r.number(f"{ip}.speed", d["speed"], 0, 5000, what="px/s") if "speed" in d else s.speed
+        angle = r.number(f"{ip}.angle", d["angle"], -360, 360, what="degrees") if "angle" in d else s.angle
+        spread = r.number(f"{ip}.spread", d["spread"], 0, 180, what="degrees") if "spread" in d else s.spread
+        count = None
+        if d.get("count") is not None:
+            count = r.integer(f"{ip}.count", d["count"], 1, MAX_SPOUT_COUNT, "null means endless")
+        enabled = r.boolean(f"{ip}.enabled", d["enabled"]) if "enabled" in d else s.enabled
+        tap = r.boolean(f"{ip}.tap_to_release", d["tap_to_release"]) if "tap_to_release" in d else False
+        out.append(SpoutDef(sid, pos, fluid, rate, speed, angle, spread, count, enabled, tap))
+    return tuple(out)
+
+
+def _accepts_and_refused(r: Reader, ip: str, d: dict, refused_key: str, default_accepts,
+                         default_refused, clash: str):
+    """A drain's or duck's ``accepts`` and its refused fluids (``forbidden`` / ``ruined_by``).
+
+    The default refused list leaves out what the element accepts; an explicit one must not
+    overlap ``accepts`` (the hint names the first fluid in both).
+    """
+    accepts = r.fluids(f"{ip}.accepts", d["accepts"]) if "accepts" in d else default_accepts
+    if refused_key in d:
+        refused = r.fluids(f"{ip}.{refused_key}", d[refused_key], 0)
+    else:
+        refused = tuple(f for f in default_refused if f not in accepts)
+    both = set(accepts) & set(refused)
+    if both:
+        r.fail(f"{ip}.{refused_key}", d.get(refused_key), "fluids not also in 'accepts'",
+               f"{sorted(both)[0]!r} {clash}")
+    return accepts, refused
+
+
+def _drains(r: Reader, path: str, value: Any) -> Tuple[DrainDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "drains", 0, 16)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "box"], ["accepts", "amount", "forbidden"], "drain")
+        did = r.new_id(f"{ip}.id", d["id"], "drain")
+        box = r.box(f"{ip}.box", d["box"])
+        dd = DrainDef()
+        accepts, forbidden = _accepts_and_refused(r, ip, d, "forbidden", dd.accepts, dd.forbidden,
+                                                  "is both accepted and forbidden")
+        amount = r.integer(f"{ip}.amount", d["amount"], 1, 20000) if "amount" in d else dd.amount
+        out.append(DrainDef(did, box, accepts, amount, forbidden))
+    return tuple(out)
+
+
+def _ducks(r: Reader, path: str, value: Any) -> Tuple[DuckDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "ducks (stars are 0–3)", 0, 3)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "position"], ["radius", "accepts", "amount", "ruined_by"], "duck")
+        did = r.new_id(f"{ip}.id", d["id"], "duck")
+        pos = r.point(f"{ip}.position", d["position"])
+        dd = DuckDef()
+        radius = r.number(f"{ip}.radius", d["radius"], 2, 200, what="px") if "radius" in d else dd.radius
+        accepts, ruined = _accepts_and_refused(r, ip, d, "ruined_by", dd.accepts, dd.ruined_by,
+                                               "both fills and ruins the duck")
+        amount = r.integer(f"{ip}.amount", d["amount"], 1, 1000) if "amount" in d else dd.amount
+        out.append(DuckDef(did, pos, radius, accepts, amount, ruined))
+    return tuple(out)
+
+
+_SHAPE_KEYS = ("box", "circle", "poly", "segment")
+
+
+def _convex(vertices: Sequence[Tuple[float, float]]) -> bool:
+    """True when the polygon turns one way only and has non-zero area (either winding)."""
+    pts = np.asarray(vertices, dtype=float)
+    edges = np.roll(pts, -1, axis=0) - pts
+    cross = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    area2 = float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]))
+    if abs(area2) < 1e-9:
+        return False
+    tol = 1e-9 * float(np.max(np.abs(cross))) if cross.size else 0.0
+    return bool(np.all(cross >= -tol) or np.all(cross <= tol))
+
+
+def _shape(r: Reader, path: str, value: Any) -> ShapeDef:
+    if not isinstance(value, dict):
+        r.fail(path, value, "a shape: {\"box\": [w, h]}, {\"circle\": r}, {\"poly\": [[x, y], ...]} "
+                            "or {\"segment\": [[x, y], [x, y]], \"radius\": r}")
+    kinds = [k for k in _SHAPE_KEYS if k in value]
+    if len(kinds) != 1:
+        r.fail(path, value, "exactly one of 'box', 'circle', 'poly', 'segment'")
+    kind = kinds[0]
+    d = r.obj(path, value, [kind], ["radius"] if kind == "segment" else [], f"{kind} shape")
+    kp = f"{path}.{kind}"
+    if kind == "box":
+        size = r.vec2(kp, d["box"], 0, 8192, "2 numbers [width, height] in px")
+        if min(size) <= 0:
+            r.fail(kp, d["box"], "a positive width and height")
+        return ShapeDef("box", size=size)
+    if kind == "circle":
+        return ShapeDef("circle", radius=r.number(kp, d["circle"], 0, 4096, lo_open=True, what="a radius in px"))
+    if kind == "poly":
+        items = r.list(kp, d["poly"], "vertices [x, y]", 3, 32)
+        verts = tuple(r.vec2(f"{kp}[{i}]", v, -8192, 8192) for i, v in enumerate(items))
+        if not _convex(verts):
+            r.fail(kp, d["poly"], "a convex polygon with non-zero area", "split a concave shape into bodies")
+        return ShapeDef("poly", vertices=verts)
+    items = r.list(kp, d["segment"], "end points [x, y]", 2, 2)
+    verts = tuple(r.vec2(f"{kp}[{i}]", v, -8192, 8192) for i, v in enumerate(items))
+    if verts[0] == verts[1]:
+        r.fail(kp, d["segment"], "two distinct end points")
+    radius = r.number(f"{path}.radius", d["radius"], 0, 100, what="a radius in px") if "radius" in d else 0.0
+    return ShapeDef("segment", radius=radius, vertices=verts)
+
+
+def _body(r: Reader, path: str, value: Any) -> BodyDef:
+    d = r.obj(path, value, ["id", "shape", "position"],
+              ["type", "angle", "density", "friction", "elasticity", "pinned", "motor_rate"], "body")
+    bid = r.new_id(f"{path}.id", d["id"], "body")
+    b = BodyDef()
+    btype = r.choice(f"{path}.type", d["type"], ("static", "dynamic", "kinematic"), "a body type") \
+        if "type" in d else b.type
+    shape = _shape(r, f"{path}.shape", d["shape"])
+    pos = r.point(f"{path}.position", d["position"])
+    angle = r.number(f"{path}.angle", d["angle"], -360, 360, what="degrees") if "angle" in d else 0.0
+    density = r.number(f"{path}.density", d["density"], 0.01, 100, what="mass per px²") \
+        if "density" in d else b.density
+    friction = r.number(f"{path}.friction", d["friction"], 0, 10, what="a friction coefficient") \
+        if "friction" in d else b.friction
+    elasticity = r.number(f"{path}.elasticity", d["elasticity"], 0, 1, what="an elasticity") \
+        if "elasticity" in d else b.elasticity
+    pinned = r.boolean(f"{path}.pinned", d["pinned"]) if "pinned" in d else False
+    if pinned and btype != "dynamic":
+        r.fail(f"{path}.pinned", True, "pinned only for dynamic bodies", "set \"type\": \"dynamic\"")
+    motor = None
+    if d.get("motor_rate") is not None:
+        motor = r.number(f"{path}.motor_rate", d["motor_rate"], -100, 100, what="rad/s")
+        if not pinned:
+            r.fail(f"{path}.motor_rate", d["motor_rate"], "a motor only on a pinned body",
+                   "add \"pinned\": true")
+    return BodyDef(bid, btype, shape, pos, angle, density, friction, elasticity, pinned, motor)
+
+
+def _gates(r: Reader, path: str, value: Any) -> Tuple[GateDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "gates", 0, 32)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "body", "path"], ["speed", "open"], "gate")
+        gid = r.new_id(f"{ip}.id", d["id"], "gate")
+        bp = f"{ip}.body"
+        bd = r.obj(bp, d["body"], ["shape"], ["angle", "friction", "elasticity"], "gate body")
+        pts = r.list(f"{ip}.path", d["path"], "points [x, y]", 2, 64)
+        path_pts = tuple(r.point(f"{ip}.path[{j}]", p) for j, p in enumerate(pts))
+        shape = _shape(r, f"{bp}.shape", bd["shape"])
+        b = BodyDef()
+        angle = r.number(f"{bp}.angle", bd["angle"], -360, 360, what="degrees") if "angle" in bd else 0.0
+        friction = r.number(f"{bp}.friction", bd["friction"], 0, 10, what="a friction coefficient") \
+            if "friction" in bd else b.friction
+        elasticity = r.number(f"{bp}.elasticity", bd["elasticity"], 0, 1, what="an elasticity") \
+            if "elasticity" in bd else b.elasticity
+        body = BodyDef(gid, "kinematic", shape, path_pts[0], angle, b.density, friction, elasticity)
+        speed = r.number(f"{ip}.speed", d["speed"], 0, 5000, lo_open=True, what="px/s") \
+            if "speed" in d else GateDef().speed
+        is_open = r.boolean(f"{ip}.open", d["open"]) if "open" in d else False
+        out.append(GateDef(gid, body, path_pts, speed, is_open))
+    return tuple(out)
+
+
+def _flocks(r: Reader, path: str, value: Any) -> Tuple[FlockDef, ...]:
+    out = []
+    total = 0
+    for i, item in enumerate(r.list(path, value, "flocks", 0, 16)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "kind", "count", "region"], ["goal", "must_survive"], "flock")
+        fid = r.new_id(f"{ip}.id", d["id"], "flock")
+        kind = r.choice(f"{ip}.kind", d["kind"], ("fish", "bird"), "a flock kind")
+        count = r.integer(f"{ip}.count", d["count"], 1, MAX_AGENTS)
+        total += count
+        if total > MAX_AGENTS:
+            r.fail(f"{ip}.count", count, f"at most {MAX_AGENTS} agents in all flocks together")
+        region = r.box(f"{ip}.region", d["region"])
+        goal = r.box(f"{ip}.goal", d["goal"]) if d.get("goal") is not None else None
+        survive = r.boolean(f"{ip}.must_survive", d["must_survive"]) if "must_survive" in d else False
+        out.append(FlockDef(fid, kind, count, region, goal, survive))
+    return tuple(out)
+
+
+_FIELD_KEYS = {
+    "uniform": (["speed", "direction", "region", "enabled"], False),
+    "source": (["strength", "position", "core_radius", "region", "enabled"], True),
+    "sink": (["strength", "position", "core_radius", "region", "enabled"], True),
+    "vortex": (["strength", "position", "core_radius", "region", "enabled"], True),
+    "fan": (["speed", "position", "direction", "spread", "range", "falloff", "region", "enabled"], True),
+}
+
+
+def _fields(r: Reader, path: str, value: Any) -> Tuple[FieldDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "fields", 0, 32)):
+        ip = f"{path}[{i}]"
+        if not isinstance(item, dict):
+            r.fail(ip, item, "an object (field)")
+        ftype = r.choice(f"{ip}.type", item.get("type", MISSING), tuple(_FIELD_KEYS), "a field type")
+        keys, needs_position = _FIELD_KEYS[ftype]
+        required = ["id", "type"] + (["position"] if needs_position else [])
+        d = r.obj(ip, item, required, [k for k in keys if k not in required], f"{ftype} field")
+        fid = r.new_id(f"{ip}.id", d["id"], "field")
+        f = FieldDef()
+
+        def num(key, lo, hi, what, lo_open=False, default=None):
+            if key not in d:
+                return getattr(f, key) if default is None else default
+            return r.number(f"{ip}.{key}", d[key], lo, hi, lo_open=lo_open, what=what)
+
+        speed = num("speed", 0, 5000, "px/s")
+        lo = -1e7 if ftype == "vortex" else 0.0
+        strength = num("strength", lo, 1e7, "px²/s")
+        position = r.point(f"{ip}.position", d["position"]) if "position" in d else None
+        direction = num("direction", -360, 360, "degrees")
+        core = num("core_radius", 1, 4096, "px")
+        spread = num("spread", 0, 180, "degrees", lo_open=True)
+        if spread >= 180:
+            r.fail(f"{ip}.spread", d.get("spread"), "degrees in (0, 180)")
+        reach = num("range", 0, 8192, "px", lo_open=True)
+        falloff = num("falloff", 0, 3, "an exponent")
+        region = r.box(f"{ip}.region", d["region"]) if d.get("region") is not None else None
+        enabled = r.boolean(f"{ip}.enabled", d["enabled"]) if "enabled" in d else True
+        out.append(FieldDef(fid, ftype, speed, strength, position, direction, core, spread, reach,
+                            falloff, region, enabled))
+    return tuple(out)
+
+
+_ACTION_TARGETS = {
+    "open_gate": ("gate",),
+    "close_gate": ("gate",),
+    "toggle_gate": ("gate",),
+    "toggle_spout": ("spout",),
+    "toggle_field": ("field",),
+}
+
+
+def _switches(r: Reader, path: str, value: Any) -> Tuple[SwitchDef, ...]:
+    out = []
+    for i, item in enumerate(r.list(path, value, "switches", 0, 32)):
+        ip = f"{path}[{i}]"
+        d = r.obj(ip, item, ["id", "trigger", "actions"], ["mode"], "switch")
+        sid = r.new_id(f"{ip}.id", d["id"], "switch")
+        tp = f"{ip}.trigger"
+        t = d["trigger"]
+        r.obj(tp, t, [], ["fluid", "body"], "trigger")
+        if len(t) != 1:
+            r.fail(tp, t, "an object with one key: 'fluid' or 'body'")
+        if "fluid" in t:
+            fp = f"{tp}.fluid"
+            fd = r.obj(fp, t["fluid"], [], ["region", "shape", "fluids", "amount"], "fluid trigger")
+            if ("region" in fd) == ("shape" in fd):
+                r.fail(fp, t["fluid"], "exactly one of 'region' and 'shape'")
+            region = r.box(f"{fp}.region", fd["region"]) if "region" in fd else None
+            shape = r.ref(f"{fp}.shape", fd["shape"], ("body", "gate"), "body or gate") \
+                if "shape" in fd else None
+            fluids = r.fluids(f"{fp}.fluids", fd["fluids"]) if "fluids" in fd else ("water",)
+            amount = r.integer(f"{fp}.amount", fd["amount"], 1, 20000) if "amount" in fd else 1
+            trigger: Union[FluidTrigger, BodyTrigger] = FluidTrigger(region, shape, fluids, amount)
+        else:
+            bp = f"{tp}.body"
+            bd = r.obj(bp, t["body"], ["region", "body"], [], "body trigger")
+            trigger = BodyTrigger(r.box(f"{bp}.region", bd["region"]),
+                                  r.ref(f"{bp}.body", bd["body"], ("body",), "body"))
+        mode = r.choice(f"{ip}.mode", d["mode"], ("latching", "momentary"), "a switch mode") \
+            if "mode" in d else "latching"
+        actions = []
+        ap = f"{ip}.actions"
+        for j, a in enumerate(r.list(ap, d["actions"], "actions", 1, 16)):
+            jp = f"{ap}[{j}]"
+            r.obj(jp, a, [], list(_ACTION_TARGETS), "action")
+            if len(a) != 1:
+                r.fail(jp, a, "an object with one key: " + ", ".join(_ACTION_TARGETS))
+            kind = next(iter(a))
+            kinds = _ACTION_TARGETS[kind]
+            actions.append(SwitchAction(kind, r.ref(key_path(jp, kind), a[kind], kinds, kinds[0])))
+        out.append(SwitchDef(sid, trigger, mode, tuple(actions)))
+    return tuple(out)
+
+
+def _rules(r: Reader, path: str, value: Any, n_ducks: int) -> RulesDef:
+    d = r.obj(path, value, [], ["win_requires", "min_ducks", "wins_without_input", "allow_digging"], "rules")
+    win = r.choice(f"{path}.win_requires", d["win_requires"], ("all_goals", "any_drain"), "a win rule") \
+        if "win_requires" in d else "all_goals"
+    min_ducks = r.integer(f"{path}.min_ducks", d["min_ducks"], 0, n_ducks,
+                          f"the level has {n_ducks} ducks") if "min_ducks" in d else 0
+    wins = r.boolean(f"{path}.wins_without_input", d["wins_without_input"]) \
+        if "wins_without_input" in d else False
+    dig = r.boolean(f"{path}.allow_digging", d["allow_digging"]) if "allow_digging" in d else True
+    return RulesDef(win, min_ducks, wins, dig)
+
+
+def _solution(r: Reader, path: str, value: Any) -> Tuple[Union[DigAction, TapAction], ...]:
+    out: List[Union[DigAction, TapAction]] = []
+    last = 0
+    for i, item in enumerate(r.list(path, value, "solution actions", 0, 10000)):
+        ip = f"{path}[{i}]"
+        if not isinstance(item, dict):
+            r.fail(ip, item, "an action {\"frame\": n, \"dig\": {...}} or {\"frame\": n, \"tap\": [x, y]}")
+        kind = "tap" if "tap" in item and "dig" not in item else "dig"
+        d = r.obj(ip, item, ["frame", kind], [], f"{kind} action")
+        frame = r.integer(f"{ip}.frame", d["frame"], 0, 1_000_000)
+        if frame < last:
+            r.fail(f"{ip}.frame", frame, f"a frame ≥ {last}", "actions are listed in frame order")
+        last = frame
+        if kind == "tap":
+            out.append(TapAction(frame, r.point(f"{ip}.tap", d["tap"])))
+        else:
+            dp = f"{ip}.dig"
+            dd = r.obj(dp, d["dig"], ["points"], ["radius"], "dig stroke")
+            pts = r.list(f"{dp}.points", dd["points"], "points [x, y]", 1, 256)
+            points = tuple(r.point(f"{dp}.points[{j}]", p) for j, p in enumerate(pts))
+            radius = r.number(f"{dp}.radius", dd["radius"], 1, 100, what="a brush radius in px") \
+                if "radius" in dd else DigAction().radius
+            out.append(DigAction(frame, points, radius))
+    return tuple(out)
+
+
+def _solution_from_file(r: Reader, path: str, name: Any) -> Tuple[Union[DigAction, TapAction], ...]:
+    if not isinstance(name, str) or not name or len(name) > 255 or "\x00" in name:
+        r.fail(path, name, "a file name beside the level, e.g. \"01_first_dig.solution.json\"")
+    if r.base_dir is None:
+        r.fail(path, name, "an inline \"solution\"", "solution_file works only with load_level(path)")
+    base = r.base_dir.resolve()
+    target = (base / name).resolve()
+    if os.path.isabs(name) or (target != base and base not in target.parents):
+        r.fail(path, name, "a path inside the level's folder", "no absolute paths and no '..'")
+    if not target.is_file():
+        r.fail(path, name, "an existing file beside the level")
+    file = str(Path(r.file).parent / name) if r.file != "<string>" else str(target)
+    data = decode(read_capped(target, file), file)
+    if max_depth_of_value(data, MAX_DEPTH) > MAX_DEPTH:
+        raise LevelError(file, "$", Note("<deep>"), f"nesting depth at most {MAX_DEPTH}")
+    sub = Reader(file, None)
+    sub.world_size = r.world_size
+    if isinstance(data, dict):
+        d = sub.obj("$", data, ["solution"], ["format", "level"], "solution file")
+        if "format" in d and d["format"] != FORMAT_VERSION:
+            sub.fail("$.format", d["format"], f"format {FORMAT_VERSION}")
+        if "level" in d:
+            sub.string("$.level", d["level"], 255)
+        return _solution(sub, "$.solution", d["solution"])
+    return _solution(sub, "$", data)
+
+
+_TOP_REQUIRED = ["format", "world", "terrain"]
+_TOP_OPTIONAL = ["name", "description", "fluids", "reactions", "default_reactions", "pools", "spouts",
+                 "drains", "ducks", "switches", "gates", "bodies", "flocks", "fields", "rules",
+                 "solution", "solution_file"]
+
+
+def read_level(r: Reader, value: Any) -> Level:
+    d = r.obj("$", value, _TOP_REQUIRED, _TOP_OPTIONAL, "level")
+    fmt = d["format"]
+    if isinstance(fmt, bool) or fmt != FORMAT_VERSION:
+        r.fail("$.format", fmt, f"the format version {FORMAT_VERSION}",
+               "this liquidplay reads format 1 only")
+    name = r.string("$.name", d["name"], 80) if "name" in d else ""
+    description = r.string("$.description", d["description"], MAX_STRING) if "description" in d else ""
+    world = _world(r, "$.world", d["world"])
+    terrain = _terrain(r, "$.terrain", d["terrain"], world)
+    fluids = _fluid_kinds(r, "$.fluids", d["fluids"]) if "fluids" in d else tuple(DEFAULT_FLUIDS)
+    r.fluid_names = tuple(k.name for k in fluids)
+    use_defaults = r.boolean("$.default_reactions", d["default_reactions"]) if "default_reactions" in d else True
+    reactions = _reactions(r, "$.reactions", d.get("reactions", []), use_defaults)
+    pools = _pools(r, "$.pools", d.get("pools", []), world.spacing)
+    spouts = _spouts(r, "$.spouts", d.get("spouts", []))
+    drains = _drains(r, "$.drains", d.get("drains", []))
+    ducks = _ducks(r, "$.ducks", d.get("ducks", []))
+    # Bodies and gates before switches and fields before switches: switches refer to them.
+    bodies = tuple(_body(r, f"$.bodies[{i}]", b)
+                   for i, b in enumerate(r.list("$.bodies", d.get("bodies", []), "bodies", 0, 256)))
+    gates = _gates(r, "$.gates", d.get("gates", []))
+    flocks = _flocks(r, "$.flocks", d.get("flocks", []))
+    fields = _fields(r, "$.fields", d.get("fields", []))
+    switches = _switches(r, "$.switches", d.get("switches", []))
+    rules = _rules(r, "$.rules", d.get("rules", {}), len(ducks))
+    if not drains and not any(f.goal is not None for f in flocks):
+        r.fail("$.drains", d.get("drains", MISSING), "at least one drain (or a flock with a goal)",
+               "a level needs a goal to win")
+    if not pools and not spouts and drains:
+        r.fail("$.pools", d.get("pools", MISSING), "at least one pool or spout",
+               "the drains need fluid to fill them")
+    if "solution" in d and "solution_file" in d:
+        r.fail("$.solution_file", d["solution_file"], "either 'solution' or 'solution_file', not both")
+    if "solution_file" in d:
+        solution = _solution_from_file(r, "$.solution_file", d["solution_file"])
+    else:
+        solution = _solution(r, "$.solution", d.get("solution", []))
+    return Level(FORMAT_VERSION, name, description, world, terrain, fluids, reactions, pools, spouts,
+                 drains, ducks, switches, gates, bodies, flocks, fields, rules, solution, r.file)
+
