@@ -5,6 +5,7 @@ import pymunk
 import pytest
 
 from liquidplay import Fluid, FluidDef
+from tests.conftest import BACKENDS, needs_numba
 
 G = 980.0
 DT = 1 / 60
@@ -16,7 +17,7 @@ def _space(gravity=G):
     return space
 
 
-@pytest.fixture(scope="module", params=["numba", "numpy"])
+@pytest.fixture(scope="module", params=BACKENDS)
 def settled_tank(request):
     """A tank 30 particles wide and 40 deep, settled for 5 s."""
     s = 6.0
@@ -190,6 +191,7 @@ def test_same_scene_twice_is_bit_identical():
         assert x.tobytes() == y.tobytes()
 
 
+@needs_numba
 def test_numpy_and_numba_backends_agree():
     def run(backend):
         fluid = Fluid(_space(), FluidDef(backend=backend), bounds=(0, 0, 300, 300))
@@ -220,3 +222,17 @@ def test_surface_tension_rounds_a_square_blob_into_the_circle_of_equal_area(sigm
     else:
         assert np.percentile(r, 99) > 1.1 * disc
     assert np.all(np.isfinite(p))
+
+
+@pytest.mark.parametrize("solver", ["pbf", "sph"])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_step_with_no_neighbour_pairs_works_on_every_backend(backend, solver):
+    """Drops too far apart to be neighbours: the pair sums are empty. The free-fall and the
+    densities (each particle alone: its self term m·W(0)) are the closed form."""
+    fluid = Fluid(_space(), FluidDef(backend=backend, solver=solver), bounds=(0, 0, 800, 600))
+    fluid.add_particles([[100.0, 100.0], [300.0, 100.0], [500.0, 300.0]])
+    fluid.step(DT)
+    assert np.allclose(fluid.velocities[:, 1], G * DT)
+    alone = fluid.mass * 4.0 / (np.pi * fluid.h**2)  # poly6 at r = 0: 4/(π h⁸)·h⁶
+    assert np.allclose(fluid.compute_densities(), alone)
+    assert np.allclose(fluid.densities, alone)

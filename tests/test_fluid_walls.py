@@ -6,6 +6,7 @@ import pytest
 
 from liquidplay import Fluid, FluidDef
 from liquidplay.fluid.sources import SpoutDef
+from tests.conftest import needs_numba
 
 DT = 1 / 60
 
@@ -126,6 +127,7 @@ def test_spout_emits_at_its_rate_and_drain_counts_by_kind():
     assert fluid.count == fluid.emitted.sum() - drain.total
 
 
+@needs_numba
 def test_compiled_and_numpy_wall_projection_agree():
     def run(backend):
         space, _ = _scene_with_shapes()

@@ -7,6 +7,7 @@ import pytest
 
 from liquidplay.fluid import kernels
 from liquidplay.fluid.neighbors import cell_order, find_pairs, pairs_sorted
+from tests.conftest import BACKENDS, needs_numba
 
 
 def _disc_integral(values_of_r, h, n=4000):
@@ -104,6 +105,7 @@ def test_pairs_sorted_rejects_unsorted_input():
     assert len(i) == 1
 
 
+@needs_numba
 def test_numba_pairs_equal_numpy_pairs():
     from liquidplay.fluid.backend import NumbaBackend, NumpyBackend
 
@@ -133,10 +135,8 @@ def test_compiled_ranges_equal_the_numpy_searchsorted_ranges(spread):
         assert np.array_equal(got, want)
 
 
-@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_fluid_pairs_within_any_radius_equal_brute_force(backend):
-    if backend == "numba":
-        pytest.importorskip("numba")
     import pymunk
 
     from liquidplay import Fluid, FluidDef

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from liquidplay.fluid.kernels import poly6_r2, spiky_gradient_factor
+from liquidplay.fluid.scatter import pair_difference, pair_total
 
 __all__ = ["pair_geometry", "density", "project_density", "xsph_viscosity", "rest_lattice_sums"]
 
@@ -48,8 +49,7 @@ def _unit(dz: np.ndarray, r: np.ndarray, i: np.ndarray) -> np.ndarray:
 def density(n: int, i: np.ndarray, j: np.ndarray, r2: np.ndarray, h: float, mass: float) -> np.ndarray:
     """SPH density ρ_i = Σ_j m W_poly6(r_ij), self term included (mass per unit²)."""
     w = poly6_r2(r2, h)
-    rho = np.bincount(i, weights=w, minlength=n)
-    rho += np.bincount(j, weights=w, minlength=n)
+    rho = pair_total(i, j, w, n)
     rho += poly6_r2(0.0, h)
     rho *= mass
     return rho
@@ -100,12 +100,11 @@ def project_density(
     # ∇_{p_i} C_i contribution from pair (i, j): (m/ρ0) ∇W_spiky(p_i − p_j).
     g = (mass / rho0) * spiky_gradient_factor(r, h)
     gvec = g * unit
-    grad_x = np.bincount(i, weights=gvec.real, minlength=n) - np.bincount(j, weights=gvec.real, minlength=n)
-    grad_y = np.bincount(i, weights=gvec.imag, minlength=n) - np.bincount(j, weights=gvec.imag, minlength=n)
+    grad_x = pair_difference(i, j, gvec.real, n)
+    grad_y = pair_difference(i, j, gvec.imag, n)
     g2 = g * g
     denom = grad_x * grad_x + grad_y * grad_y
-    denom += np.bincount(i, weights=g2, minlength=n)
-    denom += np.bincount(j, weights=g2, minlength=n)
+    denom += pair_total(i, j, g2, n)
     ref = grad_ref * (mass / rho0) ** 2
     lam = -c / (denom + relaxation * ref)
     coef = lam.take(i) + lam.take(j)
@@ -116,8 +115,8 @@ def project_density(
         # gradient sum makes k the constraint violation it is equivalent to.
         coef -= scorr_k * ratio**scorr_n / ref
     step = (omega * coef) * gvec
-    dx = np.bincount(i, weights=step.real, minlength=n) - np.bincount(j, weights=step.real, minlength=n)
-    dy = np.bincount(i, weights=step.imag, minlength=n) - np.bincount(j, weights=step.imag, minlength=n)
+    dx = pair_difference(i, j, step.real, n)
+    dy = pair_difference(i, j, step.imag, n)
     z += dx + 1j * dy
     return rho
 
@@ -143,6 +142,6 @@ def xsph_viscosity(
     w = poly6_r2(r2, h) * (strength * mass)
     dv = v.take(j) - v.take(i)
     share = (2.0 * w / (rho.take(i) + rho.take(j))) * dv
-    ax = np.bincount(i, weights=share.real, minlength=n) - np.bincount(j, weights=share.real, minlength=n)
-    ay = np.bincount(i, weights=share.imag, minlength=n) - np.bincount(j, weights=share.imag, minlength=n)
+    ax = pair_difference(i, j, share.real, n)
+    ay = pair_difference(i, j, share.imag, n)
     return v + (ax + 1j * ay)

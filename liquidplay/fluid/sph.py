@@ -30,6 +30,7 @@ from liquidplay.fluid.kernels import (
     viscosity_laplacian,
 )
 from liquidplay.fluid.pbf import _unit, density
+from liquidplay.fluid.scatter import pair_difference, sum_at
 
 __all__ = ["accelerations", "cfl_substep"]
 
@@ -82,12 +83,8 @@ def accelerations(
         acc_v = (viscosity * mass) * inv * viscosity_laplacian(r, h) * (v.take(j) - v.take(i))
     else:
         acc_v = np.zeros_like(acc)
-    ax = np.bincount(i, weights=acc.real + acc_v.real, minlength=n) - np.bincount(
-        j, weights=acc.real + acc_v.real, minlength=n
-    )
-    ay = np.bincount(i, weights=acc.imag + acc_v.imag, minlength=n) - np.bincount(
-        j, weights=acc.imag + acc_v.imag, minlength=n
-    )
+    ax = pair_difference(i, j, acc.real + acc_v.real, n)
+    ay = pair_difference(i, j, acc.imag + acc_v.imag, n)
     out = ax + 1j * ay
     if surface_tension > 0.0:
         out += _surface_tension(n, i, j, dz, r2, rho, h, mass, surface_tension, surface_threshold)
@@ -101,12 +98,12 @@ def _surface_tension(n, i, j, dz, r2, rho, h, mass, sigma, threshold):
     grad = gfac * dz
     vol_j = mass / rho.take(j)
     vol_i = mass / rho.take(i)
-    nx = np.bincount(i, weights=vol_j * grad.real, minlength=n) - np.bincount(j, weights=vol_i * grad.real, minlength=n)
-    ny = np.bincount(i, weights=vol_j * grad.imag, minlength=n) - np.bincount(j, weights=vol_i * grad.imag, minlength=n)
+    nx = sum_at(i, vol_j * grad.real, n) - sum_at(j, vol_i * grad.real, n)
+    ny = sum_at(i, vol_j * grad.imag, n) - sum_at(j, vol_i * grad.imag, n)
     q = h * h - r2
     lap = (-48.0 / (np.pi * h**8)) * q * (h * h - 3.0 * r2)
     lap_self = (-48.0 / (np.pi * h**8)) * h**4
-    lap_c = np.bincount(i, weights=vol_j * lap, minlength=n) + np.bincount(j, weights=vol_i * lap, minlength=n)
+    lap_c = sum_at(i, vol_j * lap, n) + sum_at(j, vol_i * lap, n)
     lap_c += (mass / rho) * lap_self
     norm = np.hypot(nx, ny)
     surface = norm > max(threshold, 1e-12)
