@@ -1,6 +1,6 @@
 """Coupling cost: 5,000 particles with 50 dynamic bodies of mixed shapes against the same fluid alone.
 
-Run ``python benchmarks/bench_coupling.py``; ``run()`` returns the rows (the issue's target: the
+Run ``python benchmarks/bench_coupling.py``; ``run()`` returns the rows (the target: the
 bodies add at most 25 % to the fluid-only frame time). Times are medians of repeated 1/60 s
 frames after a settling warm-up, on whatever machine runs it: numbers, never assertions. The
 overhead is the median of the per-frame ratios of the two scenes, stepped in turn, so that a

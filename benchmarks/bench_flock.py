@@ -6,7 +6,7 @@ Space with static walls, static boxes and spinning dynamic bodies, and media (a 
 pool of 2,000 stand-in fluid particles, carried by its current). The box is sized for ~800 px² per
 agent (about 10 neighbours within 50 px once the flock has gathered).
 
-Targets (issue 4): 1,000 agents ≤ 2 ms per step, 5,000 ≤ 10 ms. Run as
+Targets: 1,000 agents ≤ 2 ms per step, 5,000 ≤ 10 ms. Run as
 ``python benchmarks/bench_flock.py [--json out.json]``.
 """
 

@@ -1,6 +1,6 @@
 """Rendering benchmark: one 960×640 frame of 4,000 fluid particles + terrain + a few bodies.
 
-Target (issue 6): ≤ 6 ms per frame for the drawing. Prints the median ms per frame of each layer
+Target: ≤ 6 ms per frame for the drawing. Prints the median ms per frame of each layer
 and of the whole frame, and the cost of rebuilding the terrain image after a dig (which happens
 only on frames where the grid changed). Run as ``python benchmarks/bench_render.py``; headless.
 """

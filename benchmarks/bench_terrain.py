@@ -1,6 +1,6 @@
 """Terrain benchmark: one 20 px brush dig (with chunk rebuild and space update) on an 800×600 level.
 
-Target (issue 5): ≤ 3 ms per dig segment. Also times the point queries the fluid calls each frame
+Target: ≤ 3 ms per dig segment. Also times the point queries the fluid calls each frame
 and compares the numpy boundary extraction with ``pymunk.autogeometry.march_hard`` on one chunk.
 Run as ``python benchmarks/bench_terrain.py``.
 """

@@ -24,8 +24,10 @@ from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.game import FRAME, Game, GameEvent
 from liquidplay.level import Level, LevelError, load_level, parse_level
 from liquidplay.terrain import Material, Terrain
+from liquidplay.world import World
 
 __all__ = [
+    "World",
     "Fluid", "FluidDef", "FluidKind", "SpoutDef", "Spout", "Drain",
     "Flock", "FlockDef", "AgentKind", "FlockEvent", "order_parameter", "run_vicsek",
     "Fields", "UniformFlow", "SourceFlow", "VortexFlow", "FanFlow", "BoxRegion", "CircleRegion",

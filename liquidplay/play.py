@@ -27,7 +27,7 @@ from liquidplay.game import FRAME, TAP_RADIUS, Game
 from liquidplay.level import DigAction, LevelError, TapAction, load_level
 from liquidplay.render.export import GifWriter, save_png
 from liquidplay.render.hud import font
-from liquidplay.render.progress import Progress
+from liquidplay.progress import Progress
 from liquidplay.render.scene import SceneRenderer, draw_brush, draw_debug, draw_pause, draw_result
 from liquidplay.render.sprites import load_sprite
 from liquidplay.render.view import View

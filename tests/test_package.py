@@ -18,6 +18,23 @@ def test_core_imports_without_pygame():
     assert int(out.stdout) > 10
 
 
+def test_view_and_progress_import_without_pygame():
+    # The world-to-screen mapping and the save data are plain data: no pygame needed.
+    code = ("import sys; sys.modules['pygame'] = None\n"
+            "from liquidplay.render.view import View\n"
+            "from liquidplay.render import View as V2\n"
+            "from liquidplay.progress import Progress\n"
+            "import liquidplay.render\n"
+            "try:\n"
+            "    liquidplay.render.draw_fluid\n"
+            "except ImportError:\n"
+            "    print('drawing needs pygame')\n"
+            "print(V2 is View, Progress.__name__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["drawing", "needs", "pygame", "True", "Progress"]
+
+
 def test_help_lists_the_subcommands(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--help"])

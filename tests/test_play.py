@@ -19,7 +19,7 @@ import pytest  # noqa: E402
 from liquidplay.game import FRAME, Game  # noqa: E402
 from liquidplay.level import DigAction, TapAction, load_level  # noqa: E402
 from liquidplay.play import MAX_STEPS_PER_TICK, PlayApp, find_levels, fit_window  # noqa: E402
-from liquidplay.render.progress import Progress, data_dir, progress_path  # noqa: E402
+from liquidplay.progress import Progress, data_dir, progress_path  # noqa: E402
 
 LEVELS = Path(__file__).resolve().parents[1] / "levels"
 FIRST = LEVELS / "01_first_dig.json"
