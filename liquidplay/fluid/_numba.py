@@ -3,20 +3,21 @@
 Optional: installed with the ``fast`` extra. The numpy modules are the reference; these loops
 compute the same sums without the temporaries (one pass over the pairs instead of ~40 array
 operations), which is what makes 10,000 particles fit in a 60 fps frame. Tests check both
-backends agree. Compiled once and cached on disk (``cache=True``).
+backends agree. Compiled once and cached on disk where a cache can be written (``backend.njit_cached``).
 """
 
 from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
+
+from liquidplay.fluid.backend import njit_cached
 
 GOLDEN = 2.399963229728653
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit_cached
 def ranges_from_keys(keys, ncols):
     """``neighbors.ranges_from_keys`` from a dense table of where each cell's run starts (three
     branch-free lookups per particle), or by a linear merge when the grid is too sparse for a
@@ -69,7 +70,7 @@ def ranges_from_keys(keys, ncols):
     return own_end, lo, hi
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit_cached
 def pairs_from_ranges(x, y, own_end, lo, hi, radius):
     """Unique pairs closer than ``radius`` from the candidate ranges of ``candidate_ranges``."""
     n = x.shape[0]
@@ -100,7 +101,7 @@ def pairs_from_ranges(x, y, own_end, lo, hi, radius):
     return pi[:m].copy(), pj[:m].copy()
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit_cached
 def density(z, pi, pj, h, mass):
     """ρ_i = Σ m W_poly6, self term included."""
     n = z.shape[0]
@@ -121,7 +122,7 @@ def density(z, pi, pj, h, mass):
     return rho
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit_cached
 def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                   work_n, work_pairs, clamp):
     """One Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
@@ -237,7 +238,7 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
     return rho
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit_cached
 def xsph(v, z, pi, pj, rho, h, mass, strength):
     """XSPH smoothing with the pair's mean density (momentum-conserving); returns new v."""
     c6 = 4.0 / (math.pi * h**8)
@@ -257,7 +258,7 @@ def xsph(v, z, pi, pj, rho, h, mass, strength):
     return out
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit_cached
 def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_negative, monaghan):
     """Müller 2003 pressure + viscosity accelerations and densities (see sph.py)."""
     n = z.shape[0]

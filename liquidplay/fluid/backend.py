@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from liquidplay.fluid import pbf, sph
-from liquidplay.fluid.neighbors import cell_keys, pairs_sorted
+from liquidplay.fluid.neighbors import cap_ranges, cell_keys, pairs_sorted
 
-__all__ = ["NumpyBackend", "NumbaBackend", "compiled_loop", "get_backend", "numba_available"]
+__all__ = ["NumpyBackend", "NumbaBackend", "compiled_loop", "get_backend", "njit_cached", "numba_available"]
 
 
 def numba_available() -> bool:
@@ -25,6 +25,40 @@ def numba_available() -> bool:
 
 
 _COMPILED: dict = {}
+
+
+def njit_cached(func):
+    """``func`` compiled by numba with its disk cache where one can be written.
+
+    numba caches next to the source or in the user's cache folder; with neither writable (a
+    system-wide install run by another user, no home) ``cache=True`` raises at decoration. Then
+    the cache goes to a per-user folder under the system temp dir, and failing that the function
+    is compiled without a cache (each process compiles again, a few seconds, but it works).
+    """
+    import numba
+
+    try:
+        return numba.njit(cache=True, error_model="numpy")(func)
+    except RuntimeError as exc:
+        if "cannot cache" not in str(exc):
+            raise
+    if not numba.config.CACHE_DIR:
+        import os
+        import tempfile
+
+        user = os.getuid() if hasattr(os, "getuid") else os.getpid()
+        folder = os.path.join(tempfile.gettempdir(), f"liquidplay-numba-{user}")
+        try:
+            os.makedirs(folder, mode=0o700, exist_ok=True)
+            info = os.lstat(folder)
+            # numba's cache holds pickles: load them only from a folder no one else can write.
+            if hasattr(os, "getuid") and (info.st_uid != os.getuid() or info.st_mode & 0o022):
+                raise OSError(f"{folder} is not private to this user")
+            numba.config.CACHE_DIR = folder
+            return numba.njit(cache=True, error_model="numpy")(func)
+        except (OSError, RuntimeError):
+            numba.config.CACHE_DIR = ""
+    return numba.njit(cache=False, error_model="numpy")(func)
 _NO_CLAMP = np.zeros(0)
 
 
@@ -43,11 +77,9 @@ def compiled_loop(loop, uses=()):
     key = (func.__module__, func.__qualname__)
     if key not in _COMPILED:
         if numba_available():
-            import numba
-
             for callee in uses:
                 func.__globals__[getattr(callee, "py_func", callee).__name__] = compiled_loop(callee)
-            _COMPILED[key] = numba.njit(cache=True, error_model="numpy")(func)
+            _COMPILED[key] = njit_cached(func)
         else:
             _COMPILED[key] = None
     return _COMPILED[key]
@@ -104,7 +136,7 @@ class NumbaBackend(NumpyBackend):
         y = np.ascontiguousarray(z.imag)
         if keys is None:
             keys, ncols = cell_keys(x, y, h)
-        own_end, lo, hi = self._nb.ranges_from_keys(keys, ncols)
+        own_end, lo, hi = cap_ranges(*self._nb.ranges_from_keys(keys, ncols))
         return self._nb.pairs_from_ranges(x, y, own_end, lo, hi, h)
 
     def _work(self, n, npairs):

@@ -630,8 +630,12 @@ class Colliders:
             body = shape.body
             rot = complex(body.rotation_vector.x, body.rotation_vector.y)
             pos = complex(body.position.x, body.position.y)
+            world = local * rot + pos
+            if not (np.all(np.isfinite(world)) and math.isfinite(radius)):
+                raise ValueError(f"{shape!r} has non-finite geometry (vertices {np.round(world, 3).tolist()}, "
+                                 f"radius {radius}): the fluid cannot collide with it")
             kept.append(shape)
-            verts.append(local * rot + pos)
+            verts.append(world)
             radii.append(radius)
         return cls(kept, verts, np.array(radii, dtype=float), margin)
 

@@ -300,8 +300,13 @@ class BodyCoupling:
     Orchestration only: geometry lives in ``Colliders``, the particle side in ``Fluid``.
     """
 
-    def __init__(self, margin: float) -> None:
+    LIGHTEST = 1e-9
+    """Lightest dynamic body the water may push, as a fraction of one particle's mass: below it
+    one contact's velocity change overflows (a body of mass 1e-20 got infinite speed)."""
+
+    def __init__(self, margin: float, particle_mass: float = 1.0) -> None:
         self.margin = float(margin)
+        self.particle_mass = float(particle_mass)
         self._key: tuple = ()
         self._source = None
         self.shapes: list[pymunk.Shape] = []
@@ -403,6 +408,7 @@ class BodyCoupling:
         if state is not None:
             pos, angle, vel, w = state
             rot = np.exp(1j * angle)
+        self._check_bodies(pos, rot, vel, w, inv_m, inv_i)
         self.friction = friction
         # Each step sweeps from the bodies' actual poses: the fluid advances them exactly as the
         # coming space.step will (kinematic) or nearly (dynamic: contacts and joints differ), and
@@ -413,6 +419,27 @@ class BodyCoupling:
         self.impulses = np.zeros(len(self.shapes), dtype=complex)
         self._j = np.zeros(nb, dtype=complex)
         self._tau = np.zeros(nb)
+
+    def _check_bodies(self, pos, rot, vel, w, inv_m, inv_i) -> None:
+        """Raise ValueError naming the first body the water cannot push: one with a non-finite
+        position, angle or velocity (it would spread NaN through every particle it touches), or
+        a dynamic body lighter than ``LIGHTEST`` particle masses, or with a moment as small."""
+        finite = np.isfinite(pos) & np.isfinite(rot) & np.isfinite(vel) & np.isfinite(w)
+        limit = 1.0 / (self.LIGHTEST * self.particle_mass)
+        bad = np.flatnonzero(~finite | (inv_m > limit) | (inv_i > limit))
+        if len(bad) == 0:
+            return
+        b = int(bad[0])
+        body = self.bodies[b]
+        if not finite[b]:
+            raise ValueError(
+                f"{body!r} has a non-finite state (position {tuple(body.position)}, angle {body.angle}, "
+                f"velocity {tuple(body.velocity)}, angular velocity {body.angular_velocity}): "
+                "fix or remove it before stepping the fluid")
+        raise ValueError(
+            f"{body!r} (mass {body.mass:g}, moment {body.moment:g}) is too light for the fluid to push: "
+            f"a dynamic body touching the water needs mass and moment of at least "
+            f"{self.LIGHTEST * self.particle_mass:g} (1e-9 particle masses; the moment in mass·unit²)")
 
     def _batch_state(self):
         """Positions, angles, velocities and angular velocities of ``self.bodies`` in one call

@@ -20,8 +20,9 @@ so an index is valid only until the next ``step``: follow a particle by its entr
 
 from __future__ import annotations
 
+import cmath
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import pymunk
@@ -43,6 +44,10 @@ class FluidKind:
     name: str = "water"
     gravity_scale: float = 1.0
     """Multiplier on the Space's gravity, dimensionless; negative rises (steam ≈ −0.3). Range −2…2."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.gravity_scale, (int, float)) and math.isfinite(self.gravity_scale)):
+            raise ValueError(f"FluidKind.gravity_scale must be a finite number, got {self.gravity_scale!r}")
 
 
 @dataclass(frozen=True)
@@ -112,6 +117,12 @@ class FluidDef:
     filters collide (same non-zero group: never; else categories against masks both ways)."""
 
     def __post_init__(self) -> None:
+        # Every number must be finite before any range test: NaN compares False both ways, and an
+        # infinite or NaN parameter only shows up steps later, deep in the pair search.
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isfinite(value):
+                raise ValueError(f"FluidDef.{f.name}: must be a finite number, got {value!r}")
         checks = [
             ("spacing", 0.5 <= self.spacing <= 1000),
             ("smoothing_ratio", 1.2 <= self.smoothing_ratio <= 4.0),
@@ -119,10 +130,21 @@ class FluidDef:
             ("solver", self.solver in ("pbf", "sph")),
             ("substeps", 1 <= self.substeps <= 64),
             ("iterations", 1 <= self.iterations <= 50),
+            ("omega", 0 < self.omega <= 2),
             ("relaxation", 0 < self.relaxation <= 100),
+            ("scorr_k", self.scorr_k >= 0),
+            ("scorr_dq", self.scorr_dq > 0),
+            ("xsph", self.xsph >= 0),
             ("sound_speed", self.sound_speed > 0),
+            ("viscosity", self.viscosity >= 0),
+            ("surface_tension", self.surface_tension >= 0),
             ("courant", 0 < self.courant <= 1),
-            ("kinds", len(self.kinds) >= 1),
+            ("max_sph_substeps", self.max_sph_substeps >= 1),
+            ("friction", self.friction >= 0),
+            ("restitution", 0 <= self.restitution <= 1),
+            ("max_speed", self.max_speed >= 0),
+            ("max_particles", self.max_particles >= 0),
+            ("kinds", len(self.kinds) >= 1 and all(isinstance(k, FluidKind) for k in self.kinds)),
             ("backend", self.backend in ("auto", "numpy", "numba")),
             ("pressure_form", self.pressure_form in ("muller", "monaghan")),
             ("filter", isinstance(self.filter, pymunk.ShapeFilter)),
@@ -130,9 +152,6 @@ class FluidDef:
         for name, ok in checks:
             if not ok:
                 raise ValueError(f"FluidDef.{name}: invalid value {getattr(self, name)!r}")
-        for value in (self.spacing, self.rest_density, self.relaxation, self.xsph, self.friction):
-            if not math.isfinite(value):
-                raise ValueError(f"FluidDef: non-finite value {value!r}")
 
     @property
     def h(self) -> float:
@@ -185,7 +204,7 @@ class Fluid:
         self.wall_contacts = np.zeros(0, dtype=bool)
         self._touching = np.zeros(0, dtype=np.intp)
         self._no_owner_cache: np.ndarray | None = None
-        self._coupling = BodyCoupling(self.radius + 0.5 * self.h)
+        self._coupling = BodyCoupling(self.radius + 0.5 * self.h, self.mass)
         # Run the compiled collision and contact loops (numba backend); False takes their numpy
         # references (tests compare the two).
         self._compiled = self.backend.name == "numba"
@@ -268,8 +287,14 @@ class Fluid:
             raise ValueError(
                 f"adding {n} particles would exceed max_particles={self.definition.max_particles}"
             )
-        vel = np.zeros((n, 2)) if velocities is None else np.broadcast_to(
-            np.asarray(velocities, dtype=float), (n, 2))
+        try:
+            vel = np.zeros((n, 2)) if velocities is None else np.broadcast_to(
+                np.asarray(velocities, dtype=float), (n, 2))
+        except ValueError:
+            raise ValueError(f"velocities must be one (vx, vy) or one per particle ({n}), "
+                             f"got shape {np.shape(velocities)}") from None
+        if not np.all(np.isfinite(vel)):
+            raise ValueError("particle velocities must be finite")
         z = pts[:, 0] + 1j * pts[:, 1]
         x0, y0, x1, y1 = self.bounds
         r = self.radius
@@ -285,10 +310,29 @@ class Fluid:
         self._touching = np.concatenate((self._touching, np.full(n, -1, dtype=np.intp)))
         return ids
 
-    def _lattice(self, x0, y0, x1, y1) -> np.ndarray:
+    def _lattice(self, x0, y0, x1, y1, what: str) -> np.ndarray:
+        """Rest-lattice points of the box inside the bounds (clipped first: a box far larger than
+        the world costs nothing), refused before allocating when they would pass max_particles."""
+        for value in (x0, y0, x1, y1):
+            if not math.isfinite(value):
+                raise ValueError(f"{what}: coordinates must be finite, got {(x0, y0, x1, y1)!r}")
         s = self.definition.spacing
+        bx0, by0, bx1, by1 = self.bounds
+        # Whole spacings only, so the points inside the bounds stay where they were.
+        x0 += max(0, math.floor((bx0 - x0) / s)) * s
+        y0 += max(0, math.floor((by0 - y0) / s)) * s
+        x1, y1 = min(x1, bx1 + s), min(y1, by1 + s)
+        nx = max(0, math.ceil((x1 - 0.75 * s - x0) / s))
+        ny = max(0, math.ceil((y1 - 0.75 * s - y0) / s))
+        room = self.definition.max_particles - self.count
+        if nx * ny > room:
+            raise ValueError(f"{what}: {nx * ny} lattice points would exceed max_particles="
+                             f"{self.definition.max_particles} ({self.count} already)")
         xs = np.arange(x0 + 0.5 * s, x1 - 0.25 * s, s)
         ys = np.arange(y0 + 0.5 * s, y1 - 0.25 * s, s)
+        # Points outside the bounds would be clamped onto the edge, on top of the first row in.
+        xs = xs[(xs >= bx0) & (xs <= bx1)]
+        ys = ys[(ys >= by0) & (ys <= by1)]
         gx, gy = np.meshgrid(xs, ys)
         return np.stack((gx.ravel(), gy.ravel()), axis=1)
 
@@ -315,7 +359,7 @@ class Fluid:
         bodies; returns the new ids. ``exclude(points (n, 2)) -> bool (n,)`` drops more points
         (a terrain's ``solid_at``: cells deep inside a solid are far from its outline)."""
         x0, y0, x1, y1 = (float(b) for b in box)
-        pts = self._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1))
+        pts = self._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1), "add_box")
         return self._fill(pts, kind, velocity, exclude)
 
     def add_circle(self, center, radius: float, kind: int = 0, velocity=(0.0, 0.0),
@@ -323,7 +367,10 @@ class Fluid:
         """Fill a disc at rest spacing, skipping points inside walls and bodies (and those
         ``exclude`` marks, as in ``add_box``); returns the new ids."""
         cx, cy = (float(c) for c in center)
-        pts = self._lattice(cx - radius, cy - radius, cx + radius, cy + radius)
+        radius = float(radius)
+        if not (math.isfinite(radius) and radius >= 0):
+            raise ValueError(f"add_circle: radius must be a finite number >= 0, got {radius!r}")
+        pts = self._lattice(cx - radius, cy - radius, cx + radius, cy + radius, "add_circle")
         pts = pts[np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) <= radius]
         return self._fill(pts, kind, velocity, exclude)
 
@@ -368,6 +415,8 @@ class Fluid:
         d = np.asarray(dv, dtype=float).reshape(-1, 2)
         if len(d) != self.count:
             raise ValueError(f"dv has {len(d)} rows for {self.count} particles")
+        if not np.all(np.isfinite(d)):
+            raise ValueError("add_velocity: dv must be finite")
         self._v += d[:, 0] + 1j * d[:, 1]
 
     def add_spout(self, spout: SpoutDef) -> Spout:
@@ -569,6 +618,8 @@ class Fluid:
 
     def _gravity(self) -> np.ndarray:
         g = complex(self.space.gravity.x, self.space.gravity.y)
+        if not cmath.isfinite(g):
+            raise ValueError(f"space.gravity must be finite, got {tuple(self.space.gravity)!r}")
         return g * self._gravity_scale.take(self._kind)
 
     def _cap_speed(self, v: np.ndarray, dt_sub: float) -> np.ndarray:

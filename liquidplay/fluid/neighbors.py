@@ -7,6 +7,13 @@ so every pair is found exactly once from two contiguous ranges of the sorted arr
 * the rest of the particle's own row, columns c … c+2, after the particle itself;
 * the next row, columns c−2 … c+2.
 
+Each range is capped at ``MAX_CANDIDATES`` points (``cap_ranges``), so the search holds at most
+``2 · MAX_CANDIDATES`` candidates per particle however densely the points are packed: a start
+with thousands of particles on one spot degrades (each sees only its nearest run of neighbours
+in cell order) instead of allocating memory quadratic in the count. Water near rest density
+never reaches the cap (about 6 and 10 candidates per range at the default smoothing ratio 2,
+about 24 and 40 at the largest, 4).
+
 No Python loop runs per particle or per cell. Callers that keep their arrays in the returned cell
 order (the fluid does, re-sorting at each rebuild) get cache-friendly gathers, and the sort runs on
 nearly sorted keys.
@@ -18,8 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CellIndex", "cell_keys", "cell_order", "candidate_ranges", "ranges_from_keys", "pairs_sorted",
-           "find_pairs"]
+__all__ = ["CellIndex", "MAX_CANDIDATES", "cell_keys", "cell_order", "candidate_ranges", "cap_ranges",
+           "ranges_from_keys", "pairs_sorted", "find_pairs"]
+
+MAX_CANDIDATES = 64
+"""Most candidates a point takes from each of its two ranges (see the module docstring)."""
+
+_CHUNK = 1 << 21
+"""Candidates the numpy search tests per block: bounds its temporaries to ~100 MB."""
 
 
 def cell_keys(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, int]:
@@ -79,7 +92,15 @@ def candidate_ranges(x: np.ndarray, y: np.ndarray, radius: float):
     keys, ncols = cell_keys(x, y, radius)
     if np.any(keys[1:] < keys[:-1]):
         raise ValueError("pairs_sorted needs points in cell order (see cell_order)")
-    return ranges_from_keys(keys, ncols)
+    return cap_ranges(*ranges_from_keys(keys, ncols))
+
+
+def cap_ranges(own_end: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+    """The candidate ranges cut to ``MAX_CANDIDATES`` points each (in place; returns them)."""
+    n = len(own_end)
+    np.minimum(own_end, np.arange(MAX_CANDIDATES + 1, n + MAX_CANDIDATES + 1, dtype=np.intp), out=own_end)
+    np.minimum(hi, lo + MAX_CANDIDATES, out=hi)
+    return own_end, lo, hi
 
 
 def ranges_from_keys(keys: np.ndarray, ncols: int):
@@ -107,19 +128,34 @@ def pairs_sorted(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarra
     starts = np.concatenate((idx + 1, lo))
     counts = np.concatenate((own_end - idx - 1, hi - lo))
     owners = np.concatenate((idx, idx))
-    total = int(counts.sum())
+    ends = np.cumsum(counts)
+    total = int(ends[-1])
     if total == 0:
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty
-    i = np.repeat(owners, counts)
-    # j runs start, start+1, … within each owner's range.
-    shift = starts - (np.cumsum(counts) - counts)
-    j = np.repeat(shift, counts) + np.arange(total, dtype=np.intp)
-
-    dx = x.take(i) - x.take(j)
-    dy = y.take(i) - y.take(j)
-    close = np.flatnonzero(dx * dx + dy * dy < radius * radius)
-    return i.take(close), j.take(close)
+    # Blocks of whole ranges, each about _CHUNK candidates: the same pairs in the same order as
+    # one pass, with bounded temporaries.
+    cuts = np.searchsorted(ends, np.arange(_CHUNK, total, _CHUNK), side="left") + 1
+    bounds = np.concatenate(([0], np.unique(cuts), [len(counts)]))
+    found_i, found_j = [], []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        c = counts[a:b]
+        block = int(c.sum())
+        if block == 0:
+            continue
+        i = np.repeat(owners[a:b], c)
+        # j runs start, start+1, … within each owner's range.
+        shift = starts[a:b] - (np.cumsum(c) - c)
+        j = np.repeat(shift, c) + np.arange(block, dtype=np.intp)
+        dx = x.take(i) - x.take(j)
+        dy = y.take(i) - y.take(j)
+        close = np.flatnonzero(dx * dx + dy * dy < radius * radius)
+        found_i.append(i.take(close))
+        found_j.append(j.take(close))
+    if len(found_i) == 1:
+        return found_i[0], found_j[0]
+    empty = np.zeros(0, dtype=np.intp)
+    return np.concatenate(found_i or [empty]), np.concatenate(found_j or [empty])
 
 
 def find_pairs(points: np.ndarray, radius: float, backend=None) -> tuple[np.ndarray, np.ndarray]:
