@@ -181,3 +181,31 @@ def test_compiled_wall_projection_agrees_with_the_numpy_reference():
     np.testing.assert_allclose(za, zb, rtol=0, atol=1e-9)
     key = lambda c: sorted(zip(c.particles.tolist(), c.collider.tolist()))
     assert key(ca) == key(cb)
+
+
+@pytest.mark.parametrize("on_bounds", [True, False], ids=["segments-on-bounds", "segments-inside"])
+def test_a_tank_floor_carries_the_weight_of_the_water_wherever_its_segments_lie(on_bounds):
+    """Newton: water at rest in a tank of frictionless segments puts its whole weight on the
+    floor segment (ρ0·g·d per unit width), whether the segments lie exactly on the world bounds
+    or inside them. (The bounds are a wall too, but where a segment lies on a bound the segment
+    is the wall that must report the force.)"""
+    s, g, dt = 6.0, 980.0, 1 / 60
+    width, depth = 20 * s, 24 * s
+    inset = 0.0 if on_bounds else 30.0
+    space = pymunk.Space()
+    space.gravity = (0, g)
+    x0, x1, floor_y = inset, inset + width, 1.5 * depth
+    floor = pymunk.Segment(space.static_body, (x0, floor_y), (x1, floor_y), 0)
+    sides = [pymunk.Segment(space.static_body, (x, 0), (x, floor_y), 0) for x in (x0, x1)]
+    for seg in (floor, *sides):
+        seg.friction = 0.0
+    space.add(floor, *sides)
+    fluid = Fluid(space, FluidDef(), bounds=(0, 0, x1 + inset, floor_y + inset))
+    fluid.add_box((x0, floor_y - depth, x1, floor_y))
+    pushes = []
+    for frame in range(240):
+        fluid.step(dt)
+        if frame >= 120:
+            pushes.append(fluid.contacts.impulse_of(floor)[1] / dt)
+    weight = fluid.count * fluid.mass * g
+    assert np.mean(pushes) == pytest.approx(weight, rel=0.05)

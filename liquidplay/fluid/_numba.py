@@ -124,13 +124,14 @@ def density(z, pi, pj, h, mass):
 
 @njit_cached
 def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                  work_n, work_pairs, clamp):
+                  work_n, work_pairs, clamp, clamped):
     """One Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
 
     ``work_n`` (8, n) and ``work_pairs`` (3, pairs) are scratch arrays the caller reuses across
     iterations (allocating and zeroing them every iteration cost ~10 % of the step). ``clamp``
     (x_lo, y_lo, x_hi, y_hi) keeps the moved particles in that box (np.clip's rule), or is
     empty: the fluid's bounds between iterations, without two more passes over the particles.
+    ``clamped`` (complex, n, or empty) accumulates each particle's move by that clamp.
     """
     n = z.shape[0]
     npairs = pi.shape[0]
@@ -228,10 +229,15 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
         dy_acc[b] -= coef * gy[m]
     if clamp.shape[0] == 4:
         x_lo, y_lo, x_hi, y_hi = clamp[0], clamp[1], clamp[2], clamp[3]
+        track = clamped.shape[0] == n
         for k in range(n):
-            zx = min(max(x[k] + dx_acc[k], x_lo), x_hi)
-            zy = min(max(y[k] + dy_acc[k], y_lo), y_hi)
+            fx = x[k] + dx_acc[k]
+            fy = y[k] + dy_acc[k]
+            zx = min(max(fx, x_lo), x_hi)
+            zy = min(max(fy, y_lo), y_hi)
             z[k] = complex(zx, zy)
+            if track:
+                clamped[k] += complex(zx - fx, zy - fy)
     else:
         for k in range(n):
             z[k] += complex(dx_acc[k], dy_acc[k])

@@ -60,6 +60,7 @@ def njit_cached(func):
             numba.config.CACHE_DIR = ""
     return numba.njit(cache=False, error_model="numpy")(func)
 _NO_CLAMP = np.zeros(0)
+_NO_CLAMPED = np.zeros(0, dtype=complex)
 
 
 def compiled_loop(loop, uses=()):
@@ -96,14 +97,18 @@ class NumpyBackend:
         return pairs_sorted(z.real, z.imag, h)
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                      clamp=None):
+                      clamp=None, clamped=None):
         """One PBF density iteration in place on ``z``; returns the densities. ``clamp``:
-        (x_lo, y_lo, x_hi, y_hi) box the moved particles are then clipped to, or None."""
+        (x_lo, y_lo, x_hi, y_hi) box the moved particles are then clipped to, or None;
+        ``clamped`` (complex (n,), or None) accumulates each particle's move by that clip."""
         rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega)
         if clamp is not None:
             x_lo, y_lo, x_hi, y_hi = clamp
+            free = z.copy() if clamped is not None else None
             np.clip(z.real, x_lo, x_hi, out=z.real)
             np.clip(z.imag, y_lo, y_hi, out=z.imag)
+            if clamped is not None:
+                clamped += z - free
         return rho
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
@@ -151,11 +156,12 @@ class NumbaBackend(NumpyBackend):
         return self._work_n[: 8 * n].reshape(8, n), self._work_pairs[: 3 * npairs].reshape(3, npairs)
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                      clamp=None):
+                      clamp=None, clamped=None):
         work_n, work_pairs = self._work(len(z), len(i))
         box = _NO_CLAMP if clamp is None else np.asarray(clamp, dtype=float)
         return self._nb.pbf_iteration(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref,
-                                      omega, work_n, work_pairs, box)
+                                      omega, work_n, work_pairs, box,
+                                      _NO_CLAMPED if clamped is None else clamped)
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:

@@ -29,7 +29,7 @@ import pymunk
 
 from liquidplay.fluid import pbf, sph
 from liquidplay.fluid.backend import compiled_loop, get_backend
-from liquidplay.fluid.boundary import Colliders, contact_velocity_loop
+from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, contact_velocity_loop
 from liquidplay.fluid.coupling import BodyCoupling, FluidContacts, filters_collide
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
@@ -527,8 +527,10 @@ class Fluid:
         r = self.radius
         xr = np.clip(z.real, x0 + r, x1 - r)
         yr = np.clip(z.imag, y0 + r, y1 - r)
-        hit_x = np.flatnonzero(xr != z.real)
-        hit_y = np.flatnonzero(yr != z.imag)
+        # A particle a shape has just put exactly at its reach of a segment lying on a bound sits
+        # within rounding of the bound too: the shape keeps the contact (and its impulse).
+        hit_x = np.flatnonzero(np.abs(xr - z.real) > TOUCH_TOLERANCE)
+        hit_y = np.flatnonzero(np.abs(yr - z.imag) > TOUCH_TOLERANCE)
         if len(hit_x) or len(hit_y):
             normal[hit_x] = np.where(z.real[hit_x] < x0 + r, 1.0, -1.0)
             normal[hit_y] = np.where(z.imag[hit_y] < y0 + r, 1j, -1j)
@@ -711,6 +713,9 @@ class Fluid:
             x0, y0, x1, y1 = self.bounds
             r = self.radius
             inside_bounds = (x0 + r, y0 + r, x1 - r, y1 - r)
+            # What the bounds clamp between iterations pushes, a wall lying on the bound must
+            # report (else the floor of a tank drawn on the bounds carries a quarter of the water).
+            clamped = np.zeros(len(p), dtype=complex) if walls.count else None
             for it in range(d.iterations):
                 # Between iterations only the bounds are enforced (inside the iteration's own
                 # pass). Walls and bodies are projected after the prediction and after the last
@@ -720,7 +725,7 @@ class Fluid:
                 last = it == d.iterations - 1
                 rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
                                        d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref, d.omega,
-                                       clamp=None if last else inside_bounds)
+                                       clamp=None if last else inside_bounds, clamped=clamped)
                 if last:
                     normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, index=index)
             # A particle that touched a wall at any point of the substep feels its friction; the
@@ -744,10 +749,29 @@ class Fluid:
                 v_new, hit, dv = self._wall_velocity(v_new, v, normal, mu, vw)
                 self._fix_impulses(hit, dv, own, p, normal)
             v_new = be.xsph(v_new, p, i, j, rho, self.h, self.mass, d.xsph)
+            if clamped is not None:
+                self._credit_bounds_push(p, clamped, walls, dt_sub)
             self._end_substep(p, v_new, rho, normal, own, coupled)
         if coupled:
             cp.end_step(self._max_travel(dt_sub) / dt_sub)
         self.last_substeps = d.substeps
+
+    def _credit_bounds_push(self, p: np.ndarray, clamped: np.ndarray, walls: Colliders, dt_sub: float) -> None:
+        """Give the wall a particle rests on the impulse the bounds clamp gave it (``clamped``:
+        each particle's move by the clamp, complex units), along that wall's normal.
+
+        Only walls lying on the bounds can hold such a particle: it sits a radius from the bound,
+        at a segment's reach, so the probe reaches a hair further than a contact does.
+        """
+        moved = np.flatnonzero(clamped != 0)
+        if len(moved) == 0:
+            return
+        z = p.take(moved)
+        c = walls.project(z.copy(), z, self.radius * (1.0 + 1e-6) + 1e-6, passes=1)
+        if len(c.particles):
+            push = clamped.take(moved.take(c.particles))
+            along = (push * np.conj(c.normal)).real * c.normal
+            np.add.at(self._wall_impulse, c.collider, -(self.mass / dt_sub) * along)
 
     def _step_sph(self, dt: float, walls: Colliders) -> None:
         d = self.definition
