@@ -6,7 +6,7 @@ the median wall time of the measured frames is reported with the substeps, the m
 compression (ρ/ρ0 − 1, clipped at 0) at the end, and the peak memory the scene allocated
 (tracemalloc, in a separate short run so that tracing does not slow the timed frames).
 
-Other subsystems add their scenes through ``SUITES`` (flock, terrain, render, coupling), each a
+Other subsystems add their scenes through ``SUITES`` (flock, terrain, render, coupling, solve), each a
 function returning rows of dicts with at least ``name`` and ``ms``.
 """
 
@@ -192,6 +192,7 @@ SUITES = {
     "flock": _script_suite("flock"),
     "terrain": _script_suite("terrain"),
     "render": _script_suite("render"),
+    "solve": _script_suite("solve"),
 }
 
 

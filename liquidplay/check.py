@@ -180,9 +180,20 @@ def _expand(paths: list[str]) -> list[Path]:
     return files
 
 
-def check_paths(paths: list[str], jobs: int = 1, soak_seconds: float = SOAK_SECONDS) -> list[LevelReport]:
-    """Check every level file in ``paths`` (files or folders), ``jobs`` in parallel."""
+def check_paths(paths: list[str], jobs: int = 1, soak_seconds: float = SOAK_SECONDS,
+                scheduler: str | None = None) -> list[LevelReport]:
+    """Check every level file in ``paths`` (files or folders), ``jobs`` in parallel, or on the
+    Dask cluster at ``scheduler`` (its workers must see the same files; SchedulerError if it
+    cannot be reached)."""
     files = [str(f) for f in _expand(paths)]
+    if scheduler:
+        from liquidplay.executors import dask_executor
+
+        client, executor = dask_executor(scheduler)
+        try:
+            return list(executor.map(check_level, files, [soak_seconds] * len(files)))
+        finally:
+            client.close()
     if jobs <= 1 or len(files) <= 1:
         return [check_level(f, soak_seconds) for f in files]
     with ProcessPoolExecutor(max_workers=jobs) as pool:
@@ -213,15 +224,20 @@ def _table(reports: list[LevelReport]) -> str:
     return "\n".join(out)
 
 
-def main(paths: list[str], jobs: int = 1, as_json: bool = False, soak_seconds: float = SOAK_SECONDS) -> int:
+def main(paths: list[str], jobs: int = 1, as_json: bool = False, soak_seconds: float = SOAK_SECONDS,
+         scheduler: str | None = None) -> int:
     """The ``check`` subcommand; returns the exit code."""
+    from liquidplay.executors import SchedulerError
     from liquidplay.level import default_levels_dir
 
     t0 = time.perf_counter()
     try:
-        reports = check_paths(paths or [str(default_levels_dir())], jobs, soak_seconds)
+        reports = check_paths(paths or [str(default_levels_dir())], jobs, soak_seconds, scheduler)
     except FileNotFoundError as exc:
         print(f"liquidplay check: no such file or folder: {exc.args[0]}", file=sys.stderr)
+        return 2
+    except SchedulerError as exc:
+        print(f"liquidplay check: {exc}", file=sys.stderr)
         return 2
     if not reports:
         print("liquidplay check: no level files found", file=sys.stderr)
@@ -233,6 +249,7 @@ def main(paths: list[str], jobs: int = 1, as_json: bool = False, soak_seconds: f
     else:
         print(_table(reports))
         passed = sum(r.ok for r in reports)
-        print(f"\n{passed} of {len(reports)} levels pass; checked in {total:.1f} s "
-              f"with {jobs} job{'s' if jobs != 1 else ''} on {os.cpu_count()} cores")
+        where = (f"on the Dask cluster at {scheduler}" if scheduler else
+                 f"with {jobs} job{'s' if jobs != 1 else ''} on {os.cpu_count()} cores")
+        print(f"\n{passed} of {len(reports)} levels pass; checked in {total:.1f} s {where}")
     return 0 if all(r.ok for r in reports) else 1

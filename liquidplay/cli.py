@@ -28,14 +28,14 @@ def _cmd_check(args) -> int:
     if args.jobs < 1:
         print("liquidplay check: --jobs must be at least 1", file=sys.stderr)
         return 2
-    return check.main(args.paths, jobs=args.jobs, as_json=args.json, soak_seconds=args.soak)
+    return check.main(args.paths, jobs=args.jobs, as_json=args.json, soak_seconds=args.soak,
+                      scheduler=args.scheduler)
 
 
 def _cmd_solve(args) -> int:
-    from liquidplay import solve
+    from liquidplay.solve.command import run
 
-    config = solve.GAConfig(population=args.population, generations=args.generations, seed=args.seed)
-    return solve.main(args.level, config, args.out, args.seconds)
+    return run(args)
 
 
 def _cmd_play(args) -> int:
@@ -104,6 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--jobs", type=int, default=1, help="check levels in N parallel processes")
     check.add_argument("--soak", type=float, default=60.0, metavar="SECONDS",
                        help="simulated seconds of the soak run (default 60)")
+    check.add_argument("--scheduler", metavar="ADDRESS",
+                       help="check on this Dask scheduler (tcp://host:8786); its workers must see the files")
     check.set_defaults(func=_cmd_check)
 
     play = sub.add_parser("play", help="play the levels in a window (pygame)")
@@ -126,13 +128,32 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--no-hud", action="store_true", help="leave out the HUD")
     render.set_defaults(func=_cmd_render)
 
-    solve = sub.add_parser("solve", help="search for a winning dig stroke with a genetic algorithm")
+    solve = sub.add_parser("solve", help="search for winning player actions with a genetic algorithm; "
+                           "report robustness and difficulty")
     solve.add_argument("level", help="the level file")
-    solve.add_argument("--population", type=int, default=16, help="individuals per generation")
-    solve.add_argument("--generations", type=int, default=10, help="generations")
-    solve.add_argument("--seed", type=int, default=0, help="random seed (the search is deterministic)")
-    solve.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per rollout")
-    solve.add_argument("--out", metavar="PATH", help="also write the report (with the solution) as JSON")
+    solve.add_argument("--budget", type=int, default=2000, help="most rollouts of the GA (default 2000)")
+    solve.add_argument("--population", type=int, default=24, help="individuals per generation (default 24)")
+    solve.add_argument("--generations", type=int, default=100, help="most generations (default 100)")
+    solve.add_argument("--seed", type=int, default=0, help="random seed: the same seed, the same result")
+    solve.add_argument("--seconds", type=float, metavar="S",
+                       help="simulated seconds per rollout (default 1.5 × par time, within the time limit)")
+    solve.add_argument("--jobs", type=int, help="worker processes (default: the number of cores)")
+    solve.add_argument("--scheduler", metavar="ADDRESS",
+                       help="evaluate on this Dask scheduler (tcp://host:8786) instead of local processes")
+    solve.add_argument("--taps", action=argparse.BooleanOptionalAction, default=None,
+                       help="--taps requires tappable elements, --no-taps digs only (default: taps if the level has any)")
+    solve.add_argument("--max-actions", type=int, default=6, help="most actions in a solution (default 6)")
+    solve.add_argument("--robustness", type=int, default=20, metavar="TRIALS",
+                       help="jittered replays of the witness (default 20, 0 = skip)")
+    solve.add_argument("--jitter", type=float, default=5.0, metavar="PX", help="point jitter, ± px (default 5)")
+    solve.add_argument("--jitter-frames", type=int, default=5, metavar="K", help="timing jitter, ± frames (default 5)")
+    solve.add_argument("--no-difficulty", action="store_true",
+                       help="skip the random-search baseline (it costs as many rollouts as the GA)")
+    solve.add_argument("--json", action="store_true", help="print the report as JSON")
+    solve.add_argument("--out", metavar="PATH", help="also write the JSON report to PATH")
+    solve.add_argument("--write-solution", action="store_true",
+                       help="record the witness in the level (or its solution_file) when solved")
+    solve.add_argument("--quiet", action="store_true", help="no progress bar")
     solve.set_defaults(func=_cmd_solve)
     return parser
 

@@ -1,46 +1,240 @@
-"""The genetic algorithm behind ``liquidplay solve``."""
+"""``liquidplay solve``: genome and operator invariants, determinism across executors, a found
+solution that wins when replayed as ``check`` replays it, and one-line errors for bad input."""
+
+import json
+import math
 
 import numpy as np
+import pytest
 
+from liquidplay import cli
+from liquidplay.check import check_level, check_paths
 from liquidplay.level import parse_level
-from liquidplay.solve import GAConfig, evolve, solve_level
-from tests.test_game import small_level
+from liquidplay.solve import (DigGene, Evaluator, GAConfig, SearchSpace, TapGene, crossover, evolve,
+                              jitter, mutate, random_genome, random_search, replay_wins, robustness,
+                              to_actions, to_solution, write_solution)
+from liquidplay.solve.genome import MAX_POINTS, MIN_POINTS, dig_length
+
+# A pool resting on a thin dirt plate above a drain: a stroke through the plate wins, one beside it
+# does not. Small (about 100 particles, 6 s rollouts) so that a search of a few rollouts is quick.
+PLATE = {
+    "format": 1,
+    "name": "plate",
+    "world": {"size": [200, 160], "spacing": 6, "seed": 3, "time_limit": 10, "par_time": 4},
+    "terrain": {"cell_size": 20, "rows": ["R........R", "R........R", "R........R", "RRR####RRR",
+                                          "R........R", "R........R", "R........R", "RRRRRRRRRR"]},
+    "pools": [{"fluid": "water", "box": [62, 12, 138, 58]}],
+    "drains": [{"id": "drain", "box": [40, 100, 160, 138], "amount": 20}],
+    "ducks": [{"id": "duck", "position": [100, 92], "radius": 10, "amount": 3}],
+}
+HORIZON = 360  # frames: 6 s
+MAX_FRAME = 60
 
 
-def _peak(genes):
-    # A narrow peak at (0.3, 0.7, 0.5, 0.2): the optimum value is 0.
-    target = np.array([0.3, 0.7, 0.5, 0.2])
-    return -float(np.sum((genes - target) ** 2))
+def plate_text(**changes) -> str:
+    return json.dumps(dict(PLATE, **changes))
 
 
-def test_ga_finds_a_narrow_peak_better_than_random_search_with_the_same_budget():
-    config = GAConfig(population=20, generations=15, seed=1)
-    result = evolve(_peak, 4, config)
-    assert result.best_fitness > -1e-3
+def plate_space(**changes) -> SearchSpace:
+    return SearchSpace.from_level(parse_level(plate_text(**changes)), MAX_FRAME)
+
+
+def assert_valid(genome, space):
+    assert 1 <= len(genome) <= space.max_actions
+    w, h = space.size
+    lo, hi = space.radius_range
+    for g in genome:
+        assert 0 <= g.frame <= space.max_frame and isinstance(g.frame, int)
+        if isinstance(g, DigGene):
+            assert space.digging
+            assert MIN_POINTS <= len(g.points) <= MAX_POINTS
+            assert all(0 <= x <= w and 0 <= y <= h for x, y in g.points)
+            assert lo <= g.radius <= hi
+        else:
+            assert isinstance(g, TapGene) and 0 <= g.target < len(space.taps)
+    # Every genome is a valid recorded solution of the level.
+    parse_level(dict(PLATE, spouts=SPOUTS, solution=to_solution(genome, space)))
+
+
+SPOUTS = [{"id": "s1", "fluid": "water", "position": [30, 20], "tap_to_release": True, "enabled": False, "count": 30},
+          {"id": "s2", "fluid": "water", "position": [170, 20], "tap_to_release": True, "enabled": False, "count": 30}]
+
+
+def test_random_mutated_and_crossed_genomes_keep_every_invariant():
+    space = plate_space(spouts=SPOUTS)
+    assert len(space.taps) == 2
+    rng = np.random.default_rng(5)
+    pop = [random_genome(rng, space) for _ in range(30)]
+    kinds = set()
+    for _ in range(400):
+        a, b = pop[int(rng.integers(len(pop)))], pop[int(rng.integers(len(pop)))]
+        child = mutate(rng, crossover(rng, a, b, space), space)
+        assert_valid(child, space)
+        kinds.update(type(g) for g in child)
+        pop[int(rng.integers(len(pop)))] = child
+    assert kinds == {DigGene, TapGene}
+    lengths = {len(g) for g in pop} | {len(g.points) for p in pop for g in p if isinstance(g, DigGene)}
+    assert len(lengths) > 3  # lengths do vary: insert/delete of actions and points happen
+
+
+def test_a_no_dig_level_gets_tap_only_genomes_and_a_level_without_taps_refuses_them():
+    space = plate_space(spouts=SPOUTS, rules={"allow_digging": False})
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        g = mutate(rng, random_genome(rng, space), space)
+        assert g and all(isinstance(x, TapGene) for x in g)
+    with pytest.raises(ValueError, match="no tappable element"):
+        SearchSpace.from_level(parse_level(plate_text()), MAX_FRAME, taps=True)
+
+
+def test_crossover_cuts_at_action_boundaries():
+    space = plate_space()
     rng = np.random.default_rng(1)
-    random_best = max(_peak(rng.random(4)) for _ in range(result.evaluations))
-    assert result.best_fitness > random_best
-    # Elitism: the best fitness never gets worse from one generation to the next.
-    assert all(b >= a for a, b in zip(result.history, result.history[1:]))
+    a = tuple(random_genome(rng, space) + random_genome(rng, space))[:4]
+    b = tuple(random_genome(rng, space) + random_genome(rng, space))[:4]
+    for _ in range(100):
+        child = crossover(rng, a, b, space)
+        assert all(g in a or g in b for g in child)  # whole actions, never a spliced one
 
 
-def test_ga_is_deterministic_for_a_seed():
-    a = evolve(_peak, 4, GAConfig(population=8, generations=4, seed=3))
-    b = evolve(_peak, 4, GAConfig(population=8, generations=4, seed=3))
-    assert a.best_genes.tobytes() == b.best_genes.tobytes() and a.history == b.history
+def test_jitter_moves_points_and_frames_within_the_stated_bounds():
+    space = plate_space()
+    g = (DigGene(30, 12.0, ((100.0, 60.0), (100.0, 80.0))),)
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        (j,) = jitter(rng, g, space, px=4.0, frames=3)
+        assert abs(j.frame - 30) <= 3
+        assert np.all(np.abs(np.subtract(j.points, g[0].points)) <= 4.0 + 0.05)
+    assert dig_length(g) == pytest.approx(20.0)
 
 
-def test_solve_level_returns_a_replayable_solution():
-    level = parse_level(small_level())
-    report = solve_level(level, GAConfig(population=4, generations=2, seed=0), seconds=2.0)
-    assert report["rollouts"] == 4 + 2
-    again = parse_level(dict(small_level(), solution=report["solution"]))
-    assert len(again.solution) == 1 and len(again.solution[0].points) == 4
-    assert report == solve_level(level, GAConfig(population=4, generations=2, seed=0), seconds=2.0)
+def _search(jobs=1, scheduler=None, budget=10, seed=4):
+    with Evaluator(plate_text(), MAX_FRAME, None, HORIZON, jobs, scheduler) as ev:
+        # Not stopping at the first perfect win, so that several generations are compared.
+        config = GAConfig(population=4, budget=budget, seed=seed, stop_when_perfect=False)
+        return evolve(ev, plate_space(), config, ducks=1)
 
 
-def test_robustness_of_an_unjittered_winning_solution_is_one():
-    from liquidplay.solve import robustness
+@pytest.fixture(scope="module")
+def serial():
+    return _search()
 
-    level = parse_level(small_level())
-    assert robustness(level, level.solution, trials=1, jitter=0.0) == 1.0
+
+def test_ga_finds_a_plate_solution_that_wins_when_replayed_like_check(serial, tmp_path):
+    assert serial.best_outcome.won and serial.rollouts <= 10 and len(serial.history) >= 3
+    space = plate_space()
+    solution = to_solution(serial.best, space)
+    # The replay `check` does (whole run, no early stop) agrees with the early-stopped rollout.
+    game = replay_wins(plate_text(), solution)
+    assert game.status == "won" and game.frame == serial.best_outcome.frames
+    # Written into a level file, the witness passes `liquidplay check`.
+    path = tmp_path / "plate.json"
+    path.write_text(plate_text(), encoding="utf-8")
+    assert write_solution(path, solution) == path
+    report = check_level(str(path), soak_seconds=2.0, no_input_seconds=2.0)
+    assert report.solved and report.ok, report.problems
+    assert [t for t in tmp_path.iterdir() if t.name.endswith(".tmp")] == []
+
+
+def test_write_solution_goes_to_the_solution_file_when_the_level_names_one(tmp_path):
+    (tmp_path / "plate.solution.json").write_text('{"format": 1, "solution": []}', encoding="utf-8")
+    path = tmp_path / "plate.json"
+    path.write_text(plate_text(solution_file="plate.solution.json"), encoding="utf-8")
+    sol = [{"frame": 5, "dig": {"points": [[100, 70], [100, 75]], "radius": 12}}]
+    assert write_solution(path, sol) == tmp_path / "plate.solution.json"
+    assert json.loads((tmp_path / "plate.solution.json").read_text())["solution"] == sol
+    assert "solution" not in json.loads(path.read_text())
+
+
+def test_same_seed_gives_the_same_best_on_one_and_two_processes(serial):
+    parallel = _search(jobs=2)
+    assert parallel.best == serial.best
+    assert parallel.history == serial.history and parallel.rollouts == serial.rollouts
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed "
+                                      "(the optional 'dask' extra)")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as c:
+        yield c
+
+
+def test_a_dask_local_cluster_gives_the_same_best_as_one_process(serial, cluster):
+    on_dask = _search(scheduler=cluster.scheduler_address)
+    assert on_dask.best == serial.best and on_dask.history == serial.history
+
+
+def test_check_on_a_dask_local_cluster_reports_like_a_local_check(serial, cluster, tmp_path):
+    path = tmp_path / "plate.json"
+    path.write_text(plate_text(solution=to_solution(serial.best, plate_space())), encoding="utf-8")
+    (remote,) = check_paths([str(tmp_path)], soak_seconds=2.0, scheduler=cluster.scheduler_address)
+    local = check_level(str(path), soak_seconds=2.0)
+    assert remote.ok and remote.solved
+    assert (remote.time_to_win, remote.stars, remote.delivered) == (local.time_to_win, local.stars, local.delivered)
+
+
+def test_check_with_an_unreachable_scheduler_is_one_line_and_exit_2(capsys, tmp_path):
+    pytest.importorskip("distributed", reason="dask[distributed] is not installed")
+    (tmp_path / "plate.json").write_text(plate_text(), encoding="utf-8")
+    assert cli.main(["check", str(tmp_path), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("liquidplay check: cannot reach the Dask scheduler") and "\n" not in err
+
+
+def test_random_search_and_robustness_report_rates_of_real_rollouts(serial):
+    space = plate_space()
+    with Evaluator(plate_text(), MAX_FRAME, None, HORIZON) as ev:
+        rnd = random_search(ev, space, budget=4, seed=0)
+        assert rnd.rollouts == 4 and 0 <= rnd.wins <= 4
+        # A stroke far beside the plate never wins; the witness under a little jitter mostly does.
+        miss = (DigGene(0, 10.0, ((30.0, 130.0), (60.0, 130.0))),)
+        assert robustness(ev, miss, space, trials=2, px=5.0, frames=5) == 0.0
+        assert robustness(ev, serial.best, space, trials=3, px=2.0, frames=2) > 0.0
+        assert ev.rollouts == 4 + 2 + 3
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--population", "0"], "--population must be at least 2, got 0"),
+    (["--population", "-3"], "--population must be at least 2, got -3"),
+    (["--generations", "-1"], "--generations must be at least 1, got -1"),
+    (["--seconds", "nan"], "--seconds must be a finite number > 0, got nan"),
+    (["--seconds", "inf"], "--seconds must be a finite number > 0, got inf"),
+    (["--jobs", "0"], "--jobs must be at least 1, got 0"),
+    (["--budget", "0"], "--budget must be at least 1, got 0"),
+    (["--out", "/nonexistent-folder/report.json"], "--out: no such folder"),
+    (["--taps"], "has no tappable element"),
+    (["--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
+])
+def test_bad_solve_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
+    if argv[0] == "--scheduler":
+        pytest.importorskip("distributed", reason="dask[distributed] is not installed")
+    path = tmp_path / "plate.json"
+    path.write_text(plate_text(), encoding="utf-8")
+    assert cli.main(["solve", str(path), "--quiet", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("liquidplay solve: ") and message in err and "\n" not in err, err
+
+
+def test_a_level_that_fails_to_load_is_one_line_and_exit_2(tmp_path, capsys):
+    path = tmp_path / "broken.json"
+    path.write_text(plate_text(world={"size": [200, 160], "spacing": 99}), encoding="utf-8")
+    assert cli.main(["solve", str(path), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("liquidplay solve: ") and "spacing" in err and "\n" not in err
+
+
+def test_solve_command_reports_json_and_writes_a_witness_check_passes(tmp_path, capsys):
+    path = tmp_path / "plate.json"
+    path.write_text(plate_text(), encoding="utf-8")
+    out = tmp_path / "report.json"
+    code = cli.main(["solve", str(path), "--quiet", "--json", "--budget", "8", "--population", "4",
+                     "--seed", "4", "--jobs", "1", "--seconds", "6", "--robustness", "2",
+                     "--out", str(out), "--write-solution"])
+    report = json.loads(capsys.readouterr().out)
+    assert code == 0 and report["solved"] and report == json.loads(out.read_text())
+    assert report["rollouts"] <= 8 and report["difficulty"]["random_rollouts"] == report["rollouts"]
+    assert report["robustness"]["trials"] == 2 and 0 <= report["robustness"]["success_rate"] <= 1
+    assert math.isfinite(report["wall_seconds"])
+    assert check_level(str(path), soak_seconds=2.0, no_input_seconds=2.0).ok

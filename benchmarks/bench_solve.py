@@ -1,0 +1,67 @@
+"""Solver speed: rollouts per second with 1 and 2 worker processes on the same genomes, and the
+GA against random search with the same small rollout budget on a shipped level.
+
+Run alone (``python benchmarks/bench_solve.py``) or as ``liquidplay bench --suite solve``. The
+per-level table (levels solved, stars, robustness) comes from ``benchmarks/solve_levels.py``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent.parent
+LEVEL = HERE / "levels" / "01_first_dig.json"
+GENOMES = 12
+"""Rollouts per timing: the same random genomes (seed 0) for every job count."""
+BUDGET = 48
+"""Rollouts of the GA and of random search in the comparison."""
+
+
+def _rate(text, space, horizon, jobs: int, genomes) -> tuple[float, list]:
+    from liquidplay.solve import Evaluator
+
+    with Evaluator(text, space.max_frame, None, horizon, jobs) as ev:
+        ev.map(genomes[:jobs])  # start the workers and load the level in each: not timed
+        t0 = time.perf_counter()
+        outcomes = ev.map(genomes)
+        return len(genomes) / (time.perf_counter() - t0), outcomes
+
+
+def run() -> list[dict]:
+    sys.path.insert(0, str(HERE))
+    import numpy as np
+
+    from liquidplay.solve import GAConfig, SearchSpace, evolve, random_genome, random_search
+    from liquidplay.solve.evaluate import Evaluator
+    from liquidplay.solve.report import _horizon_frames, level_text
+
+    level, _, text = level_text(LEVEL)
+    horizon = _horizon_frames(level, None)
+    space = SearchSpace.from_level(level, horizon // 6)
+    rng = np.random.default_rng(0)
+    genomes = [random_genome(rng, space) for _ in range(GENOMES)]
+    rows = []
+    rates = {}
+    for jobs in (1, 2):
+        rates[jobs], outcomes = _rate(text, space, horizon, jobs, genomes)
+        frames = sum(o.frames for o in outcomes)
+        rows.append({"suite": "solve", "name": f"{LEVEL.stem} rollouts, jobs {jobs}",
+                     "rollouts_per_s": round(rates[jobs], 3), "frames_per_rollout": round(frames / len(outcomes))})
+    rows.append({"suite": "solve", "name": "jobs 2 ÷ jobs 1", "speedup": round(rates[2] / rates[1], 2),
+                 "target_speedup": 1.7})
+    with Evaluator(text, space.max_frame, None, horizon, 2) as ev:
+        ga = evolve(ev, space, GAConfig(population=12, budget=BUDGET, seed=0, stop_when_perfect=False),
+                    ducks=len(level.ducks))
+        rnd = random_search(ev, space, ga.rollouts, seed=0)
+    rows.append({"suite": "solve", "name": f"{LEVEL.stem} GA vs random, {ga.rollouts} rollouts each",
+                 "ga_wins": ga.wins, "random_wins": rnd.wins, "ga_best": round(ga.best_outcome.fitness, 1),
+                 "random_best": round(rnd.best_outcome.fitness, 1),
+                 "ga_over_random": round(ga.hit_rate / rnd.hit_rate, 2) if rnd.wins else None})
+    return rows
+
+
+if __name__ == "__main__":
+    for row in run():
+        print(row)

@@ -1,0 +1,75 @@
+"""The solver on every shipped level, with its recorded solution removed: the table of
+benchmarks/RESULTS.md (solved, stars, rollouts, wall time, robustness, random search's hit rate).
+
+Run from a checkout (two cores: keep --jobs at 2; the whole run takes a while):
+
+    nice python benchmarks/solve_levels.py --budget 2000 --jobs 2 --out /tmp/solve.jsonl
+
+Each level's report (``liquidplay solve --json``) is appended to ``--out`` as one JSON line as
+soon as it is done, so a long run can be read while it goes on; the table is printed at the end
+(or from an existing file with ``--table-only``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def table(reports: list[dict]) -> str:
+    rows = ["| level | solved | stars | rollouts | wall s | rollouts/s | robustness | random hits | GA ÷ random |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for r in reports:
+        rb = r.get("robustness")
+        d = r.get("difficulty") or {}
+        ratio = d.get("ga_over_random")
+        ratio_text = (f"{ratio:g}" if ratio is not None else
+                      (f"≥ {d['ga_over_random_at_least']:g}" if d.get("ga_over_random_at_least") else "-"))
+        rows.append(
+            f"| {Path(r['level']).stem} | {'yes' if r['solved'] else 'no'} | {r['stars']}/{r['ducks']} | "
+            f"{r['rollouts']} | {r['wall_seconds']:.0f} | {r['rollouts_per_second'] or 0:.2f} | "
+            + (f"{100 * rb['success_rate']:.0f}% (±{rb['jitter_px']:g} px, ±{rb['jitter_frames']} f, "
+               f"{rb['trials']} trials)" if rb else "-")
+            + f" | {d.get('random_wins', '-')}/{d.get('random_rollouts', '-')} | {ratio_text} |")
+    solved = sum(r["solved"] for r in reports)
+    perfect = sum(r["solved"] and r["stars"] == r["ducks"] for r in reports)
+    rows.append(f"\n{solved} of {len(reports)} solved, {perfect} with every star; "
+                f"{sum(r['rollouts'] for r in reports)} GA rollouts in all.")
+    return "\n".join(rows)
+
+
+def main(argv=None) -> int:
+    here = Path(__file__).resolve().parent.parent
+    sys.path.insert(0, str(here))
+    from liquidplay.solve import GAConfig, SolveOptions, solve_level
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("levels", nargs="*", help="level files (default: every shipped level)")
+    p.add_argument("--budget", type=int, default=2000)
+    p.add_argument("--population", type=int, default=24)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--robustness", type=int, default=20)
+    p.add_argument("--out", default="solve_levels.jsonl")
+    p.add_argument("--table-only", action="store_true")
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    if not args.table_only:
+        paths = args.levels or sorted(str(q) for q in (here / "levels").glob("*.json"))
+        options = SolveOptions(ga=GAConfig(population=args.population, budget=args.budget, seed=args.seed),
+                               jobs=args.jobs, robustness_trials=args.robustness)
+        for path in paths:
+            report = solve_level(path, options)
+            with open(out, "a", encoding="utf-8") as fh:
+                fh.write(json.dumps(report) + "\n")
+            print(f"{Path(path).stem}: solved={report['solved']} stars={report['stars']} "
+                  f"rollouts={report['rollouts']} wall={report['wall_seconds']} s", flush=True)
+    reports = [json.loads(line) for line in out.read_text(encoding="utf-8").splitlines() if line.strip()]
+    print(table(reports))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""Genetic operators over :mod:`~liquidplay.solve.genome` genomes; each keeps every invariant.
+
+Invariants (tests check them on many random draws): a genome has 1 to ``space.max_actions``
+genes; a dig has 2–8 points inside the world and a radius inside the brush range; every frame is
+in ``[0, space.max_frame]``; a tap names an existing tappable element; a genome of a level that
+forbids digging holds taps only. All randomness comes from the ``rng`` passed in, so a seed fixes
+the whole search.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from liquidplay.solve.genome import (MAX_POINTS, MIN_POINTS, DigGene, Genome, SearchSpace, TapGene,
+                                     random_dig, random_tap)
+
+__all__ = ["MutationRates", "mutate", "crossover", "tournament"]
+
+
+@dataclass(frozen=True)
+class MutationRates:
+    """Probabilities (dimensionless, per gene or per genome) and Gaussian scales of mutation."""
+
+    gene: float = 0.5
+    """Chance that a gene is perturbed (points, radius and frame each with this chance)."""
+    point_sigma: float = 1.5
+    """Standard deviation of a point move, in terrain cells."""
+    radius_sigma: float = 3.0
+    """Standard deviation of a radius change, px."""
+    frame_sigma: float = 20.0
+    """Standard deviation of a start-frame change, frames."""
+    add_point: float = 0.15
+    """Chance per dig of inserting a control point (midway, then moved) or deleting one."""
+    insert: float = 0.15
+    """Chance per genome of inserting a new random action."""
+    delete: float = 0.15
+    """Chance per genome of deleting one action (never the last one)."""
+
+
+def _mutate_dig(rng, g: DigGene, space: SearchSpace, r: MutationRates) -> DigGene:
+    pts = [tuple(p) for p in g.points]
+    if rng.random() < r.add_point:
+        if len(pts) < MAX_POINTS and (len(pts) == MIN_POINTS or rng.random() < 0.5):
+            k = int(rng.integers(len(pts) - 1))
+            mid = ((pts[k][0] + pts[k + 1][0]) / 2, (pts[k][1] + pts[k + 1][1]) / 2)
+            pts.insert(k + 1, space.clip_point(*mid))
+        elif len(pts) > MIN_POINTS:
+            del pts[int(rng.integers(len(pts)))]
+    if rng.random() < r.gene:
+        # Move each point with this chance; at least one moves.
+        moved = rng.random(len(pts)) < 0.5
+        moved[int(rng.integers(len(pts)))] = True
+        delta = rng.normal(0.0, r.point_sigma * space.cell, (len(pts), 2))
+        pts = [space.clip_point(x + dx, y + dy) if m else (x, y)
+               for (x, y), (dx, dy), m in zip(pts, delta, moved)]
+    radius = g.radius
+    if rng.random() < r.gene:
+        radius = space.clip_radius(radius + rng.normal(0.0, r.radius_sigma))
+    frame = g.frame
+    if rng.random() < r.gene:
+        frame = space.clip_frame(frame + rng.normal(0.0, r.frame_sigma))
+    return DigGene(frame, radius, tuple(pts))
+
+
+def _mutate_tap(rng, g: TapGene, space: SearchSpace, r: MutationRates) -> TapGene:
+    frame, target = g.frame, g.target
+    if rng.random() < r.gene:
+        frame = space.clip_frame(frame + rng.normal(0.0, r.frame_sigma))
+    if len(space.taps) > 1 and rng.random() < r.gene / 4:
+        target = int(rng.integers(len(space.taps)))
+    return TapGene(frame, target)
+
+
+def _random_gene(rng, space: SearchSpace):
+    if space.digging and (not space.taps or rng.random() < 0.75):
+        return random_dig(rng, space)
+    return random_tap(rng, space)
+
+
+def mutate(rng: np.random.Generator, genome: Genome, space: SearchSpace,
+           rates: MutationRates = MutationRates()) -> Genome:
+    """Gaussian moves of points, radius and timing; point insert/delete; action insert/delete."""
+    genes = [(_mutate_dig if isinstance(g, DigGene) else _mutate_tap)(rng, g, space, rates) for g in genome]
+    if len(genes) < space.max_actions and rng.random() < rates.insert:
+        genes.insert(int(rng.integers(len(genes) + 1)), _random_gene(rng, space))
+    if len(genes) > 1 and rng.random() < rates.delete:
+        del genes[int(rng.integers(len(genes)))]
+    return tuple(genes)
+
+
+def crossover(rng: np.random.Generator, a: Genome, b: Genome, space: SearchSpace) -> Genome:
+    """Recombine at action boundaries: one-point (a cut in each parent) or uniform over actions,
+    each with probability 1/2. The child has 1 to ``space.max_actions`` actions."""
+    if rng.random() < 0.5:
+        i = int(rng.integers(len(a) + 1))
+        j = int(rng.integers(len(b) + 1))
+        child = list(a[:i]) + list(b[j:])
+    else:
+        child = [g for g in a if rng.random() < 0.5] + [g for g in b if rng.random() < 0.5]
+    if not child:
+        child = [a[int(rng.integers(len(a)))]]
+    if len(child) > space.max_actions:
+        keep = np.sort(rng.choice(len(child), space.max_actions, replace=False))
+        child = [child[k] for k in keep]
+    return tuple(child)
+
+
+def tournament(rng: np.random.Generator, scores: np.ndarray, k: int) -> int:
+    """Index of the best of ``k`` distinct individuals drawn at random (ties: the first drawn)."""
+    pick = rng.choice(len(scores), size=min(k, len(scores)), replace=False)
+    return int(pick[np.argmax(scores[pick])])

@@ -1,0 +1,154 @@
+"""The searches: a genetic algorithm, random search with the same budget, and jitter robustness.
+
+All randomness is drawn here, in the calling process, from one ``numpy.random.Generator`` seeded
+by the caller; workers only run deterministic rollouts. So a seed gives the same populations, the
+same best genome and the same report on 1 process, 2 processes or a Dask cluster.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from liquidplay.solve.genome import DigGene, SearchSpace, TapGene, random_genome
+from liquidplay.solve.operators import MutationRates, crossover, mutate, tournament
+
+__all__ = ["GAConfig", "SearchResult", "evolve", "random_search", "jitter", "robustness"]
+
+
+@dataclass(frozen=True)
+class GAConfig:
+    """Genetic-algorithm settings (dimensionless counts and probabilities)."""
+
+    population: int = 24
+    """Individuals per generation, ≥ 2."""
+    generations: int = 100
+    """Most generations (the first, random one included), ≥ 1."""
+    budget: int = 2000
+    """Most rollouts in all, ≥ 1; the search stops when it is spent."""
+    tournament: int = 3
+    """Tournament size, 2–population."""
+    elite: int = 2
+    """Best individuals copied unchanged into the next generation, 0–population−1."""
+    crossover: float = 0.6
+    """Chance that a child is a crossover of two parents (otherwise a copy of one), then mutated."""
+    seed: int = 0
+    stop_when_perfect: bool = True
+    """Stop as soon as a win with every duck (all stars) is found."""
+    rates: MutationRates = field(default_factory=MutationRates)
+
+
+@dataclass
+class SearchResult:
+    """Best genome found and what the search cost."""
+
+    best: tuple
+    best_outcome: object
+    rollouts: int
+    wins: int
+    """Rollouts that won (the hit rate is wins / rollouts)."""
+    history: list = field(default_factory=list)
+    """Best fitness after each generation (GA) or batch (random search)."""
+    seconds: float = 0.0
+    """Wall time, s."""
+
+    @property
+    def hit_rate(self) -> float:
+        return self.wins / self.rollouts if self.rollouts else 0.0
+
+
+def _perfect(outcome, space_ducks: int) -> bool:
+    return outcome.won and outcome.stars >= space_ducks
+
+
+def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: int = 0,
+           progress=None) -> SearchResult:
+    """Maximise rollout fitness with tournament selection, crossover at action boundaries,
+    structure-respecting mutation and elitism. Genomes already evaluated are not rerun (rollouts
+    are deterministic). ``progress(generation, best_fitness, rollouts)`` is called per generation."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(config.seed)
+    seen: dict = {}
+    wins = 0
+
+    def evaluate(genomes):
+        nonlocal wins
+        new = list(dict.fromkeys(g for g in genomes if g not in seen))
+        new = new[: max(0, config.budget - evaluator.rollouts)]
+        for g, outcome in zip(new, evaluator.map(new)):
+            seen[g] = outcome
+            wins += outcome.won
+        kept = [g for g in genomes if g in seen]
+        return kept, np.array([seen[g].fitness for g in kept])
+
+    start = evaluator.rollouts
+    pop, scores = evaluate([random_genome(rng, space) for _ in range(config.population)])
+    history = [float(scores.max())]
+    if progress:
+        progress(1, history[-1], evaluator.rollouts - start)
+    generation = 1
+    while (generation < config.generations and evaluator.rollouts - start < config.budget
+           and not (config.stop_when_perfect and _perfect(seen[pop[int(np.argmax(scores))]], ducks))):
+        order = np.argsort(-scores, kind="stable")
+        children = [pop[k] for k in order[: config.elite]]
+        while len(children) < config.population:
+            a = pop[tournament(rng, scores, config.tournament)]
+            if rng.random() < config.crossover:
+                b = pop[tournament(rng, scores, config.tournament)]
+                a = crossover(rng, a, b, space)
+            children.append(mutate(rng, a, space, config.rates))
+        pop, scores = evaluate(children)
+        generation += 1
+        history.append(float(scores.max()))
+        if progress:
+            progress(generation, history[-1], evaluator.rollouts - start)
+    best = pop[int(np.argmax(scores))]
+    return SearchResult(best, seen[best], evaluator.rollouts - start, wins, history,
+                        time.perf_counter() - t0)
+
+
+def random_search(evaluator, space: SearchSpace, budget: int, seed: int = 0, batch: int = 24,
+                  progress=None) -> SearchResult:
+    """``budget`` rollouts of genomes drawn from the GA's initial distribution: the baseline a
+    hit rate is compared with (how hard is the level for a blind player?)."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng([seed, 1])  # a stream of its own: not the GA's first generation
+    best, best_outcome, wins, history, done = None, None, 0, [], 0
+    while done < budget:
+        genomes = [random_genome(rng, space) for _ in range(min(batch, budget - done))]
+        for g, outcome in zip(genomes, evaluator.map(genomes)):
+            wins += outcome.won
+            if best_outcome is None or outcome.fitness > best_outcome.fitness:
+                best, best_outcome = g, outcome
+        done += len(genomes)
+        history.append(best_outcome.fitness)
+        if progress:
+            progress(len(history), history[-1], done)
+    return SearchResult(best, best_outcome, done, wins, history, time.perf_counter() - t0)
+
+
+def jitter(rng: np.random.Generator, genome: tuple, space: SearchSpace, px: float, frames: int) -> tuple:
+    """The genome with every dig point moved by up to ±``px`` in x and y and every action's frame
+    shifted by up to ±``frames`` (uniform; taps keep their target: a tap hits within 30 px)."""
+    out = []
+    for g in genome:
+        df = int(rng.integers(-frames, frames + 1)) if frames else 0
+        if isinstance(g, DigGene):
+            d = rng.uniform(-px, px, (len(g.points), 2))
+            pts = tuple(space.clip_point(x + dx, y + dy) for (x, y), (dx, dy) in zip(g.points, d))
+            out.append(DigGene(max(0, g.frame + df), g.radius, pts))
+        else:
+            out.append(TapGene(max(0, g.frame + df), g.target))
+    return tuple(out)
+
+
+def robustness(evaluator, genome: tuple, space: SearchSpace, trials: int = 20, px: float = 5.0,
+               frames: int = 5, seed: int = 0) -> float:
+    """Fraction of ``trials`` jittered copies of ``genome`` (see :func:`jitter`) that still win."""
+    if trials <= 0:
+        return 0.0
+    rng = np.random.default_rng([seed, 2])
+    copies = [jitter(rng, genome, space, px, frames) for _ in range(trials)]
+    return sum(o.won for o in evaluator.map(copies)) / trials
