@@ -238,3 +238,36 @@ def test_solve_command_reports_json_and_writes_a_witness_check_passes(tmp_path, 
     assert report["robustness"]["trials"] == 2 and 0 <= report["robustness"]["success_rate"] <= 1
     assert math.isfinite(report["wall_seconds"])
     assert check_level(str(path), soak_seconds=2.0, no_input_seconds=2.0).ok
+
+
+class _Terminal:
+    def __init__(self, tty):
+        self.text, self.tty = "", tty
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_progress_bar_draws_on_a_terminal_only():
+    from liquidplay.solve.report import ProgressBar
+
+    term = _Terminal(tty=True)
+    bar = ProgressBar(100, stream=term)
+    bar.start("GA", 100)
+    bar(3, 1234.5, 40)
+    bar.finish()
+    assert term.text.startswith("\rGA gen   3  best   1234.5  [#########") and "40/100" in term.text
+    assert "rollouts/s" in term.text and "ETA" in term.text and term.text.endswith("\n")
+    pipe = _Terminal(tty=False)
+    bar = ProgressBar(100, stream=pipe)
+    bar(3, 1234.5, 40)
+    bar.finish()
+    quiet = _Terminal(tty=True)
+    ProgressBar(100, stream=quiet, enabled=False)(1, 0.0, 1)
+    assert pipe.text == "" and quiet.text == ""
