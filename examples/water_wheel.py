@@ -77,8 +77,8 @@ def build():
     space.add(pymunk.GearJoint(wheel, cog, 0.0, -1.0 / GEAR_RATIO))
 
     fluid = Fluid(space, FluidDef(spacing=SPACING, seed=2), bounds=(0.0, 0.0, *WORLD))
-    spout = fluid.add_spout(SpoutDef(position=SPOUT_POSITION, angle=90.0, speed=SPOUT_SPEED,
-                                     rate=SPOUT_RATE, spread=2.0, width=36.0))
+    spout = fluid.add_spout(SpoutDef(position=SPOUT_POSITION, angle=math.pi / 2, speed=SPOUT_SPEED,
+                                     rate=SPOUT_RATE, spread=math.radians(2.0), width=36.0))
     fluid.add_drain(DRAIN)
     return space, wheel, cog, fluid, spout, World(space, fluid)
 

@@ -17,7 +17,6 @@ import pymunk
 from liquidplay.fields import BoxRegion, FanFlow, Fields, SourceFlow, UniformFlow, VortexFlow
 from liquidplay.flock import AgentKind, Flock, FlockDef
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
-from liquidplay.fluid.sources import SpoutDef as FluidSpoutDef
 from liquidplay.terrain import Terrain
 
 __all__ = ["Scene", "build_scene", "make_body"]
@@ -164,7 +163,7 @@ def build_scene(level, backend: str = "auto") -> Scene:
     kinds = tuple(FluidKind(k.name, k.gravity_scale) for k in level.fluids)
     names = [k.name for k in kinds]
     fluid = Fluid(space, FluidDef(spacing=level.world.spacing, kinds=kinds, seed=level.world.seed,
-                                  backend=backend), bounds=(0.0, 0.0, float(w), float(h)))
+                                  backend=backend, bounds=(0.0, 0.0, float(w), float(h))))
     for pool in level.pools:
         # Pools never start inside terrain (exclude) or inside a wall or body (the fill itself).
         kind = names.index(pool.fluid)
@@ -176,10 +175,7 @@ def build_scene(level, backend: str = "auto") -> Scene:
 
     spouts, tap_spouts = {}, {}
     for sdef in level.spouts:
-        spout = fluid.add_spout(FluidSpoutDef(
-            position=tuple(sdef.position), angle=sdef.angle, speed=sdef.speed, rate=sdef.rate,
-            spread=sdef.spread, kind=names.index(sdef.fluid), count=sdef.count,
-            enabled=sdef.enabled and not sdef.tap_to_release))
+        spout = fluid.add_spout(sdef.spout_def(names.index(sdef.fluid)))
         spouts[sdef.id] = spout
         if sdef.tap_to_release:
             tap_spouts[sdef.id] = spout
@@ -187,8 +183,8 @@ def build_scene(level, backend: str = "auto") -> Scene:
     flock = None
     groups: dict[str, np.ndarray] = {}
     if level.flocks:
-        flock = Flock(space, FlockDef(kinds=FLOCK_KINDS), bounds=(0.0, 0.0, float(w), float(h)),
-                      seed=level.world.seed)
+        flock = Flock(space, FlockDef(kinds=FLOCK_KINDS, bounds=(0.0, 0.0, float(w), float(h)),
+                                      seed=level.world.seed))
         rng = np.random.default_rng(level.world.seed + 1)
         for fdef in level.flocks:
             x0, y0, x1, y1 = fdef.region

@@ -25,6 +25,7 @@ the Vicsek model in :mod:`liquidplay.vicsek`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -32,6 +33,7 @@ import numpy as np
 
 from liquidplay.fluid.backend import compiled_loop, get_backend
 from liquidplay.fluid.neighbors import cell_keys, find_pairs
+from liquidplay.ranges import SEED, Range, bounded, check_ranges
 from liquidplay.obstacles import (
     _crosses_edges,
     _edge_prefix,
@@ -68,55 +70,117 @@ MEDIA = ("air", "water", "any")
 class AgentKind:
     """A kind of agent and the medium it lives in."""
 
-    name: str = "bird"  #: key for ``Flock.add(kind=...)``
-    medium: str = "air"  #: "air" (avoids water), "water" (stays in water), "any"
-    stranded_time: float = 2.0  #: s out of water before a water agent is stranded, 0.1–30
-    carried_by_fluid: bool = True  #: in water, add the local fluid velocity to the agent's motion
+    name: str = "bird"
+    """Key for ``Flock.add(kind=...)``."""
+    medium: str = "air"
+    """"air" (avoids water), "water" (stays in water) or "any"."""
+    stranded_time: float = bounded(2.0, Range(0.1, 30, "s"))
+    """Seconds out of water before a water agent is stranded. [0.1, 30]."""
+    carried_by_fluid: bool = True
+    """In water, add the local fluid velocity to the agent's motion."""
+
+    def __post_init__(self):
+        check_ranges(self)
+        if self.medium not in MEDIA:
+            raise ValueError(f"AgentKind {self.name!r}: medium must be one of {MEDIA}, got {self.medium!r}")
+
+
+_WEIGHT = Range(0, 5, "dimensionless")
+"""Every rule weight: 0 switches the rule off."""
 
 
 @dataclass(frozen=True)
 class FlockDef:
-    """Rule parameters of a flock. Weights are dimensionless (0 switches a rule off, 0–5)."""
+    """Everything that defines a flock: its kinds, rule parameters, bounds and seed.
+
+    Lengths in px, speeds in px/s, angles in radians (like every angle of the Python API);
+    weights are dimensionless, in [0, 5], and 0 switches a rule off.
+    """
 
     kinds: tuple[AgentKind, ...] = (AgentKind("bird", "air"), AgentKind("fish", "water"))
-    separation_radius: float = 25.0  #: px, 5–100
-    separation_weight: float = 2.0  #: dimensionless
-    alignment_radius: float = 50.0  #: px, 10–200
-    alignment_weight: float = 1.0  #: dimensionless
-    cohesion_radius: float = 50.0  #: px, 10–200
-    cohesion_weight: float = 0.5  #: dimensionless (below alignment: strong centring makes mills)
-    view_angle: float = math.radians(270.0)  #: full field of view, rad, (0, 2π]; 2π sees all round
-    min_speed: float = 40.0  #: px/s, ≥ 0
-    max_speed: float = 120.0  #: px/s, > min_speed
-    max_force: float = 400.0  #: max steering acceleration, px/s², ~1–10 × max_speed per s
-    agent_radius: float = 3.0  #: px, body radius kept clear of shapes, 0–20
-    avoid_distance: float = 40.0  #: px, start steering away from shapes this far out, 5–200
-    avoid_weight: float = 3.0  #: dimensionless, urgent
-    containment_margin: float = 40.0  #: px, start turning back this far inside the bounds
-    containment_weight: float = 3.0  #: dimensionless, urgent
-    goal_weight: float = 1.0  #: dimensionless (used when ``flock.goal`` is set)
-    arrival_radius: float = 60.0  #: px, slow down inside it when seeking a goal or leader
-    flee_radius: float = 120.0  #: px, flee predators / ``flock.flee_point`` closer than this
-    flee_weight: float = 3.0  #: dimensionless, urgent
-    wander_weight: float = 0.1  #: dimensionless
-    wander_rate: float = 3.0  #: random-walk rate of the wander angle, rad/√s, 0–10
-    leader_weight: float = 1.5  #: dimensionless (used when ``flock.leader`` is set)
-    leader_distance: float = 30.0  #: px, followers aim this far behind the leader
-    medium_weight: float = 4.0  #: dimensionless, urgent: fish back to water, birds off it
-    medium_lookahead: float = 40.0  #: px, probe distance ahead for the edge of the water
-    wet_count: float = 1.0  #: fluid particles per h×h cell that count as water, 0.2–4
-    wind_response: float = 1.0  #: fraction of ``fields`` flow added to dry agents, 0–1
+    """The agent kinds; an agent's ``kind`` indexes this tuple."""
+    bounds: tuple[float, float, float, float] | None = None
+    """(x0, y0, x1, y1) in px: walls the agents turn back from (or, with ``wrap``, a periodic
+    world); None: unbounded."""
+    wrap: bool = False
+    """Periodic bounds (a torus, as in the Vicsek model) instead of containment walls; an agent
+    leaving one side enters at the other and sees neighbours across the seam."""
+    seed: int = bounded(0, SEED)
+    """Seed of the flock's random numbers (wander, spawn jitter). [0, 9223372036854775807]."""
+    separation_radius: float = bounded(25.0, Range(5, 100, "px"))
+    """Neighbours closer than this push an agent away, px. [5, 100]."""
+    separation_weight: float = bounded(2.0, _WEIGHT)
+    """Separation weight. [0, 5]."""
+    alignment_radius: float = bounded(50.0, Range(10, 200, "px"))
+    """Neighbours within this turn an agent to their heading, px. [10, 200]."""
+    alignment_weight: float = bounded(1.0, _WEIGHT)
+    """Alignment weight. [0, 5]."""
+    cohesion_radius: float = bounded(50.0, Range(10, 200, "px"))
+    """Neighbours within this pull an agent to their centre, px. [10, 200]."""
+    cohesion_weight: float = bounded(0.5, _WEIGHT)
+    """Cohesion weight; below alignment, since strong centring makes mills. [0, 5]."""
+    view_angle: float = bounded(math.radians(270.0), Range(0, 2 * math.pi, "rad", lo_open=True))
+    """Full field of view, radians; 2π sees all round. (0, 6.28319]."""
+    min_speed: float = bounded(40.0, Range(0, 1000, "px/s"))
+    """Slowest an agent swims or flies, px/s; below ``max_speed``. [0, 1000]."""
+    max_speed: float = bounded(120.0, Range(1, 2000, "px/s"))
+    """Fastest an agent swims or flies, px/s. [1, 2000]."""
+    max_force: float = bounded(400.0, Range(1, 20000, "px/s²"))
+    """Largest steering acceleration, px/s² (about 1–10 × max_speed per second). [1, 20000]."""
+    agent_radius: float = bounded(3.0, Range(0, 20, "px"))
+    """Body radius kept clear of shapes, px. [0, 20]."""
+    avoid_distance: float = bounded(40.0, Range(5, 200, "px"))
+    """Start steering away from shapes this far out, px. [5, 200]."""
+    avoid_weight: float = bounded(3.0, _WEIGHT)
+    """Obstacle avoidance weight (urgent). [0, 5]."""
+    containment_margin: float = bounded(40.0, Range(0, 500, "px"))
+    """Start turning back this far inside the bounds, px. [0, 500]."""
+    containment_weight: float = bounded(3.0, _WEIGHT)
+    """Containment weight (urgent). [0, 5]."""
+    goal_weight: float = bounded(1.0, _WEIGHT)
+    """Goal seeking weight (used when ``flock.goal`` is set). [0, 5]."""
+    arrival_radius: float = bounded(60.0, Range(1, 1000, "px"))
+    """Slow down inside this distance of a goal or leader, px. [1, 1000]."""
+    flee_radius: float = bounded(120.0, Range(1, 1000, "px"))
+    """Flee predators or ``flock.flee_point`` closer than this, px. [1, 1000]."""
+    flee_weight: float = bounded(3.0, _WEIGHT)
+    """Flee weight (urgent). [0, 5]."""
+    wander_weight: float = bounded(0.1, _WEIGHT)
+    """Wander weight. [0, 5]."""
+    wander_rate: float = bounded(3.0, Range(0, 10, "rad/√s"))
+    """Random-walk rate of the wander angle, rad/√s. [0, 10]."""
+    leader_weight: float = bounded(1.5, _WEIGHT)
+    """Leader following weight (used when ``flock.leader`` is set). [0, 5]."""
+    leader_distance: float = bounded(30.0, Range(0, 500, "px"))
+    """Followers aim this far behind the leader, px. [0, 500]."""
+    medium_weight: float = bounded(4.0, _WEIGHT)
+    """Medium weight (urgent): fish back to water, birds off it. [0, 5]."""
+    medium_lookahead: float = bounded(40.0, Range(0, 500, "px"))
+    """Probe distance ahead for the edge of the water, px. [0, 500]."""
+    wet_count: float = bounded(1.0, Range(0.2, 4, "particles"))
+    """Fluid particles per h×h cell that count as water. [0.2, 4]."""
+    wind_response: float = bounded(1.0, Range(0, 1, "dimensionless"))
+    """Fraction of the ``fields`` flow added to dry agents. [0, 1]."""
 
     def __post_init__(self):
-        if not self.kinds:
+        check_ranges(self)
+        if not self.kinds or not all(isinstance(k, AgentKind) for k in self.kinds):
             raise ValueError("FlockDef.kinds needs at least one AgentKind")
-        for k in self.kinds:
-            if k.medium not in MEDIA:
-                raise ValueError(f"AgentKind {k.name!r}: medium must be one of {MEDIA}, got {k.medium!r}")
-        if not (0.0 <= self.min_speed < self.max_speed):
-            raise ValueError("FlockDef needs 0 <= min_speed < max_speed (px/s)")
-        if not (0.0 < self.view_angle <= 2.0 * math.pi):
-            raise ValueError("FlockDef.view_angle must be in (0, 2π] rad")
+        if not self.min_speed < self.max_speed:
+            raise ValueError(f"FlockDef needs min_speed < max_speed (px/s), got {self.min_speed!r} "
+                             f"and {self.max_speed!r}")
+        if self.bounds is not None:
+            object.__setattr__(self, "bounds", tuple(float(v) for v in self.bounds))
+        b = self.bounds
+        if b is not None and not (len(b) == 4 and all(math.isfinite(v) for v in b)
+                                  and b[0] < b[2] and b[1] < b[3]):
+            raise ValueError(f"FlockDef.bounds must be (x0, y0, x1, y1) with x0 < x1, y0 < y1, got {b!r}")
+        if self.wrap:
+            if b is None:
+                raise ValueError("FlockDef.wrap needs bounds")
+            reach = 2.0 * max(self.separation_radius, self.alignment_radius, self.cohesion_radius)
+            if min(b[2] - b[0], b[3] - b[1]) <= reach:
+                raise ValueError("wrapped bounds must be wider than twice the largest rule radius")
 
 
 @dataclass(frozen=True)
@@ -325,38 +389,36 @@ def _steer_rows(dx, dy, vx, vy, speed: float, limit: float, inv_radius):
 class Flock:
     """A flock of agents beside a pymunk Space.
 
-    ``Flock(space, FlockDef(), bounds=(x0, y0, x1, y1), seed=0)``; ``space`` may be None (no
-    obstacles). ``bounds`` are walls the agents turn back from (containment), or with
-    ``wrap=True`` a periodic world (an agent leaving one side enters at the other and sees
-    neighbours across the seam). Run-time controls (plain attributes): ``goal`` (x, y) or None, ``flee_point``
-    (x, y) or None, ``predators`` (list of other Flocks to flee), ``leader`` (agent index or None).
+    ``Flock(space, FlockDef(bounds=(x0, y0, x1, y1), seed=0))``; ``space`` may be None (no
+    obstacles). The definition holds the whole setup; the ``bounds``, ``seed`` and ``wrap``
+    arguments are shorthands that replace the definition's (``flock.definition`` then holds
+    them). Run-time controls (plain attributes): ``goal`` (x, y) or None, ``flee_point`` (x, y)
+    or None, ``predators`` (list of other Flocks to flee), ``leader`` (agent index or None).
+
+    Agent state is read through read-only (n, …) views (``positions``, ``velocities``, ``kinds``,
+    ``in_water``, ``stranded``, ``dry_time``), as the Fluid's; change it with :meth:`add`,
+    :meth:`set_velocities` and :meth:`attach`.
     """
 
     def __init__(self, space=None, definition: FlockDef | None = None,
-                 bounds: tuple[float, float, float, float] | None = None, seed: int = 0,
-                 wrap: bool = False):
+                 bounds: tuple[float, float, float, float] | None = None, seed: int | None = None,
+                 wrap: bool | None = None):
         self.space = space
-        self.definition = definition if definition is not None else FlockDef()
-        if bounds is not None and not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
-            raise ValueError(f"bounds must be (x0, y0, x1, y1) with x0 < x1, y0 < y1, got {bounds}")
-        if wrap:
-            if bounds is None:
-                raise ValueError("wrap=True needs bounds")
-            reach = 2.0 * max(self.definition.separation_radius, self.definition.alignment_radius,
-                              self.definition.cohesion_radius)
-            if min(bounds[2] - bounds[0], bounds[3] - bounds[1]) <= reach:
-                raise ValueError("wrapped bounds must be wider than twice the largest rule radius")
-        self.bounds = bounds
-        #: periodic bounds (a torus, as in the Vicsek model) instead of containment walls
-        self.wrap = bool(wrap)
-        self.rng = np.random.default_rng(seed)
-        self.positions = np.zeros((0, 2))
-        self.velocities = np.zeros((0, 2))
-        self.kinds = np.zeros(0, dtype=np.intp)
-        self.wander_angle = np.zeros(0)
-        self.dry_time = np.zeros(0)  #: s each agent has spent out of water
-        self.stranded = np.zeros(0, dtype=bool)
-        self.in_water = np.zeros(0, dtype=bool)
+        d = definition if definition is not None else FlockDef()
+        overrides = {k: v for k, v in (("bounds", bounds), ("seed", seed), ("wrap", wrap)) if v is not None}
+        if overrides:
+            d = dataclasses.replace(d, **overrides)
+        self.definition = d
+        self.bounds = d.bounds
+        self.wrap = d.wrap
+        self.rng = np.random.default_rng(d.seed)
+        self._pos = np.zeros((0, 2))
+        self._vel = np.zeros((0, 2))
+        self._kind = np.zeros(0, dtype=np.intp)
+        self._wander = np.zeros(0)
+        self._dry = np.zeros(0)
+        self._stranded = np.zeros(0, dtype=bool)
+        self._wet = np.zeros(0, dtype=bool)
         self.events: list[FlockEvent] = []
         self.time = 0.0
         self.goal: tuple[float, float] | None = None
@@ -372,10 +434,51 @@ class Flock:
         self._stranded_time = np.array([k.stranded_time for k in d.kinds])
         self._carried = np.array([k.carried_by_fluid for k in d.kinds])
 
+    # -- read-only views ------------------------------------------------------------------
+    @staticmethod
+    def _frozen(a: np.ndarray) -> np.ndarray:
+        view = a.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(n, 2) float64 agent positions (px), read-only view."""
+        return self._frozen(self._pos)
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(n, 2) float64 agent velocities (px/s), read-only view."""
+        return self._frozen(self._vel)
+
+    @property
+    def kinds(self) -> np.ndarray:
+        """(n,) intp kind index into ``definition.kinds``, read-only view."""
+        return self._frozen(self._kind)
+
+    @property
+    def in_water(self) -> np.ndarray:
+        """(n,) bool: the agent was in water at the last step, read-only view."""
+        return self._frozen(self._wet)
+
+    @property
+    def stranded(self) -> np.ndarray:
+        """(n,) bool: a water agent that stayed dry longer than its kind's ``stranded_time``."""
+        return self._frozen(self._stranded)
+
+    @property
+    def dry_time(self) -> np.ndarray:
+        """(n,) float64 seconds each agent has spent out of water, read-only view."""
+        return self._frozen(self._dry)
+
+    def set_velocities(self, indices, velocities) -> None:
+        """Set the velocities (px/s) of the agents ``indices`` (an index, slice, mask or array)."""
+        self._vel[indices] = velocities
+
     @property
     def count(self) -> int:
         """Number of agents."""
-        return len(self.positions)
+        return len(self._pos)
 
     def kind_index(self, kind: int | str) -> int:
         """Index into ``definition.kinds`` of a kind given by name or index."""
@@ -404,13 +507,13 @@ class Flock:
                 raise ValueError("velocities must match positions in length")
         ki = self.kind_index(kind)
         start = self.count
-        self.positions = np.concatenate((self.positions, pos))
-        self.velocities = np.concatenate((self.velocities, vel))
-        self.kinds = np.concatenate((self.kinds, np.full(k, ki, dtype=np.intp)))
-        self.wander_angle = np.concatenate((self.wander_angle, self.rng.uniform(-math.pi, math.pi, k)))
-        self.dry_time = np.concatenate((self.dry_time, np.zeros(k)))
-        self.stranded = np.concatenate((self.stranded, np.zeros(k, dtype=bool)))
-        self.in_water = np.concatenate((self.in_water, np.zeros(k, dtype=bool)))
+        self._pos = np.concatenate((self._pos, pos))
+        self._vel = np.concatenate((self._vel, vel))
+        self._kind = np.concatenate((self._kind, np.full(k, ki, dtype=np.intp)))
+        self._wander = np.concatenate((self._wander, self.rng.uniform(-math.pi, math.pi, k)))
+        self._dry = np.concatenate((self._dry, np.zeros(k)))
+        self._stranded = np.concatenate((self._stranded, np.zeros(k, dtype=bool)))
+        self._wet = np.concatenate((self._wet, np.zeros(k, dtype=bool)))
         return np.arange(start, start + k)
 
     def attach(self, index: int, body) -> None:
@@ -418,8 +521,8 @@ class Flock:
         velocity, and its steering acceleration is applied to the body as a force (mass × a)."""
         self.detach(index)
         self._attached.append((int(index), body))
-        self.positions[index] = tuple(body.position)
-        self.velocities[index] = tuple(body.velocity)
+        self._pos[index] = tuple(body.position)
+        self._vel[index] = tuple(body.velocity)
 
     def detach(self, index: int) -> None:
         """Free agent ``index`` from its body (if any)."""
@@ -463,7 +566,7 @@ class Flock:
 
     def _headings(self, order: np.ndarray) -> np.ndarray:
         """Unit headings (complex, zero for a resting agent) of the agents in ``order``."""
-        v = (self.velocities[:, 0] + 1j * self.velocities[:, 1]).take(order)
+        v = (self._vel[:, 0] + 1j * self._vel[:, 1]).take(order)
         sp = np.abs(v)
         return v * np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
 
@@ -479,7 +582,7 @@ class Flock:
         """
         d = self.definition
         radius = max(d.separation_radius, d.alignment_radius, d.cohesion_radius)
-        pos = self.positions
+        pos = self._pos
         if self.wrap:
             x0, y0, x1, y1 = self.bounds
             i, j, dx, dy = periodic_pairs(pos, radius, (x1 - x0, y1 - y0), (x0, y0))
@@ -535,18 +638,18 @@ class Flock:
         # 1. sync attached agents
         att_idx = np.array([i for i, _ in self._attached], dtype=np.intp)
         for i, body in self._attached:
-            self.positions[i] = tuple(body.position)
-            self.velocities[i] = tuple(body.velocity)
-        pos = self.positions
-        vel = self.velocities
+            self._pos[i] = tuple(body.position)
+            self._vel[i] = tuple(body.velocity)
+        pos = self._pos
+        vel = self._vel
         x = pos[:, 0].copy()
         y = pos[:, 1].copy()
         vx = vel[:, 0].copy()
         vy = vel[:, 1].copy()
-        medium = self._medium[self.kinds]
+        medium = self._medium[self._kind]
         water_kind = medium == 1
         air_kind = medium == 0
-        active = ~self.stranded
+        active = ~self._stranded
 
         # 2. media
         grid = _FluidGrid(fluid) if fluid is not None and int(fluid.count) > 0 else None
@@ -555,7 +658,7 @@ class Flock:
         else:
             cnt = gx = gy = fvx = fvy = np.zeros(n)
         wet = cnt >= d.wet_count
-        self.in_water = wet
+        self._wet = wet
 
         # Steering requests, served in this order from the max_force budget (Reynolds 1987).
         urgent: list[tuple[np.ndarray, np.ndarray]] = []
@@ -758,12 +861,12 @@ class Flock:
             weights.append(d.goal_weight)
             inv_r.append(1.0 / d.arrival_radius)
         if d.wander_weight > 0:
-            self.wander_angle += self.rng.normal(0.0, d.wander_rate * math.sqrt(dt), n)
+            self._wander += self.rng.normal(0.0, d.wander_rate * math.sqrt(dt), n)
             sp = np.sqrt(vx * vx + vy * vy)
             inv = np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
             # Reynolds' wander: a target on a circle ahead of the agent, jittered each step.
-            rows_x.append(vx * inv * 1.5 + np.cos(self.wander_angle))
-            rows_y.append(vy * inv * 1.5 + np.sin(self.wander_angle))
+            rows_x.append(vx * inv * 1.5 + np.cos(self._wander))
+            rows_y.append(vy * inv * 1.5 + np.sin(self._wander))
             weights.append(d.wander_weight)
             inv_r.append(seek_all)
         if rows_x:
@@ -782,8 +885,8 @@ class Flock:
         f = np.where(m > 1e-12, take / np.maximum(m, 1e-12), 0.0)
         accx = (rx * f).sum(axis=0)
         accy = (ry * f).sum(axis=0)
-        accx[self.stranded] = 0.0
-        accy[self.stranded] = 0.0
+        accx[self._stranded] = 0.0
+        accy[self._stranded] = 0.0
 
         # Attached agents push their bodies instead of moving themselves.
         for i, body in self._attached:
@@ -804,11 +907,11 @@ class Flock:
         # An agent with no speed at all picks its wander heading rather than stopping forever.
         still = sp <= 1e-12
         if still.any() and d.min_speed > 0:
-            vx[still] = d.min_speed * np.cos(self.wander_angle[still])
-            vy[still] = d.min_speed * np.sin(self.wander_angle[still])
-        vx[self.stranded] = 0.0
-        vy[self.stranded] = 0.0
-        carry = wet & self._carried[self.kinds] & water_kind
+            vx[still] = d.min_speed * np.cos(self._wander[still])
+            vy[still] = d.min_speed * np.sin(self._wander[still])
+        vx[self._stranded] = 0.0
+        vy[self._stranded] = 0.0
+        carry = wet & self._carried[self._kind] & water_kind
         mvx = vx + np.where(carry, fvx, 0.0)
         mvy = vy + np.where(carry, fvy, 0.0)
         if fields is not None and d.wind_response > 0:
@@ -868,23 +971,23 @@ class Flock:
             ny_[att_idx] = y[att_idx]
             vx[att_idx] = vel[att_idx, 0]
             vy[att_idx] = vel[att_idx, 1]
-        self.positions = np.stack((nx_, ny_), axis=1)
-        self.velocities = np.stack((vx, vy), axis=1)
+        self._pos = np.stack((nx_, ny_), axis=1)
+        self._vel = np.stack((vx, vy), axis=1)
         self.time += dt
 
         # 7. media bookkeeping (on the state at the start of the step, where `wet` was sampled).
         dry_fish = water_kind & ~wet
-        self.dry_time = np.where(dry_fish, self.dry_time + dt, 0.0)
-        limit = self._stranded_time[self.kinds]
-        now_stranded = dry_fish & (self.dry_time >= limit)
-        newly = np.flatnonzero(now_stranded & ~self.stranded)
-        rescued = np.flatnonzero(self.stranded & ~dry_fish)
+        self._dry = np.where(dry_fish, self._dry + dt, 0.0)
+        limit = self._stranded_time[self._kind]
+        now_stranded = dry_fish & (self._dry >= limit)
+        newly = np.flatnonzero(now_stranded & ~self._stranded)
+        rescued = np.flatnonzero(self._stranded & ~dry_fish)
         names = [k.name for k in d.kinds]
         for i in newly:
-            self.events.append(FlockEvent("stranded", int(i), names[self.kinds[i]], self.time))
+            self.events.append(FlockEvent("stranded", int(i), names[self._kind[i]], self.time))
         for i in rescued:
-            self.events.append(FlockEvent("rescued", int(i), names[self.kinds[i]], self.time))
-        self.stranded = now_stranded
+            self.events.append(FlockEvent("rescued", int(i), names[self._kind[i]], self.time))
+        self._stranded = now_stranded
 
     def _resolve_obstacles(self, x, y, nx_, ny_, vx, vy, clear, edges, att_idx):
         """Reject moves through shapes and push agents out to ``agent_radius`` (in place)."""

@@ -5,6 +5,8 @@ law (momentum), the direction of a torque, confinement by moving walls with a co
 pymunk's filter rule, sensors, determinism.
 """
 
+import math
+
 import numpy as np
 import pymunk
 import pytest
@@ -227,7 +229,7 @@ def _wheel(pool: bool):
     fluid.add_drain((W - 20, 0, W, surface - 4))
     fluid.add_drain((0, 0, 20, surface - 4))
     # The stream falls 45 px right of the axle, at rest spacing (130/s × 6² px² = 400 px/s × 12 px).
-    spout = fluid.add_spout(SpoutDef(position=(center[0] + 45, 20), angle=90, speed=400, rate=130,
+    spout = fluid.add_spout(SpoutDef(position=(center[0] + 45, 20), angle=math.pi / 2, speed=400, rate=130,
                                      width=12, spread=0))
     world = World(space, fluid)
     spins = []
@@ -474,7 +476,7 @@ def test_scene_with_bodies_run_twice_is_bit_identical():
         c.density = 0.7
         space.add(b, c)
         _fill(fluid, 80)
-        fluid.add_spout(SpoutDef(position=(180, 20), rate=120, speed=200, spread=30))
+        fluid.add_spout(SpoutDef(position=(180, 20), rate=120, speed=200, spread=math.radians(30)))
         world = World(space, fluid)
         for _ in range(90):
             world.step(DT)

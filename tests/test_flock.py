@@ -415,7 +415,7 @@ def test_in_a_wrapped_world_a_wall_at_the_seam_blocks_agents_from_both_sides():
     rng = np.random.default_rng(3)
     flock.add(rng.uniform((200.0, 20.0), (380.0, 380.0), (150, 2)))
     flock.goal = (side - 1.0, side / 2)  # pulls them right, toward the seam
-    flock.velocities[:, 0] = 100.0
+    flock.set_velocities(slice(None), np.column_stack((np.full(flock.count, 100.0), flock.velocities[:, 1])))
     wall_only = pymunk.ShapeFilter()
     penetrations = crossings = 0
     for _ in range(int(20.0 / DT)):

@@ -1,5 +1,7 @@
 """Particles against the static shapes of the user's Space: confinement, push-out, friction."""
 
+import math
+
 import numpy as np
 import pymunk
 import pytest
@@ -70,7 +72,7 @@ def _scene_with_shapes():
 def test_no_particle_ends_a_frame_inside_a_segment_circle_or_poly():
     space, shapes = _scene_with_shapes()
     fluid = Fluid(space, FluidDef(), bounds=(0, 0, 600, 600))
-    spout = fluid.add_spout(SpoutDef(position=(300, 20), angle=90, speed=600, rate=600, spread=60, width=400))
+    spout = fluid.add_spout(SpoutDef(position=(300, 20), angle=math.pi / 2, speed=600, rate=600, spread=math.radians(60), width=400))
     worst = np.inf
     for frame in range(150):
         fluid.step(DT)

@@ -21,6 +21,7 @@ so an index is valid only until the next ``step``: follow a particle by its entr
 from __future__ import annotations
 
 import cmath
+import dataclasses
 import math
 from dataclasses import dataclass, fields
 
@@ -33,6 +34,7 @@ from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, contact_veloci
 from liquidplay.fluid.coupling import BodyCoupling, FluidContacts, filters_collide
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
+from liquidplay.ranges import GRAVITY_SCALE, SEED, SPACING, Range, bounded, check_ranges
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
 
@@ -42,74 +44,82 @@ class FluidKind:
     """A kind of fluid sharing the solver with the others (water, poison, steam, …)."""
 
     name: str = "water"
-    gravity_scale: float = 1.0
-    """Multiplier on the Space's gravity, dimensionless; negative rises (steam ≈ −0.3). Range −2…2."""
+    gravity_scale: float = bounded(1.0, GRAVITY_SCALE)
+    """Multiplier on the Space's gravity, dimensionless; negative rises (steam ≈ −0.3). [-2, 2]."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.gravity_scale, (int, float)) and math.isfinite(self.gravity_scale)):
             raise ValueError(f"FluidKind.gravity_scale must be a finite number, got {self.gravity_scale!r}")
+        check_ranges(self)
 
 
 @dataclass(frozen=True)
 class FluidDef:
-    """Everything that defines a fluid; complete defaults suit a game at 1/60 s frames."""
+    """Everything that defines a fluid; complete defaults suit a game at 1/60 s frames.
 
-    spacing: float = 6.0
-    """Rest distance between neighbouring particles (Space units); also the particle diameter. 2–40."""
-    smoothing_ratio: float = 2.0
-    """Kernel support h as a multiple of ``spacing``, dimensionless. 1.8–2.6."""
-    rest_density: float = 1.0
+    Every numeric field's unit and range are given once, in its :func:`~liquidplay.ranges.bounded`
+    metadata; the docstrings repeat the interval and construction checks it.
+    """
+
+    spacing: float = bounded(6.0, SPACING)
+    """Rest distance between neighbouring particles (Space units); also the particle diameter. [2, 40]."""
+    smoothing_ratio: float = bounded(2.0, Range(1.8, 2.6, "dimensionless"))
+    """Kernel support h as a multiple of ``spacing``, dimensionless. [1.8, 2.6]."""
+    rest_density: float = bounded(1.0, Range(0.01, 100, "mass/px²"))
     """ρ0, mass per Space unit² (pymunk's shape density convention: water next to a body of
-    density 0.5 makes it float half submerged). 0.01–100."""
+    density 0.5 makes it float half submerged). [0.01, 100]."""
     solver: str = "pbf"
     """"pbf" (Position Based Fluids, default, stable at 1/60 s with ≤ 4 substeps) or "sph"
     (Müller 2003 weakly compressible SPH, substeps from the CFL bound)."""
-    substeps: int = 4
-    """PBF substeps per ``step`` call. 1–16."""
-    iterations: int = 4
-    """PBF constraint iterations per substep. 1–10."""
-    omega: float = 0.75
-    """PBF under-relaxation of each Jacobi iteration's correction, dimensionless. 0.3–1. Below 1
+    substeps: int = bounded(4, Range(1, 16, "dimensionless", integer=True))
+    """PBF substeps per ``step`` call. [1, 16]."""
+    iterations: int = bounded(4, Range(1, 10, "dimensionless", integer=True))
+    """PBF constraint iterations per substep. [1, 10]."""
+    omega: float = bounded(0.75, Range(0.3, 1, "dimensionless"))
+    """PBF under-relaxation of each Jacobi iteration's correction, dimensionless. [0.3, 1]. Below 1
     it damps the checkerboard mode that makes deep water jitter when iterations are many."""
-    relaxation: float = 0.05
+    relaxation: float = bounded(0.05, Range(0.001, 1, "dimensionless"))
     """PBF constraint relaxation ε, dimensionless (relative to a rest particle's gradient sum).
-    Larger is softer. 0.001–1."""
-    scorr_k: float = 0.0
-    """PBF artificial-pressure strength s_corr, dimensionless (a constraint violation). 0–0.05.
+    Larger is softer. [0.001, 1]."""
+    scorr_k: float = bounded(0.0, Range(0, 0.05, "dimensionless"))
+    """PBF artificial-pressure strength s_corr, dimensionless (a constraint violation). [0, 0.05].
     Off by default: with compression-only constraints nothing clumps, and s_corr is a repulsion
-    that adds kinetic energy (measured: +0.09 % per frame in a spinning blob)."""
-    scorr_dq: float = 0.2
-    """PBF artificial-pressure reference distance Δq as a fraction of h. 0.1–0.3."""
-    xsph: float = 0.05
-    """XSPH viscosity c, dimensionless. 0–0.5."""
-    sound_speed: float = 2500.0
-    """SPH only: speed of sound c (units/s); stiffness k = c². Compression ≈ g·depth/c²."""
-    viscosity: float = 800.0
-    """SPH only: dynamic viscosity μ, mass/(unit·s). 0–5000. Weakly compressible SPH needs it
+    that adds kinetic energy (about +0.09 % per frame in a spinning blob)."""
+    scorr_dq: float = bounded(0.2, Range(0.1, 0.3, "dimensionless"))
+    """PBF artificial-pressure reference distance Δq as a fraction of h. [0.1, 0.3]."""
+    xsph: float = bounded(0.05, Range(0, 0.5, "dimensionless"))
+    """XSPH viscosity c, dimensionless. [0, 0.5]."""
+    sound_speed: float = bounded(2500.0, Range(100, 20000, "px/s"))
+    """SPH only: speed of sound c (units/s); stiffness k = c². Compression ≈ g·depth/c². [100, 20000]."""
+    viscosity: float = bounded(800.0, Range(0, 5000, "mass/(px·s)"))
+    """SPH only: dynamic viscosity μ, mass/(unit·s). [0, 5000]. Weakly compressible SPH needs it
     to damp its sound waves: about 0.02–0.03·ρ0·h·c (600–900 at the defaults)."""
     pressure_form: str = "muller"
-    """SPH only: "muller" — the lecture's (p_i + p_j)/(2ρ_j), which carries half the pressure
-    gradient in the bulk — or "monaghan" — p_i/ρ_i² + p_j/ρ_j², the full gradient."""
-    surface_tension: float = 0.0
-    """SPH only: Müller colour-field surface tension σ, mass·unit/s². 0 disables. 0–50,000
+    """SPH only: "muller" — Müller 2003's symmetrised (p_i + p_j)/(2ρ_j), which carries half the
+    pressure gradient in the bulk — or "monaghan" — p_i/ρ_i² + p_j/ρ_j², the full gradient."""
+    surface_tension: float = bounded(0.0, Range(0, 50000, "mass·px/s²"))
+    """SPH only: Müller colour-field surface tension σ, mass·unit/s². 0 disables. [0, 50000]
     (at the default spacing, ~5,000 visibly rounds a free blob within a second)."""
-    courant: float = 0.4
-    """SPH only: CFL number λ in dt ≤ λ h / (c + v_max). 0.1–0.5."""
-    max_sph_substeps: int = 200
-    """SPH only: cap on substeps per ``step`` call (a bound on the frame cost)."""
-    friction: float = 1.0
+    courant: float = bounded(0.4, Range(0.1, 0.5, "dimensionless"))
+    """SPH only: CFL number λ in dt ≤ λ h / (c + v_max). [0.1, 0.5]."""
+    max_sph_substeps: int = bounded(200, Range(1, 10000, "dimensionless", integer=True))
+    """SPH only: cap on substeps per ``step`` call (a bound on the frame cost). [1, 10000]."""
+    friction: float = bounded(1.0, Range(0, 2, "dimensionless"))
     """Multiplies each wall shape's ``friction`` (pymunk convention: contact friction is the
-    product), and is the friction of the world bounds. Coulomb μ, dimensionless. 0–2."""
-    restitution: float = 0.0
-    """Normal bounce of particles off walls, dimensionless. 0–1."""
-    max_speed: float = 0.0
-    """Speed cap (units/s); 0 picks the largest safe value, half a kernel radius per substep."""
+    product), and is the friction of the world bounds. Coulomb μ, dimensionless. [0, 2]."""
+    restitution: float = bounded(0.0, Range(0, 1, "dimensionless"))
+    """Normal bounce of particles off walls, dimensionless. [0, 1]."""
+    max_speed: float = bounded(0.0, Range(0, 1e6, "px/s"))
+    """Speed cap (units/s); 0 picks the largest safe value, half a kernel radius per substep. [0, 1000000]."""
     kinds: tuple[FluidKind, ...] = (FluidKind(),)
     """The fluid kinds; a particle's ``kind`` indexes this tuple."""
-    max_particles: int = 200_000
-    """Hard cap on the particle count; adding past it raises ``ValueError``."""
-    seed: int = 0
-    """Seed for spout jitter, the only randomness in the fluid."""
+    max_particles: int = bounded(200_000, Range(1, 10_000_000, "particles", integer=True))
+    """Hard cap on the particle count; adding past it raises ``ValueError``. [1, 1e7]."""
+    seed: int = bounded(0, SEED)
+    """Seed for spout jitter, the only randomness in the fluid. [0, 9223372036854775807]."""
+    bounds: tuple[float, float, float, float] = (0.0, 0.0, 800.0, 600.0)
+    """(x0, y0, x1, y1) in Space units: the box the particles may occupy (a wall on all four
+    sides); larger than one ``spacing`` each way."""
     backend: str = "auto"
     """Pair loops: "numpy" (reference), "numba" (compiled, the ``fast`` extra) or "auto"."""
     filter: pymunk.ShapeFilter = pymunk.ShapeFilter()
@@ -123,27 +133,9 @@ class FluidDef:
             value = getattr(self, f.name)
             if isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isfinite(value):
                 raise ValueError(f"FluidDef.{f.name}: must be a finite number, got {value!r}")
+        check_ranges(self)
         checks = [
-            ("spacing", 0.5 <= self.spacing <= 1000),
-            ("smoothing_ratio", 1.2 <= self.smoothing_ratio <= 4.0),
-            ("rest_density", 0 < self.rest_density < 1e6),
             ("solver", self.solver in ("pbf", "sph")),
-            ("substeps", 1 <= self.substeps <= 64),
-            ("iterations", 1 <= self.iterations <= 50),
-            ("omega", 0 < self.omega <= 2),
-            ("relaxation", 0 < self.relaxation <= 100),
-            ("scorr_k", self.scorr_k >= 0),
-            ("scorr_dq", self.scorr_dq > 0),
-            ("xsph", self.xsph >= 0),
-            ("sound_speed", self.sound_speed > 0),
-            ("viscosity", self.viscosity >= 0),
-            ("surface_tension", self.surface_tension >= 0),
-            ("courant", 0 < self.courant <= 1),
-            ("max_sph_substeps", self.max_sph_substeps >= 1),
-            ("friction", self.friction >= 0),
-            ("restitution", 0 <= self.restitution <= 1),
-            ("max_speed", self.max_speed >= 0),
-            ("max_particles", self.max_particles >= 0),
             ("kinds", len(self.kinds) >= 1 and all(isinstance(k, FluidKind) for k in self.kinds)),
             ("backend", self.backend in ("auto", "numpy", "numba")),
             ("pressure_form", self.pressure_form in ("muller", "monaghan")),
@@ -152,6 +144,11 @@ class FluidDef:
         for name, ok in checks:
             if not ok:
                 raise ValueError(f"FluidDef.{name}: invalid value {getattr(self, name)!r}")
+        x0, y0, x1, y1 = bounds = tuple(float(v) for v in self.bounds)
+        if not (all(math.isfinite(v) for v in bounds) and x1 - x0 > self.spacing and y1 - y0 > self.spacing):
+            raise ValueError(f"FluidDef.bounds {self.bounds!r} must be (x0, y0, x1, y1), larger than one "
+                             "particle spacing each way")
+        object.__setattr__(self, "bounds", bounds)
 
     @property
     def h(self) -> float:
@@ -162,18 +159,19 @@ class FluidDef:
 class Fluid:
     """A particle fluid living beside ``space``; the Space stays the user's.
 
-    ``bounds`` (x0, y0, x1, y1) is the box the particles may occupy (a wall on all four sides).
-    Gravity is read from ``space.gravity`` at every step. The fluid adds nothing to the Space.
+    The definition holds the whole setup, ``bounds`` included; the ``bounds`` argument is a
+    shorthand that replaces the definition's (``fluid.definition`` then holds it). Gravity is
+    read from ``space.gravity`` at every step. The fluid adds nothing to the Space.
     """
 
     def __init__(self, space: pymunk.Space, definition: FluidDef | None = None,
-                 bounds: tuple[float, float, float, float] = (0.0, 0.0, 800.0, 600.0)) -> None:
+                 bounds: tuple[float, float, float, float] | None = None) -> None:
         self.space = space
-        self.definition = d = definition or FluidDef()
-        x0, y0, x1, y1 = (float(b) for b in bounds)
-        if not (x1 - x0 > d.spacing and y1 - y0 > d.spacing):
-            raise ValueError(f"bounds {bounds!r} must be larger than one particle spacing")
-        self.bounds = (x0, y0, x1, y1)
+        d = definition or FluidDef()
+        if bounds is not None:
+            d = dataclasses.replace(d, bounds=bounds)
+        self.definition = d
+        self.bounds = d.bounds
         self.h = d.h
         self.radius = 0.5 * d.spacing
         lattice_w, self._grad_ref = pbf.rest_lattice_sums(d.spacing, self.h)

@@ -7,31 +7,49 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from liquidplay.ranges import (
+    SPOUT_ANGLE,
+    SPOUT_COUNT,
+    SPOUT_RATE,
+    SPOUT_SPEED,
+    SPOUT_SPREAD,
+    Range,
+    bounded,
+    check_ranges,
+)
+
 __all__ = ["SpoutDef", "Spout", "Drain"]
 
 
 @dataclass(frozen=True)
 class SpoutDef:
-    """A nozzle that emits particles at a rate, with a speed, a direction and a spread."""
+    """A nozzle that emits particles at a rate, with a speed, a direction and a spread.
+
+    Angles are radians, like every angle of the Python API (level files write degrees).
+    """
 
     position: tuple[float, float] = (0.0, 0.0)
     """Nozzle centre (Space units)."""
-    angle: float = 90.0
-    """Emission direction in degrees from +x toward +y (y down: 90° points down the screen)."""
-    speed: float = 200.0
-    """Exit speed (units/s). 0–3000."""
-    rate: float = 30.0
-    """Particles per second. 0–2000."""
-    spread: float = 5.0
-    """Full cone angle of the random direction jitter, degrees. 0–180."""
-    width: float = 0.0
-    """Nozzle width across the direction (units); 0 uses one particle spacing."""
-    kind: int = 0
-    """Fluid kind index of the emitted particles."""
-    count: int | None = None
-    """Total particles to emit; None emits without end."""
+    angle: float = bounded(math.pi / 2, SPOUT_ANGLE)
+    """Emission direction in radians from +x toward +y (y down: π/2 points down the screen).
+    [-6.28319, 6.28319]."""
+    speed: float = bounded(200.0, SPOUT_SPEED)
+    """Exit speed (units/s). [0, 5000]."""
+    rate: float = bounded(30.0, SPOUT_RATE)
+    """Particles per second. (0, 2000]."""
+    spread: float = bounded(math.radians(5.0), SPOUT_SPREAD)
+    """Full cone angle of the random direction jitter, radians. [0, 3.14159]."""
+    width: float = bounded(0.0, Range(0, 1000, "px"))
+    """Nozzle width across the direction (units); 0 uses one particle spacing. [0, 1000]."""
+    kind: int = bounded(0, Range(0, 255, "dimensionless", integer=True))
+    """Fluid kind index of the emitted particles. [0, 255]."""
+    count: int | None = bounded(None, SPOUT_COUNT)
+    """Total particles to emit; None emits without end. [1, 20000]."""
     enabled: bool = True
     """Whether the spout starts open."""
+
+    def __post_init__(self) -> None:
+        check_ranges(self, optional=("count",))
 
 
 class Spout:
@@ -62,8 +80,8 @@ class Spout:
         if n <= 0:
             return 0
         self._carry -= n
-        base = math.radians(d.angle)
-        angles = base + np.radians(d.spread) * (rng.random(n) - 0.5)
+        base = d.angle
+        angles = base + d.spread * (rng.random(n) - 0.5)
         direction = np.exp(1j * angles)
         width = d.width if d.width > 0 else fluid.definition.spacing
         across = 1j * np.exp(1j * base) * width * (rng.random(n) - 0.5)

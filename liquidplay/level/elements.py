@@ -12,10 +12,26 @@ by value; two loads of the same file give equal Levels.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Optional, Tuple, Union
 
 import numpy as np
+
+from liquidplay.fluid.sources import SpoutDef
+from liquidplay.level.safe_json import MAX_AGENTS
+from liquidplay.ranges import (
+    GRAVITY_SCALE,
+    SEED,
+    SPACING,
+    SPOUT_ANGLE,
+    SPOUT_COUNT,
+    SPOUT_RATE,
+    SPOUT_SPEED,
+    SPOUT_SPREAD,
+    Range,
+    bounded,
+)
 
 __all__ = [
     "MATERIALS",
@@ -30,7 +46,7 @@ __all__ = [
     "FluidKindDef",
     "ReactionDef",
     "PoolDef",
-    "SpoutDef",
+    "LevelSpout",
     "DrainDef",
     "DuckDef",
     "FluidTrigger",
@@ -40,13 +56,22 @@ __all__ = [
     "ShapeDef",
     "BodyDef",
     "GateDef",
-    "FlockDef",
+    "LevelFlock",
     "FieldDef",
     "RulesDef",
     "DigAction",
     "TapAction",
     "Level",
 ]
+
+WORLD_SIZE = Range(64, 8192, "px")
+"""Each side of the world rectangle."""
+LEVEL_SECONDS = Range(0, 3600, "s", lo_open=True)
+"""A level's time limit and par time."""
+GOAL_AMOUNT = Range(1, 20000, "particles", integer=True)
+"""Particles a drain or a fluid trigger needs."""
+ACTION_FRAME = Range(0, 1_000_000, "frames", integer=True)
+"""Frame index of a recorded player action."""
 
 Vec2 = Tuple[float, float]
 """A point or vector ``(x, y)`` in px (y down)."""
@@ -75,17 +100,18 @@ DEFAULT_LEGEND: Tuple[Tuple[str, str], ...] = (
 class WorldDef:
     """The simulated rectangle and its global constants."""
 
-    size: Vec2 = (800.0, 600.0)
+    size: Vec2 = bounded((800.0, 600.0), WORLD_SIZE)
     """Width and height in px; each in [64, 8192]. The world spans [0, w] × [0, h]."""
-    gravity: Vec2 = (0.0, 980.0)
+    gravity: Vec2 = bounded((0.0, 980.0), Range(-10000, 10000, "px/s²"))
     """Gravity in px/s² (y down); each component in [-10000, 10000]."""
-    spacing: float = 6.0
-    """Rest distance between fluid particles in px; [3, 20]. Sets the particle budget."""
-    seed: int = 0
-    """Seed for ``numpy.random.default_rng``; [0, 2**63 - 1]."""
-    time_limit: Optional[float] = None
+    spacing: float = bounded(6.0, SPACING)
+    """Rest distance between fluid particles in px; [2, 40] (``FluidDef.spacing``). Sets the
+    particle budget."""
+    seed: int = bounded(0, SEED)
+    """Seed for ``numpy.random.default_rng``; [0, 9223372036854775807]."""
+    time_limit: Optional[float] = bounded(None, LEVEL_SECONDS)
     """Seconds until the level is lost; None = no limit; (0, 3600]."""
-    par_time: float = 20.0
+    par_time: float = bounded(20.0, LEVEL_SECONDS)
     """Seconds for the full time bonus; (0, 3600]."""
 
 
@@ -93,7 +119,7 @@ class WorldDef:
 class TerrainDef:
     """A material grid written as rows of characters."""
 
-    cell_size: float = 10.0
+    cell_size: float = bounded(10.0, Range(2, 100, "px"))
     """Edge of one square cell in px; [2, 100]. rows × cell_size equals the world size."""
     rows: Tuple[str, ...] = ()
     """Grid rows from top (y = 0) to bottom, all the same length; one character per cell."""
@@ -128,9 +154,9 @@ class FluidKindDef:
 
     name: str = "water"
     """Identifier used by pools, spouts, goals and reactions; not a material name."""
-    gravity_scale: float = 1.0
+    gravity_scale: float = bounded(1.0, GRAVITY_SCALE)
     """Multiplier on world gravity (dimensionless); [-2, 2]; negative rises (steam -0.3)."""
-    color: Tuple[int, int, int] = (60, 140, 255)
+    color: Tuple[int, int, int] = bounded((60, 140, 255), Range(0, 255, "8-bit", integer=True))
     """Display colour as 8-bit RGB, each in [0, 255] (renderers only)."""
 
 
@@ -160,7 +186,7 @@ class ReactionDef:
     """Outcome for the ``a`` particle."""
     b_becomes: str = "poison"
     """Outcome for the ``b`` particle or cell."""
-    chance: float = 1.0
+    chance: float = bounded(1.0, Range(0, 1, "dimensionless", lo_open=True))
     """Probability per contact per frame (dimensionless); (0, 1]."""
 
 
@@ -200,8 +226,12 @@ class PoolDef:
 
 
 @dataclass(frozen=True)
-class SpoutDef:
-    """A source that emits fluid particles."""
+class LevelSpout:
+    """A spout of a level: an id, a fluid name and the nozzle settings in the level's units.
+
+    :meth:`spout_def` makes the fluid's :class:`~liquidplay.fluid.sources.SpoutDef` from it
+    (angles in radians); the ranges are the same :mod:`liquidplay.ranges` settings.
+    """
 
     id: str = "spout"
     """Unique identifier (letters, digits, ``_``, ``-``; ≤ 40 chars)."""
@@ -209,20 +239,29 @@ class SpoutDef:
     """Nozzle in px, inside the world."""
     fluid: str = "water"
     """Fluid name."""
-    rate: float = 8.0
-    """Particles per second; (0, 200]."""
-    speed: float = 150.0
+    rate: float = bounded(8.0, SPOUT_RATE)
+    """Particles per second; (0, 2000]."""
+    speed: float = bounded(150.0, SPOUT_SPEED)
     """Exit speed in px/s; [0, 5000]."""
-    angle: float = 90.0
+    angle: float = bounded(90.0, SPOUT_ANGLE.in_degrees())
     """Direction in degrees from +x towards +y (90 = down); [-360, 360]."""
-    spread: float = 10.0
+    spread: float = bounded(10.0, SPOUT_SPREAD.in_degrees())
     """Full cone width in degrees; [0, 180]."""
-    count: Optional[int] = None
+    count: Optional[int] = bounded(None, SPOUT_COUNT)
     """Particles in total, [1, 20000]; None = endless."""
     enabled: bool = True
     """Emitting at the start."""
     tap_to_release: bool = False
     """Emits only while enabled by a player tap on the nozzle (taps toggle it)."""
+
+    def spout_def(self, kind: int) -> SpoutDef:
+        """The fluid's spout definition, emitting fluid kind ``kind`` (an index), angles in rad.
+
+        A tap-to-release spout starts closed whatever ``enabled`` says: the player opens it.
+        """
+        return SpoutDef(position=tuple(self.position), angle=math.radians(self.angle), speed=self.speed,
+                        rate=self.rate, spread=math.radians(self.spread), kind=kind, count=self.count,
+                        enabled=self.enabled and not self.tap_to_release)
 
 
 @dataclass(frozen=True)
@@ -235,7 +274,7 @@ class DrainDef:
     """Region (x0, y0, x1, y1) in px, inside the world."""
     accepts: Tuple[str, ...] = ("water",)
     """Fluids that count towards ``amount``; at least one."""
-    amount: int = 50
+    amount: int = bounded(50, GOAL_AMOUNT)
     """Accepted particles needed to fill it; [1, 20000]."""
     forbidden: Tuple[str, ...] = ("poison", "ooze")
     """Fluids whose arrival loses the level; disjoint from ``accepts``."""
@@ -249,11 +288,11 @@ class DuckDef:
     """Unique identifier."""
     position: Vec2 = (0.0, 0.0)
     """Centre in px, inside the world."""
-    radius: float = 16.0
+    radius: float = bounded(16.0, Range(2, 200, "px"))
     """Touch radius in px; [2, 200]."""
     accepts: Tuple[str, ...] = ("water",)
     """Fluids that fill it; at least one."""
-    amount: int = 5
+    amount: int = bounded(5, Range(1, 1000, "particles", integer=True))
     """Particles needed to fill it; [1, 1000]."""
     ruined_by: Tuple[str, ...] = ("poison",)
     """Fluids whose touch ruins it; disjoint from ``accepts``."""
@@ -272,7 +311,7 @@ class FluidTrigger:
     """Id of a body or gate whose shape the fluid must touch."""
     fluids: Tuple[str, ...] = ("water",)
     """Fluids that count; at least one."""
-    amount: int = 1
+    amount: int = bounded(1, GOAL_AMOUNT)
     """Particles needed; [1, 20000]."""
 
 
@@ -338,19 +377,19 @@ class BodyDef:
     """Collision shape, local to ``position``."""
     position: Vec2 = (0.0, 0.0)
     """Body origin in px, inside the world."""
-    angle: float = 0.0
+    angle: float = bounded(0.0, Range(-360, 360, "degrees"))
     """Initial rotation in degrees (towards +y, i.e. clockwise on screen); [-360, 360]."""
-    density: float = 0.5
+    density: float = bounded(0.5, Range(0.01, 100, "mass/px²"))
     """Mass per px² (dynamic bodies); [0.01, 100]. Water's rest density is 1, so 0.5 floats half
     submerged; bodies lighter than 1/100 of the water are refused (they cannot be simulated
     stably against it)."""
-    friction: float = 0.7
+    friction: float = bounded(0.7, Range(0, 10, "dimensionless"))
     """Coulomb friction coefficient (dimensionless); [0, 10]."""
-    elasticity: float = 0.1
+    elasticity: float = bounded(0.1, Range(0, 1, "dimensionless"))
     """Restitution (dimensionless); [0, 1]."""
     pinned: bool = False
     """Dynamic bodies only: a pivot joint to the static world at ``position``."""
-    motor_rate: Optional[float] = None
+    motor_rate: Optional[float] = bounded(None, Range(-100, 100, "rad/s"))
     """Pinned bodies only: motor angular velocity in rad/s, [-100, 100]; None = free pivot."""
 
 
@@ -364,21 +403,26 @@ class GateDef:
     """Its body: type ``kinematic``, position = ``path[0]``."""
     path: Tuple[Vec2, ...] = ((0.0, 0.0), (0.0, -40.0))
     """2–64 points in px, inside the world, visited in order when opening."""
-    speed: float = 60.0
+    speed: float = bounded(60.0, Range(0, 5000, "px/s", lo_open=True))
     """Travel speed along the path in px/s; (0, 5000]."""
     open: bool = False
     """Starts open (at the end of the path)."""
 
 
 @dataclass(frozen=True)
-class FlockDef:
-    """A group of boids (fish swim in fluid, birds fly in air)."""
+class LevelFlock:
+    """A group of boids of a level (fish swim in fluid, birds fly in air).
+
+    The game adds them to one :class:`~liquidplay.flock.Flock` whose
+    :class:`~liquidplay.flock.FlockDef` holds the behaviour; this says where they start, how many
+    there are and what the level asks of them.
+    """
 
     id: str = "flock"
     """Unique identifier."""
     kind: str = "fish"
     """``fish`` or ``bird``."""
-    count: int = 10
+    count: int = bounded(10, Range(1, MAX_AGENTS, "agents", integer=True))
     """Agents; [1, 2000] (all flocks together ≤ 2000)."""
     region: Box = (0.0, 0.0, 100.0, 100.0)
     """Spawn region (x0, y0, x1, y1) in px."""
@@ -402,22 +446,22 @@ class FieldDef:
     """Unique identifier."""
     type: str = "uniform"
     """``uniform``, ``source``, ``sink``, ``vortex`` or ``fan``."""
-    speed: float = 300.0
+    speed: float = bounded(300.0, Range(0, 5000, "px/s"))
     """Flow speed in px/s (uniform: everywhere; fan: at the nozzle); [0, 5000]."""
-    strength: float = 20000.0
+    strength: float = bounded(20000.0, Range(-1e7, 1e7, "px²/s"))
     """Source/sink: volume flux Q in px²/s, [0, 1e7] (a sink pulls in); vortex: circulation Γ in
     px²/s, [-1e7, 1e7], positive turns clockwise on the y-down screen."""
     position: Optional[Vec2] = None
     """Centre or fan nozzle in px, inside the world (required for all but uniform)."""
-    direction: float = 0.0
+    direction: float = bounded(0.0, Range(-360, 360, "degrees"))
     """Flow direction in degrees from +x towards +y; [-360, 360] (uniform, fan)."""
-    core_radius: float = 10.0
+    core_radius: float = bounded(10.0, Range(1, 4096, "px"))
     """Radius in px inside which the flow falls linearly to zero (Rankine core); [1, 4096]."""
-    spread: float = 40.0
+    spread: float = bounded(40.0, Range(0, 180, "degrees", lo_open=True, hi_open=True))
     """Fan cone full opening in degrees; (0, 180)."""
-    range: float = 400.0
+    range: float = bounded(400.0, Range(0, 8192, "px", lo_open=True))
     """Fan reach in px; (0, 8192]."""
-    falloff: float = 1.0
+    falloff: float = bounded(1.0, Range(0, 3, "dimensionless"))
     """Fan exponent of (1 − r/range), dimensionless; [0, 3]."""
     region: Optional[Box] = None
     """Confine to this region; None = everywhere."""
@@ -443,11 +487,11 @@ class RulesDef:
 class DigAction:
     """A dig stroke: a capsule polyline carved out of dirt at frame ``frame``."""
 
-    frame: int = 0
-    """Fixed frame index; [0, 1_000_000]."""
+    frame: int = bounded(0, ACTION_FRAME)
+    """Fixed frame index; [0, 1000000]."""
     points: Tuple[Vec2, ...] = ()
     """1–256 points in px, inside the world."""
-    radius: float = 10.0
+    radius: float = bounded(10.0, Range(1, 100, "px"))
     """Brush radius in px; [1, 100]."""
 
 
@@ -455,8 +499,8 @@ class DigAction:
 class TapAction:
     """A tap (releases a tap-to-release spout under it) at frame ``frame``."""
 
-    frame: int = 0
-    """Fixed frame index; [0, 1_000_000]."""
+    frame: int = bounded(0, ACTION_FRAME)
+    """Fixed frame index; [0, 1000000]."""
     position: Vec2 = (0.0, 0.0)
     """Tap point in px, inside the world."""
 
@@ -476,13 +520,13 @@ class Level:
     fluids: Tuple[FluidKindDef, ...] = DEFAULT_FLUIDS
     reactions: Tuple[ReactionDef, ...] = DEFAULT_REACTIONS
     pools: Tuple[PoolDef, ...] = ()
-    spouts: Tuple[SpoutDef, ...] = ()
+    spouts: Tuple[LevelSpout, ...] = ()
     drains: Tuple[DrainDef, ...] = ()
     ducks: Tuple[DuckDef, ...] = ()
     switches: Tuple[SwitchDef, ...] = ()
     gates: Tuple[GateDef, ...] = ()
     bodies: Tuple[BodyDef, ...] = ()
-    flocks: Tuple[FlockDef, ...] = ()
+    flocks: Tuple[LevelFlock, ...] = ()
     fields: Tuple[FieldDef, ...] = ()
     rules: RulesDef = field(default_factory=RulesDef)
     solution: Tuple[Union[DigAction, TapAction], ...] = ()

@@ -17,6 +17,7 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 
 from liquidplay.level.elements import DEFAULT_FLUIDS
 from liquidplay.level.safe_json import MISSING, LevelError, Note
+from liquidplay.ranges import Range
 
 __all__ = ["ID_RE", "Reader", "as_float", "key_path"]
 
@@ -86,6 +87,15 @@ class Reader:
         v = as_float(value)
         if v is None or v > hi or v < lo or (lo_open and v == lo):
             self.fail(path, value, f"{what} in {'(' if lo_open else '['}{lo:g}, {hi:g}]", hint)
+        return v
+
+    def setting(self, path: str, value: Any, rng: Range, hint: str = "") -> float:
+        """A number inside ``rng`` (an integer if the range says so); the message gives the unit."""
+        if rng.integer:
+            return self.integer(path, value, int(rng.lo), int(rng.hi), hint)
+        v = as_float(value)
+        if v is None or not rng.contains(v):
+            self.fail(path, value, f"{rng.unit} in {rng.interval()}", hint)
         return v
 
     def integer(self, path: str, value: Any, lo: int, hi: int, hint: str = "") -> int:

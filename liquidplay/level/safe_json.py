@@ -17,6 +17,8 @@ from typing import Any, Dict, Iterable, List, Tuple
 
 import numpy as np
 
+from liquidplay.ranges import SPOUT_COUNT
+
 __all__ = [
     "FORMAT_VERSION",
     "MAX_FILE_BYTES",
@@ -46,7 +48,7 @@ MAX_POOL_PARTICLES = 20_000
 """Largest particle count implied by all pools together (area / spacing²)."""
 MAX_AGENTS = 2_000
 """Largest number of flock agents in a level."""
-MAX_SPOUT_COUNT = 20_000
+MAX_SPOUT_COUNT = int(SPOUT_COUNT.hi)
 """Largest finite particle count of one spout."""
 MAX_STRING = 1000
 """Longest free-text string (description); names and ids are shorter."""

@@ -8,9 +8,11 @@ order the references need (bodies, gates and fields before the switches that nam
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import os
 from pathlib import Path
-from typing import Any, Dict, List, Sequence, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -25,7 +27,7 @@ from liquidplay.level.elements import (
     DrainDef,
     DuckDef,
     FieldDef,
-    FlockDef,
+    LevelFlock,
     FluidKindDef,
     FluidTrigger,
     GateDef,
@@ -34,7 +36,7 @@ from liquidplay.level.elements import (
     ReactionDef,
     RulesDef,
     ShapeDef,
-    SpoutDef,
+    LevelSpout,
     SwitchAction,
     SwitchDef,
     TapAction,
@@ -42,13 +44,13 @@ from liquidplay.level.elements import (
     WorldDef,
 )
 from liquidplay.level.reader import ID_RE, Reader, key_path
+from liquidplay.ranges import range_of
 from liquidplay.level.safe_json import (
     FORMAT_VERSION,
     MAX_AGENTS,
     MAX_DEPTH,
     MAX_GRID_CELLS,
     MAX_POOL_PARTICLES,
-    MAX_SPOUT_COUNT,
     MAX_STRING,
     MISSING,
     LevelError,
@@ -61,31 +63,41 @@ from liquidplay.level.safe_json import (
 __all__ = ["read_level"]
 
 
+def _setting(r: Reader, path: str, d: dict, key: str, cls, name: Optional[str] = None, hint: str = ""):
+    """``d[key]`` checked against the range of ``cls.name`` (default: ``key``), else its default."""
+    name = name or key
+    if key not in d:
+        return _field_defaults(cls)[name]
+    return r.setting(f"{path}.{key}", d[key], range_of(cls, name), hint)
+
+
+@functools.lru_cache(maxsize=None)
+def _field_defaults(cls) -> Dict[str, Any]:
+    return {f.name: f.default for f in dataclasses.fields(cls)}
+
+
 def _world(r: Reader, path: str, value: Any) -> WorldDef:
     d = r.obj(path, value, ["size"], ["gravity", "spacing", "seed", "time_limit", "par_time"], "world")
-    size = r.vec2(f"{path}.size", d["size"], 64, 8192, "2 numbers [width, height] in px")
+    rs = range_of(WorldDef, "size")
+    size = r.vec2(f"{path}.size", d["size"], rs.lo, rs.hi, "2 numbers [width, height] in px")
     default = WorldDef()
     gravity = default.gravity
     if "gravity" in d:
-        gravity = r.vec2(f"{path}.gravity", d["gravity"], -10000, 10000, "2 numbers [gx, gy] in px/s²")
-    spacing = default.spacing
-    if "spacing" in d:
-        spacing = r.number(f"{path}.spacing", d["spacing"], 3, 20, what="a spacing in px")
-    seed = r.integer(f"{path}.seed", d["seed"], 0, 2**63 - 1) if "seed" in d else default.seed
+        rg = range_of(WorldDef, "gravity")
+        gravity = r.vec2(f"{path}.gravity", d["gravity"], rg.lo, rg.hi, "2 numbers [gx, gy] in px/s²")
+    spacing = _setting(r, path, d, "spacing", WorldDef)
+    seed = _setting(r, path, d, "seed", WorldDef)
     time_limit = None
     if d.get("time_limit") is not None:
-        time_limit = r.number(f"{path}.time_limit", d["time_limit"], 0, 3600, lo_open=True,
-                              what="seconds (or null)")
-    par_time = default.par_time
-    if "par_time" in d:
-        par_time = r.number(f"{path}.par_time", d["par_time"], 0, 3600, lo_open=True, what="seconds")
+        time_limit = _setting(r, path, d, "time_limit", WorldDef, hint="or null for no limit")
+    par_time = _setting(r, path, d, "par_time", WorldDef)
     r.world_size = size
     return WorldDef(size, gravity, spacing, seed, time_limit, par_time)
 
 
 def _terrain(r: Reader, path: str, value: Any, world: WorldDef) -> TerrainDef:
     d = r.obj(path, value, ["cell_size", "rows"], ["legend"], "terrain")
-    cell = r.number(f"{path}.cell_size", d["cell_size"], 2, 100, what="a cell size in px")
+    cell = r.setting(f"{path}.cell_size", d["cell_size"], range_of(TerrainDef, "cell_size"))
     legend = dict(DEFAULT_LEGEND)
     if "legend" in d:
         lp = f"{path}.legend"
@@ -149,13 +161,14 @@ def _fluid_kinds(r: Reader, path: str, value: Any) -> Tuple[FluidKindDef, ...]:
         base = kinds.get(name, FluidKindDef(name, 1.0, (128, 128, 128)))
         scale = base.gravity_scale
         if "gravity_scale" in d:
-            scale = r.number(f"{ip}.gravity_scale", d["gravity_scale"], -2, 2, what="a gravity scale")
+            scale = r.setting(f"{ip}.gravity_scale", d["gravity_scale"], range_of(FluidKindDef, "gravity_scale"))
         color = base.color
         if "color" in d:
             cp = f"{ip}.color"
             if not isinstance(d["color"], list) or len(d["color"]) != 3:
                 r.fail(cp, d["color"], "3 integers [r, g, b] in [0, 255]")
-            color = tuple(r.integer(f"{cp}[{j}]", c, 0, 255) for j, c in enumerate(d["color"]))
+            rc = range_of(FluidKindDef, "color")
+            color = tuple(r.setting(f"{cp}[{j}]", c, rc) for j, c in enumerate(d["color"]))
         kinds[name] = FluidKindDef(name, scale, color)
         if name not in order:
             order.append(name)
@@ -215,8 +228,7 @@ def _reactions(r: Reader, path: str, value: Any, use_defaults: bool) -> Tuple[Re
                 if "first" in rd else "keep"
             b_out = r.choice(f"{rp}.second", rd["second"], b_options, "an outcome for the second") \
                 if "second" in rd else "keep"
-        chance = r.number(f"{ip}.chance", d["chance"], 0, 1, lo_open=True, what="a probability") \
-            if "chance" in d else 1.0
+        chance = _setting(r, ip, d, "chance", ReactionDef)
         if (a, b) not in rules:
             order.append((a, b))
         rules[(a, b)] = ReactionDef(a, b, a_out, b_out, chance)
@@ -254,7 +266,7 @@ def _pools(r: Reader, path: str, value: Any, spacing: float) -> Tuple[PoolDef, .
     return tuple(out)
 
 
-def _spouts(r: Reader, path: str, value: Any) -> Tuple[SpoutDef, ...]:
+def _spouts(r: Reader, path: str, value: Any) -> Tuple[LevelSpout, ...]:
     out = []
     for i, item in enumerate(r.list(path, value, "spouts", 0, 32)):
         ip = f"{path}[{i}]"
@@ -263,17 +275,17 @@ def _spouts(r: Reader, path: str, value: Any) -> Tuple[SpoutDef, ...]:
         sid = r.new_id(f"{ip}.id", d["id"], "spout")
         pos = r.point(f"{ip}.position", d["position"])
         fluid = r.fluid(f"{ip}.fluid", d["fluid"])
-        s = SpoutDef()
-        rate = r.number(f"{ip}.rate", d["rate"], 0, 200, lo_open=True, what="particles/s") if "rate" in d else s.rate
-        speed = r.number(f"{ip}.speed", d["speed"], 0, 5000, what="px/s") if "speed" in d else s.speed
-        angle = r.number(f"{ip}.angle", d["angle"], -360, 360, what="degrees") if "angle" in d else s.angle
-        spread = r.number(f"{ip}.spread", d["spread"], 0, 180, what="degrees") if "spread" in d else s.spread
+        s = LevelSpout()
+        rate = _setting(r, ip, d, "rate", LevelSpout)
+        speed = _setting(r, ip, d, "speed", LevelSpout)
+        angle = _setting(r, ip, d, "angle", LevelSpout)
+        spread = _setting(r, ip, d, "spread", LevelSpout)
         count = None
         if d.get("count") is not None:
-            count = r.integer(f"{ip}.count", d["count"], 1, MAX_SPOUT_COUNT, "null means endless")
+            count = _setting(r, ip, d, "count", LevelSpout, hint="null means endless")
         enabled = r.boolean(f"{ip}.enabled", d["enabled"]) if "enabled" in d else s.enabled
         tap = r.boolean(f"{ip}.tap_to_release", d["tap_to_release"]) if "tap_to_release" in d else False
-        out.append(SpoutDef(sid, pos, fluid, rate, speed, angle, spread, count, enabled, tap))
+        out.append(LevelSpout(sid, pos, fluid, rate, speed, angle, spread, count, enabled, tap))
     return tuple(out)
 
 
@@ -306,7 +318,7 @@ def _drains(r: Reader, path: str, value: Any) -> Tuple[DrainDef, ...]:
         dd = DrainDef()
         accepts, forbidden = _accepts_and_refused(r, ip, d, "forbidden", dd.accepts, dd.forbidden,
                                                   "is both accepted and forbidden")
-        amount = r.integer(f"{ip}.amount", d["amount"], 1, 20000) if "amount" in d else dd.amount
+        amount = _setting(r, ip, d, "amount", DrainDef)
         out.append(DrainDef(did, box, accepts, amount, forbidden))
     return tuple(out)
 
@@ -319,10 +331,10 @@ def _ducks(r: Reader, path: str, value: Any) -> Tuple[DuckDef, ...]:
         did = r.new_id(f"{ip}.id", d["id"], "duck")
         pos = r.point(f"{ip}.position", d["position"])
         dd = DuckDef()
-        radius = r.number(f"{ip}.radius", d["radius"], 2, 200, what="px") if "radius" in d else dd.radius
+        radius = _setting(r, ip, d, "radius", DuckDef)
         accepts, ruined = _accepts_and_refused(r, ip, d, "ruined_by", dd.accepts, dd.ruined_by,
                                                "both fills and ruins the duck")
-        amount = r.integer(f"{ip}.amount", d["amount"], 1, 1000) if "amount" in d else dd.amount
+        amount = _setting(r, ip, d, "amount", DuckDef)
         out.append(DuckDef(did, pos, radius, accepts, amount, ruined))
     return tuple(out)
 
@@ -382,19 +394,16 @@ def _body(r: Reader, path: str, value: Any) -> BodyDef:
         if "type" in d else b.type
     shape = _shape(r, f"{path}.shape", d["shape"])
     pos = r.point(f"{path}.position", d["position"])
-    angle = r.number(f"{path}.angle", d["angle"], -360, 360, what="degrees") if "angle" in d else 0.0
-    density = r.number(f"{path}.density", d["density"], 0.01, 100, what="mass per px²") \
-        if "density" in d else b.density
-    friction = r.number(f"{path}.friction", d["friction"], 0, 10, what="a friction coefficient") \
-        if "friction" in d else b.friction
-    elasticity = r.number(f"{path}.elasticity", d["elasticity"], 0, 1, what="an elasticity") \
-        if "elasticity" in d else b.elasticity
+    angle = _setting(r, path, d, "angle", BodyDef)
+    density = _setting(r, path, d, "density", BodyDef)
+    friction = _setting(r, path, d, "friction", BodyDef)
+    elasticity = _setting(r, path, d, "elasticity", BodyDef)
     pinned = r.boolean(f"{path}.pinned", d["pinned"]) if "pinned" in d else False
     if pinned and btype != "dynamic":
         r.fail(f"{path}.pinned", True, "pinned only for dynamic bodies", "set \"type\": \"dynamic\"")
     motor = None
     if d.get("motor_rate") is not None:
-        motor = r.number(f"{path}.motor_rate", d["motor_rate"], -100, 100, what="rad/s")
+        motor = _setting(r, path, d, "motor_rate", BodyDef)
         if not pinned:
             r.fail(f"{path}.motor_rate", d["motor_rate"], "a motor only on a pinned body",
                    "add \"pinned\": true")
@@ -413,20 +422,17 @@ def _gates(r: Reader, path: str, value: Any) -> Tuple[GateDef, ...]:
         path_pts = tuple(r.point(f"{ip}.path[{j}]", p) for j, p in enumerate(pts))
         shape = _shape(r, f"{bp}.shape", bd["shape"])
         b = BodyDef()
-        angle = r.number(f"{bp}.angle", bd["angle"], -360, 360, what="degrees") if "angle" in bd else 0.0
-        friction = r.number(f"{bp}.friction", bd["friction"], 0, 10, what="a friction coefficient") \
-            if "friction" in bd else b.friction
-        elasticity = r.number(f"{bp}.elasticity", bd["elasticity"], 0, 1, what="an elasticity") \
-            if "elasticity" in bd else b.elasticity
+        angle = _setting(r, bp, bd, "angle", BodyDef)
+        friction = _setting(r, bp, bd, "friction", BodyDef)
+        elasticity = _setting(r, bp, bd, "elasticity", BodyDef)
         body = BodyDef(gid, "kinematic", shape, path_pts[0], angle, b.density, friction, elasticity)
-        speed = r.number(f"{ip}.speed", d["speed"], 0, 5000, lo_open=True, what="px/s") \
-            if "speed" in d else GateDef().speed
+        speed = _setting(r, ip, d, "speed", GateDef)
         is_open = r.boolean(f"{ip}.open", d["open"]) if "open" in d else False
         out.append(GateDef(gid, body, path_pts, speed, is_open))
     return tuple(out)
 
 
-def _flocks(r: Reader, path: str, value: Any) -> Tuple[FlockDef, ...]:
+def _flocks(r: Reader, path: str, value: Any) -> Tuple[LevelFlock, ...]:
     out = []
     total = 0
     for i, item in enumerate(r.list(path, value, "flocks", 0, 16)):
@@ -434,14 +440,14 @@ def _flocks(r: Reader, path: str, value: Any) -> Tuple[FlockDef, ...]:
         d = r.obj(ip, item, ["id", "kind", "count", "region"], ["goal", "must_survive"], "flock")
         fid = r.new_id(f"{ip}.id", d["id"], "flock")
         kind = r.choice(f"{ip}.kind", d["kind"], ("fish", "bird"), "a flock kind")
-        count = r.integer(f"{ip}.count", d["count"], 1, MAX_AGENTS)
+        count = r.setting(f"{ip}.count", d["count"], range_of(LevelFlock, "count"))
         total += count
         if total > MAX_AGENTS:
             r.fail(f"{ip}.count", count, f"at most {MAX_AGENTS} agents in all flocks together")
         region = r.box(f"{ip}.region", d["region"])
         goal = r.box(f"{ip}.goal", d["goal"]) if d.get("goal") is not None else None
         survive = r.boolean(f"{ip}.must_survive", d["must_survive"]) if "must_survive" in d else False
-        out.append(FlockDef(fid, kind, count, region, goal, survive))
+        out.append(LevelFlock(fid, kind, count, region, goal, survive))
     return tuple(out)
 
 
@@ -467,22 +473,17 @@ def _fields(r: Reader, path: str, value: Any) -> Tuple[FieldDef, ...]:
         fid = r.new_id(f"{ip}.id", d["id"], "field")
         f = FieldDef()
 
-        def num(key, lo, hi, what, lo_open=False, default=None):
-            if key not in d:
-                return getattr(f, key) if default is None else default
-            return r.number(f"{ip}.{key}", d[key], lo, hi, lo_open=lo_open, what=what)
-
-        speed = num("speed", 0, 5000, "px/s")
-        lo = -1e7 if ftype == "vortex" else 0.0
-        strength = num("strength", lo, 1e7, "px²/s")
+        speed = _setting(r, ip, d, "speed", FieldDef)
+        strength = _setting(r, ip, d, "strength", FieldDef)
+        if ftype != "vortex" and strength < 0:
+            r.fail(f"{ip}.strength", d.get("strength"), "px²/s in [0, 1e7]",
+                   "a sink pulls in with a positive strength; only a vortex turns either way")
         position = r.point(f"{ip}.position", d["position"]) if "position" in d else None
-        direction = num("direction", -360, 360, "degrees")
-        core = num("core_radius", 1, 4096, "px")
-        spread = num("spread", 0, 180, "degrees", lo_open=True)
-        if spread >= 180:
-            r.fail(f"{ip}.spread", d.get("spread"), "degrees in (0, 180)")
-        reach = num("range", 0, 8192, "px", lo_open=True)
-        falloff = num("falloff", 0, 3, "an exponent")
+        direction = _setting(r, ip, d, "direction", FieldDef)
+        core = _setting(r, ip, d, "core_radius", FieldDef)
+        spread = _setting(r, ip, d, "spread", FieldDef)
+        reach = _setting(r, ip, d, "range", FieldDef)
+        falloff = _setting(r, ip, d, "falloff", FieldDef)
         region = r.box(f"{ip}.region", d["region"]) if d.get("region") is not None else None
         enabled = r.boolean(f"{ip}.enabled", d["enabled"]) if "enabled" in d else True
         out.append(FieldDef(fid, ftype, speed, strength, position, direction, core, spread, reach,
@@ -519,7 +520,7 @@ def _switches(r: Reader, path: str, value: Any) -> Tuple[SwitchDef, ...]:
             shape = r.ref(f"{fp}.shape", fd["shape"], ("body", "gate"), "body or gate") \
                 if "shape" in fd else None
             fluids = r.fluids(f"{fp}.fluids", fd["fluids"]) if "fluids" in fd else ("water",)
-            amount = r.integer(f"{fp}.amount", fd["amount"], 1, 20000) if "amount" in fd else 1
+            amount = _setting(r, fp, fd, "amount", FluidTrigger)
             trigger: Union[FluidTrigger, BodyTrigger] = FluidTrigger(region, shape, fluids, amount)
         else:
             bp = f"{tp}.body"
@@ -563,7 +564,7 @@ def _solution(r: Reader, path: str, value: Any) -> Tuple[Union[DigAction, TapAct
             r.fail(ip, item, "an action {\"frame\": n, \"dig\": {...}} or {\"frame\": n, \"tap\": [x, y]}")
         kind = "tap" if "tap" in item and "dig" not in item else "dig"
         d = r.obj(ip, item, ["frame", kind], [], f"{kind} action")
-        frame = r.integer(f"{ip}.frame", d["frame"], 0, 1_000_000)
+        frame = r.setting(f"{ip}.frame", d["frame"], range_of(DigAction, "frame"))
         if frame < last:
             r.fail(f"{ip}.frame", frame, f"a frame ≥ {last}", "actions are listed in frame order")
         last = frame
@@ -574,8 +575,7 @@ def _solution(r: Reader, path: str, value: Any) -> Tuple[Union[DigAction, TapAct
             dd = r.obj(dp, d["dig"], ["points"], ["radius"], "dig stroke")
             pts = r.list(f"{dp}.points", dd["points"], "points [x, y]", 1, 256)
             points = tuple(r.point(f"{dp}.points[{j}]", p) for j, p in enumerate(pts))
-            radius = r.number(f"{dp}.radius", dd["radius"], 1, 100, what="a brush radius in px") \
-                if "radius" in dd else DigAction().radius
+            radius = _setting(r, dp, dd, "radius", DigAction)
             out.append(DigAction(frame, points, radius))
     return tuple(out)
 
@@ -653,4 +653,5 @@ def read_level(r: Reader, value: Any) -> Level:
         solution = _solution(r, "$.solution", d.get("solution", []))
     return Level(FORMAT_VERSION, name, description, world, terrain, fluids, reactions, pools, spouts,
                  drains, ducks, switches, gates, bodies, flocks, fields, rules, solution, r.file)
+
 
