@@ -123,7 +123,7 @@ def level_suite(quick: bool = False) -> list[dict]:
 
     ``realtime`` is simulated seconds per wall second (1/60 s frames over the median frame time).
     """
-    from liquidplay.game import Game
+    from liquidplay.game import Game, Replay
     from liquidplay.level import default_levels_dir, load_level, parse_level
 
     rows = []
@@ -132,12 +132,13 @@ def level_suite(quick: bool = False) -> list[dict]:
     levels.append(("4,000-particle tank", parse_level(_big_tank_level())))
     for name, level in levels:
         game = Game(level, stop_when_done=False)
-        game.run(level.solution, frames=60, until_done=False)
+        replay = Replay(level.solution)
+        for _ in range(60):  # warm-up: compiling, caches, the first actions
+            replay.queue_due(game)
+            game.step()
         times = []
-        todo = [a for a in level.solution if a.frame >= 60]
         for _ in range(60 if quick else 180):
-            for a in [a for a in todo if a.frame == game.frame]:
-                game.dig(a.points, a.radius) if hasattr(a, "points") else game.tap(a.position)
+            replay.queue_due(game)
             t0 = time.perf_counter()
             game.step()
             times.append((time.perf_counter() - t0) * 1e3)

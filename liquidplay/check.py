@@ -64,7 +64,7 @@ def _usable_total(game) -> float:
 def check_level(path: str, soak_seconds: float = SOAK_SECONDS,
                 no_input_seconds: float = NO_INPUT_SECONDS) -> LevelReport:
     """Run every check on one level file; never raises for a bad level."""
-    from liquidplay.game import FRAME, Game
+    from liquidplay.game import FRAME, Game, Replay
     from liquidplay.level import LevelError, load_level
 
     t0 = time.perf_counter()
@@ -78,7 +78,7 @@ def check_level(path: str, soak_seconds: float = SOAK_SECONDS,
     report.name = level.name
     report.ducks = len(level.ducks)
     try:
-        _run_checks(level, report, FRAME, Game, soak_seconds, no_input_seconds)
+        _run_checks(level, report, FRAME, Game, Replay, soak_seconds, no_input_seconds)
     except Exception as exc:  # a crash is a failed check, reported, not a traceback
         report.problems.append(f"crashed: {type(exc).__name__}: {exc}")
     report.ok = not report.problems
@@ -86,7 +86,7 @@ def check_level(path: str, soak_seconds: float = SOAK_SECONDS,
     return report
 
 
-def _run_checks(level, report, frame_dt, Game, soak_seconds, no_input_seconds) -> None:
+def _run_checks(level, report, frame_dt, Game, Replay, soak_seconds, no_input_seconds) -> None:
     # 2. No input.
     game = Game(level)
     report.particles = game.scene.fluid.count
@@ -119,18 +119,11 @@ def _run_checks(level, report, frame_dt, Game, soak_seconds, no_input_seconds) -
     # 4-5. Soak the same replay past the win, checking invariants; compare the hash at the win.
     soak = Game(level, stop_when_done=False)
     frames = int(round(max(soak_seconds, game.time) / frame_dt))
-    todo = sorted(level.solution, key=lambda a: a.frame)
-    k = 0
+    replay = Replay(level.solution)
     w, h = level.world.size
     per_second = int(round(1.0 / frame_dt))
     while soak.frame < frames:
-        while k < len(todo) and todo[k].frame <= soak.frame:
-            a = todo[k]
-            if hasattr(a, "points"):
-                soak.dig(a.points, a.radius)
-            else:
-                soak.tap(a.position)
-            k += 1
+        replay.queue_due(soak)
         soak.step()
         if soak.frame == win_frame:
             report.hash_equal = soak.state_hash() == win_hash

@@ -30,7 +30,7 @@ from liquidplay.level import DigAction, TapAction
 from liquidplay.reactions import ReactionEngine
 from liquidplay.world import World
 
-__all__ = ["Game", "GameEvent", "FRAME"]
+__all__ = ["Game", "GameEvent", "Replay", "FRAME"]
 
 FRAME = 1.0 / 60.0
 """The fixed frame, s. Never feed variable clock deltas into the physics."""
@@ -125,6 +125,15 @@ class Game:
         """Queue a tap at ``position`` (px) for the next frame (releases tap-to-release spouts)."""
         self._queued.append(TapAction(self.frame, (float(position[0]), float(position[1]))))
 
+    def queue(self, action) -> None:
+        """Queue a recorded :class:`DigAction` or :class:`TapAction` for the next frame."""
+        if isinstance(action, DigAction):
+            self.dig(action.points, action.radius)
+        elif isinstance(action, TapAction):
+            self.tap(action.position)
+        else:
+            raise TypeError(f"not a DigAction or TapAction: {action!r}")
+
     def _perform(self, action) -> None:
         if isinstance(action, DigAction):
             if self.level.rules.allow_digging and len(action.points) > 0:
@@ -168,17 +177,10 @@ class Game:
 
     def run(self, actions=(), frames: int | None = None, until_done: bool = True) -> str:
         """Play ``actions`` (DigAction/TapAction with frames) for ``frames`` frames or until done."""
-        todo = sorted(actions, key=lambda a: a.frame)
-        k = 0
+        replay = Replay(actions)
         limit = frames if frames is not None else int(self._time_limit() / FRAME) + 1
         while self.frame < limit:
-            while k < len(todo) and todo[k].frame <= self.frame:
-                a = todo[k]
-                if isinstance(a, DigAction):
-                    self.dig(a.points, a.radius)
-                else:
-                    self.tap(a.position)
-                k += 1
+            replay.queue_due(self)
             self.step()
             if until_done and self.status != "playing":
                 break
@@ -412,3 +414,30 @@ class Game:
             h.update(self.delivered[did].tobytes())
         h.update(f"{self.status}:{self.reason}".encode())
         return h.hexdigest()
+
+
+class Replay:
+    """Recorded actions fed to a Game at their frames: the one "perform the actions due" loop.
+
+    Call :meth:`queue_due` before each ``game.step()``; every action whose ``frame`` has come
+    (``action.frame <= game.frame``) is queued once, in frame order, so the game performs it in
+    the coming step. Actions of frames already passed are queued at the first call (a replay
+    started late catches up rather than dropping them).
+    """
+
+    def __init__(self, actions) -> None:
+        self._todo = sorted(actions, key=lambda a: a.frame)
+        self._next = 0
+
+    @property
+    def remaining(self) -> int:
+        """Actions not yet queued."""
+        return len(self._todo) - self._next
+
+    def queue_due(self, game: Game) -> int:
+        """Queue on ``game`` the actions due at its current frame; returns how many."""
+        start = self._next
+        while self._next < len(self._todo) and self._todo[self._next].frame <= game.frame:
+            game.queue(self._todo[self._next])
+            self._next += 1
+        return self._next - start

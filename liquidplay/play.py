@@ -23,8 +23,8 @@ from typing import Sequence
 
 import pygame
 
-from liquidplay.game import FRAME, TAP_RADIUS, Game
-from liquidplay.level import DigAction, LevelError, TapAction, load_level
+from liquidplay.game import FRAME, TAP_RADIUS, Game, Replay
+from liquidplay.level import LevelError, load_level
 from liquidplay.render.export import GifWriter, save_png
 from liquidplay.render.hud import font
 from liquidplay.progress import Progress
@@ -499,7 +499,7 @@ def render_level(path: str | Path, out: str | Path, seconds: float | None = None
         raise ValueError(f"render writes .png or .gif files, not {out.name!r}")
     pygame.display.init()
     pygame.font.init()
-    actions = sorted(level.solution, key=lambda a: a.frame) if solution else []
+    actions = level.solution if solution else ()
     game = Game(level, stop_when_done=False)
     if seconds is None:
         if solution:
@@ -515,20 +515,14 @@ def render_level(path: str | Path, out: str | Path, seconds: float | None = None
     renderer = SceneRenderer()
     writer = GifWriter(out, fps=60.0 / every, shared_palette=True,
                        palette_sources=[_palette_swatch(level, size)]) if gif else None
-    k = 0
+    replay = Replay(actions)
     for frame in range(frames + 1):
         if writer is not None and frame % every == 0:
             renderer.draw(surface, view, game, hud=hud)
             writer.add(surface)
         if frame == frames:
             break
-        while k < len(actions) and actions[k].frame <= game.frame:
-            a = actions[k]
-            if isinstance(a, DigAction):
-                game.dig(a.points, a.radius)
-            elif isinstance(a, TapAction):
-                game.tap(a.position)
-            k += 1
+        replay.queue_due(game)
         game.step()
     if writer is not None:
         writer.close()
@@ -547,17 +541,10 @@ def measure_frame(path: str | Path, frames: int = 240, size: tuple[int, int] | N
     entry = Path(path)
     app = PlayApp([entry], start=0, progress=Progress(None), window_size=size)
     level = app.game.level
-    todo = sorted(level.solution, key=lambda a: a.frame)
+    replay = Replay(level.solution)
     phys, draw, whole = [], [], []
-    k = 0
     for _ in range(frames):
-        while k < len(todo) and todo[k].frame <= app.game.frame:
-            a = todo[k]
-            if isinstance(a, DigAction):
-                app.game.dig(a.points, a.radius)
-            else:
-                app.game.tap(a.position)
-            k += 1
+        replay.queue_due(app.game)
         t = time.perf_counter()
         app.tick(FRAME)
         whole.append((time.perf_counter() - t) * 1000.0)

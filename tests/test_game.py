@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from liquidplay.game import FRAME, Game
+from liquidplay.game import FRAME, Game, Replay
 from liquidplay.level import parse_level
 from liquidplay.terrain import Material
 
@@ -59,6 +59,38 @@ def test_recorded_solution_wins_and_collects_the_duck():
     assert game.stars == 1
     assert game.delivered["drain"][0] >= 40
     assert any(e.type == "duck_filled" for e in game.history)
+
+
+def test_replay_queues_each_action_once_at_its_frame():
+    dig = SOLUTION[0]["dig"]
+    level = parse_level(small_level(solution=[
+        {"frame": 5, "tap": [100, 100]},
+        {"frame": 20, "dig": dig},
+        {"frame": 20, "dig": {"points": [[260, 205]], "radius": 8}},
+    ]))
+    game = Game(level, stop_when_done=False)
+    replay = Replay(reversed(level.solution))  # given out of order: sorted by frame
+    queued = []
+    for _ in range(30):
+        queued.append(replay.queue_due(game))
+        game.step()
+    assert [f for f, n in enumerate(queued) if n] == [5, 20] and sum(queued) == 3
+    assert replay.remaining == 0
+    assert [(a.frame, type(a).__name__) for a in game.input_log] == \
+        [(5, "TapAction"), (20, "DigAction"), (20, "DigAction")]
+    # Game.run is the same loop: the same state after the same frames.
+    other = Game(level, stop_when_done=False)
+    other.run(level.solution, frames=30, until_done=False)
+    assert other.state_hash() == game.state_hash()
+
+
+def test_a_late_replay_queues_the_missed_actions_first():
+    level = parse_level(small_level())
+    game = Game(level, stop_when_done=False)
+    for _ in range(25):
+        game.step()
+    replay = Replay(level.solution)
+    assert replay.queue_due(game) == 1 and replay.queue_due(game) == 0
 
 
 def test_no_input_does_not_win_and_water_stays_in_the_cup():
