@@ -625,8 +625,11 @@ class Flock:
         ``fluid``: duck-typed, read-only ``positions`` (n, 2) px, ``velocities`` (n, 2) px/s,
         ``count`` and ``h`` (smoothing radius, px), or None (everything is dry). ``fields``: a
         :class:`liquidplay.fields.Fields` whose flow is added to the motion of dry agents, or None.
-        Call after ``space.step`` so that obstacles are where the bodies now are. Afterwards
-        ``events`` lists this step's :class:`FlockEvent` s and ``in_water`` (n,) tells who is wet.
+        The frame order is :class:`liquidplay.world.World`'s (its module docstring gives it and
+        why): after the fluid's step, so agents swim in this frame's water, and before
+        ``space.step``, so agents steer around the shapes where the fluid saw them and the Space
+        then integrates the pushes of attached agents in the same frame. Afterwards ``events``
+        lists this step's :class:`FlockEvent` s and ``in_water`` (n,) tells who is wet.
         """
         self.events = []
         n = self.count

@@ -12,6 +12,7 @@ from liquidplay.fields import Fields, UniformFlow
 from liquidplay.flock import AgentKind, Flock, FlockDef
 from liquidplay.obstacles import distance_to_edges
 from liquidplay.vicsek import order_parameter, periodic_pairs, run_vicsek
+from liquidplay.world import World
 
 DT = 1.0 / 30.0
 
@@ -65,10 +66,15 @@ def test_settled_flock_keeps_half_the_separation_radius(settled_flocks):
         assert dmin >= half
 
 
-def test_flock_without_alignment_stays_disordered():
+def test_flock_without_alignment_stays_as_disordered_as_random_headings():
+    # N random unit headings: |Σ e^{iθ}|/N is Rayleigh-distributed with σ = 1/√(2N), mean
+    # √π/(2√N) ≈ 0.063 for N = 200 and 99th percentile √(ln 100 / N) ≈ 0.15. A flock that
+    # aligns reaches ≥ 0.9 (test above); without the alignment rule it must look random.
+    n = 200
+    p99 = math.sqrt(math.log(100.0) / n)
     for seed in (0, 1):
-        phi, _ = _settle_wrapped(FlockDef(alignment_weight=0.0), seed, seconds=20.0)
-        assert phi <= 0.4
+        phi, _ = _settle_wrapped(FlockDef(alignment_weight=0.0), seed, seconds=20.0, n=n)
+        assert phi <= p99
 
 
 def test_vicsek_model_orders_at_low_noise_and_not_at_full_noise():
@@ -162,10 +168,10 @@ def test_500_agents_in_a_maze_of_walls_and_bodies_never_penetrate_for_60_s():
     walls_only = pymunk.ShapeFilter(mask=WALL)
     everything = pymunk.ShapeFilter()
     penetrations = crossings = 0
+    world = World(space, flock=flock, space_substeps=1)  # World's order: flock, then space.step
     for _ in range(int(60.0 / DT)):
-        space.step(DT)
         old = flock.positions.copy()
-        flock.step(DT)
+        world.step(DT)
         # Checked with pymunk's own queries, not with the flock's geometry code.
         for p0, p1 in zip(old.tolist(), flock.positions.tolist()):
             info = space.point_query_nearest(p1, 0.0, everything)
@@ -206,8 +212,8 @@ def test_fish_in_a_tank_stay_in_the_water():
     space, pool, flock = _fish_tank()
     events = []
     for _ in range(int(20.0 / DT)):
+        flock.step(DT, fluid=pool)  # World's order: the flock, then space.step
         space.step(DT)
-        flock.step(DT, fluid=pool)
         events += flock.events
         assert np.all(_nearest_particle_distance(flock.positions, pool) <= pool.h)
     assert events == []
@@ -282,9 +288,9 @@ def test_two_runs_with_the_same_seed_are_bit_identical():
         clear, _ = distance_to_edges(pts, flock._edges())
         flock.add(pts[clear > 10.0][:150])
         flock.goal = (700.0, 100.0)
+        world = World(space, flock=flock)
         for _ in range(90):
-            space.step(DT)
-            flock.step(DT)
+            world.step(DT)
         return flock.positions.tobytes() + flock.velocities.tobytes()
 
     assert run(1) == run(1)
@@ -331,9 +337,9 @@ def test_followers_keep_up_with_their_leader():
     flock.add(np.random.default_rng(0).uniform(-300.0, -100.0, (10, 2)))
     flock.leader = 0
     gaps, speeds = [], []
+    world = World(space, flock=flock, space_substeps=1)
     for _ in range(int(10.0 / DT)):
-        space.step(DT)
-        flock.step(DT)
+        world.step(DT)
         gaps.append(np.hypot(*(flock.positions[1:] - flock.positions[0]).T))
         speeds.append(flock.velocities[1:, 0].mean())
     assert carrier.position.x == pytest.approx(600.0)

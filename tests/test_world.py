@@ -1,0 +1,52 @@
+"""World.step runs one frame in the documented order: fields, fluid, flock, then the Space."""
+
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+import pytest
+
+from liquidplay import Fields, Flock, FlockDef, Fluid, FluidDef, UniformFlow, World
+
+
+def test_world_steps_fields_fluid_flock_then_space(monkeypatch):
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    fluid = Fluid(space, FluidDef(bounds=(0, 0, 300, 300)))
+    fluid.add_box((50, 50, 120, 120))
+    flock = Flock(space, FlockDef(bounds=(0, 0, 300, 300)))
+    flock.add(np.array([[200.0, 200.0], [220.0, 200.0]]))
+    fields = Fields([UniformFlow(velocity=(10.0, 0.0))])
+    calls = []
+
+    def spy(owner, name):
+        real = getattr(owner, name)
+
+        def wrapper(*args, **kwargs):
+            calls.append(f"{type(owner).__name__}.{name}")
+            return real(*args, **kwargs)
+
+        monkeypatch.setattr(owner, name, wrapper)
+
+    for owner, name in ((fields, "apply_to_particles"), (fields, "apply_to_bodies"), (fluid, "step"),
+                        (flock, "step"), (space, "step")):
+        spy(owner, name)
+    World(space, fluid=fluid, flock=flock, fields=fields, space_substeps=2).step(1 / 60)
+    assert calls == ["Fields.apply_to_particles", "Fields.apply_to_bodies", "Fluid.step", "Flock.step",
+                     "Space.step", "Space.step"]
+
+
+def test_flock_state_is_read_only_like_the_fluids():
+    space = pymunk.Space()
+    fluid = Fluid(space, FluidDef(bounds=(0, 0, 300, 300)))
+    fluid.add_box((20, 200, 280, 290))
+    flock = Flock(space, FlockDef(bounds=(0, 0, 300, 300)))
+    flock.add(np.array([[150.0, 250.0], [150.0, 50.0]]), kind="fish")
+    World(space, fluid=fluid, flock=flock).step(1 / 60)
+    assert flock.in_water.tolist() == [True, False]
+    for view in (flock.positions, flock.velocities, flock.kinds, flock.in_water, flock.stranded,
+                 flock.dry_time, fluid.positions):
+        with pytest.raises(ValueError):
+            view[0] = view[0]
+    flock.set_velocities(1, (0.0, 50.0))
+    assert flock.velocities[1].tolist() == [0.0, 50.0]
