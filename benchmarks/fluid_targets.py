@@ -1,0 +1,399 @@
+"""The fluid's validation targets, measured on scenes of this script's own at 6 px spacing.
+
+Run ``python benchmarks/fluid_targets.py [--solver pbf|sph|all] [--only NAME] [--backend
+numpy|numba]``; it prints one table row per target and solver: what is measured, the required
+value, the measured value and pass/fail ("report" rows have no target). The figures are
+numbers, never assertions (``tests/test_fluid_targets_smoke.py`` asserts the few that hold).
+Every scene uses FluidDef's defaults except the spacing (6 px), 1/60 s frames and gravity
+g = 980 px/s² (y down); lengths are px, densities mass/px², ρ0 = 1.
+
+Densities are measured independently of the solver: ρ_i = m Σ_j W_poly6(|x_i − x_j|, h)
+(self term included, 2D poly6 4/(π h⁸)(h² − r²)³, h = the fluid's kernel support) from this
+script's own cell search, with m chosen so that the rest lattice of spacing s sits at exactly ρ0.
+Compression is max(ρ/ρ0 − 1, 0) over all particles. Wall forces are the impulses
+``Fluid.contacts`` reports for each wall segment, summed over the averaging frames and divided by
+their duration.
+
+Scenes (``--only`` names):
+
+- ``tank`` — a still tank 40 particles wide (240 px), filled 90 (and 45) particles deep, walled by
+  frictionless static segments of radius 0: a floor and two side walls, each side wall split into
+  segments 10 spacings (60 px) long. Variant "on bounds": the segments lie exactly on the world
+  bounds; "inside": the world bounds lie 30 px outside them. Settled 8 s, then averaged over
+  2.4 s. Measured: mean and max compression at the end; hydrostatic slope dp/dd from the side
+  wall segments' force per length against their mid depth (fully submerged segments), vs ρ0·g;
+  floor force vs the water's weight ρ0·g·d·L (d = the depth of the particles' rest area N·s²/L);
+  for SPH also the slope of its own pressure c²(ρ − ρ0) (densities the solver reports) in the
+  bulk, vs ρ0·g.
+- ``dambreak`` — Martin & Moyce's column, a = 120 px wide and 2a tall, in a closed box 16a long
+  and 2.5a tall (world bounds): the front Z = (max x + radius)/a against T = t·√(2g/a), max
+  relative error over the table's T (0.83–9.24). Wall climbing, in a second box 4a long (the
+  bench's): the highest water (particles whose measured density is ≥ 0.5 ρ0) within two spacings
+  of the far wall, from the impact until 4 s, as a fraction of the column height 2a; and at 4 s
+  the water's height at that wall minus its height at mid-tank, same unit.
+- ``freeflight`` — zero gravity, world bounds far away. "squeeze": a disc of radius 60 px on the
+  rest lattice moving inward, v = −(100 px/s)·r/R (it compresses itself): max rise of the kinetic
+  energy over one frame as a fraction of the start energy E0 (target ≤ 0: never rises), and the
+  largest energy reached after its first minimum, / E0 (report). "spin": the same disc moving at
+  (20, −10) px/s and spinning at 0.8 rad/s, for 10 s: momentum drift max|P − P0| / Σ m|v0|
+  (target 1e-9), and angular momentum about the centre of mass, L(10 s)/L(0) (target ≥ 0.98).
+  PBF water has no cohesion (its constraint only pushes apart), so the spinning disc spreads
+  into free particles within the first seconds; SPH's pulls together and stays a disc.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+
+from liquidplay import Fluid, FluidDef
+
+G = 980.0
+"""Gravity, px/s² (y down)."""
+DT = 1 / 60
+"""Frame, s."""
+S = 6.0
+"""Particle spacing, px."""
+
+MARTIN_MOYCE_T = np.array([0.832, 1.219, 1.997, 2.547, 3.345, 4.034, 4.418, 5.091, 5.685, 6.306,
+                           7.439, 9.237])
+MARTIN_MOYCE_Z = np.array([1.217, 1.474, 2.292, 2.995, 4.134, 4.944, 5.881, 6.980, 7.945, 8.966,
+                           10.963, 13.970])
+
+
+@dataclass
+class Row:
+    """One line of the table: ``passed`` is None for a reported figure without a target."""
+
+    scene: str
+    target: str
+    required: str
+    measured: str
+    passed: bool | None = None
+
+
+# -- independent measures ----------------------------------------------------------------------
+def poly6(r2: np.ndarray, h: float) -> np.ndarray:
+    """2D poly6 kernel 4/(π h⁸)(h² − r²)³ (px⁻²) of squared distances ``r2``, zero outside h."""
+    q = np.maximum(h * h - r2, 0.0)
+    return 4.0 / (math.pi * h ** 8) * q ** 3
+
+
+def neighbour_pairs(pos: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All ordered pairs (i, j), self included, closer than ``h``, and their squared distances,
+    from a cell grid of size h (searchsorted over the sorted cell keys of the 3×3 cells)."""
+    n = len(pos)
+    cell = np.floor(pos / h).astype(np.int64)
+    cell -= cell.min(axis=0)
+    ny = int(cell[:, 1].max()) + 3
+    key = (cell[:, 0] + 1) * ny + (cell[:, 1] + 1)
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    ii, jj = [], []
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            k = key + dx * ny + dy
+            lo = np.searchsorted(sorted_key, k, "left")
+            cnt = np.searchsorted(sorted_key, k, "right") - lo
+            total = int(cnt.sum())
+            i = np.repeat(np.arange(n), cnt)
+            j = order[np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(lo, cnt)]
+            ii.append(i)
+            jj.append(j)
+    i, j = np.concatenate(ii), np.concatenate(jj)
+    r2 = ((pos[i] - pos[j]) ** 2).sum(axis=1)
+    near = r2 < h * h
+    return i[near], j[near], r2[near]
+
+
+def lattice_mass(spacing: float, h: float, rho0: float) -> float:
+    """Particle mass that puts the square lattice of ``spacing`` at exactly ``rho0`` (poly6)."""
+    k = int(math.ceil(h / spacing)) + 1
+    g = np.arange(-k, k + 1) * spacing
+    gx, gy = np.meshgrid(g, g)
+    return rho0 / float(poly6((gx ** 2 + gy ** 2).ravel(), h).sum())
+
+
+def measured_density(fluid: Fluid) -> np.ndarray:
+    """(n,) poly6 density of every particle, independent of the solver's own."""
+    d = fluid.definition
+    pos = np.array(fluid.positions)
+    if len(pos) == 0:
+        return np.zeros(0)
+    i, _, r2 = neighbour_pairs(pos, fluid.h)
+    m = lattice_mass(d.spacing, fluid.h, d.rest_density)
+    return m * np.bincount(i, weights=poly6(r2, fluid.h), minlength=len(pos))
+
+
+def compression(fluid: Fluid) -> tuple[float, float]:
+    """Mean and max of max(ρ/ρ0 − 1, 0), ρ the measured poly6 density."""
+    c = np.maximum(measured_density(fluid) / fluid.definition.rest_density - 1.0, 0.0)
+    return float(c.mean()), float(c.max())
+
+
+def make_fluid(solver: str, backend: str, bounds, gravity: float = G) -> Fluid:
+    space = pymunk.Space()
+    space.gravity = (0.0, gravity)
+    return Fluid(space, FluidDef(spacing=S, solver=solver, backend=backend), bounds=bounds)
+
+
+def static_segment(fluid: Fluid, a, b) -> pymunk.Segment:
+    """A frictionless static segment of radius 0 added to the fluid's Space."""
+    seg = pymunk.Segment(fluid.space.static_body, a, b, 0.0)
+    seg.friction = 0.0
+    fluid.space.add(seg)
+    return seg
+
+
+def wall_force(fluid: Fluid, segments, frames: int) -> np.ndarray:
+    """Step ``frames`` frames; (len(segments), 2) mean force the water put on each segment."""
+    total = np.zeros((len(segments), 2))
+    for _ in range(frames):
+        fluid.step(DT)
+        c = fluid.contacts
+        total += np.array([c.impulse_of(s) for s in segments])
+    return total / (frames * DT)
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.2f} %"
+
+
+# -- scene: still tank ------------------------------------------------------------------------
+def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s: float = 8.0,
+               average_s: float = 2.4, columns: int = 40, panel_rows: int = 10) -> dict:
+    """A settled tank; returns its measures (see the module docstring, ``tank``). The side walls
+    are segments ``panel_rows`` spacings long."""
+    width = columns * S
+    depth = rows_deep * S
+    top = 12 * S  # air above the water
+    height = depth + top
+    margin = 30.0 if inside else 0.0
+    fluid = make_fluid(solver, backend, (-margin, -margin, width + margin, height + margin))
+    floor = static_segment(fluid, (0.0, height), (width, height))
+    panel = panel_rows * S
+    sides = []
+    y = height
+    while y > 1e-9:
+        y_top = max(y - panel, 0.0)
+        sides.append((static_segment(fluid, (0.0, y_top), (0.0, y)), 0.5 * (y + y_top), y - y_top, +1))
+        sides.append((static_segment(fluid, (width, y_top), (width, y)), 0.5 * (y + y_top), y - y_top, -1))
+        y = y_top
+    fluid.add_box((0.0, height - depth, width, height))
+    for _ in range(int(round(settle_s / DT))):
+        fluid.step(DT)
+    segs = [floor] + [s[0] for s in sides]
+    force = wall_force(fluid, segs, int(round(average_s / DT)))
+    d = fluid.definition
+    area = fluid.count * S * S
+    rest_depth = area / width
+    surface = height - rest_depth
+    weight = d.rest_density * G * area
+    floor_ratio = force[0, 1] / weight
+    # Side panels fully below the surface and clear of the floor's corner: pressure = normal
+    # force / length at mid depth.
+    mids, press = [], []
+    for (seg, mid, length, _sign), f in zip(sides, force[1:]):
+        if mid - 0.5 * length >= surface + S and mid + 0.5 * length < height - 0.5 * S:
+            mids.append(mid - surface)
+            press.append(abs(f[0]) / length)
+    slope = float(np.polyfit(mids, press, 1)[0]) / (d.rest_density * G) if len(mids) >= 2 else float("nan")
+    mean_c, max_c = compression(fluid)
+    out = {"mean": mean_c, "max": max_c, "wall_slope": slope, "floor": floor_ratio,
+           "substeps": fluid.last_substeps}
+    if solver == "sph":
+        p = d.sound_speed ** 2 * (np.array(fluid.densities) - d.rest_density)
+        pos = fluid.positions
+        dd = pos[:, 1] - surface
+        bulk = (dd > 3 * S) & (dd < rest_depth - 3 * S) & (pos[:, 0] > 3 * S) & (pos[:, 0] < width - 3 * S)
+        out["eos_slope"] = float(np.polyfit(dd[bulk], p[bulk], 1)[0]) / (d.rest_density * G)
+    return out
+
+
+def tank_rows(solver: str, backend: str) -> list[Row]:
+    rows = []
+    for deep in (90, 45):
+        for inside in (False, True):
+            where = "inside" if inside else "on bounds"
+            m = tank_scene(solver, backend, deep, inside)
+            name = f"tank {deep} deep, walls {where}"
+            rows += [
+                Row(name, "mean compression", "≤ 1 %", _pct(m["mean"]), m["mean"] <= 0.01),
+                Row(name, "max compression", "≤ 5 %", _pct(m["max"]), m["max"] <= 0.05),
+                Row(name, "side-wall pressure slope / ρ0·g", "1 ± 0.05", f"{m['wall_slope']:.3f}",
+                    abs(m["wall_slope"] - 1) <= 0.05),
+                Row(name, "floor force / weight ρ0·g·d·L", "1 ± 0.05", f"{m['floor']:.3f}",
+                    abs(m["floor"] - 1) <= 0.05),
+            ]
+            if "eos_slope" in m:
+                rows.append(Row(name, "SPH pressure c²(ρ−ρ0) slope / ρ0·g", "1 ± 0.05",
+                                f"{m['eos_slope']:.3f}", abs(m["eos_slope"] - 1) <= 0.05))
+            rows.append(Row(name, "substeps in the last frame", "", str(m["substeps"])))
+    return rows
+
+
+# -- scene: dam break ---------------------------------------------------------------------------
+def dam_break_front(solver: str, backend: str, a: float = 120.0) -> np.ndarray:
+    """(k, 2) samples (T, Z) of the front in a box 16a long, until T passes the table's end."""
+    fluid = make_fluid(solver, backend, (0.0, 0.0, 16 * a, 2.5 * a))
+    fluid.add_box((0.0, 0.5 * a, a, 2.5 * a))
+    scale = math.sqrt(2 * G / a)
+    samples = []
+    while fluid.time * scale < MARTIN_MOYCE_T[-1] + 0.3:
+        fluid.step(DT)
+        samples.append((fluid.time * scale, (fluid.positions[:, 0].max() + fluid.radius) / a))
+    return np.array(samples)
+
+
+def wall_climb(solver: str, backend: str, a: float = 120.0, seconds: float = 4.0) -> tuple[float, float]:
+    """Highest water at the far wall of a 4a box after the impact, and the wall bump at the end,
+    both / 2a."""
+    length, height = 4 * a, 2.5 * a
+    fluid = make_fluid(solver, backend, (0.0, 0.0, length, height))
+    fluid.add_box((0.0, height - 2 * a, a, height))
+    peak = 0.0
+    bump = float("nan")
+    for _ in range(int(round(seconds / DT))):
+        fluid.step(DT)
+        pos = fluid.positions
+        if pos[:, 0].max() < length - 2 * S:
+            continue  # the front has not reached the wall yet
+        water = measured_density(fluid) >= 0.5 * fluid.definition.rest_density
+        at_wall = water & (pos[:, 0] > length - 2 * S)
+        if at_wall.any():
+            peak = max(peak, height - pos[at_wall, 1].min() + fluid.radius)
+    pos = fluid.positions
+    water = measured_density(fluid) >= 0.5 * fluid.definition.rest_density
+    at_wall = water & (pos[:, 0] > length - 2 * S)
+    mid = water & (np.abs(pos[:, 0] - 0.5 * length) < S)
+    if at_wall.any() and mid.any():
+        bump = (pos[mid, 1].min() - pos[at_wall, 1].min()) / (2 * a)
+    return peak / (2 * a), bump
+
+
+def dambreak_rows(solver: str, backend: str) -> list[Row]:
+    samples = dam_break_front(solver, backend)
+    z = np.interp(MARTIN_MOYCE_T, samples[:, 0], samples[:, 1])
+    err = np.abs(z / MARTIN_MOYCE_Z - 1)
+    worst = int(np.argmax(err))
+    peak, bump = wall_climb(solver, backend)
+    return [
+        Row("dam break a = 120 px", "max |Z/Z_MM − 1|, T 0.83–9.24", "≤ 10 %",
+            f"{_pct(err[worst])} at T = {MARTIN_MOYCE_T[worst]}", bool(err[worst] <= 0.10)),
+        Row("dam break a = 120 px", "max |Z/Z_MM − 1|, T 0.83–3.35", "",
+            _pct(float(err[MARTIN_MOYCE_T <= 3.4].max()))),
+        Row("dam break a = 120 px", "Z at T = 0.83 / 3.35 / 9.24 (MM 1.22 / 4.13 / 13.97)", "",
+            f"{z[0]:.2f} / {z[4]:.2f} / {z[-1]:.2f}"),
+        Row("dam break, 4a box", "highest water at the far wall / 2a", "", f"{peak:.2f}"),
+        Row("dam break, 4a box", "at 4 s: wall height − mid height, / 2a", "≈ 0 (no climbing)",
+            f"{bump:+.3f}"),
+    ]
+
+
+# -- scene: free flight -------------------------------------------------------------------------
+def _disc(solver: str, backend: str, radius: float = 60.0) -> tuple[Fluid, np.ndarray]:
+    fluid = make_fluid(solver, backend, (0.0, 0.0, 2000.0, 2000.0), gravity=0.0)
+    fluid.add_circle((1000.0, 1000.0), radius)
+    return fluid, np.array(fluid.positions) - np.array([1000.0, 1000.0])
+
+
+def squeeze(solver: str, backend: str, seconds: float = 3.0, inward: float = 100.0,
+            radius: float = 60.0) -> tuple[float, float]:
+    """Max one-frame kinetic energy rise / E0 and the largest energy after the first minimum / E0."""
+    fluid, rel = _disc(solver, backend, radius)
+    fluid.add_velocity(-inward * rel / radius)
+    e0 = fluid.kinetic_energy()
+    energies = [e0]
+    for _ in range(int(round(seconds / DT))):
+        fluid.step(DT)
+        energies.append(fluid.kinetic_energy())
+    e = np.array(energies) / e0
+    first_min = int(np.argmax(np.diff(e) > 0)) if np.any(np.diff(e) > 0) else len(e) - 1
+    return float(np.diff(e).max()), float(e[first_min:].max())
+
+
+def spin(solver: str, backend: str, seconds: float = 10.0, omega: float = 0.8) -> tuple[float, float, bool]:
+    """Momentum drift / Σ m|v0|, L(end)/L(0) about the centre of mass, and whether any particle
+    touched a wall (which would void both)."""
+    fluid, rel = _disc(solver, backend)
+    v = np.array([20.0, -10.0]) + omega * np.stack((-rel[:, 1], rel[:, 0]), axis=1)
+    fluid.add_velocity(v)
+
+    def angular() -> float:
+        p = fluid.positions - fluid.positions.mean(axis=0)
+        u = fluid.velocities - fluid.velocities.mean(axis=0)
+        return fluid.mass * float((p[:, 0] * u[:, 1] - p[:, 1] * u[:, 0]).sum())
+
+    p0 = fluid.momentum()
+    scale = fluid.mass * float(np.hypot(*fluid.velocities.T).sum())
+    l0 = angular()
+    drift = 0.0
+    touched = False
+    for _ in range(int(round(seconds / DT))):
+        fluid.step(DT)
+        drift = max(drift, float(np.abs(fluid.momentum() - p0).max()) / scale)
+        touched |= bool(fluid.wall_contacts.any())
+    return drift, angular() / l0, touched
+
+
+def freeflight_rows(solver: str, backend: str) -> list[Row]:
+    rise, rebound = squeeze(solver, backend)
+    drift, kept, touched = spin(solver, backend)
+    note = " (touched a wall!)" if touched else ""
+    return [
+        Row("squeezed disc, v = −100·r/R px/s", "max one-frame KE rise / E0", "≤ 0",
+            f"{rise:+.2e}", rise <= 1e-12),
+        Row("squeezed disc, v = −100·r/R px/s", "largest KE after its first minimum / E0", "",
+            f"{rebound:.3f}"),
+        Row("spinning disc, 10 s", "momentum drift / Σm|v0|", "≤ 1e-9", f"{drift:.1e}{note}",
+            drift <= 1e-9 and not touched),
+        Row("spinning disc, 10 s", "angular momentum kept L(10 s)/L(0)", "≥ 0.98",
+            f"{kept:.3f}{note}", kept >= 0.98 and not touched),
+    ]
+
+
+SCENES = {
+    "tank": tank_rows,
+    "dambreak": dambreak_rows,
+    "freeflight": freeflight_rows,
+}
+"""Scenes run by default, in table order."""
+
+
+def format_table(rows: list[tuple[str, Row]]) -> str:
+    head = ("solver", "scene", "target", "required", "measured", "pass")
+    cells = [head] + [(solver, r.scene, r.target, r.required, r.measured,
+                       "report" if r.passed is None else ("pass" if r.passed else "FAIL"))
+                      for solver, r in rows]
+    lines = ["| " + " | ".join(c) + " |" for c in cells]
+    lines.insert(1, "|" + "---|" * len(head))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--solver", choices=("pbf", "sph", "all"), default="all")
+    parser.add_argument("--only", choices=sorted(SCENES), help="run one scene")
+    parser.add_argument("--backend", choices=("numpy", "numba"), default="numba")
+    args = parser.parse_args(argv)
+    solvers = ("pbf", "sph") if args.solver == "all" else (args.solver,)
+    names = [args.only] if args.only else list(SCENES)
+    rows = []
+    for name in names:
+        for solver in solvers:
+            t0 = time.perf_counter()
+            got = SCENES[name](solver, args.backend)
+            print(f"# {name} / {solver}: {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+            rows += [(solver, r) for r in got]
+    print(format_table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,60 @@
+"""Reduced scenes of ``benchmarks/fluid_targets.py``: the physics that holds and must keep holding.
+
+The full scenes print the validation table (a benchmark, not a test); here the same scene code
+runs small, and only conservation laws and hydrostatics already met are asserted.
+"""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from liquidplay import Fluid, FluidDef
+
+PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "fluid_targets.py"
+BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
+    importlib.util.find_spec("numba") is None, reason="numba (the fast extra) is not installed"))]
+
+
+@pytest.fixture(scope="module")
+def targets():
+    spec = importlib.util.spec_from_file_location("liquidplay_fluid_targets", PATH)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses resolve their module by name
+    spec.loader.exec_module(module)
+    yield module
+    sys.modules.pop(spec.name, None)
+
+
+def test_independent_density_is_rest_density_inside_a_rest_lattice(targets):
+    import pymunk
+
+    fluid = Fluid(pymunk.Space(), FluidDef(spacing=6.0), bounds=(0, 0, 300, 300))
+    fluid.add_box((0, 0, 300, 300))
+    rho = targets.measured_density(fluid)
+    p = fluid.positions
+    inner = np.all((p > 2 * fluid.h) & (p < 300 - 2 * fluid.h), axis=1)
+    assert inner.sum() > 1000
+    np.testing.assert_allclose(rho[inner], 1.0, rtol=1e-12)
+    # The free edge has fewer neighbours: below rest density, never above.
+    assert rho.max() <= 1.0 + 1e-12 and rho.min() < 0.8
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("solver", ["pbf", "sph"])
+def test_spinning_disc_in_free_flight_conserves_momentum_to_1e_9(targets, solver, backend):
+    drift, kept, touched = targets.spin(solver, backend, seconds=1.5)
+    assert not touched
+    assert drift <= 1e-9
+    assert 0.0 < kept <= 1.0 + 1e-9  # nothing creates angular momentum
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_pbf_tank_walls_inside_the_bounds_carry_hydrostatic_pressure(targets, backend):
+    """Side-wall segments feel p = ρ0 g d (slope within 10 %), the floor the water's weight."""
+    m = targets.tank_scene("pbf", backend, rows_deep=30, inside=True, settle_s=3.0, average_s=1.0,
+                           columns=24, panel_rows=4)
+    assert m["wall_slope"] == pytest.approx(1.0, abs=0.10)
+    assert m["floor"] == pytest.approx(1.0, abs=0.10)
