@@ -14,7 +14,24 @@ Compression is max(ρ/ρ0 − 1, 0) over all particles. Wall forces are the impu
 ``Fluid.contacts`` reports for each wall segment, summed over the averaging frames and divided by
 their duration.
 
-Scenes (``--only`` names):
+Scenes (``--only`` names; all but ``speed`` run by default):
+
+- ``slosh`` — a tank L = 360 px long (world bounds) holding water h = 180 px deep (depth/length
+  0.5), started with the mode-1 free surface η = A cos(πx/L), A = 5 % of h, at rest. The mode's
+  amplitude is read every frame as a(t) = (2/L)·s²·Σ cos(π x_i/L) over the particles, which for
+  water filling its columns is exactly (2/L)∫η cos(πx/L) dx, i.e. the height at the left wall
+  carried by mode 1 (smoother than counting particles in a wall strip, which moves in whole
+  particles). Over 9 s (about 4 periods): period = twice the mean time between successive
+  zero crossings of a(t) against linear theory 2π/ω, ω² = g k tanh(k h), k = π/L; amplitude
+  kept per period = exp(slope·T), the slope of log max|a| between crossings against time
+  (target ≥ 0.85).
+- ``torricelli`` — a tank 300 px wide filled 60 particles (360 px) deep; its right wall has a slot
+  6 particles (36 px) tall whose centre is 48 px above the floor (static segments of radius 2 px
+  with rounded ends, the opening between them exactly 36 px); the jet falls into open space and
+  is drained below and beyond. From 0.5 s to 1.5 s: the jet speed = median |v| of the particles
+  within two spacings outside the slot, against √(2gh) with the head h = slot centre − the
+  surface at the same frame (surface from the tank's particle count, s² each, over its width);
+  Cd = Q/(a√(2gh)) with Q = s² × the particles leaving the tank per second (0.2 s windows).
 
 - ``tank`` — a still tank 40 particles wide (240 px), filled 90 (and 45) particles deep, walled by
   frictionless static segments of radius 0: a floor and two side walls, each side wall split into
@@ -31,6 +48,20 @@ Scenes (``--only`` names):
   bench's): the highest water (particles whose measured density is ≥ 0.5 ρ0) within two spacings
   of the far wall, from the impact until 4 s, as a fraction of the column height 2a; and at 4 s
   the water's height at that wall minus its height at mid-tank, same unit.
+- ``corners`` — a pool in a tank of frictionless segments lying 30 px inside the world bounds:
+  vertical walls 240 px apart and a V floor (two segments meeting 60 px below their wall ends),
+  water 30 spacings above the V's ends. Settled 3 s, then watched for 1 s: the largest particle
+  speed within two spacings of any of the three segment joints, against the flow around them
+  (95th percentile speed within 2–6 spacings of a joint); pass if the first is at most twice the
+  second. Also the substeps per frame (SPH's CFL count) and the mean compression at the end.
+- ``body`` — a box 48 × 24 px of density 2 ρ0 released, centred, 2 spacings under the surface of
+  water 20 spacings deep in a tank 360 px wide (static frictionless segments on the world
+  bounds), run with ``World`` (fluid, then ``space.step``) for 5 s: the gap between the box's
+  lowest point and the floor, in spacings (target ≤ 1).
+- ``speed`` — the bench's dam break (a column a × 2a at 10k, 20k, 40k particles in a 4a × 2.5a
+  box): median frame time of frames 5–45 (the collapse), the exponent of t ∝ nᵖ fitted over the
+  three, and the numpy backend's frame time at 10k over the compiled one. Timings wander ±10 %
+  on a shared machine.
 - ``freeflight`` — zero gravity, world bounds far away. "squeeze": a disc of radius 60 px on the
   rest lattice moving inward, v = −(100 px/s)·r/R (it compresses itself): max rise of the kinetic
   energy over one frame as a fraction of the start energy E0 (target ≤ 0: never rises), and the
@@ -165,6 +196,114 @@ def _pct(x: float) -> str:
     return f"{100 * x:.2f} %"
 
 
+# -- scene: sloshing tank ------------------------------------------------------------------------
+def slosh(solver: str, backend: str, depth_rows: int = 30, seconds: float = 9.0,
+          amplitude: float = 0.05) -> dict:
+    """Mode-1 sloshing; returns period, theory period and amplitude kept per period."""
+    depth = depth_rows * S
+    length = 2 * depth
+    k = math.pi / length
+    height = depth + 10 * S
+    fluid = make_fluid(solver, backend, (0.0, 0.0, length, height))
+    a0 = amplitude * depth
+
+    def above_surface(p):
+        return p[:, 1] < height - depth - a0 * np.cos(k * p[:, 0])
+
+    fluid.add_box((0.0, height - depth - a0 - S, length, height), exclude=above_surface)
+    t, amp = [0.0], [(2 / length) * S * S * float(np.cos(k * fluid.positions[:, 0]).sum())]
+    for _ in range(int(round(seconds / DT))):
+        fluid.step(DT)
+        t.append(fluid.time)
+        amp.append((2 / length) * S * S * float(np.cos(k * fluid.positions[:, 0]).sum()))
+    t, amp = np.array(t), np.array(amp)
+    # Half periods from the zero crossings of a(t) (linear interpolation); one peak, max |a|, in
+    # each interval between crossings (the sound waves of SPH ripple the extrema themselves).
+    cross = np.flatnonzero(np.sign(amp[:-1]) * np.sign(amp[1:]) < 0)
+    zeros = t[cross] + DT * amp[cross] / (amp[cross] - amp[cross + 1])
+    times, peaks = [], []
+    for c0, c1 in zip(cross[:-1], cross[1:]):
+        k_peak = c0 + 1 + int(np.argmax(np.abs(amp[c0 + 1:c1 + 1])))
+        times.append(t[k_peak])
+        peaks.append(abs(amp[k_peak]))
+    omega = math.sqrt(G * k * math.tanh(k * depth))
+    theory = 2 * math.pi / omega
+    if len(peaks) < 2:
+        return {"period": float("nan"), "theory": theory, "kept": float("nan"), "extrema": len(peaks)}
+    half = float(np.diff(zeros).mean())
+    slope = float(np.polyfit(times, np.log(peaks), 1)[0])
+    return {"period": 2 * half, "theory": theory, "kept": math.exp(slope * 2 * half),
+            "extrema": len(peaks)}
+
+
+def slosh_rows(solver: str, backend: str) -> list[Row]:
+    m = slosh(solver, backend)
+    err = m["period"] / m["theory"] - 1
+    name = "sloshing h/L = 0.5, L = 360 px, A = 5 % h"
+    return [
+        Row(name, f"period vs linear theory {m['theory']:.3f} s", "within 3 %",
+            f"{m['period']:.3f} s ({100 * err:+.1f} %)", abs(err) <= 0.03),
+        Row(name, "amplitude kept per period", "≥ 0.85", f"{m['kept']:.3f} ({m['extrema']} extrema)",
+            m["kept"] >= 0.85),
+    ]
+
+
+# -- scene: Torricelli ----------------------------------------------------------------------------
+def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5) -> dict:
+    """A tank emptying through a side slot; returns jet speed / √(2gh) and Cd (means over the
+    window), and the head range."""
+    width = 50 * S
+    fill = 60 * S
+    floor = fill + 6 * S
+    slot = 6 * S
+    centre = floor - 8 * S
+    rw = 2.0
+    fluid = make_fluid(solver, backend, (0.0, 0.0, width + 480.0, floor + 150.0))
+    for a, b in (((0.0, floor), (width, floor)),
+                 ((width, 0.0), (width, centre - 0.5 * slot - rw)),
+                 ((width, centre + 0.5 * slot + rw), (width, floor))):
+        seg = pymunk.Segment(fluid.space.static_body, a, b, rw)
+        seg.friction = 0.0
+        fluid.space.add(seg)
+    fluid.add_drain((width + 2 * rw, floor + 60.0, width + 480.0, floor + 150.0))
+    fluid.add_drain((width + 420.0, 0.0, width + 480.0, floor + 150.0))
+    fluid.add_box((0.0, floor - fill, width - rw, floor))
+    inner_width = width - rw
+    window = int(round(0.2 / DT))
+    counts, heads, ratios = [], [], []
+    for _ in range(int(round(stop / DT))):
+        fluid.step(DT)
+        pos, vel = fluid.positions, fluid.velocities
+        in_tank = pos[:, 0] < width
+        surface = floor - in_tank.sum() * S * S / inner_width
+        head = centre - surface
+        counts.append(int(in_tank.sum()))
+        heads.append(head)
+        if fluid.time >= start - 1e-9:
+            jet = ((pos[:, 0] > width + rw) & (pos[:, 0] < width + rw + 2 * S)
+                   & (np.abs(pos[:, 1] - centre) < 0.5 * slot))
+            if jet.sum() >= 3:
+                ratios.append(float(np.median(np.hypot(*vel[jet].T))) / math.sqrt(2 * G * head))
+    counts, heads = np.array(counts), np.array(heads)
+    first = int(round(start / DT)) - 1
+    cds = []
+    for k0 in range(first, len(counts) - window, window):
+        q = (counts[k0] - counts[k0 + window]) * S * S / (window * DT)
+        h = 0.5 * (heads[k0] + heads[k0 + window])
+        cds.append(q / (slot * math.sqrt(2 * G * h)))
+    return {"speed": float(np.mean(ratios)) if ratios else float("nan"), "cd": float(np.mean(cds)),
+            "head": (float(heads[first]), float(heads[-1]))}
+
+
+def torricelli_rows(solver: str, backend: str) -> list[Row]:
+    m = torricelli(solver, backend)
+    name = f"Torricelli slot 36 px, head {m['head'][0]:.0f}→{m['head'][1]:.0f} px"
+    return [
+        Row(name, "jet speed / √(2gh)", "≥ 0.92", f"{m['speed']:.3f}", m["speed"] >= 0.92),
+        Row(name, "discharge coefficient Cd", "0.55–0.67", f"{m['cd']:.3f}", 0.55 <= m["cd"] <= 0.67),
+    ]
+
+
 # -- scene: still tank ------------------------------------------------------------------------
 def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s: float = 8.0,
                average_s: float = 2.4, columns: int = 40, panel_rows: int = 10) -> dict:
@@ -284,9 +423,9 @@ def dambreak_rows(solver: str, backend: str) -> list[Row]:
     worst = int(np.argmax(err))
     peak, bump = wall_climb(solver, backend)
     return [
-        Row("dam break a = 120 px", "max |Z/Z_MM − 1|, T 0.83–9.24", "≤ 10 %",
+        Row("dam break a = 120 px", "max relative error of Z, T 0.83–9.24", "≤ 10 %",
             f"{_pct(err[worst])} at T = {MARTIN_MOYCE_T[worst]}", bool(err[worst] <= 0.10)),
-        Row("dam break a = 120 px", "max |Z/Z_MM − 1|, T 0.83–3.35", "",
+        Row("dam break a = 120 px", "max relative error of Z, T 0.83–3.35", "",
             _pct(float(err[MARTIN_MOYCE_T <= 3.4].max()))),
         Row("dam break a = 120 px", "Z at T = 0.83 / 3.35 / 9.24 (MM 1.22 / 4.13 / 13.97)", "",
             f"{z[0]:.2f} / {z[4]:.2f} / {z[-1]:.2f}"),
@@ -351,7 +490,7 @@ def freeflight_rows(solver: str, backend: str) -> list[Row]:
             f"{rise:+.2e}", rise <= 1e-12),
         Row("squeezed disc, v = −100·r/R px/s", "largest KE after its first minimum / E0", "",
             f"{rebound:.3f}"),
-        Row("spinning disc, 10 s", "momentum drift / Σm|v0|", "≤ 1e-9", f"{drift:.1e}{note}",
+        Row("spinning disc, 10 s", "momentum drift / Σ m·speed0", "≤ 1e-9", f"{drift:.1e}{note}",
             drift <= 1e-9 and not touched),
         Row("spinning disc, 10 s", "angular momentum kept L(10 s)/L(0)", "≥ 0.98",
             f"{kept:.3f}{note}", kept >= 0.98 and not touched),
@@ -359,6 +498,8 @@ def freeflight_rows(solver: str, backend: str) -> list[Row]:
 
 
 SCENES = {
+    "slosh": slosh_rows,
+    "torricelli": torricelli_rows,
     "tank": tank_rows,
     "dambreak": dambreak_rows,
     "freeflight": freeflight_rows,
