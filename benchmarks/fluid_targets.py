@@ -29,7 +29,8 @@ Scenes (``--only`` names; all but ``speed`` run by default):
   6 particles (36 px) tall whose centre is 48 px above the floor (static segments of radius 2 px
   with rounded ends, the opening between them exactly 36 px); the jet falls into open space and
   is drained below and beyond. From 0.5 s to 1.5 s: the jet speed = median |v| of the particles
-  within two spacings outside the slot, against √(2gh) with the head h = slot centre − the
+  at the vena contracta (from a/3 to 2a/3 past the wall's outer face, a = 36 px; the jet is
+  still accelerating through the slot itself), against √(2gh) with the head h = slot centre − the
   surface at the same frame (surface from the tank's particle count, s² each, over its width);
   Cd = Q/(a√(2gh)) with Q = s² × the particles leaving the tank per second (0.2 s windows).
 
@@ -49,19 +50,20 @@ Scenes (``--only`` names; all but ``speed`` run by default):
   of the far wall, from the impact until 4 s, as a fraction of the column height 2a; and at 4 s
   the water's height at that wall minus its height at mid-tank, same unit.
 - ``corners`` — a pool in a tank of frictionless segments lying 30 px inside the world bounds:
-  vertical walls 240 px apart and a V floor (two segments meeting 60 px below their wall ends),
-  water 30 spacings above the V's ends. Settled 3 s, then watched for 1 s: the largest particle
+  vertical walls 240 px apart and a flat floor (square corners), or a V floor (two segments
+  meeting 60 px below their wall ends); water 30 spacings above the floor's ends. Settled 3 s, then watched for 1 s: the largest particle
   speed within two spacings of any of the three segment joints, against the flow around them
   (95th percentile speed within 2–6 spacings of a joint); pass if the first is at most twice the
   second. Also the substeps per frame (SPH's CFL count) and the mean compression at the end.
 - ``body`` — a box 48 × 24 px of density 2 ρ0 released, centred, 2 spacings under the surface of
   water 20 spacings deep in a tank 360 px wide (static frictionless segments on the world
   bounds), run with ``World`` (fluid, then ``space.step``) for 5 s: the gap between the box's
-  lowest point and the floor, in spacings (target ≤ 1).
+  lowest point and the floor, in spacings, averaged over the last second (target ≤ 1).
 - ``speed`` — the bench's dam break (a column a × 2a at 10k, 20k, 40k particles in a 4a × 2.5a
-  box): median frame time of frames 5–45 (the collapse), the exponent of t ∝ nᵖ fitted over the
-  three, and the numpy backend's frame time at 10k over the compiled one. Timings wander ±10 %
-  on a shared machine.
+  box): median frame time of frames 5–45 (the collapse) as this thread's CPU time (wall time
+  beside it), the exponent of t ∝ nᵖ fitted over the three, and the numpy backend's frame time
+  at 10k over the compiled one. CPU time is what a busy shared machine disturbs least; even so
+  the figures wander by ±10 %.
 - ``freeflight`` — zero gravity, world bounds far away. "squeeze": a disc of radius 60 px on the
   rest lattice moving inward, v = −(100 px/s)·r/R (it compresses itself): max rise of the kinetic
   energy over one frame as a fraction of the start energy E0 (target ≤ 0: never rises), and the
@@ -280,7 +282,8 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
         counts.append(int(in_tank.sum()))
         heads.append(head)
         if fluid.time >= start - 1e-9:
-            jet = ((pos[:, 0] > width + rw) & (pos[:, 0] < width + rw + 2 * S)
+            # At the vena contracta, about half a slot width past the wall's outer face.
+            jet = ((pos[:, 0] > width + rw + slot / 3) & (pos[:, 0] < width + rw + 2 * slot / 3)
                    & (np.abs(pos[:, 1] - centre) < 0.5 * slot))
             if jet.sum() >= 3:
                 ratios.append(float(np.median(np.hypot(*vel[jet].T))) / math.sqrt(2 * G * head))
@@ -435,6 +438,143 @@ def dambreak_rows(solver: str, backend: str) -> list[Row]:
     ]
 
 
+# -- scene: SPH corners --------------------------------------------------------------------------
+def corners(solver: str, backend: str, vee: float, settle_s: float = 3.0, watch_s: float = 1.0) -> dict:
+    """A still pool in a tank of frictionless segments whose floor is a V ``vee`` px deep (0: a
+    flat floor, square corners); returns the corner and surrounding speeds, the substeps and the
+    final mean compression."""
+    width, margin = 40 * S, 30.0
+    rows = 30
+    floor = rows * S + vee + 6 * S  # the V's lowest point
+    fluid = make_fluid(solver, backend, (-margin, -margin, width + margin, floor + margin))
+    ends = floor - vee
+    joints = np.array([[0.0, ends], [0.5 * width, floor], [width, ends]])
+    for a, b in (((0.0, 0.0), (0.0, ends)), ((0.0, ends), (0.5 * width, floor)),
+                 ((0.5 * width, floor), (width, ends)), ((width, ends), (width, 0.0))):
+        static_segment(fluid, a, b)
+
+    def below_floor(p):
+        return p[:, 1] > ends + vee * (1 - np.abs(p[:, 0] - 0.5 * width) / (0.5 * width)) - 0.9 * fluid.radius
+
+    fluid.add_box((0.0, ends - rows * S, width, floor), exclude=below_floor)
+    for _ in range(int(round(settle_s / DT))):
+        fluid.step(DT)
+    corner_max, around = 0.0, []
+    substeps = []
+    for _ in range(int(round(watch_s / DT))):
+        fluid.step(DT)
+        substeps.append(fluid.last_substeps)
+        pos = fluid.positions
+        speed = np.hypot(*fluid.velocities.T)
+        dist = np.min(np.hypot(pos[:, None, 0] - joints[None, :, 0], pos[:, None, 1] - joints[None, :, 1]), axis=1)
+        near = dist < 2 * S
+        if near.any():
+            corner_max = max(corner_max, float(speed[near].max()))
+        ring = (dist >= 2 * S) & (dist < 6 * S)
+        around.append(float(np.percentile(speed[ring], 95)))
+    mean_c, _ = compression(fluid)
+    return {"corner": corner_max, "around": float(np.median(around)),
+            "substeps": (min(substeps), max(substeps)), "mean": mean_c}
+
+
+def corner_rows(solver: str, backend: str) -> list[Row]:
+    rows = []
+    for vee, name in ((0.0, "pool, square segment corners"), (60.0, "pool over a V floor, joints")):
+        rows += _corner_rows(corners(solver, backend, vee), solver, name)
+    return rows
+
+
+def _corner_rows(m: dict, solver: str, name: str) -> list[Row]:
+    lo, hi = m["substeps"]
+    rows = [
+        Row(name, "max speed within 2 s of a joint, px/s", f"≤ 2 × around ({2 * m['around']:.1f})",
+            f"{m['corner']:.1f}", m["corner"] <= 2 * m["around"]),
+        Row(name, "flow around: 95th pct speed 2–6 s from a joint, px/s", "", f"{m['around']:.1f}"),
+        Row(name, "substeps per frame (min–max over 1 s)", "", f"{lo}–{hi}"),
+    ]
+    if solver == "sph":
+        rows.append(Row(name, "SPH defaults: mean compression settled", "≤ 3 %", _pct(m["mean"]),
+                        m["mean"] <= 0.03))
+    return rows
+
+
+# -- scene: a heavy body on the floor --------------------------------------------------------------
+def body_gap(solver: str, backend: str, seconds: float = 5.0) -> dict:
+    """A 2 ρ0 box released in a tank; returns its gap to the floor in spacings over the last
+    second: mean and (min, max)."""
+    from liquidplay.world import World
+
+    width, depth = 60 * S, 20 * S
+    height = depth + 10 * S
+    fluid = make_fluid(solver, backend, (0.0, 0.0, width, height))
+    for a, b in (((0.0, height), (width, height)), ((0.0, 0.0), (0.0, height)),
+                 ((width, 0.0), (width, height))):
+        static_segment(fluid, a, b)
+    body = pymunk.Body()
+    body.position = (0.5 * width, height - depth + 2 * S + 12.0)
+    box = pymunk.Poly.create_box(body, (8 * S, 4 * S))
+    box.density = 2.0 * fluid.definition.rest_density
+    fluid.space.add(body, box)
+    fluid.add_box((0.0, height - depth, width, height))
+    world = World(fluid.space, fluid=fluid)
+    frames = int(round(seconds / DT))
+    gaps = []
+    for f in range(frames):
+        world.step(DT)
+        if f >= frames - int(round(1.0 / DT)):
+            gaps.append((height - box.cache_bb().top) / S)  # bb.top is the largest y: the bottom
+    return {"gap": float(np.mean(gaps)), "range": (float(np.min(gaps)), float(np.max(gaps)))}
+
+
+def body_rows(solver: str, backend: str) -> list[Row]:
+    m = body_gap(solver, backend)
+    lo, hi = m["range"]
+    return [Row("box 48 × 24 px, 2 ρ0, in water 20 s deep", "rest gap above the floor, spacings",
+                "≤ 1", f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f})", m["gap"] <= 1.0)]
+
+
+# -- scene: speed -----------------------------------------------------------------------------------
+def dam_break_frame_ms(solver: str, backend: str, n: int, warmup: int = 5,
+                       frames: int = 40) -> tuple[float, float, int]:
+    """Median ms per frame of frames ``warmup``…``warmup + frames`` of a dam break of ~n
+    particles: this thread's CPU time (what other processes on a shared machine disturb least)
+    and wall time; and the particle count."""
+    a = S * math.sqrt(n / 2)
+    fluid = make_fluid(solver, backend, (0.0, 0.0, 4 * a, 2.5 * a))
+    fluid.add_box((0.0, 0.5 * a, a, 2.5 * a))
+    for _ in range(warmup):
+        fluid.step(DT)
+    cpu, wall = [], []
+    for _ in range(frames):
+        c0, t0 = time.thread_time(), time.perf_counter()
+        fluid.step(DT)
+        cpu.append(time.thread_time() - c0)
+        wall.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(cpu)), 1e3 * float(np.median(wall)), fluid.count
+
+
+def speed_rows(solver: str, backend: str) -> list[Row]:
+    dam_break_frame_ms(solver, "numba", 2000, warmup=2, frames=2)  # compile outside the timing
+    sizes, ms = [], []
+    rows = []
+    limits = {10_000: 8.0, 20_000: 16.7}
+    for n in (10_000, 20_000, 40_000):
+        t, wall, count = dam_break_frame_ms(solver, "numba", n)
+        sizes.append(count)
+        ms.append(t)
+        limit = limits.get(n)
+        rows.append(Row(f"dam break {count} particles, numba", "CPU ms per frame (median, frames 5–45)",
+                        f"≤ {limit}" if limit else "", f"{t:.1f} (wall {wall:.1f})",
+                        t <= limit if limit else None))
+    exponent = float(np.polyfit(np.log(sizes), np.log(ms), 1)[0])
+    rows.append(Row("dam break 10k–40k, numba", "scaling exponent p, t ∝ nᵖ", "", f"{exponent:.2f}"))
+    t_np, wall, count = dam_break_frame_ms(solver, "numpy", 10_000)
+    ratio = t_np / ms[0]
+    rows.append(Row(f"dam break {count} particles, numpy", "CPU ms per frame / numba's", "≤ 3",
+                    f"{t_np:.1f} ms (wall {wall:.1f}), × {ratio:.2f}", ratio <= 3.0))
+    return rows
+
+
 # -- scene: free flight -------------------------------------------------------------------------
 def _disc(solver: str, backend: str, radius: float = 60.0) -> tuple[Fluid, np.ndarray]:
     fluid = make_fluid(solver, backend, (0.0, 0.0, 2000.0, 2000.0), gravity=0.0)
@@ -503,8 +643,12 @@ SCENES = {
     "tank": tank_rows,
     "dambreak": dambreak_rows,
     "freeflight": freeflight_rows,
+    "corners": corner_rows,
+    "body": body_rows,
 }
 """Scenes run by default, in table order."""
+EXTRA = {"speed": speed_rows}
+"""Scenes run only when named with ``--only`` (timings want a quiet machine)."""
 
 
 def format_table(rows: list[tuple[str, Row]]) -> str:
@@ -520,7 +664,7 @@ def format_table(rows: list[tuple[str, Row]]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--solver", choices=("pbf", "sph", "all"), default="all")
-    parser.add_argument("--only", choices=sorted(SCENES), help="run one scene")
+    parser.add_argument("--only", choices=sorted(SCENES | EXTRA), help="run one scene")
     parser.add_argument("--backend", choices=("numpy", "numba"), default="numba")
     args = parser.parse_args(argv)
     solvers = ("pbf", "sph") if args.solver == "all" else (args.solver,)
@@ -529,7 +673,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         for solver in solvers:
             t0 = time.perf_counter()
-            got = SCENES[name](solver, args.backend)
+            got = (SCENES | EXTRA)[name](solver, args.backend)
             print(f"# {name} / {solver}: {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
             rows += [(solver, r) for r in got]
     print(format_table(rows))
