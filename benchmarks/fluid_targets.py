@@ -85,7 +85,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from liquidplay import Fluid, FluidDef
+from liquidplay import Fluid, FluidDef, World
 
 G = 980.0
 """Gravity, px/s² (y down)."""
@@ -300,9 +300,10 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
 
 def torricelli_rows(solver: str, backend: str) -> list[Row]:
     m = torricelli(solver, backend)
-    name = f"Torricelli slot 36 px, head {m['head'][0]:.0f}→{m['head'][1]:.0f} px"
+    name = "Torricelli, slot 36 px"
     return [
-        Row(name, "jet speed / √(2gh)", "≥ 0.92", f"{m['speed']:.3f}", m["speed"] >= 0.92),
+        Row(name, "jet speed / √(2gh)", "≥ 0.92",
+            f"{m['speed']:.3f} (head {m['head'][0]:.0f}→{m['head'][1]:.0f} px)", m["speed"] >= 0.92),
         Row(name, "discharge coefficient Cd", "0.55–0.67", f"{m['cd']:.3f}", 0.55 <= m["cd"] <= 0.67),
     ]
 
@@ -487,7 +488,7 @@ def corner_rows(solver: str, backend: str) -> list[Row]:
 def _corner_rows(m: dict, solver: str, name: str) -> list[Row]:
     lo, hi = m["substeps"]
     rows = [
-        Row(name, "max speed within 2 s of a joint, px/s", f"≤ 2 × around ({2 * m['around']:.1f})",
+        Row(name, "max speed within 2 s of a joint, px/s", "≤ 2 × around",
             f"{m['corner']:.1f}", m["corner"] <= 2 * m["around"]),
         Row(name, "flow around: 95th pct speed 2–6 s from a joint, px/s", "", f"{m['around']:.1f}"),
         Row(name, "substeps per frame (min–max over 1 s)", "", f"{lo}–{hi}"),
@@ -502,8 +503,6 @@ def _corner_rows(m: dict, solver: str, name: str) -> list[Row]:
 def body_gap(solver: str, backend: str, seconds: float = 5.0) -> dict:
     """A 2 ρ0 box released in a tank; returns its gap to the floor in spacings over the last
     second: mean and (min, max)."""
-    from liquidplay.world import World
-
     width, depth = 60 * S, 20 * S
     height = depth + 10 * S
     fluid = make_fluid(solver, backend, (0.0, 0.0, width, height))
@@ -652,13 +651,18 @@ EXTRA = {"speed": speed_rows}
 
 
 def format_table(rows: list[tuple[str, Row]]) -> str:
-    head = ("solver", "scene", "target", "required", "measured", "pass")
-    cells = [head] + [(solver, r.scene, r.target, r.required, r.measured,
-                       "report" if r.passed is None else ("pass" if r.passed else "FAIL"))
-                      for solver, r in rows]
-    lines = ["| " + " | ".join(c) + " |" for c in cells]
-    lines.insert(1, "|" + "---|" * len(head))
-    return "\n".join(lines)
+    """A markdown table: one line per (scene, target), one column per solver holding the
+    measured value and pass / FAIL / report."""
+    solvers = list(dict.fromkeys(solver for solver, _ in rows))
+    lines: dict[tuple[str, str, str], dict[str, str]] = {}
+    for solver, r in rows:
+        verdict = "report" if r.passed is None else ("pass" if r.passed else "**FAIL**")
+        lines.setdefault((r.scene, r.target, r.required), {})[solver] = f"{r.measured} {verdict}"
+    head = ("scene", "target", "required", *solvers)
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for key, cells in lines.items():
+        out.append("| " + " | ".join((*key, *(cells.get(s, "—") for s in solvers))) + " |")
+    return "\n".join(out)
 
 
 def main(argv: list[str] | None = None) -> int:
