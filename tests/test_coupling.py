@@ -114,7 +114,9 @@ def _floating(ratio):
 @pytest.mark.parametrize("ratio", [0.25, 0.5, 0.75])
 def test_box_floats_with_draft_equal_to_density_ratio_times_height(ratio):
     fluid, body, draft, tilt, _ = _floating(ratio)
-    assert draft == pytest.approx(ratio * BOX_H, abs=fluid.definition.spacing)
+    # Relative: at ratio 0.25 the draft is 9 px, so a fixed spacing (6 px) would let a 60 %
+    # buoyancy error pass. Measured errors are 4–9 %.
+    assert draft == pytest.approx(ratio * BOX_H, rel=0.15)
     # W/H = 2 is stable upright at every ratio: it rocks a little, it does not roll over.
     assert tilt < 0.2
 
@@ -590,5 +592,5 @@ def test_box_floats_at_its_draft_with_the_sph_solver_too():
     body, _ = _box_body(space, (TANK_W / 2, TANK_TOP - TANK_D), (BOX_W, BOX_H), 0.5 * fluid.definition.rest_density)
     _fill(fluid, TANK_D)
     draft = _settled_draft(World(space, fluid), body, BOX_H / 2)
-    assert draft == pytest.approx(0.5 * BOX_H, abs=fluid.definition.spacing)
+    assert draft == pytest.approx(0.5 * BOX_H, rel=0.15)
     assert abs(body.angle) < 0.2

@@ -26,11 +26,14 @@ def test_spiky_integrates_to_one_over_its_disc(h):
     assert _disc_integral(lambda r: kernels.spiky(r, h), h) == pytest.approx(1.0, rel=1e-5)
 
 
-def test_3d_constant_would_not_integrate_to_one():
-    # The control: the 3D poly6 constant in 2D is wrong by a large factor.
-    h = 1.0
-    wrong = _disc_integral(lambda r: 315 / (64 * math.pi * h**9) * np.maximum(h * h - r * r, 0) ** 3, h)
-    assert abs(wrong - 1.0) > 0.2
+@pytest.mark.parametrize("h", [0.5, 1.0, 12.0])
+def test_kernel_peaks_are_the_2d_normalisations(h):
+    # Analytic 2D values at r = 0 (Müller 2003's kernels normalised over a disc, not a ball):
+    # poly6 4/(πh²), spiky 10/(πh²). The 3D constants would give 315/(64πh³) and 15/(πh³).
+    zero = np.zeros(1)
+    assert kernels.poly6(zero, h)[0] == pytest.approx(4.0 / (math.pi * h**2), rel=1e-12)
+    assert kernels.spiky(zero, h)[0] == pytest.approx(10.0 / (math.pi * h**2), rel=1e-12)
+    assert abs(kernels.poly6(zero, h)[0] - 315.0 / (64.0 * math.pi * h**3)) > 0.1 * kernels.poly6(zero, h)[0]
 
 
 def test_kernels_vanish_outside_support():
