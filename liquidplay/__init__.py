@@ -2,8 +2,11 @@
 
 Units, once for the whole package: lengths are pymunk Space units (pixels at zoom 1), **y grows
 downward** as on a pygame screen (so gravity is ``(0, +g)``), time is in seconds, masses follow
-pymunk's convention (shape density × area), and densities are mass per Space unit². Angles in
-level files are degrees from +x toward +y (90° points down the screen).
+pymunk's convention (shape density × area), and densities are mass per Space unit². Angles are
+measured from +x toward +y: in the Python API in **radians** (``SpoutDef.angle``, ``FanFlow``,
+``FlockDef.view_angle``, pymunk's body angles; π/2 points down the screen), in level files in
+degrees (90° points down). Every numeric setting's unit and stable range is kept once, in
+:mod:`liquidplay.ranges`, and checked when a definition is made.
 
 Nothing here imports pygame: ``liquidplay.render`` and ``liquidplay.play`` are the only modules
 that do, and they are imported on their own.

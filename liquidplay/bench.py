@@ -25,7 +25,7 @@ import pymunk
 
 from liquidplay.fluid import Fluid, FluidDef
 
-__all__ = ["dam_break_scene", "bench_fluid", "run", "SUITES"]
+__all__ = ["dam_break_scene", "bench_fluid", "benchmarks_dir", "run", "SUITES"]
 
 FRAME = 1 / 60
 GRAVITY = 980.0
@@ -163,17 +163,24 @@ def play_suite(quick: bool = False) -> list[dict]:
              "ms_p95": r["tick_ms"][1], "target_ms": 16.7}]
 
 
-BENCHMARKS_DIR = Path(__file__).resolve().parent.parent / "benchmarks"
-"""The other suites are scripts in the checkout's ``benchmarks/`` folder (each runnable alone)."""
+def benchmarks_dir() -> Path:
+    """The benchmark scripts: ``benchmarks/`` at the top of a checkout, or
+    ``liquidplay/benchmarks/`` when installed (pyproject ships them inside the package)."""
+    package = Path(__file__).resolve().parent
+    for candidate in (package.parent / "benchmarks", package / "benchmarks"):
+        if candidate.is_dir():
+            return candidate
+    return package / "benchmarks"
 
 
 def _script_suite(name: str):
-    """A suite from ``benchmarks/bench_<name>.py``, loaded by path only when run."""
+    """A suite from ``bench_<name>.py`` in :func:`benchmarks_dir`, loaded by path only when run
+    (each script also runs alone: ``python benchmarks/bench_<name>.py``)."""
 
     def run_suite(quick: bool = False) -> list[dict]:
-        path = BENCHMARKS_DIR / f"bench_{name}.py"
+        path = benchmarks_dir() / f"bench_{name}.py"
         if not path.is_file():
-            return [{"suite": name, "name": f"(needs a checkout: {path} not found)"}]
+            raise FileNotFoundError(f"bench suite {name!r}: {path} is missing from this installation")
         spec = importlib.util.spec_from_file_location(f"liquidplay_bench_{name}", path)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)

@@ -69,3 +69,21 @@ def test_check_a_valid_level_passes_and_reports_json(tmp_path, capsys):
     level = report["levels"][0]
     assert level["ok"] and level["solved"] and level["hash_equal"] and level["stars"] == 1
     assert level["no_input"] == "still playing"  # 20 s without input: not won, not yet out of time
+
+
+def test_bench_scripts_ship_inside_the_package():
+    # pyproject installs benchmarks/ as liquidplay.benchmarks, so a plain install runs every
+    # `liquidplay bench --suite` (the check below holds in a checkout and in an install).
+    from pathlib import Path
+
+    tomllib = pytest.importorskip("tomllib", reason="tomllib (reading pyproject.toml) is Python ≥ 3.11")
+
+    from liquidplay.bench import benchmarks_dir
+
+    for name in ("coupling", "flock", "terrain", "render", "solve"):
+        assert (benchmarks_dir() / f"bench_{name}.py").is_file(), name
+    pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+    config = tomllib.loads(pyproject.read_text("utf-8"))["tool"]["setuptools"]
+    assert "liquidplay.benchmarks" in config["packages"]
+    assert config["package-dir"]["liquidplay.benchmarks"] == "benchmarks"
+    assert "*.py" in config["package-data"]["liquidplay.benchmarks"]
