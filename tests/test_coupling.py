@@ -167,7 +167,7 @@ def test_circle_of_half_the_water_density_floats_half_submerged():
 def test_lowering_a_body_raises_the_surface_by_submerged_area_over_tank_width():
     W, TOP, D = 360.0, 260.0, 90.0
     space, fluid = _tank(W, TOP, D)
-    bw, bh = 120.0, 60.0
+    bw, bh = 120.0, 90.0  # tall enough that the risen water cannot spill over its top
     body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
     body.position = (W / 2, TOP - D - bh / 2 - 10)
     space.add(body, pymunk.Poly.create_box(body, (bw, bh)))
@@ -183,7 +183,8 @@ def test_lowering_a_body_raises_the_surface_by_submerged_area_over_tank_width():
     surfaces = []
     for _ in range(30):
         world.step(DT)
-        surfaces.append(_surface_far_from(fluid, 0, 60))
+        # Both ends of the tank: the sloshing the body started raises one end as it lowers the other.
+        surfaces.append(0.5 * (_surface_far_from(fluid, 0, 60) + _surface_far_from(fluid, W - 60, W)))
     h1 = np.mean(surfaces)
     bottom = body.position.y + bh / 2
     submerged_area = bw * (bottom - h1)
@@ -339,9 +340,13 @@ def test_very_light_and_very_heavy_bodies_stay_stable():
     heavy_shape.friction = 0.0
     _fill(fluid, D)
     world = World(space, fluid)
-    for _ in range(180):
+    spins, sinks = [], []
+    for frame in range(180):
         world.step(DT)
         assert np.all(np.isfinite(fluid.positions))
+        if frame >= 120:  # the last second: the water still rocks the light box a little
+            spins.append(light.angular_velocity)
+            sinks.append(light.velocity.y)
     assert np.isfinite(light.position).all() and np.isfinite(heavy.position).all()
     # On the floor, give or take the film of water trapped beneath it (see the sinking test).
     assert TOP - 3 * fluid.definition.spacing <= heavy.position.y + 20 <= TOP
@@ -349,7 +354,7 @@ def test_very_light_and_very_heavy_bodies_stay_stable():
     surface = _surface_top(fluid, 0, 60)
     s = fluid.definition.spacing
     assert -s <= light.position.y + 20 - surface <= 4.0 + s
-    assert abs(light.velocity.y) < 30 and abs(light.angular_velocity) < 1.0
+    assert np.sqrt(np.mean(np.square(sinks))) < 30 and np.sqrt(np.mean(np.square(spins))) < 1.0
     assert np.abs(fluid.velocities).max() < 300
 
 

@@ -119,10 +119,10 @@ def _lattice_gradient_consistency(ratio):
 
 @pytest.mark.parametrize("form, factor", [("monaghan", 1.0), ("muller", 2.0)])
 def test_hydrostatic_pressure_grows_as_rho_g_depth_in_sph(form, factor):
-    """The lecture's solver at rest: p = k(ρ − ρ0) grows linearly with depth d.
+    """SPH at rest: p = k(ρ − ρ0) grows linearly with depth d.
 
     Monaghan's pressure term gives p = ρ0 g d (within 15 %, the kernel's own discretisation
-    error). The lecture's symmetrised (p_i + p_j)/2 carries half the gradient in the bulk, so it
+    error). Müller's symmetrised (p_i + p_j)/2 carries half the gradient in the bulk, so it
     settles at p = 2 ρ0 g d. Both match the discrete prediction factor·ρ0 g / K within 5 %, K the
     lattice gradient consistency of the kernel.
     """
@@ -208,8 +208,10 @@ def test_numpy_and_numba_backends_agree():
 def test_surface_tension_rounds_a_square_blob_into_the_circle_of_equal_area(sigma):
     """Müller's colour-field surface tension (SPH): a 120 × 120 px square of water in zero gravity
     pulls into a disc of the same area, radius 120/√π ≈ 67.7 px. Without it (the control) the
-    corners stay out near the square's half-diagonal, 85 px."""
-    d = FluidDef(solver="sph", surface_tension=sigma, sound_speed=800.0, viscosity=200.0, backend="numpy")
+    corners stay out near the square's half-diagonal, 85 px. Müller's viscosity damps the
+    blob's shape oscillations (the central form leaves them ringing past the 2 s measured)."""
+    d = FluidDef(solver="sph", surface_tension=sigma, sound_speed=800.0, viscosity=200.0,
+                 viscosity_form="muller", backend="numpy")
     fluid = Fluid(_space(0.0), d, bounds=(0, 0, 1000, 1000))
     fluid.add_box((440, 440, 560, 560))
     for _ in range(120):
@@ -236,3 +238,55 @@ def test_a_step_with_no_neighbour_pairs_works_on_every_backend(backend, solver):
     alone = fluid.mass * 4.0 / (np.pi * fluid.h**2)  # poly6 at r = 0: 4/(π h⁸)·h⁶
     assert np.allclose(fluid.compute_densities(), alone)
     assert np.allclose(fluid.densities, alone)
+
+
+def _angular_momentum(fluid):
+    p = fluid.positions - fluid.positions.mean(axis=0)
+    v = fluid.velocities
+    return fluid.mass * float(np.sum(p[:, 0] * v[:, 1] - p[:, 1] * v[:, 0]))
+
+
+@pytest.mark.parametrize("form, kept", [("central", 0.98), ("muller", None)])
+def test_a_spinning_sph_blob_keeps_its_angular_momentum(form, kept):
+    """Zero gravity, no walls: an SPH disc of water spun as a rigid body at 0.5 rad/s for 5 s.
+    Central pair forces (the pressure and Cleary's viscosity, the default) conserve its angular
+    momentum to ≥ 0.98. The control, Müller's viscosity (pair forces along the velocity
+    difference), brakes the rigid rotation: less than half is left."""
+    fluid = Fluid(_space(0.0), FluidDef(solver="sph", viscosity_form=form), bounds=(0, 0, 1000, 1000))
+    fluid.add_circle((500, 500), 60)
+    rel = fluid.positions - fluid.positions.mean(axis=0)
+    fluid.add_velocity(0.5 * np.stack((-rel[:, 1], rel[:, 0]), 1))
+    start = _angular_momentum(fluid)
+    for _ in range(300):
+        fluid.step(DT)
+    assert not fluid.wall_contacts.any()
+    if kept is not None:
+        assert _angular_momentum(fluid) >= kept * start
+    else:
+        assert _angular_momentum(fluid) < 0.5 * start
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_chebyshev_acceleration_reduces_the_compression_of_a_deep_tank(backend):
+    """PBF with the same 4 × 4 iterations: the Chebyshev-accelerated iterations leave a tank
+    50 particles deep at most 0.75 × the mean compression of plain Jacobi (measured 0.65× at 60
+    deep, 0.56× at 90), and the water still puts its weight on the floor (within 5 %)."""
+    s, depth = 6.0, 50
+    means, floor_push = [], []
+    for rho in (0.0, 0.9):
+        space = _space()
+        floor = pymunk.Segment(space.static_body, (0, depth * s * 1.1), (20 * s, depth * s * 1.1), 0)
+        floor.friction = 0.0
+        space.add(floor)
+        fluid = Fluid(space, FluidDef(chebyshev=rho, backend=backend), bounds=(0, 0, 20 * s, depth * s * 1.1))
+        fluid.add_box((0, depth * s * 0.1, 20 * s, depth * s * 1.1))
+        pushes = []
+        for frame in range(180):
+            fluid.step(DT)
+            if frame >= 120:
+                pushes.append(fluid.contacts.impulse_of(floor)[1] / DT)
+        compression = np.maximum(fluid.compute_densities() / fluid.definition.rest_density - 1.0, 0.0)
+        means.append(compression.mean())
+        floor_push.append(np.mean(pushes) / (fluid.count * fluid.mass * G))
+    assert means[1] <= 0.75 * means[0]
+    assert floor_push[1] == pytest.approx(1.0, abs=0.05)

@@ -124,7 +124,7 @@ def density(z, pi, pj, h, mass):
 
 @njit_cached
 def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                  work_n, work_pairs, clamp, clamped):
+                  work_n, work_pairs, clamp, clamped, clamped_previous, previous, weight):
     """One Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
 
     ``work_n`` (8, n) and ``work_pairs`` (3, pairs) are scratch arrays the caller reuses across
@@ -132,6 +132,10 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
     (x_lo, y_lo, x_hi, y_hi) keeps the moved particles in that box (np.clip's rule), or is
     empty: the fluid's bounds between iterations, without two more passes over the particles.
     ``clamped`` (complex, n, or empty) accumulates each particle's move by that clamp.
+    ``previous`` (complex, n, or empty) is the iterate before ``z`` for the Chebyshev step
+    z ← previous + weight·(ẑ − previous), applied before the clamp; it then holds z's old value.
+    The clamp's share of each position goes through the same step (``clamped_previous`` holds
+    its value one iterate back), so ``clamped`` stays the part of the position the clamp caused.
     """
     n = z.shape[0]
     npairs = pi.shape[0]
@@ -227,6 +231,22 @@ def pbf_iteration(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr
         dy_acc[a] += coef * gy[m]
         dx_acc[b] -= coef * gx[m]
         dy_acc[b] -= coef * gy[m]
+    if previous.shape[0] == n:
+        for k in range(n):
+            old = previous[k]
+            nx = x[k] + dx_acc[k]
+            ny = y[k] + dy_acc[k]
+            if weight != 1.0:
+                nx = old.real + weight * (nx - old.real)
+                ny = old.imag + weight * (ny - old.imag)
+            previous[k] = complex(x[k], y[k])
+            dx_acc[k] = nx - x[k]
+            dy_acc[k] = ny - y[k]
+            if clamped_previous.shape[0] == n:
+                c_now = clamped[k]
+                c_old = clamped_previous[k]
+                clamped[k] = c_old + weight * (c_now - c_old)
+                clamped_previous[k] = c_now
     if clamp.shape[0] == 4:
         x_lo, y_lo, x_hi, y_hi = clamp[0], clamp[1], clamp[2], clamp[3]
         track = clamped.shape[0] == n
@@ -265,7 +285,7 @@ def xsph(v, z, pi, pj, rho, h, mass, strength):
 
 
 @njit_cached
-def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_negative, monaghan):
+def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_negative, monaghan, central):
     """Müller 2003 pressure + viscosity accelerations and densities (see sph.py)."""
     n = z.shape[0]
     rho = density(z, pi, pj, h, mass)
@@ -276,6 +296,7 @@ def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_n
             p[k] = 0.0
     cs = -30.0 / (math.pi * h**5)
     cv = 40.0 / (math.pi * h**5)
+    eta2 = 0.01 * h * h
     acc = np.zeros(n, dtype=np.complex128)
     for m in range(pi.shape[0]):
         a = pi[m]
@@ -295,7 +316,12 @@ def sph_accelerations(z, v, pi, pj, h, mass, rho0, stiffness, viscosity, clamp_n
         else:
             pp = 0.5 * (p[a] + p[b]) * inv
         f = -mass * pp * cs * s * s * u
-        f += viscosity * mass * inv * cv * s * (v[b] - v[a])
+        if central:
+            vab = v[a] - v[b]
+            approach = (vab.real * d.real + vab.imag * d.imag) / (r * r + eta2)
+            f += 8.0 * viscosity * mass * inv * approach * cs * s * s * u
+        else:
+            f += viscosity * mass * inv * cv * s * (v[b] - v[a])
         acc[a] += f
         acc[b] -= f
     return acc, rho

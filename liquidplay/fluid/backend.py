@@ -97,11 +97,23 @@ class NumpyBackend:
         return pairs_sorted(z.real, z.imag, h)
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                      clamp=None, clamped=None):
+                      clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0):
         """One PBF density iteration in place on ``z``; returns the densities. ``clamp``:
         (x_lo, y_lo, x_hi, y_hi) box the moved particles are then clipped to, or None;
-        ``clamped`` (complex (n,), or None) accumulates each particle's move by that clip."""
+        ``clamped`` (complex (n,), or None) accumulates each particle's move by that clip.
+        ``previous`` (complex (n,), or None): the iterate before ``z``, for the Chebyshev step
+        z ← previous + weight·(ẑ − previous); it is then overwritten with ``z``'s old value. The
+        clamp's share goes through the same step (``clamped_previous``: its value one iterate back)."""
+        old = z.copy() if previous is not None else None
         rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega)
+        if previous is not None:
+            if weight != 1.0:
+                z[:] = previous + weight * (z - previous)
+            previous[:] = old
+            if clamped_previous is not None:
+                now = clamped.copy()
+                clamped[:] = clamped_previous + weight * (now - clamped_previous)
+                clamped_previous[:] = now
         if clamp is not None:
             x_lo, y_lo, x_hi, y_hi = clamp
             free = z.copy() if clamped is not None else None
@@ -118,9 +130,9 @@ class NumpyBackend:
         return pbf.xsph_viscosity(v, i, j, r2, rho, h, mass, strength)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
-                          pressure_form="muller"):
+                          pressure_form="monaghan", viscosity_form="central"):
         return sph.accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
-                                 True, pressure_form)
+                                 True, pressure_form, viscosity_form)
 
 
 class NumbaBackend(NumpyBackend):
@@ -156,12 +168,14 @@ class NumbaBackend(NumpyBackend):
         return self._work_n[: 8 * n].reshape(8, n), self._work_pairs[: 3 * npairs].reshape(3, npairs)
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                      clamp=None, clamped=None):
+                      clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0):
         work_n, work_pairs = self._work(len(z), len(i))
         box = _NO_CLAMP if clamp is None else np.asarray(clamp, dtype=float)
         return self._nb.pbf_iteration(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref,
                                       omega, work_n, work_pairs, box,
-                                      _NO_CLAMPED if clamped is None else clamped)
+                                      _NO_CLAMPED if clamped is None else clamped,
+                                      _NO_CLAMPED if clamped_previous is None else clamped_previous,
+                                      _NO_CLAMPED if previous is None else previous, float(weight))
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
@@ -169,13 +183,13 @@ class NumbaBackend(NumpyBackend):
         return self._nb.xsph(v, z, i, j, rho, h, mass, strength)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
-                          pressure_form="muller"):
+                          pressure_form="monaghan", viscosity_form="central"):
         if surface_tension > 0.0:
             # The colour field lives in the numpy reference only.
             return super().sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity,
-                                             surface_tension, threshold, pressure_form)
+                                             surface_tension, threshold, pressure_form, viscosity_form)
         return self._nb.sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, True,
-                                          pressure_form == "monaghan")
+                                          pressure_form == "monaghan", viscosity_form == "central")
 
 
 def get_backend(name: str):

@@ -3,7 +3,7 @@
 One call, ``fluid.step(dt)``, advances the particles by ``dt`` seconds in a fixed order:
 
 1. spouts emit (new particles join before the solver sees the frame);
-2. substeps of the chosen solver ("pbf" by default, "sph" for the lecture's Müller model), each:
+2. substeps of the chosen solver ("pbf" by default, "sph" for Müller 2003 weakly compressible SPH), each:
    gravity → predict → walls → neighbour search → pressure → walls → velocity update;
 3. drains remove the particles inside them and count them by kind.
 
@@ -29,6 +29,7 @@ import numpy as np
 import pymunk
 
 from liquidplay.fluid import pbf, sph
+from liquidplay.fluid.pbf import chebyshev_weight
 from liquidplay.fluid.backend import compiled_loop, get_backend
 from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, contact_velocity_loop
 from liquidplay.fluid.coupling import BodyCoupling, FluidContacts, filters_collide
@@ -75,6 +76,10 @@ class FluidDef:
     """PBF substeps per ``step`` call. [1, 16]."""
     iterations: int = bounded(4, Range(1, 10, "dimensionless", integer=True))
     """PBF constraint iterations per substep. [1, 10]."""
+    chebyshev: float = bounded(0.0, Range(0, 0.92, "dimensionless"))
+    """PBF: spectral-radius estimate ρ of the Chebyshev acceleration of the constraint
+    iterations (Wang 2015), dimensionless; 0 disables it. [0, 0.92]. At 0.9 a tank 90 particles
+    deep settles half as compressed for the same iterations; above ~0.93 the iteration diverges."""
     omega: float = bounded(0.75, Range(0.3, 1, "dimensionless"))
     """PBF under-relaxation of each Jacobi iteration's correction, dimensionless. [0.3, 1]. Below 1
     it damps the checkerboard mode that makes deep water jitter when iterations are many."""
@@ -94,9 +99,14 @@ class FluidDef:
     viscosity: float = bounded(800.0, Range(0, 5000, "mass/(px·s)"))
     """SPH only: dynamic viscosity μ, mass/(unit·s). [0, 5000]. Weakly compressible SPH needs it
     to damp its sound waves: about 0.02–0.03·ρ0·h·c (600–900 at the defaults)."""
-    pressure_form: str = "muller"
-    """SPH only: "muller" — Müller 2003's symmetrised (p_i + p_j)/(2ρ_j), which carries half the
-    pressure gradient in the bulk — or "monaghan" — p_i/ρ_i² + p_j/ρ_j², the full gradient."""
+    viscosity_form: str = "central"
+    """SPH only: "central" — Cleary's pair force along the line between the particles, which
+    conserves angular momentum — or "muller" — Müller 2003's Laplacian kernel along the velocity
+    difference, which also brakes rigid rotation."""
+    pressure_form: str = "monaghan"
+    """SPH only: "monaghan" — p_i/ρ_i² + p_j/ρ_j², which carries the full pressure gradient, so
+    water at rest settles at p = ρ0·g·d — or "muller" — Müller 2003's (p_i + p_j)/(2ρ_j), which
+    carries half of it in the bulk and settles twice as compressed (p = 2ρ0·g·d)."""
     surface_tension: float = bounded(0.0, Range(0, 50000, "mass·px/s²"))
     """SPH only: Müller colour-field surface tension σ, mass·unit/s². 0 disables. [0, 50000]
     (at the default spacing, ~5,000 visibly rounds a free blob within a second)."""
@@ -139,6 +149,7 @@ class FluidDef:
             ("kinds", len(self.kinds) >= 1 and all(isinstance(k, FluidKind) for k in self.kinds)),
             ("backend", self.backend in ("auto", "numpy", "numba")),
             ("pressure_form", self.pressure_form in ("muller", "monaghan")),
+            ("viscosity_form", self.viscosity_form in ("central", "muller")),
             ("filter", isinstance(self.filter, pymunk.ShapeFilter)),
         ]
         for name, ok in checks:
@@ -714,6 +725,14 @@ class Fluid:
             # What the bounds clamp between iterations pushes, a wall lying on the bound must
             # report (else the floor of a tank drawn on the bounds carries a quarter of the water).
             clamped = np.zeros(len(p), dtype=complex) if walls.count else None
+            # Chebyshev semi-iterative acceleration of the Jacobi iterations (Wang 2015): each
+            # iteration's result is extrapolated from the one before it by a weight that grows
+            # with the iteration count towards 2/(1 + √(1 − ρ²)). The last iteration is plain
+            # Jacobi, so the walls and bodies see an ordinary projection.
+            accelerate = d.chebyshev > 0.0 and d.iterations > 2
+            previous = p.copy() if accelerate else None
+            clamped_previous = np.zeros(len(p), dtype=complex) if accelerate and clamped is not None else None
+            weight = 1.0
             for it in range(d.iterations):
                 # Between iterations only the bounds are enforced (inside the iteration's own
                 # pass). Walls and bodies are projected after the prediction and after the last
@@ -721,9 +740,12 @@ class Fluid:
                 # tunnel-proof, and an iteration moves a particle by far less than a radius (a
                 # wall pass costs ~0.3 ms; three per substep were 60 % of a level's frame).
                 last = it == d.iterations - 1
+                if accelerate:
+                    weight = chebyshev_weight(it, d.chebyshev, weight) if not last else 1.0
                 rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
                                        d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref, d.omega,
-                                       clamp=None if last else inside_bounds, clamped=clamped)
+                                       clamp=None if last else inside_bounds, clamped=clamped,
+                                       clamped_previous=clamped_previous, previous=previous, weight=weight)
                 if last:
                     normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, index=index)
             # A particle that touched a wall at any point of the substep feels its friction; the
@@ -789,7 +811,8 @@ class Fluid:
             i, j = self.backend.pairs(x, self.h)
             acc, rho = self.backend.sph_accelerations(x, self._v, i, j, self.h, self.mass,
                                                       d.rest_density, k, d.viscosity,
-                                                      d.surface_tension, 0.0, d.pressure_form)
+                                                      d.surface_tension, 0.0, d.pressure_form,
+                                                      d.viscosity_form)
             # Symplectic Euler: velocity first, then position with the new velocity.
             v = self._v + (acc + self._gravity()) * dt_sub
             v = self._cap_speed(v, dt_sub)

@@ -22,7 +22,8 @@ import numpy as np
 from liquidplay.fluid.kernels import poly6_r2, spiky_gradient_factor
 from liquidplay.fluid.scatter import pair_difference, pair_total
 
-__all__ = ["pair_geometry", "density", "project_density", "xsph_viscosity", "rest_lattice_sums"]
+__all__ = ["pair_geometry", "density", "project_density", "chebyshev_weight", "xsph_viscosity",
+           "rest_lattice_sums"]
 
 
 def pair_geometry(z: np.ndarray, i: np.ndarray, j: np.ndarray):
@@ -119,6 +120,21 @@ def project_density(
     dy = pair_difference(i, j, step.imag, n)
     z += dx + 1j * dy
     return rho
+
+
+def chebyshev_weight(iteration: int, rho: float, previous_weight: float) -> float:
+    """Weight ω_k of the Chebyshev semi-iterative method for iteration ``iteration`` (from 0):
+    ω_0 = 1, ω_1 = 2/(2 − ρ²), ω_k = 4/(4 − ρ² ω_{k−1}) (Wang 2015, eq. 12); each iterate is
+    then x_k = x_{k−1} + ω_k (x̂_k − x_{k−1}), where x̂_k is the plain Jacobi result.
+
+    ``rho`` is an estimate of the Jacobi iteration's spectral radius: too small and little is
+    gained, too large and the extrapolation overshoots and diverges.
+    """
+    if iteration == 0:
+        return 1.0
+    if iteration == 1:
+        return 2.0 / (2.0 - rho * rho)
+    return 4.0 / (4.0 - rho * rho * previous_weight)
 
 
 def xsph_viscosity(

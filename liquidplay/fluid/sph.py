@@ -1,9 +1,10 @@
-"""The lecture's solver: weakly compressible SPH after Müller, Charypar & Gross (2003).
+"""Weakly compressible SPH after Müller, Charypar & Gross (2003), the classic model.
 
     ρ_i = Σ_j m W_poly6(r_ij)                                   density (eq. 3)
     p_i = k (ρ_i − ρ0)                                           equation of state (eq. 12)
     f_i^p = −Σ_j m (p_i + p_j)/(2 ρ_j) ∇W_spiky(r_ij)            pressure (eq. 10)
     f_i^v = μ Σ_j m (v_j − v_i)/ρ_j ∇²W_visc(r_ij)               viscosity (eq. 14)
+    f_i^v = 8μ Σ_j m (v_ij·r_ij)/(ρ_j (r² + 0.01h²)) ∇W(r_ij)     viscosity, central (Cleary 1998)
     a_i = (f_i^p + f_i^v + f_i^s)/ρ_i + g                        then symplectic Euler
 
 Dividing the pressure and viscosity forces by ρ_i makes each pair's accelerations equal and
@@ -12,10 +13,17 @@ opposite (both carry 1/(ρ_i ρ_j)), so momentum is conserved.
 The symmetrised pressure (p_i + p_j)/2 carries only *half* the pressure gradient in the bulk:
 Σ V_j (p_i + p_j)/2 ∇W_ij = p_i/2 Σ V_j ∇W_ij + ½ Σ V_j p_j ∇W_ij ≈ 0 + ½ ∇p. A column at rest
 therefore settles where the equation-of-state pressure is 2 ρ0 g d, twice hydrostatic (the tests
-check exactly this). ``pressure_form="monaghan"`` uses Monaghan's p_i/ρ_i² + p_j/ρ_j², which
-is also momentum-conserving and carries the full gradient (p = ρ0 g d). Pressure is clamped at zero below rest
+check exactly this). ``pressure_form="monaghan"`` (the fluid's default) uses Monaghan's
+p_i/ρ_i² + p_j/ρ_j², which is also momentum-conserving and carries the full gradient
+(p = ρ0 g d). Pressure is clamped at zero below rest
 density when ``clamp_negative`` is set: negative pressure at a free surface clumps particles.
 Optional surface tension uses Müller's colour field (eq. 15–19).
+
+Müller's viscosity pushes each pair along its velocity difference, which is not along the line
+between the two particles: it brakes a rigidly spinning blob as if it were sheared.
+``viscosity_form="central"`` (the default) uses Cleary's form of the
+same μ∇²v, whose pair forces lie on the line between the particles and vanish for rigid motion, so
+angular momentum is conserved like linear momentum.
 
 The stable substep is the CFL bound dt ≤ λ h / (c + v_max) with c = √k (Becker & Teschner 2007).
 """
@@ -53,7 +61,8 @@ def accelerations(
     surface_tension: float = 0.0,
     surface_threshold: float = 0.0,
     clamp_negative: bool = True,
-    pressure_form: str = "muller",
+    pressure_form: str = "monaghan",
+    viscosity_form: str = "central",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pressure, viscosity and surface-tension accelerations (complex, units/s²) and densities.
 
@@ -78,8 +87,14 @@ def accelerations(
         pp = p.take(i) / rho.take(i) ** 2 + p.take(j) / rho.take(j) ** 2
     fp = -mass * pp * spiky_gradient_factor(r, h)
     acc = fp * unit
-    # Viscosity: a_i = μ m (v_j − v_i)/(ρ_i ρ_j) ∇²W_visc.
-    if viscosity > 0.0:
+    if viscosity > 0.0 and viscosity_form == "central":
+        # Cleary (1998): a_i = Σ ξ·2μ m/(ρ_i ρ_j) (v_ij·r_ij)/(r² + η²) ∇W_ij with ξ = 4 in 2D,
+        # a central pair force: it conserves angular momentum and leaves rigid rotation alone.
+        vij = v.take(i) - v.take(j)
+        approach = (vij * np.conj(dz)).real / (r2 + 0.01 * h * h)
+        acc_v = (8.0 * viscosity * mass) * inv * approach * spiky_gradient_factor(r, h) * unit
+    elif viscosity > 0.0:
+        # Müller (2003): a_i = μ m (v_j − v_i)/(ρ_i ρ_j) ∇²W_visc, along the velocity difference.
         acc_v = (viscosity * mass) * inv * viscosity_laplacian(r, h) * (v.take(j) - v.take(i))
     else:
         acc_v = np.zeros_like(acc)
