@@ -20,8 +20,9 @@ Scenes (``--only`` names; all but ``speed`` run by default):
   0.5), started with the mode-1 free surface η = A cos(πx/L), A = 5 % of h, at rest. The mode's
   amplitude is read every frame as a(t) = (2/L)·s²·Σ cos(π x_i/L) over the particles, which for
   water filling its columns is exactly (2/L)∫η cos(πx/L) dx, i.e. the height at the left wall
-  carried by mode 1 (smoother than counting particles in a wall strip, which moves in whole
-  particles). Over 9 s (about 4 periods): period = twice the mean time between successive
+  carried by mode 1. (Counting particles in a wall strip moves in whole particles and with the
+  density next to the wall: tried, it is noise once the amplitude falls under ~2 px, after two
+  periods.) Over 9 s (about 4 periods): period = twice the mean time between successive
   zero crossings of a(t) against linear theory 2π/ω, ω² = g k tanh(k h), k = π/L; amplitude
   kept per period = exp(slope·T), the slope of log max|a| between crossings against time
   (target ≥ 0.85).
