@@ -41,7 +41,8 @@ Scenes (``--only`` names; all but ``speed`` run by default):
   bounds; "inside": the world bounds lie 30 px outside them. Settled 8 s, then averaged over
   2.4 s. Measured: mean and max compression at the end; hydrostatic slope dp/dd from the side
   wall segments' force per length against their mid depth (fully submerged segments), vs ρ0·g;
-  floor force vs the water's weight ρ0·g·d·L (d = the depth of the particles' rest area N·s²/L);
+  floor force vs the water's weight N·m·g (ρ0·g·d·L with d = N·m/(ρ0·L); a rest area of s² per
+  particle would overstate it by 1.5 %: the poly6 lattice sum makes m = 0.986 ρ0·s²);
   for SPH also the slope of its own pressure c²(ρ − ρ0) (densities the solver reports) in the
   bulk, vs ρ0·g.
 - ``dambreak`` — Martin & Moyce's column, a = 120 px wide and 2a tall, in a closed box 16a long
@@ -338,8 +339,8 @@ def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s
     area = fluid.count * S * S
     rest_depth = area / width
     surface = height - rest_depth
-    weight = d.rest_density * G * area
-    floor_ratio = force[0, 1] / weight
+    # Newton: the floor carries the water's weight, its mass times g.
+    floor_ratio = force[0, 1] / (fluid.count * fluid.mass * G)
     # Side panels fully below the surface and clear of the floor's corner: pressure = normal
     # force / length at mid depth.
     mids, press = [], []
@@ -372,7 +373,7 @@ def tank_rows(solver: str, backend: str) -> list[Row]:
                 Row(name, "max compression", "≤ 5 %", _pct(m["max"]), m["max"] <= 0.05),
                 Row(name, "side-wall pressure slope / ρ0·g", "1 ± 0.05", f"{m['wall_slope']:.3f}",
                     abs(m["wall_slope"] - 1) <= 0.05),
-                Row(name, "floor force / weight ρ0·g·d·L", "1 ± 0.05", f"{m['floor']:.3f}",
+                Row(name, "floor force / weight N·m·g", "1 ± 0.05", f"{m['floor']:.3f}",
                     abs(m["floor"] - 1) <= 0.05),
             ]
             if "eos_slope" in m:
