@@ -1,23 +1,30 @@
 """Boids: Reynolds flocking and steering behaviours in a pymunk world, plus the Vicsek model.
 
 Agents are parallel numpy arrays (``positions``, ``velocities`` (n, 2) float64, ``kinds`` (n,)).
-One :meth:`Flock.step` is a fixed pipeline:
+One :meth:`Flock.step` is a fixed pipeline of named passes:
 
-1. **sync** agents attached to pymunk bodies (their position is the body's);
-2. **media**: sample the fluid on a grid (wet / dry, local current, direction to water);
-3. **neighbours** within the largest rule radius (``liquidplay.fluid.neighbors``), filtered by
-   each agent's field of view (a blind cone behind it);
-4. **steering** (Reynolds, "Steering Behaviors For Autonomous Characters", GDC 1999): every
-   behaviour asks for ``desired − velocity`` truncated to ``max_force``. Urgent requests
-   (obstacles, medium, containment, flee) are served first from the ``max_force`` budget, the
-   weighted flocking sum gets what is left (Reynolds 1987, *prioritized acceleration allocation*:
-   a flock must not push an agent through a wall);
-5. **integrate**: ``v += a dt``, speed clamped to ``[min_speed, max_speed]``,
+1. ``_begin_step`` — **sync** agents attached to pymunk bodies (their position is the body's) and
+   sample the **media**: the fluid on a grid (wet / dry, local current, direction to water);
+2. the **urgent** steering requests, in this order: ``_avoid_obstacles`` (shapes of the Space),
+   ``_seek_medium`` (fish back to water, birds off it), ``_contain`` (the bounds), ``_flee``
+   (``flee_point`` and predators). Steering follows Reynolds, "Steering Behaviors For Autonomous
+   Characters" (GDC 1999): every behaviour asks for ``desired − velocity`` truncated to
+   ``max_force``;
+3. ``_flocking_request`` — the weighted sum of separation, alignment and cohesion over the
+   **neighbours** within each rule's radius (``liquidplay.fluid.neighbors``) that an agent sees
+   (a blind cone behind it), plus leader, goal and wander;
+4. ``allocate`` — the urgent requests are served first from the ``max_force`` budget and the
+   flocking sum gets what is left (Reynolds 1987, *prioritized acceleration allocation*: a flock
+   must not push an agent through a wall); attached agents push their bodies instead;
+5. ``_integrate`` — ``v += a dt``, speed clamped to ``[min_speed, max_speed]``,
    ``x += (v + current + wind) dt``;
-6. **constraints**: moves that cross or enter a shape are rejected, agents closer to a shape than
-   ``agent_radius`` are pushed out; water agents cannot leave the water and air agents cannot
-   enter it under their own steering; bounds are hard walls;
-7. **media bookkeeping**: time out of water, *stranded* / *rescued* events in ``flock.events``.
+6. ``_constrain`` — water agents cannot leave the water and air agents cannot enter it under
+   their own steering; bounds are hard walls; moves that cross or enter a shape are rejected and
+   agents closer to a shape than ``agent_radius`` are pushed out;
+7. ``_track_media`` — time out of water, *stranded* / *rescued* events in ``flock.events``.
+
+In a :class:`~liquidplay.world.World` the flock steps after the fluid and before ``space.step``
+(the World's module docstring gives the frame order and why).
 
 Units: px, s, px/s, px/s²; y grows downward. Obstacle geometry is in :mod:`liquidplay.obstacles`;
 the Vicsek model in :mod:`liquidplay.vicsek`.
@@ -33,7 +40,9 @@ import numpy as np
 
 from liquidplay.fluid.backend import compiled_loop, get_backend
 from liquidplay.fluid.neighbors import cell_keys, find_pairs
+from liquidplay.flock_media import FluidGrid
 from liquidplay.ranges import SEED, Range, bounded, check_ranges
+from liquidplay.steering import SEEK_ALL, allocate, seek, steer_rows
 from liquidplay.obstacles import (
     _crosses_edges,
     _edge_prefix,
@@ -255,135 +264,14 @@ def _cell_pairs(x: np.ndarray, y: np.ndarray, radius: float):
     return order, i, j, dz, d2
 
 
-class _FluidGrid:
-    """Particle count and mean velocity of a duck-typed fluid on cells ``h`` wide."""
+class _StepState:
+    """What one ``Flock.step`` samples at its start and its passes share (arrays of n agents)."""
 
-    def __init__(self, fluid):
-        n = int(fluid.count)
-        pos = np.asarray(fluid.positions, dtype=float)[:n]
-        vel = np.asarray(fluid.velocities, dtype=float)[:n]
-        self.h = float(fluid.h)
-        self.empty = n == 0
-        if self.empty:
-            return
-        h = self.h
-        # One spare cell round the water so that interpolation falls to zero at the edge.
-        self.x0 = float(pos[:, 0].min()) - 2.0 * h
-        self.y0 = float(pos[:, 1].min()) - 2.0 * h
-        self.nx = int((pos[:, 0].max() - self.x0) / h) + 3
-        self.ny = int((pos[:, 1].max() - self.y0) / h) + 3
-        cx = ((pos[:, 0] - self.x0) / h).astype(np.intp)
-        cy = ((pos[:, 1] - self.y0) / h).astype(np.intp)
-        cell = cy * self.nx + cx
-        size = self.nx * self.ny
-        self.count = np.bincount(cell, minlength=size).astype(float)
-        self.sum_vx = np.bincount(cell, weights=vel[:, 0], minlength=size)
-        self.sum_vy = np.bincount(cell, weights=vel[:, 1], minlength=size)
+    __slots__ = ("n", "pos", "vel", "att_idx", "x", "y", "vx", "vy", "water_kind", "air_kind",
+                 "active", "grid", "cnt", "gx", "gy", "fvx", "fvy", "wet", "edges", "clear")
 
-    def sample(self, x: np.ndarray, y: np.ndarray, velocity: bool = True):
-        """Interpolated count, its gradient (per px) and (if asked) the mean velocity at points;
-        zeros outside the grid."""
-        n = len(x)
-        if self.empty or n == 0:
-            z = np.zeros(n)
-            return z, z, z, z, z
-        # Most agents are usually far from the water: interpolate only those over the grid.
-        x1 = self.x0 + self.nx * self.h
-        y1 = self.y0 + self.ny * self.h
-        over = np.flatnonzero((x >= self.x0) & (x < x1) & (y >= self.y0) & (y < y1))
-        if len(over) < n:
-            outs = [np.zeros(n) for _ in range(5)]
-            if len(over):
-                for out, part in zip(outs, self._sample(x[over], y[over], velocity)):
-                    out[over] = part
-            return tuple(outs)
-        return self._sample(x, y, velocity)
-
-    def _sample(self, x: np.ndarray, y: np.ndarray, velocity: bool):
-        h = self.h
-        # Cell-centred nodes: node (i, j) sits at x0 + (i + ½) h.
-        fx = (x - self.x0) / h - 0.5
-        fy = (y - self.y0) / h - 0.5
-        ix = np.floor(fx)
-        iy = np.floor(fy)
-        tx = fx - ix
-        ty = fy - iy
-        ix = ix.astype(np.intp)
-        iy = iy.astype(np.intp)
-        inside = (ix >= 0) & (iy >= 0) & (ix < self.nx - 1) & (iy < self.ny - 1)
-        ix = np.where(inside, ix, 0)
-        iy = np.where(inside, iy, 0)
-        c00 = iy * self.nx + ix
-        c10 = c00 + 1
-        c01 = c00 + self.nx
-        c11 = c01 + 1
-        w00 = (1 - tx) * (1 - ty) * inside
-        w10 = tx * (1 - ty) * inside
-        w01 = (1 - tx) * ty * inside
-        w11 = tx * ty * inside
-
-        def interp(g):
-            return g[c00] * w00 + g[c10] * w10 + g[c01] * w01 + g[c11] * w11
-
-        g = self.count
-        count = interp(g)
-        gx = ((g[c10] - g[c00]) * (1 - ty) + (g[c11] - g[c01]) * ty) * inside / h
-        gy = ((g[c01] - g[c00]) * (1 - tx) + (g[c11] - g[c10]) * tx) * inside / h
-        if not velocity:
-            z = np.zeros(len(x))
-            return count, gx, gy, z, z
-        inv = np.where(count > 1e-9, 1.0 / np.maximum(count, 1e-9), 0.0)
-        return count, gx, gy, interp(self.sum_vx) * inv, interp(self.sum_vy) * inv
-
-    def wet_cells(self, wet_count: float, limit: int = 4096) -> np.ndarray:
-        """Centres (k, 2) of cells holding at least ``wet_count`` particles (subsampled)."""
-        if self.empty:
-            return np.zeros((0, 2))
-        cells = np.flatnonzero(self.count >= wet_count)
-        if len(cells) > limit:
-            cells = cells[:: -(-len(cells) // limit)]
-        out = np.empty((len(cells), 2))
-        out[:, 0] = self.x0 + (cells % self.nx + 0.5) * self.h
-        out[:, 1] = self.y0 + (cells // self.nx + 0.5) * self.h
-        return out
-
-
-# --------------------------------------------------------------------------------------------
-# Steering helpers on x/y component arrays.
-
-
-def _truncate(x: np.ndarray, y: np.ndarray, limit: float):
-    m2 = x * x + y * y
-    scale = np.where(m2 > limit * limit, limit / np.sqrt(np.maximum(m2, 1e-300)), 1.0)
-    return x * scale, y * scale
-
-
-def _seek(dx, dy, vx, vy, speed: float, limit: float):
-    """Steering toward direction (dx, dy) at ``speed``: truncate(desired − v, limit)."""
-    m = np.sqrt(dx * dx + dy * dy)
-    inv = np.where(m > 1e-12, speed / np.maximum(m, 1e-12), 0.0)
-    sx = dx * inv - vx
-    sy = dy * inv - vy
-    sx = np.where(m > 1e-12, sx, 0.0)
-    sy = np.where(m > 1e-12, sy, 0.0)
-    return _truncate(sx, sy, limit)
-
-
-def _steer_rows(dx, dy, vx, vy, speed: float, limit: float, inv_radius):
-    """Batched Reynolds steering for rows (k, n) of desired directions.
-
-    Row r wants to move along (dx, dy) at ``speed`` (px/s), slowing linearly within
-    ``1/inv_radius[r]`` px of the target (arrival; a huge ``inv_radius`` never slows). Returns
-    ``truncate(desired − v, limit)`` per row; rows with no direction give zero steering.
-    """
-    m = np.sqrt(dx * dx + dy * dy)
-    ok = m > 1e-12
-    f = np.where(ok, speed * np.minimum(m * inv_radius, 1.0) / np.maximum(m, 1e-12), 0.0)
-    sx = dx * f - vx * ok
-    sy = dy * f - vy * ok
-    m2 = sx * sx + sy * sy
-    scale = np.minimum(1.0, limit / np.sqrt(np.maximum(m2, 1e-300)))
-    return sx * scale, sy * scale
+    def __init__(self, n: int, pos: np.ndarray, vel: np.ndarray, att_idx: np.ndarray) -> None:
+        self.n, self.pos, self.vel, self.att_idx = n, pos, vel, att_idx
 
 
 class Flock:
@@ -630,162 +518,249 @@ class Flock:
         ``space.step``, so agents steer around the shapes where the fluid saw them and the Space
         then integrates the pushes of attached agents in the same frame. Afterwards ``events``
         lists this step's :class:`FlockEvent` s and ``in_water`` (n,) tells who is wet.
+
+        The passes, in order (the module docstring says what each does): sync attached agents
+        and sample the media; the urgent steering requests (obstacles, medium, containment,
+        flee), then the weighted flocking request; the prioritised allocation of ``max_force``;
+        integration; constraints; media bookkeeping. Urgent requests come first because the
+        allocation serves requests in list order.
         """
         self.events = []
-        n = self.count
-        if n == 0:
+        if self.count == 0:
             self.time += dt
             return
+        s = self._begin_step(fluid)
+        requests = [r for r in (self._avoid_obstacles(s), self._seek_medium(s), self._contain(s),
+                                self._flee(s)) if r is not None]
+        flocking = self._flocking_request(s, dt)
+        if flocking is not None:
+            requests.append(flocking)
+        accx, accy = allocate(requests, self.definition.max_force)
+        accx[self._stranded] = 0.0
+        accy[self._stranded] = 0.0
+        self._push_attached_bodies(accx, accy)
+        nx_, ny_ = self._integrate(s, accx, accy, dt, fields)
+        nx_, ny_ = self._constrain(s, nx_, ny_)
+        self._pos = np.stack((nx_, ny_), axis=1)
+        self._vel = np.stack((s.vx, s.vy), axis=1)
+        self.time += dt
+        self._track_media(s, dt)
+
+    # -- the passes of step() ---------------------------------------------------------------
+    def _begin_step(self, fluid) -> "_StepState":
+        """Sync attached agents to their bodies and sample the fluid at every agent."""
         d = self.definition
-        fmax = d.max_force
-        # 1. sync attached agents
+        n = self.count
         att_idx = np.array([i for i, _ in self._attached], dtype=np.intp)
         for i, body in self._attached:
             self._pos[i] = tuple(body.position)
             self._vel[i] = tuple(body.velocity)
-        pos = self._pos
-        vel = self._vel
-        x = pos[:, 0].copy()
-        y = pos[:, 1].copy()
-        vx = vel[:, 0].copy()
-        vy = vel[:, 1].copy()
+        s = _StepState(n=n, pos=self._pos, vel=self._vel, att_idx=att_idx)
+        s.x = s.pos[:, 0].copy()
+        s.y = s.pos[:, 1].copy()
+        s.vx = s.vel[:, 0].copy()
+        s.vy = s.vel[:, 1].copy()
         medium = self._medium[self._kind]
-        water_kind = medium == 1
-        air_kind = medium == 0
-        active = ~self._stranded
+        s.water_kind = medium == 1
+        s.air_kind = medium == 0
+        s.active = ~self._stranded
+        s.grid = FluidGrid(fluid) if fluid is not None and int(fluid.count) > 0 else None
+        if s.grid is not None:
+            s.cnt, s.gx, s.gy, s.fvx, s.fvy = s.grid.sample(s.x, s.y)
+        else:
+            s.cnt = s.gx = s.gy = s.fvx = s.fvy = np.zeros(n)
+        s.wet = s.cnt >= d.wet_count
+        self._wet = s.wet
+        s.edges = self._edges() if self.space is not None else None
+        s.clear = np.full(n, np.inf)
+        return s
 
-        # 2. media
-        grid = _FluidGrid(fluid) if fluid is not None and int(fluid.count) > 0 else None
+    def _avoid_obstacles(self, s: "_StepState"):
+        """Urgent: steer away from the nearest surface when closing in on it (Reynolds 1999)."""
+        d = self.definition
+        n, x, y, vx, vy = s.n, s.x, s.y, s.vx, s.vy
+        edges = s.edges
+        if edges is None or not len(edges[0]) or d.avoid_weight <= 0:
+            return None
+        # Only agents inside some edge's box grown by the avoidance reach can feel it; the
+        # rest get that reach as a lower bound of their clearance (urgency 0).
+        reach = d.avoid_distance + d.agent_radius
+        cand = _near_edges(x, y, edges, reach)
+        s.clear = np.full(n, reach)
+        if not len(cand):
+            return None
+        cl, normal = distance_to_edges(s.pos[cand], edges)
+        s.clear[cand] = cl
+        gap = cl - d.agent_radius
+        urgency = np.clip(1.0 - gap / d.avoid_distance, 0.0, 1.0)
+        nx, ny = normal[:, 0], normal[:, 1]
+        cvx, cvy = vx[cand], vy[cand]
+        vn = np.minimum(cvx * nx + cvy * ny, 0.0)
+        # Desired: keep the tangential part of the motion, replace the inward part with an
+        # outward one that grows as the gap closes.
+        push = d.max_speed * urgency
+        sx, sy = seek(cvx - vn * nx + nx * push, cvy - vn * ny + ny * push, cvx, cvy, d.max_speed,
+                       d.max_force)
+        w = d.avoid_weight * urgency
+        # An attached agent sits inside its own body: the body's contacts handle that.
+        if len(s.att_idx):
+            w[np.isin(cand, s.att_idx)] = 0.0
+        rx = np.zeros(n)
+        ry = np.zeros(n)
+        rx[cand] = sx * w
+        ry[cand] = sy * w
+        return rx, ry
+
+    def _seek_medium(self, s: "_StepState"):
+        """Urgent: water agents head for water, air agents away from it."""
+        d = self.definition
+        n, x, y, vx, vy, grid = s.n, s.x, s.y, s.vx, s.vy, s.grid
+        water_kind, air_kind = s.water_kind, s.air_kind
+        if d.medium_weight <= 0 or not (water_kind.any() or (air_kind.any() and grid is not None)):
+            return None
+        sp = np.sqrt(vx * vx + vy * vy)
+        inv = np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
+        probe_x = x + vx * inv * d.medium_lookahead
+        probe_y = y + vy * inv * d.medium_lookahead
         if grid is not None:
-            cnt, gx, gy, fvx, fvy = grid.sample(x, y)
+            pc, pgx, pgy, _, _ = grid.sample(probe_x, probe_y, velocity=False)
         else:
-            cnt = gx = gy = fvx = fvy = np.zeros(n)
-        wet = cnt >= d.wet_count
-        self._wet = wet
+            pc = pgx = pgy = np.zeros(n)
+        probe_wet = pc >= d.wet_count
+        # Fish about to leave the water turn up the count gradient (into the water), birds about
+        # to touch it turn down it; with no gradient to follow, they turn back.
+        edge = np.flatnonzero((water_kind & s.wet & ~probe_wet) | (air_kind & probe_wet))
+        lost = np.flatnonzero(water_kind & ~s.wet & s.active) if grid is not None else edge[:0]
+        cells = grid.wet_cells(d.wet_count) if len(lost) else np.zeros((0, 2))
+        if len(cells) == 0:
+            lost = lost[:0]
+        act = np.concatenate((edge, lost))
+        if not len(act):
+            return None
+        sgn = np.where(water_kind[edge], 1.0, -1.0)
+        ex_ = sgn * (s.gx[edge] + pgx[edge])
+        ey_ = sgn * (s.gy[edge] + pgy[edge])
+        flat = ex_ * ex_ + ey_ * ey_ < 1e-18
+        mx = np.concatenate((np.where(flat, -vx[edge], ex_), np.zeros(len(lost))))
+        my = np.concatenate((np.where(flat, -vy[edge], ey_), np.zeros(len(lost))))
+        if len(lost):
+            # Fish out of water: toward the nearest wet cell.
+            ddx = cells[None, :, 0] - x[lost, None]
+            ddy = cells[None, :, 1] - y[lost, None]
+            k = np.argmin(ddx * ddx + ddy * ddy, axis=1)
+            rows = np.arange(len(lost))
+            mx[len(edge):] = ddx[rows, k]
+            my[len(edge):] = ddy[rows, k]
+        sx, sy = seek(mx, my, vx[act], vy[act], d.max_speed, d.max_force)
+        rx = np.zeros(n)
+        ry = np.zeros(n)
+        rx[act] = sx * d.medium_weight
+        ry[act] = sy * d.medium_weight
+        return rx, ry
 
-        # Steering requests, served in this order from the max_force budget (Reynolds 1987).
-        urgent: list[tuple[np.ndarray, np.ndarray]] = []
+    def _contain(self, s: "_StepState"):
+        """Urgent: turn back inside the bounds, harder the deeper into the margin."""
+        d = self.definition
+        if self.bounds is None or self.wrap or d.containment_weight <= 0:
+            return None
+        x0, y0, x1, y1 = self.bounds
+        mgn = d.containment_margin
+        px_ = (np.maximum(0.0, x0 + mgn - s.x) - np.maximum(0.0, s.x - (x1 - mgn))) / mgn
+        py_ = (np.maximum(0.0, y0 + mgn - s.y) - np.maximum(0.0, s.y - (y1 - mgn))) / mgn
+        urg = np.minimum(np.sqrt(px_ * px_ + py_ * py_), 1.0)
+        sx, sy = seek(px_, py_, s.vx, s.vy, d.max_speed, d.max_force)
+        w = d.containment_weight * urg
+        return sx * w, sy * w
 
-        # Obstacles: steer away from the nearest surface when closing in on it.
-        edges = self._edges() if self.space is not None else None
-        if edges is not None and len(edges[0]) and d.avoid_weight > 0:
-            # Only agents inside some edge's box grown by the avoidance reach can feel it; the
-            # rest get that reach as a lower bound of their clearance (urgency 0).
-            reach = d.avoid_distance + d.agent_radius
-            cand = _near_edges(x, y, edges, reach)
-            clear = np.full(n, reach)
-            if len(cand):
-                cl, normal = distance_to_edges(pos[cand], edges)
-                clear[cand] = cl
-                gap = cl - d.agent_radius
-                urgency = np.clip(1.0 - gap / d.avoid_distance, 0.0, 1.0)
-                nx, ny = normal[:, 0], normal[:, 1]
-                cvx, cvy = vx[cand], vy[cand]
-                vn = np.minimum(cvx * nx + cvy * ny, 0.0)
-                # Desired: keep the tangential part of the motion, replace the inward part with
-                # an outward one that grows as the gap closes.
-                push = d.max_speed * urgency
-                sx, sy = _seek(cvx - vn * nx + nx * push, cvy - vn * ny + ny * push,
-                               cvx, cvy, d.max_speed, fmax)
-                w = d.avoid_weight * urgency
-                # An attached agent sits inside its own body: the body's contacts handle that.
-                if len(att_idx):
-                    w[np.isin(cand, att_idx)] = 0.0
-                rx = np.zeros(n)
-                ry = np.zeros(n)
-                rx[cand] = sx * w
-                ry[cand] = sy * w
-                urgent.append((rx, ry))
+    def _flee(self, s: "_StepState"):
+        """Urgent: flee from ``flee_point`` and from the agents of ``predators``."""
+        d = self.definition
+        if d.flee_weight <= 0 or (self.flee_point is None and not self.predators):
+            return None
+        n, x, y = s.n, s.x, s.y
+        threats = []
+        if self.flee_point is not None:
+            threats.append(np.asarray(self.flee_point, dtype=float).reshape(1, 2))
+        threats += [p.positions for p in self.predators if p.count]
+        if not threats:
+            return None
+        tp = np.concatenate(threats)
+        if len(tp) <= 64:
+            # Few threats: the (n, k) table is cheaper than a pair search at flee_radius.
+            ax_ = x[:, None] - tp[None, :, 0]
+            ay_ = y[:, None] - tp[None, :, 1]
+            r2 = ax_ * ax_ + ay_ * ay_
+            # Weight by 1/r: the nearest threat dominates.
+            wgt = np.where(r2 < d.flee_radius ** 2, 1.0 / np.maximum(r2, 1e-12), 0.0)
+            fx = (ax_ * wgt).sum(axis=1)
+            fy = (ay_ * wgt).sum(axis=1)
         else:
-            clear = np.full(n, np.inf)
+            both = np.concatenate((s.pos, tp))
+            i, j = find_pairs(both, d.flee_radius)
+            cross = np.flatnonzero((i < n) & (j >= n))
+            i, j = i.take(cross), j.take(cross)
+            ax_ = x.take(i) - both[j, 0]
+            ay_ = y.take(i) - both[j, 1]
+            r2 = np.maximum(ax_ * ax_ + ay_ * ay_, 1e-12)
+            fx = np.bincount(i, weights=ax_ / r2, minlength=n)
+            fy = np.bincount(i, weights=ay_ / r2, minlength=n)
+        sx, sy = seek(fx, fy, s.vx, s.vy, d.max_speed, d.max_force)
+        return sx * d.flee_weight, sy * d.flee_weight
 
-        # Medium: water agents head for water, air agents away from it.
-        if d.medium_weight > 0 and (water_kind.any() or (air_kind.any() and grid is not None)):
+    def _flocking_request(self, s: "_StepState", dt: float):
+        """The weighted sum of the flocking rules, leader, goal and wander requests.
+
+        Each rule gives a desired direction row; one batched steer turns them all into
+        truncated steering forces (the per-call overhead of ten small passes would dominate).
+        """
+        d = self.definition
+        n, x, y, vx, vy = s.n, s.x, s.y, s.vx, s.vy
+        rows_x, rows_y, weights, inv_r = self._neighbour_rule_rows(s)
+        seek_all = SEEK_ALL
+        if self.leader is not None and d.leader_weight > 0 and 0 <= self.leader < n:
+            L = int(self.leader)
+            lv = math.hypot(vx[L], vy[L])
+            hx, hy = (vx[L] / lv, vy[L] / lv) if lv > 1e-12 else (0.0, 0.0)
+            lx = x[L] - hx * d.leader_distance - x
+            ly = y[L] - hy * d.leader_distance - y
+            lx[L] = 0.0  # the leader does not follow itself
+            ly[L] = 0.0
+            rows_x.append(lx), rows_y.append(ly), weights.append(d.leader_weight)
+            inv_r.append(1.0 / d.arrival_radius)
+        if self.goal is not None and d.goal_weight > 0:
+            rows_x.append(self.goal[0] - x), rows_y.append(self.goal[1] - y)
+            weights.append(d.goal_weight)
+            inv_r.append(1.0 / d.arrival_radius)
+        if d.wander_weight > 0:
+            self._wander += self.rng.normal(0.0, d.wander_rate * math.sqrt(dt), n)
             sp = np.sqrt(vx * vx + vy * vy)
             inv = np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
-            probe_x = x + vx * inv * d.medium_lookahead
-            probe_y = y + vy * inv * d.medium_lookahead
-            if grid is not None:
-                pc, pgx, pgy, _, _ = grid.sample(probe_x, probe_y, velocity=False)
-            else:
-                pc = pgx = pgy = np.zeros(n)
-            probe_wet = pc >= d.wet_count
-            # Fish about to leave the water turn up the count gradient (into the water), birds
-            # about to touch it turn down it; with no gradient to follow, they turn back.
-            edge = np.flatnonzero((water_kind & wet & ~probe_wet) | (air_kind & probe_wet))
-            lost = np.flatnonzero(water_kind & ~wet & active) if grid is not None else edge[:0]
-            cells = grid.wet_cells(d.wet_count) if len(lost) else np.zeros((0, 2))
-            if len(cells) == 0:
-                lost = lost[:0]
-            act = np.concatenate((edge, lost))
-            if len(act):
-                sgn = np.where(water_kind[edge], 1.0, -1.0)
-                ex_ = sgn * (gx[edge] + pgx[edge])
-                ey_ = sgn * (gy[edge] + pgy[edge])
-                flat = ex_ * ex_ + ey_ * ey_ < 1e-18
-                mx = np.concatenate((np.where(flat, -vx[edge], ex_), np.zeros(len(lost))))
-                my = np.concatenate((np.where(flat, -vy[edge], ey_), np.zeros(len(lost))))
-                if len(lost):
-                    # Fish out of water: toward the nearest wet cell.
-                    ddx = cells[None, :, 0] - x[lost, None]
-                    ddy = cells[None, :, 1] - y[lost, None]
-                    k = np.argmin(ddx * ddx + ddy * ddy, axis=1)
-                    rows = np.arange(len(lost))
-                    mx[len(edge):] = ddx[rows, k]
-                    my[len(edge):] = ddy[rows, k]
-                sx, sy = _seek(mx, my, vx[act], vy[act], d.max_speed, fmax)
-                rx = np.zeros(n)
-                ry = np.zeros(n)
-                rx[act] = sx * d.medium_weight
-                ry[act] = sy * d.medium_weight
-                urgent.append((rx, ry))
+            # Reynolds' wander: a target on a circle ahead of the agent, jittered each step.
+            rows_x.append(vx * inv * 1.5 + np.cos(self._wander))
+            rows_y.append(vy * inv * 1.5 + np.sin(self._wander))
+            weights.append(d.wander_weight)
+            inv_r.append(seek_all)
+        if not rows_x:
+            return None
+        sx, sy = steer_rows(np.array(rows_x), np.array(rows_y), vx, vy, d.max_speed, d.max_force,
+                             np.array(inv_r)[:, None])
+        w = np.array(weights)
+        return w @ sx, w @ sy
 
-        # Containment in the bounds.
-        if self.bounds is not None and not self.wrap and d.containment_weight > 0:
-            x0, y0, x1, y1 = self.bounds
-            mgn = d.containment_margin
-            px_ = (np.maximum(0.0, x0 + mgn - x) - np.maximum(0.0, x - (x1 - mgn))) / mgn
-            py_ = (np.maximum(0.0, y0 + mgn - y) - np.maximum(0.0, y - (y1 - mgn))) / mgn
-            urg = np.minimum(np.sqrt(px_ * px_ + py_ * py_), 1.0)
-            sx, sy = _seek(px_, py_, vx, vy, d.max_speed, fmax)
-            w = d.containment_weight * urg
-            urgent.append((sx * w, sy * w))
+    def _neighbour_rule_rows(self, s: "_StepState"):
+        """Separation, alignment and cohesion rows over the neighbours each agent sees.
 
-        # Flee from a point and from predators.
-        if d.flee_weight > 0 and (self.flee_point is not None or self.predators):
-            threats = []
-            if self.flee_point is not None:
-                threats.append(np.asarray(self.flee_point, dtype=float).reshape(1, 2))
-            threats += [p.positions for p in self.predators if p.count]
-            if threats:
-                tp = np.concatenate(threats)
-                if len(tp) <= 64:
-                    # Few threats: the (n, k) table is cheaper than a pair search at flee_radius.
-                    ax_ = x[:, None] - tp[None, :, 0]
-                    ay_ = y[:, None] - tp[None, :, 1]
-                    r2 = ax_ * ax_ + ay_ * ay_
-                    # Weight by 1/r: the nearest threat dominates.
-                    wgt = np.where(r2 < d.flee_radius ** 2, 1.0 / np.maximum(r2, 1e-12), 0.0)
-                    fx = (ax_ * wgt).sum(axis=1)
-                    fy = (ay_ * wgt).sum(axis=1)
-                else:
-                    both = np.concatenate((pos, tp))
-                    i, j = find_pairs(both, d.flee_radius)
-                    cross = np.flatnonzero((i < n) & (j >= n))
-                    i, j = i.take(cross), j.take(cross)
-                    ax_ = x.take(i) - both[j, 0]
-                    ay_ = y.take(i) - both[j, 1]
-                    r2 = np.maximum(ax_ * ax_ + ay_ * ay_, 1e-12)
-                    fx = np.bincount(i, weights=ax_ / r2, minlength=n)
-                    fy = np.bincount(i, weights=ay_ / r2, minlength=n)
-                sx, sy = _seek(fx, fy, vx, vy, d.max_speed, fmax)
-                urgent.append((sx * d.flee_weight, sy * d.flee_weight))
-
-        # 3.–4. Flocking rules, goals and wander: a weighted sum of steering requests (each
-        # truncated to max_force), served after the urgent requests above.
+        The compiled pass (numba) and the numpy gathers give the same sums; a test checks it.
+        Returns the lists (rows_x, rows_y, weights, inverse arrival radii) to extend.
+        """
+        d = self.definition
+        n, vx, vy = s.n, s.vx, s.vy
         kernel = compiled_loop(rule_sums_loop) if _PAIRS.name == "numba" else None
         order, pi, pj, dz, d2, see_ij, see_ji = self._visible_pairs(sight=kernel is None)
         search2 = max(d.separation_radius, d.alignment_radius, d.cohesion_radius) ** 2
+        rows_x, rows_y, weights, inv_r = [], [], [], []
+        if not len(pi):
+            return rows_x, rows_y, weights, inv_r
 
         def gather(val_i, val_j):
             """Σ over the neighbours each agent sees (complex): i collects val_i, j val_j;
@@ -810,13 +785,7 @@ class Flock:
                 return m, m
             return see_ij & m, see_ji & m
 
-        # Each rule contributes a desired direction row; one batched steer turns them all into
-        # truncated steering forces (the per-call overhead of ten small passes would dominate).
-        rows_x, rows_y, weights, inv_r = [], [], [], []
-        seek_all = 1e30  # inverse arrival radius that means "always full speed"
-        if kernel is not None and len(pi):
-            # One compiled pass for the three neighbour rules and the view angle (the numpy
-            # path below is the reference; a test checks they agree).
+        if kernel is not None:
             radius2 = [np.inf if r * r >= search2 else r * r
                        for r in (d.separation_radius, d.alignment_radius, d.cohesion_radius)]
             full_turn = d.view_angle >= 2.0 * math.pi
@@ -828,70 +797,31 @@ class Flock:
                     out = np.empty(n, dtype=complex)
                     out[order] = total
                     rows_x.append(out.real), rows_y.append(out.imag), weights.append(weight)
-                    inv_r.append(seek_all)
-        elif len(pi):  # numpy reference
-            if d.separation_weight > 0:
-                w_i, w_j = sees(d.separation_radius)
-                # Σ −d/|d|²: the nearest neighbours dominate the direction (Reynolds 1999).
-                q = dz / np.maximum(d2, 1e-12)
-                rx, ry = gather(-(q * w_i), q * w_j)
-                rows_x.append(rx), rows_y.append(ry), weights.append(d.separation_weight)
-                inv_r.append(seek_all)
-            if d.alignment_weight > 0:
-                w_i, w_j = sees(d.alignment_radius)
-                sv = (vx + 1j * vy).take(order)
-                mvx, mvy = gather(sv.take(pj) * w_i, sv.take(pi) * w_j)
-                rows_x.append(mvx), rows_y.append(mvy), weights.append(d.alignment_weight)
-                inv_r.append(seek_all)
-            if d.cohesion_weight > 0:
-                w_i, w_j = sees(d.cohesion_radius)
-                # Seek the neighbours' centre (the sum of offsets points the same way).
-                cx, cy = gather(dz * w_i, -(dz * w_j))
-                rows_x.append(cx), rows_y.append(cy), weights.append(d.cohesion_weight)
-                inv_r.append(seek_all)
-        if self.leader is not None and d.leader_weight > 0 and 0 <= self.leader < n:
-            L = int(self.leader)
-            lv = math.hypot(vx[L], vy[L])
-            hx, hy = (vx[L] / lv, vy[L] / lv) if lv > 1e-12 else (0.0, 0.0)
-            lx = x[L] - hx * d.leader_distance - x
-            ly = y[L] - hy * d.leader_distance - y
-            lx[L] = 0.0  # the leader does not follow itself
-            ly[L] = 0.0
-            rows_x.append(lx), rows_y.append(ly), weights.append(d.leader_weight)
-            inv_r.append(1.0 / d.arrival_radius)
-        if self.goal is not None and d.goal_weight > 0:
-            rows_x.append(self.goal[0] - x), rows_y.append(self.goal[1] - y)
-            weights.append(d.goal_weight)
-            inv_r.append(1.0 / d.arrival_radius)
-        if d.wander_weight > 0:
-            self._wander += self.rng.normal(0.0, d.wander_rate * math.sqrt(dt), n)
-            sp = np.sqrt(vx * vx + vy * vy)
-            inv = np.where(sp > 1e-12, 1.0 / np.maximum(sp, 1e-12), 0.0)
-            # Reynolds' wander: a target on a circle ahead of the agent, jittered each step.
-            rows_x.append(vx * inv * 1.5 + np.cos(self._wander))
-            rows_y.append(vy * inv * 1.5 + np.sin(self._wander))
-            weights.append(d.wander_weight)
-            inv_r.append(seek_all)
-        if rows_x:
-            sx, sy = _steer_rows(np.array(rows_x), np.array(rows_y), vx, vy, d.max_speed, fmax,
-                                 np.array(inv_r)[:, None])
-            w = np.array(weights)
-            urgent.append((w @ sx, w @ sy))
+                    inv_r.append(SEEK_ALL)
+            return rows_x, rows_y, weights, inv_r
+        if d.separation_weight > 0:
+            w_i, w_j = sees(d.separation_radius)
+            # Σ −d/|d|²: the nearest neighbours dominate the direction (Reynolds 1999).
+            q = dz / np.maximum(d2, 1e-12)
+            rx, ry = gather(-(q * w_i), q * w_j)
+            rows_x.append(rx), rows_y.append(ry), weights.append(d.separation_weight)
+            inv_r.append(SEEK_ALL)
+        if d.alignment_weight > 0:
+            w_i, w_j = sees(d.alignment_radius)
+            sv = (vx + 1j * vy).take(order)
+            mvx, mvy = gather(sv.take(pj) * w_i, sv.take(pi) * w_j)
+            rows_x.append(mvx), rows_y.append(mvy), weights.append(d.alignment_weight)
+            inv_r.append(SEEK_ALL)
+        if d.cohesion_weight > 0:
+            w_i, w_j = sees(d.cohesion_radius)
+            # Seek the neighbours' centre (the sum of offsets points the same way).
+            cx, cy = gather(dz * w_i, -(dz * w_j))
+            rows_x.append(cx), rows_y.append(cy), weights.append(d.cohesion_weight)
+            inv_r.append(SEEK_ALL)
+        return rows_x, rows_y, weights, inv_r
 
-        # Prioritised allocation of the max_force budget: request k gets what requests 0…k−1
-        # left of max_force (all requests at once, via a running sum down the rows).
-        rx = np.array([r[0] for r in urgent])
-        ry = np.array([r[1] for r in urgent])
-        m = np.sqrt(rx * rx + ry * ry)
-        before = np.cumsum(m, axis=0) - m
-        take = np.clip(fmax - before, 0.0, m)
-        f = np.where(m > 1e-12, take / np.maximum(m, 1e-12), 0.0)
-        accx = (rx * f).sum(axis=0)
-        accy = (ry * f).sum(axis=0)
-        accx[self._stranded] = 0.0
-        accy[self._stranded] = 0.0
-
-        # Attached agents push their bodies instead of moving themselves.
+    def _push_attached_bodies(self, accx: np.ndarray, accy: np.ndarray) -> None:
+        """Attached agents push their bodies instead of moving themselves."""
         for i, body in self._attached:
             # Kinematic and static bodies go where their owner moves them; only dynamic ones
             # can be pushed.
@@ -899,7 +829,11 @@ class Flock:
                 body.apply_force_at_world_point(
                     (float(accx[i] * body.mass), float(accy[i] * body.mass)), body.position)
 
-        # 5. integrate
+    def _integrate(self, s: "_StepState", accx, accy, dt: float, fields):
+        """``v += a dt`` clamped to [min_speed, max_speed]; returns the moved positions
+        ``x + (v + current + wind) dt`` (``s.vx``, ``s.vy`` updated in place)."""
+        d = self.definition
+        vx, vy = s.vx, s.vy
         vx += accx * dt
         vy += accy * dt
         sp = np.sqrt(vx * vx + vy * vy)
@@ -914,31 +848,34 @@ class Flock:
             vy[still] = d.min_speed * np.sin(self._wander[still])
         vx[self._stranded] = 0.0
         vy[self._stranded] = 0.0
-        carry = wet & self._carried[self._kind] & water_kind
-        mvx = vx + np.where(carry, fvx, 0.0)
-        mvy = vy + np.where(carry, fvy, 0.0)
+        carry = s.wet & self._carried[self._kind] & s.water_kind
+        mvx = vx + np.where(carry, s.fvx, 0.0)
+        mvy = vy + np.where(carry, s.fvy, 0.0)
         if fields is not None and d.wind_response > 0:
-            wind = fields.velocity_at(np.stack((x, y), axis=1))
-            dry = ~wet
+            wind = fields.velocity_at(np.stack((s.x, s.y), axis=1))
+            dry = ~s.wet
             mvx += np.where(dry, d.wind_response * wind[:, 0], 0.0)
             mvy += np.where(dry, d.wind_response * wind[:, 1], 0.0)
-        nx_ = x + mvx * dt
-        ny_ = y + mvy * dt
+        return s.x + mvx * dt, s.y + mvy * dt
 
-        # 6. constraints
+    def _constrain(self, s: "_StepState", nx_, ny_):
+        """Keep the moves legal: media edges, bounds, shapes, the periodic wrap, attached agents."""
+        d = self.definition
+        x, y, vx, vy, grid = s.x, s.y, s.vx, s.vy, s.grid
+        water_kind, air_kind = s.water_kind, s.air_kind
         if grid is not None or water_kind.any():
             if grid is not None:
                 ncnt, ngx, ngy, _, _ = grid.sample(nx_, ny_, velocity=False)
             else:
-                ncnt = ngx = ngy = np.zeros(n)
+                ncnt = ngx = ngy = np.zeros(s.n)
             nwet = ncnt >= d.wet_count
             # A fish does not swim out of the water, a bird does not fly into it.
-            back = (water_kind & wet & ~nwet) | (air_kind & ~wet & nwet)
-            b = np.flatnonzero(back & active)
+            back = (water_kind & s.wet & ~nwet) | (air_kind & ~s.wet & nwet)
+            b = np.flatnonzero(back & s.active)
             if len(b):
                 sgn = np.where(water_kind[b], 1.0, -1.0)
-                hx_ = sgn * (gx[b] + ngx[b])
-                hy_ = sgn * (gy[b] + ngy[b])
+                hx_ = sgn * (s.gx[b] + ngx[b])
+                hy_ = sgn * (s.gy[b] + ngy[b])
                 hn = np.sqrt(hx_ * hx_ + hy_ * hy_)
                 ok = hn > 1e-12
                 hx_ = np.where(ok, hx_ / np.where(ok, hn, 1.0), 0.0)
@@ -961,25 +898,26 @@ class Flock:
                 p[high] = hi
                 v[low] = np.abs(v[low])
                 v[high] = -np.abs(v[high])
-        if edges is not None and len(edges[0]):
-            self._resolve_obstacles(x, y, nx_, ny_, vx, vy, clear, edges, att_idx)
+        if s.edges is not None and len(s.edges[0]):
+            self._resolve_obstacles(x, y, nx_, ny_, vx, vy, s.clear, s.edges, s.att_idx)
         if self.wrap:
             x0, y0, x1, y1 = self.bounds
             nx_ = x0 + np.mod(nx_ - x0, x1 - x0)
             ny_ = y0 + np.mod(ny_ - y0, y1 - y0)
-
         # Attached agents stay where their bodies are.
-        if len(att_idx):
-            nx_[att_idx] = x[att_idx]
-            ny_[att_idx] = y[att_idx]
-            vx[att_idx] = vel[att_idx, 0]
-            vy[att_idx] = vel[att_idx, 1]
-        self._pos = np.stack((nx_, ny_), axis=1)
-        self._vel = np.stack((vx, vy), axis=1)
-        self.time += dt
+        att = s.att_idx
+        if len(att):
+            nx_[att] = x[att]
+            ny_[att] = y[att]
+            vx[att] = s.vel[att, 0]
+            vy[att] = s.vel[att, 1]
+        return nx_, ny_
 
-        # 7. media bookkeeping (on the state at the start of the step, where `wet` was sampled).
-        dry_fish = water_kind & ~wet
+    def _track_media(self, s: "_StepState", dt: float) -> None:
+        """Time out of water, stranded and rescued events (on the state at the start of the
+        step, where ``wet`` was sampled)."""
+        d = self.definition
+        dry_fish = s.water_kind & ~s.wet
         self._dry = np.where(dry_fish, self._dry + dt, 0.0)
         limit = self._stranded_time[self._kind]
         now_stranded = dry_fish & (self._dry >= limit)

@@ -438,3 +438,13 @@ def test_in_a_wrapped_world_a_wall_at_the_seam_blocks_agents_from_both_sides():
         crossings += int(np.count_nonzero(jumped))
     assert penetrations == 0
     assert crossings == 0
+
+
+def test_force_budget_serves_the_urgent_requests_first():
+    # Reynolds 1987's prioritised allocation: with a budget of 5, a request of 3 is served
+    # whole, the next (4) gets the 2 left, the last nothing.
+    from liquidplay.steering import allocate
+
+    ax, ay = allocate([(np.array([3.0]), np.array([0.0])), (np.array([0.0]), np.array([4.0])),
+                       (np.array([-1.0]), np.array([0.0]))], 5.0)
+    assert ax.tolist() == [3.0] and ay.tolist() == [2.0]
