@@ -211,3 +211,28 @@ def test_a_tank_floor_carries_the_weight_of_the_water_wherever_its_segments_lie(
             pushes.append(fluid.contacts.impulse_of(floor)[1] / dt)
     weight = fluid.count * fluid.mass * g
     assert np.mean(pushes) == pytest.approx(weight, rel=0.05)
+
+
+def test_sph_particles_in_a_corner_move_no_faster_than_the_water_around_them():
+    """A still SPH pool in a square tank of frictionless segments lying inside the world: where
+    floor and wall meet, no particle may race (a particle wedged in the corner used to keep its
+    speed into the second wall and reach the speed cap, ~2,500 px/s, doubling the substeps)."""
+    s, g, dt = 6.0, 980.0, 1 / 60
+    space = pymunk.Space()
+    space.gravity = (0, g)
+    x0, x1, floor_y = 30.0, 30.0 + 40 * s, 30.0 + 30 * s
+    for a, b in (((x0, floor_y), (x1, floor_y)), ((x0, 0), (x0, floor_y)), ((x1, 0), (x1, floor_y))):
+        seg = pymunk.Segment(space.static_body, a, b, 0)
+        seg.friction = 0.0
+        space.add(seg)
+    fluid = Fluid(space, FluidDef(solver="sph"), bounds=(0, 0, x1 + 30, floor_y + 30))
+    fluid.add_box((x0, floor_y - 20 * s, x1, floor_y))
+    fastest = 0.0
+    for frame in range(150):
+        fluid.step(dt)
+        if frame >= 60:
+            p, v = fluid.positions, fluid.velocities
+            near = np.minimum(np.hypot(p[:, 0] - x0, p[:, 1] - floor_y),
+                              np.hypot(p[:, 0] - x1, p[:, 1] - floor_y)) < 2 * s
+            fastest = max(fastest, float(np.hypot(*v[near].T).max(initial=0.0)))
+    assert fastest < 60.0  # the settling pool moves at a few px/s; the cap is ~2,500

@@ -819,10 +819,17 @@ class Fluid:
             p = x + v * dt_sub
             if coupled:
                 bodies = cp.colliders()
-            # SPH carries momentum in v, not in the position change: only the velocity fix is an
-            # impulse here, so the projection's displacement is not counted.
-            normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, count_displacement=False)
-            v, hit, dv = self._wall_velocity(v, v, normal, mu, vw)
+            # A particle a wall or body pushed leaves with the velocity of the move it really made,
+            # as in PBF: the push is an impulse m·Δz/dt, then friction and restitution act on top.
+            # (Removing only the normal velocity of the last contact left a particle wedged in a
+            # corner with its speed into the other wall, which pressure then kept raising.)
+            normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub)
+            v_in = v
+            pushed = np.flatnonzero(normal != 0)
+            if len(pushed):
+                v = v.copy()
+                v[pushed] = (p.take(pushed) - x.take(pushed)) / dt_sub
+            v, hit, dv = self._wall_velocity(v, v_in, normal, mu, vw)
             self._fix_impulses(hit, dv, own, p, normal)
             self._end_substep(p, v, rho, normal, own, coupled)
         if coupled:
