@@ -14,7 +14,7 @@ Compression is max(ρ/ρ0 − 1, 0) over all particles. Wall forces are the impu
 ``Fluid.contacts`` reports for each wall segment, summed over the averaging frames and divided by
 their duration.
 
-Scenes (``--only`` names; all but ``speed`` run by default):
+Scenes (``--only`` names; all but ``speed`` run by default, in this order):
 
 - ``slosh`` — a tank L = 360 px long (world bounds) holding water h = 180 px deep (depth/length
   0.5), started with the mode-1 free surface η = A cos(πx/L), A = 5 % of h, at rest. The mode's
@@ -34,7 +34,6 @@ Scenes (``--only`` names; all but ``speed`` run by default):
   still accelerating through the slot itself), against √(2gh) with the head h = slot centre − the
   surface at the same frame (surface from the tank's particle count, s² each, over its width);
   Cd = Q/(a√(2gh)) with Q = s² × the particles leaving the tank per second (0.2 s windows).
-
 - ``tank`` — a still tank 40 particles wide (240 px), filled 90 (and 45) particles deep, walled by
   frictionless static segments of radius 0: a floor and two side walls, each side wall split into
   segments 10 spacings (60 px) long. Variant "on bounds": the segments lie exactly on the world
@@ -51,12 +50,21 @@ Scenes (``--only`` names; all but ``speed`` run by default):
   bench's): the highest water (particles whose measured density is ≥ 0.5 ρ0) within two spacings
   of the far wall, from the impact until 4 s, as a fraction of the column height 2a; and at 4 s
   the water's height at that wall minus its height at mid-tank, same unit.
+- ``freeflight`` — zero gravity, world bounds far away. "squeeze": a disc of radius 60 px on the
+  rest lattice moving inward, v = −(100 px/s)·r/R (it compresses itself): max rise of the kinetic
+  energy over one frame as a fraction of the start energy E0 (target ≤ 0: never rises), and the
+  largest energy reached after its first minimum, / E0 (report). "spin": the same disc moving at
+  (20, −10) px/s and spinning at 0.8 rad/s, for 10 s: momentum drift max|P − P0| / Σ m|v0|
+  (target 1e-9), and angular momentum about the centre of mass, L(10 s)/L(0) (target ≥ 0.98).
+  PBF water has no cohesion (its constraint only pushes apart), so the spinning disc spreads
+  into free particles within the first seconds; SPH's pulls together and stays a disc.
 - ``corners`` — a pool in a tank of frictionless segments lying 30 px inside the world bounds:
   vertical walls 240 px apart and a flat floor (square corners), or a V floor (two segments
-  meeting 60 px below their wall ends); water 30 spacings above the floor's ends. Settled 3 s, then watched for 1 s: the largest particle
-  speed within two spacings of any of the three segment joints, against the flow around them
-  (95th percentile speed within 2–6 spacings of a joint); pass if the first is at most twice the
-  second. Also the substeps per frame (SPH's CFL count) and the mean compression at the end.
+  meeting 60 px below their wall ends); water 30 spacings above the floor's ends. Settled 3 s,
+  then watched for 1 s: the largest particle speed within two spacings of any of the three
+  segment joints, against the flow around them (95th percentile speed within 2–6 spacings of a
+  joint); pass if the first is at most twice the second. Also the substeps per frame (SPH's CFL
+  count) and the mean compression at the end.
 - ``body`` — a box 48 × 24 px of density 2 ρ0 released, centred, 2 spacings under the surface of
   water 20 spacings deep in a tank 360 px wide (static frictionless segments on the world
   bounds), run with ``World`` (fluid, then ``space.step``) for 5 s: the gap between the box's
@@ -66,14 +74,6 @@ Scenes (``--only`` names; all but ``speed`` run by default):
   beside it), the exponent of t ∝ nᵖ fitted over the three, and the numpy backend's frame time
   at 10k over the compiled one. CPU time is what a busy shared machine disturbs least; even so
   the figures wander by ±10 %.
-- ``freeflight`` — zero gravity, world bounds far away. "squeeze": a disc of radius 60 px on the
-  rest lattice moving inward, v = −(100 px/s)·r/R (it compresses itself): max rise of the kinetic
-  energy over one frame as a fraction of the start energy E0 (target ≤ 0: never rises), and the
-  largest energy reached after its first minimum, / E0 (report). "spin": the same disc moving at
-  (20, −10) px/s and spinning at 0.8 rad/s, for 10 s: momentum drift max|P − P0| / Σ m|v0|
-  (target 1e-9), and angular momentum about the centre of mass, L(10 s)/L(0) (target ≥ 0.98).
-  PBF water has no cohesion (its constraint only pushes apart), so the spinning disc spreads
-  into free particles within the first seconds; SPH's pulls together and stays a disc.
 """
 
 from __future__ import annotations
