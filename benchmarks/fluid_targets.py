@@ -38,12 +38,13 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   frictionless static segments of radius 0: a floor and two side walls, each side wall split into
   segments 10 spacings (60 px) long. Variant "on bounds": the segments lie exactly on the world
   bounds; "inside": the world bounds lie 30 px outside them. Settled 8 s, then averaged over
-  2.4 s. Measured: mean and max compression at the end; hydrostatic slope dp/dd from the side
+  2.4 s (SPH's deep water still pulses, with a period of ~1.2 s). Measured: mean and max
+  compression (each averaged over 12 snapshots 0.2 s apart); hydrostatic slope dp/dd from the side
   wall segments' force per length against their mid depth (fully submerged segments), vs ρ0·g;
   floor force vs the water's weight N·m·g (ρ0·g·d·L with d = N·m/(ρ0·L); a rest area of s² per
   particle would overstate it by 1.5 %: the poly6 lattice sum makes m = 0.986 ρ0·s²);
   for SPH also the slope of its own pressure c²(ρ − ρ0) (densities the solver reports) in the
-  bulk, vs ρ0·g.
+  bulk, more than 3 spacings from walls, floor and surface, vs ρ0·g (averaged as compression).
 - ``dambreak`` — Martin & Moyce's column, a = 120 px wide and 2a tall, in a closed box 16a long
   and 2.5a tall (world bounds): the front Z = (max x + radius)/a against T = t·√(2g/a), max
   relative error over the table's T (0.83–9.24). Wall climbing, in a second box 4a long (the
@@ -186,13 +187,17 @@ def static_segment(fluid: Fluid, a, b) -> pymunk.Segment:
     return seg
 
 
-def wall_force(fluid: Fluid, segments, frames: int) -> np.ndarray:
-    """Step ``frames`` frames; (len(segments), 2) mean force the water put on each segment."""
+def wall_force(fluid: Fluid, segments, frames: int, sample=None, every: int = 12) -> np.ndarray:
+    """Step ``frames`` frames; (len(segments), 2) mean force the water put on each segment.
+    ``sample()``, if given, is called after every ``every``-th frame (time averages of
+    snapshot measures: SPH water still pulses after settling)."""
     total = np.zeros((len(segments), 2))
-    for _ in range(frames):
+    for f in range(frames):
         fluid.step(DT)
         c = fluid.contacts
         total += np.array([c.impulse_of(s) for s in segments])
+        if sample is not None and f % every == every - 1:
+            sample()
     return total / (frames * DT)
 
 
@@ -334,11 +339,25 @@ def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s
     for _ in range(int(round(settle_s / DT))):
         fluid.step(DT)
     segs = [floor] + [s[0] for s in sides]
-    force = wall_force(fluid, segs, int(round(average_s / DT)))
     d = fluid.definition
-    area = fluid.count * S * S
-    rest_depth = area / width
+    rest_depth = fluid.count * S * S / width
     surface = height - rest_depth
+    snapshots = []
+
+    def sample():
+        mean_c, max_c = compression(fluid)
+        eos = float("nan")
+        if solver == "sph":
+            p = d.sound_speed ** 2 * (np.array(fluid.densities) - d.rest_density)
+            pos = fluid.positions
+            dd = pos[:, 1] - surface
+            bulk = ((dd > 3 * S) & (dd < rest_depth - 3 * S) & (pos[:, 0] > 3 * S)
+                    & (pos[:, 0] < width - 3 * S))
+            eos = float(np.polyfit(dd[bulk], p[bulk], 1)[0]) / (d.rest_density * G)
+        snapshots.append((mean_c, max_c, eos))
+
+    force = wall_force(fluid, segs, int(round(average_s / DT)), sample)
+    mean_c, max_c, eos = np.mean(snapshots, axis=0)
     # Newton: the floor carries the water's weight, its mass times g.
     floor_ratio = force[0, 1] / (fluid.count * fluid.mass * G)
     # Side panels fully below the surface and clear of the floor's corner: pressure = normal
@@ -349,15 +368,10 @@ def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s
             mids.append(mid - surface)
             press.append(abs(f[0]) / length)
     slope = float(np.polyfit(mids, press, 1)[0]) / (d.rest_density * G) if len(mids) >= 2 else float("nan")
-    mean_c, max_c = compression(fluid)
-    out = {"mean": mean_c, "max": max_c, "wall_slope": slope, "floor": floor_ratio,
+    out = {"mean": float(mean_c), "max": float(max_c), "wall_slope": slope, "floor": floor_ratio,
            "substeps": fluid.last_substeps}
     if solver == "sph":
-        p = d.sound_speed ** 2 * (np.array(fluid.densities) - d.rest_density)
-        pos = fluid.positions
-        dd = pos[:, 1] - surface
-        bulk = (dd > 3 * S) & (dd < rest_depth - 3 * S) & (pos[:, 0] > 3 * S) & (pos[:, 0] < width - 3 * S)
-        out["eos_slope"] = float(np.polyfit(dd[bulk], p[bulk], 1)[0]) / (d.rest_density * G)
+        out["eos_slope"] = float(eos)
     return out
 
 
