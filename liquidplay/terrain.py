@@ -38,6 +38,8 @@ from enum import IntEnum
 import numpy as np
 import pymunk
 
+from liquidplay.terrain_outline import cell_edges, smooth_contour
+
 __all__ = ["Material", "DEFAULT_LEGEND", "Terrain"]
 
 
@@ -62,11 +64,6 @@ DEFAULT_LEGEND: Mapping[str, Material] = {
 }
 
 _N_MATERIALS = len(Material)
-# Offset added to a run label when the solid cell lies below/right of the edge: keeps edges whose
-# solid side differs in separate segments, so each segment has one outward normal and one material.
-_SIDE = 16
-
-
 def _as_points(points) -> np.ndarray:
     """Points as a float64 (n, 2) array (copy only when needed)."""
     p = np.asarray(points, dtype=np.float64)
@@ -75,24 +72,6 @@ def _as_points(points) -> np.ndarray:
     if p.ndim != 2 or p.shape[1] != 2:
         raise ValueError(f"points must have shape (n, 2), got {p.shape}")
     return p
-
-
-def _runs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Maximal runs of equal non-zero labels along axis 1 of a 2-D int array.
-
-    Returns ``(line, start, stop)``: the row of each run, its first index and one past its last.
-    """
-    n_lines, width = labels.shape
-    padded = np.zeros((n_lines, width + 2), dtype=labels.dtype)
-    padded[:, 1:-1] = labels
-    inner = padded[:, 1:-1]
-    nonzero = inner != 0
-    starts = nonzero & (inner != padded[:, :-2])
-    stops = nonzero & (inner != padded[:, 2:])
-    # np.nonzero walks row-major, so the k-th start and the k-th stop belong to the same run.
-    line, start = np.nonzero(starts)
-    _, last = np.nonzero(stops)
-    return line, start, last + 1
 
 
 class Terrain:
@@ -109,7 +88,8 @@ class Terrain:
         only the chunks it touches, so smaller chunks make digs cheaper and the space fuller.
     """
 
-    def __init__(self, grid, cell_size: float, chunk_cells: int = 16) -> None:
+    def __init__(self, grid, cell_size: float, chunk_cells: int = 16, outline: str = "smooth",
+                 tolerance: float | None = None) -> None:
         g = np.asarray(grid)
         if g.ndim != 2 or g.shape[0] < 1 or g.shape[1] < 1:
             raise ValueError(f"terrain grid must be a non-empty 2-D array, got shape {g.shape}")
@@ -127,6 +107,15 @@ class Terrain:
             raise ValueError(f"cell_size must be a finite number > 0 px, got {cell_size!r}")
         if int(chunk_cells) != chunk_cells or chunk_cells < 1:
             raise ValueError(f"chunk_cells must be a positive integer, got {chunk_cells!r}")
+        if outline not in ("smooth", "cells"):
+            raise ValueError(f"outline must be 'smooth' or 'cells', got {outline!r}")
+        tolerance = 0.75 * cell_size if tolerance is None else float(tolerance)
+        if not (math.isfinite(tolerance) and 0.0 <= tolerance <= cell_size):
+            raise ValueError(f"tolerance must be in [0, cell_size] px, got {tolerance!r}")
+        #: ``"smooth"`` (marching-squares contour) or ``"cells"`` (exact cell edges).
+        self.outline = outline
+        #: Largest distance (px) the simplified smooth outline strays from the raw contour.
+        self.tolerance = tolerance
         self._grid = np.ascontiguousarray(g, dtype=np.uint8).copy()
         self.cell_size = cell_size
         self.chunk_cells = int(chunk_cells)
@@ -154,6 +143,7 @@ class Terrain:
         legend: Mapping[str, Material] = DEFAULT_LEGEND,
         cell_size: float = 8.0,
         chunk_cells: int = 16,
+        outline: str = "smooth",
     ) -> Terrain:
         """Build a terrain from rows of characters, each mapped to a material by ``legend``.
 
@@ -202,7 +192,7 @@ class Terrain:
                     f"(known: {''.join(sorted(legend))!r})"
                 )
             grid_rows.append(vals)
-        return cls(np.stack(grid_rows).astype(np.uint8), cell_size, chunk_cells)
+        return cls(np.stack(grid_rows).astype(np.uint8), cell_size, chunk_cells, outline)
 
     def to_rows(self, legend: Mapping[str, Material] = DEFAULT_LEGEND) -> list[str]:
         """The grid as rows of characters (inverse of :meth:`from_rows` for the same legend)."""
@@ -437,7 +427,7 @@ class Terrain:
         block = self._grid[r0:r1, c0:c1]
         cx = (np.arange(c0, c1) + 0.5) * s
         cy = (np.arange(r0, r1) + 0.5) * s
-        dist2 = _capsules_dist2(cx, cy, p)
+        dist2 = capsules_dist2(cx, cy, p)
         carve = (dist2 <= radius * radius) & (block == Material.DIRT)
         n = int(np.count_nonzero(carve))
         if n == 0:
@@ -490,10 +480,13 @@ class Terrain:
         """Bookkeeping after cells changed: bump the version and rebuild the affected chunks."""
         self.version += 1
         k = self.chunk_cells
-        # A cell's four edges are owned by its own chunk and, for its bottom and right edges, by
-        # the chunk below / to the right when the cell sits on a seam (see _chunk_segments).
-        cr = np.concatenate([rows, np.minimum(rows + 1, self.rows - 1), rows]) // k
-        cc = np.concatenate([cols, cols, np.minimum(cols + 1, self.cols - 1)]) // k
+        # A cell's outline is owned by its own chunk and, when it sits on a seam, by the chunks
+        # below, to the right and diagonally below-right (its bottom/right edges, and the
+        # marching squares whose top-left corner it is).
+        down = np.minimum(rows + 1, self.rows - 1)
+        right = np.minimum(cols + 1, self.cols - 1)
+        cr = np.concatenate([rows, down, rows, down]) // k
+        cc = np.concatenate([cols, cols, right, right]) // k
         keys = np.unique(cr * self.chunk_cols + cc)
         chunks = tuple((int(v // self.chunk_cols), int(v % self.chunk_cols)) for v in keys)
         self.last_rebuilt_chunks = chunks
@@ -502,57 +495,20 @@ class Terrain:
 
     # ------------------------------------------------------------------ geometry
     def chunk_segments(self, chunk_row: int, chunk_col: int):
-        """Boundary segments owned by one chunk: ``(a, b, material)``.
+        """Outline segments owned by one chunk: ``(a, b, material)``.
 
         ``a`` and ``b`` are ``(m, 2)`` float64 endpoints in px and ``material`` the uint8 material of
-        the solid cell each segment borders. A chunk owns the horizontal cell edges on its rows'
-        top lines and the vertical edges on its columns' left lines (plus the grid's bottom / right
-        border for the last chunk row / column), so every edge has exactly one owner.
+        the solid side of each segment. With ``outline="cells"`` they are the exact solid/empty
+        cell edges merged into runs; with ``"smooth"`` the simplified marching-squares contour,
+        oriented with the solid on the right of ``a → b`` (see :mod:`liquidplay.terrain_outline`).
+        Every piece of outline has exactly one owning chunk.
         """
         k = self.chunk_cells
-        s = self.cell_size
         r0, c0 = chunk_row * k, chunk_col * k
         r1, c1 = min(r0 + k, self.rows), min(c0 + k, self.cols)
-        # Edge lines owned: horizontal lines y = i·s for i in [r0, h1), vertical x = j·s, j in [c0, v1).
-        h1 = r1 + 1 if r1 == self.rows else r1
-        v1 = c1 + 1 if c1 == self.cols else c1
-        # The grid padded with EMPTY on every side: outside the grid is empty.
-        pad = np.zeros((r1 - r0 + 2, c1 - c0 + 2), dtype=np.int16)
-        pr0, pc0 = max(r0 - 1, 0), max(c0 - 1, 0)
-        pr1, pc1 = min(r1 + 1, self.rows), min(c1 + 1, self.cols)
-        pad[pr0 - (r0 - 1) : pr1 - (r0 - 1), pc0 - (c0 - 1) : pc1 - (c0 - 1)] = self._grid[pr0:pr1, pc0:pc1]
-        a_parts, b_parts, m_parts = [], [], []
-
-        # Horizontal edges: line i separates cell rows i-1 (above) and i (below).
-        above = pad[0 : h1 - r0, 1 : c1 - c0 + 1]
-        below = pad[1 : h1 - r0 + 1, 1 : c1 - c0 + 1]
-        lab = _edge_labels(above, below)
-        line, start, stop = _runs(lab)
-        if line.size:
-            y = (line + r0) * s
-            a_parts.append(np.column_stack([(start + c0) * s, y]))
-            b_parts.append(np.column_stack([(stop + c0) * s, y]))
-            m_parts.append(lab[line, start] % _SIDE)
-
-        # Vertical edges: line j separates cell columns j-1 (left) and j (right); runs go down.
-        left = pad[1 : r1 - r0 + 1, 0 : v1 - c0]
-        right = pad[1 : r1 - r0 + 1, 1 : v1 - c0 + 1]
-        lab = _edge_labels(left, right).T.copy()
-        line, start, stop = _runs(lab)
-        if line.size:
-            x = (line + c0) * s
-            a_parts.append(np.column_stack([x, (start + r0) * s]))
-            b_parts.append(np.column_stack([x, (stop + r0) * s]))
-            m_parts.append(lab[line, start] % _SIDE)
-
-        if not a_parts:
-            z = np.zeros((0, 2))
-            return z, z.copy(), np.zeros(0, np.uint8)
-        return (
-            np.concatenate(a_parts).astype(np.float64),
-            np.concatenate(b_parts).astype(np.float64),
-            np.concatenate(m_parts).astype(np.uint8),
-        )
+        if self.outline == "cells":
+            return cell_edges(self._grid, r0, r1, c0, c1, self.cell_size)
+        return smooth_contour(self._grid, r0, r1, c0, c1, self.cell_size, self.tolerance)
 
     def segments(self):
         """All boundary segments ``(a, b, material)`` of the grid, chunk by chunk in row-major order."""
@@ -636,17 +592,7 @@ class Terrain:
             space.add(*added)
 
 
-def _edge_labels(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """Label of the edge between two cell arrays: 0 when both or neither are solid, else the solid
-    cell's material, plus ``_SIDE`` when the solid cell is the second one (below / right)."""
-    solid1 = first != 0
-    solid2 = second != 0
-    lab = np.where(solid1 & ~solid2, first, 0)
-    lab = np.where(solid2 & ~solid1, second + _SIDE, lab)
-    return lab.astype(np.int16)
-
-
-def _capsules_dist2(cx: np.ndarray, cy: np.ndarray, poly: np.ndarray) -> np.ndarray:
+def capsules_dist2(cx: np.ndarray, cy: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Squared distance from each grid point (cy[i], cx[j]) to a polyline (union of its segments).
 
     Returns a ``(len(cy), len(cx))`` array. A one-point polyline is a point (a disc when

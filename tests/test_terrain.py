@@ -111,7 +111,7 @@ def test_grid_view_is_read_only():
 def test_segments_trace_exactly_the_solid_empty_cell_edges():
     rng = np.random.default_rng(11)
     grid = random_grid(rng, 37, 45)  # not a multiple of the chunk size: partial chunks too
-    t = Terrain(grid, cell_size=CELL, chunk_cells=8)
+    t = Terrain(grid, cell_size=CELL, chunk_cells=8, outline="cells")
     a, b, m = t.segments()
     got = unit_edges_of_segments(a, b, m, CELL)
     want = boundary_edges_reference(grid)
@@ -123,7 +123,7 @@ def test_segments_trace_exactly_the_solid_empty_cell_edges():
 def test_point_query_next_to_wall_hits_a_terrain_segment():
     rng = np.random.default_rng(5)
     grid = random_grid(rng, 20, 24)
-    t = Terrain(grid, cell_size=CELL, chunk_cells=8)
+    t = Terrain(grid, cell_size=CELL, chunk_cells=8, outline="cells")
     space = pymunk.Space()
     t.attach(space, friction=0.5, radius=0.0)
     empty = grid == 0
@@ -141,7 +141,7 @@ def test_point_query_next_to_wall_hits_a_terrain_segment():
 
 
 def test_shape_material_reports_the_bordering_solid_material():
-    t = Terrain.from_rows([".....", ".H.C.", "....."], DEFAULT_LEGEND, cell_size=8.0)
+    t = Terrain.from_rows([".....", ".H.C.", "....."], DEFAULT_LEGEND, cell_size=8.0, outline="cells")
     space = pymunk.Space()
     t.attach(space)
     hot = [s for s in t.shapes() if s.bb.left < 16.5]
@@ -154,7 +154,7 @@ def test_shape_material_reports_the_bordering_solid_material():
 
 
 def test_attach_twice_and_detach_leave_no_stale_shapes():
-    t = Terrain.from_rows(["....", ".##.", "...."], DEFAULT_LEGEND, cell_size=8.0)
+    t = Terrain.from_rows(["....", ".##.", "...."], DEFAULT_LEGEND, cell_size=8.0, outline="cells")
     space = pymunk.Space()
     t.attach(space)
     n = len(space.shapes)
@@ -166,16 +166,16 @@ def test_attach_twice_and_detach_leave_no_stale_shapes():
 
 
 # ---------------------------------------------------------------------------------- chunk seams
-def seam_level():
+def seam_level(outline="smooth"):
     """A 2×2-chunk level (chunk 8 cells): a dirt floor and a rock wall both crossing seams."""
     grid = np.zeros((16, 16), np.uint8)
     grid[10:, :] = Material.DIRT  # floor: its top edge crosses the vertical seam at x = 8 cells
     grid[:, 12] = Material.ROCK  # wall: its left edge crosses the horizontal seam at y = 8 cells
-    return Terrain(grid, cell_size=CELL, chunk_cells=8)
+    return Terrain(grid, cell_size=CELL, chunk_cells=8, outline=outline)
 
 
 def test_segment_queries_across_chunk_seams_hit_the_terrain():
-    t = seam_level()
+    t = seam_level("cells")
     space = pymunk.Space()
     t.attach(space, radius=0.0)
     seam = 8 * CELL
@@ -290,11 +290,12 @@ def test_dig_rebuilds_only_the_chunks_it_touched():
     assert t.last_rebuilt_chunks == ((1, 1), (1, 2))
 
 
-def test_incremental_geometry_equals_a_fresh_build_after_many_digs_and_sets():
+@pytest.mark.parametrize("outline", ["cells", "smooth"])
+def test_incremental_geometry_equals_a_fresh_build_after_many_digs_and_sets(outline):
     rng = np.random.default_rng(21)
     grid = np.full((40, 56), Material.DIRT, np.uint8)
     grid[rng.random(grid.shape) < 0.15] = Material.ROCK
-    t = Terrain(grid, cell_size=CELL, chunk_cells=8)
+    t = Terrain(grid, cell_size=CELL, chunk_cells=8, outline=outline)
     space = pymunk.Space()
     t.attach(space)
     for _ in range(25):
@@ -302,13 +303,14 @@ def test_incremental_geometry_equals_a_fresh_build_after_many_digs_and_sets():
         stroke = start + np.cumsum(rng.normal(0, 12, size=(3, 2)), axis=0)
         t.dig(stroke, radius=rng.uniform(2, 12))
     t.set_cells(rng.random(grid.shape) < 0.02, Material.ALGAE)
-    fresh = Terrain(t.grid, cell_size=CELL, chunk_cells=8)
+    fresh = Terrain(t.grid, cell_size=CELL, chunk_cells=8, outline=outline)
     fresh_space = pymunk.Space()
     fresh.attach(fresh_space)
     assert shape_endpoints(t) == shape_endpoints(fresh)
     assert len(space.shapes) == len(fresh_space.shapes)
-    a, b, m = t.segments()
-    assert unit_edges_of_segments(a, b, m, CELL) == boundary_edges_reference(t.grid)
+    if outline == "cells":
+        a, b, m = t.segments()
+        assert unit_edges_of_segments(a, b, m, CELL) == boundary_edges_reference(t.grid)
 
 
 def test_set_cells_accepts_masks_flat_indices_and_pairs_and_rebuilds():
@@ -332,7 +334,7 @@ def test_set_cells_accepts_masks_flat_indices_and_pairs_and_rebuilds():
 
 
 def _attached_copy(t):
-    fresh = Terrain(t.grid, t.cell_size, t.chunk_cells)
+    fresh = Terrain(t.grid, t.cell_size, t.chunk_cells, t.outline)
     fresh.attach(pymunk.Space())
     return fresh
 

@@ -43,6 +43,7 @@ __all__ = [
     "Box",
     "WorldDef",
     "TerrainDef",
+    "TerrainShapeDef",
     "FluidKindDef",
     "ReactionDef",
     "PoolDef",
@@ -116,35 +117,71 @@ class WorldDef:
 
 
 @dataclass(frozen=True)
+class TerrainShapeDef:
+    """One filled primitive painted onto the terrain grid at load (see ``terrain.shapes``)."""
+
+    kind: str = "box"
+    """``box`` (points = two corners), ``circle`` (points = centre), ``polygon`` (its vertices,
+    convex or concave, even-odd fill) or ``polyline`` (its points; a capsule chain)."""
+    material: str = "dirt"
+    """A name from :data:`MATERIALS`; ``empty`` erases."""
+    points: Tuple[Vec2, ...] = ((0.0, 0.0), (1.0, 1.0))
+    """Points in px (y down), as ``kind`` says."""
+    size: float = 0.0
+    """Circle radius or polyline width in px; 0 for boxes and polygons."""
+
+
+@dataclass(frozen=True)
 class TerrainDef:
-    """A material grid written as rows of characters."""
+    """A material grid: a base (rows of characters or a PNG mask) with shapes painted on top."""
 
     cell_size: float = bounded(10.0, Range(2, 100, "px"))
-    """Edge of one square cell in px; [2, 100]. rows × cell_size equals the world size."""
+    """Edge of one square cell in px; [2, 100]. The grid has world size / cell_size cells."""
     rows: Tuple[str, ...] = ()
-    """Grid rows from top (y = 0) to bottom, all the same length; one character per cell."""
+    """Grid rows from top (y = 0) to bottom, all the same length; one character per cell; may be
+    empty when an image or shapes describe the terrain."""
     legend: Tuple[Tuple[str, str], ...] = DEFAULT_LEGEND
     """(character, material) pairs; the level's entries extend/override :data:`DEFAULT_LEGEND`."""
+    shapes: Tuple[TerrainShapeDef, ...] = ()
+    """Primitives painted in order over the base."""
+    image: Optional[str] = None
+    """The PNG mask's path relative to the level file, or None."""
+    image_legend: Tuple[Tuple[str, str], ...] = ()
+    """(``#rrggbb``, material) pairs of the image."""
+    image_cells: bytes = b""
+    """The decoded image: one material code per cell, row-major (empty without an image)."""
+    size: Tuple[int, int] = (0, 0)
+    """(rows, columns) of the grid; (0, 0) means "as many as ``rows`` has"."""
 
     @property
     def shape(self) -> Tuple[int, int]:
         """(rows, columns) of the grid (dimensionless counts)."""
+        if self.size != (0, 0):
+            return self.size
         return (len(self.rows), len(self.rows[0]) if self.rows else 0)
 
     def grid(self) -> np.ndarray:
         """Material codes as a ``(rows, columns)`` uint8 array (index = :data:`MATERIALS`).
 
         Row 0 is the top of the world; cell (i, j) covers x in [j, j+1)·cell_size and y in
-        [i, i+1)·cell_size.
+        [i, i+1)·cell_size. The base comes from ``rows`` or ``image_cells``, then ``shapes`` are
+        painted in order.
         """
         n_rows, n_cols = self.shape
         if n_rows == 0:
             return np.zeros((0, 0), dtype=np.uint8)
-        # One lookup table over code points: vectorised, no per-cell Python work.
-        chars = np.array([list(row) for row in self.rows], dtype="<U1").reshape(n_rows, n_cols)
         out = np.zeros((n_rows, n_cols), dtype=np.uint8)
-        for char, material in self.legend:
-            out[chars == char] = MATERIAL_CODE[material]
+        if self.rows:
+            # One lookup table over code points: vectorised, no per-cell Python work.
+            chars = np.array([list(row) for row in self.rows], dtype="<U1").reshape(n_rows, n_cols)
+            for char, material in self.legend:
+                out[chars == char] = MATERIAL_CODE[material]
+        elif self.image_cells:
+            out[...] = np.frombuffer(self.image_cells, dtype=np.uint8).reshape(n_rows, n_cols)
+        if self.shapes:
+            from liquidplay.level.terrain_source import paint_shapes
+
+            paint_shapes(out, self.shapes, self.cell_size)
         return out
 
 

@@ -18,7 +18,6 @@ import numpy as np
 
 from liquidplay.level.elements import (
     DEFAULT_FLUIDS,
-    DEFAULT_LEGEND,
     DEFAULT_REACTIONS,
     MATERIALS,
     BodyDef,
@@ -49,7 +48,6 @@ from liquidplay.level.safe_json import (
     FORMAT_VERSION,
     MAX_AGENTS,
     MAX_DEPTH,
-    MAX_GRID_CELLS,
     MAX_POOL_PARTICLES,
     MAX_STRING,
     MISSING,
@@ -96,51 +94,10 @@ def _world(r: Reader, path: str, value: Any) -> WorldDef:
 
 
 def _terrain(r: Reader, path: str, value: Any, world: WorldDef) -> TerrainDef:
-    d = r.obj(path, value, ["cell_size", "rows"], ["legend"], "terrain")
-    cell = r.setting(f"{path}.cell_size", d["cell_size"], range_of(TerrainDef, "cell_size"))
-    legend = dict(DEFAULT_LEGEND)
-    if "legend" in d:
-        lp = f"{path}.legend"
-        entries = r.obj(lp, d["legend"], [], [], "legend") if not isinstance(d["legend"], dict) else d["legend"]
-        if len(entries) > 64:
-            r.fail(lp, Note(f"<{len(entries)} entries>"), "at most 64 legend entries")
-        for char, material in entries.items():
-            if not isinstance(char, str):
-                r.fail(lp, char, "single-character string keys")
-            kp = key_path(lp, char)
-            if len(char) != 1 or not char.isprintable() or char in ' "\\':
-                r.fail(kp, char, "a single printable character (not space, quote or backslash)")
-            legend[char] = r.choice(kp, material, MATERIALS, "a material")
-    # Cap before touching the rows: len() of a list is free, the rows may be huge.
-    rows_value = d["rows"]
-    rp = f"{path}.rows"
-    rows = r.list(rp, rows_value, "rows (strings)", 1, 4096)
-    w, h = world.size
-    n_cols_expected = w / cell
-    n_rows_expected = h / cell
-    if len(rows) != n_rows_expected:
-        r.fail(rp, Note(f"<{len(rows)} rows>"), f"{n_rows_expected:g} rows (world height {h:g} / cell_size {cell:g})",
-               "rows × cell_size must equal the world size")
-    if not float(n_cols_expected).is_integer():
-        r.fail(f"{path}.cell_size", d["cell_size"], f"a cell size dividing the world width {w:g}")
-    n_cols = int(n_cols_expected)
-    if n_cols * len(rows) > MAX_GRID_CELLS:
-        r.fail(rp, Note(f"<{n_cols} × {len(rows)} cells>"), f"at most {MAX_GRID_CELLS} grid cells",
-               "use a larger cell_size")
-    known = set(legend)
-    for i, row in enumerate(rows):
-        ip = f"{rp}[{i}]"
-        if not isinstance(row, str):
-            r.fail(ip, row, "a string of terrain characters")
-        if len(row) != n_cols:
-            r.fail(ip, row, f"{n_cols} characters (world width {w:g} / cell_size {cell:g})",
-                   f"row 0 sets the width; this row has {len(row)}")
-        unknown = set(row) - known
-        if unknown:
-            char = min(unknown)
-            r.fail(ip, row, f"characters from the legend ({''.join(sorted(known))})",
-                   f"{char!r} at column {row.index(char)} is not in the legend")
-    return TerrainDef(cell, tuple(rows), tuple(sorted(legend.items())))
+    # Rows, the PNG image and painted shapes: parsed in their own module.
+    from liquidplay.level.terrain_source import parse_terrain
+
+    return parse_terrain(r, path, value, world)
 
 
 def _fluid_kinds(r: Reader, path: str, value: Any) -> Tuple[FluidKindDef, ...]:
