@@ -49,6 +49,12 @@ def _cmd_play(args) -> int:
     return play.main(args.target, frames=args.frames)
 
 
+def _cmd_edit(args) -> int:
+    from liquidplay.editor import app
+
+    return app.main(args.level)
+
+
 def _parse_size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -114,6 +120,11 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--frames", type=int, metavar="N",
                       help="run N frames headless and exit (smoke test)")
     play.set_defaults(func=_cmd_play)
+
+    edit = sub.add_parser("edit", help="edit a level in a window (pygame): terrain, elements, "
+                          "play-test, solution, atomic save")
+    edit.add_argument("level", nargs="?", help="the level file (created on save if it does not exist)")
+    edit.set_defaults(func=_cmd_edit)
 
     render = sub.add_parser("render", help="render a level headless to PNG or animated GIF")
     render.add_argument("level", help="the level file")
