@@ -79,8 +79,8 @@ def test_build_a_level_from_an_empty_world_play_it_record_save_and_check_passes(
     # Elements: a pool above the ground, a drain in the cavity; its amount typed, range enforced.
     d.key(pygame.K_a)  # place: pools
     d.click((60, 60))
-    for _ in range(2):
-        d.key(pygame.K_a)  # pools → spouts → drains
+    for _ in range(3):
+        d.key(pygame.K_a)  # back to placing pools, then → spouts → drains
     d.click((265, 200))
     assert editor.selected == ("drains", 0)
     while editor.current_property() != "amount":
@@ -94,8 +94,8 @@ def test_build_a_level_from_an_empty_world_play_it_record_save_and_check_passes(
     assert editor.doc.data["drains"][0]["amount"] == 30
 
     # A spout placed, rotated, then deleted; undo brings it back, redo removes it again.
-    for _ in range(8):
-        d.key(pygame.K_a)  # … → spouts
+    for _ in range(9):
+        d.key(pygame.K_a)  # back to placing drains, then eight steps round to spouts
     assert editor.place_kind == "spouts"
     d.click((200, 40))
     d.key(pygame.K_r)
@@ -167,12 +167,14 @@ def test_every_element_kind_can_be_placed_and_keeps_the_level_loadable(editor):
     doc.add_element("drains", (200, 200))
     from liquidplay.editor.document import ELEMENT_SECTIONS
 
-    for section in ELEMENT_SECTIONS:
+    with pytest.raises(ValueError, match="gate, spout or field first"):
+        doc.add_element("switches", (150, 120))
+    for section in [s for s in ELEMENT_SECTIONS if s != "switches"] + ["switches"]:
         doc.add_element(section, (150, 120))
         assert editor.validate() == [], section
     gate = doc.data["gates"][0]["id"]
-    switch = len(doc.data["switches"]) - 1
-    assert doc.set_property("switches", switch, "actions", [{"open_gate": gate}]) is None
+    assert doc.data["switches"][0]["actions"] == [{"open_gate": gate}]
+    assert doc.set_property("switches", 0, "actions", [{"close_gate": gate}]) is None
     assert doc.rotate_element("fields", 0, 30) and doc.data["fields"][0]["direction"] == 30.0
     assert doc.rotate_element("gates", 0, -15) and doc.data["gates"][0]["body"]["angle"] == -15.0
     assert not doc.rotate_element("ducks", 0, 15)

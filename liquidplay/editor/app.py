@@ -256,7 +256,11 @@ class Editor:
         elif self.tool == "polygon":
             self._polygon.append(p)
         elif self.tool == "place":
-            index = self.doc.add_element(self.place_kind, p)
+            try:
+                index = self.doc.add_element(self.place_kind, p)
+            except ValueError as exc:
+                self.message = str(exc)
+                return
             self.selected, self.prop_index = (self.place_kind, index), 0
             self.tool = "select"
         elif self.tool == "select":

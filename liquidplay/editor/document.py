@@ -216,6 +216,14 @@ class LevelDocument:
         if section not in ELEMENT_SECTIONS:
             raise ValueError(f"unknown element section {section!r}; choose from {ELEMENT_SECTIONS}")
         item = _templates(float(at[0]), float(at[1]), self.new_id)[section]
+        if section == "switches":
+            # A switch needs something to act on: the first gate, else spout, else field.
+            for target, action in (("gates", "open_gate"), ("spouts", "toggle_spout"), ("fields", "toggle_field")):
+                if self.data.get(target):
+                    item["actions"] = [{action: self.data[target][0]["id"]}]
+                    break
+            else:
+                raise ValueError("place a gate, spout or field first: a switch needs something to switch")
         self._clamp_inside(item)
 
         def add(d):
