@@ -187,7 +187,7 @@ def test_every_element_kind_can_be_placed_and_keeps_the_level_loadable(editor):
 
 
 def test_a_shipped_image_level_opens_draws_and_zooms(tmp_path):
-    from liquidplay.check import default_levels_dir
+    from liquidplay.level import default_levels_dir
 
     ed = Editor(default_levels_dir() / "01_first_dig.json", window_size=(500, 400))
     before = ed.view.scale

@@ -17,7 +17,8 @@ from hypothesis import strategies as st
 
 from liquidplay.level import Level, LevelError, parse_level
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "levels" / "01_first_dig.json"
+# A level written with terrain rows (the shipped levels use images): the mutations edit its rows.
+EXAMPLE = Path(__file__).resolve().parent / "data" / "rows_level.json"
 BASE = json.loads(EXAMPLE.read_text("utf-8"))
 # The example plus one of every element kind, so mutations reach every section of the loader.
 RICH = dict(copy.deepcopy(BASE), **{

@@ -28,7 +28,8 @@ from liquidplay.level import load as load_module
 from liquidplay.level import safe_json
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "levels" / "01_first_dig.json"
+# A level written with terrain rows (the shipped levels use images): the mutations edit its rows.
+EXAMPLE = ROOT / "tests" / "data" / "rows_level.json"
 DOC = ROOT / "docs" / "levels.md"
 
 
