@@ -24,6 +24,7 @@ WORLD = (960.0, 640.0)
 N_PARTICLES = 4000
 RADIUS = 3.0  # px: a 6 px rest spacing, the fluid's default
 CELL = 10.0   # px
+FINE_CELL = 2.0  # px: the shipped levels' cells
 N_FRAMES = 60
 SEED = 1
 
@@ -103,12 +104,29 @@ def run(n_frames: int = N_FRAMES) -> list[dict]:
         draw_terrain(screen, view, g, CELL, version=k + 1, cache=cache)
         rebuild.append(time.perf_counter() - t0)
 
+    # The shipped levels' terrain: 2 px cells; a 20 px brush dig patches only its region.
+    fine = np.repeat(np.repeat(grid, int(CELL / FINE_CELL), axis=0), int(CELL / FINE_CELL), axis=1)
+    fine_cache = TerrainCache()
+    draw_terrain(screen, view, fine, FINE_CELL, version=0, cache=fine_cache)
+    patch = []
+    yy, xx = np.mgrid[0:fine.shape[0], 0:fine.shape[1]] * FINE_CELL
+    for k in range(10):
+        cx, cy = rng.uniform(60, 360), rng.uniform(320, 440)
+        fine = fine.copy()
+        fine[((xx - cx) ** 2 + (yy - cy) ** 2 < 100.0) & (fine == 1)] = 0
+        t0 = time.perf_counter()
+        draw_terrain(screen, view, fine, FINE_CELL, version=k + 1, cache=fine_cache)
+        patch.append(time.perf_counter() - t0)
+
     results = [{"name": f"render {name}", "ms": round(_median_ms(v), 3),
                 "particles": N_PARTICLES, "screen": f"{SCREEN[0]}x{SCREEN[1]}"}
                for name, v in layers.items()]
     results.append({"name": "render terrain rebuild after a dig", "ms": round(_median_ms(rebuild), 3),
                     "screen": f"{SCREEN[0]}x{SCREEN[1]}"})
     results[-2]["target_ms"] = 6.0
+    results.append({"name": "render terrain patch after a 20 px dig, 2 px cells",
+                    "ms": round(_median_ms(patch), 3), "screen": f"{SCREEN[0]}x{SCREEN[1]}",
+                    "patches": fine_cache.patches, "rebuilds": fine_cache.rebuilds})
     return results
 
 

@@ -23,7 +23,7 @@ N_POINTS = 5000  # particles in the query timings
 SEED = 1
 
 
-def make_level(cell_size: float, seed: int = SEED) -> Terrain:
+def make_level(cell_size: float, seed: int = SEED, outline: str = "auto") -> Terrain:
     """An 800×600 level: open sky over dirt, with rock lumps and a rock border."""
     rng = np.random.default_rng(seed)
     rows, cols = int(WORLD_H / cell_size), int(WORLD_W / cell_size)
@@ -33,15 +33,15 @@ def make_level(cell_size: float, seed: int = SEED) -> Terrain:
     for cx, cy, r in zip(rng.uniform(0, WORLD_W, 12), rng.uniform(WORLD_H / 3, WORLD_H, 12), rng.uniform(20, 50, 12)):
         grid[(xx - cx) ** 2 + (yy - cy) ** 2 < r * r] = Material.ROCK
     grid[:, 0] = grid[:, -1] = grid[-1, :] = Material.ROCK
-    return Terrain(grid, cell_size=cell_size, chunk_cells=16)
+    return Terrain(grid, cell_size=cell_size, chunk_cells=16, outline=outline)
 
 
 def _median_ms(samples) -> float:
     return float(np.median(samples) * 1e3)
 
 
-def bench_dig(cell_size: float) -> dict:
-    terrain = make_level(cell_size)
+def bench_dig(cell_size: float, outline: str = "auto") -> dict:
+    terrain = make_level(cell_size, outline=outline)
     space = pymunk.Space()
     t0 = time.perf_counter()
     terrain.attach(space, friction=0.7, radius=0.5)
@@ -62,7 +62,8 @@ def bench_dig(cell_size: float) -> dict:
             chunks.append(len(terrain.last_rebuilt_chunks))
     space.step(1.0 / 60.0)  # the space accepts the rebuilt geometry
     return {
-        "name": f"dig 20px brush segment, {terrain.cols}x{terrain.rows} cells of {cell_size:g} px",
+        "name": f"dig 20px brush segment, {terrain.cols}x{terrain.rows} cells of {cell_size:g} px, "
+                f"{terrain.outline} outline",
         "median_ms": _median_ms(times),
         "p95_ms": float(np.percentile(times, 95) * 1e3),
         "max_ms": float(np.max(times) * 1e3),
@@ -71,7 +72,7 @@ def bench_dig(cell_size: float) -> dict:
         "mean_chunks_rebuilt": float(np.mean(chunks)),
         "attach_ms": attach_ms,
         "shapes_at_start": n_shapes,
-        "target_ms": 3.0,
+        "target_ms": 1.0,
     }
 
 
@@ -92,11 +93,28 @@ def _march_hard_chunk(terrain: Terrain, chunk_row: int, chunk_col: int):
     return sum(len(line) - 1 for line in lines)
 
 
+def _march_soft_chunk(terrain: Terrain, chunk_row: int, chunk_col: int) -> int:
+    """The chunk's smooth contour via march_soft + simplify_curves (same samples as march_hard)."""
+    k, s = terrain.chunk_cells, terrain.cell_size
+    r0, c0 = chunk_row * k - 1, chunk_col * k - 1
+    n = k + 2
+    grid = terrain.grid
+
+    def sample(p):
+        c, r = int(p[0] // s), int(p[1] // s)
+        inside = 0 <= r < terrain.rows and 0 <= c < terrain.cols
+        return 1.0 if inside and grid[r, c] != 0 else 0.0
+
+    bb = pymunk.BB((c0 + 0.5) * s, (r0 + 0.5) * s, (c0 + n - 0.5) * s, (r0 + n - 0.5) * s)
+    lines = pymunk.autogeometry.march_soft(bb, n, n, 0.5, sample)
+    return sum(len(pymunk.autogeometry.simplify_curves(line, terrain.tolerance)) - 1 for line in lines)
+
+
 def bench_extraction(cell_size: float, repeats: int = 50) -> dict:
     terrain = make_level(cell_size)
     key = (terrain.chunk_rows // 2, terrain.chunk_cols // 2)
     terrain.dig([(400.0, 380.0), (440.0, 420.0)], 30.0)  # give the chunk some boundary
-    t_np, t_mh = [], []
+    t_np, t_mh, t_ms = [], [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
         a, _, _ = terrain.chunk_segments(*key)
@@ -104,12 +122,17 @@ def bench_extraction(cell_size: float, repeats: int = 50) -> dict:
         t0 = time.perf_counter()
         n_mh = _march_hard_chunk(terrain, *key)
         t_mh.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        n_ms = _march_soft_chunk(terrain, *key)
+        t_ms.append(time.perf_counter() - t0)
     return {
-        "name": f"boundary of one 16x16 chunk, {cell_size:g} px cells",
+        "name": f"outline of one 16x16 chunk, {cell_size:g} px cells, {terrain.outline}",
         "numpy_ms": _median_ms(t_np),
         "numpy_segments": len(a),
         "march_hard_ms": _median_ms(t_mh),
         "march_hard_segments": n_mh,
+        "march_soft_simplify_ms": _median_ms(t_ms),
+        "march_soft_segments": n_ms,
     }
 
 
@@ -135,9 +158,8 @@ def bench_queries(cell_size: float, repeats: int = 30) -> dict:
 
 def run() -> list[dict]:
     """Run every terrain benchmark, print one line each and return the figures."""
-    results = []
-    for cell in (8.0, 4.0):
-        results += [bench_dig(cell), bench_extraction(cell), bench_queries(cell)]
+    results = [bench_dig(2.0), bench_dig(4.0), bench_dig(4.0, "cells"), bench_dig(8.0),
+               bench_extraction(2.0), bench_queries(2.0)]
     for r in results:
         print(r["name"] + ": " + ", ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}"
                                            for k, v in r.items() if k != "name"))

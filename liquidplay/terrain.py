@@ -5,20 +5,19 @@ Space units each. Cell ``(r, c)`` covers ``x ∈ [c·s, (c+1)·s)`` and ``y ∈ 
 origin is the grid's top-left corner and y grows downward, as everywhere in liquidplay. Every
 material except ``EMPTY`` is solid; everything outside the grid counts as ``EMPTY``.
 
-Collision geometry for rigid bodies is a set of static ``pymunk.Segment`` shapes on
-``space.static_body`` that trace every cell edge between a solid and an empty cell. The grid is cut
-into square chunks; each chunk owns a fixed set of cell edges, so a change rebuilds only the chunks
-that own an edge next to a changed cell, and segments of neighbouring chunks end on the same seam
-coordinates (no gaps). The edges are found by a vectorised comparison of the grid with its shifted
-copy, and collinear runs of edges are merged into one segment per run and material. This is exact
-for hard-edged cells, which is what ``pymunk.autogeometry.march_hard`` would produce too; the
-benchmark (``benchmarks/bench_terrain.py``) times both on a 16×16 chunk: ~0.06 ms for the numpy
-extraction against ~0.3 ms for march_hard, which calls a Python sample function once per sample
-and returns unmerged unit edges. A 20 px brush dig on an 800×600 level, chunk rebuild and space
-update included, takes a median ~0.6 ms (p95 ~1.5 ms) with 8 px or 4 px cells.
+Collision geometry for rigid bodies and the fluid is a set of static ``pymunk.Segment`` shapes on
+``space.static_body`` along the boundary between solid and empty cells: for fine cells (≤ 4 px) a
+smoothed marching-squares contour, for coarse cells the exact cell edges (see
+:mod:`liquidplay.terrain_outline`). The grid is cut into square chunks; each chunk owns a fixed
+part of the outline, so a change rebuilds only the chunks next to a changed cell, and the
+outlines of neighbouring chunks end on the same seam coordinates (no gaps). A 20 px brush dig on
+an 800×600 level of 2 px cells, chunk rebuild and space update included, takes a median under
+1 ms (``benchmarks/bench_terrain.py``; figures in ``benchmarks/RESULTS.md``).
 
 The fluid's guarantee "no particle ends inside rock" comes from :meth:`Terrain.push_out`, an exact
-nearest-empty-cell search around each stuck point; it needs no per-dig precomputation.
+nearest-empty-cell search around each stuck point; it needs no per-dig precomputation. Contact
+queries (:meth:`Terrain.touches`) widen their discs by :attr:`Terrain.contact_slack`, how much
+further from the cells the smooth outline can hold a particle.
 
 Example::
 
@@ -40,7 +39,7 @@ import pymunk
 
 from liquidplay.terrain_outline import cell_edges, smooth_contour
 
-__all__ = ["Material", "DEFAULT_LEGEND", "Terrain"]
+__all__ = ["Material", "DEFAULT_LEGEND", "Terrain", "SMOOTH_MAX_CELL"]
 
 
 class Material(IntEnum):
@@ -64,6 +63,9 @@ DEFAULT_LEGEND: Mapping[str, Material] = {
 }
 
 _N_MATERIALS = len(Material)
+
+SMOOTH_MAX_CELL = 4.0
+"""Largest cell size (px) that ``outline="auto"`` traces with the smooth contour."""
 def _as_points(points) -> np.ndarray:
     """Points as a float64 (n, 2) array (copy only when needed)."""
     p = np.asarray(points, dtype=np.float64)
@@ -86,9 +88,16 @@ class Terrain:
     chunk_cells:
         Edge length of one collision chunk in cells (dimensionless, typical 8–32). A dig rebuilds
         only the chunks it touches, so smaller chunks make digs cheaper and the space fuller.
+    outline:
+        ``"smooth"`` traces the marching-squares contour (curves, 45° and any other slope become
+        straight or gently bending segments), ``"cells"`` the exact cell edges, ``"auto"`` (the
+        default) smooth for cells of at most :data:`SMOOTH_MAX_CELL` px and cells above.
+    tolerance:
+        How far (px) the simplified smooth outline may stray from the raw contour; default
+        0.75 cell (at 2 px cells a particle of radius > 2.2 px then never reaches a solid cell).
     """
 
-    def __init__(self, grid, cell_size: float, chunk_cells: int = 16, outline: str = "smooth",
+    def __init__(self, grid, cell_size: float, chunk_cells: int = 16, outline: str = "auto",
                  tolerance: float | None = None) -> None:
         g = np.asarray(grid)
         if g.ndim != 2 or g.shape[0] < 1 or g.shape[1] < 1:
@@ -107,8 +116,12 @@ class Terrain:
             raise ValueError(f"cell_size must be a finite number > 0 px, got {cell_size!r}")
         if int(chunk_cells) != chunk_cells or chunk_cells < 1:
             raise ValueError(f"chunk_cells must be a positive integer, got {chunk_cells!r}")
-        if outline not in ("smooth", "cells"):
-            raise ValueError(f"outline must be 'smooth' or 'cells', got {outline!r}")
+        if outline not in ("auto", "smooth", "cells"):
+            raise ValueError(f"outline must be 'auto', 'smooth' or 'cells', got {outline!r}")
+        if outline == "auto":
+            # Fine cells stand for curves (a brush's round cut, a rounded rock); coarse cells are
+            # blocks whose corners are part of the design.
+            outline = "smooth" if cell_size <= SMOOTH_MAX_CELL else "cells"
         tolerance = 0.75 * cell_size if tolerance is None else float(tolerance)
         if not (math.isfinite(tolerance) and 0.0 <= tolerance <= cell_size):
             raise ValueError(f"tolerance must be in [0, cell_size] px, got {tolerance!r}")
@@ -116,6 +129,12 @@ class Terrain:
         self.outline = outline
         #: Largest distance (px) the simplified smooth outline strays from the raw contour.
         self.tolerance = tolerance
+        #: How much further (px) from the cells a body resting on the outline can be than one
+        #: resting on exact cell edges: the contour cuts cell corners by up to 0.354 cell and the
+        #: simplification strays by up to ``tolerance``. Contact queries (:meth:`touches`,
+        #: :meth:`cells_touching`) widen their discs by it, so fluid lying on hot rock or algae
+        #: still counts as touching it.
+        self.contact_slack = 0.0 if outline == "cells" else 0.3536 * cell_size + tolerance
         self._grid = np.ascontiguousarray(g, dtype=np.uint8).copy()
         self.cell_size = cell_size
         self.chunk_cells = int(chunk_cells)
@@ -143,7 +162,7 @@ class Terrain:
         legend: Mapping[str, Material] = DEFAULT_LEGEND,
         cell_size: float = 8.0,
         chunk_cells: int = 16,
-        outline: str = "smooth",
+        outline: str = "auto",
     ) -> Terrain:
         """Build a terrain from rows of characters, each mapped to a material by ``legend``.
 
@@ -348,6 +367,7 @@ class Terrain:
         radius = float(radius)
         if not (math.isfinite(radius) and radius >= 0.0):
             raise ValueError(f"radius must be a finite number >= 0 px, got {radius!r}")
+        radius += self.contact_slack
         material = int(Material(material))
         if self.count(material) == 0:
             # Rules test every particle against hot, cold and algae each frame; most levels have
@@ -377,7 +397,8 @@ class Terrain:
         return pi[hit], (rr[hit] * self.cols + cc[hit]).astype(np.int64)
 
     def cells_touching(self, points, radius: float, material) -> tuple[np.ndarray, np.ndarray]:
-        """Cells of ``material`` that discs of ``radius`` px around the points overlap.
+        """Cells of ``material`` that discs of ``radius`` px (+ :attr:`contact_slack`) around the
+        points overlap.
 
         Returns ``(cells, counts)``: sorted flat cell indices (``row * cols + col``, int64) and, for
         each, how many of the points touch it. Use ``np.unravel_index(cells, terrain.grid.shape)``
@@ -389,7 +410,8 @@ class Terrain:
         return cells.astype(np.int64), counts.astype(np.int64)
 
     def touches(self, points, radius: float, material) -> np.ndarray:
-        """True for each point whose disc of ``radius`` px overlaps a cell of ``material``."""
+        """True for each point whose disc of ``radius`` px (+ :attr:`contact_slack`) overlaps a cell
+        of ``material``."""
         p = _as_points(points)
         hit = np.zeros(p.shape[0], dtype=bool)
         pi, _ = self._touch_pairs(p, radius, material)

@@ -37,7 +37,6 @@ import pygame
 
 from liquidplay.editor.document import ELEMENT_SECTIONS, LevelDocument, Problem, element_anchor, snap
 from liquidplay.level import LevelError, parse_level
-from liquidplay.level.elements import MATERIALS
 from liquidplay.render.hud import font
 from liquidplay.render.scene import SceneRenderer, draw_brush
 from liquidplay.render.terrain_draw import TerrainCache, draw_terrain
@@ -53,6 +52,8 @@ SNAP_STEP = 10.0
 """Grid snap step, px."""
 ROTATE_STEP = 15.0
 """Degrees per rotate key press."""
+STATUS_HEIGHT = 40
+"""Height of the status lines under the map, px."""
 PICK_RADIUS = 30.0
 """How near (px, world) a click must be to pick an element."""
 _TOOL_KEYS = {pygame.K_1: "dirt", pygame.K_2: "rock", pygame.K_3: "algae", pygame.K_4: "hot",
@@ -119,7 +120,8 @@ class Editor:
     @property
     def view(self) -> View:
         w, h = self.doc.data["world"]["size"]
-        return ZoomedView(world_size=(w, h), screen_size=self.screen.get_size(), zoom=self.zoom,
+        sw, sh = self.screen.get_size()
+        return ZoomedView(world_size=(w, h), screen_size=(sw, max(64, sh - STATUS_HEIGHT)), zoom=self.zoom,
                           pan=(self.pan[0], self.pan[1]))
 
     def world_point(self, pos) -> tuple[float, float]:
@@ -330,12 +332,11 @@ class Editor:
         return best
 
     def properties(self) -> list[str]:
-        """The editable keys of the selected element (scalars and short lists), in file order."""
+        """The keys of the selected element, in file order (each value is typed as JSON)."""
         if self.selected is None:
             return []
         section, i = self.selected
-        item = self.doc.data[section][i]
-        return [k for k, v in item.items() if not isinstance(v, dict)]
+        return list(self.doc.data[section][i])
 
     def current_property(self) -> Optional[str]:
         props = self.properties()
@@ -455,7 +456,7 @@ class Editor:
 
     def _status(self, surface, line: str) -> None:
         h = surface.get_height()
-        pygame.draw.rect(surface, (24, 26, 32), (0, h - 40, surface.get_width(), 40))
+        pygame.draw.rect(surface, (24, 26, 32), (0, h - STATUS_HEIGHT, surface.get_width(), STATUS_HEIGHT))
         surface.blit(font(14).render(line, True, (235, 235, 235)), (8, h - 38))
         surface.blit(font(13).render(self.message[:150], True, (250, 210, 120)), (8, h - 20))
 
@@ -476,6 +477,7 @@ class Editor:
         path = item.get("path")
         if isinstance(path, list) and len(path) >= 2:
             pygame.draw.lines(surface, color, False, [view.to_screen(q) for q in path], width)
+        self._draw_body_shape(surface, view, section, item, color, width)
         anchor = element_anchor(item)
         if anchor is not None:
             sx, sy = view.to_screen(anchor)
@@ -486,6 +488,40 @@ class Editor:
                 pygame.draw.line(surface, color, (sx, sy), (sx + 20 * math.cos(t), sy + 20 * math.sin(t)), 2)
             label = str(item.get("id", section[:-1]))
             surface.blit(font(12).render(label, True, (20, 20, 20)), (int(sx) + 8, int(sy) - 6))
+
+    @staticmethod
+    def _draw_body_shape(surface, view, section, item, color, width) -> None:
+        """The outline of a body's or gate's shape at its position (gates: their path's start)."""
+        if section == "bodies":
+            shape, pos, angle = item.get("shape"), item.get("position"), item.get("angle", 0)
+        elif section == "gates":
+            body = item.get("body") if isinstance(item.get("body"), dict) else {}
+            path = item.get("path") or [None]
+            shape, pos, angle = body.get("shape"), path[0], body.get("angle", 0)
+        else:
+            return
+        if not (isinstance(shape, dict) and isinstance(pos, list) and len(pos) == 2):
+            return
+        try:
+            t = math.radians(float(angle))
+            if "circle" in shape:
+                r = max(2, int(float(shape["circle"]) * view.scale))
+                pygame.draw.circle(surface, color, view.to_screen(pos), r, width)
+                return
+            if "box" in shape:
+                w, h = (float(v) / 2.0 for v in shape["box"])
+                local = [(-w, -h), (w, -h), (w, h), (-w, h)]
+            elif "poly" in shape:
+                local = [(float(x), float(y)) for x, y in shape["poly"]]
+            elif "segment" in shape:
+                local = [(float(x), float(y)) for x, y in shape["segment"]]
+            else:
+                return
+        except (TypeError, ValueError):
+            return  # a value being typed in: the validation says what is wrong
+        c, s = math.cos(t), math.sin(t)
+        pts = [view.to_screen((pos[0] + x * c - y * s, pos[1] + x * s + y * c)) for x, y in local]
+        pygame.draw.lines(surface, color, len(pts) > 2, pts, width)
 
     def _draw_pending(self, surface, view) -> None:
         if self._stroke:

@@ -12,7 +12,6 @@ No pygame here: the document is tested and used headlessly.
 from __future__ import annotations
 
 import copy
-import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -24,7 +23,7 @@ import numpy as np
 from liquidplay.editor.jsonfmt import format_level
 from liquidplay.level import LevelError, load_level, parse_level
 
-__all__ = ["LevelDocument", "Problem", "ELEMENT_SECTIONS", "new_level", "element_anchor", "MAX_UNDO"]
+__all__ = ["LevelDocument", "Problem", "ELEMENT_SECTIONS", "new_level", "element_anchor", "snap", "MAX_UNDO"]
 
 MAX_UNDO = 200
 """Snapshots kept for undo."""
@@ -333,7 +332,8 @@ class LevelDocument:
         ``liquidplay check`` (no-input run, the recorded solution, a short soak)."""
         err = self._error(self.data)
         if err is not None:
-            return [Problem(err.json_path, str(err).split(": ", 1)[-1], self._place(err.json_path))]
+            message = f"got {err.value}: expected {err.expected}" + (f" ({err.hint})" if err.hint else "")
+            return [Problem(err.json_path, message, self._place(err.json_path))]
         if not run:
             return []
         from liquidplay.check import check_level
@@ -399,7 +399,3 @@ class LevelDocument:
 def snap(value: float, step: float) -> float:
     """``value`` rounded to a multiple of ``step`` (no rounding when step ≤ 0)."""
     return value if step <= 0 else round(value / step) * step
-
-
-def distance(a, b) -> float:
-    return math.hypot(a[0] - b[0], a[1] - b[1])

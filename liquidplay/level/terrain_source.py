@@ -22,9 +22,8 @@ import math
 import os
 import re
 import stat
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional, Sequence, Tuple
+from typing import Any, Sequence, Tuple
 
 import numpy as np
 
@@ -34,7 +33,7 @@ from liquidplay.level.safe_json import MAX_GRID_CELLS, Note
 from liquidplay.ranges import range_of
 from liquidplay.terrain import capsules_dist2
 
-__all__ = ["parse_terrain", "paint_shapes", "shape_mask", "shape_to_json", "safe_level_path", "MAX_SHAPES",
+__all__ = ["parse_terrain", "paint_shapes", "shape_mask", "safe_level_path", "MAX_SHAPES",
            "MAX_SHAPE_POINTS", "MAX_TOTAL_POINTS", "MAX_IMAGE_BYTES", "SHAPE_KINDS"]
 
 MAX_SHAPES = 4096
@@ -115,21 +114,6 @@ def paint_shapes(grid: np.ndarray, shapes: Sequence[TerrainShapeDef], cell: floa
             view = grid[r0:r0 + mask.shape[0], c0:c0 + mask.shape[1]]
             view[mask] = MATERIAL_CODE[shape.material]
     return grid
-
-
-def shape_to_json(shape: TerrainShapeDef) -> dict:
-    """The JSON object of one shape, as :func:`parse_terrain` reads it (for editors)."""
-    pts = [[float(x), float(y)] for x, y in shape.points]
-    if shape.kind == "box":
-        out: dict = {"box": pts[0] + pts[1]}
-    elif shape.kind == "circle":
-        out = {"circle": pts[0], "radius": float(shape.size)}
-    elif shape.kind == "polygon":
-        out = {"polygon": pts}
-    else:
-        out = {"polyline": pts, "width": float(shape.size)}
-    out["material"] = shape.material
-    return out
 
 
 # --------------------------------------------------------------------------------------------

@@ -82,7 +82,8 @@ def _material_textures(
     h, w = shape
     n = len(palette)
     rng = np.random.default_rng(seed)
-    coarse = _value_noise(rng, (h, w), max(4, 3 * p)) - 0.5
+    # The blotches keep about the same size on screen whatever the cell size (px).
+    coarse = _value_noise(rng, (h, w), max(24, 3 * p)) - 0.5
     fine = rng.random((h, w), dtype=np.float32) - 0.5
     grains = rng.random((h, w), dtype=np.float32)
     yy, xx = np.mgrid[0:h, 0:w]
@@ -97,7 +98,7 @@ def _material_textures(
             rgb[grains < 0.012] = (82, 54, 32)
         elif m == COLD:
             # Diagonal frost streaks.
-            streak = np.sin((xx + yy) * (2 * np.pi / max(6, 2 * p))) > 0.85
+            streak = np.sin((xx + yy) * (2 * np.pi / max(16, 2 * p))) > 0.85
             rgb[streak] = rgb[streak] * 0.5 + 127
         elif m == HOT:
             # Brighter embers where the coarse noise peaks.
