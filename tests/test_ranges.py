@@ -22,7 +22,8 @@ from liquidplay.ranges import SPACING, SPOUT_ANGLE, SPOUT_SPREAD, Range, range_o
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "levels.md"
-EXAMPLE = ROOT / "levels" / "01_first_dig.json"
+# A level written with terrain rows, parsed from text (the shipped levels' images need their folder).
+EXAMPLE = ROOT / "tests" / "data" / "rows_level.json"
 
 API_DEFS = (FluidDef, FluidKind, SpoutDef, FlockDef, AgentKind)
 LEVEL_DEFS = tuple(getattr(elements, n) for n in elements.__all__

@@ -410,6 +410,10 @@ def test_cells_touching_matches_a_brute_force_disc_box_test():
     pts[1] = (1e12, -1e12)  # so does a point very far away
     radius = 5.0
     cells, counts = t.cells_touching(pts, radius, Material.ALGAE)
+    # The disc is widened by the smooth outline's slack (0 for exact cell edges).
+    reach = radius + t.contact_slack
+    assert t.contact_slack == pytest.approx(0.3536 * CELL + t.tolerance)
+    assert Terrain(grid, cell_size=CELL, outline="cells").contact_slack == 0.0
     want = {}
     touched = []
     for x, y in pts.tolist():
@@ -417,7 +421,7 @@ def test_cells_touching_matches_a_brute_force_disc_box_test():
         for r, c in zip(*np.nonzero(grid == Material.ALGAE)):
             gx = max(c * CELL - x, x - (c + 1) * CELL, 0.0)
             gy = max(r * CELL - y, y - (r + 1) * CELL, 0.0)
-            if gx * gx + gy * gy <= radius * radius:
+            if gx * gx + gy * gy <= reach * reach:
                 want[int(r * 18 + c)] = want.get(int(r * 18 + c), 0) + 1
                 hit = True
         touched.append(hit)
