@@ -2,7 +2,8 @@
 
 Target: ≤ 3 ms per dig segment. Also times the point queries the fluid calls each frame
 and compares the numpy boundary extraction with ``pymunk.autogeometry.march_hard`` on one chunk.
-Run as ``python benchmarks/bench_terrain.py``.
+Run as ``python benchmarks/bench_terrain.py``. Each dig reports its wall time and the digging
+thread's CPU time (``time.thread_time``, which a loaded machine does not inflate).
 """
 
 from __future__ import annotations
@@ -48,16 +49,17 @@ def bench_dig(cell_size: float, outline: str = "auto") -> dict:
     attach_ms = (time.perf_counter() - t0) * 1e3
     n_shapes = len(space.shapes)
     rng = np.random.default_rng(SEED + 1)
-    times, cells, chunks = [], [], []
+    times, cpu, cells, chunks = [], [], [], []
     for _ in range(N_DIGS):
         start = rng.uniform([40.0, WORLD_H / 3 + 20.0], [WORLD_W - 60.0, WORLD_H - 40.0])
         angle = rng.uniform(0.0, 2.0 * np.pi)
         stroke = np.array([start, start + STROKE_LENGTH * np.array([np.cos(angle), np.sin(angle)])])
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         changed = terrain.dig(stroke, BRUSH_RADIUS)
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, time.thread_time() - c0
         if changed:  # a stroke on already-dug ground does no work worth timing
             times.append(dt)
+            cpu.append(dc)
             cells.append(changed)
             chunks.append(len(terrain.last_rebuilt_chunks))
     space.step(1.0 / 60.0)  # the space accepts the rebuilt geometry
@@ -65,6 +67,9 @@ def bench_dig(cell_size: float, outline: str = "auto") -> dict:
         "name": f"dig 20px brush segment, {terrain.cols}x{terrain.rows} cells of {cell_size:g} px, "
                 f"{terrain.outline} outline",
         "median_ms": _median_ms(times),
+        # CPU time of the digging thread: on a shared machine the wall time also counts the
+        # time other processes held the core.
+        "cpu_median_ms": _median_ms(cpu),
         "p95_ms": float(np.percentile(times, 95) * 1e3),
         "max_ms": float(np.max(times) * 1e3),
         "digs": len(times),
@@ -112,8 +117,9 @@ def _march_soft_chunk(terrain: Terrain, chunk_row: int, chunk_col: int) -> int:
 
 def bench_extraction(cell_size: float, repeats: int = 50) -> dict:
     terrain = make_level(cell_size)
-    key = (terrain.chunk_rows // 2, terrain.chunk_cols // 2)
     terrain.dig([(400.0, 380.0), (440.0, 420.0)], 30.0)  # give the chunk some boundary
+    span = terrain.chunk_cells * cell_size
+    key = (int(380.0 // span), int(400.0 // span))  # the chunk holding the dig's upper edge
     t_np, t_mh, t_ms = [], [], []
     for _ in range(repeats):
         t0 = time.perf_counter()

@@ -23,6 +23,7 @@ from liquidplay.progress import Progress, data_dir, progress_path  # noqa: E402
 
 LEVELS = Path(__file__).resolve().parents[1] / "levels"
 FIRST = LEVELS / "01_first_dig.json"
+FIRST_IMAGE = FIRST.with_suffix(".png")  # its terrain image: copies of the level need it beside them
 
 
 @pytest.fixture(autouse=True)
@@ -184,6 +185,7 @@ def test_recorded_solution_played_through_the_loop_wins_and_is_saved(tmp_path):
     folder.mkdir()
     shutil.copy(FIRST, folder / "01.json")
     shutil.copy(FIRST, folder / "02.json")
+    shutil.copy(FIRST_IMAGE, folder)
     app = PlayApp(find_levels(folder), start=0)
     level = app.game.level
     todo = sorted(level.solution, key=lambda a: a.frame)
@@ -218,6 +220,7 @@ def test_level_select_reads_progress_and_locks_unwon_levels(tmp_path):
     folder.mkdir()
     for name in ("01.json", "02.json", "03.json"):
         shutil.copy(FIRST, folder / name)
+    shutil.copy(FIRST_IMAGE, folder)
     (folder / "04_broken.json").write_text("{ not json")
     progress_path().parent.mkdir(parents=True)
     progress_path().write_text(json.dumps(
@@ -288,6 +291,7 @@ def test_clicking_a_tap_spout_releases_it_instead_of_digging(tmp_path):
                        "count": 10, "tap_to_release": True}]
     path = tmp_path / "tap.json"
     path.write_text(json.dumps(data))
+    shutil.copy(FIRST_IMAGE, tmp_path)
     app = PlayApp([path], start=0)
     spout = app.game.scene.tap_spouts["tap"]
     assert not spout.enabled
