@@ -128,7 +128,9 @@ def test_hydrostatic_pressure_grows_as_rho_g_depth_in_sph(form, factor):
     """
     s = 6.0
     width, height = 20 * s, 30 * s
-    d = FluidDef(spacing=s, solver="sph", sound_speed=2500.0, pressure_form=form)
+    # K is the square lattice's: the bounds' friction keeps the particles on it (frictionless,
+    # they slip towards a denser packing and K no longer describes them).
+    d = FluidDef(spacing=s, solver="sph", sound_speed=2500.0, pressure_form=form, bounds_friction=1.0)
     fluid = Fluid(_space(), d, bounds=(0, 0, width, height))
     fluid.add_box((0, height - 24 * s, width, height))
     for _ in range(300):

@@ -116,7 +116,11 @@ class FluidDef:
     """SPH only: cap on substeps per ``step`` call (a bound on the frame cost). [1, 10000]."""
     friction: float = bounded(1.0, Range(0, 2, "dimensionless"))
     """Multiplies each wall shape's ``friction`` (pymunk convention: contact friction is the
-    product), and is the friction of the world bounds. Coulomb μ, dimensionless. [0, 2]."""
+    product; a pymunk shape's own default is 0). Coulomb μ, dimensionless. [0, 2]."""
+    bounds_friction: float = bounded(0.0, Range(0, 2, "dimensionless"))
+    """Coulomb friction μ of the world bounds, dimensionless. [0, 2]. 0 by default, like a pymunk
+    shape's: water slips along a wall at this scale (with μ = 1 on the floor a dam-break front
+    runs 30 % short of Martin & Moyce's by T = 9)."""
     restitution: float = bounded(0.0, Range(0, 1, "dimensionless"))
     """Normal bounce of particles off walls, dimensionless. [0, 1]."""
     max_speed: float = bounded(0.0, Range(0, 1e6, "px/s"))
@@ -543,8 +547,8 @@ class Fluid:
         if len(hit_x) or len(hit_y):
             normal[hit_x] = np.where(z.real[hit_x] < x0 + r, 1.0, -1.0)
             normal[hit_y] = np.where(z.imag[hit_y] < y0 + r, 1j, -1j)
-            mu[hit_x] = self.definition.friction
-            mu[hit_y] = self.definition.friction
+            mu[hit_x] = self.definition.bounds_friction
+            mu[hit_y] = self.definition.bounds_friction
             if owner is not None:
                 owner[hit_x] = -1
                 owner[hit_y] = -1
