@@ -40,6 +40,26 @@ def table(reports: list[dict]) -> str:
     return "\n".join(rows)
 
 
+def _random_baseline(source: Path, out: Path, jobs: int, seed: int) -> None:
+    """Random search with each solved level's GA rollout count, added to its record."""
+    from liquidplay.solve import Evaluator, SearchSpace, random_search
+    from liquidplay.solve.report import difficulty, level_text
+
+    for line in source.read_text(encoding="utf-8").splitlines():
+        r = json.loads(line)
+        if r["solved"] and "difficulty" not in r:
+            level, _, text = level_text(r["level"])
+            horizon = int(round(r["horizon_seconds"] * 60))
+            space = SearchSpace.from_level(level, r["max_start_frame"])
+            with Evaluator(text, r["max_start_frame"], None, horizon, jobs) as ev:
+                rnd = random_search(ev, space, r["rollouts"], seed)
+            r["difficulty"] = difficulty(r["wins"], r["rollouts"], rnd)
+            print(f"{Path(r['level']).stem}: random {rnd.wins}/{rnd.rollouts}, GA {r['wins']}/{r['rollouts']}",
+                  flush=True)
+        with open(out, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(r) + "\n")
+
+
 def main(argv=None) -> int:
     here = Path(__file__).resolve().parent.parent
     sys.path.insert(0, str(here))
@@ -53,13 +73,20 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--robustness", type=int, default=20)
     p.add_argument("--out", default="solve_levels.jsonl")
+    p.add_argument("--no-difficulty", action="store_true", help="skip the random-search baseline")
+    p.add_argument("--random-from", metavar="JSONL",
+                   help="only the baseline: random search on each level of this earlier run that the GA "
+                   "solved, with the GA's rollout count; its difficulty is added to the records in --out")
     p.add_argument("--table-only", action="store_true")
     args = p.parse_args(argv)
     out = Path(args.out)
-    if not args.table_only:
+    if args.random_from:
+        _random_baseline(Path(args.random_from), out, args.jobs, args.seed)
+    elif not args.table_only:
         paths = args.levels or sorted(str(q) for q in (here / "levels").glob("*.json"))
         options = SolveOptions(ga=GAConfig(population=args.population, budget=args.budget, seed=args.seed),
-                               jobs=args.jobs, robustness_trials=args.robustness)
+                               jobs=args.jobs, robustness_trials=args.robustness,
+                               difficulty=not args.no_difficulty)
         for path in paths:
             report = solve_level(path, options)
             with open(out, "a", encoding="utf-8") as fh:

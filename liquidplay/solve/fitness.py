@@ -27,7 +27,7 @@ import numpy as np
 
 __all__ = ["Outcome", "rollout", "score", "STALL_SECONDS", "CHECK_FRAMES"]
 
-STALL_SECONDS = 3.0
+STALL_SECONDS = 2.0
 """A rollout with every action played stops after this long (s) without progress."""
 
 CHECK_FRAMES = 15

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from liquidplay.solve.search import GAConfig
 
-__all__ = ["SolveOptions", "level_text", "solve_level", "write_solution", "format_report",
+__all__ = ["SolveOptions", "level_text", "solve_level", "difficulty", "write_solution", "format_report",
            "ProgressBar", "replay_wins"]
 
 
@@ -160,19 +160,21 @@ def solve_level(path, options: SolveOptions = SolveOptions(), progress: Progress
             bar.start("random", ga.rollouts)
             rnd = random_search(ev, space, ga.rollouts, options.ga.seed, progress=bar)
             bar.finish()
-            ratio = None
-            if rnd.wins:
-                ratio = round(ga.hit_rate / rnd.hit_rate, 2)
-            report["difficulty"] = {
-                "random_rollouts": rnd.rollouts, "random_wins": rnd.wins,
-                "random_hit_rate": round(rnd.hit_rate, 4), "ga_hit_rate": round(ga.hit_rate, 4),
-                "ga_over_random": ratio,
-                # With no random win, the ratio is only bounded: random's rate is below 1/rollouts.
-                "ga_over_random_at_least": (round(ga.hit_rate * rnd.rollouts, 2)
-                                            if not rnd.wins and ga.wins else None),
-            }
+            report["difficulty"] = difficulty(ga.wins, ga.rollouts, rnd)
     report["wall_seconds"] = round(time.perf_counter() - t0, 2)
     return report
+
+
+def difficulty(ga_wins: int, ga_rollouts: int, rnd) -> dict:
+    """The difficulty entry of a report: random search's hit rate against the GA's."""
+    ga_rate = ga_wins / ga_rollouts if ga_rollouts else 0.0
+    return {
+        "random_rollouts": rnd.rollouts, "random_wins": rnd.wins,
+        "random_hit_rate": round(rnd.hit_rate, 4), "ga_hit_rate": round(ga_rate, 4),
+        "ga_over_random": round(ga_rate / rnd.hit_rate, 2) if rnd.wins else None,
+        # With no random win, the ratio is only bounded: random's rate is below 1/rollouts.
+        "ga_over_random_at_least": round(ga_rate * rnd.rollouts, 2) if not rnd.wins and ga_wins else None,
+    }
 
 
 def _atomic_write_json(path: Path, data) -> None:
