@@ -15,7 +15,7 @@ HERE = Path(__file__).resolve().parent.parent
 LEVEL = HERE / "levels" / "01_first_dig.json"
 GENOMES = 12
 """Rollouts per timing: the same random genomes (seed 0) for every job count."""
-BUDGET = 48
+BUDGET = 24
 """Rollouts of the GA and of random search in the comparison."""
 
 
@@ -52,7 +52,7 @@ def run() -> list[dict]:
     rows.append({"suite": "solve", "name": "jobs 2 ÷ jobs 1", "speedup": round(rates[2] / rates[1], 2),
                  "target_speedup": 1.7})
     with Evaluator(text, space.max_frame, None, horizon, 2) as ev:
-        ga = evolve(ev, space, GAConfig(population=12, budget=BUDGET, seed=0, stop_when_perfect=False),
+        ga = evolve(ev, space, GAConfig(population=8, budget=BUDGET, seed=0, stop_when_perfect=False),
                     ducks=len(level.ducks))
         rnd = random_search(ev, space, ga.rollouts, seed=0)
     rows.append({"suite": "solve", "name": f"{LEVEL.stem} GA vs random, {ga.rollouts} rollouts each",

@@ -108,6 +108,12 @@ def test_jitter_moves_points_and_frames_within_the_stated_bounds():
     assert dig_length(g) == pytest.approx(20.0)
 
 
+@pytest.mark.parametrize("bad", [{"population": 1}, {"budget": 0}, {"elite": 4}, {"crossover": 1.5}])
+def test_ga_config_refuses_settings_that_cannot_run(bad):
+    with pytest.raises(ValueError, match="GAConfig"):
+        GAConfig(**dict({"population": 4}, **bad))
+
+
 def _search(jobs=1, scheduler=None, budget=10, seed=4):
     with Evaluator(plate_text(), MAX_FRAME, None, HORIZON, jobs, scheduler) as ev:
         # Not stopping at the first perfect win, so that several generations are compared.

@@ -39,6 +39,17 @@ class GAConfig:
     """Stop as soon as a win with every duck (all stars) is found."""
     rates: MutationRates = field(default_factory=MutationRates)
 
+    def __post_init__(self) -> None:
+        checks = [(self.population >= 2, "population must be at least 2"),
+                  (self.generations >= 1, "generations must be at least 1"),
+                  (self.budget >= 1, "budget must be at least 1"),
+                  (self.tournament >= 1, "tournament must be at least 1"),
+                  (0 <= self.elite < self.population, "elite must be 0 to population - 1"),
+                  (0.0 <= self.crossover <= 1.0, "crossover must be a probability, 0 to 1")]
+        for ok, message in checks:
+            if not ok:
+                raise ValueError(f"GAConfig: {message}, got {self}")
+
 
 @dataclass
 class SearchResult:
