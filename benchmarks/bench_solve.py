@@ -7,12 +7,10 @@ per-level table (levels solved, stars, robustness) comes from ``benchmarks/solve
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
-HERE = Path(__file__).resolve().parent.parent
-LEVEL = HERE / "levels" / "01_first_dig.json"
+LEVEL_NAME = "01_first_dig.json"
+"""The shipped level timed (it has no tappable spout: digs only)."""
 GENOMES = 12
 """Rollouts per timing: the same random genomes (seed 0) for every job count."""
 BUDGET = 24
@@ -30,14 +28,15 @@ def _rate(text, space, horizon, jobs: int, genomes) -> tuple[float, list]:
 
 
 def run() -> list[dict]:
-    sys.path.insert(0, str(HERE))
     import numpy as np
 
+    from liquidplay.level import default_levels_dir
     from liquidplay.solve import GAConfig, SearchSpace, evolve, random_genome, random_search
     from liquidplay.solve.evaluate import Evaluator
     from liquidplay.solve.report import _horizon_frames, level_text
 
-    level, _, text = level_text(LEVEL)
+    path = default_levels_dir() / LEVEL_NAME
+    level, _, text = level_text(path)
     horizon = _horizon_frames(level, None)
     space = SearchSpace.from_level(level, horizon // 6)
     rng = np.random.default_rng(0)
@@ -47,7 +46,7 @@ def run() -> list[dict]:
     for jobs in (1, 2):
         rates[jobs], outcomes = _rate(text, space, horizon, jobs, genomes)
         frames = sum(o.frames for o in outcomes)
-        rows.append({"suite": "solve", "name": f"{LEVEL.stem} rollouts, jobs {jobs}",
+        rows.append({"suite": "solve", "name": f"{path.stem} rollouts, jobs {jobs}",
                      "rollouts_per_s": round(rates[jobs], 3), "frames_per_rollout": round(frames / len(outcomes))})
     rows.append({"suite": "solve", "name": "jobs 2 ÷ jobs 1", "speedup": round(rates[2] / rates[1], 2),
                  "target_speedup": 1.7})
@@ -55,7 +54,7 @@ def run() -> list[dict]:
         ga = evolve(ev, space, GAConfig(population=8, budget=BUDGET, seed=0, stop_when_perfect=False),
                     ducks=len(level.ducks))
         rnd = random_search(ev, space, ga.rollouts, seed=0)
-    rows.append({"suite": "solve", "name": f"{LEVEL.stem} GA vs random, {ga.rollouts} rollouts each",
+    rows.append({"suite": "solve", "name": f"{path.stem} GA vs random, {ga.rollouts} rollouts each",
                  "ga_wins": ga.wins, "random_wins": rnd.wins, "ga_best": round(ga.best_outcome.fitness, 1),
                  "random_best": round(rnd.best_outcome.fitness, 1),
                  "ga_over_random": round(ga.hit_rate / rnd.hit_rate, 2) if rnd.wins else None})

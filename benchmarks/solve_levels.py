@@ -1,7 +1,7 @@
 """The solver on every shipped level, with its recorded solution removed: the table of
 benchmarks/RESULTS.md (solved, stars, rollouts, wall time, robustness, random search's hit rate).
 
-Run from a checkout (two cores: keep --jobs at 2; the whole run takes a while):
+Run with liquidplay importable (two cores: keep --jobs at 2; the whole run takes a while):
 
     nice python benchmarks/solve_levels.py --budget 2000 --jobs 2 --out /tmp/solve.jsonl
 
@@ -61,8 +61,7 @@ def _random_baseline(source: Path, out: Path, jobs: int, seed: int) -> None:
 
 
 def main(argv=None) -> int:
-    here = Path(__file__).resolve().parent.parent
-    sys.path.insert(0, str(here))
+    from liquidplay.level import default_levels_dir
     from liquidplay.solve import GAConfig, SolveOptions, solve_level
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -83,7 +82,7 @@ def main(argv=None) -> int:
     if args.random_from:
         _random_baseline(Path(args.random_from), out, args.jobs, args.seed)
     elif not args.table_only:
-        paths = args.levels or sorted(str(q) for q in (here / "levels").glob("*.json"))
+        paths = args.levels or sorted(str(q) for q in default_levels_dir().glob("*.json"))
         options = SolveOptions(ga=GAConfig(population=args.population, budget=args.budget, seed=args.seed),
                                jobs=args.jobs, robustness_trials=args.robustness,
                                difficulty=not args.no_difficulty)
