@@ -282,7 +282,6 @@ class Fields:
     def apply_to_bodies(
         self,
         space,
-        dt: float,
         air_density: float = 1e-4,
         normal_coefficient: float = 2.0,
         friction_coefficient: float = 0.02,
@@ -307,12 +306,11 @@ class Fields:
 
         ``air_density`` ρ in mass/px² (pymunk's density convention: 1e-5–1e-3 for light wind
         effects on bodies of density ~1e-3); coefficients dimensionless (C_N ≈ 2, C_f ≈ 0–0.1,
-        C_D ≈ 1.2). ``dt`` is accepted for symmetry with the other passes and is unused: the
-        forces are applied for the next ``space.step``. Returns the number of bodies pushed.
+        C_D ≈ 1.2). The forces are applied for the next ``space.step`` to integrate over its own
+        step. Returns the number of bodies pushed.
         """
         import pymunk
 
-        del dt
         pushed = 0
         half_rho = 0.5 * air_density
         for body in space.bodies:

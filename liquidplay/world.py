@@ -64,7 +64,7 @@ class World:
             if fluid is not None and fluid.count:
                 dv = fields.apply_to_particles(fluid.positions, fluid.velocities, dt, self.field_relaxation)
                 fluid.add_velocity(dv)
-            fields.apply_to_bodies(self.space, dt)
+            fields.apply_to_bodies(self.space)
         if fluid is not None:
             fluid.step(dt)
         if self.flock is not None:

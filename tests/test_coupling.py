@@ -599,3 +599,16 @@ def test_box_floats_at_its_draft_with_the_sph_solver_too():
     draft = _settled_draft(World(space, fluid), body, BOX_H / 2)
     assert draft == pytest.approx(0.5 * BOX_H, rel=0.15)
     assert abs(body.angle) < 0.2
+
+
+def test_contacts_find_a_shape_by_identity_among_many():
+    """``FluidContacts.index`` is a lookup by identity: right for every shape, −1 for one the
+    fluid does not see, and it keeps working when two shapes are equal but not the same."""
+    from liquidplay.fluid.contacts import FluidContacts
+
+    body = pymunk.Body(body_type=pymunk.Body.STATIC)
+    shapes = tuple(pymunk.Segment(body, (k, 0), (k, 10), 1) for k in range(500))
+    c = FluidContacts(shapes, np.zeros((500, 1), np.int64), np.zeros((500, 2)), np.zeros(0, np.intp))
+    assert [c.index(s) for s in shapes] == list(range(500))
+    assert c.index(pymunk.Segment(body, (0, 0), (0, 10), 1)) == -1
+    assert c.count_of(shapes[7]) == 0 and c.impulse_of(shapes[7]).tolist() == [0.0, 0.0]

@@ -175,7 +175,7 @@ def _plank_space(angle):
 def test_plank_broadside_to_wind_gets_flat_plate_force_and_no_torque():
     rho, wind = 1e-4, 200.0
     space, body = _plank_space(math.pi / 2.0)  # long side across a wind blowing +x
-    Fields([UniformFlow(velocity=(wind, 0.0))]).apply_to_bodies(space, 1 / 60, air_density=rho)
+    Fields([UniformFlow(velocity=(wind, 0.0))]).apply_to_bodies(space, air_density=rho)
     expected = 0.5 * rho * 2.0 * wind * wind * 100.0
     assert body.force.x == pytest.approx(expected, rel=1e-9)
     assert body.force.y == pytest.approx(0.0, abs=1e-9 * expected)
@@ -187,13 +187,13 @@ def test_tilted_plank_in_wind_is_pushed_downwind_and_turns_broadside():
     pivot = pymunk.PivotJoint(space.static_body, body, (0.0, 0.0))
     space.add(pivot)
     fields = Fields([UniformFlow(velocity=(300.0, 0.0))])
-    fields.apply_to_bodies(space, 1 / 60, air_density=1e-4)
+    fields.apply_to_bodies(space, air_density=1e-4)
     assert body.force.x > 0.0
     assert abs(body.torque) > 0.0
     # Released on a pivot, the centre of pressure ahead of the centre swings it broadside.
     max_turn = 0.0
     for _ in range(240):
-        fields.apply_to_bodies(space, 1 / 120, air_density=1e-4)
+        fields.apply_to_bodies(space, air_density=1e-4)
         space.step(1 / 120)
         max_turn = max(max_turn, abs(math.sin(body.angle)))
     assert max_turn > math.sin(math.radians(70.0))
@@ -202,5 +202,5 @@ def test_tilted_plank_in_wind_is_pushed_downwind_and_turns_broadside():
 def test_body_moving_with_the_wind_feels_no_force():
     space, body = _plank_space(0.7)
     body.velocity = (150.0, -20.0)
-    Fields([UniformFlow(velocity=(150.0, -20.0))]).apply_to_bodies(space, 1 / 60)
+    Fields([UniformFlow(velocity=(150.0, -20.0))]).apply_to_bodies(space)
     assert body.force.length == pytest.approx(0.0, abs=1e-12)

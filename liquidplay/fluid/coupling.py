@@ -35,8 +35,6 @@ Which shapes take part is pymunk's own rule: ``shape.filter`` against ``FluidDef
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
 
 import numpy as np
@@ -66,49 +64,6 @@ def filters_collide(a: pymunk.ShapeFilter, b: pymunk.ShapeFilter) -> bool:
     if a.group != 0 and a.group == b.group:
         return False
     return (a.categories & b.mask) != 0 and (b.categories & a.mask) != 0
-
-
-@dataclass(frozen=True)
-class FluidContacts:
-    """What the particles touched during the last ``Fluid.step``: data, not callbacks.
-
-    ``shapes`` lists every shape the fluid interacts with (static walls, the shapes of dynamic and
-    kinematic bodies, sensors of any body), in that order. Row ``s`` of ``counts`` and
-    ``impulses`` belongs to ``shapes[s]``.
-    """
-
-    shapes: tuple
-    """The shapes (pymunk.Shape) the rows refer to."""
-    counts: np.ndarray
-    """(n_shapes, n_kinds) int64: particles of each kind touching the shape at the end of the
-    step (a particle counts once among solid shapes, and once more for each sensor it is in)."""
-    impulses: np.ndarray
-    """(n_shapes, 2) float64: total impulse the particles gave the shape during the step,
-    mass·unit/s (zero for sensors). Divided by dt it is the mean force of the water."""
-    touching: np.ndarray
-    """(n,) intp per particle: index into ``shapes`` of the shape it touched (a solid shape at the
-    last substep, else a sensor it is in), −1 for none. Valid until the particles are reordered
-    (the next step or ``remove``); ``Fluid.touching`` is the live array."""
-
-    def index(self, shape) -> int:
-        """Row of ``shape`` in ``shapes`` (identity), or −1 if the fluid does not see it."""
-        for k, s in enumerate(self.shapes):
-            if s is shape:
-                return k
-        return -1
-
-    def count_of(self, shape, kind: int | None = None) -> int:
-        """Particles (of ``kind``, or of all kinds) touching ``shape``."""
-        k = self.index(shape)
-        if k < 0:
-            return 0
-        row = self.counts[k]
-        return int(row.sum() if kind is None else row[kind])
-
-    def impulse_of(self, shape) -> np.ndarray:
-        """Impulse (2,) the particles gave ``shape`` in the last step, mass·unit/s."""
-        k = self.index(shape)
-        return np.zeros(2) if k < 0 else self.impulses[k].copy()
 
 
 def body_poses_loop(pos, rot, cog_local, vel, w, dt, owner, local, edge_a, edge_b, edge_n, reach, radii,

@@ -32,7 +32,8 @@ from liquidplay.fluid import pbf, sph
 from liquidplay.fluid.pbf import chebyshev_weight
 from liquidplay.fluid.backend import compiled_loop, get_backend
 from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, contact_velocity_loop
-from liquidplay.fluid.coupling import BodyCoupling, FluidContacts, filters_collide
+from liquidplay.fluid.contacts import FluidContacts
+from liquidplay.fluid.coupling import BodyCoupling, filters_collide
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.ranges import GRAVITY_SCALE, SEED, SPACING, Range, bounded, check_ranges
