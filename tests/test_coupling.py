@@ -526,12 +526,11 @@ def test_compiled_coupling_agrees_with_the_numpy_reference(solver):
     pytest.importorskip("numba")  # in the test extra: CI runs it
     runs = []
     for compiled in (True, False):
-        space, fluid = _mixed_bodies_scene(solver)
+        space, fluid = _mixed_bodies_scene(solver)  # the same start: the default backend
         world = World(space, fluid)
         for _ in range(40):  # both scenes identical (deterministic) until the switch below
             world.step(DT)
-        fluid._coupling.compiled = compiled
-        fluid._compiled = compiled
+        fluid.use_backend("numba" if compiled else "numpy")  # every pass, walls included
         world.step(DT)
         bodies = np.array([[*b.position, b.angle, *b.velocity, b.angular_velocity] for b in space.bodies])
         runs.append((fluid.positions.copy(), fluid.velocities.copy(), bodies, fluid.contacts.counts.copy(),

@@ -195,7 +195,6 @@ class Fluid:
         self.mass = d.rest_density / lattice_w
         self._gravity_scale = np.array([k.gravity_scale for k in d.kinds], dtype=float)
         self._rng = np.random.default_rng(d.seed)
-        self.backend = get_backend(d.backend)
         self._z = np.zeros(0, dtype=complex)
         self._v = np.zeros(0, dtype=complex)
         self._kind = np.zeros(0, dtype=np.int16)
@@ -219,10 +218,7 @@ class Fluid:
         self._touching = np.zeros(0, dtype=np.intp)
         self._no_owner_cache: np.ndarray | None = None
         self._coupling = BodyCoupling(self.radius + 0.5 * self.h, self.mass)
-        # Run the compiled collision and contact loops (numba backend); False takes their numpy
-        # references (tests compare the two).
-        self._compiled = self.backend.name == "numba"
-        self._coupling.compiled = self._compiled
+        self.use_backend(d.backend)
         self._no_vector = np.zeros(0, dtype=complex)
         self._n_walls = 0
         self._sensors: list[pymunk.Shape] = []
@@ -280,6 +276,18 @@ class Fluid:
         if len(c.touching) != self.count or c.touching.base is not self._touching:
             c = FluidContacts(c.shapes, c.counts, c.impulses, self.touching)
         return c
+
+    def use_backend(self, name: str) -> None:
+        """Run every pass from now on with backend ``name`` ("numpy", "numba" or "auto"): the
+        solver's pair loops, the wall and body collision loops and the contact loops alike. The
+        particle state is kept, so one state can be stepped by either backend (tests compare them).
+        """
+        self.backend = get_backend(name)
+        # The compiled collision and contact loops run with the numba backend, their numpy
+        # references with numpy.
+        self._compiled = self.backend.name == "numba"
+        self._coupling.compiled = self._compiled
+        self._walls = None  # rebuilt at the next step, with the new backend's collision loop
 
     def kind_index(self, name: str) -> int:
         """Index of the fluid kind called ``name``."""
