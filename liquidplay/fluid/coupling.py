@@ -636,10 +636,12 @@ class BodyCoupling:
         v = self._v0.take(changed) + dv.take(changed)
         w = self._w0.take(changed) + dw.take(changed)
         space = self.bodies[0].space
-        if self._space_velocities is not None and space is not None and math.isinf(space.sleep_time_threshold):
-            # One batch call sets every body of the Space (the others to the values just read).
-            # Setting a velocity wakes a body, so a Space that sleeps bodies takes the loop below.
-            table = self._space_velocities
+        table = self._space_velocities
+        if (table is not None and len(changed) == len(table) and space is not None
+                and math.isinf(space.sleep_time_threshold)):
+            # Every body of the Space changed: one batch call sets them all. Otherwise only the
+            # bodies the water touched are written, one by one (a batch call sets every body of
+            # the Space, and setting a velocity wakes a sleeping body).
             rows = self._batch_rows.take(changed)
             table[rows, 0], table[rows, 1], table[rows, 2] = v.real, v.imag, w
             F = _batch.BodyFields
