@@ -15,7 +15,9 @@ Controls (shown in the window's help line):
   next gate, spout or field clicked (a ``toggle_…`` action);
 * ``Ctrl+Z`` undo, ``Ctrl+Y`` / ``Ctrl+Shift+Z`` redo, ``G`` grid snap (10 px), wheel with
   ``Ctrl`` zooms, arrows or a right-button drag pan;
-* ``V`` validates like ``liquidplay check`` and marks each problem on the map with its JSON path;
+* ``V`` validates: the loader's error, marked on the map at its element with its JSON path, then
+  the runs of ``liquidplay check`` (no input, the recorded solution, determinism) with a 5 s soak
+  instead of 60 s; a run's problem is marked at the first drain;
 * ``F5`` play-tests the level in place (digs with the mouse, taps on tap spouts) and ``F5`` again
   returns; ``F6`` returns and keeps what was played as the level's solution;
 * ``Ctrl+S`` saves atomically (temp file, then rename) — only a level that loads is written.
