@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from liquidplay.body_guard import TerrainGuard
 from liquidplay.build import build_scene
 from liquidplay.level import DigAction, TapAction
 from liquidplay.reactions import ReactionEngine
@@ -107,6 +108,7 @@ class Game:
         self._duck_kinds = {d.id: (np.array([self.kind_names.index(f) for f in d.accepts], dtype=np.int16),
                                    np.array([self.kind_names.index(f) for f in d.ruined_by], dtype=np.int16))
                             for d in level.ducks}
+        self._guard = TerrainGuard(self.scene.terrain, self.scene.bodies.values())
         self.stranded = 0
         self.flock_goal_reached = {f.id: False for f in level.flocks}
 
@@ -163,7 +165,10 @@ class Game:
         for gate in sc.gates.values():
             gate.drive(FRAME)
         # 4. Fields, fluid (coupled to the bodies), agents, then the Space: World's fixed order.
+        # The guard puts back a body the frame pushed into or through the rock.
+        self._guard.remember()
         self.world.step(FRAME)
+        self._guard.enforce()
         # 5. Terrain changed by digs or reactions must not hold particles inside it.
         self._push_out_of_terrain()
         result = self.reactions.step(fluid, sc.terrain)
