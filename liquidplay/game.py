@@ -336,6 +336,22 @@ class Game:
             self.reason = reason
             self._event("lost", detail=reason)
 
+    def required_fish_out_of_water(self) -> int:
+        """Agents of ``must_survive`` water flocks out of water this frame.
+
+        A fish is in water when the fluid around it holds at least the flock's ``wet_count``
+        particles per h×h cell (h: the fluid's kernel radius; ``Flock.in_water``). One out of
+        water for its ``stranded_time`` (2 s) is stranded and the level is lost; before that the
+        level cannot be won: a win waits until every required fish is back in water."""
+        flock = self.scene.flock
+        if flock is None or not len(flock.in_water):
+            return 0
+        dry = 0
+        for fdef in self.level.flocks:
+            if fdef.must_survive and fdef.kind == "fish":
+                dry += int(np.count_nonzero(~flock.in_water[self.scene.flock_groups[fdef.id]]))
+        return dry
+
     def goal_fill(self, drain_id: str) -> int:
         """Accepted particles delivered to drain ``drain_id`` so far."""
         return int(self.delivered[drain_id][self._accepted[drain_id]].sum())
@@ -350,7 +366,7 @@ class Game:
         if rules.win_requires == "all_goals":
             goals_ok = goals_ok and all(self.flock_goal_reached[f.id] for f in self.level.flocks
                                         if f.goal is not None)
-        if goals_ok and self.stars >= rules.min_ducks:
+        if goals_ok and self.stars >= rules.min_ducks and not self.required_fish_out_of_water():
             self.status = "won"
             self.reason = "every goal is full" if drains else "the flock reached its goal"
             self._event("won", detail=self.reason)
