@@ -17,6 +17,7 @@ import pymunk
 from liquidplay.fields import BoxRegion, FanFlow, Fields, SourceFlow, UniformFlow, VortexFlow
 from liquidplay.flock import AgentKind, Flock, FlockDef
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
+from liquidplay.fluid.neighbors import find_pairs
 from liquidplay.terrain import Terrain
 
 __all__ = ["Scene", "build_scene", "make_body"]
@@ -121,6 +122,25 @@ def _flow(fdef):
                    math.radians(fdef.spread) / 2, fdef.range, fdef.falloff, region, fdef.enabled, fdef.id)
 
 
+def _outside_fill(fluid: Fluid, terrain: Terrain):
+    """An ``exclude`` for a pool fill: points in solid terrain or closer than half a spacing to a
+    particle already there (an earlier, overlapping pool). Stacked pools would otherwise put
+    particles on the same points, which the density solver cannot separate."""
+    existing = fluid.positions.copy()
+    reach = 0.5 * fluid.definition.spacing
+
+    def exclude(points: np.ndarray) -> np.ndarray:
+        out = np.asarray(terrain.solid_at(points), dtype=bool)
+        if len(existing) and len(points):
+            i, j = find_pairs(np.concatenate((existing, points)), reach)
+            n = len(existing)
+            crossing = (i < n) & (j >= n)
+            out[j[crossing] - n] = True
+        return out
+
+    return exclude
+
+
 def build_scene(level, backend: str = "auto") -> Scene:
     """Build every live object of ``level``."""
     w, h = level.world.size
@@ -165,13 +185,15 @@ def build_scene(level, backend: str = "auto") -> Scene:
     fluid = Fluid(space, FluidDef(spacing=level.world.spacing, kinds=kinds, seed=level.world.seed,
                                   backend=backend, bounds=(0.0, 0.0, float(w), float(h))))
     for pool in level.pools:
-        # Pools never start inside terrain (exclude) or inside a wall or body (the fill itself).
+        # Pools never start inside terrain or inside a wall or body (the fill itself), and
+        # overlapping pools merge: the later one fills only where the earlier left room.
         kind = names.index(pool.fluid)
+        exclude = _outside_fill(fluid, terrain)
         if pool.box is not None:
-            fluid.add_box(pool.box, kind, exclude=terrain.solid_at)
+            fluid.add_box(pool.box, kind, exclude=exclude)
         else:
             cx, cy, r = pool.circle
-            fluid.add_circle((cx, cy), r, kind, exclude=terrain.solid_at)
+            fluid.add_circle((cx, cy), r, kind, exclude=exclude)
 
     spouts, tap_spouts = {}, {}
     for sdef in level.spouts:

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+import stat
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Tuple
 
@@ -222,6 +224,72 @@ def max_depth_of_value(value: Any, cap: int) -> int:
     return deepest
 
 
+_TOKEN_RE = re.compile(r'"(?:[^"\\]|\\.)*"|-?Infinity|NaN|-?(?:\d+)(?:\.\d+)?(?:[eE][-+]?\d+)?|true|false|null|[\[\]{}:,]',
+                       re.S)
+
+
+def _locate(text: str, reject: "_Reject") -> Tuple[str, int, int]:
+    """JSON path, line and column of the token a decoder hook refused (the first NaN/Infinity,
+    overflowing number or repeated key), found by a second, path-tracking scan of the text.
+
+    Only runs on the error path. Iterative (no recursion), one regex step per token."""
+    stack: List[list] = []  # [kind, key or index, seen keys, expecting a key]
+    path: List[Any] = []
+
+    def where() -> str:
+        out = "$"
+        for p in path:
+            out += f"[{p}]" if isinstance(p, int) else (f".{p}" if re.fullmatch(r"[A-Za-z_]\w*", p) else
+                                                        f"[{json.dumps(p)}]")
+        return out
+
+    def position(offset: int) -> Tuple[int, int]:
+        line = text.count("\n", 0, offset) + 1
+        return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
+
+    for m in _TOKEN_RE.finditer(text):
+        tok = m.group(0)
+        top = stack[-1] if stack else None
+        if tok in "[{":
+            if top is not None and top[0] == "list":
+                path.append(top[1])
+            stack.append(["list", 0, None, False] if tok == "[" else ["dict", None, set(), True])
+        elif tok in "]}":
+            stack.pop()
+            if stack and (stack[-1][0] == "list" or stack[-1][1] is not None):
+                if path:
+                    path.pop()
+        elif tok == ",":
+            if top is not None and top[0] == "list":
+                top[1] += 1
+            elif top is not None:
+                top[3] = True
+        elif tok == ":":
+            pass
+        elif top is not None and top[0] == "dict" and top[3]:
+            key = json.loads(tok) if tok.startswith('"') else tok
+            if key in top[2]:
+                return where() + (f".{key}" if re.fullmatch(r"[A-Za-z_]\w*", str(key)) else
+                                  f"[{json.dumps(key)}]"), *position(m.start())
+            top[2].add(key)
+            top[1], top[3] = key, False
+            path.append(key)
+        else:
+            bad = tok in ("NaN", "Infinity", "-Infinity")
+            if not bad and tok[0] in "-0123456789":
+                if any(c in tok for c in ".eE"):
+                    bad = not math.isfinite(float(tok))
+                else:
+                    bad = len(tok.lstrip("-")) > 19
+            if bad:
+                if top is not None and top[0] == "list":
+                    path.append(top[1])
+                return where(), *position(m.start())
+            if top is not None and top[0] == "dict":
+                path.pop()
+    return "$", 1, 1
+
+
 def decode(raw: bytes, file: str) -> Any:
     if len(raw) > MAX_FILE_BYTES:
         raise LevelError(file, "$", Note(f"<{len(raw)} bytes>"), f"at most {MAX_FILE_BYTES} bytes",
@@ -239,7 +307,9 @@ def decode(raw: bytes, file: str) -> Any:
         return json.loads(text, parse_constant=_reject_constant, parse_float=_parse_float,
                           parse_int=_parse_int, object_pairs_hook=_unique_keys)
     except _Reject as exc:
-        raise LevelError(file, "$", Note(f"<{exc.value}>"), exc.expected, exc.hint) from None
+        where, line, col = _locate(text, exc)
+        raise LevelError(file, where, Note(f"<{exc.value}> at line {line} column {col}"), exc.expected,
+                         exc.hint) from None
     except json.JSONDecodeError as exc:
         raise LevelError(file, "$", Note(f"<line {exc.lineno} column {exc.colno}>"), "valid JSON",
                          exc.msg) from None
@@ -248,19 +318,34 @@ def decode(raw: bytes, file: str) -> Any:
         raise LevelError(file, "$", Note("<unparsable>"), "valid JSON", type(exc).__name__) from None
 
 
-def read_capped(path: Path, file: str) -> bytes:
+def read_capped(path: Path, file: str, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of the regular file at ``path``, refused (LevelError) past ``limit`` bytes.
+
+    Opened non-blocking and checked with ``fstat`` before reading: a FIFO, a device (/dev/zero
+    behind a symlink) or a folder in the file's place is refused at once instead of blocking or
+    streaming forever; the size is checked before reading too. ``limit`` + 1 bytes at most are
+    read (the file may grow between the check and the read)."""
     try:
-        size = path.stat().st_size
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     except OSError as exc:
         raise LevelError(file, "$", Note("<unreadable>"), "a readable file", exc.strerror or str(exc)) from None
-    if size > MAX_FILE_BYTES:
-        raise LevelError(file, "$", Note(f"<{size} bytes>"), f"at most {MAX_FILE_BYTES} bytes",
-                         "levels are small; describe terrain with rows of characters")
     try:
-        with open(path, "rb") as handle:
-            # Read one byte past the cap: the file may have grown since stat().
-            raw = handle.read(MAX_FILE_BYTES + 1)
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise LevelError(file, "$", Note("<not a regular file>"), "a regular file",
+                             "a FIFO, device or folder in its place is not read")
+        if info.st_size > limit:
+            raise LevelError(file, "$", Note(f"<{info.st_size} bytes>"), f"at most {limit} bytes",
+                             "levels are small; describe terrain with rows of characters")
+        with os.fdopen(fd, "rb") as handle:
+            fd = -1
+            raw = handle.read(limit + 1)
     except OSError as exc:
         raise LevelError(file, "$", Note("<unreadable>"), "a readable file", exc.strerror or str(exc)) from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    if len(raw) > limit:
+        raise LevelError(file, "$", Note(f"<over {limit} bytes>"), f"at most {limit} bytes")
     return raw
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import os
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
@@ -298,6 +299,11 @@ def _ducks(r: Reader, path: str, value: Any) -> Tuple[DuckDef, ...]:
 
 _SHAPE_KEYS = ("box", "circle", "poly", "segment")
 
+MIN_SHAPE_SIZE = 0.5
+"""Smallest extent of a body shape, px: box sides, circle diameter, segment length, a polygon's
+bounding box (its area at least MIN_SHAPE_SIZE²). Smaller shapes give pymunk a mass or moment
+that rounds to 0 (a circle of radius 1e-300), which it refuses at the first step."""
+
 
 def _convex(vertices: Sequence[Tuple[float, float]]) -> bool:
     """True when the polygon turns one way only and has non-zero area (either winding)."""
@@ -323,21 +329,27 @@ def _shape(r: Reader, path: str, value: Any) -> ShapeDef:
     kp = f"{path}.{kind}"
     if kind == "box":
         size = r.vec2(kp, d["box"], 0, 8192, "2 numbers [width, height] in px")
-        if min(size) <= 0:
-            r.fail(kp, d["box"], "a positive width and height")
+        if min(size) < MIN_SHAPE_SIZE:
+            r.fail(kp, d["box"], f"a width and height of at least {MIN_SHAPE_SIZE} px")
         return ShapeDef("box", size=size)
     if kind == "circle":
-        return ShapeDef("circle", radius=r.number(kp, d["circle"], 0, 4096, lo_open=True, what="a radius in px"))
+        return ShapeDef("circle", radius=r.number(kp, d["circle"], 0.5 * MIN_SHAPE_SIZE, 4096,
+                                                  what="a radius in px"))
     if kind == "poly":
         items = r.list(kp, d["poly"], "vertices [x, y]", 3, 32)
         verts = tuple(r.vec2(f"{kp}[{i}]", v, -8192, 8192) for i, v in enumerate(items))
         if not _convex(verts):
             r.fail(kp, d["poly"], "a convex polygon with non-zero area", "split a concave shape into bodies")
+        pts = np.asarray(verts)
+        area = 0.5 * abs(float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])))
+        if min(np.ptp(pts, axis=0)) < MIN_SHAPE_SIZE or area < MIN_SHAPE_SIZE ** 2:
+            r.fail(kp, d["poly"], f"a polygon at least {MIN_SHAPE_SIZE} px across with an area of at least "
+                                  f"{MIN_SHAPE_SIZE ** 2} px²")
         return ShapeDef("poly", vertices=verts)
     items = r.list(kp, d["segment"], "end points [x, y]", 2, 2)
     verts = tuple(r.vec2(f"{kp}[{i}]", v, -8192, 8192) for i, v in enumerate(items))
-    if verts[0] == verts[1]:
-        r.fail(kp, d["segment"], "two distinct end points")
+    if math.dist(verts[0], verts[1]) < MIN_SHAPE_SIZE:
+        r.fail(kp, d["segment"], f"end points at least {MIN_SHAPE_SIZE} px apart")
     radius = r.number(f"{path}.radius", d["radius"], 0, 100, what="a radius in px") if "radius" in d else 0.0
     return ShapeDef("segment", radius=radius, vertices=verts)
 
@@ -542,8 +554,11 @@ def _solution_from_file(r: Reader, path: str, name: Any) -> Tuple[Union[DigActio
         r.fail(path, name, "a file name beside the level, e.g. \"01_first_dig.solution.json\"")
     if r.base_dir is None:
         r.fail(path, name, "an inline \"solution\"", "solution_file works only with load_level(path)")
-    base = r.base_dir.resolve()
-    target = (base / name).resolve()
+    try:
+        base = r.base_dir.resolve()
+        target = (base / name).resolve()
+    except (OSError, RuntimeError) as exc:  # a symlink loop: RuntimeError before Python 3.13
+        r.fail(path, name, "an existing file beside the level", f"it cannot be resolved ({exc})")
     if os.path.isabs(name) or (target != base and base not in target.parents):
         r.fail(path, name, "a path inside the level's folder", "no absolute paths and no '..'")
     if not target.is_file():
