@@ -1,5 +1,5 @@
 """``python -m liquidplay``: the same command line as the ``liquidplay`` script."""
 
-from liquidplay.cli import main
+from liquidplay.cli import run
 
-raise SystemExit(main())
+run()

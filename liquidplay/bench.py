@@ -227,14 +227,23 @@ def _format(rows: list[dict]) -> str:
     return "\n\n".join(blocks)
 
 
-def run(suites: list[str] | None = None, json_path: str | None = None, quick: bool = False) -> list[dict]:
-    """Run the named suites (all by default), print a table, optionally write JSON."""
+def run(suites: list[str] | None = None, json_path: str | None = None, quick: bool = False,
+        progress=None) -> list[dict]:
+    """Run the named suites (all by default), print a table, optionally write JSON.
+    ``progress``: a text stream told each suite as it starts and how long it took."""
     names = suites or list(SUITES)
-    rows: list[dict] = []
     for name in names:
         if name not in SUITES:
             raise KeyError(f"unknown bench suite {name!r}; choose from {sorted(SUITES)}")
+    rows: list[dict] = []
+    for k, name in enumerate(names, 1):
+        t0 = time.perf_counter()
+        if progress is not None:
+            print(f"bench {k}/{len(names)}: {name} ...", file=progress, flush=True)
         rows.extend(SUITES[name](quick=quick))
+        if progress is not None:
+            print(f"bench {k}/{len(names)}: {name} done ({time.perf_counter() - t0:.1f} s)",
+                  file=progress, flush=True)
     print(_format(rows))
     if json_path:
         with open(json_path, "w", encoding="utf-8") as fh:

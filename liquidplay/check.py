@@ -12,6 +12,11 @@ For each level file:
    out of it, and the particle count equal to initial + emitted − drained − consumed, checked
    every second;
 5. **determinism** — the soak run passes the win frame with the same ``state_hash`` as step 3.
+
+``quick`` (``check --quick``, for a designer's edit-check loop) runs steps 1-3 with a
+``QUICK_NO_INPUT_SECONDS`` no-input run; CI keeps the full check. When a recorded solution does
+not win, the report says why (``explain_failure``). Progress (stage and seconds per level) goes to
+a stream the caller gives, never into the table or the JSON.
 """
 
 from __future__ import annotations
@@ -31,6 +36,9 @@ __all__ = ["LevelReport", "check_level", "check_paths", "main"]
 
 NO_INPUT_SECONDS = 20.0
 SOAK_SECONDS = 60.0
+QUICK_NO_INPUT_SECONDS = 5.0
+STILL_SPEED = 5.0
+"""px/s: water slower than this everywhere has stopped moving (for the failure explanation)."""
 
 
 @dataclass
@@ -52,6 +60,7 @@ class LevelReport:
     soak_seconds: float = 0.0
     hash_equal: bool = False
     seconds: float = 0.0  # wall time of the check
+    loaded: bool = False  # False: the file was refused (its LevelError is the only problem)
 
 
 def _usable_total(game) -> float:
@@ -62,23 +71,31 @@ def _usable_total(game) -> float:
 
 
 def check_level(path: str, soak_seconds: float = SOAK_SECONDS,
-                no_input_seconds: float = NO_INPUT_SECONDS) -> LevelReport:
-    """Run every check on one level file; never raises for a bad level."""
+                no_input_seconds: float = NO_INPUT_SECONDS, quick: bool = False, stage=None) -> LevelReport:
+    """Run every check on one level file; never raises for a bad level.
+
+    ``quick``: no soak and no determinism replay, a ``QUICK_NO_INPUT_SECONDS`` no-input run.
+    ``stage(name)``: called as each stage starts ("load", "no input", "solution", "soak")."""
     from liquidplay.game import FRAME, Game, Replay
     from liquidplay.level import LevelError, load_level
 
+    stage = stage or (lambda name: None)
     t0 = time.perf_counter()
     report = LevelReport(path=str(path))
+    stage("load")
     try:
         level = load_level(path)
     except LevelError as exc:
         report.problems.append(str(exc))
         report.seconds = time.perf_counter() - t0
         return report
+    report.loaded = True
     report.name = level.name
     report.ducks = len(level.ducks)
+    if quick:
+        soak_seconds, no_input_seconds = None, min(no_input_seconds, QUICK_NO_INPUT_SECONDS)
     try:
-        _run_checks(level, report, FRAME, Game, Replay, soak_seconds, no_input_seconds)
+        _run_checks(level, report, FRAME, Game, Replay, soak_seconds, no_input_seconds, stage)
     except Exception as exc:  # a crash is a failed check, reported, not a traceback
         report.problems.append(f"crashed: {type(exc).__name__}: {exc}")
     report.ok = not report.problems
@@ -86,8 +103,9 @@ def check_level(path: str, soak_seconds: float = SOAK_SECONDS,
     return report
 
 
-def _run_checks(level, report, frame_dt, Game, Replay, soak_seconds, no_input_seconds) -> None:
+def _run_checks(level, report, frame_dt, Game, Replay, soak_seconds, no_input_seconds, stage) -> None:
     # 2. No input.
+    stage("no input")
     game = Game(level)
     report.particles = game.scene.fluid.count
     limit = level.world.time_limit or no_input_seconds
@@ -98,14 +116,18 @@ def _run_checks(level, report, frame_dt, Game, Replay, soak_seconds, no_input_se
 
     # 3. The recorded solution.
     if not level.solution:
-        report.problems.append("no recorded solution")
+        report.problems.append("no recorded solution: add \"solution\" (inline actions) or "
+                               "\"solution_file\" to the level, e.g. from "
+                               "liquidplay solve LEVEL --write-solution")
         return
+    stage("solution")
     game = Game(level)
-    game.run(level.solution)
+    watch = _Watch()
+    _run_watched(game, level.solution, watch)
     report.solved = game.status == "won"
     report.stars = game.stars
     if not report.solved:
-        report.problems.append(f"solution does not win: {game.status} ({game.reason or 'time up'})")
+        report.problems.append("solution does not win: " + explain_failure(game, watch))
         return
     win_frame = game.frame
     win_hash = game.state_hash()
@@ -116,7 +138,11 @@ def _run_checks(level, report, frame_dt, Game, Replay, soak_seconds, no_input_se
         spare = _usable_total(game)
         report.margin = None if math.isinf(spare) else round(spare / need, 3)
 
+    if soak_seconds is None:  # quick: no soak, no determinism replay
+        report.hash_equal = True
+        return
     # 4-5. Soak the same replay past the win, checking invariants; compare the hash at the win.
+    stage("soak")
     soak = Game(level, stop_when_done=False)
     frames = int(round(max(soak_seconds, game.time) / frame_dt))
     replay = Replay(level.solution)
@@ -135,6 +161,53 @@ def _run_checks(level, report, frame_dt, Game, Replay, soak_seconds, no_input_se
                 report.problems.append(f"soak at {soak.time:.1f} s: {problem}")
                 break
     report.soak_seconds = round(soak.time, 2)
+
+
+class _Watch:
+    """What the solution run did over time, for ``explain_failure``: the last frame the usable
+    fluid went down (water lost), and the last frame any water moved faster than STILL_SPEED."""
+
+    def __init__(self) -> None:
+        self.usable = None
+        self.lost_frame = None
+        self.moving_frame = 0
+
+
+def _run_watched(game, actions, watch: _Watch) -> None:
+    """``game.run(actions)`` frame by frame (the same frames and inputs), noting what ``_Watch``
+    keeps."""
+    from liquidplay.game import FRAME, Replay
+
+    replay = Replay(actions)
+    limit = int(game._time_limit() / FRAME) + 1
+    while game.frame < limit and game.status == "playing":
+        replay.queue_due(game)
+        game.step()
+        usable = sum(game.usable_fluid(d.id) + game.goal_fill(d.id) for d in game.level.drains)
+        if watch.usable is not None and usable < watch.usable:
+            watch.lost_frame = game.frame
+        watch.usable = usable
+        v = game.scene.fluid.velocities
+        if len(v) and float(np.max(np.abs(v))) > STILL_SPEED:
+            watch.moving_frame = game.frame
+
+
+def explain_failure(game, watch: _Watch | None = None) -> str:
+    """Why a run did not win, in one line: the status and reason, delivered against needed per
+    drain, ducks filled, and (with ``watch``) the frame the last usable water was lost and the
+    frame after which no water moved."""
+    parts = [f"{game.status} ({game.reason or 'time up'}) at {game.time:.1f} s"]
+    drains = [f"{d.id} {game.goal_fill(d.id)}/{d.amount}" for d in game.level.drains]
+    if drains:
+        parts.append("delivered " + ", ".join(drains))
+    if game.level.ducks:
+        parts.append(f"ducks {game.stars}/{len(game.level.ducks)} (need {game.level.rules.min_ducks})")
+    if watch is not None:
+        if watch.lost_frame is not None:
+            parts.append(f"usable water last lost at frame {watch.lost_frame}")
+        if watch.moving_frame < game.frame:
+            parts.append(f"no water moved after frame {watch.moving_frame}")
+    return "; ".join(parts)
 
 
 def _invariants(game, w: float, h: float) -> str:
@@ -173,29 +246,75 @@ def _expand(paths: list[str]) -> list[Path]:
     return files
 
 
+def _ignore_interrupt() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (one message, no worker tracebacks)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def check_paths(paths: list[str], jobs: int = 1, soak_seconds: float = SOAK_SECONDS,
-                scheduler: str | None = None) -> list[LevelReport]:
+                scheduler: str | None = None, quick: bool = False, progress=None) -> list[LevelReport]:
     """Check every level file in ``paths`` (files or folders), ``jobs`` in parallel, or on the
     Dask cluster at ``scheduler`` (its workers must see the same files; SchedulerError if it
-    cannot be reached)."""
+    cannot be reached).
+
+    ``progress``: a text stream for one line per stage (jobs = 1) or per finished level."""
     files = [str(f) for f in _expand(paths)]
+    n = len(files)
+
+    def say(text: str) -> None:
+        if progress is not None:
+            print(text, file=progress, flush=True)
+
     if scheduler:
         from liquidplay.executors import dask_executor
 
         client, executor = dask_executor(scheduler)
         try:
-            return list(executor.map(check_level, files, [soak_seconds] * len(files)))
+            return list(executor.map(check_level, files, [soak_seconds] * n, [NO_INPUT_SECONDS] * n,
+                                     [quick] * n))
         finally:
             client.close()
-    if jobs <= 1 or len(files) <= 1:
-        return [check_level(f, soak_seconds) for f in files]
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(check_level, files, [soak_seconds] * len(files)))
+    if jobs <= 1 or n <= 1:
+        reports = []
+        for k, f in enumerate(files, 1):
+            t0 = time.perf_counter()
+            name = Path(f).name
+
+            def stage(what, k=k, name=name, t0=t0):
+                say(f"check {k}/{n} {name}: {what} ({time.perf_counter() - t0:.1f} s)")
+
+            reports.append(check_level(f, soak_seconds, quick=quick, stage=stage))
+            say(f"check {k}/{n} {name}: {'ok' if reports[-1].ok else 'FAIL'} "
+                f"({reports[-1].seconds:.1f} s)")
+        return reports
+    from concurrent.futures import as_completed
+
+    pool = ProcessPoolExecutor(max_workers=min(jobs, n), initializer=_ignore_interrupt)
+    try:
+        futures = {pool.submit(check_level, f, soak_seconds, NO_INPUT_SECONDS, quick): i
+                   for i, f in enumerate(files)}
+        reports: list = [None] * n
+        for done, future in enumerate(as_completed(futures), 1):
+            r = future.result()
+            reports[futures[future]] = r
+            say(f"check {done}/{n} {Path(r.path).name}: {'ok' if r.ok else 'FAIL'} ({r.seconds:.1f} s)")
+        pool.shutdown()
+        return reports
+    except BaseException:
+        # Ctrl-C (or a failure): stop the workers now instead of waiting for their levels.
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
 
 
 def _table(reports: list[LevelReport]) -> str:
     rows = [["level", "result", "no input", "win at", "stars", "delivered", "margin", "particles", "soak", "time"]]
     for r in reports:
+        if not r.loaded:
+            continue
         rows.append([
             Path(r.path).name,
             "ok" if r.ok else "FAIL",
@@ -208,24 +327,29 @@ def _table(reports: list[LevelReport]) -> str:
             f"{r.soak_seconds:.0f} s",
             f"{r.seconds:.1f} s",
         ])
-    widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]
-    out = ["  ".join(v.ljust(w) for v, w in zip(row, widths)) for row in rows]
-    out.insert(1, "  ".join("-" * w for w in widths))
+    out = []
+    if len(rows) > 1:
+        widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]
+        out = ["  ".join(v.ljust(w) for v, w in zip(row, widths)) for row in rows]
+        out.insert(1, "  ".join("-" * w for w in widths))
+        out.append("(margin: usable fluid left at the win / fluid the goals need; particles: fluid at "
+                   "the start; soak: simulated seconds soaked; time: wall time of the check)")
     for r in reports:
         for problem in r.problems:
-            out.append(f"{Path(r.path).name}: {problem}")
+            # A load error names its file already.
+            out.append(f"error: {problem}" if not r.loaded else f"{Path(r.path).name}: {problem}")
     return "\n".join(out)
 
 
 def main(paths: list[str], jobs: int = 1, as_json: bool = False, soak_seconds: float = SOAK_SECONDS,
-         scheduler: str | None = None) -> int:
-    """The ``check`` subcommand; returns the exit code."""
+         scheduler: str | None = None, quick: bool = False, progress=None) -> int:
+    """The ``check`` subcommand; returns the exit code. ``progress``: stream for stage lines."""
     from liquidplay.executors import SchedulerError
     from liquidplay.level import default_levels_dir
 
     t0 = time.perf_counter()
     try:
-        reports = check_paths(paths or [str(default_levels_dir())], jobs, soak_seconds, scheduler)
+        reports = check_paths(paths or [str(default_levels_dir())], jobs, soak_seconds, scheduler, quick, progress)
     except FileNotFoundError as exc:
         print(f"liquidplay check: no such file or folder: {exc.args[0]}", file=sys.stderr)
         return 2
@@ -244,5 +368,6 @@ def main(paths: list[str], jobs: int = 1, as_json: bool = False, soak_seconds: f
         passed = sum(r.ok for r in reports)
         where = (f"on the Dask cluster at {scheduler}" if scheduler else
                  f"with {jobs} job{'s' if jobs != 1 else ''} on {os.cpu_count()} cores")
-        print(f"\n{passed} of {len(reports)} levels pass; checked in {total:.1f} s {where}")
+        print(f"\n{passed} of {len(reports)} levels pass{' (quick: no soak)' if quick else ''}; "
+              f"checked in {total:.1f} s {where}")
     return 0 if all(r.ok for r in reports) else 1

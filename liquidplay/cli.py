@@ -1,21 +1,64 @@
 """The ``liquidplay`` command: ``bench``, ``check``, ``play``, ``render``, ``solve``.
 
-Exit codes: 0 success, 1 a check failed, 2 usage or unreadable input.
+Exit codes: 0 success, 1 a check failed, 2 usage or unreadable input, 130 interrupted (Ctrl-C),
+141 stdout closed.
+A closed output pipe (``liquidplay check | head -1``) ends the command quietly, as Unix tools do.
+Long jobs (``check``, ``render``, ``bench``) report progress on stderr when stderr is a terminal
+or with ``--progress``; ``--json`` output on stdout never carries it.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 
 __all__ = ["main"]
+
+BROKEN_PIPE = 141
+"""Exit code when the reader of stdout went away: 128 + SIGPIPE, what a shell reports for a Unix
+tool that a closed pipe stopped."""
+
+MAX_JOBS = 256
+"""Largest ``--jobs``: more worker processes than this only exhaust the machine."""
+
+
+class UsageError(Exception):
+    """A bad argument value: printed as one line, exit code 2."""
+
+
+def _progress_stream(args):
+    """stderr when progress was asked for (``--progress``) or stderr is a terminal, else None."""
+    if getattr(args, "progress", False) or (sys.stderr.isatty() and not getattr(args, "json", False)):
+        return sys.stderr
+    return None
+
+
+def _finite(text: str) -> float:
+    """argparse type: a finite number (``nan`` and ``inf`` are usage errors)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _output_path(command: str, out: str) -> None:
+    folder = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(folder):
+        raise UsageError(f"liquidplay {command}: --out: no such folder: {folder}")
 
 
 def _cmd_bench(args) -> int:
     from liquidplay import bench
 
+    if args.json:
+        _output_path("bench", args.json)
     try:
-        bench.run(args.suite or None, json_path=args.json, quick=args.quick)
+        bench.run(args.suite or None, json_path=args.json, quick=args.quick, progress=_progress_stream(args))
     except KeyError as exc:
         print(f"liquidplay bench: {exc.args[0]}", file=sys.stderr)
         return 2
@@ -25,11 +68,12 @@ def _cmd_bench(args) -> int:
 def _cmd_check(args) -> int:
     from liquidplay import check
 
-    if args.jobs < 1:
-        print("liquidplay check: --jobs must be at least 1", file=sys.stderr)
-        return 2
+    if not 1 <= args.jobs <= MAX_JOBS:
+        raise UsageError(f"liquidplay check: --jobs must be 1..{MAX_JOBS}, got {args.jobs}")
+    if args.soak < 0:
+        raise UsageError(f"liquidplay check: --soak must be >= 0 seconds, got {args.soak}")
     return check.main(args.paths, jobs=args.jobs, as_json=args.json, soak_seconds=args.soak,
-                      scheduler=args.scheduler)
+                      scheduler=args.scheduler, quick=args.quick, progress=_progress_stream(args))
 
 
 def _cmd_solve(args) -> int:
@@ -44,6 +88,10 @@ def _cmd_play(args) -> int:
     if args.frames is not None:
         # A fixed number of frames is the headless mode (CI, smoke tests): no window needed.
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    if args.frames is not None and args.frames < 0:
+        raise UsageError(f"liquidplay play: --frames must be >= 0, got {args.frames}")
+    if args.target is not None and not os.path.exists(args.target):
+        raise UsageError(f"liquidplay play: no such file or folder: {args.target}")
     from liquidplay import play
 
     return play.main(args.target, frames=args.frames)
@@ -72,15 +120,17 @@ def _cmd_render(args) -> int:
     from liquidplay.level import LevelError
     from liquidplay.play import render_level
 
-    if args.time is not None and not args.time >= 0:
-        print("liquidplay render: --time must be >= 0", file=sys.stderr)
-        return 2
+    if args.time is not None and not 0 <= args.time <= 3600:
+        raise UsageError(f"liquidplay render: --time must be 0..3600 seconds, got {args.time}")
     if args.every < 1:
-        print("liquidplay render: --every must be at least 1", file=sys.stderr)
-        return 2
+        raise UsageError("liquidplay render: --every must be at least 1")
+    if not os.path.exists(args.level):
+        raise UsageError(f"liquidplay render: no such file: {args.level}")
+    _output_path("render", args.out)
     try:
         info = render_level(args.level, args.out, seconds=args.time, solution=args.solution,
-                            size=args.size, every=args.every, hud=not args.no_hud)
+                            size=args.size, every=args.every, hud=not args.no_hud,
+                            progress=_progress_stream(args))
     except (LevelError, OSError, ValueError, ImportError) as exc:
         print(f"liquidplay render: {exc}", file=sys.stderr)
         return 2
@@ -101,17 +151,30 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--suite", action="append", help="run only this suite (repeatable)")
     bench.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer and smaller scenes")
+    bench.add_argument("--progress", action="store_true", help="report each scene on stderr "
+                       "(default: only when stderr is a terminal)")
     bench.set_defaults(func=_cmd_bench)
 
-    check = sub.add_parser("check", help="validate levels headlessly: schema, no-input run, "
-                           "solution replay, soak, determinism")
+    check = sub.add_parser(
+        "check", help="validate levels headlessly: schema, no-input run, solution replay, soak, determinism",
+        description="Validate levels headlessly: schema and meaning, a run with no input (must not win), "
+        "the recorded solution (must win), a soak past the win (finite values, no leaks, particle count "
+        "conserved) and a determinism replay.",
+        epilog="Table columns: 'margin' is the usable fluid left when the solution wins, as a fraction of "
+        "what the goals need (0.5: half as much again to spare; a small margin means a fragile level); "
+        "'particles' is the fluid present at the start; 'soak' the simulated seconds soaked; 'time' "
+        "the wall time of the check.")
     check.add_argument("paths", nargs="*", help="level files or folders (default: the shipped levels)")
     check.add_argument("--json", action="store_true", help="print the report as JSON")
     check.add_argument("--jobs", type=int, default=1, help="check levels in N parallel processes")
-    check.add_argument("--soak", type=float, default=60.0, metavar="SECONDS",
+    check.add_argument("--soak", type=_finite, default=60.0, metavar="SECONDS",
                        help="simulated seconds of the soak run (default 60)")
     check.add_argument("--scheduler", metavar="ADDRESS",
                        help="check on this Dask scheduler (tcp://host:8786); its workers must see the files")
+    check.add_argument("--quick", action="store_true", help="for an edit-check loop: a 5 s no-input "
+                       "run and the solution replay, no soak or determinism replay (CI keeps the full check)")
+    check.add_argument("--progress", action="store_true", help="report each level's stage on stderr "
+                       "(default: only when stderr is a terminal)")
     check.set_defaults(func=_cmd_check)
 
     play = sub.add_parser("play", help="play the levels in a window (pygame)")
@@ -129,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
     render = sub.add_parser("render", help="render a level headless to PNG or animated GIF")
     render.add_argument("level", help="the level file")
     render.add_argument("--out", required=True, help="output file, .png or .gif")
-    render.add_argument("--time", type=float, metavar="SECONDS",
+    render.add_argument("--time", type=_finite, metavar="SECONDS",
                         help="simulated time to render (default: the solution's win + 1 s with "
                         "--solution, else 0 for PNG and 5 s for GIF)")
     render.add_argument("--solution", action="store_true", help="play the recorded solution")
@@ -137,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--every", type=int, default=3, metavar="N",
                         help="GIF: keep every N-th frame (default 3: 20 fps)")
     render.add_argument("--no-hud", action="store_true", help="leave out the HUD")
+    render.add_argument("--progress", action="store_true", help="report frames on stderr "
+                        "(default: only when stderr is a terminal)")
     render.set_defaults(func=_cmd_render)
 
     solve = sub.add_parser("solve", help="search for winning player actions with a genetic algorithm; "
@@ -175,8 +240,51 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except UsageError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"liquidplay {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        _quiet_broken_pipe()
+        return BROKEN_PIPE
+
+
+def _quiet_broken_pipe() -> None:
+    """The reader of stdout went away (``| head``): point stdout at /dev/null so that the
+    interpreter's final flush does not print a second BrokenPipeError."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
+def run() -> None:
+    """The console script and ``python -m liquidplay``: ``main`` with Ctrl-C and a closed pipe
+    handled even while modules are still importing."""
+    try:
+        code = main()
+    except KeyboardInterrupt:
+        print("liquidplay: interrupted", file=sys.stderr)
+        code = 130
+    except BrokenPipeError:
+        _quiet_broken_pipe()
+        code = BROKEN_PIPE
+    if code == 130:
+        # Interrupted: skip the interpreter's teardown (finalising numba and pygame took up to
+        # half a second on a busy machine); nothing is left to write but the streams.
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(130)
+    sys.exit(code)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -15,6 +15,8 @@ so a test can post events and call :meth:`PlayApp.tick` or :meth:`PlayApp.run` h
 
 from __future__ import annotations
 
+import importlib.util
+
 import math
 import time
 from dataclasses import dataclass
@@ -483,20 +485,24 @@ def _palette_swatch(level, size) -> pygame.Surface:
 
 def render_level(path: str | Path, out: str | Path, seconds: float | None = None,
                  solution: bool = False, size: tuple[int, int] | None = None,
-                 every: int = 3, hud: bool = True) -> dict:
+                 every: int = 3, hud: bool = True, progress=None) -> dict:
     """Render level ``path`` headless to ``out`` (.png: the last frame; .gif: every ``every``-th
     frame, played back at 60/``every`` fps).
 
     ``seconds``: simulated time to render, s; default: with ``solution`` until the recorded
     solution wins plus 1 s, else 0 s for a PNG (the initial state) and 5 s for a GIF. The
     simulation keeps running after a win, so the water settles in the last second. Returns a
-    summary: frames, status, stars, output path.
+    summary: frames, status, stars, output path. ``progress``: a text stream for a line every
+    second of simulated time (frames done of all).
     """
-    level = load_level(path)
     out = Path(out)
     gif = out.suffix.lower() == ".gif"
     if not gif and out.suffix.lower() != ".png":
         raise ValueError(f"render writes .png or .gif files, not {out.name!r}")
+    if gif and importlib.util.find_spec("PIL") is None:
+        # Before simulating: a long render must not end in a missing dependency.
+        raise ImportError("writing a GIF needs Pillow: pip install 'liquidplay[gif]'")
+    level = load_level(path)
     pygame.display.init()
     pygame.font.init()
     actions = level.solution if solution else ()
@@ -522,6 +528,8 @@ def render_level(path: str | Path, out: str | Path, seconds: float | None = None
             writer.add(surface)
         if frame == frames:
             break
+        if progress is not None and frame % 60 == 0:
+            print(f"render {out.name}: frame {frame}/{frames}", file=progress, flush=True)
         replay.queue_due(game)
         game.step()
     if writer is not None:

@@ -200,7 +200,7 @@ def _worker(conn, frames: int) -> None:
             conn.send(("traceback", "load: " + traceback.format_exc()[-1500:]))
             continue
         try:
-            game = Game(level, backend="numpy")
+            game = Game(level)
             game.run(level.solution, frames=frames)
             conn.send(("ran", game.status))
         except Exception:

@@ -1,0 +1,128 @@
+"""The command line on bad arguments, closed pipes and Ctrl-C: one-line errors and exit 2, quiet
+exits, 130 on interrupt without a traceback; progress on stderr only; check --quick; why a
+recorded solution fails; load errors as errors, not table rows."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from liquidplay import cli
+from liquidplay.check import check_level
+
+ROOT = Path(__file__).resolve().parents[1]
+LEVEL = str(ROOT / "levels" / "01_first_dig.json")
+
+
+@pytest.mark.parametrize("argv", [
+    ["check", "--jobs", str(10 ** 20), LEVEL],
+    ["check", "--jobs", "0", LEVEL],
+    ["check", "--soak", "nan", LEVEL],
+    ["check", "--soak", "-1", LEVEL],
+    ["render", LEVEL, "--time", "inf", "--out", "x.png"],
+    ["render", LEVEL, "--out", "/no/such/folder/x.png"],
+    ["render", "/no/such/level.json", "--out", "x.png"],
+    ["play", "/no/such/level.json", "--frames", "1"],
+    ["bench", "--json", "/no/such/folder/x.json"],
+])
+def test_bad_arguments_exit_2_with_a_one_line_error(argv, capsys):
+    try:
+        code = cli.main(argv)
+    except SystemExit as exc:  # argparse's own type errors
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and "Traceback" not in "\n".join(err)
+    assert err[-1].startswith("liquidplay ")
+
+
+def test_render_gif_without_pillow_fails_before_simulating(monkeypatch, tmp_path, capsys):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "PIL" else real(name, *a))
+    t0 = time.perf_counter()
+    code = cli.main(["render", LEVEL, "--solution", "--out", str(tmp_path / "x.gif")])
+    assert code == 2
+    assert time.perf_counter() - t0 < 5  # the solution run alone takes longer
+    assert "Pillow" in capsys.readouterr().err
+    assert not (tmp_path / "x.gif").exists()
+
+
+def test_load_error_is_an_error_line_not_a_table_row(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": 1, "world": {"size": [800, NaN]}}')
+    assert cli.main(["check", str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert "0/0" not in out and "result" not in out  # no table row, no table
+    lines = [ln for ln in out.splitlines() if "NaN" in ln]
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert lines[0].count(str(bad)) == 1  # the file is named once
+
+
+def test_failed_solution_says_why(tmp_path):
+    level = json.loads(Path(LEVEL).read_text("utf-8"))
+    level.pop("solution_file", None)
+    level["solution"] = [{"frame": 1, "tap": [10, 10]}]  # does nothing
+    path = tmp_path / "unsolved.json"
+    path.write_text(json.dumps(level))
+    report = check_level(str(path), quick=True)
+    why = [p for p in report.problems if p.startswith("solution does not win")]
+    assert why, report.problems
+    assert "delivered drain 0/" in why[0]
+
+
+def test_missing_solution_points_to_the_ways_to_add_one(tmp_path):
+    level = json.loads(Path(LEVEL).read_text("utf-8"))
+    level.pop("solution_file", None)
+    level.pop("solution", None)
+    path = tmp_path / "nosolution.json"
+    path.write_text(json.dumps(level))
+    problems = check_level(str(path), quick=True).problems
+    assert any("solution_file" in p and "--write-solution" in p for p in problems)
+
+
+def _cli(*args, **kw):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SDL_VIDEODRIVER="dummy")
+    return subprocess.Popen([sys.executable, "-m", "liquidplay", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env, start_new_session=True, **kw)
+
+
+def test_quick_check_with_progress_keeps_json_clean():
+    p = _cli("check", "--quick", "--json", "--progress", LEVEL)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err.decode()[-2000:]
+    report = json.loads(out)  # stdout is pure JSON
+    assert report["levels"][0]["soak_seconds"] == 0
+    stages = err.decode()
+    assert "no input" in stages and "solution" in stages and "soak" not in stages
+
+
+def test_closed_stdout_ends_quietly():
+    p = _cli("check", "--help")
+    p.stdout.close()  # the reader went away before the command wrote
+    _, err = p.communicate(timeout=120)
+    assert b"Traceback" not in err and b"BrokenPipe" not in err
+    assert p.returncode in (0, cli.BROKEN_PIPE)
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_ctrl_c_exits_130_without_a_traceback(jobs):
+    folder = ROOT / "levels"
+    p = _cli("check", "--progress", "--jobs", jobs, str(folder))
+    p.stderr.readline()  # the first progress line: imports are done, levels are being checked
+    time.sleep(2)
+    t0 = time.perf_counter()
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    elapsed = time.perf_counter() - t0
+    assert p.returncode == 130, err.decode()[-2000:]
+    assert b"Traceback" not in err
+    assert elapsed < 5  # measured ~0.05 s; generous for a busy machine
