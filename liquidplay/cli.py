@@ -47,9 +47,13 @@ def _finite(text: str) -> float:
 
 
 def _output_path(command: str, out: str) -> None:
+    """Refuse an output whose folder is missing, or that is already something other than a
+    regular file (writing into a FIFO would block until a reader comes)."""
     folder = os.path.dirname(os.path.abspath(out))
     if not os.path.isdir(folder):
         raise UsageError(f"liquidplay {command}: --out: no such folder: {folder}")
+    if os.path.exists(out) and not os.path.isfile(out):
+        raise UsageError(f"liquidplay {command}: --out: not a regular file: {out}")
 
 
 def _cmd_bench(args) -> int:

@@ -111,12 +111,15 @@ class VortexFlow:
 
 @dataclass(frozen=True)
 class FanFlow:
-    """A fan: uniform flow along ``direction`` inside a cone, fading with distance."""
+    """A fan: uniform flow along ``direction`` inside a cone, fading with distance.
 
-    origin: tuple[float, float] = (0.0, 0.0)  #: apex of the cone, px
-    direction: tuple[float, float] = (1.0, 0.0)  #: axis (any length > 0), dimensionless
+    The same convention as a level's ``"type": "fan"`` field: ``position``, ``direction`` in
+    degrees and ``spread`` the full cone in degrees."""
+
+    position: tuple[float, float] = (0.0, 0.0)  #: apex of the cone, px
+    direction: float = 0.0  #: axis, degrees from +x toward +y (y down: 90 blows down the screen)
     speed: float = 300.0  #: flow speed at the apex, px/s; 50–1000
-    half_angle: float = math.radians(20.0)  #: cone half-opening, rad, in (0, π)
+    spread: float = 40.0  #: full opening of the cone, degrees, in (0, 180)
     range: float = 400.0  #: reach along any ray, px, > 0; zero flow beyond it
     falloff: float = 1.0  #: exponent of (1 − r/range), dimensionless, 0 (none) – 3
     region: Region = None  #: additional confinement (None: the cone alone)
@@ -135,17 +138,25 @@ def _radial(points: np.ndarray, center: tuple[float, float], core: float):
     return dx, dy, inv
 
 
+def _fan_axis(flow: "FanFlow") -> tuple[float, float]:
+    """Unit vector of a fan's ``direction`` (degrees); ValueError for a bad direction or spread."""
+    if not (math.isfinite(flow.direction) and 0.0 < flow.spread < 180.0):
+        raise ValueError(f"FanFlow: direction must be finite degrees and spread in (0, 180) degrees, "
+                         f"got {flow.direction!r}, {flow.spread!r}")
+    a = math.radians(flow.direction)
+    return math.cos(a), math.sin(a)
+
+
 def flow_support(flow: Flow, points: np.ndarray) -> np.ndarray:
     """Boolean mask (n,) of the points where ``flow`` acts (its cone and its region)."""
     n = len(points)
     if isinstance(flow, FanFlow):
-        ax, ay = flow.direction
-        norm = math.hypot(ax, ay)
-        dx = points[:, 0] - flow.origin[0]
-        dy = points[:, 1] - flow.origin[1]
+        ax, ay = _fan_axis(flow)
+        dx = points[:, 0] - flow.position[0]
+        dy = points[:, 1] - flow.position[1]
         r = np.hypot(dx, dy)
-        along = (dx * ax + dy * ay) / norm
-        mask = (along >= r * math.cos(flow.half_angle)) & (r < flow.range)
+        along = dx * ax + dy * ay
+        mask = (along >= r * math.cos(math.radians(flow.spread) / 2)) & (r < flow.range)
     else:
         mask = np.ones(n, dtype=bool)
     if flow.region is not None:
@@ -171,14 +182,11 @@ def flow_velocity(flow: Flow, points: np.ndarray) -> np.ndarray:
         out[:, 0] = -k * dy
         out[:, 1] = k * dx
     elif isinstance(flow, FanFlow):
-        ax, ay = flow.direction
-        norm = math.hypot(ax, ay)
-        if norm == 0.0:
-            raise ValueError("FanFlow.direction must be a non-zero vector")
-        r = np.hypot(pts[:, 0] - flow.origin[0], pts[:, 1] - flow.origin[1])
+        ax, ay = _fan_axis(flow)
+        r = np.hypot(pts[:, 0] - flow.position[0], pts[:, 1] - flow.position[1])
         s = flow.speed * np.clip(1.0 - r / flow.range, 0.0, 1.0) ** flow.falloff
-        out[:, 0] = s * (ax / norm)
-        out[:, 1] = s * (ay / norm)
+        out[:, 0] = s * ax
+        out[:, 1] = s * ay
     else:
         raise TypeError(f"not a flow primitive: {flow!r}")
     if isinstance(flow, FanFlow) or flow.region is not None:

@@ -2,10 +2,19 @@
 
 Where: ``$LIQUIDPLAY_DATA_DIR/progress.json`` if that variable is set (tests point it at a
 temporary folder), else ``$XDG_DATA_HOME/liquidplay/progress.json``, else
-``~/.local/share/liquidplay/progress.json``. A missing file is an empty progress; a corrupt one
-is moved aside to ``progress.json.corrupt`` and the game starts afresh — never fatal. Saving
-writes a temporary file and renames it over the old one, so a crash mid-write cannot leave a
-half-written file behind.
+``~/.local/share/liquidplay/progress.json``. A missing file is an empty progress. Damage never
+loses a player's stars and is never fatal:
+
+* every well-formed entry is kept, and of a damaged entry every well-formed field (a NaN or
+  1e400 ``best_time`` drops only the time, not the stars);
+* a file that could not be read whole (not JSON, nested too deep for the decoder, over
+  ``MAX_BYTES``, not a regular file) or had a damaged entry is first copied aside to a numbered
+  backup, ``progress.json.corrupt``, ``.corrupt.1``, …, never overwriting an older one;
+* the file is opened without blocking and checked (regular file, at most ``MAX_BYTES``) before
+  it is read, so a FIFO or /dev/zero in its place neither hangs nor exhausts memory.
+
+Saving writes a temporary file and renames it over the old one, so a crash mid-write cannot leave
+a half-written file behind.
 
 This module imports neither pygame nor pymunk: it is plain data.
 
@@ -21,13 +30,23 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
+
+from liquidplay.files import read_small_file
 
 __all__ = ["PROGRESS_FORMAT", "data_dir", "progress_path", "LevelRecord", "Progress"]
 
 PROGRESS_FORMAT = 1
 """Version of the progress file's layout."""
+
+MAX_BYTES = 1 << 20
+"""Largest progress file read, bytes (1 MiB holds ~10,000 levels' records)."""
+
+MAX_BACKUPS = 100
+"""Most numbered backups kept beside the file; past it the oldest damaged copy is not replaced
+and the new one is not kept (the game still starts)."""
 
 
 def data_dir() -> Path:
@@ -57,19 +76,23 @@ class LevelRecord:
     """The level has been won at least once (unlocks the next one)."""
 
 
-def _parse_record(raw) -> LevelRecord | None:
-    """A record from its JSON object, or None if it is not a well-formed one."""
+def _parse_record(raw) -> tuple[LevelRecord | None, bool]:
+    """A record from its JSON object, keeping every well-formed field, and whether any field was
+    damaged; (None, True) if nothing of it is usable."""
     if not isinstance(raw, dict):
-        return None
+        return None, True
     stars, best, done = raw.get("stars", 0), raw.get("best_time"), raw.get("completed", False)
+    damaged = False
     if not isinstance(stars, int) or isinstance(stars, bool) or not 0 <= stars <= 99:
-        return None
+        stars, damaged = 0, True
     if best is not None and (not isinstance(best, (int, float)) or isinstance(best, bool)
                              or not math.isfinite(best) or best < 0):
-        return None
+        best, damaged = None, True
     if not isinstance(done, bool):
-        return None
-    return LevelRecord(stars, None if best is None else float(best), done)
+        done, damaged = stars > 0 or best is not None, True
+    if stars == 0 and best is None and not done:
+        return None, damaged  # nothing of it was worth keeping
+    return LevelRecord(stars, None if best is None else float(best), done), damaged
 
 
 class Progress:
@@ -88,34 +111,58 @@ class Progress:
         progress = cls(progress_path() if path is None else path)
         p = progress.path
         try:
-            text = p.read_text(encoding="utf-8")
+            raw = read_small_file(p, MAX_BYTES)
         except FileNotFoundError:
             return progress
-        except (OSError, UnicodeDecodeError) as exc:
-            progress.recovered = f"unreadable: {exc}"
-            progress._set_aside()
+        except OSError as exc:  # FileRefused too: a FIFO, a device, a huge file
+            progress.recovered = f"unreadable: {exc.strerror or exc}"
+            progress._set_aside(move=True)
             return progress
         try:
-            data = json.loads(text)
+            data = json.loads(raw.decode("utf-8"))
             if not isinstance(data, dict) or not isinstance(data.get("levels", {}), dict):
                 raise ValueError("not a progress object")
-        except ValueError as exc:  # json.JSONDecodeError is a ValueError
+        except (ValueError, RecursionError) as exc:  # JSONDecodeError, UnicodeDecodeError; deep nesting
             progress.recovered = f"corrupt: {exc}"
-            progress._set_aside()
+            progress._set_aside(move=True)
             return progress
-        # Keep every well-formed entry; drop only the broken ones.
+        # Keep every well-formed entry, and the well-formed fields of a damaged one.
+        damaged = []
         for key in sorted(data.get("levels", {})):
-            record = _parse_record(data["levels"][key])
-            if record is not None and isinstance(key, str):
+            record, bad = _parse_record(data["levels"][key])
+            if bad:
+                damaged.append(key)
+            if record is not None:
                 progress.levels[key] = record
+        if damaged:
+            progress.recovered = f"damaged entries kept in part: {', '.join(damaged[:5])}"
+            progress._set_aside(move=False)
         return progress
 
-    def _set_aside(self) -> None:
-        """Move a damaged file out of the way so that the next save does not lose it silently."""
-        try:
-            os.replace(self.path, self.path.with_name(self.path.name + ".corrupt"))
-        except OSError:
-            pass  # cannot move it: the next save overwrites it
+    def backups(self) -> list[Path]:
+        """The numbered backups of damaged files beside the progress file, oldest first."""
+        if self.path is None:
+            return []
+        first = self.path.with_name(self.path.name + ".corrupt")
+        return [q for q in [first] + [first.with_name(f"{first.name}.{k}") for k in range(1, MAX_BACKUPS)]
+                if os.path.lexists(q)]
+
+    def _set_aside(self, move: bool) -> None:
+        """Keep the damaged file under the first free numbered backup name (moved when it cannot
+        be used at all, copied when its good entries were read), so no save loses it."""
+        first = self.path.with_name(self.path.name + ".corrupt")
+        for k in range(MAX_BACKUPS):
+            target = first if k == 0 else first.with_name(f"{first.name}.{k}")
+            if os.path.lexists(target):
+                continue
+            try:
+                if move:
+                    os.rename(self.path, target)
+                else:
+                    shutil.copyfile(self.path, target, follow_symlinks=False)
+            except OSError:
+                pass  # cannot keep it: the game still starts
+            return
 
     # -- queries ---------------------------------------------------------------------------
     def stars(self, key: str) -> int:

@@ -257,7 +257,7 @@ def test_corrupt_progress_file_is_recovered_and_rewritten():
     assert not again.recovered
 
 
-def test_malformed_entries_are_dropped_and_the_rest_kept():
+def test_malformed_entries_are_dropped_and_the_good_fields_kept():
     path = progress_path()
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps({"levels": {
@@ -266,7 +266,9 @@ def test_malformed_entries_are_dropped_and_the_rest_kept():
         "c.json": [1, 2],
         "d.json": {"stars": 2, "best_time": -1.0}}}))
     progress = Progress.load()
-    assert sorted(progress.levels) == ["a.json"]
+    # b and c hold nothing usable; d keeps its stars, only its negative time is dropped.
+    assert sorted(progress.levels) == ["a.json", "d.json"]
+    assert progress.stars("d.json") == 2 and progress.best_time("d.json") is None
     assert progress.unlocked(["a.json", "b.json", "c.json"]) == [True, True, False]
 
 
@@ -320,3 +322,46 @@ def test_play_command_runs_headless_for_a_few_frames(tmp_path):
                                "--frames", "3"], env=env, capture_output=True, text=True,
                               timeout=120)
         assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_damaged_fields_lose_only_themselves_and_backups_are_numbered():
+    path = progress_path()
+    path.parent.mkdir(parents=True)
+    text = ('{"levels": {"a.json": {"stars": 3, "best_time": NaN, "completed": true},'
+            ' "b.json": {"stars": 2, "best_time": 1e400, "completed": true},'
+            ' "c.json": {"stars": 1, "best_time": 7.5, "completed": true}, "d.json": 5}}')
+    path.write_text(text)
+    p = Progress.load()
+    assert p.stars("a.json") == 3 and p.best_time("a.json") is None and p.completed("a.json")
+    assert p.stars("b.json") == 2 and p.stars("c.json") == 1 and p.best_time("c.json") == 7.5
+    assert p.recovered
+    for k in range(3):  # three more corruptions: every one kept
+        path.write_bytes(b"broken %d" % k)
+        Progress.load()
+    backups = Progress(path).backups()
+    assert [b.name for b in backups] == ["progress.json.corrupt", "progress.json.corrupt.1",
+                                         "progress.json.corrupt.2", "progress.json.corrupt.3"]
+    assert backups[0].read_text() == text and backups[3].read_bytes() == b"broken 2"
+
+
+def test_hostile_progress_files_never_hang_or_exhaust_memory():
+    import threading
+
+    path = progress_path()
+    path.parent.mkdir(parents=True)
+    cases = [lambda: path.write_bytes(b"[" * 100_000 + b"]" * 100_000),
+             lambda: os.symlink("/dev/zero", path)]
+    if hasattr(os, "mkfifo"):
+        cases.append(lambda: os.mkfifo(path))
+    with open(path, "wb") as f:  # sparse, over the size limit
+        f.truncate(5 << 20)
+    for make in [None] + cases:
+        if make is not None:
+            if os.path.lexists(path):
+                os.remove(path)
+            make()
+        result = {}
+        t = threading.Thread(target=lambda: result.setdefault("p", Progress.load()), daemon=True)
+        t.start()
+        t.join(10)
+        assert not t.is_alive() and result["p"].levels == {} and result["p"].recovered

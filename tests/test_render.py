@@ -327,3 +327,25 @@ def test_demo_scene_renders_water_terrain_and_bodies(tmp_path):
     dirt = np.array(rgb(screen, 300, 500))
     assert dirt[0] > dirt[2] + 30                     # soil below the hill
     assert TERRAIN_PALETTE[2] != TERRAIN_PALETTE[1]
+
+
+def test_hud_keeps_clear_of_a_tappable_spout_in_the_corner(tmp_path):
+    import json as _json
+    from pathlib import Path
+
+    from liquidplay.play import render_level
+
+    level = _json.loads((Path(__file__).resolve().parents[1] / "levels" / "01_first_dig.json").read_text())
+    level["spouts"] = [{"id": "tl", "position": [120, 12], "fluid": "water", "rate": 20,
+                        "tap_to_release": True, "enabled": False}]
+    path = tmp_path / "corner.json"
+    path.write_text(_json.dumps(level))
+    with_hud, without = tmp_path / "hud.png", tmp_path / "bare.png"
+    render_level(path, with_hud, hud=True)
+    render_level(path, without, hud=False)
+    a = pygame.surfarray.array3d(pygame.image.load(str(with_hud)))
+    b = pygame.surfarray.array3d(pygame.image.load(str(without)))
+    assert a.shape == b.shape == (800, 600, 3)
+    # The spout's tap area (TAP_RADIUS around (120, 12) at zoom 1) looks the same with the HUD.
+    assert (a[90:150, 0:40] == b[90:150, 0:40]).all()
+    assert (a != b).any()  # the HUD is drawn somewhere

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import stat
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Tuple
 
 import numpy as np
+
+from liquidplay.files import FileRefused, read_small_file
 
 from liquidplay.ranges import SPOUT_COUNT
 
@@ -319,33 +319,16 @@ def decode(raw: bytes, file: str) -> Any:
 
 
 def read_capped(path: Path, file: str, limit: int = MAX_FILE_BYTES) -> bytes:
-    """The bytes of the regular file at ``path``, refused (LevelError) past ``limit`` bytes.
-
-    Opened non-blocking and checked with ``fstat`` before reading: a FIFO, a device (/dev/zero
-    behind a symlink) or a folder in the file's place is refused at once instead of blocking or
-    streaming forever; the size is checked before reading too. ``limit`` + 1 bytes at most are
-    read (the file may grow between the check and the read)."""
+    """The bytes of the regular file at ``path``, refused (LevelError) past ``limit`` bytes, or
+    when it is a FIFO, a device or a folder (``liquidplay.files.read_small_file``: checked before
+    reading, without blocking)."""
     try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+        return read_small_file(path, limit)
+    except FileRefused as exc:
+        if "regular" in exc.reason:
+            raise LevelError(file, "$", Note("<not a regular file>"), "a regular file", exc.reason) from None
+        raise LevelError(file, "$", Note(f"<{exc.reason}>"), f"at most {limit} bytes",
+                         "levels are small; describe terrain with rows of characters") from None
     except OSError as exc:
         raise LevelError(file, "$", Note("<unreadable>"), "a readable file", exc.strerror or str(exc)) from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise LevelError(file, "$", Note("<not a regular file>"), "a regular file",
-                             "a FIFO, device or folder in its place is not read")
-        if info.st_size > limit:
-            raise LevelError(file, "$", Note(f"<{info.st_size} bytes>"), f"at most {limit} bytes",
-                             "levels are small; describe terrain with rows of characters")
-        with os.fdopen(fd, "rb") as handle:
-            fd = -1
-            raw = handle.read(limit + 1)
-    except OSError as exc:
-        raise LevelError(file, "$", Note("<unreadable>"), "a readable file", exc.strerror or str(exc)) from None
-    finally:
-        if fd >= 0:
-            os.close(fd)
-    if len(raw) > limit:
-        raise LevelError(file, "$", Note(f"<over {limit} bytes>"), f"at most {limit} bytes")
-    return raw
 

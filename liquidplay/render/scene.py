@@ -25,6 +25,7 @@ import pygame
 
 from liquidplay.fields import flow_support, flow_velocity
 from liquidplay.render.bodies import draw_shape
+from liquidplay.game import TAP_RADIUS
 from liquidplay.render.hud import draw_hud, font
 from liquidplay.render.sprites import draw_agents, draw_sprite, load_sprite
 from liquidplay.render.terrain_draw import TerrainCache, draw_terrain
@@ -223,8 +224,20 @@ class SceneRenderer:
         surface.set_clip(clip)
         if hud:
             draw_hud(surface, game.goal_fraction(), game.stars, len(level.ducks), game.time,
-                     status_text)
+                     status_text, avoid=self._tappable_rects(view, game))
         self._draw_tap_hints(surface, view, game)
+
+    @staticmethod
+    def _tappable_rects(view, game) -> list[pygame.Rect]:
+        """Screen rectangles of what the player taps (tap-to-release spouts, with the tap
+        radius): the HUD keeps clear of them."""
+        rects = []
+        for sdef in game.level.spouts:
+            if sdef.tap_to_release:
+                x, y = view.to_screen(sdef.position).tolist()
+                r = max(4, int(round(TAP_RADIUS * view.scale)))
+                rects.append(pygame.Rect(x - r, y - r, 2 * r, 2 * r))
+        return rects
 
     @staticmethod
     def _draw_tap_hints(surface, view, game) -> None:
