@@ -25,6 +25,7 @@ from liquidplay.level import (
     schema,
 )
 from liquidplay.level import load as load_module
+from liquidplay import files
 from liquidplay.level import safe_json
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -401,13 +402,15 @@ def test_non_finite_numbers_are_rejected(literal):
     text = EXAMPLE.read_text("utf-8").replace('"spacing": 6', f'"spacing": {literal}')
     assert literal in text
     err = _error(text)
-    assert err.json_path == "$"
+    # The decoder's hook names no place; the loader finds it: path, line and column.
+    assert err.json_path == "$.world.spacing"
     assert "finite" in err.expected
+    assert "at line 8 column 16" in err.value
 
 
 def test_huge_integer_literals_are_rejected():
     text = EXAMPLE.read_text("utf-8").replace('"seed": 1', '"seed": ' + "9" * 5000)
-    assert _error(text).json_path == "$"
+    assert _error(text).json_path == "$.world.seed"
 
 
 def test_huge_file_is_rejected_before_reading(tmp_path, monkeypatch):
@@ -416,9 +419,11 @@ def test_huge_file_is_rejected_before_reading(tmp_path, monkeypatch):
         handle.truncate(load_module.MAX_FILE_BYTES + 1)  # sparse: no 2 MB written
 
     def no_open(*args, **kwargs):
-        raise AssertionError("the loader opened a file over the size cap")
+        raise AssertionError("the loader read a file over the size cap")
 
-    monkeypatch.setattr(safe_json, "open", no_open, raising=False)
+    # The file is opened (without blocking) and checked with fstat; only reading goes through
+    # fdopen, which must not happen.
+    monkeypatch.setattr(files.os, "fdopen", no_open)
     with pytest.raises(LevelError) as info:
         load_level(big)
     assert "bytes" in info.value.expected

@@ -187,6 +187,10 @@ def _worker(conn, frames: int) -> None:
     from liquidplay.game import Game
     from liquidplay.level import LevelError, load_level
 
+    # Warm up (imports, compiled loops from the cache) before the clock of the first mutant starts.
+    warm = load_level(LEVELS / "01_first_dig.json")
+    Game(warm).run((), frames=2)
+    conn.send(("ready", ""))
     while True:
         path = conn.recv()
         if path is None:
@@ -219,6 +223,9 @@ class _Slot:
         child.close()
         self.path = None
         self.t0 = 0.0
+        # The worker says when it is warm: start-up on a busy machine is not a mutant's hang.
+        if not self.conn.poll(600) or self.conn.recv()[0] != "ready":
+            raise RuntimeError("fuzz worker did not start")
 
     def kill(self):
         self.proc.kill()
