@@ -28,7 +28,7 @@ TANK = (60.0, 140.0, 740.0, 560.0)  # inner box of the glass, px
 WATER_TOP = 230.0  # px: the water surface at rest
 FISH = 40  # agents
 PUMP_POSITION = (110.0, 500.0)  # px, bottom left of the tank
-PUMP_DIRECTION = math.degrees(math.atan2(-0.25, 1.0))  # degrees: blows right and a little up
+PUMP_DIRECTION = math.atan2(-0.25, 1.0)  # radians: blows right and a little up
 PUMP_SPEED = 220.0  # px/s at the nozzle
 PUMP_RANGE = 520.0  # px
 SCARE_SECONDS = 1.5  # how long a click scares the fish, s
@@ -66,7 +66,7 @@ def build():
     ang = rng.uniform(0, 2 * math.pi, FISH)
     flock.add(pts, 40.0 * np.stack((np.cos(ang), np.sin(ang)), 1), kind="fish")
 
-    fields = Fields([FanFlow(PUMP_POSITION, PUMP_DIRECTION, PUMP_SPEED, 36.0, PUMP_RANGE, name="pump")])
+    fields = Fields([FanFlow(PUMP_POSITION, PUMP_DIRECTION, PUMP_SPEED, math.radians(36.0), PUMP_RANGE, name="pump")])
     return space, fluid, flock, fields, World(space, fluid, flock, fields)
 
 

@@ -118,7 +118,7 @@ def _flow(fdef):
         return SourceFlow(tuple(fdef.position), q, fdef.core_radius, region, fdef.enabled, fdef.id)
     if fdef.type == "vortex":
         return VortexFlow(tuple(fdef.position), fdef.strength, fdef.core_radius, region, fdef.enabled, fdef.id)
-    return FanFlow(tuple(fdef.position), fdef.direction, fdef.speed, fdef.spread, fdef.range, fdef.falloff,
+    return FanFlow(tuple(fdef.position), a, fdef.speed, math.radians(fdef.spread), fdef.range, fdef.falloff,
                    region, fdef.enabled, fdef.id)
 
 

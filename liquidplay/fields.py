@@ -113,13 +113,13 @@ class VortexFlow:
 class FanFlow:
     """A fan: uniform flow along ``direction`` inside a cone, fading with distance.
 
-    The same convention as a level's ``"type": "fan"`` field: ``position``, ``direction`` in
-    degrees and ``spread`` the full cone in degrees."""
+    The same parameters as a level's ``"type": "fan"`` field — ``position``, ``direction`` and
+    ``spread`` the full cone — in radians, as every angle of the Python API (files write degrees)."""
 
     position: tuple[float, float] = (0.0, 0.0)  #: apex of the cone, px
-    direction: float = 0.0  #: axis, degrees from +x toward +y (y down: 90 blows down the screen)
+    direction: float = 0.0  #: axis, radians from +x toward +y (y down: π/2 blows down the screen)
     speed: float = 300.0  #: flow speed at the apex, px/s; 50–1000
-    spread: float = 40.0  #: full opening of the cone, degrees, in (0, 180)
+    spread: float = math.radians(40.0)  #: full opening of the cone, radians, in (0, π)
     range: float = 400.0  #: reach along any ray, px, > 0; zero flow beyond it
     falloff: float = 1.0  #: exponent of (1 − r/range), dimensionless, 0 (none) – 3
     region: Region = None  #: additional confinement (None: the cone alone)
@@ -139,12 +139,11 @@ def _radial(points: np.ndarray, center: tuple[float, float], core: float):
 
 
 def _fan_axis(flow: "FanFlow") -> tuple[float, float]:
-    """Unit vector of a fan's ``direction`` (degrees); ValueError for a bad direction or spread."""
-    if not (math.isfinite(flow.direction) and 0.0 < flow.spread < 180.0):
-        raise ValueError(f"FanFlow: direction must be finite degrees and spread in (0, 180) degrees, "
+    """Unit vector of a fan's ``direction`` (radians); ValueError for a bad direction or spread."""
+    if not (math.isfinite(flow.direction) and 0.0 < flow.spread < math.pi):
+        raise ValueError(f"FanFlow: direction must be finite radians and spread in (0, π) radians, "
                          f"got {flow.direction!r}, {flow.spread!r}")
-    a = math.radians(flow.direction)
-    return math.cos(a), math.sin(a)
+    return math.cos(flow.direction), math.sin(flow.direction)
 
 
 def flow_support(flow: Flow, points: np.ndarray) -> np.ndarray:
@@ -156,7 +155,7 @@ def flow_support(flow: Flow, points: np.ndarray) -> np.ndarray:
         dy = points[:, 1] - flow.position[1]
         r = np.hypot(dx, dy)
         along = dx * ax + dy * ay
-        mask = (along >= r * math.cos(math.radians(flow.spread) / 2)) & (r < flow.range)
+        mask = (along >= r * math.cos(0.5 * flow.spread)) & (r < flow.range)
     else:
         mask = np.ones(n, dtype=bool)
     if flow.region is not None:

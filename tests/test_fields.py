@@ -103,7 +103,7 @@ def test_primitives_superpose_by_addition():
         UniformFlow(velocity=(30.0, -10.0)),
         SourceFlow(center=(50.0, 50.0), strength=8000.0),
         VortexFlow(center=(-40.0, 20.0), circulation=20000.0),
-        FanFlow(position=(0.0, 0.0), direction=90.0, speed=200.0, spread=math.degrees(1.2), range=300.0),
+        FanFlow(position=(0.0, 0.0), direction=math.pi / 2, speed=200.0, spread=1.2, range=300.0),
     ]
     rng = np.random.default_rng(3)
     pts = rng.uniform(-200.0, 200.0, size=(500, 2))
@@ -141,7 +141,8 @@ def test_disabled_field_gives_zero_and_can_be_switched_back_on():
 
 
 def test_fan_blows_along_axis_inside_cone_and_fades_with_distance():
-    fan = FanFlow(position=(0.0, 0.0), direction=0.0, speed=300.0, spread=60.0, range=400.0, falloff=1.0)
+    fan = FanFlow(position=(0.0, 0.0), direction=0.0, speed=300.0, spread=math.radians(60.0), range=400.0,
+                  falloff=1.0)
     fields = Fields([fan])
     pts = np.array([[100.0, 0.0], [300.0, 20.0], [-100.0, 0.0], [100.0, 100.0], [500.0, 0.0]])
     u = fields.velocity_at(pts)
