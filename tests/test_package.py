@@ -54,7 +54,8 @@ def test_check_invalid_level_fails_with_its_json_path(tmp_path, capsys):
     bad.write_text('{"format": 1, "world": {"size": [800, NaN]}}')
     assert main(["check", str(bad)]) == 1
     out = capsys.readouterr().out
-    assert "FAIL" in out and "bad.json" in out
+    # A file that does not load is an error line naming the file and the JSON path, not a row.
+    assert "error: " in out and "bad.json" in out and "$.world.size[1]" in out
 
 
 def test_check_a_valid_level_passes_and_reports_json(tmp_path, capsys):

@@ -10,7 +10,9 @@ NaN/Infinity literals, duplicate keys, deep nesting and truncation.
 
 Each mutant ends in one of: **rejected** (a clean ``LevelError``), **ran** (loaded, built and
 stepped), **traceback** (any other exception), **hang** (over the time limit) or **crash** (the
-worker died). The last three must be 0.
+worker died). The last three must be 0. The limit is on the worker's CPU time (a busy machine
+starves a niced worker of wall time without anything hanging), with a wall-time cap of ten
+times the limit for a worker blocked without using CPU (a FIFO read).
 
     python tools/fuzz_levels.py --mutants 10000 --jobs 2 --seed 1 [--frames 30] [--limit 20]
 
@@ -223,9 +225,19 @@ class _Slot:
         child.close()
         self.path = None
         self.t0 = 0.0
+        self.cpu0 = 0.0
         # The worker says when it is warm: start-up on a busy machine is not a mutant's hang.
         if not self.conn.poll(600) or self.conn.recv()[0] != "ready":
             raise RuntimeError("fuzz worker did not start")
+
+    def cpu(self) -> float:
+        """CPU seconds the worker has used (Linux /proc; 0 elsewhere, leaving the wall cap)."""
+        try:
+            with open(f"/proc/{self.proc.pid}/stat", "rb") as f:
+                fields = f.read().rsplit(b")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, ValueError, IndexError):
+            return 0.0
 
     def kill(self):
         self.proc.kill()
@@ -270,6 +282,7 @@ def run(mutants: int, jobs: int, seed: int, frames: int, limit: float, keep: Pat
                     made += 1
                     slot.conn.send(str(slot.path))
                     slot.t0 = time.perf_counter()
+                    slot.cpu0 = slot.cpu()
             for slot in slots:
                 if slot.path is None:
                     continue
@@ -283,8 +296,9 @@ def run(mutants: int, jobs: int, seed: int, frames: int, limit: float, keep: Pat
                 elif not slot.proc.is_alive():
                     record(slot, "crash", f"worker exit code {slot.proc.exitcode}")
                     slot.start()
-                elif time.perf_counter() - slot.t0 > limit:
-                    record(slot, "hang", f"no answer in {limit:.0f} s")
+                elif slot.cpu() - slot.cpu0 > limit or time.perf_counter() - slot.t0 > 10 * limit:
+                    record(slot, "hang", f"no answer within {limit:.0f} s of CPU time "
+                                         f"({time.perf_counter() - slot.t0:.0f} s wall)")
                     slot.kill()
             if not quiet and counts["tried"] and counts["tried"] % 500 == 0 and made == counts["tried"]:
                 print(f"{counts['tried']} mutants, {time.perf_counter() - t_start:.0f} s: {counts}",
