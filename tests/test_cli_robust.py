@@ -19,6 +19,7 @@ from liquidplay.check import check_level
 
 ROOT = Path(__file__).resolve().parents[1]
 LEVEL = str(ROOT / "levels" / "01_first_dig.json")
+ROWS_LEVEL = ROOT / "tests" / "data" / "rows_level.json"  # level 1 in rows: copies need no image
 
 
 @pytest.mark.parametrize("argv", [
@@ -68,7 +69,7 @@ def test_load_error_is_an_error_line_not_a_table_row(tmp_path, capsys):
 
 
 def test_failed_solution_says_why(tmp_path):
-    level = json.loads(Path(LEVEL).read_text("utf-8"))
+    level = json.loads(ROWS_LEVEL.read_text("utf-8"))
     level.pop("solution_file", None)
     level["solution"] = [{"frame": 1, "tap": [10, 10]}]  # does nothing
     path = tmp_path / "unsolved.json"
@@ -80,7 +81,7 @@ def test_failed_solution_says_why(tmp_path):
 
 
 def test_missing_solution_points_to_the_ways_to_add_one(tmp_path):
-    level = json.loads(Path(LEVEL).read_text("utf-8"))
+    level = json.loads(ROWS_LEVEL.read_text("utf-8"))
     level.pop("solution_file", None)
     level.pop("solution", None)
     path = tmp_path / "nosolution.json"
@@ -117,8 +118,11 @@ def test_closed_stdout_ends_quietly():
 def test_ctrl_c_exits_130_without_a_traceback(jobs):
     folder = ROOT / "levels"
     p = _cli("check", "--progress", "--jobs", jobs, str(folder))
-    p.stderr.readline()  # the first progress line: imports are done, levels are being checked
-    time.sleep(2)
+    # Wait until a level's solution run starts: imports are done and the compiled loops are
+    # loaded (a first compile after an edit can take a minute on a busy machine).
+    while b"solution" not in p.stderr.readline():
+        pass
+    time.sleep(1)
     t0 = time.perf_counter()
     os.killpg(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=60)

@@ -14,11 +14,11 @@ from liquidplay.fluid.neighbors import find_pairs
 from liquidplay.game import Game
 from liquidplay.level import LevelError, load_level, parse_level
 
-LEVELS = Path(__file__).resolve().parents[1] / "levels"
+ROWS_LEVEL = Path(__file__).resolve().parent / "data" / "rows_level.json"  # level 1 drawn in rows
 
 
 def _base() -> dict:
-    d = json.loads((LEVELS / "01_first_dig.json").read_text("utf-8"))
+    d = json.loads(ROWS_LEVEL.read_text("utf-8"))
     d.pop("solution_file", None)
     d.pop("solution", None)
     return d

@@ -335,7 +335,7 @@ def test_hud_keeps_clear_of_a_tappable_spout_in_the_corner(tmp_path):
 
     from liquidplay.play import render_level
 
-    level = _json.loads((Path(__file__).resolve().parents[1] / "levels" / "01_first_dig.json").read_text())
+    level = _json.loads((Path(__file__).resolve().parent / "data" / "rows_level.json").read_text())
     level["spouts"] = [{"id": "tl", "position": [120, 12], "fluid": "water", "rate": 20,
                         "tap_to_release": True, "enabled": False}]
     path = tmp_path / "corner.json"

@@ -252,6 +252,9 @@ def run(mutants: int, jobs: int, seed: int, frames: int, limit: float, keep: Pat
              if not p.name.endswith(".solution.json")}
     rng = random.Random(seed)
     folder = Path(tempfile.mkdtemp(prefix="liquidplay-fuzz-"))
+    for extra in LEVELS.iterdir():  # terrain images and solution files the levels name
+        if extra.is_file() and extra.suffix != ".json" or extra.name.endswith(".solution.json"):
+            shutil.copy(extra, folder / extra.name)
     _file_links(folder)
     ctx = mp.get_context("spawn")
     slots = [_Slot(ctx, frames) for _ in range(max(1, jobs))]
