@@ -118,10 +118,12 @@ def test_closed_stdout_ends_quietly():
 def test_ctrl_c_exits_130_without_a_traceback(jobs):
     folder = ROOT / "levels"
     p = _cli("check", "--progress", "--jobs", jobs, str(folder))
-    # Wait until a level's solution run starts: imports are done and the compiled loops are
-    # loaded (a first compile after an edit can take a minute on a busy machine).
-    while b"solution" not in p.stderr.readline():
-        pass
+    # Wait until a level's solution run starts (one job) or a level is done (two): imports are
+    # done and the compiled loops loaded (a first compile after an edit can take a minute).
+    while True:
+        line = p.stderr.readline()
+        if not line or b"solution" in line or b": ok" in line or b": FAIL" in line:
+            break
     time.sleep(1)
     t0 = time.perf_counter()
     os.killpg(p.pid, signal.SIGINT)
