@@ -35,6 +35,7 @@ from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, contact_veloci
 from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, find_pairs, pairs_sorted
+from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.ranges import GRAVITY_SCALE, SEED, SPACING, Range, bounded, check_ranges
 
@@ -225,6 +226,7 @@ class Fluid:
         self._wall_impulse = np.zeros(0, dtype=complex)
         self._contacts = FluidContacts((), np.zeros((0, len(d.kinds)), np.int64), np.zeros((0, 2)),
                                        self._touching)
+        self._query_index: QueryIndex | None = None
 
     # -- read-only views ------------------------------------------------------------------
     @staticmethod
@@ -431,6 +433,7 @@ class Fluid:
         if len(idx) != len(pts) or not np.all(np.isfinite(pts)):
             raise ValueError("set_positions needs one finite (x, y) per index")
         self._z[idx] = pts[:, 0] + 1j * pts[:, 1]
+        self._query_index = None
 
     def add_velocity(self, dv) -> None:
         """Add ``dv`` (n, 2) units/s to every particle's velocity (fields, explosions, …)."""
@@ -864,6 +867,47 @@ class Fluid:
         """Unique pairs ``(i, j)``, i < j, of particles closer than ``radius`` (Space units), in
         the current particle order, from the fluid's own (compiled when available) pair search."""
         return find_pairs(self.positions, radius, self.backend)
+
+    # -- queries (liquidplay.fluid.queries) -----------------------------------------------------
+    def _queries(self) -> QueryIndex:
+        """The cell index of the current positions, rebuilt when they changed."""
+        q = self._query_index
+        if q is None or q.source is not self._z:
+            q = self._query_index = QueryIndex.build(self._z, self._ids, self.h)
+        return q
+
+    def query_box(self, aabb) -> np.ndarray:
+        """Sorted ids of the particles whose centre is in ``aabb``: (x0, y0, x1, y1) in Space
+        units, or a ``pymunk.BB``."""
+        return self._queries().in_box(box_of(aabb))
+
+    def query_shape(self, shape: pymunk.Shape) -> np.ndarray:
+        """Sorted ids of the particles touching ``shape`` (a Circle, Segment or Poly, where its
+        body now is): the centre within the particle radius of the shape."""
+        return self._queries().touching_shape(shape, self.radius)
+
+    def raycast_all(self, a, b) -> RayHits:
+        """Every particle the segment a→b (Space units) enters, nearest first."""
+        za, zb = (self._point(p, "raycast") for p in (a, b))
+        return self._queries().ray(za, zb, self.radius)
+
+    def raycast(self, a, b) -> RayHit | None:
+        """The first particle the segment a→b enters (id, point, normal, fraction), or None."""
+        hits = self.raycast_all(a, b)
+        if len(hits) == 0:
+            return None
+        return RayHit(int(hits.ids[0]), tuple(map(float, hits.points[0])), tuple(map(float, hits.normals[0])),
+                      float(hits.fractions[0]))
+
+    @staticmethod
+    def _point(p, what: str) -> complex:
+        try:
+            x, y = (float(v) for v in p)
+        except (TypeError, ValueError):
+            raise ValueError(f"{what}: a point must be (x, y), got {p!r}") from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"{what}: a point must be finite, got {p!r}")
+        return complex(x, y)
 
     # -- diagnostics ---------------------------------------------------------------------------
     def compute_densities(self) -> np.ndarray:
