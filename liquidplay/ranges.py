@@ -35,6 +35,8 @@ __all__ = [
     "SPOUT_SPREAD",
     "SPOUT_COUNT",
     "SEED",
+    "LIFETIME",
+    "COLOR_MIXING",
 ]
 
 
@@ -144,3 +146,7 @@ SPOUT_COUNT = Range(1, 20_000, "particles", integer=True)
 """Particles a finite spout emits in total."""
 SEED = Range(0, 2**63 - 1, "dimensionless", integer=True)
 """Seed of ``numpy.random.default_rng``."""
+LIFETIME = Range(0, 3600, "s")
+"""Seconds a fluid particle of a kind lives; 0 is forever."""
+COLOR_MIXING = Range(0, 60, "1/s")
+"""Rate at which touching fluid particles blend their colours; 0 keeps them."""

@@ -31,13 +31,14 @@ import pymunk
 from liquidplay.fluid import pbf, sph
 from liquidplay.fluid.pbf import chebyshev_weight
 from liquidplay.fluid.backend import compiled_loop, get_backend
+from liquidplay.fluid.behaviours import ParticleExtras
 from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, contact_velocity_loop
 from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
-from liquidplay.ranges import GRAVITY_SCALE, SEED, SPACING, Range, bounded, check_ranges
+from liquidplay.ranges import COLOR_MIXING, GRAVITY_SCALE, LIFETIME, SEED, SPACING, Range, bounded, check_ranges
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
 
@@ -49,10 +50,26 @@ class FluidKind:
     name: str = "water"
     gravity_scale: float = bounded(1.0, GRAVITY_SCALE)
     """Multiplier on the Space's gravity, dimensionless; negative rises (steam ≈ −0.3). [-2, 2]."""
+    lifetime: float = bounded(0.0, LIFETIME)
+    """Seconds a particle of this kind lives (from its creation, or from turning into this kind);
+    0 is forever. [0, 3600]."""
+    color: tuple[float, float, float, float] = (60.0, 140.0, 255.0, 255.0)
+    """RGBA a new particle of this kind starts with, each channel in [0, 255] (``Fluid.colors``)."""
+    color_mixing: float = bounded(0.0, COLOR_MIXING)
+    """Rate at which touching particles' colours blend, 1/s; 0 keeps colours. A pair blends at the
+    smaller of its two kinds' rates. [0, 60]."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.gravity_scale, (int, float)) and math.isfinite(self.gravity_scale)):
             raise ValueError(f"FluidKind.gravity_scale must be a finite number, got {self.gravity_scale!r}")
+        try:
+            color = tuple(float(c) for c in self.color)
+        except (TypeError, ValueError):
+            color = ()
+        if len(color) != 4 or not all(0.0 <= c <= 255.0 for c in color):
+            raise ValueError(f"FluidKind.color: got {self.color!r}, expected 4 numbers (r, g, b, a) "
+                             "in [0, 255]")
+        object.__setattr__(self, "color", color)
         check_ranges(self)
 
 
@@ -215,6 +232,9 @@ class Fluid:
         self.emitted = np.zeros(len(d.kinds), dtype=np.int64)
         self.drained = np.zeros(len(d.kinds), dtype=np.int64)
         self.removed = np.zeros(len(d.kinds), dtype=np.int64)
+        self.expired = np.zeros(len(d.kinds), dtype=np.int64)
+        """Particles removed at the end of their lifetime, by kind."""
+        self._extras = ParticleExtras(d.kinds, d.spacing, self.h)
         self.wall_contacts = np.zeros(0, dtype=bool)
         self._touching = np.zeros(0, dtype=np.intp)
         self._no_owner_cache: np.ndarray | None = None
@@ -325,6 +345,7 @@ class Fluid:
         z = np.clip(z.real, x0 + r, x1 - r) + 1j * np.clip(z.imag, y0 + r, y1 - r)
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
+        self._extras.append(self._kind, n, int(kind), self.time)
         self._z = np.concatenate((self._z, z))
         self._v = np.concatenate((self._v, vel[:, 0] + 1j * vel[:, 1]))
         self._kind = np.concatenate((self._kind, np.full(n, kind, dtype=np.int16)))
@@ -416,12 +437,16 @@ class Fluid:
         self._rho = self._rho.take(keep)
         self.wall_contacts = self.wall_contacts.take(keep)
         self._touching = self._touching.take(keep)
+        self._extras.keep(keep)
 
     def set_kinds(self, indices, kind: int) -> None:
         """Change the kind of the particles at ``indices`` (reactions: water → poison, …)."""
         if not 0 <= int(kind) < len(self.definition.kinds):
             raise ValueError(f"kind {kind} out of range")
-        self._kind[np.asarray(indices, dtype=np.intp)] = kind
+        idx = np.asarray(indices, dtype=np.intp)
+        changed = idx[self._kind[idx] != kind]
+        self._kind[idx] = kind
+        self._extras.kind_changed(changed, int(kind), self.count, self.time)
 
     def set_positions(self, indices, positions) -> None:
         """Move the particles at ``indices`` to ``positions`` (k, 2) px (rules, terrain push-out).
@@ -600,6 +625,9 @@ class Fluid:
             else:
                 self._step_sph(dt, walls)
 
+        # Groups, colour mixing, lifetimes (liquidplay.fluid.behaviours): after the solver, before
+        # the drains and the contact report, which then see only the living.
+        self._extras.after_solve(self, dt)
         for drain in self.drains:
             drain.collect(self)
         self._report_contacts(walls, sensors)
@@ -867,6 +895,47 @@ class Fluid:
         """Unique pairs ``(i, j)``, i < j, of particles closer than ``radius`` (Space units), in
         the current particle order, from the fluid's own (compiled when available) pair search."""
         return find_pairs(self.positions, radius, self.backend)
+
+    # -- behaviours (liquidplay.fluid.behaviours) -------------------------------------------------
+    @property
+    def colors(self) -> np.ndarray:
+        """(n, 4) float64 RGBA of each particle, channels in [0, 255] (its kind's ``color`` until
+        it mixes or is set), read-only view."""
+        c = self._extras.color
+        return self._frozen(c if c is not None else self._extras.colors_of_kinds(self._kind))
+
+    def set_colors(self, indices, colors) -> None:
+        """Set the RGBA (one (r, g, b, a), or one per index; channels in [0, 255]) of the
+        particles at ``indices``."""
+        idx = np.asarray(indices, dtype=np.intp).reshape(-1)
+        try:
+            c = np.broadcast_to(np.asarray(colors, dtype=float), (len(idx), 4))
+        except ValueError:
+            raise ValueError(f"set_colors: colors must be one (r, g, b, a) or one per index ({len(idx)}), "
+                             f"got shape {np.shape(colors)}") from None
+        if not np.all((c >= 0) & (c <= 255)):
+            raise ValueError("set_colors: each channel must be a number in [0, 255]")
+        self._extras.ensure_colors(self._kind)[idx] = c
+
+    @property
+    def lifetimes(self) -> np.ndarray:
+        """(n,) seconds each particle has left to live (inf: forever), read-only."""
+        e = self._extras.expire
+        if e is None:
+            return self._frozen(np.full(self.count, math.inf))
+        return self._frozen(e - self.time)
+
+    def set_lifetimes(self, indices, seconds) -> None:
+        """The particles at ``indices`` die ``seconds`` (one, or one per index, ≥ 0; 0 is forever)
+        of fluid time from now, at the end of the step that reaches it."""
+        idx = np.asarray(indices, dtype=np.intp).reshape(-1)
+        try:
+            t = np.broadcast_to(np.asarray(seconds, dtype=float), idx.shape)
+        except ValueError:
+            raise ValueError(f"set_lifetimes: seconds must be one number or one per index ({len(idx)})") from None
+        if not np.all(np.isfinite(t) & (t >= 0)):
+            raise ValueError("set_lifetimes: seconds must be finite numbers >= 0 (0: forever)")
+        self._extras.set_lifetimes(idx, t, self.count, self.time)
 
     # -- queries (liquidplay.fluid.queries) -----------------------------------------------------
     def _queries(self) -> QueryIndex:
