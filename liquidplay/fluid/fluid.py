@@ -35,6 +35,7 @@ from liquidplay.fluid.behaviours import ParticleExtras
 from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, contact_velocity_loop
 from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
+from liquidplay.fluid.groups import Group, create_group
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
@@ -936,6 +937,25 @@ class Fluid:
         if not np.all(np.isfinite(t) & (t >= 0)):
             raise ValueError("set_lifetimes: seconds must be finite numbers >= 0 (0: forever)")
         self._extras.set_lifetimes(idx, t, self.count, self.time)
+
+    # -- groups (liquidplay.fluid.groups) ---------------------------------------------------------
+    def create_group(self, box=None, circle=None, shape=None, kind: int = 0, flags=(),
+                     stiffness: float = 0.5, damping: float = 0.1, velocity=(0.0, 0.0)) -> Group:
+        """Fill exactly one of ``box`` (x0, y0, x1, y1), ``circle`` ((cx, cy), r) or ``shape`` (a
+        pymunk Circle, Segment or Poly where its body is) at rest spacing with particles of
+        ``kind`` moving at ``velocity``, and gather them into a group; returns its handle.
+
+        ``flags``: none (a plain group), "rigid" or "elastic" (``groups.FLAGS``). Elastic groups
+        move ``stiffness`` (0, 1] of the way back to their rest shape and lose ``damping`` [0, 1]
+        of their motion relative to the rigid fit per 1/60 s. ValueError, with nothing added, for
+        bad values or a region that holds no particle."""
+        return create_group(self, box, circle, shape, kind, flags, stiffness, damping, velocity)
+
+    @property
+    def groups(self) -> tuple[Group, ...]:
+        """The live groups, in creation order."""
+        table = self._extras.groups
+        return tuple(g for g in table.groups if g is not None) if table is not None else ()
 
     # -- queries (liquidplay.fluid.queries) -----------------------------------------------------
     def _queries(self) -> QueryIndex:
