@@ -197,6 +197,7 @@ SUITES = {
     "level": level_suite,
     "play": play_suite,
     "coupling": _script_suite("coupling"),
+    "behaviours": _script_suite("behaviours"),
     "flock": _script_suite("flock"),
     "terrain": _script_suite("terrain"),
     "render": _script_suite("render"),

@@ -81,7 +81,7 @@ def test_bench_scripts_ship_inside_the_package():
 
     from liquidplay.bench import benchmarks_dir
 
-    for name in ("coupling", "flock", "terrain", "render", "solve"):
+    for name in ("coupling", "behaviours", "flock", "terrain", "render", "solve"):
         assert (benchmarks_dir() / f"bench_{name}.py").is_file(), name
     pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
     config = tomllib.loads(pyproject.read_text("utf-8"))["tool"]["setuptools"]
