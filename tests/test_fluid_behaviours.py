@@ -147,3 +147,17 @@ def test_setters_refuse_bad_values_and_change_nothing():
     with pytest.raises(ValueError, match=r"\[0, 255\]"):
         fluid.set_colors([0], (0, 0, 256, 255))
     assert np.all(fluid.lifetimes == math.inf) and fluid._extras.color is None
+
+
+def test_particles_turned_into_a_mixing_kind_take_its_colour_and_mix():
+    _, fluid = _tank("numpy", kinds=(FluidKind(), RED, BLUE))
+    fluid.add_box((20, 150, 300, 205))
+    right = np.flatnonzero(fluid.positions[:, 0] > 160)
+    fluid.set_kinds(np.arange(fluid.count), 1)  # a reaction turns all the water red...
+    fluid.set_kinds(right, 2)  # ...and the right half blue
+    assert np.all(fluid.colors[right] == (0, 0, 255, 255))
+    red0 = fluid.colors[:, 0].sum()
+    for _ in range(20):
+        fluid.step(FRAME)
+    assert fluid.colors[:, 0].sum() == pytest.approx(red0, rel=1e-9)
+    assert 0 < fluid.colors[fluid.kinds == 2, 0].max() < 255  # blue met red and blended

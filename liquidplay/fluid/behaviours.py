@@ -122,13 +122,18 @@ class ParticleExtras:
         """(n, 4) colours of particles of ``kinds`` that never mixed: their kinds' colours."""
         return self.kind_color.take(kinds.astype(np.intp), axis=0)
 
-    def kind_changed(self, idx: np.ndarray, kind: int, count: int, now: float) -> None:
-        """Particles ``idx`` turned into ``kind``: their clock restarts with its lifetime."""
+    def kind_changed(self, idx: np.ndarray, kind: int, kinds: np.ndarray, now: float) -> None:
+        """Particles ``idx`` (of ``kinds`` before the change) turn into ``kind``: their clock
+        restarts with its lifetime and they take its colour (a reaction makes a new substance)."""
         life = self.kind_lifetime[kind]
         if life > 0 and self.expire is None:
-            self.expire = np.full(count, math.inf)
+            self.expire = np.full(len(kinds), math.inf)
         if self.expire is not None:
             self.expire[idx] = now + life if life > 0 else math.inf
+        if self.kind_mixing[kind] > 0 and self.color is None:
+            self.color = self.colors_of_kinds(kinds)
+        if self.color is not None:
+            self.color[idx] = self.kind_color[kind]
 
     def set_lifetimes(self, idx: np.ndarray, seconds: np.ndarray, count: int, now: float) -> None:
         if self.expire is None:

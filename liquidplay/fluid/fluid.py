@@ -445,9 +445,8 @@ class Fluid:
         if not 0 <= int(kind) < len(self.definition.kinds):
             raise ValueError(f"kind {kind} out of range")
         idx = np.asarray(indices, dtype=np.intp)
-        changed = idx[self._kind[idx] != kind]
+        self._extras.kind_changed(idx[self._kind[idx] != kind], int(kind), self._kind, self.time)
         self._kind[idx] = kind
-        self._extras.kind_changed(changed, int(kind), self.count, self.time)
 
     def set_positions(self, indices, positions) -> None:
         """Move the particles at ``indices`` to ``positions`` (k, 2) px (rules, terrain push-out).
