@@ -9,7 +9,7 @@ For each level file:
    amount and margin (usable fluid left over, as a fraction of what the goals need);
 4. **soak** — the solution replayed for at least ``SOAK_SECONDS`` without stopping at the win:
    every value finite, no particle outside the world or inside solid terrain, no body flung far
-   out of it, and the particle count equal to initial + emitted − drained − consumed, checked
+   out of it, and the particle count equal to initial + emitted − drained − consumed − expired, checked
    every second;
 5. **determinism** — the soak run passes the win frame with the same ``state_hash`` as step 3.
 
@@ -229,7 +229,7 @@ def _invariants(game, w: float, h: float) -> str:
         return f"{inside} particles inside solid terrain"
     balance = game.particle_balance()
     if balance != 0:
-        return f"particle count off by {balance} (initial + emitted − drained − consumed ≠ present)"
+        return f"particle count off by {balance} (initial + emitted − drained − consumed − expired ≠ present)"
     return ""
 
 

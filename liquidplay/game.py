@@ -68,7 +68,7 @@ class SwitchState:
 
 @dataclass
 class Counters:
-    """Particle bookkeeping: present = initial + emitted − drained − consumed."""
+    """Particle bookkeeping: present = initial + emitted − drained − consumed − expired."""
 
     initial: int = 0
     consumed: int = 0  # absorbed by ducks and destroyed by reactions
@@ -407,10 +407,11 @@ class Game:
         return float(np.mean([min(1.0, self.goal_fill(d.id) / d.amount) for d in self.level.drains]))
 
     def particle_balance(self) -> int:
-        """initial + emitted − drained − consumed − present: zero when no particle is lost."""
+        """initial + emitted − drained − consumed − expired − present: zero when no particle is
+        lost (expired: removed at the end of their kind's lifetime)."""
         f = self.scene.fluid
         return int(self.counters.initial + f.emitted.sum() - f.drained.sum()
-                   - self.counters.consumed - f.count)
+                   - self.counters.consumed - f.expired.sum() - f.count)
 
     def state_hash(self) -> str:
         """SHA-256 of every piece of simulation state, in a fixed order."""

@@ -161,3 +161,35 @@ def test_particles_turned_into_a_mixing_kind_take_its_colour_and_mix():
         fluid.step(FRAME)
     assert fluid.colors[:, 0].sum() == pytest.approx(red0, rel=1e-9)
     assert 0 < fluid.colors[fluid.kinds == 2, 0].max() < 255  # blue met red and blended
+
+
+def _rows_level() -> dict:
+    import json
+    from pathlib import Path
+
+    return json.loads((Path(__file__).parent / "data" / "rows_level.json").read_text("utf-8"))
+
+
+def test_a_level_gives_kinds_lifetimes_and_colour_mixing():
+    from liquidplay.build import build_scene
+    from liquidplay.level import parse_level
+
+    data = _rows_level()
+    data["fluids"] = [{"name": "steam", "lifetime": 2.5}, {"name": "dye", "color": [230, 40, 40], "color_mixing": 4}]
+    level = parse_level(data)
+    assert level.fluid("steam").lifetime == 2.5 and level.fluid("steam").gravity_scale == -0.3
+    kinds = {k.name: k for k in build_scene(level, backend="numpy").fluid.definition.kinds}
+    assert kinds["steam"].lifetime == 2.5 and kinds["water"].lifetime == 0
+    assert kinds["dye"].color == (230, 40, 40, 255) and kinds["dye"].color_mixing == 4
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("lifetime", -1, r"\[0, 3600\]"), ("lifetime", "long", r"\[0, 3600\]"), ("color_mixing", 100, r"\[0, 60\]"),
+])
+def test_a_level_with_a_bad_lifetime_or_mixing_rate_is_refused_with_its_path(key, value, expected):
+    from liquidplay.level import LevelError, parse_level
+
+    data = _rows_level()
+    data["fluids"] = [{"name": "water"}, {"name": "steam", key: value}]
+    with pytest.raises(LevelError, match=rf"fluids\[1\]\.{key}.*{expected}"):
+        parse_level(data)

@@ -21,7 +21,9 @@ import numpy as np
 from liquidplay.fluid.sources import SpoutDef
 from liquidplay.level.safe_json import MAX_AGENTS
 from liquidplay.ranges import (
+    COLOR_MIXING,
     GRAVITY_SCALE,
+    LIFETIME,
     SEED,
     SPACING,
     SPOUT_ANGLE,
@@ -195,6 +197,11 @@ class FluidKindDef:
     """Multiplier on world gravity (dimensionless); [-2, 2]; negative rises (steam -0.3)."""
     color: Tuple[int, int, int] = bounded((60, 140, 255), Range(0, 255, "8-bit", integer=True))
     """Display colour as 8-bit RGB, each in [0, 255] (renderers only)."""
+    lifetime: float = bounded(0.0, LIFETIME)
+    """Seconds a particle lives from its creation or from turning into this kind; 0 is forever.
+    [0, 3600]."""
+    color_mixing: float = bounded(0.0, COLOR_MIXING)
+    """Rate at which touching particles blend colours, 1/s; 0 keeps them. [0, 60]."""
 
 
 DEFAULT_FLUIDS: Tuple[FluidKindDef, ...] = (

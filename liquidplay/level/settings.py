@@ -48,6 +48,8 @@ LEVEL_SETTINGS: Tuple[Tuple[Tuple[str, ...], type, str], ...] = (
     (("terrain", "cell_size"), TerrainDef, "cell_size"),
     (("fluids", "[]", "gravity_scale"), FluidKindDef, "gravity_scale"),
     (("fluids", "[]", "color"), FluidKindDef, "color"),
+    (("fluids", "[]", "lifetime"), FluidKindDef, "lifetime"),
+    (("fluids", "[]", "color_mixing"), FluidKindDef, "color_mixing"),
     (("reactions", "[]", "chance"), ReactionDef, "chance"),
     (("spouts", "[]", "rate"), LevelSpout, "rate"),
     (("spouts", "[]", "speed"), LevelSpout, "speed"),
