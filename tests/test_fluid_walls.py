@@ -236,3 +236,78 @@ def test_sph_particles_in_a_corner_move_no_faster_than_the_water_around_them():
                               np.hypot(p[:, 0] - x1, p[:, 1] - floor_y)) < 2 * s
             fastest = max(fastest, float(np.hypot(*v[near].T).max(initial=0.0)))
     assert fastest < 60.0  # the settling pool moves at a few px/s; the cap is ~2,500
+
+
+def _collider_arrays(c):
+    return (c.verts, c.vertex_counts, c.radii, c.edge_a, c.edge_b, c.edge_n, c.edge_len, c.solid, *c._box)
+
+
+def test_colliders_patched_after_a_terrain_change_equal_a_full_rebuild():
+    """Rebuilding the walls from the previous colliders (rows of the unchanged shapes copied)
+    gives the same arrays, bit for bit, in the Space's order, as reading every shape again; a
+    new shape with more vertices than the old rows falls back to a full build."""
+    from liquidplay.fluid.boundary import Colliders
+    from liquidplay.terrain import Terrain
+
+    space = pymunk.Space()
+    grid = np.zeros((60, 80), np.uint8)
+    grid[40:, :] = 1
+    grid[20:30, 30:50] = 2
+    terrain = Terrain(grid, cell_size=2.0)
+    terrain.attach(space)
+    ball = pymunk.Circle(space.static_body, 6.0, (20, 20))
+    space.add(ball)
+    statics = lambda: [s for s in space.shapes if s.body is space.static_body]
+    before = Colliders.from_shapes(statics(), margin=9.0)
+    assert terrain.dig([(40.0, 80.0), (90.0, 84.0)], radius=9.0) > 0
+    space.remove(ball)
+    assert len(terrain.last_rebuilt_chunks) >= 2
+    shapes = statics()
+    patched = Colliders.from_shapes(shapes, margin=9.0, previous=before)
+    full = Colliders.from_shapes(shapes, margin=9.0)
+    assert patched.shapes == full.shapes == shapes
+    new_rows = sum(1 for s in shapes if s not in set(before.shapes))
+    assert 0 < new_rows < len(shapes) // 2
+    for x, y in zip(_collider_arrays(patched), _collider_arrays(full)):
+        assert x.dtype == y.dtype and np.array_equal(x, y)
+    # A box (four vertices) among two-vertex rows: the padding widens, so a full build.
+    box = pymunk.Poly.create_box(space.static_body, (10, 10))
+    widened = Colliders.from_shapes(shapes + [box], margin=9.0, previous=patched)
+    assert widened.verts.shape[1] == 4 and widened.shapes[-1] is box
+    for x, y in zip(_collider_arrays(widened), _collider_arrays(Colliders.from_shapes(shapes + [box], 9.0))):
+        assert np.array_equal(x, y)
+
+
+def test_a_fluid_on_dug_terrain_keeps_walls_equal_to_a_fresh_build(monkeypatch):
+    """The fluid's walls after digs and algae-like cell changes between steps are the colliders
+    a fresh fluid would build from the same Space, though only the changed chunks' shapes were
+    read again."""
+    from liquidplay.fluid.boundary import Colliders
+    from liquidplay.terrain import Terrain
+
+    read = []
+    original = Colliders._read_shapes
+    monkeypatch.setattr(Colliders, "_read_shapes", staticmethod(lambda s: read.append(len(s)) or original(s)))
+
+    space = pymunk.Space()
+    space.gravity = (0, 500)
+    grid = np.zeros((100, 150), np.uint8)
+    grid[70:, :] = 1
+    terrain = Terrain(grid, cell_size=2.0)
+    terrain.attach(space)
+    fluid = Fluid(space, FluidDef(), bounds=(0, 0, 300, 200))
+    fluid.add_box((20, 60, 280, 130))
+    for k in range(12):
+        if k % 3 == 0:
+            terrain.dig([(30.0 + 20 * k, 145.0)], radius=8.0)
+        else:
+            terrain.set_cells(np.array([[60, 10 + 11 * k]]), 3)
+        fluid.step(DT)
+        assert not terrain.solid_at(fluid.positions).any()
+    walls = fluid._current_walls()
+    # One read per step (the changed chunks' segments), each a small part of the walls.
+    assert len(read) >= 12 and 0 < max(read[-12:]) < walls.count / 4
+    fresh = Fluid(space, FluidDef(), bounds=(0, 0, 300, 200))._current_walls()
+    assert walls.shapes == fresh.shapes
+    for x, y in zip(_collider_arrays(walls), _collider_arrays(fresh)):
+        assert np.array_equal(x, y)

@@ -573,6 +573,7 @@ class Colliders:
     def _setup(self, shapes, verts, counts, radii, margin, start_rot, start_shift, extra_pad,
                edges=None, grid=None, grid_slack=None, boxes=None) -> None:
         self.shapes = shapes
+        self._row_of = None  # id(shape) -> row, built when a patched copy is made (from_shapes)
         self.margin = float(margin)
         m = len(verts)
         self.count = m
@@ -615,12 +616,88 @@ class Colliders:
         return self
 
     @classmethod
-    def from_shapes(cls, shapes, margin: float) -> "Colliders":
+    def from_shapes(cls, shapes, margin: float, previous: "Colliders | None" = None) -> "Colliders":
         """Colliders for ``shapes`` at their bodies' current transforms.
 
         ``margin`` (Space units) is how far a particle may be from a collider and still be a
         candidate: the particle radius plus the largest substep displacement.
+
+        ``previous``: Colliders at rest built earlier (same ``margin``) from shapes that have not
+        moved since, e.g. the static walls before a terrain chunk was rebuilt. The rows of the
+        shapes it already holds are copied, only the new shapes are read from pymunk (a dig or a
+        growing cell changes a few dozen of ~200 terrain segments; reading every shape cost
+        ~6 ms a rebuild). The result equals a full rebuild array for array.
         """
+        if previous is not None and previous.start_rot is None and previous.margin == float(margin):
+            patched = cls._patched(previous, shapes)
+            if patched is not None:
+                return patched
+        kept, verts, radii = cls._read_shapes(shapes)
+        return cls(kept, verts, np.array(radii, dtype=float), margin)
+
+    @classmethod
+    def _patched(cls, previous: "Colliders", shapes) -> "Colliders | None":
+        """``from_shapes(shapes)`` reusing ``previous``'s rows of the shapes it holds; None when
+        a new shape has more vertices than ``previous``'s rows (their padding would change)."""
+        row_of = previous._row_of
+        if row_of is None:
+            # Keyed by id: previous.shapes holds its shapes, so no id is reused while it lives.
+            row_of = previous._row_of = {id(s): r for r, s in enumerate(previous.shapes)}
+        old_shapes = previous.shapes
+        rows = []
+        fresh = []
+        for shape in shapes:
+            r = row_of.get(id(shape), -1)
+            if r >= 0 and old_shapes[r] is shape:
+                rows.append(r)
+            else:
+                rows.append(-1)
+                fresh.append(shape)
+        new_shapes, new_verts, new_radii = cls._read_shapes(fresh)
+        kmax = previous.verts.shape[1]
+        if any(len(v) > kmax for v in new_verts):
+            return None
+        # Fresh shapes with no collision outline are dropped, as a full build drops them.
+        order = np.array(rows, dtype=np.intp)
+        if len(new_shapes) != len(fresh):
+            readable = {id(s) for s in new_shapes}
+            keep = [k for k, (r, s) in enumerate(zip(rows, shapes)) if r >= 0 or id(s) in readable]
+            order = order[keep]
+            shapes = [shapes[k] for k in keep]
+        else:
+            shapes = list(shapes)
+        old = order >= 0
+        src = order[old]
+        m = len(order)
+        n_new = len(new_verts)
+        verts = np.empty((m, kmax), dtype=complex)
+        counts = np.empty(m, dtype=np.intp)
+        radii = np.empty(m, dtype=float)
+        verts[old] = previous.verts[src]
+        counts[old] = previous.vertex_counts[src]
+        radii[old] = previous.radii[src]
+        edges = [np.empty((m, kmax), dtype=e.dtype) for e in
+                 (previous.edge_a, previous.edge_b, previous.edge_n, previous.edge_len)]
+        for e, prev_e in zip(edges, (previous.edge_a, previous.edge_b, previous.edge_n, previous.edge_len)):
+            e[old] = prev_e[src]
+        if n_new:
+            nv = np.empty((n_new, kmax), dtype=complex)
+            nc = np.array([len(v) for v in new_verts], dtype=np.intp)
+            for r, v in enumerate(new_verts):
+                nv[r, : len(v)] = v
+                nv[r, len(v):] = v[-1]
+            new = ~old
+            verts[new] = nv
+            counts[new] = nc
+            radii[new] = new_radii
+            for e, ne in zip(edges, edge_frames(nv, nc)):
+                e[new] = ne
+        return cls.from_arrays(shapes, verts, counts, radii, previous.margin, edges=tuple(edges))
+
+    @staticmethod
+    def _read_shapes(shapes):
+        """(shapes kept, world core vertices per shape, radii) of the shapes liquidplay collides
+        with, at their bodies' current transforms."""
         kept, verts, radii = [], [], []
         for shape in shapes:
             outline = shape_outline(shape)
@@ -637,7 +714,7 @@ class Colliders:
             kept.append(shape)
             verts.append(world)
             radii.append(radius)
-        return cls(kept, verts, np.array(radii, dtype=float), margin)
+        return kept, verts, radii
 
     # -- broadphase -------------------------------------------------------------------------
     def _build_boxes(self, grid: "Colliders | None" = None, slack=None, boxes=None) -> None:

@@ -223,6 +223,7 @@ class Fluid:
         self._walls: Colliders | None = None
         self._split = None
         self._split_key: tuple = ()
+        self._split_class: dict = {}
         self._walls_source = None
         self._walls_key: tuple = ()
         self.spouts: list[Spout] = []
@@ -504,20 +505,30 @@ class Fluid:
         return self._split
 
     def _split_uncached(self) -> tuple[list, list, list]:
-        walls, moving, sensors = [], [], []
+        # Each shape's class (wall 0, moving 1, sensor 2, ignored 3) is remembered by identity:
+        # a terrain change swaps a few dozen of ~200 shapes, and reading a shape's filter, sensor
+        # flag and body type from pymunk costs ~5 µs.
+        parts = ([], [], [], [])
         f = self.definition.filter
         static = pymunk.Body.STATIC
+        known = self._split_class
+        seen = {}
         for s in self.space.shapes:
-            body = s.body
-            if body is None or not filters_collide(f, s.filter):
-                continue
-            if s.sensor:
-                sensors.append(s)
-            elif body.body_type == static:
-                walls.append(s)
+            hit = known.get(id(s))
+            if hit is not None and hit[0] is s:
+                kind = hit[1]
             else:
-                moving.append(s)
-        return walls, moving, sensors
+                body = s.body
+                if body is None or not filters_collide(f, s.filter):
+                    kind = 3
+                elif s.sensor:
+                    kind = 2
+                else:
+                    kind = 0 if body.body_type == static else 1
+            seen[id(s)] = (s, kind)
+            parts[kind].append(s)
+        self._split_class = seen
+        return parts[0], parts[1], parts[2]
 
     def _wall_shapes(self) -> list[pymunk.Shape]:
         return self._split_shapes()[0]
@@ -530,7 +541,10 @@ class Fluid:
         if self._walls is None or shapes is not self._walls_source:
             ids = tuple(map(id, shapes))
             if self._walls is None or ids != self._walls_key:
-                self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h)
+                # Static shapes do not move (see walls_changed), so the rows of the shapes the
+                # current colliders hold are copied: a terrain change rebuilds only its chunks.
+                self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h,
+                                                    previous=self._walls)
                 self._walls.compiled = self._compiled
                 self._walls_friction = np.array([s.friction for s in self._walls.shapes], dtype=float)
                 self._walls_key = ids
@@ -542,6 +556,7 @@ class Fluid:
         or changing a shape's filter, sensor flag or body type)."""
         self._walls = None
         self._split = None
+        self._split_class = {}
 
     def _collide(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders, bodies: Colliders | None = None,
                  dt_sub: float = 1.0, count_displacement: bool = True, index: CellIndex | None = None):
