@@ -152,7 +152,14 @@ class Terrain:
         self._chunk_shapes: dict[tuple[int, int], list[pymunk.Segment]] = {}
         self._shape_material: dict[pymunk.Shape, Material] = {}
         self._pad_cache: tuple | None = None
-        self._count_cache: tuple | None = None
+        #: Cells of each material per chunk, ``(chunk_rows, chunk_cols, materials)``, kept up to
+        #: date by every change: contact queries skip points with no such cell in reach.
+        k = self.chunk_cells
+        chunk = (np.arange(self.rows)[:, None] // k) * self.chunk_cols + np.arange(self.cols)[None, :] // k
+        self._chunk_counts = np.bincount((chunk * _N_MATERIALS + self._grid).ravel(),
+                                         minlength=self.chunk_rows * self.chunk_cols * _N_MATERIALS
+                                         ).reshape(self.chunk_rows, self.chunk_cols, _N_MATERIALS)
+        self._counts = self._chunk_counts.sum(axis=(0, 1))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -357,10 +364,22 @@ class Terrain:
         return self._pad_cache[1]
 
     def count(self, material) -> int:
-        """Cells of ``material`` in the grid (counted once per change of the grid)."""
-        if self._count_cache is None or self._count_cache[0] != self.version:
-            self._count_cache = (self.version, np.bincount(self._grid.ravel(), minlength=_N_MATERIALS))
-        return int(self._count_cache[1][int(Material(material))])
+        """Cells of ``material`` in the grid (kept up to date by every change)."""
+        return int(self._counts[int(Material(material))])
+
+    def _near_material(self, r0: np.ndarray, c0: np.ndarray, span: int, material: int) -> np.ndarray:
+        """Indices of the windows ``[r0, r0 + span) × [c0, c0 + span)`` (cells; ``span`` at most
+        a chunk) that reach into a chunk holding ``material``: no other window can hold one."""
+        k = self.chunk_cells
+        present = np.zeros((self.chunk_rows + 2, self.chunk_cols + 2), dtype=bool)
+        present[1:-1, 1:-1] = self._chunk_counts[:, :, material] > 0
+        # A window spans at most two chunks per axis; outside the grid is the False border.
+        top = np.clip(r0 // k + 1, 0, self.chunk_rows + 1)
+        bottom = np.clip((r0 + span - 1) // k + 1, 0, self.chunk_rows + 1)
+        left = np.clip(c0 // k + 1, 0, self.chunk_cols + 1)
+        right = np.clip((c0 + span - 1) // k + 1, 0, self.chunk_cols + 1)
+        near = present[top, left] | present[top, right] | present[bottom, left] | present[bottom, right]
+        return np.flatnonzero(near)
 
     def _touch_pairs(self, p: np.ndarray, radius: float, material):
         """``(point index, flat cell index)`` of every cell of ``material`` a disc of ``radius`` overlaps."""
@@ -384,6 +403,13 @@ class Terrain:
         q = np.where(np.isfinite(p), p, -1e9)
         r0 = np.clip(np.floor((q[:, 1] - radius) / s), -pad, self.rows).astype(np.intp)
         c0 = np.clip(np.floor((q[:, 0] - radius) / s), -pad, self.cols).astype(np.intp)
+        if span <= self.chunk_cells:
+            # Only the points near a chunk of the material look at their cells (most are far).
+            near = self._near_material(r0, c0, span, material)
+            if len(near) < len(q):
+                q, r0, c0 = q[near], r0[near], c0[near]
+        else:
+            near = None
         base = (r0 + pad) * pw + (c0 + pad)
         # Cheap material test on every candidate first, exact disc-box test only on the matches.
         pi, k = np.nonzero(padded.ravel().take(base[:, None] + offsets[None, :]) == material)
@@ -394,7 +420,11 @@ class Terrain:
         gx = np.maximum(np.maximum(cc * s - px, px - (cc + 1) * s), 0.0)
         gy = np.maximum(np.maximum(rr * s - py, py - (rr + 1) * s), 0.0)
         hit = np.flatnonzero(gx * gx + gy * gy <= radius * radius)
-        return pi[hit], (rr[hit] * self.cols + cc[hit]).astype(np.int64)
+        cells = (rr[hit] * self.cols + cc[hit]).astype(np.int64)
+        pi = pi[hit]
+        if near is not None and len(near) < len(p):
+            pi = near[pi]
+        return pi, cells
 
     def cells_touching(self, points, radius: float, material) -> tuple[np.ndarray, np.ndarray]:
         """Cells of ``material`` that discs of ``radius`` px (+ :attr:`contact_slack`) around the
@@ -456,7 +486,10 @@ class Terrain:
             return 0
         block[carve] = Material.EMPTY
         rr, cc = np.nonzero(carve)
-        self._changed(rr + r0, cc + c0)
+        rr += r0
+        cc += c0
+        self._recount(rr, cc, np.full(n, Material.DIRT, np.uint8), Material.EMPTY)
+        self._changed(rr, cc)
         return n
 
     def set_cells(self, cells, material) -> int:
@@ -494,9 +527,20 @@ class Terrain:
         self.last_rebuilt_chunks = ()
         if flat.size == 0:
             return 0
+        rows, cols = flat // self.cols, flat % self.cols
+        self._recount(rows, cols, g[flat], mat)
         g[flat] = mat
-        self._changed(flat // self.cols, flat % self.cols)
+        self._changed(rows, cols)
         return int(flat.size)
+
+    def _recount(self, rows: np.ndarray, cols: np.ndarray, old: np.ndarray, new: int) -> None:
+        """Move the changed cells' counts from their ``old`` materials to ``new``."""
+        k = self.chunk_cells
+        cr, cc = rows // k, cols // k
+        np.subtract.at(self._chunk_counts, (cr, cc, old.astype(np.intp)), 1)
+        np.add.at(self._chunk_counts, (cr, cc, int(new)), 1)
+        np.subtract.at(self._counts, old.astype(np.intp), 1)
+        self._counts[int(new)] += len(rows)
 
     def _changed(self, rows: np.ndarray, cols: np.ndarray) -> None:
         """Bookkeeping after cells changed: bump the version and rebuild the affected chunks."""

@@ -452,3 +452,39 @@ def test_material_counts_follow_digs_and_set_cells():
     t.set_cells(np.array([5 * 12 + 5]), Material.HOT)
     assert t.count(Material.HOT) == 1
     assert t.touches([[5 * 8.0 + 4.0, 5 * 8.0 + 4.0]], 2.0, Material.HOT).all()
+
+
+@pytest.mark.parametrize("outline", ["smooth", "cells"])
+def test_touch_queries_on_sparse_material_in_small_chunks_match_brute_force(outline):
+    """Points far from every chunk holding the material are skipped before their cells are
+    read; the answers still equal the brute-force disc-box test, after digs and cell changes
+    have moved the per-chunk counts."""
+    rng = np.random.default_rng(5)
+    grid = np.full((40, 48), Material.DIRT, np.uint8)
+    grid[rng.random(grid.shape) < 0.4] = Material.EMPTY
+    t = Terrain(grid, cell_size=2.0, chunk_cells=8, outline=outline)
+    t.set_cells(np.array([[3, 5], [30, 40], [31, 40], [39, 47], [20, 0]]), Material.ALGAE)
+    t.dig([(10.0, 60.0), (60.0, 62.0)], 5.0)
+    t.set_cells(np.array([[31, 40]]), Material.ROCK)
+    t.set_cells(np.array([[12, 30]]), Material.ALGAE)
+    g = t.grid
+    chunk = (np.arange(40)[:, None] // 8) * t.chunk_cols + np.arange(48)[None, :] // 8
+    fresh = np.bincount((chunk * len(Material) + g).ravel(), minlength=t.chunk_rows * t.chunk_cols * len(Material))
+    assert np.array_equal(t._chunk_counts.ravel(), fresh)
+    assert [t.count(m) for m in Material] == np.bincount(g.ravel(), minlength=len(Material)).tolist()
+    pts = rng.uniform(-8, [t.width + 8, t.height + 8], size=(3000, 2))
+    radius = 3.0
+    reach = radius + t.contact_slack
+    algae = np.argwhere(g == Material.ALGAE)
+    gx = np.maximum(np.maximum(algae[None, :, 1] * 2.0 - pts[:, :1], pts[:, :1] - (algae[None, :, 1] + 1) * 2.0), 0)
+    gy = np.maximum(np.maximum(algae[None, :, 0] * 2.0 - pts[:, 1:], pts[:, 1:] - (algae[None, :, 0] + 1) * 2.0), 0)
+    near = gx * gx + gy * gy <= reach * reach
+    touched = t.touches(pts, radius, Material.ALGAE)
+    assert 20 < touched.sum() < 300
+    assert touched.tolist() == near.any(axis=1).tolist()
+    cells, counts = t.cells_touching(pts, radius, Material.ALGAE)
+    flat = algae[:, 0] * 48 + algae[:, 1]
+    per_cell = near.sum(axis=0)
+    assert cells.tolist() == sorted(flat[per_cell > 0].tolist())
+    by_cell = per_cell[np.argsort(flat)]
+    assert counts.tolist() == by_cell[by_cell > 0].tolist()
