@@ -152,14 +152,9 @@ class Terrain:
         self._chunk_shapes: dict[tuple[int, int], list[pymunk.Segment]] = {}
         self._shape_material: dict[pymunk.Shape, Material] = {}
         self._pad_cache: tuple | None = None
-        #: Cells of each material per chunk, ``(chunk_rows, chunk_cols, materials)``, kept up to
-        #: date by every change: contact queries skip points with no such cell in reach.
-        k = self.chunk_cells
-        chunk = (np.arange(self.rows)[:, None] // k) * self.chunk_cols + np.arange(self.cols)[None, :] // k
-        self._chunk_counts = np.bincount((chunk * _N_MATERIALS + self._grid).ravel(),
-                                         minlength=self.chunk_rows * self.chunk_cols * _N_MATERIALS
-                                         ).reshape(self.chunk_rows, self.chunk_cols, _N_MATERIALS)
-        self._counts = self._chunk_counts.sum(axis=(0, 1))
+        self._counts = np.bincount(self._grid.ravel(), minlength=_N_MATERIALS)  # cells per material
+        #: Halos ``(material, d) -> mask`` (see ``_halo``), patched by every change.
+        self._halos: dict[tuple[int, int], np.ndarray] = {}
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -367,19 +362,51 @@ class Terrain:
         """Cells of ``material`` in the grid (kept up to date by every change)."""
         return int(self._counts[int(Material(material))])
 
-    def _near_material(self, r0: np.ndarray, c0: np.ndarray, span: int, material: int) -> np.ndarray:
-        """Indices of the windows ``[r0, r0 + span) × [c0, c0 + span)`` (cells; ``span`` at most
-        a chunk) that reach into a chunk holding ``material``: no other window can hold one."""
-        k = self.chunk_cells
-        present = np.zeros((self.chunk_rows + 2, self.chunk_cols + 2), dtype=bool)
-        present[1:-1, 1:-1] = self._chunk_counts[:, :, material] > 0
-        # A window spans at most two chunks per axis; outside the grid is the False border.
-        top = np.clip(r0 // k + 1, 0, self.chunk_rows + 1)
-        bottom = np.clip((r0 + span - 1) // k + 1, 0, self.chunk_rows + 1)
-        left = np.clip(c0 // k + 1, 0, self.chunk_cols + 1)
-        right = np.clip((c0 + span - 1) // k + 1, 0, self.chunk_cols + 1)
-        near = present[top, left] | present[top, right] | present[bottom, left] | present[bottom, right]
-        return np.flatnonzero(near)
+    def _halo(self, material: int, d: int) -> np.ndarray:
+        """Which cells have a cell of ``material`` within ``d`` cells (Chebyshev), on the grid
+        padded by ``d + 1`` cells (the outer ring, farther than ``d`` from every cell, is False).
+
+        A point's disc of radius ≤ ``d`` cells overlaps only cells within ``d`` of its own cell,
+        so a point whose cell is not in the halo touches no cell of the material. Built at the
+        first query, then patched around every change (algae grows a few cells a frame).
+        """
+        key = (material, d)
+        halo = self._halos.get(key)
+        if halo is None:
+            p = d + 1
+            halo = np.zeros((self.rows + 2 * p, self.cols + 2 * p), dtype=bool)
+            halo[1:-1, 1:-1] = self._dilated(material, d, -d, self.rows + d, -d, self.cols + d)
+            self._halos[key] = halo
+        return halo
+
+    def _dilated(self, material: int, d: int, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        """For the cells ``[r0, r1) × [c0, c1)`` (may leave the grid): whether a cell of
+        ``material`` lies within ``d`` cells, by two passes of shifted ORs (rows, then columns)."""
+        w = 2 * d
+        src = np.zeros((r1 - r0 + w, c1 - c0 + w), dtype=bool)
+        a0, a1 = max(r0 - d, 0), min(r1 + d, self.rows)
+        b0, b1 = max(c0 - d, 0), min(c1 + d, self.cols)
+        if a0 < a1 and b0 < b1:
+            src[a0 - r0 + d:a1 - r0 + d, b0 - c0 + d:b1 - c0 + d] = self._grid[a0:a1, b0:b1] == material
+        rows = src[: r1 - r0].copy()
+        for k in range(1, w + 1):
+            rows |= src[k:k + r1 - r0]
+        out = rows[:, : c1 - c0].copy()
+        for k in range(1, w + 1):
+            out |= rows[:, k:k + c1 - c0]
+        return out
+
+    def _patch_halos(self, rows: np.ndarray, cols: np.ndarray) -> None:
+        """Recompute the cached halos over the changed cells' bounding box grown by ``d``."""
+        if not self._halos:
+            return
+        rmin, rmax = int(rows.min()), int(rows.max())
+        cmin, cmax = int(cols.min()), int(cols.max())
+        for (material, d), halo in self._halos.items():
+            p = d + 1
+            r0, r1 = rmin - d, rmax + d + 1
+            c0, c1 = cmin - d, cmax + d + 1
+            halo[r0 + p:r1 + p, c0 + p:c1 + p] = self._dilated(material, d, r0, r1, c0, c1)
 
     def _touch_pairs(self, p: np.ndarray, radius: float, material):
         """``(point index, flat cell index)`` of every cell of ``material`` a disc of ``radius`` overlaps."""
@@ -393,23 +420,31 @@ class Terrain:
             # none of some of them.
             return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.int64)
         s = self.cell_size
+        # Only the points whose own cell lies in the material's halo look at their cells (most
+        # points are far from algae, hot or cold). Non-finite and far-away points land on the
+        # halo's outer ring, which is False.
+        # The halo reaches one cell further than the disc can, so that rounding at a cell border
+        # never drops a touching point.
+        reach = int(math.ceil(radius / s)) + 1
+        ring = reach + 1
+        halo = self._halo(material, reach)
+        fy = p[:, 1] / s
+        fx = p[:, 0] / s
+        # Comparisons are False for NaN, so NaN points go to the ring too (np.clip costs ~10x).
+        hr = np.where((fy > -ring) & (fy < self.rows + reach), np.floor(fy), -ring).astype(np.intp)
+        hc = np.where((fx > -ring) & (fx < self.cols + reach), np.floor(fx), -ring).astype(np.intp)
+        near = np.flatnonzero(halo[hr + ring, hc + ring])
+        if len(near) == 0:
+            return near, np.zeros(0, dtype=np.int64)
+        q = p[near]
         span = int(math.floor(2.0 * radius / s)) + 2  # cells the disc's bounding box can cover
         pad = span + 1
         padded = self._padded(pad)
         pw = padded.shape[1]
         d = np.arange(span, dtype=np.intp)
         offsets = (d[:, None] * pw + d[None, :]).ravel()
-        # Non-finite and far-away points are clamped into the EMPTY padding, where nothing matches.
-        q = np.where(np.isfinite(p), p, -1e9)
-        r0 = np.clip(np.floor((q[:, 1] - radius) / s), -pad, self.rows).astype(np.intp)
-        c0 = np.clip(np.floor((q[:, 0] - radius) / s), -pad, self.cols).astype(np.intp)
-        if span <= self.chunk_cells:
-            # Only the points near a chunk of the material look at their cells (most are far).
-            near = self._near_material(r0, c0, span, material)
-            if len(near) < len(q):
-                q, r0, c0 = q[near], r0[near], c0[near]
-        else:
-            near = None
+        r0 = np.floor((q[:, 1] - radius) / s).astype(np.intp)
+        c0 = np.floor((q[:, 0] - radius) / s).astype(np.intp)
         base = (r0 + pad) * pw + (c0 + pad)
         # Cheap material test on every candidate first, exact disc-box test only on the matches.
         pi, k = np.nonzero(padded.ravel().take(base[:, None] + offsets[None, :]) == material)
@@ -421,10 +456,7 @@ class Terrain:
         gy = np.maximum(np.maximum(rr * s - py, py - (rr + 1) * s), 0.0)
         hit = np.flatnonzero(gx * gx + gy * gy <= radius * radius)
         cells = (rr[hit] * self.cols + cc[hit]).astype(np.int64)
-        pi = pi[hit]
-        if near is not None and len(near) < len(p):
-            pi = near[pi]
-        return pi, cells
+        return near[pi[hit]], cells
 
     def cells_touching(self, points, radius: float, material) -> tuple[np.ndarray, np.ndarray]:
         """Cells of ``material`` that discs of ``radius`` px (+ :attr:`contact_slack`) around the
@@ -488,7 +520,7 @@ class Terrain:
         rr, cc = np.nonzero(carve)
         rr += r0
         cc += c0
-        self._recount(rr, cc, np.full(n, Material.DIRT, np.uint8), Material.EMPTY)
+        self._recount(np.full(n, Material.DIRT, np.uint8), Material.EMPTY)
         self._changed(rr, cc)
         return n
 
@@ -528,23 +560,20 @@ class Terrain:
         if flat.size == 0:
             return 0
         rows, cols = flat // self.cols, flat % self.cols
-        self._recount(rows, cols, g[flat], mat)
+        self._recount(g[flat], mat)
         g[flat] = mat
         self._changed(rows, cols)
         return int(flat.size)
 
-    def _recount(self, rows: np.ndarray, cols: np.ndarray, old: np.ndarray, new: int) -> None:
+    def _recount(self, old: np.ndarray, new: int) -> None:
         """Move the changed cells' counts from their ``old`` materials to ``new``."""
-        k = self.chunk_cells
-        cr, cc = rows // k, cols // k
-        np.subtract.at(self._chunk_counts, (cr, cc, old.astype(np.intp)), 1)
-        np.add.at(self._chunk_counts, (cr, cc, int(new)), 1)
         np.subtract.at(self._counts, old.astype(np.intp), 1)
-        self._counts[int(new)] += len(rows)
+        self._counts[int(new)] += len(old)
 
     def _changed(self, rows: np.ndarray, cols: np.ndarray) -> None:
         """Bookkeeping after cells changed: bump the version and rebuild the affected chunks."""
         self.version += 1
+        self._patch_halos(rows, cols)
         k = self.chunk_cells
         # A cell's outline is owned by its own chunk and, when it sits on a seam, by the chunks
         # below, to the right and diagonally below-right (its bottom/right edges, and the

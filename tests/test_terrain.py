@@ -455,22 +455,20 @@ def test_material_counts_follow_digs_and_set_cells():
 
 
 @pytest.mark.parametrize("outline", ["smooth", "cells"])
-def test_touch_queries_on_sparse_material_in_small_chunks_match_brute_force(outline):
-    """Points far from every chunk holding the material are skipped before their cells are
-    read; the answers still equal the brute-force disc-box test, after digs and cell changes
-    have moved the per-chunk counts."""
+def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outline):
+    """Points outside the material's halo are skipped before their cells are read; the answers
+    still equal the brute-force disc-box test after digs and cell changes patched the halo
+    (the first query builds it, the later changes patch it)."""
     rng = np.random.default_rng(5)
     grid = np.full((40, 48), Material.DIRT, np.uint8)
     grid[rng.random(grid.shape) < 0.4] = Material.EMPTY
     t = Terrain(grid, cell_size=2.0, chunk_cells=8, outline=outline)
     t.set_cells(np.array([[3, 5], [30, 40], [31, 40], [39, 47], [20, 0]]), Material.ALGAE)
+    assert t.touches([[11.0, 7.0]], 3.0, Material.ALGAE).all()  # builds the halo
     t.dig([(10.0, 60.0), (60.0, 62.0)], 5.0)
     t.set_cells(np.array([[31, 40]]), Material.ROCK)
     t.set_cells(np.array([[12, 30]]), Material.ALGAE)
     g = t.grid
-    chunk = (np.arange(40)[:, None] // 8) * t.chunk_cols + np.arange(48)[None, :] // 8
-    fresh = np.bincount((chunk * len(Material) + g).ravel(), minlength=t.chunk_rows * t.chunk_cols * len(Material))
-    assert np.array_equal(t._chunk_counts.ravel(), fresh)
     assert [t.count(m) for m in Material] == np.bincount(g.ravel(), minlength=len(Material)).tolist()
     pts = rng.uniform(-8, [t.width + 8, t.height + 8], size=(3000, 2))
     radius = 3.0
@@ -488,3 +486,8 @@ def test_touch_queries_on_sparse_material_in_small_chunks_match_brute_force(outl
     assert cells.tolist() == sorted(flat[per_cell > 0].tolist())
     by_cell = per_cell[np.argsort(flat)]
     assert counts.tolist() == by_cell[by_cell > 0].tolist()
+    # The patched halo is the one a fresh terrain of the same grid builds.
+    fresh = Terrain(g.copy(), cell_size=2.0, chunk_cells=8, outline=outline)
+    fresh.touches(pts[:1], radius, Material.ALGAE)
+    assert t._halos.keys() == fresh._halos.keys()
+    assert all(np.array_equal(t._halos[k], fresh._halos[k]) for k in t._halos)

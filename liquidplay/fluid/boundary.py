@@ -195,31 +195,41 @@ def resolve_pairs_loop(z, p0, pi, ci, edge_a, edge_b, edge_n, counts, radii, sol
 
 
 def candidates_loop(x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx0, bx1, by0, by1):
-    """``Colliders.candidates`` as two loops over the particles (count, then fill), for numba:
-    the colliders listed in each particle's grid cell whose inflated box holds the particle."""
+    """``Colliders.candidates`` as loops over the particles, for numba: the colliders listed in
+    each particle's grid cell whose inflated box holds the particle, grouped by particle.
+
+    One pass finds each particle's cell and bounds the pair count by the cells' list lengths,
+    a second writes every listed collider and keeps it by advancing the cursor on the box test
+    (branch-free: the test is unpredictable along a wall, and a count-then-fill pair of passes
+    cost twice the box tests)."""
     n = x.shape[0]
-    total = 0
     inv = 1.0 / cell
-    for stage in range(2):
-        if stage == 1:
-            out_p = np.empty(total, dtype=np.intp)
-            out_c = np.empty(total, dtype=np.intp)
-        k = 0
-        for i in range(n):
-            fx = math.floor((x[i] - ox) * inv)
-            fy = math.floor((y[i] - oy) * inv)
-            if fx < 0 or fy < 0 or fx >= ncols or fy >= nrows:
-                continue
-            key = int(fy) * ncols + int(fx)
-            for s in range(cell_start[key], cell_start[key + 1]):
-                c = cell_items[s]
-                if bx0[c] <= x[i] <= bx1[c] and by0[c] <= y[i] <= by1[c]:
-                    if stage == 1:
-                        out_p[k] = i
-                        out_c[k] = c
-                    k += 1
-        total = k
-    return out_p, out_c
+    keys = np.empty(n, dtype=np.intp)
+    bound = 0
+    for i in range(n):
+        fx = math.floor((x[i] - ox) * inv)
+        fy = math.floor((y[i] - oy) * inv)
+        if fx < 0 or fy < 0 or fx >= ncols or fy >= nrows:
+            keys[i] = -1
+            continue
+        key = int(fy) * ncols + int(fx)
+        keys[i] = key
+        bound += cell_start[key + 1] - cell_start[key]
+    out_p = np.empty(bound, dtype=np.intp)
+    out_c = np.empty(bound, dtype=np.intp)
+    k = 0
+    for i in range(n):
+        key = keys[i]
+        if key < 0:
+            continue
+        xi = x[i]
+        yi = y[i]
+        for s in range(cell_start[key], cell_start[key + 1]):
+            c = cell_items[s]
+            out_p[k] = i
+            out_c[k] = c
+            k += (bx0[c] <= xi) & (xi <= bx1[c]) & (by0[c] <= yi) & (yi <= by1[c])
+    return out_p[:k], out_c[:k]
 
 
 def indexed_candidates_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx1, by0, by1):
@@ -513,10 +523,13 @@ class _Grid:
         if slack is not None:
             x0, x1, y0, y1 = x0 - slack, x1 + slack, y0 - slack, y1 + slack
         m = len(x0)
-        # Cell size: about the median collider extent, never below the margin, so that a typical
-        # collider covers a few cells and a typical cell holds a few colliders.
+        # Cell size: a third of the median collider extent, never below the margin, so that a
+        # typical collider covers about 3 × 3 cells and a cell lists little more than the
+        # colliders whose boxes hold its points (each listed collider costs a particle in the
+        # cell a box test: cells of a whole extent listed twice as many on the short segments
+        # of a fine terrain outline).
         extent = np.maximum(x1 - x0, y1 - y0)
-        cell = max(float(np.median(extent)), 2.0 * margin, 1e-6)
+        cell = max(float(np.median(extent)) / 3.0, margin, 1e-6)
         ox = float(x0.min())
         oy = float(y0.min())
         cx0 = np.floor((x0 - ox) / cell).astype(np.intp)
