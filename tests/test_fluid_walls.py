@@ -294,7 +294,8 @@ def test_a_fluid_on_dug_terrain_keeps_walls_equal_to_a_fresh_build(monkeypatch):
     grid = np.zeros((100, 150), np.uint8)
     grid[70:, :] = 1
     terrain = Terrain(grid, cell_size=2.0)
-    terrain.attach(space)
+    terrain.attach(space, friction=0.4)
+    space.add(pymunk.Segment(space.static_body, (0, 200), (300, 200), 1.0))
     fluid = Fluid(space, FluidDef(), bounds=(0, 0, 300, 200))
     fluid.add_box((20, 60, 280, 130))
     for k in range(12):
@@ -307,7 +308,9 @@ def test_a_fluid_on_dug_terrain_keeps_walls_equal_to_a_fresh_build(monkeypatch):
     walls = fluid._current_walls()
     # One read per step (the changed chunks' segments), each a small part of the walls.
     assert len(read) >= 12 and 0 < max(read[-12:]) < walls.count / 4
-    fresh = Fluid(space, FluidDef(), bounds=(0, 0, 300, 200))._current_walls()
+    other = Fluid(space, FluidDef(), bounds=(0, 0, 300, 200))
+    fresh = other._current_walls()
     assert walls.shapes == fresh.shapes
     for x, y in zip(_collider_arrays(walls), _collider_arrays(fresh)):
         assert np.array_equal(x, y)
+    assert np.array_equal(fluid._walls_friction, other._walls_friction)

@@ -587,6 +587,7 @@ class Colliders:
                edges=None, grid=None, grid_slack=None, boxes=None) -> None:
         self.shapes = shapes
         self._row_of = None  # id(shape) -> row, built when a patched copy is made (from_shapes)
+        self._reused = None  # for a patched build: each row's row in the previous Colliders, or −1
         self.margin = float(margin)
         m = len(verts)
         self.count = m
@@ -705,7 +706,23 @@ class Colliders:
             radii[new] = new_radii
             for e, ne in zip(edges, edge_frames(nv, nc)):
                 e[new] = ne
-        return cls.from_arrays(shapes, verts, counts, radii, previous.margin, edges=tuple(edges))
+        patched = cls.from_arrays(shapes, verts, counts, radii, previous.margin, edges=tuple(edges))
+        patched._reused = order
+        return patched
+
+    def per_shape(self, read, previous_values: np.ndarray | None = None) -> np.ndarray:
+        """``read(shape)`` of every collider's shape, as a float array. ``previous_values``: the
+        same array of the Colliders this one was patched from (``from_shapes``' ``previous``);
+        the rows copied from there copy their values, only the new rows are read."""
+        rows = self._reused
+        if rows is None or previous_values is None:
+            return np.array([read(s) for s in self.shapes], dtype=float)
+        out = np.empty(self.count, dtype=float)
+        old = rows >= 0
+        out[old] = previous_values[rows[old]]
+        new = np.flatnonzero(~old)
+        out[new] = [read(self.shapes[k]) for k in new.tolist()]
+        return out
 
     @staticmethod
     def _read_shapes(shapes):

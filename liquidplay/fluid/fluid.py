@@ -543,10 +543,11 @@ class Fluid:
             if self._walls is None or ids != self._walls_key:
                 # Static shapes do not move (see walls_changed), so the rows of the shapes the
                 # current colliders hold are copied: a terrain change rebuilds only its chunks.
-                self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h,
-                                                    previous=self._walls)
+                previous = self._walls
+                self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h, previous=previous)
                 self._walls.compiled = self._compiled
-                self._walls_friction = np.array([s.friction for s in self._walls.shapes], dtype=float)
+                self._walls_friction = self._walls.per_shape(lambda s: s.friction, None if previous is None
+                                                             else self._walls_friction)
                 self._walls_key = ids
             self._walls_source = shapes
         return self._walls
