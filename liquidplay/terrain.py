@@ -155,6 +155,7 @@ class Terrain:
         self._counts = np.bincount(self._grid.ravel(), minlength=_N_MATERIALS)  # cells per material
         #: Halos ``(material, d) -> mask`` (see ``_halo``), patched by every change.
         self._halos: dict[tuple[int, int], np.ndarray] = {}
+        self._halo_edge: dict[int, np.ndarray] = {}
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -377,6 +378,8 @@ class Terrain:
             halo = np.zeros((self.rows + 2 * p, self.cols + 2 * p), dtype=bool)
             halo[1:-1, 1:-1] = self._dilated(material, d, -d, self.rows + d, -d, self.cols + d)
             self._halos[key] = halo
+            # The last (x, y) index of the halo, where far points are clamped to.
+            self._halo_edge[d] = np.array([halo.shape[1] - 1, halo.shape[0] - 1], dtype=float)
         return halo
 
     def _dilated(self, material: int, d: int, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
@@ -421,19 +424,19 @@ class Terrain:
             return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.int64)
         s = self.cell_size
         # Only the points whose own cell lies in the material's halo look at their cells (most
-        # points are far from algae, hot or cold). Non-finite and far-away points land on the
-        # halo's outer ring, which is False.
-        # The halo reaches one cell further than the disc can, so that rounding at a cell border
-        # never drops a touching point.
+        # points are far from algae, hot or cold). The halo reaches one cell further than the
+        # disc can, so that rounding at a cell border never drops a touching point.
         reach = int(math.ceil(radius / s)) + 1
         ring = reach + 1
         halo = self._halo(material, reach)
-        fy = p[:, 1] / s
-        fx = p[:, 0] / s
-        # Comparisons are False for NaN, so NaN points go to the ring too (np.clip costs ~10x).
-        hr = np.where((fy > -ring) & (fy < self.rows + reach), np.floor(fy), -ring).astype(np.intp)
-        hc = np.where((fx > -ring) & (fx < self.cols + reach), np.floor(fx), -ring).astype(np.intp)
-        near = np.flatnonzero(halo[hr + ring, hc + ring])
+        # Each point's halo cell, shifted by the ring: fmax/fmin send NaN and far points onto the
+        # ring, which is False (np.clip costs ~10x as much).
+        h = p * (1.0 / s)
+        h += ring
+        np.fmax(h, 0.0, out=h)
+        np.fmin(h, self._halo_edge[reach], out=h)
+        cell = h.astype(np.intp)
+        near = np.flatnonzero(halo.ravel().take(cell[:, 1] * halo.shape[1] + cell[:, 0]))
         if len(near) == 0:
             return near, np.zeros(0, dtype=np.int64)
         q = p[near]

@@ -38,7 +38,7 @@ import pymunk
 from liquidplay.fluid.backend import compiled_loop
 from liquidplay.fluid.neighbors import CellIndex
 
-__all__ = ["Colliders", "Contacts", "edge_frames", "shape_outline"]
+__all__ = ["Colliders", "Contacts", "ShapeRows", "edge_frames", "shape_outline"]
 
 _AT_REST = np.zeros(0, dtype=complex)  # no start transform: colliders at rest
 
@@ -501,6 +501,27 @@ def _contacts_kernel():
     return compiled_loop(indexed_contacts_loop, uses=(indexed_candidates_loop, resolve_pairs_loop))
 
 
+class ShapeRows:
+    """Where shapes sit in a list, looked up by identity for many shapes at once.
+
+    Keyed by ``id``: the list holds its shapes, so no id in it can belong to another live
+    object while the list lives (keep it alive as long as this index).
+    """
+
+    def __init__(self, shapes) -> None:
+        ids = np.fromiter(map(id, shapes), dtype=np.uint64, count=len(shapes))
+        self._order = np.argsort(ids, kind="stable")
+        self._sorted = ids[self._order]
+
+    def rows(self, shapes) -> np.ndarray:
+        """(len(shapes),) intp: each shape's row in the indexed list, −1 for shapes not in it."""
+        ids = np.fromiter(map(id, shapes), dtype=np.uint64, count=len(shapes))
+        if len(self._sorted) == 0:
+            return np.full(len(ids), -1, dtype=np.intp)
+        pos = np.minimum(np.searchsorted(self._sorted, ids), len(self._sorted) - 1)
+        return np.where(self._sorted[pos] == ids, self._order[pos], -1).astype(np.intp)
+
+
 @dataclass(frozen=True)
 class _Grid:
     """A uniform grid over collider boxes: cell ``k`` (row-major, ``ncols`` wide) lists the
@@ -586,7 +607,7 @@ class Colliders:
     def _setup(self, shapes, verts, counts, radii, margin, start_rot, start_shift, extra_pad,
                edges=None, grid=None, grid_slack=None, boxes=None) -> None:
         self.shapes = shapes
-        self._row_of = None  # id(shape) -> row, built when a patched copy is made (from_shapes)
+        self._rows: ShapeRows | None = None  # built when a patched copy is made (from_shapes)
         self._reused = None  # for a patched build: each row's row in the previous Colliders, or −1
         self.margin = float(margin)
         m = len(verts)
@@ -653,33 +674,23 @@ class Colliders:
     def _patched(cls, previous: "Colliders", shapes) -> "Colliders | None":
         """``from_shapes(shapes)`` reusing ``previous``'s rows of the shapes it holds; None when
         a new shape has more vertices than ``previous``'s rows (their padding would change)."""
-        row_of = previous._row_of
-        if row_of is None:
-            # Keyed by id: previous.shapes holds its shapes, so no id is reused while it lives.
-            row_of = previous._row_of = {id(s): r for r, s in enumerate(previous.shapes)}
-        old_shapes = previous.shapes
-        rows = []
-        fresh = []
-        for shape in shapes:
-            r = row_of.get(id(shape), -1)
-            if r >= 0 and old_shapes[r] is shape:
-                rows.append(r)
-            else:
-                rows.append(-1)
-                fresh.append(shape)
+        shapes = list(shapes)
+        if previous._rows is None:
+            previous._rows = ShapeRows(previous.shapes)
+        rows = previous._rows.rows(shapes)
+        fresh_at = np.flatnonzero(rows < 0)
+        fresh = [shapes[k] for k in fresh_at.tolist()]
         new_shapes, new_verts, new_radii = cls._read_shapes(fresh)
         kmax = previous.verts.shape[1]
         if any(len(v) > kmax for v in new_verts):
             return None
         # Fresh shapes with no collision outline are dropped, as a full build drops them.
-        order = np.array(rows, dtype=np.intp)
+        order = rows
         if len(new_shapes) != len(fresh):
             readable = {id(s) for s in new_shapes}
-            keep = [k for k, (r, s) in enumerate(zip(rows, shapes)) if r >= 0 or id(s) in readable]
+            keep = [k for k, (r, s) in enumerate(zip(rows.tolist(), shapes)) if r >= 0 or id(s) in readable]
             order = order[keep]
             shapes = [shapes[k] for k in keep]
-        else:
-            shapes = list(shapes)
         old = order >= 0
         src = order[old]
         m = len(order)

@@ -32,7 +32,7 @@ from liquidplay.fluid import pbf, sph
 from liquidplay.fluid.pbf import chebyshev_weight
 from liquidplay.fluid.backend import compiled_loop, get_backend
 from liquidplay.fluid.behaviours import ParticleExtras
-from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, contact_velocity_loop
+from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, ShapeRows, contact_velocity_loop
 from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
 from liquidplay.fluid.groups import Group, create_group
@@ -223,7 +223,7 @@ class Fluid:
         self._walls: Colliders | None = None
         self._split = None
         self._split_key: tuple = ()
-        self._split_class: dict = {}
+        self._split_class: tuple | None = None  # (ShapeRows, class per shape, the shapes)
         self._walls_source = None
         self._walls_key: tuple = ()
         self.spouts: list[Spout] = []
@@ -505,30 +505,29 @@ class Fluid:
         return self._split
 
     def _split_uncached(self) -> tuple[list, list, list]:
-        # Each shape's class (wall 0, moving 1, sensor 2, ignored 3) is remembered by identity:
-        # a terrain change swaps a few dozen of ~200 shapes, and reading a shape's filter, sensor
-        # flag and body type from pymunk costs ~5 µs.
-        parts = ([], [], [], [])
+        # Each shape's class (wall 0, moving 1, sensor 2, ignored 3) is kept by identity with the
+        # shape list it was found for: a terrain change swaps a few dozen of ~200 shapes, and
+        # reading a shape's filter, sensor flag and body type from pymunk costs ~5 µs.
+        shapes = list(self.space.shapes)
+        if self._split_class is None:
+            kinds = np.full(len(shapes), -1, dtype=np.intp)
+        else:
+            index, old_kinds, _ = self._split_class
+            rows = index.rows(shapes)
+            kinds = np.where(rows >= 0, old_kinds[rows], -1)
         f = self.definition.filter
         static = pymunk.Body.STATIC
-        known = self._split_class
-        seen = {}
-        for s in self.space.shapes:
-            hit = known.get(id(s))
-            if hit is not None and hit[0] is s:
-                kind = hit[1]
+        for k in np.flatnonzero(kinds < 0).tolist():
+            s = shapes[k]
+            body = s.body
+            if body is None or not filters_collide(f, s.filter):
+                kinds[k] = 3
+            elif s.sensor:
+                kinds[k] = 2
             else:
-                body = s.body
-                if body is None or not filters_collide(f, s.filter):
-                    kind = 3
-                elif s.sensor:
-                    kind = 2
-                else:
-                    kind = 0 if body.body_type == static else 1
-            seen[id(s)] = (s, kind)
-            parts[kind].append(s)
-        self._split_class = seen
-        return parts[0], parts[1], parts[2]
+                kinds[k] = 0 if body.body_type == static else 1
+        self._split_class = (ShapeRows(shapes), kinds, shapes)
+        return tuple([shapes[k] for k in np.flatnonzero(kinds == kind).tolist()] for kind in range(3))
 
     def _wall_shapes(self) -> list[pymunk.Shape]:
         return self._split_shapes()[0]
@@ -557,7 +556,7 @@ class Fluid:
         or changing a shape's filter, sensor flag or body type)."""
         self._walls = None
         self._split = None
-        self._split_class = {}
+        self._split_class = None
 
     def _collide(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders, bodies: Colliders | None = None,
                  dt_sub: float = 1.0, count_displacement: bool = True, index: CellIndex | None = None):
