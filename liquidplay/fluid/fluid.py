@@ -509,12 +509,12 @@ class Fluid:
         # shape list it was found for: a terrain change swaps a few dozen of ~200 shapes, and
         # reading a shape's filter, sensor flag and body type from pymunk costs ~5 µs.
         shapes = list(self.space.shapes)
-        if self._split_class is None:
-            kinds = np.full(len(shapes), -1, dtype=np.intp)
-        else:
+        kinds = np.full(len(shapes), -1, dtype=np.intp)
+        if self._split_class is not None:
             index, old_kinds, _ = self._split_class
             rows = index.rows(shapes)
-            kinds = np.where(rows >= 0, old_kinds[rows], -1)
+            known = rows >= 0
+            kinds[known] = old_kinds[rows[known]]
         f = self.definition.filter
         static = pymunk.Body.STATIC
         for k in np.flatnonzero(kinds < 0).tolist():
