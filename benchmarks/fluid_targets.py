@@ -80,6 +80,7 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -173,10 +174,28 @@ def compression(fluid: Fluid) -> tuple[float, float]:
     return float(c.mean()), float(c.max())
 
 
+OVERRIDES: dict = {}
+"""FluidDef fields every scene sets (``--set name=value``), on top of the defaults."""
+
+
 def make_fluid(solver: str, backend: str, bounds, gravity: float = G) -> Fluid:
     space = pymunk.Space()
     space.gravity = (0.0, gravity)
-    return Fluid(space, FluidDef(spacing=S, solver=solver, backend=backend), bounds=bounds)
+    return Fluid(space, FluidDef(spacing=S, solver=solver, backend=backend, **OVERRIDES), bounds=bounds)
+
+
+def _override(text: str) -> tuple[str, object]:
+    """``name=value`` for ``--set``: a FluidDef field and a number (int if it reads as one) or word."""
+    name, sep, value = text.partition("=")
+    names = {f.name for f in dataclasses.fields(FluidDef)}
+    if not sep or name not in names:
+        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE with a FluidDef field, got {text!r}")
+    for cast in (int, float):
+        try:
+            return name, cast(value)
+        except ValueError:
+            pass
+    return name, value
 
 
 def static_segment(fluid: Fluid, a, b) -> pymunk.Segment:
@@ -686,7 +705,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solver", choices=("pbf", "sph", "all"), default="all")
     parser.add_argument("--only", choices=sorted(SCENES | EXTRA), help="run one scene")
     parser.add_argument("--backend", choices=("numpy", "numba"), default="numba")
+    parser.add_argument("--set", type=_override, action="append", default=[], metavar="FIELD=VALUE",
+                        help="override a FluidDef field in every scene (repeatable), e.g. --set iterations=6")
     args = parser.parse_args(argv)
+    OVERRIDES.update(dict(args.set))
     solvers = ("pbf", "sph") if args.solver == "all" else (args.solver,)
     names = [args.only] if args.only else list(SCENES)
     rows = []
