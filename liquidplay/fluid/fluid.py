@@ -96,10 +96,13 @@ class FluidDef:
     """PBF substeps per ``step`` call. [1, 16]."""
     iterations: int = bounded(4, Range(1, 10, "dimensionless", integer=True))
     """PBF constraint iterations per substep. [1, 10]."""
-    chebyshev: float = bounded(0.0, Range(0, 0.92, "dimensionless"))
+    chebyshev: float = bounded(0.8, Range(0, 0.92, "dimensionless"))
     """PBF: spectral-radius estimate ρ of the Chebyshev acceleration of the constraint
-    iterations (Wang 2015), dimensionless; 0 disables it. [0, 0.92]. At 0.9 a tank 90 particles
-    deep settles half as compressed for the same iterations; above ~0.93 the iteration diverges."""
+    iterations (Wang 2015), dimensionless; 0 disables it. [0, 0.92]. At the default 0.8 a tank 90
+    particles deep settles at 1.4 % mean / 6.7 % max compression (2.0 / 10.1 % without), at no
+    extra cost, and the residual compression no longer springs back (a squeezed blob's kinetic
+    energy never rises). From 0.85 the extrapolation overshoots where water rests against wall
+    joints (a still pool there shimmers at 20–40 px/s instead of 3) and above ~0.93 it diverges."""
     omega: float = bounded(0.75, Range(0.3, 1, "dimensionless"))
     """PBF under-relaxation of each Jacobi iteration's correction, dimensionless. [0.3, 1]. Below 1
     it damps the checkerboard mode that makes deep water jitter when iterations are many."""
@@ -114,11 +117,13 @@ class FluidDef:
     """PBF artificial-pressure reference distance Δq as a fraction of h. [0.1, 0.3]."""
     xsph: float = bounded(0.05, Range(0, 0.5, "dimensionless"))
     """XSPH viscosity c, dimensionless. [0, 0.5]."""
-    sound_speed: float = bounded(2500.0, Range(100, 20000, "px/s"))
-    """SPH only: speed of sound c (units/s); stiffness k = c². Compression ≈ g·depth/c². [100, 20000]."""
+    sound_speed: float = bounded(3200.0, Range(100, 20000, "px/s"))
+    """SPH only: speed of sound c (units/s); stiffness k = c². [100, 20000]. Water at rest is
+    compressed by g·depth/c² (Monaghan's pressure term): at the default a tank 90 particles deep
+    settles 2.8 % compressed on average; the CFL substeps grow in proportion to c."""
     viscosity: float = bounded(800.0, Range(0, 5000, "mass/(px·s)"))
     """SPH only: dynamic viscosity μ, mass/(unit·s). [0, 5000]. Weakly compressible SPH needs it
-    to damp its sound waves: about 0.02–0.03·ρ0·h·c (600–900 at the defaults)."""
+    to damp its sound waves: about 0.02–0.03·ρ0·h·c (770–1150 at the defaults)."""
     viscosity_form: str = "central"
     """SPH only: "central" — Cleary's pair force along the line between the particles, which
     conserves angular momentum — or "muller" — Müller 2003's Laplacian kernel along the velocity
