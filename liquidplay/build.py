@@ -17,6 +17,7 @@ import pymunk
 from liquidplay.fields import BoxRegion, FanFlow, Fields, SourceFlow, UniformFlow, VortexFlow
 from liquidplay.flock import AgentKind, Flock, FlockDef
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
+from liquidplay.fluid.groups import fill_points
 from liquidplay.fluid.neighbors import find_pairs
 from liquidplay.terrain import Terrain
 
@@ -190,7 +191,13 @@ def build_scene(level, backend: str = "auto") -> Scene:
         # overlapping pools merge: the later one fills only where the earlier left room.
         kind = names.index(pool.fluid)
         exclude = _outside_fill(fluid, terrain)
-        if pool.box is not None:
+        if pool.group is not None:
+            region = {"box": pool.box} if pool.box is not None else {"circle": (pool.circle[:2], pool.circle[2])}
+            # A group pool wholly inside terrain is no group, as a loose one is no fluid.
+            if len(fill_points(fluid, **region, exclude=exclude)):
+                fluid.create_group(**region, kind=kind, flags=pool.group, stiffness=pool.stiffness,
+                                   damping=pool.damping, exclude=exclude)
+        elif pool.box is not None:
             fluid.add_box(pool.box, kind, exclude=exclude)
         else:
             cx, cy, r = pool.circle

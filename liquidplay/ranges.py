@@ -37,6 +37,8 @@ __all__ = [
     "SEED",
     "LIFETIME",
     "COLOR_MIXING",
+    "GROUP_STIFFNESS",
+    "GROUP_DAMPING",
 ]
 
 
@@ -150,3 +152,7 @@ LIFETIME = Range(0, 3600, "s")
 """Seconds a fluid particle of a kind lives; 0 is forever."""
 COLOR_MIXING = Range(0, 60, "1/s")
 """Rate at which touching fluid particles blend their colours; 0 keeps them."""
+GROUP_STIFFNESS = Range(0, 1, "dimensionless", lo_open=True)
+"""Share of the way an elastic particle group moves back to its rest shape per 1/60 s."""
+GROUP_DAMPING = Range(0, 1, "dimensionless")
+"""Share of an elastic group's motion relative to its rigid fit removed per 1/60 s."""

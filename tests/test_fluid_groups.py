@@ -202,3 +202,41 @@ def test_create_group_refuses_bad_input_and_builds_nothing(kwargs, match):
     with pytest.raises(ValueError, match=match):
         fluid.create_group(**kwargs)
     assert fluid.count == 0 and fluid.groups == ()
+
+
+def _rows_level() -> dict:
+    import json
+    from pathlib import Path
+
+    return json.loads((Path(__file__).parent / "data" / "rows_level.json").read_text("utf-8"))
+
+
+def test_a_level_pool_can_be_a_jelly_or_a_rigid_block():
+    from liquidplay.build import build_scene
+    from liquidplay.level import parse_level
+
+    data = _rows_level()
+    box = data["pools"][0]["box"]
+    data["pools"] = [{"fluid": "water", "box": box, "group": "elastic", "stiffness": 0.7, "damping": 0.3}]
+    fluid = build_scene(parse_level(data), backend="numpy").fluid
+    (jelly,) = fluid.groups
+    assert jelly.flags == {"elastic"} and jelly.stiffness == 0.7 and jelly.damping == 0.3
+    assert jelly.count == fluid.count > 0
+    data["pools"][0] = {"fluid": "water", "box": box, "group": "rigid"}
+    assert build_scene(parse_level(data), backend="numpy").fluid.groups[0].flags == {"rigid"}
+
+
+@pytest.mark.parametrize("extra, match", [
+    ({"group": "wobbly"}, r"pools\[0\]\.group"),
+    ({"group": "rigid", "stiffness": 0.5}, r"pools\[0\]\.stiffness.*elastic"),
+    ({"stiffness": 0.5}, r"pools\[0\]\.stiffness"),
+    ({"group": "elastic", "stiffness": 0}, r"pools\[0\]\.stiffness.*\(0, 1\]"),
+    ({"group": "elastic", "damping": 1.5}, r"pools\[0\]\.damping.*\[0, 1\]"),
+])
+def test_a_level_with_a_bad_pool_group_is_refused_with_its_path(extra, match):
+    from liquidplay.level import LevelError, parse_level
+
+    data = _rows_level()
+    data["pools"][0].update(extra)
+    with pytest.raises(LevelError, match=match):
+        parse_level(data)

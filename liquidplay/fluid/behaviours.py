@@ -65,10 +65,11 @@ def mix_colors(colors: np.ndarray, z: np.ndarray, rate: np.ndarray, i: np.ndarra
     total = np.bincount(i, w, minlength=n) + np.bincount(j, w, minlength=n)
     k = np.minimum(np.minimum(rate.take(i), rate.take(j)) * dt, _MAX_MIX_PER_STEP)
     f = k * w / np.maximum(np.maximum(total.take(i), total.take(j)), w_rest)
-    delta = f[:, None] * (colors.take(j, axis=0) - colors.take(i, axis=0))
     out = colors.copy()
-    for c in range(colors.shape[1]):
-        out[:, c] += np.bincount(i, delta[:, c], minlength=n) - np.bincount(j, delta[:, c], minlength=n)
+    # A channel every particle shares (alpha, mostly) has nothing to trade.
+    for c in np.flatnonzero(colors.max(axis=0) > colors.min(axis=0)):
+        d = f * (colors[:, c].take(j) - colors[:, c].take(i))
+        out[:, c] += np.bincount(i, d, minlength=n) - np.bincount(j, d, minlength=n)
     return out
 
 

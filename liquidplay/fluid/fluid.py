@@ -959,16 +959,17 @@ class Fluid:
 
     # -- groups (liquidplay.fluid.groups) ---------------------------------------------------------
     def create_group(self, box=None, circle=None, shape=None, kind: int = 0, flags=(),
-                     stiffness: float = 0.5, damping: float = 0.1, velocity=(0.0, 0.0)) -> Group:
+                     stiffness: float = 0.5, damping: float = 0.1, velocity=(0.0, 0.0), exclude=None) -> Group:
         """Fill exactly one of ``box`` (x0, y0, x1, y1), ``circle`` ((cx, cy), r) or ``shape`` (a
         pymunk Circle, Segment or Poly where its body is) at rest spacing with particles of
         ``kind`` moving at ``velocity``, and gather them into a group; returns its handle.
 
         ``flags``: none (a plain group), "rigid" or "elastic" (``groups.FLAGS``). Elastic groups
         move ``stiffness`` (0, 1] of the way back to their rest shape and lose ``damping`` [0, 1]
-        of their motion relative to the rigid fit per 1/60 s. ValueError, with nothing added, for
-        bad values or a region that holds no particle."""
-        return create_group(self, box, circle, shape, kind, flags, stiffness, damping, velocity)
+        of their motion relative to the rigid fit per 1/60 s. ``exclude`` drops points, as in
+        ``add_box``. ValueError, with nothing added, for bad values or a region that holds no
+        particle."""
+        return create_group(self, box, circle, shape, kind, flags, stiffness, damping, velocity, exclude)
 
     @property
     def groups(self) -> tuple[Group, ...]:

@@ -40,6 +40,7 @@ import numpy as np
 
 from liquidplay.fluid.neighbors import find_pairs
 from liquidplay.fluid.queries import _world_outline, shape_distance
+from liquidplay.ranges import GROUP_DAMPING, GROUP_STIFFNESS, Range
 
 __all__ = ["FLAGS", "Group", "GroupTable", "create_group", "fill_points", "shape_fit"]
 
@@ -93,9 +94,10 @@ def per_step(per_frame: np.ndarray, dt: float) -> np.ndarray:
     return 1.0 - np.power(1.0 - per_frame, 60.0 * dt)
 
 
-def fill_points(fluid, box=None, circle=None, shape=None) -> np.ndarray:
+def fill_points(fluid, box=None, circle=None, shape=None, exclude=None) -> np.ndarray:
     """Rest-lattice points (n, 2) of the region (exactly one of a box (x0, y0, x1, y1), a circle
-    ((cx, cy), r) or a pymunk Circle/Segment/Poly where its body is), outside walls and bodies."""
+    ((cx, cy), r) or a pymunk Circle/Segment/Poly where its body is), outside walls and bodies
+    and not marked by ``exclude(points (n, 2)) -> bool (n,)`` (as in ``Fluid.add_box``)."""
     given = [name for name, v in (("box", box), ("circle", circle), ("shape", shape)) if v is not None]
     if len(given) != 1:
         raise ValueError(f"create_group: give exactly one of box, circle, shape (got {given or 'none'})")
@@ -123,6 +125,8 @@ def fill_points(fluid, box=None, circle=None, shape=None) -> np.ndarray:
         pts = fluid._lattice(verts.real.min() - r, verts.imag.min() - r, verts.real.max() + r,
                              verts.imag.max() + r, "create_group")
         pts = pts[shape_distance(pts[:, 0] + 1j * pts[:, 1], verts, r) <= 0]
+    if exclude is not None and len(pts):
+        pts = pts[~np.asarray(exclude(pts), dtype=bool)]
     return fluid._outside_walls(pts)
 
 
@@ -137,12 +141,11 @@ def parse_flags(flags) -> int:
     return _RIGID if "rigid" in names else _ELASTIC if "elastic" in names else _PLAIN
 
 
-def check_fraction(name: str, value, lo_open: bool) -> float:
-    v = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
-    if not (math.isfinite(v) and (v > 0 if lo_open else v >= 0) and v <= 1):
-        raise ValueError(f"create_group: {name}: got {value!r}, expected a number in "
-                         f"{'(0' if lo_open else '[0'}, 1] (per 1/60 s)")
-    return v
+def check_fraction(name: str, value, rng: Range) -> float:
+    if not rng.contains(value):
+        raise ValueError(f"create_group: {name}: got {value!r}, expected a number in {rng.interval()} "
+                         "(per 1/60 s)")
+    return float(value)
 
 
 class Group:
@@ -351,15 +354,15 @@ class GroupTable:
 
 
 def create_group(fluid, box=None, circle=None, shape=None, kind: int = 0, flags=(), stiffness: float = 0.5,
-                 damping: float = 0.1, velocity=(0.0, 0.0)) -> Group:
+                 damping: float = 0.1, velocity=(0.0, 0.0), exclude=None) -> Group:
     """``Fluid.create_group``: everything is checked before the first particle is added."""
     mode = parse_flags(flags)
-    stiffness = check_fraction("stiffness", stiffness, lo_open=True)
-    damping = check_fraction("damping", damping, lo_open=False)
+    stiffness = check_fraction("stiffness", stiffness, GROUP_STIFFNESS)
+    damping = check_fraction("damping", damping, GROUP_DAMPING)
     if not (isinstance(kind, (int, np.integer)) and 0 <= int(kind) < len(fluid.definition.kinds)):
         raise ValueError(f"create_group: kind: got {kind!r}, expected an integer in "
                          f"[0, {len(fluid.definition.kinds) - 1}]")
-    pts = fill_points(fluid, box, circle, shape)
+    pts = fill_points(fluid, box, circle, shape, exclude)
     if len(pts) == 0:
         raise ValueError("create_group: the region holds no particles (a group needs at least 1): it is "
                          "smaller than one spacing, outside the bounds or inside walls")

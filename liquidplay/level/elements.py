@@ -22,6 +22,8 @@ from liquidplay.fluid.sources import SpoutDef
 from liquidplay.level.safe_json import MAX_AGENTS
 from liquidplay.ranges import (
     COLOR_MIXING,
+    GROUP_DAMPING,
+    GROUP_STIFFNESS,
     GRAVITY_SCALE,
     LIFETIME,
     SEED,
@@ -257,6 +259,14 @@ class PoolDef:
     """Region (x0, y0, x1, y1) in px, filled at the world spacing."""
     circle: Optional[Tuple[float, float, float]] = None
     """Disc (cx, cy, r) in px, filled at the world spacing."""
+    group: Optional[str] = None
+    """None: loose fluid; "rigid" or "elastic": the pool is one particle group of that kind
+    (``Fluid.create_group``)."""
+    stiffness: float = bounded(0.5, GROUP_STIFFNESS)
+    """Elastic pool: share of the way back to its rest shape per 1/60 s, dimensionless. (0, 1]."""
+    damping: float = bounded(0.1, GROUP_DAMPING)
+    """Elastic pool: share of its motion relative to its rigid fit removed per 1/60 s,
+    dimensionless. [0, 1]."""
 
     @property
     def area(self) -> float:

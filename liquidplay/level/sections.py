@@ -43,6 +43,7 @@ from liquidplay.level.elements import (
     TerrainDef,
     WorldDef,
 )
+from liquidplay.fluid.groups import FLAGS as GROUP_FLAGS
 from liquidplay.level.reader import ID_RE, Reader, key_path
 from liquidplay.ranges import range_of
 from liquidplay.level.safe_json import (
@@ -201,7 +202,7 @@ def _pools(r: Reader, path: str, value: Any, spacing: float) -> Tuple[PoolDef, .
     total = 0.0
     for i, item in enumerate(r.list(path, value, "pools", 0, 64)):
         ip = f"{path}[{i}]"
-        d = r.obj(ip, item, ["fluid"], ["box", "circle"], "pool")
+        d = r.obj(ip, item, ["fluid"], ["box", "circle", "group", "stiffness", "damping"], "pool")
         fluid = r.fluid(f"{ip}.fluid", d["fluid"])
         if ("box" in d) == ("circle" in d):
             r.fail(ip, item, "exactly one of 'box' and 'circle'")
@@ -218,6 +219,13 @@ def _pools(r: Reader, path: str, value: Any, spacing: float) -> Tuple[PoolDef, .
             if cx - rad < 0 or cy - rad < 0 or cx + rad > w or cy + rad > h:
                 r.fail(cp, c, "a disc inside the world")
             pool = PoolDef(fluid, circle=(cx, cy, rad))
+        if "group" in d:
+            pool = dataclasses.replace(pool, group=r.choice(f"{ip}.group", d["group"], GROUP_FLAGS, "a pool group"))
+        for key in ("stiffness", "damping"):
+            if key in d:
+                if pool.group != "elastic":
+                    r.fail(f"{ip}.{key}", d[key], "no stiffness or damping unless \"group\": \"elastic\"")
+                pool = dataclasses.replace(pool, **{key: r.setting(f"{ip}.{key}", d[key], range_of(PoolDef, key))})
         total += pool.area / spacing**2
         if total > MAX_POOL_PARTICLES:
             r.fail(ip, item, f"pools of at most {MAX_POOL_PARTICLES} particles in total",
