@@ -193,3 +193,25 @@ def test_a_level_with_a_bad_lifetime_or_mixing_rate_is_refused_with_its_path(key
     data["fluids"] = [{"name": "water"}, {"name": "steam", key: value}]
     with pytest.raises(LevelError, match=rf"fluids\[1\]\.{key}.*{expected}"):
         parse_level(data)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_same_scene_with_every_behaviour_twice_is_bit_identical(backend):
+    def run():
+        _, fluid = _tank(backend, kinds=(RED, BLUE, STEAM))
+        fluid.add_box((20, 150, 150, 205), kind=0)
+        fluid.add_box((150, 150, 300, 205), kind=1)
+        fluid.create_group(box=(60, 40, 100, 80), flags="elastic", kind=1)
+        fluid.create_group(box=(200, 40, 240, 70), flags="rigid", kind=0)
+        fluid.set_lifetimes(np.arange(0, fluid.count, 5), 0.4)
+        for frame in range(40):
+            if frame == 10:
+                fluid.set_kinds(np.arange(0, fluid.count, 7), 2)
+            fluid.step(FRAME)
+        return fluid
+
+    a, b = run(), run()
+    for name in ("ids", "positions", "velocities", "kinds", "colors", "lifetimes"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert [g.particles.tolist() for g in a.groups] == [g.particles.tolist() for g in b.groups]
+    assert a.expired.sum() > 0
