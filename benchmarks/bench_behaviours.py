@@ -13,8 +13,8 @@ about 5,000 particles, differing only in what its particles do:
 
 Times are medians over frames stepped in turn with the water scene (so a burst of load on a
 shared machine slows both alike); the extra cost is the median of the frame-by-frame ratios.
-The query rows time one call on the settled water scene: after a step (the call builds the cell
-index of the new positions) and again (the index reused). Numbers, never assertions.
+The query rows time one call on the water scene after its frames: after a step (the call builds
+the cell index of the new positions) and again (the index reused). Numbers, never assertions.
 """
 
 from __future__ import annotations
