@@ -24,10 +24,16 @@ class FileRefused(OSError):
         self.strerror = reason
 
 
-def read_small_file(path, limit: int) -> bytes:
+def read_small_file(path, limit: int, follow_symlinks: bool = True) -> bytes:
     """The bytes of the regular file at ``path``; FileRefused when it is not a regular file or
-    has more than ``limit`` bytes, OSError when it cannot be opened or read."""
+    has more than ``limit`` bytes, OSError when it cannot be opened or read.
+
+    ``follow_symlinks=False`` refuses a symlink as the last component (OSError, where the
+    platform has ``O_NOFOLLOW``): for a path already resolved and checked, which must not be
+    swapped for a link between the check and the read."""
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    if not follow_symlinks:
+        flags |= getattr(os, "O_NOFOLLOW", 0)
     fd = os.open(path, flags)
     try:
         info = os.fstat(fd)

@@ -160,3 +160,17 @@ def test_image_legend_must_be_hex_colours_of_materials(tmp_path):
                           ({}, "colour → material")):
         with pytest.raises(LevelError, match=match):
             load_level(image_level(tmp_path, legend=legend))
+
+
+@pytest.mark.skipif(not hasattr(os, "O_NOFOLLOW"), reason="needs O_NOFOLLOW")
+def test_read_small_file_can_refuse_a_link_as_its_last_component(tmp_path):
+    """What the image reader relies on (it reads the resolved, checked path that way): with
+    follow_symlinks=False a link is refused, by default the same read follows it."""
+    from liquidplay.files import read_small_file
+
+    (tmp_path / "real.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    os.symlink(tmp_path / "real.png", tmp_path / "link.png")
+    assert read_small_file(tmp_path / "link.png", 100) == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(OSError):
+        read_small_file(tmp_path / "link.png", 100, follow_symlinks=False)
+    assert read_small_file(tmp_path / "real.png", 100, follow_symlinks=False) == b"\x89PNG\r\n\x1a\n"

@@ -27,6 +27,7 @@ from typing import Any, Sequence, Tuple
 
 import numpy as np
 
+from liquidplay.files import FileRefused, read_small_file
 from liquidplay.level.elements import DEFAULT_LEGEND, MATERIAL_CODE, MATERIALS, TerrainDef, TerrainShapeDef
 from liquidplay.level.reader import key_path
 from liquidplay.level.safe_json import MAX_GRID_CELLS, Note
@@ -322,15 +323,14 @@ def safe_level_path(r, path: str, name: Any) -> Path:
 def _read_png(r, fp: str, name: str, target: Path, n_rows: int, n_cols: int) -> np.ndarray:
     """The image's pixels as uint8 ``(rows, cols, 3)``; pixels with alpha < 128 read as black."""
     try:
-        fd = os.open(target, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOFOLLOW", 0))
+        # The path is resolved and checked (safe_level_path): no link may replace it since.
+        raw = read_small_file(target, MAX_IMAGE_BYTES, follow_symlinks=False)
+    except FileRefused as exc:
+        if "regular" in exc.reason:
+            r.fail(fp, name, "a regular file", exc.reason)
+        r.fail(fp, Note(f"<{exc.reason}>"), f"an image of at most {MAX_IMAGE_BYTES} bytes")
     except OSError as exc:
         r.fail(fp, name, "a readable file", exc.strerror or str(exc))
-    with os.fdopen(fd, "rb") as fh:
-        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
-            r.fail(fp, name, "a regular file")
-        raw = fh.read(MAX_IMAGE_BYTES + 1)
-    if len(raw) > MAX_IMAGE_BYTES:
-        r.fail(fp, Note(f"<more than {MAX_IMAGE_BYTES} bytes>"), f"an image of at most {MAX_IMAGE_BYTES} bytes")
     if not raw.startswith(b"\x89PNG\r\n\x1a\n"):
         r.fail(fp, name, "a PNG file", "the file does not start with the PNG signature")
     if len(raw) < 24 or raw[12:16] != b"IHDR":
