@@ -1,7 +1,8 @@
 """Terrain benchmark: one 20 px brush dig (with chunk rebuild and space update) on an 800×600 level.
 
-Target: ≤ 3 ms per dig segment. Also times the point queries the fluid calls each frame
-and compares the numpy boundary extraction with ``pymunk.autogeometry.march_hard`` on one chunk.
+Target: ≤ 1 ms per dig segment. Also times the point queries the fluid and the reaction rules
+call each frame, compares the numpy boundary extraction with ``pymunk.autogeometry`` on one chunk,
+and times the fluid's wall colliders after a dig (patched against rebuilt).
 Run as ``python benchmarks/bench_terrain.py``. Each dig reports its wall time and the digging
 thread's CPU time (``time.thread_time``, which a loaded machine does not inflate).
 """
@@ -146,26 +147,63 @@ def bench_queries(cell_size: float, repeats: int = 30) -> dict:
     terrain = make_level(cell_size)
     rng = np.random.default_rng(SEED + 2)
     pts = rng.uniform([0.0, 0.0], [WORLD_W, WORLD_H / 3 + 8.0], size=(N_POINTS, 2))
-    result = {"name": f"queries on {N_POINTS} points, {cell_size:g} px cells"}
+    # Hot patches, as a level has a few: most points are far from them.
+    terrain.set_cells(np.array([[terrain.rows // 3 + dr, c + dc] for c in (40, 200, 330) for dr in range(3)
+                                for dc in range(6)]), Material.HOT)
+    terrain.cells_touching(pts[:1], 3.0, Material.HOT)  # the first query builds the material's halo
+    result = {"name": f"queries on {N_POINTS} points, {cell_size:g} px cells (CPU ms)"}
     for label, fn in (
         ("material_at_ms", lambda: terrain.material_at(pts)),
         ("push_out_ms", lambda: terrain.push_out(pts)),
-        ("cells_touching_ms", lambda: terrain.cells_touching(pts, 3.0, Material.DIRT)),
+        ("cells_touching_dirt_ms", lambda: terrain.cells_touching(pts, 3.0, Material.DIRT)),
+        ("touches_hot_patches_ms", lambda: terrain.touches(pts, 3.0, Material.HOT)),
     ):
         samples = []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             fn()
-            samples.append(time.perf_counter() - t0)
+            samples.append(time.thread_time() - t0)
         result[label] = _median_ms(samples)
     result["points_inside_solid"] = int(terrain.solid_at(pts).sum())
     return result
 
 
+def bench_walls(cell_size: float, repeats: int = 40) -> dict:
+    """The fluid's wall colliders after one dig: patched from the previous colliders (rows of the
+    unchanged segments copied) against a full read of every segment, broadphase grid included."""
+    from liquidplay.fluid.boundary import Colliders
+
+    terrain = make_level(cell_size)
+    space = pymunk.Space()
+    terrain.attach(space, friction=0.7, radius=0.5)
+    margin = 9.0  # px: particle radius 3 + half a 12 px kernel, as in the shipped levels
+    rng = np.random.default_rng(SEED + 3)
+    patched, full, new_rows = [], [], []
+    for _ in range(repeats):
+        before = Colliders.from_shapes(list(space.shapes), margin)
+        x, y = rng.uniform([40.0, WORLD_H / 3 + 20.0], [WORLD_W - 60.0, WORLD_H - 40.0])
+        terrain.dig([(x, y), (x + STROKE_LENGTH, y)], BRUSH_RADIUS)
+        shapes = list(space.shapes)
+        c0 = time.thread_time()
+        Colliders.from_shapes(shapes, margin, previous=before)._grid()
+        c1 = time.thread_time()
+        Colliders.from_shapes(shapes, margin)._grid()
+        c2 = time.thread_time()
+        patched.append(c1 - c0)
+        full.append(c2 - c1)
+        new_rows.append(sum(len(terrain.chunk_shapes(*k)) for k in terrain.last_rebuilt_chunks))
+    return {
+        "name": f"fluid wall colliders after a dig, {cell_size:g} px cells, {len(space.shapes)} segments",
+        "patched_cpu_ms": _median_ms(patched),
+        "full_cpu_ms": _median_ms(full),
+        "mean_new_segments": float(np.mean(new_rows)),
+    }
+
+
 def run() -> list[dict]:
     """Run every terrain benchmark, print one line each and return the figures."""
     results = [bench_dig(2.0), bench_dig(4.0), bench_dig(4.0, "cells"), bench_dig(8.0),
-               bench_extraction(2.0), bench_queries(2.0)]
+               bench_extraction(2.0), bench_queries(2.0), bench_walls(2.0)]
     for r in results:
         print(r["name"] + ": " + ", ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}"
                                            for k, v in r.items() if k != "name"))

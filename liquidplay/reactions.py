@@ -135,11 +135,15 @@ class ReactionEngine:
 
         if terrain is not None and self.material_rules:
             pos = fluid.positions
+            reach = self.touch * 0.5 + 1e-6
+            near = {}  # material -> which particles may touch it: one lookup for all its rules
             for r in self.material_rules:
-                cand = np.flatnonzero((kinds == r.a) & ~busy)
+                if r.b not in near:
+                    near[r.b] = terrain.may_touch(pos, reach, Material(r.b))
+                cand = np.flatnonzero((kinds == r.a) & ~busy & near[r.b])
                 if len(cand) == 0:
                     continue
-                touching = terrain.touches(pos[cand], self.touch * 0.5 + 1e-6, Material(r.b))
+                touching = terrain.touches(pos[cand], reach, Material(r.b))
                 hit = cand[touching]
                 if len(hit) == 0:
                     continue
@@ -150,7 +154,7 @@ class ReactionEngine:
                 self._apply(r.a_out, hit, new_kind, remove)
                 busy[hit] = True
                 if r.b_out[0] in ("material", "destroy", "grow"):
-                    cells, _ = terrain.cells_touching(pos[hit], self.touch * 0.5 + 1e-6, Material(r.b))
+                    cells, _ = terrain.cells_touching(pos[hit], reach, Material(r.b))
                     result.cells_changed += self._change_cells(terrain, cells, r)
 
         changed = np.flatnonzero((new_kind != kinds) & ~remove)

@@ -411,6 +411,36 @@ class Terrain:
             c0, c1 = cmin - d, cmax + d + 1
             halo[r0 + p:r1 + p, c0 + p:c1 + p] = self._dilated(material, d, r0, r1, c0, c1)
 
+    def _in_halo(self, p: np.ndarray, radius: float, material: int) -> np.ndarray:
+        """Per point: whether its cell lies in the material's halo for a disc of ``radius`` px
+        (slack included). The halo reaches one cell further than the disc can, so that rounding
+        at a cell border never drops a touching point."""
+        s = self.cell_size
+        reach = int(math.ceil(radius / s)) + 1
+        halo = self._halo(material, reach)
+        # Each point's halo cell, shifted by the ring: fmax/fmin send NaN and far points onto the
+        # ring, which is False (np.clip costs ~10x as much).
+        h = p * (1.0 / s)
+        h += reach + 1
+        np.fmax(h, 0.0, out=h)
+        np.fmin(h, self._halo_edge[reach], out=h)
+        cell = h.astype(np.intp)
+        return halo.ravel().take(cell[:, 1] * halo.shape[1] + cell[:, 0])
+
+    def may_touch(self, points, radius: float, material) -> np.ndarray:
+        """True for each point whose disc of ``radius`` px (+ :attr:`contact_slack`) may overlap a
+        cell of ``material``: a superset of :meth:`touches` from one lookup per point (a halo
+        of the material's cells, patched at every change). Callers that query several subsets of
+        the same points against one material filter them with it first."""
+        p = _as_points(points)
+        radius = float(radius)
+        if not (math.isfinite(radius) and radius >= 0.0):
+            raise ValueError(f"radius must be a finite number >= 0 px, got {radius!r}")
+        material = int(Material(material))
+        if self.count(material) == 0:
+            return np.zeros(p.shape[0], dtype=bool)
+        return self._in_halo(p, radius + self.contact_slack, material)
+
     def _touch_pairs(self, p: np.ndarray, radius: float, material):
         """``(point index, flat cell index)`` of every cell of ``material`` a disc of ``radius`` overlaps."""
         radius = float(radius)
@@ -424,19 +454,8 @@ class Terrain:
             return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.int64)
         s = self.cell_size
         # Only the points whose own cell lies in the material's halo look at their cells (most
-        # points are far from algae, hot or cold). The halo reaches one cell further than the
-        # disc can, so that rounding at a cell border never drops a touching point.
-        reach = int(math.ceil(radius / s)) + 1
-        ring = reach + 1
-        halo = self._halo(material, reach)
-        # Each point's halo cell, shifted by the ring: fmax/fmin send NaN and far points onto the
-        # ring, which is False (np.clip costs ~10x as much).
-        h = p * (1.0 / s)
-        h += ring
-        np.fmax(h, 0.0, out=h)
-        np.fmin(h, self._halo_edge[reach], out=h)
-        cell = h.astype(np.intp)
-        near = np.flatnonzero(halo.ravel().take(cell[:, 1] * halo.shape[1] + cell[:, 0]))
+        # points are far from algae, hot or cold).
+        near = np.flatnonzero(self._in_halo(p, radius, material))
         if len(near) == 0:
             return near, np.zeros(0, dtype=np.int64)
         q = p[near]
@@ -446,8 +465,10 @@ class Terrain:
         pw = padded.shape[1]
         d = np.arange(span, dtype=np.intp)
         offsets = (d[:, None] * pw + d[None, :]).ravel()
-        r0 = np.floor((q[:, 1] - radius) / s).astype(np.intp)
-        c0 = np.floor((q[:, 0] - radius) / s).astype(np.intp)
+        # Windows starting beyond the padding are moved onto it: the cells they gain are outside
+        # the disc (the exact test below drops them), the ones they lose are outside the grid.
+        r0 = np.minimum(np.maximum(np.floor((q[:, 1] - radius) / s), -pad), self.rows).astype(np.intp)
+        c0 = np.minimum(np.maximum(np.floor((q[:, 0] - radius) / s), -pad), self.cols).astype(np.intp)
         base = (r0 + pad) * pw + (c0 + pad)
         # Cheap material test on every candidate first, exact disc-box test only on the matches.
         pi, k = np.nonzero(padded.ravel().take(base[:, None] + offsets[None, :]) == material)

@@ -454,8 +454,9 @@ def test_material_counts_follow_digs_and_set_cells():
     assert t.touches([[5 * 8.0 + 4.0, 5 * 8.0 + 4.0]], 2.0, Material.HOT).all()
 
 
+@pytest.mark.parametrize("radius", [3.0, 2.3])
 @pytest.mark.parametrize("outline", ["smooth", "cells"])
-def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outline):
+def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outline, radius):
     """Points outside the material's halo are skipped before their cells are read; the answers
     still equal the brute-force disc-box test after digs and cell changes patched the halo
     (the first query builds it, the later changes patch it)."""
@@ -463,15 +464,15 @@ def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outlin
     grid = np.full((40, 48), Material.DIRT, np.uint8)
     grid[rng.random(grid.shape) < 0.4] = Material.EMPTY
     t = Terrain(grid, cell_size=2.0, chunk_cells=8, outline=outline)
-    t.set_cells(np.array([[3, 5], [30, 40], [31, 40], [39, 47], [20, 0]]), Material.ALGAE)
+    t.set_cells(np.array([[3, 5], [30, 40], [31, 40], [39, 47], [20, 0], [0, 20]]), Material.ALGAE)
     assert t.touches([[11.0, 7.0]], 3.0, Material.ALGAE).all()  # builds the halo
     t.dig([(10.0, 60.0), (60.0, 62.0)], 5.0)
     t.set_cells(np.array([[31, 40]]), Material.ROCK)
     t.set_cells(np.array([[12, 30]]), Material.ALGAE)
     g = t.grid
     assert [t.count(m) for m in Material] == np.bincount(g.ravel(), minlength=len(Material)).tolist()
-    pts = rng.uniform(-8, [t.width + 8, t.height + 8], size=(3000, 2))
-    radius = 3.0
+    pts = rng.uniform(-12, [t.width + 12, t.height + 12], size=(3000, 2))
+    pts[:3] = [(float("nan"), 40.0), (41.0, float("inf")), (-1e12, 1e12)]  # touch nothing
     reach = radius + t.contact_slack
     algae = np.argwhere(g == Material.ALGAE)
     gx = np.maximum(np.maximum(algae[None, :, 1] * 2.0 - pts[:, :1], pts[:, :1] - (algae[None, :, 1] + 1) * 2.0), 0)
@@ -480,6 +481,8 @@ def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outlin
     touched = t.touches(pts, radius, Material.ALGAE)
     assert 20 < touched.sum() < 300
     assert touched.tolist() == near.any(axis=1).tolist()
+    may = t.may_touch(pts, radius, Material.ALGAE)
+    assert may[touched].all() and may.sum() < len(pts) / 3  # a superset, yet a small one
     cells, counts = t.cells_touching(pts, radius, Material.ALGAE)
     flat = algae[:, 0] * 48 + algae[:, 1]
     per_cell = near.sum(axis=0)
