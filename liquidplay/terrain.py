@@ -17,7 +17,9 @@ an 800×600 level of 2 px cells, chunk rebuild and space update included, takes 
 The fluid's guarantee "no particle ends inside rock" comes from :meth:`Terrain.push_out`, an exact
 nearest-empty-cell search around each stuck point; it needs no per-dig precomputation. Contact
 queries (:meth:`Terrain.touches`) widen their discs by :attr:`Terrain.contact_slack`, how much
-further from the cells the smooth outline can hold a particle.
+further from the cells the smooth outline can hold a particle, and first look each point's cell up
+in the material's halo (cells within reach of the material, patched at every change), so only
+points near the material read their window of cells (:meth:`Terrain.may_touch` is that lookup).
 
 Example::
 

@@ -17,7 +17,9 @@ of the substep), which makes it tunnel-proof for thin walls at any speed:
 
 Candidate (particle, collider) pairs come from a uniform grid over the colliders' bounding boxes,
 inflated by the largest distance a particle may travel in one substep (the fluid caps speeds to
-keep that bound true). No pymunk query runs per particle: these cost ~2 µs each. A few moving
+keep that bound true). When static shapes are added or removed (a dig rebuilds a few terrain
+chunks), ``Colliders.from_shapes(shapes, margin, previous=...)`` copies the rows of the shapes it
+already holds and reads only the new shapes from pymunk. No pymunk query runs per particle: these cost ~2 µs each. A few moving
 colliders among many particles (the bodies) instead scan the particles' own ``CellIndex``: each
 collider reads the key ranges its box covers (``indexed_contacts``), so the cost follows the
 pairs found rather than the particle count.
