@@ -214,7 +214,7 @@ def build_scene(level, backend: str = "auto") -> Scene:
     groups: dict[str, np.ndarray] = {}
     if level.flocks:
         flock = Flock(space, FlockDef(kinds=FLOCK_KINDS, bounds=(0.0, 0.0, float(w), float(h)),
-                                      seed=level.world.seed))
+                                      seed=level.world.seed, backend=backend))
         rng = np.random.default_rng(level.world.seed + 1)
         for fdef in level.flocks:
             x0, y0, x1, y1 = fdef.region

@@ -42,6 +42,7 @@ from liquidplay.fluid.backend import compiled_loop, get_backend
 from liquidplay.fluid.neighbors import cell_keys, find_pairs
 from liquidplay.flock_media import FluidGrid
 from liquidplay.ranges import SEED, Range, bounded, check_ranges
+from liquidplay.readonly import read_only
 from liquidplay.steering import SEEK_ALL, allocate, seek, steer_rows
 from liquidplay.obstacles import (
     _crosses_edges,
@@ -56,8 +57,6 @@ from liquidplay.obstacles import (
 )
 from liquidplay.vicsek import order_parameter, periodic_pairs, run_vicsek, vicsek_step
 
-_PAIRS = get_backend("auto")
-"""Neighbour pairs come from the fluid's backend: numba loops when installed, numpy otherwise."""
 
 __all__ = [
     "AgentKind",
@@ -116,6 +115,9 @@ class FlockDef:
     leaving one side enters at the other and sees neighbours across the seam."""
     seed: int = bounded(0, SEED)
     """Seed of the flock's random numbers (wander, spawn jitter). [0, 9223372036854775807]."""
+    backend: str = "auto"
+    """Pair search and rule sums: "numpy" (reference), "numba" (compiled, the ``fast`` extra) or
+    "auto" — the same backend objects as the fluid's (``liquidplay.fluid.backend``)."""
     separation_radius: float = bounded(25.0, Range(5, 100, "px"))
     """Neighbours closer than this push an agent away, px. [5, 100]."""
     separation_weight: float = bounded(2.0, _WEIGHT)
@@ -173,6 +175,8 @@ class FlockDef:
 
     def __post_init__(self):
         check_ranges(self)
+        if self.backend not in ("auto", "numpy", "numba"):
+            raise ValueError(f"FlockDef.backend must be 'auto', 'numpy' or 'numba', got {self.backend!r}")
         if not self.kinds or not all(isinstance(k, AgentKind) for k in self.kinds):
             raise ValueError("FlockDef.kinds needs at least one AgentKind")
         if not self.min_speed < self.max_speed:
@@ -240,7 +244,7 @@ def rule_sums_loop(n, pi, pj, dz, d2, heading, cos_half, sv, r2_sep, r2_ali, r2_
 # Neighbours.
 
 
-def _cell_pairs(x: np.ndarray, y: np.ndarray, radius: float):
+def _cell_pairs(x: np.ndarray, y: np.ndarray, radius: float, backend):
     """Pairs closer than ``radius`` in cell order, with their offsets.
 
     Returns ``(order, i, j, dz, d2)``: ``order`` sorts the points into the row-major cell order
@@ -257,8 +261,8 @@ def _cell_pairs(x: np.ndarray, y: np.ndarray, radius: float):
     keys = keys.take(order)
     # 2D vectors as complex numbers: one gather per vector instead of two.
     zs = (x + 1j * y).take(order)
-    # The fluid's pair search (compiled when numba is installed) on the sorted points.
-    i, j = _PAIRS.pairs(zs, radius, keys, ncols)
+    # The fluid's pair search (``backend``: the flock's) on the sorted points.
+    i, j = backend.pairs(zs, radius, keys, ncols)
     dz = zs.take(j) - zs.take(i)
     d2 = dz.real * dz.real + dz.imag * dz.imag
     return order, i, j, dz, d2
@@ -297,6 +301,7 @@ class Flock:
         if overrides:
             d = dataclasses.replace(d, **overrides)
         self.definition = d
+        self.backend = get_backend(d.backend)
         self.bounds = d.bounds
         self.wrap = d.wrap
         self.rng = np.random.default_rng(d.seed)
@@ -323,11 +328,7 @@ class Flock:
         self._carried = np.array([k.carried_by_fluid for k in d.kinds])
 
     # -- read-only views ------------------------------------------------------------------
-    @staticmethod
-    def _frozen(a: np.ndarray) -> np.ndarray:
-        view = a.view()
-        view.flags.writeable = False
-        return view
+    _frozen = staticmethod(read_only)
 
     @property
     def positions(self) -> np.ndarray:
@@ -478,7 +479,7 @@ class Flock:
             d2 = dx * dx + dy * dy
             order = np.arange(len(pos))
         else:
-            order, i, j, dz, d2 = _cell_pairs(pos[:, 0], pos[:, 1], radius)
+            order, i, j, dz, d2 = _cell_pairs(pos[:, 0], pos[:, 1], radius, self.backend)
         if d.view_angle >= 2.0 * math.pi or not sight:
             return order, i, j, dz, d2, None, None
         h = self._headings(order)
@@ -755,7 +756,7 @@ class Flock:
         """
         d = self.definition
         n, vx, vy = s.n, s.vx, s.vy
-        kernel = compiled_loop(rule_sums_loop) if _PAIRS.name == "numba" else None
+        kernel = compiled_loop(rule_sums_loop) if self.backend.name == "numba" else None
         order, pi, pj, dz, d2, see_ij, see_ji = self._visible_pairs(sight=kernel is None)
         search2 = max(d.separation_radius, d.alignment_radius, d.cohesion_radius) ** 2
         rows_x, rows_y, weights, inv_r = [], [], [], []

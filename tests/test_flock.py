@@ -382,12 +382,11 @@ def test_attached_agent_follows_and_pushes_its_body():
 
 
 @pytest.mark.parametrize("view_angle", [math.radians(270.0), 2.0 * math.pi])
-def test_compiled_neighbour_rules_agree_with_the_numpy_reference(monkeypatch, view_angle):
+def test_compiled_neighbour_rules_agree_with_the_numpy_reference(view_angle):
     """The numba pass over the pairs (separation, alignment, cohesion) and the numpy gathers
     give the same step from the same state, to rounding; the rule radii differ, so the
     per-rule radius cut is exercised."""
     pytest.importorskip("numba")
-    import liquidplay.flock as flock_module
     from liquidplay.fluid.backend import NumpyBackend
 
     definition = FlockDef(view_angle=view_angle, separation_radius=14.0, alignment_radius=30.0,
@@ -403,7 +402,7 @@ def test_compiled_neighbour_rules_agree_with_the_numpy_reference(monkeypatch, vi
     compiled, reference = settled(), settled()
     assert compiled.positions.tobytes() == reference.positions.tobytes()
     compiled.step(DT)
-    monkeypatch.setattr(flock_module, "_PAIRS", NumpyBackend())
+    reference.backend = NumpyBackend()
     reference.step(DT)
     assert len(compiled.neighbours()[0]) > 300  # the agents do have neighbours
     np.testing.assert_allclose(compiled.velocities, reference.velocities, rtol=0, atol=1e-9)
@@ -448,3 +447,20 @@ def test_force_budget_serves_the_urgent_requests_first():
     ax, ay = allocate([(np.array([3.0]), np.array([0.0])), (np.array([0.0]), np.array([4.0])),
                        (np.array([-1.0]), np.array([0.0]))], 5.0)
     assert ax.tolist() == [3.0] and ay.tolist() == [2.0]
+
+
+def test_a_flock_runs_on_the_backend_its_definition_names_and_a_level_passes_its_own():
+    """One backend choice for the whole scene: ``FlockDef.backend`` picks the flock's pair search
+    and rule sums as ``FluidDef.backend`` does the fluid's, and a level built for the numpy
+    backend gets a numpy flock (no compiled loop behind the user's back)."""
+    from liquidplay.build import build_scene
+    from liquidplay.level import default_levels_dir, load_level
+
+    assert Flock(None, FlockDef(backend="numpy")).backend.name == "numpy"
+    with pytest.raises(ValueError, match="backend"):
+        FlockDef(backend="fortran")
+    scene = build_scene(load_level(default_levels_dir() / "10_fish_school.json"), "numpy")
+    assert scene.flock.backend.name == "numpy" and scene.fluid.backend.name == "numpy"
+    before = scene.flock.positions.copy()
+    scene.flock.step(DT)
+    assert np.abs(scene.flock.positions - before).max() > 0  # it steps on that backend

@@ -40,6 +40,7 @@ from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, find_pa
 from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.ranges import COLOR_MIXING, GRAVITY_SCALE, LIFETIME, SEED, SPACING, Range, bounded, check_ranges
+from liquidplay.readonly import read_only
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
 
@@ -256,11 +257,7 @@ class Fluid:
         self._query_index: QueryIndex | None = None
 
     # -- read-only views ------------------------------------------------------------------
-    @staticmethod
-    def _frozen(a: np.ndarray) -> np.ndarray:
-        view = a.view()
-        view.flags.writeable = False
-        return view
+    _frozen = staticmethod(read_only)
 
     @property
     def count(self) -> int:
