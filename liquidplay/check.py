@@ -97,10 +97,24 @@ def check_level(path: str, soak_seconds: float = SOAK_SECONDS,
     try:
         _run_checks(level, report, FRAME, Game, Replay, soak_seconds, no_input_seconds, stage)
     except Exception as exc:  # a crash is a failed check, reported, not a traceback
+        if _interrupted(exc):
+            raise KeyboardInterrupt from None
         report.problems.append(f"crashed: {type(exc).__name__}: {exc}")
     report.ok = not report.problems
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` carries a Ctrl-C: a KeyboardInterrupt raised while a C function was
+    returning (numpy, numba, pymunk's cffi) comes back as a SystemError caused by it."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def _run_checks(level, report, frame_dt, Game, Replay, soak_seconds, no_input_seconds, stage) -> None:

@@ -12,7 +12,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
+import threading
 
 __all__ = ["main"]
 
@@ -267,9 +269,29 @@ def _quiet_broken_pipe() -> None:
         pass
 
 
+_PYMUNK_DIR = os.sep + "pymunk" + os.sep
+
+
+def _interrupt(signum, frame) -> None:
+    """SIGINT handler: KeyboardInterrupt, except inside pymunk's Python code. pymunk's queries
+    call back into Python through cffi, and cffi prints an exception raised in a callback and
+    swallows it: a Ctrl-C landing there would print a traceback and be lost (``check`` carried on
+    with the level). There the signal is sent again a moment later, outside the callback."""
+    while frame is not None:
+        if _PYMUNK_DIR in frame.f_code.co_filename:
+            retry = threading.Timer(0.02, os.kill, (os.getpid(), signal.SIGINT))
+            retry.daemon = True
+            retry.start()
+            return
+        frame = frame.f_back
+    raise KeyboardInterrupt
+
+
 def run() -> None:
     """The console script and ``python -m liquidplay``: ``main`` with Ctrl-C and a closed pipe
     handled even while modules are still importing."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _interrupt)
     try:
         code = main()
     except KeyboardInterrupt:

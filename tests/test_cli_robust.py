@@ -132,3 +132,27 @@ def test_ctrl_c_exits_130_without_a_traceback(jobs):
     assert p.returncode == 130, err.decode()[-2000:]
     assert b"Traceback" not in err
     assert elapsed < 5  # measured ~0.05 s; generous for a busy machine
+
+
+def test_a_ctrl_c_that_comes_back_as_a_systemerror_still_interrupts_the_check(monkeypatch, tmp_path):
+    """A KeyboardInterrupt raised while a C function returns (numpy, numba, cffi) reaches Python
+    as "SystemError: ... returned a result with an exception set", caused by it: the check must
+    stop (KeyboardInterrupt), not report the level as crashed and carry on."""
+    import liquidplay.check as check
+
+    def interrupted_in_c(*args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("<built-in function> returned a result with an exception set") from exc
+
+    def plain_crash(*args, **kwargs):
+        raise ValueError("a real crash")
+
+    level = str(ROOT / "levels" / "01_first_dig.json")
+    monkeypatch.setattr(check, "_run_checks", interrupted_in_c)
+    with pytest.raises(KeyboardInterrupt):
+        check.check_level(level)
+    monkeypatch.setattr(check, "_run_checks", plain_crash)
+    report = check.check_level(level)
+    assert not report.ok and report.problems == ["crashed: ValueError: a real crash"]
