@@ -11,8 +11,9 @@ import time
 
 LEVEL_NAME = "01_first_dig.json"
 """The shipped level timed (it has no tappable spout: digs only)."""
-GENOMES = 12
-"""Rollouts per timing: the same random genomes (seed 0) for every job count."""
+GENOMES = 20
+"""Rollouts per timing: the same planned genomes (seed 0; the GA's first generation is mostly
+such genomes) for every job count."""
 BUDGET = 24
 """Rollouts of the GA and of random search in the comparison."""
 
@@ -31,7 +32,8 @@ def run() -> list[dict]:
     import numpy as np
 
     from liquidplay.level import default_levels_dir
-    from liquidplay.solve import GAConfig, SearchSpace, evolve, random_genome, random_search
+    from liquidplay.solve import GAConfig, SearchSpace, evolve, random_search
+    from liquidplay.solve.genome import planned_genome
     from liquidplay.solve.evaluate import Evaluator
     from liquidplay.solve.report import _horizon_frames, level_text
 
@@ -40,7 +42,7 @@ def run() -> list[dict]:
     horizon = _horizon_frames(level, None)
     space = SearchSpace.from_level(level, horizon // 6)
     rng = np.random.default_rng(0)
-    genomes = [random_genome(rng, space) for _ in range(GENOMES)]
+    genomes = [planned_genome(rng, space) for _ in range(GENOMES)]
     rows = []
     rates = {}
     for jobs in (1, 2):

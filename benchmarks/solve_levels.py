@@ -7,7 +7,11 @@ Run with liquidplay importable (two cores: keep --jobs at 2; the whole run takes
 
 Each level's report (``liquidplay solve --json``) is appended to ``--out`` as one JSON line as
 soon as it is done, so a long run can be read while it goes on; the table is printed at the end
-(or from an existing file with ``--table-only``).
+(or from an existing file with ``--table-only``). The GA stops at its first win with every star.
+
+``--compare BUDGET`` instead runs, on each level, the GA for exactly BUDGET rollouts (not stopping
+at a perfect win) and random search — the plain uniform sampler over the same genome space —
+for the same BUDGET, and prints their win counts (the GA ÷ random table).
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ import argparse
 import json
 import sys
 from pathlib import Path
+
+from liquidplay.solve.report import level_text
 
 
 def table(reports: list[dict]) -> str:
@@ -43,7 +49,7 @@ def table(reports: list[dict]) -> str:
 def _random_baseline(source: Path, out: Path, jobs: int, seed: int) -> None:
     """Random search with each solved level's GA rollout count, added to its record."""
     from liquidplay.solve import Evaluator, SearchSpace, random_search
-    from liquidplay.solve.report import difficulty, level_text
+    from liquidplay.solve.report import difficulty
 
     for line in source.read_text(encoding="utf-8").splitlines():
         r = json.loads(line)
@@ -58,6 +64,38 @@ def _random_baseline(source: Path, out: Path, jobs: int, seed: int) -> None:
                   flush=True)
         with open(out, "a", encoding="utf-8") as fh:
             fh.write(json.dumps(r) + "\n")
+
+
+def compare(paths, budget: int, population: int, jobs: int, seed: int, out: Path) -> None:
+    """GA and random search, ``budget`` rollouts each, on each level; one JSON line per level."""
+    from liquidplay.solve import Evaluator, GAConfig, SearchSpace, evolve, random_search
+    from liquidplay.solve.report import _horizon_frames
+
+    for path in paths:
+        level, _, text = level_text(path)
+        horizon = _horizon_frames(level, None)
+        space = SearchSpace.from_level(level, horizon // 6)
+        with Evaluator(text, space.max_frame, None, horizon, jobs) as ev:
+            ga = evolve(ev, space, GAConfig(population=population, budget=budget, seed=seed,
+                                            stop_when_perfect=False), ducks=len(level.ducks))
+            rnd = random_search(ev, space, budget, seed)
+        row = {"level": str(path), "budget": budget, "ga_rollouts": ga.rollouts, "ga_wins": ga.wins,
+               "ga_seconds": round(ga.seconds, 1), "random_rollouts": rnd.rollouts, "random_wins": rnd.wins,
+               "random_seconds": round(rnd.seconds, 1), "ga_best": round(ga.best_outcome.fitness, 1),
+               "random_best": round(rnd.best_outcome.fitness, 1)}
+        with open(out, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(row) + "\n")
+        print(json.dumps(row), flush=True)
+
+
+def compare_table(rows: list[dict]) -> str:
+    lines = ["| level | rollouts each | GA wins | random wins | GA ÷ random |", "|---|---|---|---|---|"]
+    for r in rows:
+        ga, rnd = r["ga_wins"] / r["ga_rollouts"], r["random_wins"] / r["random_rollouts"]
+        ratio = (f"{ga / rnd:.1f}" if r["random_wins"] else
+                 (f"≥ {ga * r['random_rollouts']:.0f} (random never won)" if r["ga_wins"] else "-"))
+        lines.append(f"| {Path(r['level']).stem} | {r['budget']} | {r['ga_wins']} | {r['random_wins']} | {ratio} |")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
@@ -77,12 +115,19 @@ def main(argv=None) -> int:
                    help="only the baseline: random search on each level of this earlier run that the GA "
                    "solved, with the GA's rollout count; its difficulty is added to the records in --out")
     p.add_argument("--table-only", action="store_true")
+    p.add_argument("--compare", type=int, metavar="BUDGET",
+                   help="GA and random search with BUDGET rollouts each (see the module docstring)")
     args = p.parse_args(argv)
     out = Path(args.out)
+    paths = args.levels or sorted(str(q) for q in default_levels_dir().glob("*.json"))
+    if args.compare:
+        if not args.table_only:
+            compare(paths, args.compare, args.population, args.jobs, args.seed, out)
+        print(compare_table([json.loads(x) for x in out.read_text(encoding="utf-8").splitlines() if x.strip()]))
+        return 0
     if args.random_from:
         _random_baseline(Path(args.random_from), out, args.jobs, args.seed)
     elif not args.table_only:
-        paths = args.levels or sorted(str(q) for q in default_levels_dir().glob("*.json"))
         options = SolveOptions(ga=GAConfig(population=args.population, budget=args.budget, seed=args.seed),
                                jobs=args.jobs, robustness_trials=args.robustness,
                                difficulty=not args.no_difficulty)

@@ -13,7 +13,10 @@ from liquidplay.level import parse_level
 from liquidplay.solve import (DigGene, Evaluator, GAConfig, SearchSpace, TapGene, crossover, evolve,
                               jitter, mutate, random_genome, random_search, replay_wins, robustness,
                               to_actions, to_solution, write_solution)
-from liquidplay.solve.genome import MAX_POINTS, MIN_POINTS, dig_length
+from liquidplay.solve.genome import MAX_POINTS, MIN_POINTS, dig_length, planned_genome
+from liquidplay.solve.operators import extend
+from liquidplay.solve.report import level_text
+from liquidplay.solve.routes import Routes, simplify
 
 # A pool resting on a thin dirt plate above a drain: a stroke through the plate wins, one beside it
 # does not. Small (about 100 particles, 6 s rollouts) so that a search of a few rollouts is quick.
@@ -64,7 +67,7 @@ def test_random_mutated_and_crossed_genomes_keep_every_invariant():
     space = plate_space(spouts=SPOUTS)
     assert len(space.taps) == 2
     rng = np.random.default_rng(5)
-    pop = [random_genome(rng, space) for _ in range(30)]
+    pop = [random_genome(rng, space) for _ in range(15)] + [planned_genome(rng, space) for _ in range(15)]
     kinds = set()
     for _ in range(400):
         a, b = pop[int(rng.integers(len(pop)))], pop[int(rng.integers(len(pop)))]
@@ -75,6 +78,62 @@ def test_random_mutated_and_crossed_genomes_keep_every_invariant():
     assert kinds == {DigGene, TapGene}
     lengths = {len(g) for g in pop} | {len(g.points) for p in pop for g in p if isinstance(g, DigGene)}
     assert len(lengths) > 3  # lengths do vary: insert/delete of actions and points happen
+
+
+def test_the_uniform_sampler_covers_the_whole_genome_space():
+    space = plate_space(spouts=SPOUTS)
+    rng = np.random.default_rng(3)
+    genomes = [random_genome(rng, space) for _ in range(300)]
+    for g in genomes:
+        assert_valid(g, space)
+    points = np.array([p for g in genomes for x in g if isinstance(x, DigGene) for p in x.points])
+    w, h = space.size
+    # Uniform over the world: each quarter of the world holds about a quarter of the points.
+    quarters = np.histogram2d(points[:, 0], points[:, 1], bins=2, range=[[0, w], [0, h]])[0]
+    assert np.all(np.abs(quarters / len(points) - 0.25) < 0.05), quarters
+    assert {len(g) for g in genomes} == set(range(1, space.max_actions + 1))
+    frames = [x.frame for g in genomes for x in g]
+    assert min(frames) <= 3 and max(frames) >= space.max_frame - 3
+
+
+# Rock (R) with a wall between the pool's floor gap and the drain: the route must go round it.
+WALL_ROWS = ["RRRRRRRRRR", "R........R", "RRRR.RRRRR", "R####R###R", "R####R###R", "R#######.R", "RRRRRRRRRR"]
+
+
+def test_a_route_goes_round_rock_through_dirt_and_distances_follow_it():
+    grid = parse_level(plate_text(world={"size": [200, 140], "spacing": 6, "seed": 3},
+                                  terrain={"cell_size": 20, "rows": WALL_ROWS})).terrain.grid()
+    routes = Routes(grid, 20.0)
+    route = routes.route((20, 20, 180, 40), (160, 100, 180, 120))
+    assert route is not None
+    solid = grid[(route[:, 1] // 20).astype(int), (route[:, 0] // 20).astype(int)] == 2
+    assert not solid.any() and tuple(route[-1]) == (170.0, 110.0)
+    assert any(y >= 100 for x, y in route[route[:, 0] <= 110])  # under the wall's lower end (x 100-120)
+    # Distance to the drain along open ground: round the wall, longer than the straight line.
+    d = routes.distance(np.array([[90.0, 70.0]]), (160, 100, 180, 120))
+    assert d > 1.3 * math.hypot(160 - 90, 100 - 70) and math.isfinite(d)
+    assert simplify(np.array([[0.0, 0.0], [1.0, 0.1], [2.0, 0.0], [2.0, 5.0]]), 0.5).tolist() == \
+        [[0.0, 0.0], [2.0, 0.0], [2.0, 5.0]]
+
+
+def test_extension_carries_a_stroke_on_toward_the_drain():
+    space = plate_space()
+    rng = np.random.default_rng(0)
+    short = (DigGene(5, 12.0, ((100.0, 62.0), (100.0, 66.0))),)
+    drain = space.goal_boxes[0]
+    grown = [extend(rng, short, space) for _ in range(20)]
+    assert all(len(g[0].points) > 2 for g in grown)
+    before = space.routes.distance(np.array([short[0].points[-1]]), drain)
+    assert all(space.routes.distance(np.array([g[0].points[-1]]), drain) < before for g in grown)
+
+
+def test_level_text_is_self_contained_with_the_same_terrain():
+    from liquidplay.level import default_levels_dir, load_level
+
+    path = default_levels_dir() / "01_first_dig.json"
+    level, raw, text = level_text(path)
+    assert "image" in raw["terrain"] and "image" not in json.loads(text)["terrain"]
+    assert np.array_equal(parse_level(text).terrain.grid(), load_level(path).terrain.grid())
 
 
 def test_a_no_dig_level_gets_tap_only_genomes_and_a_level_without_taps_refuses_them():
@@ -277,3 +336,14 @@ def test_progress_bar_draws_on_a_terminal_only():
     quiet = _Terminal(tty=True)
     ProgressBar(100, stream=quiet, enabled=False)(1, 0.0, 1)
     assert pipe.text == "" and quiet.text == ""
+
+
+def test_a_rollout_where_nothing_moves_any_more_stops_as_settled_before_the_stall():
+    from liquidplay.solve.fitness import STALL_SECONDS, rollout
+
+    space = plate_space()
+    level = parse_level(plate_text())
+    idle = rollout(level, [], HORIZON, routes=space.routes)
+    assert idle.stop == "settled" and idle.frames < STALL_SECONDS * 60 and not idle.won
+    # Fluid in the pool is a plate's thickness from the drain along open ground: 0 < approach < 1.
+    assert 0.0 < idle.approach < 1.0

@@ -38,7 +38,7 @@ def run_genome(task):
 
     text, max_frame, taps, horizon, genome = task
     level, space = _level_and_space(text, max_frame, taps)
-    return rollout(level, to_actions(genome, space), horizon, dig_length(genome))
+    return rollout(level, to_actions(genome, space), horizon, dig_length(genome), routes=space.routes)
 
 
 class Evaluator:

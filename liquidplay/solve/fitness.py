@@ -6,17 +6,28 @@ genome's actions and stops as soon as the outcome is decided:
 - the game is won or lost (a forbidden fluid reached a drain, too little usable fluid is left to
   fill a goal, the time limit ran out);
 - the horizon (simulated seconds) is reached;
+- **settled**: every action has been played, nothing got better for ``SETTLE_SECONDS``, and
+  everything is at rest — the fluid's 99th-percentile speed is below ``SETTLED_SPEED``, no spout
+  is still emitting and no dynamic body moves. Resting fluid in a fixed terrain stays at rest,
+  so such a game has nothing left to do but run out its clock;
 - **stalled**: every action has been played and for ``STALL_SECONDS`` nothing got better — no
-  goal received fluid, no duck filled, and no fluid came closer to a goal. A level in which
-  nothing improves for that long is, in practice, lost; this is what keeps a failed rollout
-  cheap, and rollouts per second are the solver's speed.
+  goal received fluid, no duck filled, and no fluid came closer to a goal (fluid still sloshing,
+  a fan blowing it round in a loop). A level in which nothing improves for that long is, in
+  practice, lost.
+
+The last two keep a failed rollout cheap; rollouts per second are the solver's speed.
+
+"Closer to a goal" is measured **along open ground** when the search space's
+:class:`~liquidplay.solve.routes.Routes` are given: the distance through empty space and dirt
+(which a stroke can open) to each drain, duck and fluid-switch region, so fluid pooled behind a
+rock wall beside the drain is not "close". Without them it is the straight-line distance.
 
 Fitness, larger is better, ordered so a win beats everything: a win scores 1000 plus 100 per star
 plus up to 100 for winning early; any rollout adds 400 × the goals' fill fraction (unless won)
-and 200 × the closest approach (0 = no fluid got near a goal, 1 = fluid reached every goal and
-uncollected duck), and loses up to 50 for forbidden fluid (poison, ooze) delivered, 30 per
-ruined duck and 10 × dig length / (width + height): players like short solutions. The closest
-approach gives the search a slope to climb long before the first win.
+and 200 × the closest approach (0 = no fluid got near a goal, 1 = fluid reached every drain,
+uncollected duck and untriggered fluid switch), and loses up to 50 for forbidden fluid (poison,
+ooze) delivered, 30 per ruined duck and 10 × dig length / (width + height): players like short
+solutions. The closest approach gives the search a slope to climb long before the first win.
 """
 
 from __future__ import annotations
@@ -25,10 +36,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Outcome", "rollout", "score", "STALL_SECONDS", "CHECK_FRAMES"]
+__all__ = ["Outcome", "rollout", "score", "STALL_SECONDS", "SETTLE_SECONDS", "SETTLED_SPEED", "CHECK_FRAMES"]
 
 STALL_SECONDS = 2.0
 """A rollout with every action played stops after this long (s) without progress."""
+
+SETTLE_SECONDS = 0.5
+"""... or after this long (s) without progress once everything is at rest."""
+
+SETTLED_SPEED = 25.0
+"""Fluid whose 99th-percentile particle speed is below this (px/s) is at rest: settled water
+jitters at 3–20 px/s, flowing water runs at 50–500 px/s. Dynamic bodies use the same bound."""
 
 CHECK_FRAMES = 15
 """Frames between two progress read-outs (0.25 s): cheap array reductions, not per particle."""
@@ -41,7 +59,7 @@ class Outcome:
     status: str
     """``won``, ``lost`` or ``playing`` (stopped at the horizon or stalled)."""
     stop: str
-    """Why it stopped: ``won``, ``lost``, ``stalled`` or ``horizon``."""
+    """Why it stopped: ``won``, ``lost``, ``settled``, ``stalled`` or ``horizon``."""
     frames: int
     """Frames simulated (the win frame when won)."""
     stars: int
@@ -81,31 +99,35 @@ def _closeness(d: float) -> float:
 class _Progress:
     """Read-outs of how close a game is to its goals; ``update`` says whether anything improved."""
 
-    def __init__(self, game) -> None:
+    def __init__(self, game, routes=None) -> None:
         level = game.level
         self.game = game
+        self.routes = routes
         names = game.kind_names
-        self.drain_kinds = [np.array([names.index(f) for f in d.accepts]) for d in level.drains]
-        self.duck_kinds = [np.array([names.index(f) for f in d.accepts]) for d in level.ducks]
+        # (box, fluid kinds that count, done?) per drain, duck and fluid switch.
+        self.targets = [(d.box, np.array([names.index(f) for f in d.accepts]), None) for d in level.drains]
+        for d, state in zip(level.ducks, game.ducks.values()):
+            x, y = d.position
+            box = (x - d.radius, y - d.radius, x + d.radius, y + d.radius)
+            self.targets.append((box, np.array([names.index(f) for f in d.accepts]), lambda s=state: s.collected))
+        for sw in level.switches:
+            t = sw.trigger
+            if getattr(t, "fluids", None) and t.region is not None:
+                state = game.switches[sw.id]
+                kinds = np.array([names.index(f) for f in t.fluids if f in names], dtype=np.int64)
+                self.targets.append((t.region, kinds, lambda s=state: s.on or s.fired))
         self.flock_goals = [(f.id, f.goal) for f in level.flocks if f.goal is not None]
-        n = len(level.drains) + len(level.ducks) + len(self.flock_goals)
-        self.best = np.zeros(n)  # per target, 0–1
+        self.best = np.zeros(len(self.targets) + len(self.flock_goals))  # per target, 0–1
         self.fill = -1
         self.stars = -1
 
     def _closeness(self) -> np.ndarray:
-        game, level = self.game, self.game.level
+        game = self.game
         fluid = game.scene.fluid
         pos, kinds = fluid.positions, fluid.kinds
         out = []
-        for d, kinds_ok in zip(level.drains, self.drain_kinds):
-            out.append(self._near(pos, kinds, kinds_ok, d.box))
-        for d, kinds_ok, state in zip(level.ducks, self.duck_kinds, game.ducks.values()):
-            if state.collected:
-                out.append(1.0)
-            else:
-                x, y = d.position
-                out.append(self._near(pos, kinds, kinds_ok, (x - d.radius, y - d.radius, x + d.radius, y + d.radius)))
+        for box, kinds_ok, done in self.targets:
+            out.append(1.0 if done is not None and done() else self._near(pos, kinds, kinds_ok, box))
         flock = game.scene.flock
         for fid, goal in self.flock_goals:
             agents = flock.positions[game.scene.flock_groups[fid]]
@@ -116,7 +138,10 @@ class _Progress:
         mine = np.flatnonzero(np.isin(kinds, kinds_ok)) if len(pos) else np.zeros(0, dtype=np.intp)
         if len(mine) == 0:
             return 0.0
-        return _closeness(float(_box_distance(pos.take(mine, axis=0), box).min()))
+        near = pos.take(mine, axis=0)
+        if self.routes is not None:
+            return _closeness(self.routes.distance(near, box))
+        return _closeness(float(_box_distance(near, box).min()))
 
     def update(self) -> bool:
         game = self.game
@@ -136,6 +161,23 @@ class _Progress:
         return float(self.best.mean()) if len(self.best) else 0.0
 
 
+def _at_rest(game) -> bool:
+    """Nothing moves: the fluid's 99th-percentile speed and every dynamic body's speed are below
+    SETTLED_SPEED (px/s), and no spout is still emitting."""
+    import pymunk
+
+    sc = game.scene
+    if any(s.enabled and not s.exhausted for s in sc.spouts.values()):
+        return False
+    if any(b.body_type == pymunk.Body.DYNAMIC and b.velocity.length > SETTLED_SPEED for b in sc.bodies.values()):
+        return False
+    v = sc.fluid.velocities
+    if len(v) == 0:
+        return True
+    speed = np.hypot(v[:, 0], v[:, 1])
+    return bool(np.percentile(speed, 99) < SETTLED_SPEED)
+
+
 def score(won: bool, stars: int, frames: int, horizon: int, goal_fraction: float, approach: float,
           forbidden_fraction: float, ruined: int, dig_length: float, world_size) -> float:
     """The fitness of an outcome (see the module docstring for the weights and why)."""
@@ -150,16 +192,19 @@ def score(won: bool, stars: int, frames: int, horizon: int, goal_fraction: float
 
 
 def rollout(level, actions, horizon: int, dig_length: float = 0.0,
-            stall_seconds: float = STALL_SECONDS, backend: str = "auto") -> Outcome:
+            stall_seconds: float = STALL_SECONDS, backend: str = "auto", routes=None) -> Outcome:
     """Play ``actions`` (DigAction/TapAction) on a fresh Game of ``level`` for at most ``horizon``
-    frames, stopping early once decided (see the module docstring); returns the scored Outcome."""
+    frames, stopping early once decided (see the module docstring); returns the scored Outcome.
+    ``routes``: the level's :class:`~liquidplay.solve.routes.Routes`, for distances along open
+    ground (None: straight lines)."""
     from liquidplay.game import FRAME, Game
 
     game = Game(level, backend=backend)
     todo = sorted(actions, key=lambda a: a.frame)
     last = todo[-1].frame if todo else 0
-    progress = _Progress(game)
+    progress = _Progress(game, routes)
     stall_frames = int(round(stall_seconds / FRAME))
+    settle_frames = int(round(SETTLE_SECONDS / FRAME))
     since = 0
     stop = "horizon"
     while game.frame < horizon:
@@ -172,6 +217,9 @@ def rollout(level, actions, horizon: int, dig_length: float = 0.0,
         since = 0 if improved or game.frame <= last else since + game.frame - start
         if since >= stall_frames:
             stop = "stalled"
+            break
+        if since >= settle_frames and _at_rest(game):
+            stop = "settled"
             break
     progress.update()
     need = sum(d.amount for d in level.drains) or 1

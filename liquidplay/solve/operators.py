@@ -5,6 +5,12 @@ genes; a dig has 2–8 points inside the world and a radius inside the brush ran
 in ``[0, space.max_frame]``; a tap names an existing tappable element; a genome of a level that
 forbids digging holds taps only. All randomness comes from the ``rng`` passed in, so a seed fixes
 the whole search.
+
+Besides Gaussian moves, two operators use the level's geometry (:mod:`.routes`): **extension**
+continues a stroke from its end along the cheapest route through diggable ground toward a goal
+(a stroke that stops short of the drain is the commonest near miss), and **insertion** adds
+either a uniform random action or a stroke along a planned route. ``scale`` multiplies every
+Gaussian step: the GA raises it while the search stagnates and lowers it after progress.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from liquidplay.solve.genome import (MAX_POINTS, MIN_POINTS, DigGene, Genome, SearchSpace, TapGene,
-                                     random_dig, random_tap)
+                                     early_frame, planned_route, random_gene, strokes_along)
 
 __all__ = ["MutationRates", "mutate", "crossover", "tournament"]
 
@@ -25,8 +31,8 @@ class MutationRates:
 
     gene: float = 0.5
     """Chance that a gene is perturbed (points, radius and frame each with this chance)."""
-    point_sigma: float = 1.5
-    """Standard deviation of a point move, in terrain cells."""
+    point_sigma: float = 12.0
+    """Standard deviation of a point move, px."""
     radius_sigma: float = 3.0
     """Standard deviation of a radius change, px."""
     frame_sigma: float = 20.0
@@ -37,9 +43,13 @@ class MutationRates:
     """Chance per genome of inserting a new random action."""
     delete: float = 0.15
     """Chance per genome of deleting one action (never the last one)."""
+    extend: float = 0.2
+    """Chance per genome of extending one dig along a route toward a goal (:func:`extend`)."""
+    planned_insert: float = 0.5
+    """Share of inserted actions that are strokes along a planned route (the rest uniform)."""
 
 
-def _mutate_dig(rng, g: DigGene, space: SearchSpace, r: MutationRates) -> DigGene:
+def _mutate_dig(rng, g: DigGene, space: SearchSpace, r: MutationRates, scale: float) -> DigGene:
     pts = [tuple(p) for p in g.points]
     if rng.random() < r.add_point:
         if len(pts) < MAX_POINTS and (len(pts) == MIN_POINTS or rng.random() < 0.5):
@@ -52,39 +62,76 @@ def _mutate_dig(rng, g: DigGene, space: SearchSpace, r: MutationRates) -> DigGen
         # Move each point with this chance; at least one moves.
         moved = rng.random(len(pts)) < 0.5
         moved[int(rng.integers(len(pts)))] = True
-        delta = rng.normal(0.0, r.point_sigma * space.cell, (len(pts), 2))
+        delta = rng.normal(0.0, r.point_sigma * scale, (len(pts), 2))
         pts = [space.clip_point(x + dx, y + dy) if m else (x, y)
                for (x, y), (dx, dy), m in zip(pts, delta, moved)]
     radius = g.radius
     if rng.random() < r.gene:
-        radius = space.clip_radius(radius + rng.normal(0.0, r.radius_sigma))
+        radius = space.clip_radius(radius + rng.normal(0.0, r.radius_sigma * scale))
     frame = g.frame
     if rng.random() < r.gene:
-        frame = space.clip_frame(frame + rng.normal(0.0, r.frame_sigma))
+        frame = space.clip_frame(frame + rng.normal(0.0, r.frame_sigma * scale))
     return DigGene(frame, radius, tuple(pts))
 
 
-def _mutate_tap(rng, g: TapGene, space: SearchSpace, r: MutationRates) -> TapGene:
+def _mutate_tap(rng, g: TapGene, space: SearchSpace, r: MutationRates, scale: float) -> TapGene:
     frame, target = g.frame, g.target
     if rng.random() < r.gene:
-        frame = space.clip_frame(frame + rng.normal(0.0, r.frame_sigma))
+        frame = space.clip_frame(frame + rng.normal(0.0, r.frame_sigma * scale))
     if len(space.taps) > 1 and rng.random() < r.gene / 4:
         target = int(rng.integers(len(space.taps)))
     return TapGene(frame, target)
 
 
-def _random_gene(rng, space: SearchSpace):
-    if space.digging and (not space.taps or rng.random() < 0.75):
-        return random_dig(rng, space)
-    return random_tap(rng, space)
+EXTEND_PX = (40.0, 160.0)
+"""Range (px, along the route) by which :func:`extend` lengthens a stroke."""
+
+
+def extend(rng: np.random.Generator, genome: Genome, space: SearchSpace) -> Genome:
+    """One dig continued from its last point along a planned route toward a random goal, by a
+    random 40–160 px of route; points beyond the stroke's 8 become a new stroke at the same frame
+    and radius (if the genome has room). Unchanged when it has no dig or no route leads on."""
+    digs = [i for i, g in enumerate(genome) if isinstance(g, DigGene)]
+    if not digs:
+        return genome
+    i = digs[int(rng.integers(len(digs)))]
+    g = genome[i]
+    x, y = g.points[-1]
+    h = space.cell
+    route = planned_route(rng, space, start_box=(x - h, y - h, x + h, y + h))
+    if route is None or len(route) < 2:
+        return genome
+    steps = np.hypot(*np.diff(route, axis=0).T)
+    n = int(np.searchsorted(np.cumsum(steps), rng.uniform(*EXTEND_PX))) + 2
+    (more,) = strokes_along(rng, space, np.vstack([[g.points[-1]], route[1:n]]), g.frame, g.radius)[:1] or [None]
+    if more is None:
+        return genome
+    pts = g.points + more.points[1:]
+    genes = list(genome)
+    genes[i] = DigGene(g.frame, g.radius, pts[:MAX_POINTS])
+    if len(pts) > MAX_POINTS and len(genes) < space.max_actions:
+        genes.insert(i + 1, DigGene(g.frame, g.radius, pts[MAX_POINTS - 1:]))
+    return tuple(genes)
+
+
+def _new_gene(rng, space: SearchSpace, r: MutationRates):
+    """An inserted action: a stroke along a planned route (share ``planned_insert``), else uniform."""
+    if space.digging and rng.random() < r.planned_insert:
+        route = planned_route(rng, space)
+        if route is not None:
+            return strokes_along(rng, space, route, early_frame(rng, space))[0]
+    return random_gene(rng, space)
 
 
 def mutate(rng: np.random.Generator, genome: Genome, space: SearchSpace,
-           rates: MutationRates = MutationRates()) -> Genome:
-    """Gaussian moves of points, radius and timing; point insert/delete; action insert/delete."""
-    genes = [(_mutate_dig if isinstance(g, DigGene) else _mutate_tap)(rng, g, space, rates) for g in genome]
+           rates: MutationRates = MutationRates(), scale: float = 1.0) -> Genome:
+    """Gaussian moves of points, radius and timing (steps × ``scale``); point insert/delete;
+    stroke extension along a route; action insert/delete."""
+    genes = [(_mutate_dig if isinstance(g, DigGene) else _mutate_tap)(rng, g, space, rates, scale) for g in genome]
+    if space.digging and rng.random() < rates.extend:
+        genes = list(extend(rng, tuple(genes), space))
     if len(genes) < space.max_actions and rng.random() < rates.insert:
-        genes.insert(int(rng.integers(len(genes) + 1)), _random_gene(rng, space))
+        genes.insert(int(rng.integers(len(genes) + 1)), _new_gene(rng, space, rates))
     if len(genes) > 1 and rng.random() < rates.delete:
         del genes[int(rng.integers(len(genes)))]
     return tuple(genes)

@@ -18,6 +18,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from liquidplay.solve.search import GAConfig
 
 __all__ = ["SolveOptions", "level_text", "solve_level", "difficulty", "write_solution", "format_report",
@@ -46,15 +48,30 @@ class SolveOptions:
     """Also run random search with the GA's rollout count (doubles the cost)."""
 
 
+ROW_CHARS = ".#RAHC"
+"""The default legend's character of each material code (empty, dirt, rock, algae, hot, cold)."""
+
+
 def level_text(path) -> tuple[object, dict, str]:
-    """``(level, raw JSON dict, text without its solution)`` of a level file; raises LevelError."""
-    from liquidplay.level import load_level
+    """``(level, raw JSON dict, self-contained text without its solution)`` of a level file;
+    raises LevelError. The text refers to no other file: the terrain (image mask and shapes
+    painted over it) is written out as the grid's ``rows``, so workers on other machines can
+    parse it; the rows give the very same grid."""
+    from liquidplay.level import LevelError, load_level, parse_level
 
     level = load_level(path)  # validates, the recorded solution included
     with open(path, "rb") as fh:
         raw = json.loads(fh.read().decode("utf-8"))
     bare = {k: v for k, v in raw.items() if k not in ("solution", "solution_file")}
-    return level, raw, json.dumps(bare)
+    grid = np.asarray(level.terrain.grid())
+    chars = np.array(list(ROW_CHARS))[grid]
+    terrain = {k: v for k, v in raw["terrain"].items() if k not in ("rows", "legend", "image", "shapes")}
+    terrain["rows"] = ["".join(row) for row in chars]
+    bare["terrain"] = terrain
+    text = json.dumps(bare)
+    if not np.array_equal(parse_level(text, source=str(path)).terrain.grid(), grid):
+        raise LevelError(f"{path}: the terrain does not survive conversion to rows")
+    return level, raw, text
 
 
 def replay_wins(text: str, solution: list[dict]):

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from liquidplay.solve.genome import DigGene, SearchSpace, TapGene, random_genome
+from liquidplay.solve.genome import DigGene, SearchSpace, TapGene, planned_genome, random_genome
 from liquidplay.solve.operators import MutationRates, crossover, mutate, tournament
 
 __all__ = ["GAConfig", "SearchResult", "evolve", "random_search", "jitter", "robustness"]
@@ -37,6 +37,11 @@ class GAConfig:
     seed: int = 0
     stop_when_perfect: bool = True
     """Stop as soon as a win with every duck (all stars) is found."""
+    planned: float = 0.75
+    """Share of a fresh generation (the first one, and after a restart) drawn by
+    :func:`~liquidplay.solve.genome.planned_genome`; the rest by the uniform sampler."""
+    restart_after: int = 6
+    """Generations without a better best after which all but the elites are redrawn fresh."""
     rates: MutationRates = field(default_factory=MutationRates)
 
     def __post_init__(self) -> None:
@@ -45,7 +50,9 @@ class GAConfig:
                   (self.budget >= 1, "budget must be at least 1"),
                   (self.tournament >= 1, "tournament must be at least 1"),
                   (0 <= self.elite < self.population, "elite must be 0 to population - 1"),
-                  (0.0 <= self.crossover <= 1.0, "crossover must be a probability, 0 to 1")]
+                  (0.0 <= self.crossover <= 1.0, "crossover must be a probability, 0 to 1"),
+                  (0.0 <= self.planned <= 1.0, "planned must be a share, 0 to 1"),
+                  (self.restart_after >= 1, "restart_after must be at least 1")]
         for ok, message in checks:
             if not ok:
                 raise ValueError(f"GAConfig: {message}, got {self}")
@@ -74,10 +81,25 @@ def _perfect(outcome, space_ducks: int) -> bool:
     return outcome.won and outcome.stars >= space_ducks
 
 
+SCALE_RANGE = (0.25, 4.0)
+"""Range of the mutation step multiplier."""
+SCALE_UP, SCALE_DOWN = 1.25, 1.5
+"""Step multiplier × SCALE_UP after a generation without a better best, ÷ SCALE_DOWN after one with."""
+
+
+def _fresh(rng, space: SearchSpace, n: int, planned: float) -> list:
+    """``n`` new genomes: a share ``planned`` from the geometry, the rest uniform."""
+    k = int(round(n * planned))
+    return [planned_genome(rng, space) for _ in range(k)] + [random_genome(rng, space) for _ in range(n - k)]
+
+
 def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: int = 0,
            progress=None) -> SearchResult:
     """Maximise rollout fitness with tournament selection, crossover at action boundaries,
-    structure-respecting mutation and elitism. Genomes already evaluated are not rerun (rollouts
+    structure-respecting mutation and elitism. The first generation is mostly planned routes
+    (``config.planned``). The mutation step adapts: it grows while the best stagnates and shrinks
+    after an improvement; after ``config.restart_after`` generations without improvement every
+    individual but the elites is redrawn fresh. Genomes already evaluated are not rerun (rollouts
     are deterministic). ``progress(generation, best_fitness, rollouts)`` is called per generation."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(config.seed)
@@ -95,23 +117,31 @@ def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: 
         return kept, np.array([seen[g].fitness for g in kept])
 
     start = evaluator.rollouts
-    pop, scores = evaluate([random_genome(rng, space) for _ in range(config.population)])
+    pop, scores = evaluate(_fresh(rng, space, config.population, config.planned))
     history = [float(scores.max())]
     if progress:
         progress(1, history[-1], evaluator.rollouts - start)
-    generation = 1
+    generation, scale, stale = 1, 1.0, 0
     while (generation < config.generations and evaluator.rollouts - start < config.budget
            and not (config.stop_when_perfect and _perfect(seen[pop[int(np.argmax(scores))]], ducks))):
         order = np.argsort(-scores, kind="stable")
         children = [pop[k] for k in order[: config.elite]]
+        if stale >= config.restart_after:
+            children += _fresh(rng, space, config.population - len(children), config.planned)
+            scale, stale = 1.0, 0
         while len(children) < config.population:
             a = pop[tournament(rng, scores, config.tournament)]
             if rng.random() < config.crossover:
                 b = pop[tournament(rng, scores, config.tournament)]
                 a = crossover(rng, a, b, space)
-            children.append(mutate(rng, a, space, config.rates))
+            children.append(mutate(rng, a, space, config.rates, scale))
         pop, scores = evaluate(children)
         generation += 1
+        best = float(max(scores.max(), history[-1]))
+        if best > history[-1]:
+            scale, stale = max(SCALE_RANGE[0], scale / SCALE_DOWN), 0
+        else:
+            scale, stale = min(SCALE_RANGE[1], scale * SCALE_UP), stale + 1
         history.append(float(scores.max()))
         if progress:
             progress(generation, history[-1], evaluator.rollouts - start)
@@ -122,8 +152,9 @@ def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: 
 
 def random_search(evaluator, space: SearchSpace, budget: int, seed: int = 0, batch: int = 24,
                   progress=None) -> SearchResult:
-    """``budget`` rollouts of genomes drawn from the GA's initial distribution: the baseline a
-    hit rate is compared with (how hard is the level for a blind player?)."""
+    """``budget`` rollouts of genomes from the plain uniform sampler
+    (:func:`~liquidplay.solve.genome.random_genome`) over the genome space the GA searches: the
+    baseline a hit rate is compared with (how hard is the level for a blind player?)."""
     t0 = time.perf_counter()
     rng = np.random.default_rng([seed, 1])  # a stream of its own: not the GA's first generation
     best, best_outcome, wins, history, done = None, None, 0, [], 0
