@@ -109,6 +109,7 @@ def main(argv=None) -> int:
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--robustness", type=int, default=20)
+    p.add_argument("--max-seconds", type=float, help="stop each level's GA after this wall time (s)")
     p.add_argument("--out", default="solve_levels.jsonl")
     p.add_argument("--no-difficulty", action="store_true", help="skip the random-search baseline")
     p.add_argument("--random-from", metavar="JSONL",
@@ -128,7 +129,8 @@ def main(argv=None) -> int:
     if args.random_from:
         _random_baseline(Path(args.random_from), out, args.jobs, args.seed)
     elif not args.table_only:
-        options = SolveOptions(ga=GAConfig(population=args.population, budget=args.budget, seed=args.seed),
+        options = SolveOptions(ga=GAConfig(population=args.population, budget=args.budget, seed=args.seed,
+                                           max_seconds=args.max_seconds),
                                jobs=args.jobs, robustness_trials=args.robustness,
                                difficulty=not args.no_difficulty)
         for path in paths:

@@ -167,7 +167,8 @@ def test_jitter_moves_points_and_frames_within_the_stated_bounds():
     assert dig_length(g) == pytest.approx(20.0)
 
 
-@pytest.mark.parametrize("bad", [{"population": 1}, {"budget": 0}, {"elite": 4}, {"crossover": 1.5}])
+@pytest.mark.parametrize("bad", [{"population": 1}, {"budget": 0}, {"elite": 4}, {"crossover": 1.5},
+                                 {"max_seconds": 0}, {"planned": 2.0}, {"restart_after": 0}])
 def test_ga_config_refuses_settings_that_cannot_run(bad):
     with pytest.raises(ValueError, match="GAConfig"):
         GAConfig(**dict({"population": 4}, **bad))

@@ -40,6 +40,9 @@ class GAConfig:
     planned: float = 0.75
     """Share of a fresh generation (the first one, and after a restart) drawn by
     :func:`~liquidplay.solve.genome.planned_genome`; the rest by the uniform sampler."""
+    max_seconds: float | None = None
+    """Stop at the first generation boundary after this much wall time (s); None: no limit. A
+    limit makes the result depend on the machine's speed (the rollout budget does not)."""
     restart_after: int = 6
     """Generations without a better best after which all but the elites are redrawn fresh."""
     rates: MutationRates = field(default_factory=MutationRates)
@@ -52,7 +55,8 @@ class GAConfig:
                   (0 <= self.elite < self.population, "elite must be 0 to population - 1"),
                   (0.0 <= self.crossover <= 1.0, "crossover must be a probability, 0 to 1"),
                   (0.0 <= self.planned <= 1.0, "planned must be a share, 0 to 1"),
-                  (self.restart_after >= 1, "restart_after must be at least 1")]
+                  (self.restart_after >= 1, "restart_after must be at least 1"),
+                  (self.max_seconds is None or self.max_seconds > 0, "max_seconds must be > 0 or None")]
         for ok, message in checks:
             if not ok:
                 raise ValueError(f"GAConfig: {message}, got {self}")
@@ -123,6 +127,7 @@ def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: 
         progress(1, history[-1], evaluator.rollouts - start)
     generation, scale, stale = 1, 1.0, 0
     while (generation < config.generations and evaluator.rollouts - start < config.budget
+           and (config.max_seconds is None or time.perf_counter() - t0 < config.max_seconds)
            and not (config.stop_when_perfect and _perfect(seen[pop[int(np.argmax(scores))]], ducks))):
         order = np.argsort(-scores, kind="stable")
         children = [pop[k] for k in order[: config.elite]]
