@@ -82,8 +82,10 @@ def bench_dig(cell_size: float, outline: str = "auto") -> dict:
     }
 
 
-def _march_hard_chunk(terrain: Terrain, chunk_row: int, chunk_col: int):
-    """The chunk's boundary via march_hard: samples at cell centres, one cell of overlap each side."""
+def _pymunk_march_chunk(terrain: Terrain, chunk_row: int, chunk_col: int, soft: bool) -> int:
+    """Segments of the chunk's boundary from pymunk's marching squares, sampled at cell centres
+    with one cell of overlap each side: ``march_hard`` (cell edges), or ``march_soft`` followed by
+    ``simplify_curves`` (the smooth contour)."""
     k, s = terrain.chunk_cells, terrain.cell_size
     r0, c0 = chunk_row * k - 1, chunk_col * k - 1
     n = k + 2
@@ -95,23 +97,8 @@ def _march_hard_chunk(terrain: Terrain, chunk_row: int, chunk_col: int):
         return 1.0 if inside and grid[r, c] != 0 else 0.0
 
     bb = pymunk.BB((c0 + 0.5) * s, (r0 + 0.5) * s, (c0 + n - 0.5) * s, (r0 + n - 0.5) * s)
-    lines = pymunk.autogeometry.march_hard(bb, n, n, 0.5, sample)
-    return sum(len(line) - 1 for line in lines)
-
-
-def _march_soft_chunk(terrain: Terrain, chunk_row: int, chunk_col: int) -> int:
-    """The chunk's smooth contour via march_soft + simplify_curves (same samples as march_hard)."""
-    k, s = terrain.chunk_cells, terrain.cell_size
-    r0, c0 = chunk_row * k - 1, chunk_col * k - 1
-    n = k + 2
-    grid = terrain.grid
-
-    def sample(p):
-        c, r = int(p[0] // s), int(p[1] // s)
-        inside = 0 <= r < terrain.rows and 0 <= c < terrain.cols
-        return 1.0 if inside and grid[r, c] != 0 else 0.0
-
-    bb = pymunk.BB((c0 + 0.5) * s, (r0 + 0.5) * s, (c0 + n - 0.5) * s, (r0 + n - 0.5) * s)
+    if not soft:
+        return sum(len(line) - 1 for line in pymunk.autogeometry.march_hard(bb, n, n, 0.5, sample))
     lines = pymunk.autogeometry.march_soft(bb, n, n, 0.5, sample)
     return sum(len(pymunk.autogeometry.simplify_curves(line, terrain.tolerance)) - 1 for line in lines)
 
@@ -127,10 +114,10 @@ def bench_extraction(cell_size: float, repeats: int = 50) -> dict:
         a, _, _ = terrain.chunk_segments(*key)
         t_np.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        n_mh = _march_hard_chunk(terrain, *key)
+        n_mh = _pymunk_march_chunk(terrain, *key, soft=False)
         t_mh.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        n_ms = _march_soft_chunk(terrain, *key)
+        n_ms = _pymunk_march_chunk(terrain, *key, soft=True)
         t_ms.append(time.perf_counter() - t0)
     return {
         "name": f"outline of one 16x16 chunk, {cell_size:g} px cells, {terrain.outline}",
