@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid.backend import compiled_loop, get_backend
+from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.neighbors import cell_keys, find_pairs
 from liquidplay.flock_media import FluidGrid
 from liquidplay.ranges import SEED, Range, bounded, check_ranges
@@ -756,7 +756,7 @@ class Flock:
         """
         d = self.definition
         n, vx, vy = s.n, s.vx, s.vy
-        kernel = compiled_loop(rule_sums_loop) if self.backend.name == "numba" else None
+        kernel = self.backend.kernel(rule_sums_loop)
         order, pi, pj, dz, d2, see_ij, see_ji = self._visible_pairs(sight=kernel is None)
         search2 = max(d.separation_radius, d.alignment_radius, d.cohesion_radius) ** 2
         rows_x, rows_y, weights, inv_r = [], [], [], []

@@ -7,6 +7,7 @@ import pymunk
 import pytest
 
 from liquidplay import Fluid, FluidDef
+from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.sources import SpoutDef
 from tests.conftest import needs_numba
 
@@ -172,9 +173,9 @@ def test_compiled_wall_projection_agrees_with_the_numpy_reference():
     start = rng.uniform(0, 300, 4000) + 1j * rng.uniform(0, 300, 4000)
     moved = start + rng.normal(0, 3, 4000) + 1j * rng.normal(0, 3, 4000)
     results = []
-    for compiled in (True, False):
+    for backend in ("numba", "numpy"):
         colliders = Colliders.from_shapes(shapes, margin=9.0)
-        colliders.compiled = compiled
+        colliders.backend = get_backend(backend)
         z = moved.copy()
         c = colliders.project(z, start, 3.0)
         results.append((z, c))

@@ -127,14 +127,14 @@ def test_compiled_ranges_equal_the_numpy_searchsorted_ranges(spread):
     """Dense cell table (compact water) and linear merge (a few particles across a huge world)
     both give exactly the numpy ranges."""
     pytest.importorskip("numba")
-    from liquidplay.fluid import _numba
-    from liquidplay.fluid.neighbors import cell_keys, ranges_from_keys
+    from liquidplay.fluid.backend import compiled_loop
+    from liquidplay.fluid.neighbors import cell_keys, ranges_from_keys, ranges_from_keys_loop
 
     rng = np.random.default_rng(5)
     pts = rng.random((2000, 2)) * spread
     keys, ncols = cell_keys(pts[:, 0], pts[:, 1], 2.0)
     keys = np.sort(keys)
-    for got, want in zip(_numba.ranges_from_keys(keys, ncols), ranges_from_keys(keys, ncols)):
+    for got, want in zip(compiled_loop(ranges_from_keys_loop)(keys, ncols), ranges_from_keys(keys, ncols)):
         assert np.array_equal(got, want)
 
 

@@ -1,19 +1,24 @@
-"""The pair loops of the solvers, in numpy (reference) or compiled with numba (``fast`` extra).
+"""The fluid's backend: one object that resolves every pass to its numpy reference or its
+compiled twin (numba, the ``fast`` extra).
 
-Both backends implement the same four operations on particles held in cell order:
-``pairs``, ``pbf_iteration``, ``xsph`` and ``sph_accelerations``. ``"auto"`` picks numba when it
-is installed. Results agree to rounding (summation order differs); each backend alone is
-bit-deterministic.
+``get_backend(FluidDef.backend)`` builds it once per fluid; ``"auto"`` picks numba when it is
+installed. Each pass module keeps its numpy reference and its compiled twin side by side (the
+``*_loop`` functions: ``neighbors``, ``pbf``, ``sph``, ``boundary``, ``coupling``, and the flock's
+rules); ``backend.kernel(loop)`` gives the compiled twin on the numba backend and None on numpy,
+so the caller takes its numpy path. The wall and body colliders and the body coupling carry the
+fluid's backend, and so does the flock. The solver's four pair passes (``pairs``,
+``pbf_iteration``, ``xsph``, ``sph_accelerations``) are methods here. Results agree to rounding
+(summation order differs); each backend alone is bit-deterministic.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from liquidplay.fluid import pbf, sph
+from liquidplay.fluid import neighbors, pbf, sph
 from liquidplay.fluid.neighbors import cap_ranges, cell_keys, pairs_sorted
 
-__all__ = ["NumpyBackend", "NumbaBackend", "compiled_loop", "get_backend", "njit_cached", "numba_available"]
+__all__ = ["NUMPY", "NumpyBackend", "NumbaBackend", "compiled_loop", "get_backend", "njit_cached", "numba_available"]
 
 
 def numba_available() -> bool:
@@ -87,7 +92,14 @@ def compiled_loop(loop, uses=()):
 
 
 class NumpyBackend:
+    """The numpy reference of every pass: ``kernel`` resolves no compiled loop, so each pass takes
+    its numpy path."""
+
     name = "numpy"
+
+    def kernel(self, loop, uses=()):
+        """The compiled twin of ``loop`` on this backend, or None: run the numpy reference."""
+        return None
 
     def pairs(self, z, h, keys=None, ncols=None):
         """Unique pairs closer than ``h`` of positions ``z`` in cell order.
@@ -136,14 +148,16 @@ class NumpyBackend:
 
 
 class NumbaBackend(NumpyBackend):
+    """Every pass through its compiled twin (the loops next to each numpy reference)."""
+
     name = "numba"
 
     def __init__(self) -> None:
-        from liquidplay.fluid import _numba
-
-        self._nb = _numba
         self._work_n = np.empty(0)
         self._work_pairs = np.empty(0)
+
+    def kernel(self, loop, uses=()):
+        return compiled_loop(loop, uses)
 
     def pairs(self, z, h, keys=None, ncols=None):
         if len(z) < 2:
@@ -153,8 +167,8 @@ class NumbaBackend(NumpyBackend):
         y = np.ascontiguousarray(z.imag)
         if keys is None:
             keys, ncols = cell_keys(x, y, h)
-        own_end, lo, hi = cap_ranges(*self._nb.ranges_from_keys(keys, ncols))
-        return self._nb.pairs_from_ranges(x, y, own_end, lo, hi, h)
+        own_end, lo, hi = cap_ranges(*self.kernel(neighbors.ranges_from_keys_loop)(keys, ncols))
+        return self.kernel(neighbors.pairs_from_ranges_loop)(x, y, own_end, lo, hi, h)
 
     def _work(self, n, npairs):
         """Scratch (8, n) and (3, npairs) for the compiled iteration, reused across calls and
@@ -171,16 +185,16 @@ class NumbaBackend(NumpyBackend):
                       clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0):
         work_n, work_pairs = self._work(len(z), len(i))
         box = _NO_CLAMP if clamp is None else np.asarray(clamp, dtype=float)
-        return self._nb.pbf_iteration(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref,
-                                      omega, work_n, work_pairs, box,
-                                      _NO_CLAMPED if clamped is None else clamped,
-                                      _NO_CLAMPED if clamped_previous is None else clamped_previous,
-                                      _NO_CLAMPED if previous is None else previous, float(weight))
+        return self.kernel(pbf.project_density_loop)(
+            z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega, work_n, work_pairs,
+            box, _NO_CLAMPED if clamped is None else clamped,
+            _NO_CLAMPED if clamped_previous is None else clamped_previous,
+            _NO_CLAMPED if previous is None else previous, float(weight))
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
             return v
-        return self._nb.xsph(v, z, i, j, rho, h, mass, strength)
+        return self.kernel(pbf.xsph_loop)(v, z, i, j, rho, h, mass, strength)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
                           pressure_form="monaghan", viscosity_form="central"):
@@ -188,8 +202,14 @@ class NumbaBackend(NumpyBackend):
             # The colour field lives in the numpy reference only.
             return super().sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity,
                                              surface_tension, threshold, pressure_form, viscosity_form)
-        return self._nb.sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, True,
-                                          pressure_form == "monaghan", viscosity_form == "central")
+        rho = self.kernel(pbf.density_loop)(z, i, j, h, mass)
+        acc = self.kernel(sph.accelerations_loop)(z, v, i, j, rho, h, mass, rho0, stiffness, viscosity, True,
+                                                 pressure_form == "monaghan", viscosity_form == "central")
+        return acc, rho
+
+
+NUMPY = NumpyBackend()
+"""The numpy backend (stateless): what a pass runs on when no backend was given."""
 
 
 def get_backend(name: str):

@@ -24,9 +24,9 @@ colliders among many particles (the bodies) instead scan the particles' own ``Ce
 collider reads the key ranges its box covers (``indexed_contacts``), so the cost follows the
 pairs found rather than the particle count.
 
-The ``*_loop`` functions are the compiled forms (numba, the ``fast`` extra, through
-``backend.compiled_loop``); the numpy code of ``Colliders`` is the reference they are tested
-against.
+The ``*_loop`` functions are the compiled twins (numba, the ``fast`` extra), resolved through the
+``backend`` a ``Colliders`` carries; the numpy code of ``Colliders`` is the reference they are
+tested against.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from liquidplay.fluid.backend import compiled_loop
+from liquidplay.fluid.backend import NUMPY
 from liquidplay.fluid.neighbors import CellIndex
 
 __all__ = ["Colliders", "Contacts", "ShapeRows", "edge_frames", "shape_outline"]
@@ -493,14 +493,8 @@ def average_corrections_loop(z, pi, correction, contact, n_per):
             count[p] = 0
 
 
-def _grid_project_kernel():
-    """The compiled ``grid_project_loop``, or None without numba."""
-    return compiled_loop(grid_project_loop, uses=(candidates_loop, resolve_pairs_loop, average_corrections_loop))
-
-
-def _contacts_kernel():
-    """The compiled ``indexed_contacts_loop``, or None without numba."""
-    return compiled_loop(indexed_contacts_loop, uses=(indexed_candidates_loop, resolve_pairs_loop))
+_GRID_PROJECT_USES = (candidates_loop, resolve_pairs_loop, average_corrections_loop)
+_CONTACTS_USES = (indexed_candidates_loop, resolve_pairs_loop)
 
 
 class ShapeRows:
@@ -624,8 +618,8 @@ class Colliders:
             edges = edge_frames(verts, counts)
         self.edge_a, self.edge_b, self.edge_n, self.edge_len = edges
         self.solid = counts >= 3
-        # The compiled narrowphase (when numba is installed): same cases, one pass over pairs.
-        self.compiled = False
+        # The backend whose narrowphase runs (numba's: the same cases, one pass over the pairs).
+        self.backend = NUMPY
         self._build_boxes(grid, grid_slack, boxes)
 
     @classmethod
@@ -835,14 +829,14 @@ class Colliders:
 
         ``z`` (complex positions) is updated in place. ``z_start`` are the positions at the start
         of the substep, known to be outside every collider, used to decide sides. With
-        ``compiled`` set (and numba installed) it runs as ``grid_project_loop``; below is the
+        On the numba backend it runs as ``grid_project_loop``; below is the
         numpy reference.
         """
         contacts = Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex),
                             np.zeros(0, complex))
         if self.count == 0 or len(z) == 0:
             return contacts
-        kernel = _grid_project_kernel() if self.compiled else None
+        kernel = self.backend.kernel(grid_project_loop, _GRID_PROJECT_USES)
         if kernel is not None:
             g = self._grid()
             x0, x1, y0, y1 = self._box
@@ -894,8 +888,8 @@ class Colliders:
         """The contacts of these moving colliders (with a start transform) with particles ``z``
         in ``index``'s order, found and resolved in one compiled pass: (particle, collider,
         correction, normal) arrays, nothing moved. None when that pass is not available (no
-        numba, not ``compiled``, or ``index`` is not of ``z``); use ``project`` then."""
-        kernel = _contacts_kernel() if self.compiled and self.start_rot is not None else None
+        numba backend, or ``index`` is not of ``z``); use ``project`` then."""
+        kernel = self.backend.kernel(indexed_contacts_loop, _CONTACTS_USES) if self.start_rot is not None else None
         if kernel is None or len(index.keys) != len(z) or self.count == 0 or len(z) == 0:
             return None
         x0, x1, y0, y1 = self._box

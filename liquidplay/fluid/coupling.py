@@ -45,7 +45,7 @@ try:
 except ImportError:  # pymunk without the batch module: read the bodies one by one
     _batch = None
 
-from liquidplay.fluid.backend import compiled_loop
+from liquidplay.fluid.backend import NUMPY
 from liquidplay.fluid.boundary import Colliders, edge_frames, shape_outline
 
 __all__ = ["BodyCoupling", "FluidContacts", "filters_collide"]
@@ -273,8 +273,8 @@ class BodyCoupling:
         self._batch_ids = None
         self._batch_rows = None
         self._space_velocities = None
-        self.compiled = False
-        """Use the numba loops (set by the fluid when its backend is numba)."""
+        self.backend = NUMPY
+        """The backend whose loops run (the fluid's: ``Fluid.use_backend`` sets it)."""
 
     # -- once per step -------------------------------------------------------------------------
     def select(self, shapes: list[pymunk.Shape]) -> None:
@@ -447,7 +447,7 @@ class BodyCoupling:
             return None
         dt = self.dt_sub
         la, lb, ln, ll = self._edges_local
-        kernel = compiled_loop(body_poses_loop) if self.compiled else None
+        kernel = self.backend.kernel(body_poses_loop)
         if kernel is not None:
             pos1, rot1, cog_world, start_rot, start_shift, sweep, verts, ea, eb, en, boxes = kernel(
                 self.pos, self.rot, self.cog_local, self.vel, self.w, float(dt), self.owner, self.local, la, lb, ln,
@@ -476,7 +476,7 @@ class BodyCoupling:
         colliders = Colliders.from_arrays(self.shapes, verts, self.vertex_counts, self.radii, self.margin,
                                           start_rot, start_shift, sweep, edges, self._grid,
                                           0.5 * self.margin + 8.0 * sweep, boxes)
-        colliders.compiled = self.compiled
+        colliders.backend = self.backend
         self._grid = colliders
         return colliders
 
@@ -491,8 +491,8 @@ class BodyCoupling:
         shapes start at ``first``; −1 for none) and the body's velocity there (complex), or
         (None, None) when no particle touched a body. ``index``: the particles' ``CellIndex``.
         """
-        found = bodies.indexed_contacts(z, z_start, index, radius) if index is not None and self.compiled else None
-        kernel = compiled_loop(body_contacts_loop) if found is not None else None
+        found = bodies.indexed_contacts(z, z_start, index, radius) if index is not None else None
+        kernel = self.backend.kernel(body_contacts_loop) if found is not None else None
         if kernel is not None:
             pi, ci, correction, contact_normal = found
             if len(pi) == 0:
@@ -533,7 +533,7 @@ class BodyCoupling:
         bodies get the opposite (summed now, applied in ``end_substep``)."""
         if len(collider) == 0:
             return
-        kernel = compiled_loop(particle_impulses_loop) if self.compiled else None
+        kernel = self.backend.kernel(particle_impulses_loop)
         if kernel is not None:
             kernel(collider, impulse, point, self.owner, self.cog_world, self.impulses, self._j, self._tau)
             return
@@ -564,7 +564,7 @@ class BodyCoupling:
         ``touching`` holds, per particle, its shape's index in the fluid's contact list, in which
         the bodies' shapes start at ``first_body_shape``; ``normals`` are the contact normals.
         """
-        kernel = compiled_loop(contact_share_loop) if self.compiled else None
+        kernel = self.backend.kernel(contact_share_loop)
         if kernel is not None:
             kernel(touching, first_body_shape, self.owner, points, normals, self.cog_world, self.inv_m,
                    self.inv_i, self._j, self._tau, float(particle_mass), velocities, self.impulses,

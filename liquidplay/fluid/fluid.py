@@ -30,7 +30,7 @@ import pymunk
 
 from liquidplay.fluid import pbf, sph
 from liquidplay.fluid.pbf import chebyshev_weight
-from liquidplay.fluid.backend import compiled_loop, get_backend
+from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.behaviours import ParticleExtras
 from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, ShapeRows, contact_velocity_loop
 from liquidplay.fluid.contacts import FluidContacts
@@ -309,10 +309,7 @@ class Fluid:
         particle state is kept, so one state can be stepped by either backend (tests compare them).
         """
         self.backend = get_backend(name)
-        # The compiled collision and contact loops run with the numba backend, their numpy
-        # references with numpy.
-        self._compiled = self.backend.name == "numba"
-        self._coupling.compiled = self._compiled
+        self._coupling.backend = self.backend
         self._walls = None  # rebuilt at the next step, with the new backend's collision loop
 
     def kind_index(self, name: str) -> int:
@@ -546,7 +543,7 @@ class Fluid:
                 # current colliders hold are copied: a terrain change rebuilds only its chunks.
                 previous = self._walls
                 self._walls = Colliders.from_shapes(shapes, margin=self.radius + 0.5 * self.h, previous=previous)
-                self._walls.compiled = self._compiled
+                self._walls.backend = self.backend
                 self._walls_friction = self._walls.per_shape(lambda s: s.friction, None if previous is None
                                                              else self._walls_friction)
                 self._walls_key = ids
@@ -666,7 +663,7 @@ class Fluid:
         shapes = solid
         if sensors:
             detector = Colliders.from_shapes(sensors, margin=self.radius)
-            detector.compiled = self._compiled
+            detector.backend = self.backend
             ns = detector.count
             sensor_counts = np.zeros((ns, nk), dtype=np.int64)
             if ns and self.count:
@@ -811,7 +808,7 @@ class Fluid:
                     normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, index=index)
             # A particle that touched a wall at any point of the substep feels its friction; the
             # last projection alone misses those already resting exactly on the surface.
-            kernel = compiled_loop(contact_velocity_loop) if self._compiled else None
+            kernel = be.kernel(contact_velocity_loop)
             if kernel is not None:
                 none = self._no_vector
                 v_new, normal, own = kernel(

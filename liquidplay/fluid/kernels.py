@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 __all__ = [
+    "GOLDEN",
     "poly6",
     "poly6_r2",
     "poly6_gradient_factor",
@@ -30,6 +31,10 @@ __all__ = [
     "spiky_gradient_factor",
     "viscosity_laplacian",
 ]
+
+GOLDEN = 2.399963229728653
+"""The golden angle (rad): the direction 2.4·i given to coincident particles i, deterministic and
+never alike for neighbours, so pressure can push a stacked pair apart."""
 
 
 def poly6_r2(r2: np.ndarray, h: float) -> np.ndarray:

@@ -181,3 +181,88 @@ def find_pairs(points: np.ndarray, radius: float, backend=None) -> tuple[np.ndar
         i, j = backend.pairs((x + 1j * y).take(order), radius, keys.take(order), ncols)
     a, b = order.take(i), order.take(j)
     return np.minimum(a, b), np.maximum(a, b)
+
+# -- compiled twins (numba, the ``fast`` extra; compiled lazily by ``backend.compiled_loop``) ----
+
+
+def ranges_from_keys_loop(keys, ncols):
+    """The compiled twin of ``ranges_from_keys``: a dense table of where each cell's run starts (three
+    branch-free lookups per particle), or by a linear merge when the grid is too sparse for a
+    table (more than 8 cells per particle)."""
+    n = keys.shape[0]
+    own_end = np.empty(n, dtype=np.intp)
+    lo = np.empty(n, dtype=np.intp)
+    hi = np.empty(n, dtype=np.intp)
+    if n == 0:
+        return own_end, lo, hi
+    # The lookups reach two columns right and one row down: keys up to last + ncols + 3.
+    cells = keys[n - 1] + ncols + 4
+    if cells <= 8 * n + 1024:
+        start = np.empty(cells + 1, dtype=np.intp)
+        k = 0
+        for cell in range(cells + 1):
+            while k < n and keys[k] < cell:
+                k += 1
+            start[cell] = k
+        for k in range(n):
+            key = keys[k]
+            col = key % ncols
+            row_next = key - col + ncols
+            own_end[k] = max(start[key + 3], k + 1)
+            lo[k] = start[row_next + max(col - 2, 0)]
+            hi[k] = start[row_next + col + 3]
+        return own_end, lo, hi
+    a = 0
+    b = 0
+    c = 0
+    for k in range(n):
+        key = keys[k]
+        col = key % ncols
+        t_own = key + 2
+        t_lo = key - col + ncols + max(col - 2, 0)
+        t_hi = key - col + ncols + col + 2
+        if a < k + 1:
+            a = k + 1
+        while a < n and keys[a] <= t_own:
+            a += 1
+        while b < n and keys[b] < t_lo:
+            b += 1
+        if c < b:
+            c = b
+        while c < n and keys[c] <= t_hi:
+            c += 1
+        own_end[k] = a
+        lo[k] = b
+        hi[k] = c
+    return own_end, lo, hi
+
+
+def pairs_from_ranges_loop(x, y, own_end, lo, hi, radius):
+    """The compiled twin of ``pairs_sorted``: unique pairs closer than ``radius`` from the candidate
+    ranges of ``ranges_from_keys_loop`` (capped), in the same order."""
+    n = x.shape[0]
+    total = 0
+    for k in range(n):
+        total += own_end[k] - k - 1 + hi[k] - lo[k]
+    pi = np.empty(total, dtype=np.intp)
+    pj = np.empty(total, dtype=np.intp)
+    r2max = radius * radius
+    m = 0
+    for k in range(n):
+        xk = x[k]
+        yk = y[k]
+        # Branch-free compaction: write every candidate, keep it by advancing m. In moving water
+        # the distance test is a coin flip the branch predictor cannot learn.
+        for q in range(k + 1, own_end[k]):
+            dx = xk - x[q]
+            dy = yk - y[q]
+            pi[m] = k
+            pj[m] = q
+            m += dx * dx + dy * dy < r2max
+        for q in range(lo[k], hi[k]):
+            dx = xk - x[q]
+            dy = yk - y[q]
+            pi[m] = k
+            pj[m] = q
+            m += dx * dx + dy * dy < r2max
+    return pi[:m].copy(), pj[:m].copy()

@@ -17,8 +17,11 @@ All functions are pure over arrays; ``i, j`` are the unique neighbour pairs (i <
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from liquidplay.fluid.kernels import GOLDEN
 from liquidplay.fluid.kernels import poly6_r2, spiky_gradient_factor
 from liquidplay.fluid.scatter import pair_difference, pair_total
 
@@ -43,7 +46,7 @@ def _unit(dz: np.ndarray, r: np.ndarray, i: np.ndarray) -> np.ndarray:
     out = dz / np.where(tiny, 1.0, r)
     if np.any(tiny):
         # Golden-angle directions by particle index: deterministic and never all alike.
-        out[tiny] = np.exp(1j * 2.399963229728653 * i[tiny])
+        out[tiny] = np.exp(1j * GOLDEN * i[tiny])
     return out
 
 
@@ -161,3 +164,186 @@ def xsph_viscosity(
     ax = pair_difference(i, j, share.real, n)
     ay = pair_difference(i, j, share.imag, n)
     return v + (ax + 1j * ay)
+
+# -- compiled twins (numba, the ``fast`` extra; compiled lazily by ``backend.compiled_loop``) ----
+
+
+def density_loop(z, pi, pj, h, mass):
+    """The compiled twin of ``density``: ρ_i = Σ_j m W_poly6(r_ij), self term included."""
+    n = z.shape[0]
+    c6 = 4.0 / (math.pi * h**8)
+    h2 = h * h
+    rho = np.full(n, c6 * h2 * h2 * h2)
+    for m in range(pi.shape[0]):
+        a = pi[m]
+        b = pj[m]
+        d = z[a] - z[b]
+        q = h2 - (d.real * d.real + d.imag * d.imag)
+        if q > 0.0:
+            w = c6 * q * q * q
+            rho[a] += w
+            rho[b] += w
+    for k in range(n):
+        rho[k] *= mass
+    return rho
+
+
+def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
+                  work_n, work_pairs, clamp, clamped, clamped_previous, previous, weight):
+    """The compiled twin of ``project_density`` (eq. 11-14) with the Chebyshev step and the bounds
+    clamp fused in: one Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
+
+    ``work_n`` (8, n) and ``work_pairs`` (3, pairs) are scratch arrays the caller reuses across
+    iterations (allocating and zeroing them every iteration cost ~10 % of the step). ``clamp``
+    (x_lo, y_lo, x_hi, y_hi) keeps the moved particles in that box (np.clip's rule), or is
+    empty: the fluid's bounds between iterations, without two more passes over the particles.
+    ``clamped`` (complex, n, or empty) accumulates each particle's move by that clamp.
+    ``previous`` (complex, n, or empty) is the iterate before ``z`` for the Chebyshev step
+    z ← previous + weight·(ẑ − previous), applied before the clamp; it then holds z's old value.
+    The clamp's share of each position goes through the same step (``clamped_previous`` holds
+    its value one iterate back), so ``clamped`` stays the part of the position the clamp caused.
+    """
+    n = z.shape[0]
+    npairs = pi.shape[0]
+    c6 = 4.0 / (math.pi * h**8)
+    cs = -30.0 / (math.pi * h**5)
+    h2 = h * h
+    vol = mass / rho0
+    x = work_n[0]
+    y = work_n[1]
+    gxs = work_n[2]
+    gys = work_n[3]
+    g2sum = work_n[4]
+    lam = work_n[5]
+    dx_acc = work_n[6]
+    dy_acc = work_n[7]
+    gx = work_pairs[0]
+    gy = work_pairs[1]
+    wpair = work_pairs[2]
+    w0 = c6 * h2 * h2 * h2
+    rho = np.empty(n)
+    for k in range(n):
+        x[k] = z[k].real
+        y[k] = z[k].imag
+        rho[k] = w0
+        gxs[k] = 0.0
+        gys[k] = 0.0
+        g2sum[k] = 0.0
+        dx_acc[k] = 0.0
+        dy_acc[k] = 0.0
+    for m in range(npairs):
+        a = pi[m]
+        b = pj[m]
+        dx = x[a] - x[b]
+        dy = y[a] - y[b]
+        r2 = dx * dx + dy * dy
+        q = h2 - r2
+        if q <= 0.0:
+            gx[m] = 0.0
+            gy[m] = 0.0
+            wpair[m] = 0.0
+            continue
+        w = c6 * q * q * q
+        wpair[m] = w
+        rho[a] += w
+        rho[b] += w
+        r = math.sqrt(r2)
+        if r < 1e-9:
+            ux = math.cos(GOLDEN * a)
+            uy = math.sin(GOLDEN * a)
+        else:
+            inv = 1.0 / r
+            ux = dx * inv
+            uy = dy * inv
+        s = h - r
+        g = vol * cs * s * s
+        vx = g * ux
+        vy = g * uy
+        gx[m] = vx
+        gy[m] = vy
+        gxs[a] += vx
+        gys[a] += vy
+        gxs[b] -= vx
+        gys[b] -= vy
+        g2 = g * g
+        g2sum[a] += g2
+        g2sum[b] += g2
+    ref = grad_ref * vol * vol
+    soft = relaxation * ref
+    for k in range(n):
+        rho[k] *= mass
+        c = rho[k] / rho0 - 1.0
+        if c < 0.0:
+            c = 0.0
+        lam[k] = -omega * c / (gxs[k] * gxs[k] + gys[k] * gys[k] + g2sum[k] + soft)
+    use_scorr = scorr_k > 0.0
+    scorr_scale = 0.0
+    inv_wdq = 0.0
+    if use_scorr:
+        qd = h2 - scorr_dq * scorr_dq
+        inv_wdq = 1.0 / (c6 * qd * qd * qd)
+        scorr_scale = omega * scorr_k / ref
+    for m in range(npairs):
+        a = pi[m]
+        b = pj[m]
+        coef = lam[a] + lam[b]
+        if use_scorr:
+            ratio = wpair[m] * inv_wdq
+            power = 1.0
+            for _ in range(scorr_n):
+                power *= ratio
+            coef -= scorr_scale * power
+        dx_acc[a] += coef * gx[m]
+        dy_acc[a] += coef * gy[m]
+        dx_acc[b] -= coef * gx[m]
+        dy_acc[b] -= coef * gy[m]
+    if previous.shape[0] == n:
+        for k in range(n):
+            old = previous[k]
+            nx = x[k] + dx_acc[k]
+            ny = y[k] + dy_acc[k]
+            if weight != 1.0:
+                nx = old.real + weight * (nx - old.real)
+                ny = old.imag + weight * (ny - old.imag)
+            previous[k] = complex(x[k], y[k])
+            dx_acc[k] = nx - x[k]
+            dy_acc[k] = ny - y[k]
+            if clamped_previous.shape[0] == n:
+                c_now = clamped[k]
+                c_old = clamped_previous[k]
+                clamped[k] = c_old + weight * (c_now - c_old)
+                clamped_previous[k] = c_now
+    if clamp.shape[0] == 4:
+        x_lo, y_lo, x_hi, y_hi = clamp[0], clamp[1], clamp[2], clamp[3]
+        track = clamped.shape[0] == n
+        for k in range(n):
+            fx = x[k] + dx_acc[k]
+            fy = y[k] + dy_acc[k]
+            zx = min(max(fx, x_lo), x_hi)
+            zy = min(max(fy, y_lo), y_hi)
+            z[k] = complex(zx, zy)
+            if track:
+                clamped[k] += complex(zx - fx, zy - fy)
+    else:
+        for k in range(n):
+            z[k] += complex(dx_acc[k], dy_acc[k])
+    return rho
+
+
+def xsph_loop(v, z, pi, pj, rho, h, mass, strength):
+    """The compiled twin of ``xsph_viscosity`` (eq. 17, the pair's mean density); returns the new v."""
+    c6 = 4.0 / (math.pi * h**8)
+    h2 = h * h
+    out = v.copy()
+    for m in range(pi.shape[0]):
+        a = pi[m]
+        b = pj[m]
+        d = z[a] - z[b]
+        q = h2 - (d.real * d.real + d.imag * d.imag)
+        if q <= 0.0:
+            continue
+        w = strength * mass * c6 * q * q * q * 2.0 / (rho[a] + rho[b])
+        dv = w * (v[b] - v[a])
+        out[a] += dv
+        out[b] -= dv
+    return out

@@ -30,9 +30,12 @@ The stable substep is the CFL bound dt ≤ λ h / (c + v_max) with c = √k (Bec
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from liquidplay.fluid.kernels import (
+    GOLDEN,
     poly6_gradient_factor,
     spiky_gradient_factor,
     viscosity_laplacian,
@@ -126,3 +129,47 @@ def _surface_tension(n, i, j, dz, r2, rho, h, mass, sigma, threshold):
     safe = np.where(surface, norm, 1.0)
     f[surface] = (-sigma * lap_c[surface] / safe[surface]) * (nx[surface] + 1j * ny[surface])
     return f / rho
+
+# -- compiled twins (numba, the ``fast`` extra; compiled lazily by ``backend.compiled_loop``) ----
+
+
+def accelerations_loop(z, v, pi, pj, rho, h, mass, rho0, stiffness, viscosity, clamp_negative, monaghan, central):
+    """The compiled twin of ``accelerations`` without surface tension: pressure and viscosity
+    accelerations (complex, units/s²) from the densities ``rho`` (``pbf.density_loop``)."""
+    n = z.shape[0]
+    p = np.empty(n)
+    for k in range(n):
+        p[k] = stiffness * (rho[k] - rho0)
+        if clamp_negative and p[k] < 0.0:
+            p[k] = 0.0
+    cs = -30.0 / (math.pi * h**5)
+    cv = 40.0 / (math.pi * h**5)
+    eta2 = 0.01 * h * h
+    acc = np.zeros(n, dtype=np.complex128)
+    for m in range(pi.shape[0]):
+        a = pi[m]
+        b = pj[m]
+        d = z[a] - z[b]
+        r = math.sqrt(d.real * d.real + d.imag * d.imag)
+        if r >= h:
+            continue
+        if r < 1e-9:
+            u = complex(math.cos(GOLDEN * a), math.sin(GOLDEN * a))
+        else:
+            u = d / r
+        inv = 1.0 / (rho[a] * rho[b])
+        s = h - r
+        if monaghan:
+            pp = p[a] / (rho[a] * rho[a]) + p[b] / (rho[b] * rho[b])
+        else:
+            pp = 0.5 * (p[a] + p[b]) * inv
+        f = -mass * pp * cs * s * s * u
+        if central:
+            vab = v[a] - v[b]
+            approach = (vab.real * d.real + vab.imag * d.imag) / (r * r + eta2)
+            f += 8.0 * viscosity * mass * inv * approach * cs * s * s * u
+        else:
+            f += viscosity * mass * inv * cv * s * (v[b] - v[a])
+        acc[a] += f
+        acc[b] -= f
+    return acc
