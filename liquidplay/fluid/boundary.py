@@ -348,66 +348,6 @@ def indexed_contacts_loop(z, z_start, keyed, keys, ox, oy, inv_w, inv_h, ncols, 
     return pi[:k], ci[:k], correction[:k], normal[:k]
 
 
-def contact_velocity_loop(p, x, v_in, dt, normal, mu, vw, own, normal0, mu0, vw0, own0, restitution, mass,
-                          radius, n_walls, body_of, cog_world, body_impulses, body_j, body_tau, wall_impulses):
-    """The end of a PBF substep's contacts as one loop over the particles, for numba (the numpy
-    path is ``Fluid._wall_velocity`` and ``Fluid._fix_impulses``, the reference):
-
-    * a particle with no contact after the last iteration keeps the one it had after the
-      prediction (``normal0``, ``mu0``, ``vw0``, ``own0``): it touched a wall during the substep;
-    * its velocity is (p − x)/dt, then Coulomb friction (``mu``) and restitution act on it
-      relative to the touched shape's velocity ``vw`` (empty arrays: shapes at rest);
-    * the velocity change m·Δv goes, opposite, to the shape it touched: a wall
-      (``wall_impulses``) or a body's shape (``own`` ≥ ``n_walls``: ``body_impulses``, and to
-      the body through ``body_of``, ``body_j``, ``body_tau`` about ``cog_world``).
-
-    Returns the velocities and the merged normals and owners (complex, complex, intp).
-    """
-    n = p.shape[0]
-    moving = vw.shape[0] == n
-    moving0 = vw0.shape[0] == n
-    v = np.empty(n, dtype=np.complex128)
-    normal_out = np.empty(n, dtype=np.complex128)
-    own_out = np.empty(n, dtype=np.intp)
-    for k in range(n):
-        nk = normal[k]
-        muk = mu[k]
-        ok = own[k]
-        wk = vw[k] if moving else 0j
-        if nk == 0 and normal0[k] != 0:
-            nk = normal0[k]
-            muk = mu0[k]
-            ok = own0[k]
-            wk = vw0[k] if moving0 else 0j
-        normal_out[k] = nk
-        own_out[k] = ok
-        vk = (p[k] - x[k]) / dt
-        if nk == 0:
-            v[k] = vk
-            continue
-        vh = vk - wk
-        vi = v_in[k] - wk
-        vn_in = vi.real * nk.real + vi.imag * nk.imag  # < 0 when moving into the wall
-        vn = vh.real * nk.real + vh.imag * nk.imag
-        vt = vh - vn * nk
-        lost = max(-vn_in, 0.0)
-        speed_t = abs(vt)
-        scale = max(0.0, 1.0 - muk * lost / (speed_t if speed_t > 0 else 1.0))
-        new = vt * scale + max(vn, restitution * lost) * nk
-        v[k] = new + wk
-        jm = mass * (new - vh)
-        if ok >= n_walls:
-            c = ok - n_walls
-            b = body_of[c]
-            arm = (p[k] - nk * radius) - cog_world[b]
-            body_impulses[c] -= jm
-            body_j[b] -= jm
-            body_tau[b] -= arm.real * jm.imag - arm.imag * jm.real
-        elif ok >= 0:
-            wall_impulses[ok] -= jm
-    return v, normal_out, own_out
-
-
 def grid_project_loop(z, z_start, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx0, bx1, by0, by1,
                       start_rot, start_shift, edge_a, edge_b, edge_n, counts, radii, solid, particle_radius,
                       passes):

@@ -3,9 +3,12 @@
 One call, ``fluid.step(dt)``, advances the particles by ``dt`` seconds in a fixed order:
 
 1. spouts emit (new particles join before the solver sees the frame);
-2. substeps of the chosen solver ("pbf" by default, "sph" for Müller 2003 weakly compressible SPH), each:
-   gravity → predict → walls → neighbour search → pressure → walls → velocity update;
-3. drains remove the particles inside them and count them by kind.
+2. substeps of the chosen solver ("pbf" by default, "sph" for Müller 2003 weakly compressible SPH),
+   each a named pipeline of passes over the particle state (``liquidplay.fluid.pipeline``;
+   ``fluid.passes`` lists them): for PBF predict → walls → sort → neighbours → density solve →
+   contact response → viscosity; every pass runs on the backend ``FluidDef.backend`` names;
+3. groups, colour mixing and lifetimes (``liquidplay.fluid.behaviours``);
+4. drains remove the particles inside them and count them by kind; the contact report is built.
 
 Walls are the static shapes of the Space (Segment, Poly, Circle, each with its radius) plus the
 world bounds. The shapes of dynamic and kinematic bodies push the particles and are pushed back
@@ -28,15 +31,14 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pymunk
 
-from liquidplay.fluid import pbf, sph
-from liquidplay.fluid.pbf import chebyshev_weight
+from liquidplay.fluid import pbf, pipeline, sph
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.behaviours import ParticleExtras
-from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, ShapeRows, contact_velocity_loop
+from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, ShapeRows
 from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
 from liquidplay.fluid.groups import Group, create_group
-from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order, find_pairs, pairs_sorted
+from liquidplay.fluid.neighbors import CellIndex, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.ranges import COLOR_MIXING, GRAVITY_SCALE, LIFETIME, SEED, SPACING, Range, bounded, check_ranges
@@ -627,17 +629,9 @@ class Fluid:
             raise ValueError(f"dt must be positive and finite, got {dt!r}")
         for spout in self.spouts:
             spout.emit(self, dt, self._rng)
-        wall_shapes, moving, sensors = self._split_shapes()
-        walls = self._current_walls(wall_shapes)
-        self._n_walls = walls.count
-        self._wall_impulse = np.zeros(walls.count, dtype=complex)
-        self._coupling.select(moving)
-        self._touching = np.full(self.count, -1, dtype=np.intp)
+        walls, sensors = self._begin_step()
         if self.count:
-            if self.definition.solver == "pbf":
-                self._step_pbf(dt, walls)
-            else:
-                self._step_sph(dt, walls)
+            self._substeps(dt, walls)
 
         # Groups, colour mixing, lifetimes (liquidplay.fluid.behaviours): after the solver, before
         # the drains and the contact report, which then see only the living.
@@ -699,211 +693,45 @@ class Fluid:
             v = np.where(fast, v * (vmax / np.where(fast, speed, 1.0)), v)
         return v
 
-    def _wall_velocity(self, v: np.ndarray, v_in: np.ndarray, normal: np.ndarray, mu: np.ndarray,
-                       vw: np.ndarray | None = None):
-        """Coulomb friction and restitution for particles whose position a wall corrected.
+    def _begin_step(self) -> tuple[Colliders, list[pymunk.Shape]]:
+        """The step's walls (colliders) and sensors; the bodies' shapes selected for coupling,
+        the contacts and the wall impulses cleared."""
+        wall_shapes, moving, sensors = self._split_shapes()
+        walls = self._current_walls(wall_shapes)
+        self._n_walls = walls.count
+        self._wall_impulse = np.zeros(walls.count, dtype=complex)
+        self._coupling.select(moving)
+        self._touching = np.full(self.count, -1, dtype=np.intp)
+        return walls, sensors
 
-        ``vw`` (complex, or None for walls at rest) is the wall's velocity at each particle: both
-        laws act on the velocity relative to it. Returns ``v`` (updated in place), the indices of
-        the particles in contact and the velocity change each got (complex).
-        """
-        hit = np.flatnonzero(normal != 0)
-        if len(hit) == 0:
-            return v, hit, np.zeros(0, dtype=complex)
-        n = normal.take(hit)
-        vh = v.take(hit)
-        vi = v_in.take(hit)
-        if vw is not None:
-            w = vw.take(hit)
-            vh = vh - w
-            vi = vi - w
-        vn_in = (vi * np.conj(n)).real  # < 0 when the particle was moving into the wall
-        vn = (vh * np.conj(n)).real
-        vt = vh - vn * n
-        lost = np.maximum(-vn_in, 0.0)
-        speed_t = np.abs(vt)
-        scale = np.maximum(0.0, 1.0 - mu.take(hit) * lost / np.where(speed_t > 0, speed_t, 1.0))
-        e = self.definition.restitution
-        vn_out = np.maximum(vn, e * lost)
-        new = vt * scale + vn_out * n
-        v[hit] = new if vw is None else new + w
-        return v, hit, new - vh
-
-    def _fix_impulses(self, hit: np.ndarray, dv: np.ndarray, owner: np.ndarray, p: np.ndarray,
-                      normal: np.ndarray) -> None:
-        """The velocity fix m·Δv of each contact goes, opposite, to the shape it touched."""
-        if len(hit) == 0:
-            return
-        o = owner.take(hit)
-        jm = self.mass * dv
-        nw = self._n_walls
-        on_body = np.flatnonzero(o >= nw)
-        if len(on_body):
-            h = hit.take(on_body)
-            self._coupling.add_particle_impulses(o.take(on_body) - nw, jm.take(on_body),
-                                                 p.take(h) - normal.take(h) * self.radius)
-        on_wall = np.flatnonzero((o >= 0) & (o < nw))
-        if len(on_wall):
-            np.add.at(self._wall_impulse, o.take(on_wall), -jm.take(on_wall))
-
-    def _step_pbf(self, dt: float, walls: Colliders) -> None:
+    def _substeps(self, dt: float, walls: Colliders) -> None:
+        """Run the solver's pipeline of passes (``liquidplay.fluid.pipeline``) once per substep:
+        ``FluidDef.substeps`` for PBF, as many as the CFL bound asks for SPH."""
         d = self.definition
-        be = self.backend
-        dt_sub = dt / d.substeps
-        cp = self._coupling
-        coupled = cp.count > 0
-        if coupled:
-            cp.begin_step(dt_sub)
-        bodies = None
-        for _ in range(d.substeps):
-            v = self._v + self._gravity() * dt_sub
-            v = self._cap_speed(v, dt_sub)
-            p = self._z + v * dt_sub
-            if coupled:
-                # The bodies' poses at the end of this substep, swept from the previous ones.
-                bodies = cp.colliders()
-            normal0, mu0, vw0, own0 = self._collide(p, self._z, walls, None, dt_sub)
-            # Sort by the predicted positions: the pair search and every later gather use them.
-            keys, ncols = cell_keys(p.real, p.imag, self.h)
-            order = np.argsort(keys, kind="stable")
-            self._keep(order)
-            x, v, p = self._z, v.take(order), p.take(order)
-            normal0, mu0 = normal0.take(order), mu0.take(order)
-            if own0 is not self._no_owner_cache:
-                own0 = own0.take(order)
-            if vw0 is not None:
-                vw0 = vw0.take(order)
-            keys = keys.take(order)
-            i, j = be.pairs(p, self.h, keys, ncols)
-            index = CellIndex.of_sorted(p, keys, ncols, self.h) if coupled else None
-            rho = self._rho
-            x0, y0, x1, y1 = self.bounds
-            r = self.radius
-            inside_bounds = (x0 + r, y0 + r, x1 - r, y1 - r)
-            # What the bounds clamp between iterations pushes, a wall lying on the bound must
-            # report (else the floor of a tank drawn on the bounds carries a quarter of the water).
-            clamped = np.zeros(len(p), dtype=complex) if walls.count else None
-            # Chebyshev semi-iterative acceleration of the Jacobi iterations (Wang 2015): each
-            # iteration's result is extrapolated from the one before it by a weight that grows
-            # with the iteration count towards 2/(1 + √(1 − ρ²)). The last iteration is plain
-            # Jacobi, so the walls and bodies see an ordinary projection.
-            accelerate = d.chebyshev > 0.0 and d.iterations > 2
-            previous = p.copy() if accelerate else None
-            clamped_previous = np.zeros(len(p), dtype=complex) if accelerate and clamped is not None else None
-            weight = 1.0
-            for it in range(d.iterations):
-                # Between iterations only the bounds are enforced (inside the iteration's own
-                # pass). Walls and bodies are projected after the prediction and after the last
-                # iteration: sides are decided against the substep's start, so that stays
-                # tunnel-proof, and an iteration moves a particle by far less than a radius (a
-                # wall pass costs ~0.3 ms; three per substep were 60 % of a level's frame).
-                last = it == d.iterations - 1
-                if accelerate:
-                    weight = chebyshev_weight(it, d.chebyshev, weight) if not last else 1.0
-                rho = be.pbf_iteration(p, i, j, self.h, self.mass, d.rest_density, d.relaxation,
-                                       d.scorr_k, d.scorr_dq * self.h, 4, self._grad_ref, d.omega,
-                                       clamp=None if last else inside_bounds, clamped=clamped,
-                                       clamped_previous=clamped_previous, previous=previous, weight=weight)
-                if last:
-                    normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub, index=index)
-            # A particle that touched a wall at any point of the substep feels its friction; the
-            # last projection alone misses those already resting exactly on the surface.
-            kernel = be.kernel(contact_velocity_loop)
-            if kernel is not None:
-                none = self._no_vector
-                v_new, normal, own = kernel(
-                    p, x, v, dt_sub, normal, mu, none if vw is None else vw, own, normal0, mu0,
-                    none if vw0 is None else vw0, own0, d.restitution, self.mass, self.radius, self._n_walls,
-                    *cp.impulse_targets(), self._wall_impulse)
-            else:
-                touched = (normal == 0) & (normal0 != 0)
-                normal = np.where(touched, normal0, normal)
-                mu = np.where(touched, mu0, mu)
-                if own0 is not own:
-                    own = np.where(touched, own0, own)
-                if vw is not None or vw0 is not None:
-                    vw = np.where(touched, 0 if vw0 is None else vw0, 0 if vw is None else vw)
-                v_new = (p - x) / dt_sub
-                v_new, hit, dv = self._wall_velocity(v_new, v, normal, mu, vw)
-                self._fix_impulses(hit, dv, own, p, normal)
-            v_new = be.xsph(v_new, p, i, j, rho, self.h, self.mass, d.xsph)
-            if clamped is not None:
-                self._credit_bounds_push(p, clamped, walls, dt_sub)
-            self._end_substep(p, v_new, rho, normal, own, coupled)
-        if coupled:
-            cp.end_step(self._max_travel(dt_sub) / dt_sub)
-        self.last_substeps = d.substeps
-
-    def _credit_bounds_push(self, p: np.ndarray, clamped: np.ndarray, walls: Colliders, dt_sub: float) -> None:
-        """Give the wall a particle rests on the impulse the bounds clamp gave it (``clamped``:
-        each particle's move by the clamp, complex units), along that wall's normal.
-
-        Only walls lying on the bounds can hold such a particle: it sits a radius from the bound,
-        at a segment's reach, so the probe reaches a hair further than a contact does.
-        """
-        moved = np.flatnonzero(clamped != 0)
-        if len(moved) == 0:
-            return
-        z = p.take(moved)
-        c = walls.project(z.copy(), z, self.radius * (1.0 + 1e-6) + 1e-6, passes=1)
-        if len(c.particles):
-            push = clamped.take(moved.take(c.particles))
-            along = (push * np.conj(c.normal)).real * c.normal
-            np.add.at(self._wall_impulse, c.collider, -(self.mass / dt_sub) * along)
-
-    def _step_sph(self, dt: float, walls: Colliders) -> None:
-        d = self.definition
-        v_max = float(np.abs(self._v).max()) if self.count else 0.0
-        dt_cfl = sph.cfl_substep(self.h, d.sound_speed, v_max, d.courant)
-        n_sub = min(max(1, math.ceil(dt / dt_cfl)), d.max_sph_substeps)
+        passes = pipeline.passes_for(d.solver)
+        if d.solver == "pbf":
+            n_sub = d.substeps
+        else:
+            v_max = float(np.abs(self._v).max()) if self.count else 0.0
+            dt_cfl = sph.cfl_substep(self.h, d.sound_speed, v_max, d.courant)
+            n_sub = min(max(1, math.ceil(dt / dt_cfl)), d.max_sph_substeps)
         dt_sub = dt / n_sub
-        k = d.sound_speed ** 2
         cp = self._coupling
         coupled = cp.count > 0
         if coupled:
             cp.begin_step(dt_sub)
-        bodies = None
         for _ in range(n_sub):
-            self._sort()
-            x = self._z
-            i, j = self.backend.pairs(x, self.h)
-            acc, rho = self.backend.sph_accelerations(x, self._v, i, j, self.h, self.mass,
-                                                      d.rest_density, k, d.viscosity,
-                                                      d.surface_tension, 0.0, d.pressure_form,
-                                                      d.viscosity_form)
-            # Symplectic Euler: velocity first, then position with the new velocity.
-            v = self._v + (acc + self._gravity()) * dt_sub
-            v = self._cap_speed(v, dt_sub)
-            p = x + v * dt_sub
-            if coupled:
-                bodies = cp.colliders()
-            # A particle a wall or body pushed leaves with the velocity of the move it really made,
-            # as in PBF: the push is an impulse m·Δz/dt, then friction and restitution act on top.
-            # (Removing only the normal velocity of the last contact left a particle wedged in a
-            # corner with its speed into the other wall, which pressure then kept raising.)
-            normal, mu, vw, own = self._collide(p, x, walls, bodies, dt_sub)
-            v_in = v
-            pushed = np.flatnonzero(normal != 0)
-            if len(pushed):
-                v = v.copy()
-                v[pushed] = (p.take(pushed) - x.take(pushed)) / dt_sub
-            v, hit, dv = self._wall_velocity(v, v_in, normal, mu, vw)
-            self._fix_impulses(hit, dv, own, p, normal)
-            self._end_substep(p, v, rho, normal, own, coupled)
+            state = pipeline.Substep(dt_sub, walls, coupled)
+            for run in passes:
+                run(self, state)
         if coupled:
             cp.end_step(self._max_travel(dt_sub) / dt_sub)
         self.last_substeps = n_sub
 
-    def _end_substep(self, p, v, rho, normal, own, coupled: bool) -> None:
-        """Commit a substep's positions, velocities and contacts (both solvers end alike); the
-        bodies then share what the contacts gave them (``BodyCoupling.end_substep``)."""
-        self._z = p
-        self._v = v
-        self._rho = rho
-        self.wall_contacts = normal != 0
-        self._touching = own.copy() if own is self._no_owner_cache else own
-        if coupled:
-            self._coupling.end_substep(own, p, normal, self._v, self.mass, self._n_walls)
+    @property
+    def passes(self) -> tuple[str, ...]:
+        """The names of the passes one substep of this fluid's solver runs, in order."""
+        return tuple(run.__name__ for run in pipeline.passes_for(self.definition.solver))
 
     def pairs_within(self, radius: float) -> tuple[np.ndarray, np.ndarray]:
         """Unique pairs ``(i, j)``, i < j, of particles closer than ``radius`` (Space units), in

@@ -1,0 +1,276 @@
+"""The fluid's substep as a named pipeline of passes over one particle state.
+
+As in LiquidFun's ``b2ParticleSystem::Solve``, a substep is a fixed list of passes, each a
+function ``pass_(fluid, s)`` that reads and writes the ``Substep`` state ``s`` (and the fluid's
+particle arrays); ``Fluid.step`` runs the list of its solver once per substep. Each pass does one
+thing and delegates its arithmetic to the module that holds that pass's numpy reference and its
+compiled twin side by side (resolved once by the fluid's backend):
+
+=====================  ===========================================  ==========================
+pass                   what                                         arithmetic in
+=====================  ===========================================  ==========================
+predict                v* = v + g·dt (speed cap), p = x + v*·dt     here
+collide_predicted      p out of walls and bounds (tunnel-proof)     ``boundary``
+sort_by_prediction     all particle arrays into p's cell order      ``neighbors``
+find_neighbours        unique pairs closer than h                   ``neighbors``
+solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
+                       iterations; walls and bodies after the last  ``boundary``, ``coupling``
+respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
+                       impulses to walls and bodies
+viscosity              XSPH velocity smoothing                      ``pbf``
+credit_bounds          the bounds clamp's push to walls on them     here
+sort                   all particle arrays into x's cell order      ``neighbors``
+sph_forces             pressure + viscosity accelerations, ρ        ``sph``
+integrate              symplectic Euler v += a·dt, p = x + v·dt     here
+collide                p out of bodies, walls and bounds            ``boundary``, ``coupling``
+respond_to_pushes      a pushed particle leaves with its move's     ``response``
+                       velocity, then friction and restitution
+commit                 positions, velocities, densities, contacts;  ``coupling``
+                       the bodies' share of the contacts
+=====================  ===========================================  ==========================
+
+``PBF`` and ``SPH`` name the two solvers' lists. The spouts before the substeps and the groups,
+colour mixing, lifetimes, drains and contact report after them are the step's own (``Fluid.step``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from liquidplay.fluid.boundary import Colliders
+from liquidplay.fluid.neighbors import CellIndex, cell_keys
+from liquidplay.fluid.pbf import chebyshev_weight
+from liquidplay.fluid.response import contact_velocity_loop, fix_impulses, merge_first_contacts, wall_velocity
+
+__all__ = ["PBF", "PIPELINES", "SPH", "Substep", "passes_for"]
+
+
+@dataclass
+class Substep:
+    """The state the passes of one substep share. Positions and velocities are complex px and
+    px/s; contacts are (normal, mu, vw, owner) per particle (``Fluid._collide``)."""
+
+    dt: float
+    """The substep's duration (s)."""
+    walls: Colliders
+    """The static walls, built once per step."""
+    coupled: bool
+    """Whether any body's shape takes part (then ``bodies`` holds their swept colliders)."""
+    bodies: Colliders | None = None
+    x: np.ndarray | None = None
+    """Positions at the substep's start."""
+    v: np.ndarray | None = None
+    """The predicted velocity (before the contacts' response)."""
+    p: np.ndarray | None = None
+    """Predicted, then projected positions."""
+    keys: np.ndarray | None = None
+    """Sorted cell keys of ``p`` (from ``sort_by_prediction``) and the grid's row width."""
+    ncols: int = 0
+    i: np.ndarray | None = None
+    j: np.ndarray | None = None
+    index: CellIndex | None = None
+    """The particles' cell index (coupled PBF only: bodies find their candidates in it)."""
+    rho: np.ndarray | None = None
+    first: tuple | None = None
+    """Contacts of the predicted positions."""
+    last: tuple | None = None
+    """Contacts of the final projection."""
+    acc: np.ndarray | None = None
+    """SPH: the pair accelerations (complex px/s²)."""
+    clamped: np.ndarray | None = None
+    """PBF: each particle's move by the bounds clamp between iterations (complex px), or None."""
+    v_new: np.ndarray | None = None
+    """The velocity the substep ends with."""
+
+
+# -- PBF ----------------------------------------------------------------------------------------
+def predict(fluid, s: Substep) -> None:
+    s.x = fluid._z
+    s.v = fluid._cap_speed(fluid._v + fluid._gravity() * s.dt, s.dt)
+    s.p = s.x + s.v * s.dt
+    if s.coupled:
+        # The bodies' poses at the end of this substep, swept from the previous ones.
+        s.bodies = fluid._coupling.colliders()
+
+
+def collide_predicted(fluid, s: Substep) -> None:
+    s.first = fluid._collide(s.p, s.x, s.walls, None, s.dt)
+
+
+def sort_by_prediction(fluid, s: Substep) -> None:
+    """Sort by the predicted positions: the pair search and every later gather use them."""
+    keys, s.ncols = cell_keys(s.p.real, s.p.imag, fluid.h)
+    order = np.argsort(keys, kind="stable")
+    fluid._keep(order)
+    s.x, s.v, s.p = fluid._z, s.v.take(order), s.p.take(order)
+    normal0, mu0, vw0, own0 = s.first
+    normal0, mu0 = normal0.take(order), mu0.take(order)
+    if own0 is not fluid._no_owner_cache:
+        own0 = own0.take(order)
+    if vw0 is not None:
+        vw0 = vw0.take(order)
+    s.first = (normal0, mu0, vw0, own0)
+    s.keys = keys.take(order)
+
+
+def find_neighbours(fluid, s: Substep) -> None:
+    if s.keys is not None:
+        s.i, s.j = fluid.backend.pairs(s.p, fluid.h, s.keys, s.ncols)
+        s.index = CellIndex.of_sorted(s.p, s.keys, s.ncols, fluid.h) if s.coupled else None
+    else:
+        s.i, s.j = fluid.backend.pairs(s.x, fluid.h)
+
+
+def solve_density(fluid, s: Substep) -> None:
+    """The PBF iterations. Between them only the bounds are enforced (inside the iteration's own
+    pass); walls and bodies are projected after the prediction and after the last iteration:
+    sides are decided against the substep's start, so that stays tunnel-proof, and an iteration
+    moves a particle by far less than a radius (a wall pass costs ~0.3 ms; three per substep were
+    60 % of a level's frame)."""
+    d = fluid.definition
+    p = s.p
+    x0, y0, x1, y1 = fluid.bounds
+    r = fluid.radius
+    inside_bounds = (x0 + r, y0 + r, x1 - r, y1 - r)
+    # What the bounds clamp between iterations pushes, a wall lying on the bound must report
+    # (else the floor of a tank drawn on the bounds carries a quarter of the water).
+    s.clamped = np.zeros(len(p), dtype=complex) if s.walls.count else None
+    # Chebyshev semi-iterative acceleration of the Jacobi iterations (Wang 2015): each
+    # iteration's result is extrapolated from the one before it by a weight that grows with the
+    # iteration count towards 2/(1 + √(1 − ρ²)). The last iteration is plain Jacobi, so the
+    # walls and bodies see an ordinary projection.
+    accelerate = d.chebyshev > 0.0 and d.iterations > 2
+    previous = p.copy() if accelerate else None
+    clamped_previous = np.zeros(len(p), dtype=complex) if accelerate and s.clamped is not None else None
+    weight = 1.0
+    rho = fluid._rho
+    for it in range(d.iterations):
+        last = it == d.iterations - 1
+        if accelerate:
+            weight = chebyshev_weight(it, d.chebyshev, weight) if not last else 1.0
+        rho = fluid.backend.pbf_iteration(p, s.i, s.j, fluid.h, fluid.mass, d.rest_density, d.relaxation,
+                                          d.scorr_k, d.scorr_dq * fluid.h, 4, fluid._grad_ref, d.omega,
+                                          clamp=None if last else inside_bounds, clamped=s.clamped,
+                                          clamped_previous=clamped_previous, previous=previous, weight=weight)
+        if last:
+            s.last = fluid._collide(p, s.x, s.walls, s.bodies, s.dt, index=s.index)
+    s.rho = rho
+
+
+def respond_to_contacts(fluid, s: Substep) -> None:
+    """A particle that touched a wall at any point of the substep feels its friction; the last
+    projection alone misses those already resting exactly on the surface."""
+    d = fluid.definition
+    cp = fluid._coupling
+    kernel = fluid.backend.kernel(contact_velocity_loop)
+    normal, mu, vw, own = s.last
+    if kernel is not None:
+        none = fluid._no_vector
+        normal0, mu0, vw0, own0 = s.first
+        s.v_new, normal, own = kernel(
+            s.p, s.x, s.v, s.dt, normal, mu, none if vw is None else vw, own, normal0, mu0,
+            none if vw0 is None else vw0, own0, d.restitution, fluid.mass, fluid.radius, fluid._n_walls,
+            *cp.impulse_targets(), fluid._wall_impulse)
+    else:
+        normal, mu, vw, own = merge_first_contacts(s.last, s.first)
+        v_new, hit, dv = wall_velocity((s.p - s.x) / s.dt, s.v, normal, mu, d.restitution, vw)
+        fix_impulses(hit, dv, own, s.p, normal, fluid.mass, fluid.radius, fluid._n_walls, cp, fluid._wall_impulse)
+        s.v_new = v_new
+    s.last = (normal, mu, vw, own)
+
+
+def viscosity(fluid, s: Substep) -> None:
+    s.v_new = fluid.backend.xsph(s.v_new, s.p, s.i, s.j, s.rho, fluid.h, fluid.mass, fluid.definition.xsph)
+
+
+def credit_bounds(fluid, s: Substep) -> None:
+    """Give the wall a particle rests on the impulse the bounds clamp gave it, along that wall's
+    normal. Only walls lying on the bounds can hold such a particle: it sits a radius from the
+    bound, at a segment's reach, so the probe reaches a hair further than a contact does."""
+    if s.clamped is None:
+        return
+    moved = np.flatnonzero(s.clamped != 0)
+    if len(moved) == 0:
+        return
+    z = s.p.take(moved)
+    c = s.walls.project(z.copy(), z, fluid.radius * (1.0 + 1e-6) + 1e-6, passes=1)
+    if len(c.particles):
+        push = s.clamped.take(moved.take(c.particles))
+        along = (push * np.conj(c.normal)).real * c.normal
+        np.add.at(fluid._wall_impulse, c.collider, -(fluid.mass / s.dt) * along)
+
+
+# -- SPH ----------------------------------------------------------------------------------------
+def sort(fluid, s: Substep) -> None:
+    fluid._sort()
+    s.x = fluid._z
+
+
+def sph_forces(fluid, s: Substep) -> None:
+    d = fluid.definition
+    s.acc, s.rho = fluid.backend.sph_accelerations(s.x, fluid._v, s.i, s.j, fluid.h, fluid.mass, d.rest_density,
+                                                   d.sound_speed ** 2, d.viscosity, d.surface_tension, 0.0,
+                                                   d.pressure_form, d.viscosity_form)
+
+
+def integrate(fluid, s: Substep) -> None:
+    """Symplectic Euler: velocity first, then position with the new velocity."""
+    v = fluid._v + (s.acc + fluid._gravity()) * s.dt
+    s.v = fluid._cap_speed(v, s.dt)
+    s.p = s.x + s.v * s.dt
+    if s.coupled:
+        s.bodies = fluid._coupling.colliders()
+
+
+def collide(fluid, s: Substep) -> None:
+    s.last = fluid._collide(s.p, s.x, s.walls, s.bodies, s.dt)
+
+
+def respond_to_pushes(fluid, s: Substep) -> None:
+    """A particle a wall or body pushed leaves with the velocity of the move it really made, as
+    in PBF: the push is an impulse m·Δz/dt, then friction and restitution act on top. (Removing
+    only the normal velocity of the last contact left a particle wedged in a corner with its speed
+    into the other wall, which pressure then kept raising.)"""
+    normal, mu, vw, own = s.last
+    v = s.v
+    pushed = np.flatnonzero(normal != 0)
+    if len(pushed):
+        v = v.copy()
+        v[pushed] = (s.p.take(pushed) - s.x.take(pushed)) / s.dt
+    v, hit, dv = wall_velocity(v, s.v, normal, mu, fluid.definition.restitution, vw)
+    fix_impulses(hit, dv, own, s.p, normal, fluid.mass, fluid.radius, fluid._n_walls, fluid._coupling,
+                 fluid._wall_impulse)
+    s.v_new = v
+
+
+# -- both ---------------------------------------------------------------------------------------
+def commit(fluid, s: Substep) -> None:
+    """Commit the substep's positions, velocities, densities and contacts; the bodies then share
+    what the contacts gave them (``BodyCoupling.end_substep``)."""
+    normal, _, _, own = s.last
+    fluid._z = s.p
+    fluid._v = s.v_new
+    fluid._rho = s.rho
+    fluid.wall_contacts = normal != 0
+    fluid._touching = own.copy() if own is fluid._no_owner_cache else own
+    if s.coupled:
+        fluid._coupling.end_substep(own, s.p, normal, fluid._v, fluid.mass, fluid._n_walls)
+
+
+PBF = (predict, collide_predicted, sort_by_prediction, find_neighbours, solve_density, respond_to_contacts,
+       viscosity, credit_bounds, commit)
+"""Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
+
+SPH = (sort, find_neighbours, sph_forces, integrate, collide, respond_to_pushes, commit)
+"""Weakly compressible SPH (Müller et al. 2003), as many substeps as the CFL bound asks."""
+
+
+PIPELINES = {"pbf": PBF, "sph": SPH}
+"""Each solver's passes, by ``FluidDef.solver``."""
+
+
+def passes_for(solver: str) -> tuple:
+    """The passes one substep of ``solver`` runs, in order."""
+    return PIPELINES[solver]

@@ -1,0 +1,99 @@
+"""Every pass of the fluid's pipeline, run on both backends from the same state, gives the same
+result to rounding (the numpy reference against its compiled twin), pass by pass."""
+
+import dataclasses
+
+import numpy as np
+import pymunk
+import pytest
+
+from liquidplay.fluid import Fluid, FluidDef
+from liquidplay.fluid.pipeline import PIPELINES, Substep
+from tests.conftest import needs_numba
+
+DT = 1 / 60
+
+
+def _scene(solver: str):
+    """Water sloshing in a walled tank on a bounds floor, with a floating box and a ball in it."""
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    walls = [pymunk.Segment(space.static_body, (20, 0), (20, 300), 1.0),
+             pymunk.Segment(space.static_body, (300, 0), (300, 300), 1.0),
+             pymunk.Segment(space.static_body, (20, 300), (300, 300), 0.0)]
+    for w in walls:
+        w.friction = 0.5
+    space.add(*walls)
+    for pos, shape in (((100, 185), "box"), ((220, 185), "ball")):
+        body = pymunk.Body()
+        body.position = pos
+        s = pymunk.Poly.create_box(body, (40, 20)) if shape == "box" else pymunk.Circle(body, 12)
+        s.density = 0.5
+        s.friction = 0.8
+        space.add(body, s)
+    fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy"), bounds=(0, 0, 320, 300))
+    fluid.add_box((24, 180, 200, 296), velocity=(120, 0))
+    for _ in range(12):
+        fluid.step(DT)
+        space.step(DT)
+    return fluid
+
+
+def _arrays(fluid: Fluid, s: Substep) -> dict:
+    """What a pass may have written: the substep state, the particle arrays, the impulses."""
+    out = {f"fluid.{k}": getattr(fluid, k) for k in ("_z", "_v", "_rho", "_touching", "_wall_impulse")}
+    cp = fluid._coupling
+    out.update({"coupling.impulses": cp.impulses, "coupling._j": cp._j, "coupling._tau": cp._tau})
+    for f in dataclasses.fields(s):
+        value = getattr(s, f.name)
+        if isinstance(value, tuple):  # contacts (normal, mu, vw, owner)
+            for k, part in enumerate(value):
+                out[f"s.{f.name}[{k}]"] = part
+        elif isinstance(value, np.ndarray):
+            out[f"s.{f.name}"] = value
+    return {k: np.array(v) for k, v in out.items() if v is not None}
+
+
+@needs_numba
+@pytest.mark.parametrize("solver", sorted(PIPELINES))
+def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(solver):
+    fluids = {name: _scene(solver) for name in ("numpy", "numba")}
+    assert fluids["numpy"]._z.tobytes() == fluids["numba"]._z.tobytes()  # deterministic start
+    states = {}
+    for name, fluid in fluids.items():
+        fluid.use_backend(name)
+        walls, _ = fluid._begin_step()
+        fluid._coupling.begin_step(DT / 4)
+        states[name] = Substep(DT / 4, walls, fluid._coupling.count > 0)
+    assert states["numpy"].coupled
+    checked = []
+    for run in PIPELINES[solver]:
+        got = {}
+        for name, fluid in fluids.items():
+            run(fluid, states[name])
+            got[name] = _arrays(fluid, states[name])
+        ref, twin = got["numpy"], got["numba"]
+        assert ref.keys() == twin.keys(), run.__name__
+        for key in ref:
+            a, b = ref[key], twin[key]
+            if key in ("s.i", "s.j"):
+                continue  # compared as a set of pairs below
+            assert a.shape == b.shape, (run.__name__, key)
+            scale = max(1.0, float(np.abs(a).max())) if a.size else 1.0
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * scale, err_msg=f"{run.__name__}: {key}")
+        if "s.i" in ref:
+            pairs = [set(zip(g["s.i"].tolist(), g["s.j"].tolist())) for g in (ref, twin)]
+            assert pairs[0] == pairs[1], run.__name__
+        checked.append(run.__name__)
+    touched = states["numpy"].last[3]
+    n_walls = fluids["numpy"]._n_walls
+    assert (touched >= n_walls).any() and ((touched >= 0) & (touched < n_walls)).any()  # bodies and walls
+    assert checked == list(fluids["numpy"].passes)
+
+
+def test_each_solver_names_its_passes_in_order():
+    assert Fluid(pymunk.Space(), FluidDef(solver="pbf")).passes == (
+        "predict", "collide_predicted", "sort_by_prediction", "find_neighbours", "solve_density",
+        "respond_to_contacts", "viscosity", "credit_bounds", "commit")
+    assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
+        "sort", "find_neighbours", "sph_forces", "integrate", "collide", "respond_to_pushes", "commit")
