@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -66,35 +67,85 @@ def _random_baseline(source: Path, out: Path, jobs: int, seed: int) -> None:
             fh.write(json.dumps(r) + "\n")
 
 
-def compare(paths, budget: int, population: int, jobs: int, seed: int, out: Path) -> None:
-    """GA and random search, ``budget`` rollouts each, on each level; one JSON line per level."""
+def _commit() -> str:
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "?"
+
+
+def compare(paths, budget: int, population: int, jobs: int, seed: int, out: Path, searches) -> None:
+    """``budget`` rollouts of each search in ``searches`` ("ga": the GA, not stopping at a perfect
+    win; "random": random search) on each level; one JSON line per level and search."""
     from liquidplay.solve import Evaluator, GAConfig, SearchSpace, evolve, random_search
+    from liquidplay.solve.genome import dig_length
     from liquidplay.solve.report import _horizon_frames
 
     for path in paths:
         level, _, text = level_text(path)
         horizon = _horizon_frames(level, None)
         space = SearchSpace.from_level(level, horizon // 6)
-        with Evaluator(text, space.max_frame, None, horizon, jobs) as ev:
-            ga = evolve(ev, space, GAConfig(population=population, budget=budget, seed=seed,
-                                            stop_when_perfect=False), ducks=len(level.ducks))
-            rnd = random_search(ev, space, budget, seed)
-        row = {"level": str(path), "budget": budget, "ga_rollouts": ga.rollouts, "ga_wins": ga.wins,
-               "ga_seconds": round(ga.seconds, 1), "random_rollouts": rnd.rollouts, "random_wins": rnd.wins,
-               "random_seconds": round(rnd.seconds, 1), "ga_best": round(ga.best_outcome.fitness, 1),
-               "random_best": round(rnd.best_outcome.fitness, 1)}
-        with open(out, "a", encoding="utf-8") as fh:
-            fh.write(json.dumps(row) + "\n")
-        print(json.dumps(row), flush=True)
+        for search in searches:
+            with Evaluator(text, space.max_frame, None, horizon, jobs) as ev:
+                if search == "ga":
+                    result = evolve(ev, space, GAConfig(population=population, budget=budget, seed=seed,
+                                                        stop_when_perfect=False), ducks=len(level.ducks))
+                else:
+                    result = random_search(ev, space, budget, seed, batch=population)
+            row = {"level": str(path), "search": search, "budget": budget, "seed": seed, "commit": _commit(),
+                   "rollouts": result.rollouts, "wins": result.wins,
+                   "first_batch_rollouts": result.batch_rollouts[0], "first_batch_wins": result.batch_wins[0],
+                   "batch_wins": result.batch_wins, "seconds": round(result.seconds, 1),
+                   "best_fitness": round(result.best_outcome.fitness, 1), "best_won": result.best_outcome.won,
+                   "best_stars": result.best_outcome.stars, "best_dig_px": round(dig_length(result.best))}
+            with open(out, "a", encoding="utf-8") as fh:
+                fh.write(json.dumps(row) + "\n")
+            print(json.dumps(row), flush=True)
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a hit rate k / n."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def ratio_interval(a: int, n1: int, c: int, n2: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % interval of the ratio of two hit rates (a / n1) ÷ (c / n2): Katz's log method, with
+    0.5 added to each count when one is 0 (the interval then stays finite)."""
+    if a == 0 or c == 0:
+        a, c, n1, n2 = a + 0.5, c + 0.5, n1 + 0.5, n2 + 0.5
+    r = (a / n1) / (c / n2)
+    se = math.sqrt(1 / a - 1 / n1 + 1 / c - 1 / n2)
+    return r * math.exp(-z * se), r * math.exp(z * se)
 
 
 def compare_table(rows: list[dict]) -> str:
-    lines = ["| level | rollouts each | GA wins | random wins | GA ÷ random |", "|---|---|---|---|---|"]
-    for r in rows:
-        ga, rnd = r["ga_wins"] / r["ga_rollouts"], r["random_wins"] / r["random_rollouts"]
-        ratio = (f"{ga / rnd:.1f}" if r["random_wins"] else
-                 (f"≥ {ga * r['random_rollouts']:.0f} (random never won)" if r["ga_wins"] else "-"))
-        lines.append(f"| {Path(r['level']).stem} | {r['budget']} | {r['ga_wins']} | {r['random_wins']} | {ratio} |")
+    """GA against random search, paired by level, budget and seed (the latest row of each)."""
+    runs = {(r["level"], r["budget"], r["seed"], r["search"]): r for r in rows}
+    lines = ["| level | rollouts each | GA wins (95 % CI of rate) | GA wins after batch 1 | "
+             "random wins (95 % CI) | GA ÷ random (95 % CI) |", "|---|---|---|---|---|---|"]
+    for (level, budget, seed, search), ga in runs.items():
+        rnd = runs.get((level, budget, seed, "random"))
+        if search != "ga" or rnd is None:
+            continue
+        (g_lo, g_hi), (r_lo, r_hi) = wilson(ga["wins"], ga["rollouts"]), wilson(rnd["wins"], rnd["rollouts"])
+        lo, hi = ratio_interval(ga["wins"], ga["rollouts"], rnd["wins"], rnd["rollouts"])
+        if rnd["wins"] and ga["wins"]:
+            ratio = f"{(ga['wins'] / ga['rollouts']) / (rnd['wins'] / rnd['rollouts']):.1f} ({lo:.1f}-{hi:.1f})"
+        else:
+            ratio = f"random never won (≥ {lo:.1f})" if ga["wins"] else "-"
+        later = ga["rollouts"] - ga["first_batch_rollouts"]
+        lines.append(
+            f"| {Path(level).stem} | {budget} | {ga['wins']}/{ga['rollouts']} ({100 * g_lo:.0f}-{100 * g_hi:.0f} %) | "
+            f"{ga['wins'] - ga['first_batch_wins']}/{later} | "
+            f"{rnd['wins']}/{rnd['rollouts']} ({100 * r_lo:.0f}-{100 * r_hi:.0f} %) | {ratio} |")
     return "\n".join(lines)
 
 
@@ -118,12 +169,14 @@ def main(argv=None) -> int:
     p.add_argument("--table-only", action="store_true")
     p.add_argument("--compare", type=int, metavar="BUDGET",
                    help="GA and random search with BUDGET rollouts each (see the module docstring)")
+    p.add_argument("--searches", default="ga,random",
+                   help="with --compare: which searches to run, comma-separated (ga, random)")
     args = p.parse_args(argv)
     out = Path(args.out)
     paths = args.levels or sorted(str(q) for q in default_levels_dir().glob("*.json"))
     if args.compare:
         if not args.table_only:
-            compare(paths, args.compare, args.population, args.jobs, args.seed, out)
+            compare(paths, args.compare, args.population, args.jobs, args.seed, out, args.searches.split(","))
         print(compare_table([json.loads(x) for x in out.read_text(encoding="utf-8").splitlines() if x.strip()]))
         return 0
     if args.random_from:

@@ -75,6 +75,10 @@ class SearchResult:
     """Best fitness after each generation (GA) or batch (random search)."""
     seconds: float = 0.0
     """Wall time, s."""
+    batch_rollouts: list = field(default_factory=list)
+    """Rollouts run in each generation (GA; genomes seen before are not rerun) or batch."""
+    batch_wins: list = field(default_factory=list)
+    """Of those, how many won: the GA's hit rate generation by generation."""
 
     @property
     def hit_rate(self) -> float:
@@ -162,18 +166,22 @@ def random_search(evaluator, space: SearchSpace, budget: int, seed: int = 0, bat
     baseline a hit rate is compared with (how hard is the level for a blind player?)."""
     t0 = time.perf_counter()
     rng = np.random.default_rng([seed, 1])  # a stream of its own: not the GA's first generation
-    best, best_outcome, wins, history, done = None, None, 0, [], 0
+    best, best_outcome, history, done = None, None, [], 0
+    batch_rollouts, batch_wins = [], []
     while done < budget:
         genomes = [random_genome(rng, space) for _ in range(min(batch, budget - done))]
-        for g, outcome in zip(genomes, evaluator.map(genomes)):
-            wins += outcome.won
+        outcomes = evaluator.map(genomes)
+        for g, outcome in zip(genomes, outcomes):
             if best_outcome is None or outcome.fitness > best_outcome.fitness:
                 best, best_outcome = g, outcome
         done += len(genomes)
+        batch_rollouts.append(len(genomes))
+        batch_wins.append(sum(o.won for o in outcomes))
         history.append(best_outcome.fitness)
         if progress:
             progress(len(history), history[-1], done)
-    return SearchResult(best, best_outcome, done, wins, history, time.perf_counter() - t0)
+    return SearchResult(best, best_outcome, done, sum(batch_wins), history, time.perf_counter() - t0,
+                        batch_rollouts, batch_wins)
 
 
 def jitter(rng: np.random.Generator, genome: tuple, space: SearchSpace, px: float, frames: int) -> tuple:
