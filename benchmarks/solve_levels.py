@@ -160,6 +160,7 @@ def main(argv=None) -> int:
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--robustness", type=int, default=20)
+    p.add_argument("--trim", type=int, default=48, help="most rollouts shortening each witness")
     p.add_argument("--max-seconds", type=float, help="stop each level's GA after this wall time (s)")
     p.add_argument("--out", default="solve_levels.jsonl")
     p.add_argument("--no-difficulty", action="store_true", help="skip the random-search baseline")
@@ -185,7 +186,7 @@ def main(argv=None) -> int:
         options = SolveOptions(ga=GAConfig(population=args.population, budget=args.budget, seed=args.seed,
                                            max_seconds=args.max_seconds),
                                jobs=args.jobs, robustness_trials=args.robustness,
-                               difficulty=not args.no_difficulty)
+                               difficulty=not args.no_difficulty, trim_rollouts=args.trim)
         for path in paths:
             report = solve_level(path, options)
             with open(out, "a", encoding="utf-8") as fh:

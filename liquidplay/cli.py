@@ -229,6 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="jittered replays of the witness (default 20, 0 = skip)")
     solve.add_argument("--jitter", type=float, default=5.0, metavar="PX", help="point jitter, ± px (default 5)")
     solve.add_argument("--jitter-frames", type=int, default=5, metavar="K", help="timing jitter, ± frames (default 5)")
+    solve.add_argument("--trim", type=int, default=48, metavar="ROLLOUTS",
+                       help="most rollouts spent shortening a winning witness (default 48, 0 = keep it as found)")
     solve.add_argument("--no-difficulty", action="store_true",
                        help="skip the random-search baseline (it costs as many rollouts as the GA)")
     solve.add_argument("--json", action="store_true", help="print the report as JSON")

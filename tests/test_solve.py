@@ -14,7 +14,7 @@ from liquidplay.solve import (DigGene, Evaluator, GAConfig, SearchSpace, TapGene
                               jitter, mutate, random_genome, random_search, replay_wins, robustness,
                               to_actions, to_solution, write_solution)
 from liquidplay.solve.genome import MAX_POINTS, MIN_POINTS, dig_length, planned_genome
-from liquidplay.solve.operators import extend
+from liquidplay.solve.operators import EXPLOIT_RATES, MutationRates, extend
 from liquidplay.solve.report import level_text
 from liquidplay.solve.routes import Routes, simplify
 
@@ -71,7 +71,8 @@ def test_random_mutated_and_crossed_genomes_keep_every_invariant():
     kinds = set()
     for _ in range(400):
         a, b = pop[int(rng.integers(len(pop)))], pop[int(rng.integers(len(pop)))]
-        child = mutate(rng, crossover(rng, a, b, space), space)
+        rates = EXPLOIT_RATES if rng.random() < 0.5 else MutationRates()
+        child = mutate(rng, crossover(rng, a, b, space), space, rates)
         assert_valid(child, space)
         kinds.update(type(g) for g in child)
         pop[int(rng.integers(len(pop)))] = child
@@ -296,12 +297,13 @@ def test_solve_command_reports_json_and_writes_a_witness_check_passes(tmp_path, 
     path.write_text(plate_text(), encoding="utf-8")
     out = tmp_path / "report.json"
     code = cli.main(["solve", str(path), "--quiet", "--json", "--budget", "8", "--population", "4",
-                     "--seed", "4", "--jobs", "1", "--seconds", "6", "--robustness", "2",
+                     "--seed", "4", "--jobs", "1", "--seconds", "6", "--robustness", "2", "--trim", "3",
                      "--out", str(out), "--write-solution"])
     report = json.loads(capsys.readouterr().out)
     assert code == 0 and report["solved"] and report == json.loads(out.read_text())
     assert report["rollouts"] <= 8 and report["difficulty"]["random_rollouts"] == report["rollouts"]
     assert report["robustness"]["trials"] == 2 and 0 <= report["robustness"]["success_rate"] <= 1
+    assert report["trim_rollouts"] <= 3 and report["dig_px"] <= report["dig_px_untrimmed"]
     assert math.isfinite(report["wall_seconds"])
     assert check_level(str(path), soak_seconds=2.0, no_input_seconds=2.0).ok
 
@@ -348,3 +350,82 @@ def test_a_rollout_where_nothing_moves_any_more_stops_as_settled_before_the_stal
     assert idle.stop == "settled" and idle.frames < STALL_SECONDS * 60 and not idle.won
     # Fluid in the pool is a plate's thickness from the drain along open ground: 0 < approach < 1.
     assert 0.0 < idle.approach < 1.0
+
+
+class _HoleLandscape:
+    """A stand-in for the rollout evaluator, for tests of the search itself: a genome wins when its
+    strokes pass within 2 px of both HOLES (two cuts in a plate that must both open), and the
+    closest approach is how near the strokes came to the farther one. Fitness is the real
+    :func:`~liquidplay.solve.fitness.score`, so the dig penalties are the solver's. A uniform
+    genome wins about 4 % of the time."""
+
+    HOLES = ((50.0, 40.0), (150.0, 120.0))
+
+    def __init__(self, size=(200.0, 160.0)):
+        self.size, self.rollouts = size, 0
+
+    def gap(self, genome) -> float:
+        """px between the worse-served hole and the nearest stroke, less 2 px (<= 0: both open)."""
+        worst = -math.inf
+        for hx, hy in self.HOLES:
+            best = math.inf
+            for g in genome:
+                if isinstance(g, DigGene):
+                    for (x0, y0), (x1, y1) in zip(g.points, g.points[1:]):
+                        dx, dy = x1 - x0, y1 - y0
+                        t = min(1.0, max(0.0, ((hx - x0) * dx + (hy - y0) * dy) / (dx * dx + dy * dy or 1.0)))
+                        best = min(best, math.hypot(x0 + t * dx - hx, y0 + t * dy - hy) - 2.0)
+            worst = max(worst, best)
+        return worst
+
+    def map(self, genomes):
+        from liquidplay.solve.fitness import Outcome, score
+
+        self.rollouts += len(genomes)
+        out = []
+        for g in genomes:
+            gap = self.gap(g)
+            won = gap <= 0.0
+            approach = 1.0 / (1.0 + max(gap, 0.0) / 100.0)
+            length = dig_length(g)
+            fit = score(won, int(won), 100, HORIZON, float(won), approach, 0.0, 0, length, self.size)
+            out.append(Outcome("won" if won else "playing", "won" if won else "stalled", 100, int(won),
+                               float(won), approach, 0, 0, length, fit))
+        return out
+
+
+def test_once_it_holds_a_win_the_ga_keeps_winning_far_above_random_search():
+    # Started from the uniform sampler only (planned = 0), so the wins come from the evolution.
+    space = plate_space()
+    config = GAConfig(population=12, budget=240, seed=1, planned=0.0, stop_when_perfect=False)
+    ga = evolve(_HoleLandscape(), space, config, ducks=1)
+    rnd = random_search(_HoleLandscape(), space, 240, seed=1)
+    first = next(i for i, w in enumerate(ga.batch_wins) if w)
+    after = sum(ga.batch_wins[first + 1:]) / sum(ga.batch_rollouts[first + 1:])
+    assert after >= 0.4, (ga.batch_wins, ga.batch_rollouts)
+    assert ga.hit_rate >= 5 * rnd.hit_rate > 0, (ga.wins, rnd.wins)
+    # Winners are bred for shortness: the best is shorter than the first win (the same run,
+    # stopped there: before a win the two runs are the same).
+    first_win = evolve(_HoleLandscape(), space, GAConfig(**{**config.__dict__, "stop_when_perfect": True}), ducks=1)
+    assert first_win.best_outcome.won and dig_length(ga.best) < dig_length(first_win.best)
+
+
+def test_trim_shortens_a_winning_witness_and_it_still_wins():
+    from liquidplay.solve.trim import shortenings, trim
+
+    space = plate_space()
+    # A long stroke through both holes (its middle segments) with tails, and a stray second stroke.
+    long = (DigGene(0, 12.0, ((20.0, 20.0), (20.0, 40.0), (50.0, 40.0), (150.0, 120.0), (150.0, 150.0),
+                              (180.0, 150.0))),
+            DigGene(10, 20.0, ((20.0, 140.0), (180.0, 140.0))))
+    for c in shortenings(long):
+        assert dig_length(c) < dig_length(long) or len(c) < len(long)
+        assert_valid(c, space)
+    land = _HoleLandscape()
+    (outcome,) = land.map([long])
+    assert outcome.won
+    result = trim(land, long, outcome, budget=60, batch=8)
+    assert result.best_outcome.won and result.rollouts <= 60 and land.rollouts == 1 + result.rollouts
+    assert len(result.best) == 1 and result.dig_after < 0.5 * result.dig_before, result.best
+    # Deterministic: the same witness gives the same trimmed one.
+    assert trim(_HoleLandscape(), long, outcome, budget=60, batch=8).best == result.best

@@ -23,6 +23,7 @@ def _usage_error(args) -> str:
         (args.jobs is None or args.jobs >= 1, f"--jobs must be at least 1, got {args.jobs}"),
         (1 <= args.max_actions <= 16, f"--max-actions must be 1-16, got {args.max_actions}"),
         (args.robustness >= 0, f"--robustness must be >= 0, got {args.robustness}"),
+        (args.trim >= 0, f"--trim must be >= 0, got {args.trim}"),
         (math.isfinite(args.jitter) and args.jitter >= 0, f"--jitter must be a finite number >= 0, got {args.jitter}"),
         (args.jitter_frames >= 0, f"--jitter-frames must be >= 0, got {args.jitter_frames}"),
         (args.scheduler is None or args.jobs is None, "--jobs and --scheduler exclude each other"),
@@ -52,7 +53,7 @@ def run(args) -> int:
         seconds=args.seconds, taps=args.taps, max_actions=args.max_actions,
         jobs=args.jobs or default_jobs(), scheduler=args.scheduler,
         robustness_trials=args.robustness, jitter_px=args.jitter, jitter_frames=args.jitter_frames,
-        difficulty=not args.no_difficulty)
+        difficulty=not args.no_difficulty, trim_rollouts=args.trim)
     bar = ProgressBar(args.budget, enabled=False if args.quiet else None)
     try:
         report = solve_level(args.level, options, bar)

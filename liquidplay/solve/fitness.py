@@ -26,8 +26,9 @@ Fitness, larger is better, ordered so a win beats everything: a win scores 1000 
 plus up to 100 for winning early; any rollout adds 400 × the goals' fill fraction (unless won)
 and 200 × the closest approach (0 = no fluid got near a goal, 1 = fluid reached every drain,
 uncollected duck and untriggered fluid switch), and loses up to 50 for forbidden fluid (poison,
-ooze) delivered, 30 per ruined duck and 10 × dig length / (width + height): players like short
-solutions. The closest approach gives the search a slope to climb long before the first win.
+ooze) delivered, 30 per ruined duck and 10 × dig length / (width + height), and a win up to
+``WIN_DIG_WEIGHT`` more for its dig length: players like short solutions. The closest approach
+gives the search a slope to climb long before the first win.
 """
 
 from __future__ import annotations
@@ -178,6 +179,13 @@ def _at_rest(game) -> bool:
     return bool(np.percentile(speed, 99) < SETTLED_SPEED)
 
 
+WIN_DIG_WEIGHT = 40.0
+"""What a win loses, on top of the general dig penalty, per (width + height) px of dig, up to
+that much dig (fitness points): among winners a short solution counts about as much as winning
+40 % of the horizon sooner. Before a win it does not apply: the long strokes that bring the fluid
+near a goal are what the search must find first."""
+
+
 def score(won: bool, stars: int, frames: int, horizon: int, goal_fraction: float, approach: float,
           forbidden_fraction: float, ruined: int, dig_length: float, world_size) -> float:
     """The fitness of an outcome (see the module docstring for the weights and why)."""
@@ -186,6 +194,7 @@ def score(won: bool, stars: int, frames: int, horizon: int, goal_fraction: float
     f -= 10.0 * dig_length / (w + h)
     if won:
         f += 1000.0 + 400.0 + 100.0 * (1.0 - frames / max(horizon, 1))
+        f -= WIN_DIG_WEIGHT * min(1.0, dig_length / (w + h))
     else:
         f += 400.0 * goal_fraction
     return float(f)

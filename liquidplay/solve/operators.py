@@ -22,7 +22,7 @@ import numpy as np
 from liquidplay.solve.genome import (MAX_POINTS, MIN_POINTS, DigGene, Genome, SearchSpace, TapGene,
                                      early_frame, planned_route, random_gene, strokes_along)
 
-__all__ = ["MutationRates", "mutate", "crossover", "tournament"]
+__all__ = ["MutationRates", "EXPLOIT_RATES", "mutate", "crossover", "tournament", "shorten", "shorter_digs"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,16 @@ class MutationRates:
     """Chance per genome of extending one dig along a route toward a goal (:func:`extend`)."""
     planned_insert: float = 0.5
     """Share of inserted actions that are strokes along a planned route (the rest uniform)."""
+    shorten: float = 0.0
+    """Chance per genome of shortening one dig (:func:`shorten`): players like short solutions.
+    Off until a win is found: before that, a stroke that stops short of the drain is the
+    commonest near miss, and shortening only makes more of them."""
+
+
+EXPLOIT_RATES = MutationRates(insert=0.05, extend=0.05, shorten=0.3)
+"""The rates the GA mutates winners with (see :func:`~liquidplay.solve.search.evolve`): few new
+or extended actions (a winner needs no more digging, and a stray stroke can drain the water the
+wrong way), more shortening."""
 
 
 def _mutate_dig(rng, g: DigGene, space: SearchSpace, r: MutationRates, scale: float) -> DigGene:
@@ -114,6 +124,31 @@ def extend(rng: np.random.Generator, genome: Genome, space: SearchSpace) -> Geno
     return tuple(genes)
 
 
+def shorter_digs(g: DigGene) -> list[DigGene]:
+    """The stroke with its first or its last point dropped (3+ points), or, for a 2-point stroke,
+    with its start or its end pulled halfway to the other end: each variant shortens the dig."""
+    pts = g.points
+    if len(pts) > MIN_POINTS:
+        variants = [pts[1:], pts[:-1]]
+    else:
+        (x0, y0), (x1, y1) = pts
+        mid = (round((x0 + x1) / 2, 1), round((y0 + y1) / 2, 1))
+        variants = [(mid, pts[1]), (pts[0], mid)]
+    return [DigGene(g.frame, g.radius, v) for v in variants if v[0] != v[-1]]
+
+
+def shorten(rng: np.random.Generator, genome: Genome) -> Genome:
+    """One dig, chosen at random, replaced by a random one of :func:`shorter_digs`."""
+    digs = [i for i, g in enumerate(genome) if isinstance(g, DigGene)]
+    if not digs:
+        return genome
+    i = digs[int(rng.integers(len(digs)))]
+    variants = shorter_digs(genome[i])
+    if not variants:
+        return genome
+    return genome[:i] + (variants[int(rng.integers(len(variants)))],) + genome[i + 1:]
+
+
 def _new_gene(rng, space: SearchSpace, r: MutationRates):
     """An inserted action: a stroke along a planned route (share ``planned_insert``), else uniform."""
     if space.digging and rng.random() < r.planned_insert:
@@ -126,10 +161,12 @@ def _new_gene(rng, space: SearchSpace, r: MutationRates):
 def mutate(rng: np.random.Generator, genome: Genome, space: SearchSpace,
            rates: MutationRates = MutationRates(), scale: float = 1.0) -> Genome:
     """Gaussian moves of points, radius and timing (steps × ``scale``); point insert/delete;
-    stroke extension along a route; action insert/delete."""
+    stroke extension along a route; stroke shortening; action insert/delete."""
     genes = [(_mutate_dig if isinstance(g, DigGene) else _mutate_tap)(rng, g, space, rates, scale) for g in genome]
     if space.digging and rng.random() < rates.extend:
         genes = list(extend(rng, tuple(genes), space))
+    if rates.shorten and rng.random() < rates.shorten:
+        genes = list(shorten(rng, tuple(genes)))
     if len(genes) < space.max_actions and rng.random() < rates.insert:
         genes.insert(int(rng.integers(len(genes) + 1)), _new_gene(rng, space, rates))
     if len(genes) > 1 and rng.random() < rates.delete:

@@ -46,6 +46,8 @@ class SolveOptions:
     jitter_frames: int = 5
     difficulty: bool = True
     """Also run random search with the GA's rollout count (doubles the cost)."""
+    trim_rollouts: int = 48
+    """Most rollouts spent shortening a winning witness (:func:`~liquidplay.solve.trim.trim`); 0: none."""
 
 
 ROW_CHARS = ".#RAHC"
@@ -135,7 +137,9 @@ def solve_level(path, options: SolveOptions = SolveOptions(), progress: Progress
     from liquidplay.game import FRAME
     from liquidplay.solve.evaluate import Evaluator
     from liquidplay.solve.genome import SearchSpace, to_solution
+    from liquidplay.solve.genome import dig_length
     from liquidplay.solve.search import evolve, random_search, robustness
+    from liquidplay.solve.trim import trim
 
     level, _, text = level_text(path)
     horizon = _horizon_frames(level, options.seconds)
@@ -148,8 +152,12 @@ def solve_level(path, options: SolveOptions = SolveOptions(), progress: Progress
         bar.start("GA    ", options.ga.budget)
         ga = evolve(ev, space, options.ga, ducks, progress=bar)
         bar.finish()
-        best = ga.best_outcome
-        solution = to_solution(ga.best, space)
+        witness, best = ga.best, ga.best_outcome
+        trimmed = None
+        if best.won and options.trim_rollouts > 0:
+            trimmed = trim(ev, witness, best, options.trim_rollouts, options.ga.population)
+            witness, best = trimmed.best, trimmed.best_outcome
+        solution = to_solution(witness, space)
         report = {
             "level": str(path), "name": level.name, "solved": False, "stars": 0, "ducks": ducks,
             "time_to_win": None, "fitness": round(best.fitness, 2), "best_outcome": asdict(best),
@@ -160,6 +168,9 @@ def solve_level(path, options: SolveOptions = SolveOptions(), progress: Progress
             "seed": options.ga.seed, "budget": options.ga.budget, "population": options.ga.population,
             "horizon_seconds": round(horizon * FRAME, 3), "max_start_frame": max_frame,
             "jobs": None if options.scheduler else options.jobs, "scheduler": options.scheduler,
+            "dig_px": round(dig_length(witness), 1),
+            "dig_px_untrimmed": round(trimmed.dig_before, 1) if trimmed else None,
+            "trim_rollouts": trimmed.rollouts if trimmed else 0,
             "solution": solution,
         }
         if best.won:
@@ -169,7 +180,7 @@ def solve_level(path, options: SolveOptions = SolveOptions(), progress: Progress
             report["stars"] = game.stars
             report["time_to_win"] = round(game.time, 3) if report["solved"] else None
             if options.robustness_trials > 0 and report["solved"]:
-                rate = robustness(ev, ga.best, space, options.robustness_trials, options.jitter_px,
+                rate = robustness(ev, witness, space, options.robustness_trials, options.jitter_px,
                                   options.jitter_frames, options.ga.seed)
                 report["robustness"] = {"success_rate": round(rate, 3), "trials": options.robustness_trials,
                                         "jitter_px": options.jitter_px, "jitter_frames": options.jitter_frames}
@@ -245,6 +256,9 @@ def format_report(r: dict) -> str:
     rate = r["rollouts_per_second"]
     lines.append(f"  {r['rollouts']} rollouts in {r['search_seconds']:.1f} s"
                  f" ({rate:.2f}/s)" if rate else f"  {r['rollouts']} rollouts")
+    if r["solved"]:
+        lines.append(f"  dig: {r['dig_px']:.0f} px" + (f" (trimmed from {r['dig_px_untrimmed']:.0f} px in "
+                                                      f"{r['trim_rollouts']} rollouts)" if r["trim_rollouts"] else ""))
     if "robustness" in r:
         rb = r["robustness"]
         lines.append(f"  robustness: {100 * rb['success_rate']:.0f}% of {rb['trials']} wins under "

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from liquidplay.solve.genome import DigGene, SearchSpace, TapGene, planned_genome, random_genome
-from liquidplay.solve.operators import MutationRates, crossover, mutate, tournament
+from liquidplay.solve.operators import EXPLOIT_RATES, MutationRates, crossover, mutate, tournament
 
 __all__ = ["GAConfig", "SearchResult", "evolve", "random_search", "jitter", "robustness"]
 
@@ -46,6 +46,9 @@ class GAConfig:
     restart_after: int = 6
     """Generations without a better best after which all but the elites are redrawn fresh."""
     rates: MutationRates = field(default_factory=MutationRates)
+    """Mutation rates while no rollout has won."""
+    exploit_rates: MutationRates = EXPLOIT_RATES
+    """Mutation rates once a win is found, when parents are drawn from the winners."""
 
     def __post_init__(self) -> None:
         checks = [(self.population >= 2, "population must be at least 2"),
@@ -101,26 +104,44 @@ def _fresh(rng, space: SearchSpace, n: int, planned: float) -> list:
     return [planned_genome(rng, space) for _ in range(k)] + [random_genome(rng, space) for _ in range(n - k)]
 
 
+def _winners(seen: dict, n: int) -> list:
+    """The ``n`` fittest distinct winning genomes of ``seen`` (genome -> Outcome), best first;
+    ties keep the order in which they were found (a stable sort: the same on every run)."""
+    won = [g for g, o in seen.items() if o.won]
+    won.sort(key=lambda g: -seen[g].fitness)
+    return won[:n]
+
+
 def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: int = 0,
            progress=None) -> SearchResult:
     """Maximise rollout fitness with tournament selection, crossover at action boundaries,
-    structure-respecting mutation and elitism. The first generation is mostly planned routes
-    (``config.planned``). The mutation step adapts: it grows while the best stagnates and shrinks
-    after an improvement; after ``config.restart_after`` generations without improvement every
-    individual but the elites is redrawn fresh. Genomes already evaluated are not rerun (rollouts
-    are deterministic). ``progress(generation, best_fitness, rollouts)`` is called per generation."""
+    structure-respecting mutation and elitism, in two phases.
+
+    **Explore** (no win yet): the first generation is mostly planned routes (``config.planned``);
+    parents come from the last generation. The mutation step adapts: it grows while the best
+    stagnates and shrinks after an improvement; after ``config.restart_after`` generations
+    without improvement every individual but the elites is redrawn fresh.
+
+    **Exploit** (from the first win on): parents come from the fittest winners found so far (up
+    to a population of them, whatever generation found them), are mutated with
+    ``config.exploit_rates`` (few new actions, shortening on) and steps of at most 1× (stagnation
+    does not widen them), and there are no restarts. So once the search holds a win it keeps
+    producing winners — shorter, faster or with more stars — instead of wandering off again.
+
+    Genomes already evaluated are not rerun (rollouts are deterministic).
+    ``progress(generation, best_fitness, rollouts)`` is called per generation."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(config.seed)
     seen: dict = {}
-    wins = 0
+    batch_rollouts, batch_wins = [], []
 
     def evaluate(genomes):
-        nonlocal wins
         new = list(dict.fromkeys(g for g in genomes if g not in seen))
-        new = new[: max(0, config.budget - evaluator.rollouts)]
-        for g, outcome in zip(new, evaluator.map(new)):
-            seen[g] = outcome
-            wins += outcome.won
+        new = new[: max(0, config.budget - evaluator.rollouts + start)]
+        outcomes = evaluator.map(new)
+        seen.update(zip(new, outcomes))
+        batch_rollouts.append(len(new))
+        batch_wins.append(sum(o.won for o in outcomes))
         kept = [g for g in genomes if g in seen]
         return kept, np.array([seen[g].fitness for g in kept])
 
@@ -135,28 +156,35 @@ def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: 
            and not (config.stop_when_perfect and _perfect(seen[pop[int(np.argmax(scores))]], ducks))):
         order = np.argsort(-scores, kind="stable")
         children = [pop[k] for k in order[: config.elite]]
-        if stale >= config.restart_after:
-            children += _fresh(rng, space, config.population - len(children), config.planned)
-            scale, stale = 1.0, 0
+        winners = _winners(seen, config.population)
+        if winners:
+            parents, parent_scores, rates = winners, np.array([seen[g].fitness for g in winners]), config.exploit_rates
+            scale = min(scale, 1.0)
+        else:
+            parents, parent_scores, rates = pop, scores, config.rates
+            if stale >= config.restart_after:
+                children += _fresh(rng, space, config.population - len(children), config.planned)
+                scale, stale = 1.0, 0
         while len(children) < config.population:
-            a = pop[tournament(rng, scores, config.tournament)]
+            a = parents[tournament(rng, parent_scores, config.tournament)]
             if rng.random() < config.crossover:
-                b = pop[tournament(rng, scores, config.tournament)]
-                a = crossover(rng, a, b, space)
-            children.append(mutate(rng, a, space, config.rates, scale))
+                b = parents[tournament(rng, parent_scores, config.tournament)]
+                if not (winners and b == a):  # a winner crossed with itself would only
+                    a = crossover(rng, a, b, space)  # duplicate or drop its actions
+            children.append(mutate(rng, a, space, rates, scale))
         pop, scores = evaluate(children)
         generation += 1
         best = float(max(scores.max(), history[-1]))
         if best > history[-1]:
             scale, stale = max(SCALE_RANGE[0], scale / SCALE_DOWN), 0
         else:
-            scale, stale = min(SCALE_RANGE[1], scale * SCALE_UP), stale + 1
+            scale, stale = min(1.0 if winners else SCALE_RANGE[1], scale * SCALE_UP), stale + 1
         history.append(float(scores.max()))
         if progress:
             progress(generation, history[-1], evaluator.rollouts - start)
     best = pop[int(np.argmax(scores))]
-    return SearchResult(best, seen[best], evaluator.rollouts - start, wins, history,
-                        time.perf_counter() - t0)
+    return SearchResult(best, seen[best], evaluator.rollouts - start, sum(batch_wins), history,
+                        time.perf_counter() - t0, batch_rollouts, batch_wins)
 
 
 def random_search(evaluator, space: SearchSpace, budget: int, seed: int = 0, batch: int = 24,
