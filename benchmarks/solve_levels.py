@@ -5,13 +5,17 @@ Run with liquidplay importable (two cores: keep --jobs at 2; the whole run takes
 
     nice python benchmarks/solve_levels.py --budget 2000 --jobs 2 --out /tmp/solve.jsonl
 
-Each level's report (``liquidplay solve --json``) is appended to ``--out`` as one JSON line as
+Each level's report (``liquidplay solve --json``: the GA, then trimming the witness, its replay,
+robustness and, unless ``--no-difficulty``, random search with the GA's rollout count) is appended to ``--out`` as one JSON line as
 soon as it is done, so a long run can be read while it goes on; the table is printed at the end
 (or from an existing file with ``--table-only``). The GA stops at its first win with every star.
 
 ``--compare BUDGET`` instead runs, on each level, the GA for exactly BUDGET rollouts (not stopping
 at a perfect win) and random search — the plain uniform sampler over the same genome space —
-for the same BUDGET, and prints their win counts (the GA ÷ random table).
+for the same BUDGET (``--searches`` picks one or both; each run is one JSON line, so the two can
+run at different times), and prints their win counts with 95 % intervals (the GA ÷ random table).
+The hit rate is the share of rollouts that win; "after batch 1" leaves out the GA's first
+generation, which is mostly planned routes, so it shows what the evolution itself adds.
 """
 
 from __future__ import annotations
@@ -26,20 +30,23 @@ from liquidplay.solve.report import level_text
 
 
 def table(reports: list[dict]) -> str:
-    rows = ["| level | solved | stars | rollouts | wall s | rollouts/s | robustness | random hits | GA ÷ random |",
-            "|---|---|---|---|---|---|---|---|---|"]
+    rows = ["| level | solved | stars | rollouts | wall s | rollouts/s | robustness | dig px (found → trimmed, "
+            "trim rollouts) | random hits | GA ÷ random |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for r in reports:
         rb = r.get("robustness")
         d = r.get("difficulty") or {}
         ratio = d.get("ga_over_random")
         ratio_text = (f"{ratio:g}" if ratio is not None else
                       (f"≥ {d['ga_over_random_at_least']:g}" if d.get("ga_over_random_at_least") else "-"))
+        dig = (f"{r['dig_px_untrimmed']:.0f} → {r['dig_px']:.0f} ({r['trim_rollouts']})"
+               if r.get("dig_px_untrimmed") is not None else "-")
         rows.append(
             f"| {Path(r['level']).stem} | {'yes' if r['solved'] else 'no'} | {r['stars']}/{r['ducks']} | "
             f"{r['rollouts']} | {r['wall_seconds']:.0f} | {r['rollouts_per_second'] or 0:.2f} | "
             + (f"{100 * rb['success_rate']:.0f}% (±{rb['jitter_px']:g} px, ±{rb['jitter_frames']} f, "
                f"{rb['trials']} trials)" if rb else "-")
-            + f" | {d.get('random_wins', '-')}/{d.get('random_rollouts', '-')} | {ratio_text} |")
+            + f" | {dig} | {d.get('random_wins', '-')}/{d.get('random_rollouts', '-')} | {ratio_text} |")
     solved = sum(r["solved"] for r in reports)
     perfect = sum(r["solved"] and r["stars"] == r["ducks"] for r in reports)
     rows.append(f"\n{solved} of {len(reports)} solved, {perfect} with every star; "
