@@ -39,6 +39,7 @@ from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
 from liquidplay.fluid.groups import Group, create_group
 from liquidplay.fluid.neighbors import CellIndex, cell_order, find_pairs, pairs_sorted
+from liquidplay.fluid.particles import Particles
 from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.ranges import COLOR_MIXING, GRAVITY_SCALE, LIFETIME, SEED, SPACING, Range, bounded, check_ranges
@@ -199,6 +200,18 @@ class FluidDef:
         return self.spacing * self.smoothing_ratio
 
 
+def _particle_array(name: str) -> property:
+    """A read-write property for ``self.particles.<name>``."""
+
+    def get(self):
+        return getattr(self.particles, name)
+
+    def put(self, value):
+        setattr(self.particles, name, value)
+
+    return property(get, put, doc=f"``self.particles.{name}``.")
+
+
 class Fluid:
     """A particle fluid living beside ``space``; the Space stays the user's.
 
@@ -222,12 +235,8 @@ class Fluid:
         self.mass = d.rest_density / lattice_w
         self._gravity_scale = np.array([k.gravity_scale for k in d.kinds], dtype=float)
         self._rng = np.random.default_rng(d.seed)
-        self._z = np.zeros(0, dtype=complex)
-        self._v = np.zeros(0, dtype=complex)
-        self._kind = np.zeros(0, dtype=np.int16)
-        self._ids = np.zeros(0, dtype=np.int64)
-        self._rho = np.zeros(0, dtype=float)
-        self._next_id = 0
+        self.particles = Particles(ParticleExtras(d.kinds, d.spacing, self.h))
+        """The particle arrays every pass reads and writes (``liquidplay.fluid.particles``)."""
         self._walls: Colliders | None = None
         self._split = None
         self._split_key: tuple = ()
@@ -244,9 +253,6 @@ class Fluid:
         self.removed = np.zeros(len(d.kinds), dtype=np.int64)
         self.expired = np.zeros(len(d.kinds), dtype=np.int64)
         """Particles removed at the end of their lifetime, by kind."""
-        self._extras = ParticleExtras(d.kinds, d.spacing, self.h)
-        self.wall_contacts = np.zeros(0, dtype=bool)
-        self._touching = np.zeros(0, dtype=np.intp)
         self._no_owner_cache: np.ndarray | None = None
         self._coupling = BodyCoupling(self.radius + 0.5 * self.h, self.mass)
         self.use_backend(d.backend)
@@ -257,6 +263,20 @@ class Fluid:
         self._contacts = FluidContacts((), np.zeros((0, len(d.kinds)), np.int64), np.zeros((0, 2)),
                                        self._touching)
         self._query_index: QueryIndex | None = None
+
+    # -- the particle arrays (``self.particles``) by the short names the passes use -----------
+    _z = _particle_array("z")
+    _v = _particle_array("v")
+    _kind = _particle_array("kind")
+    _ids = _particle_array("ids")
+    _rho = _particle_array("rho")
+    _touching = _particle_array("touching")
+    wall_contacts = _particle_array("wall_contacts")
+    """(n,) bool: whether a wall, body or bound pushed each particle in the last substep."""
+
+    @property
+    def _extras(self):
+        return self.particles.extras
 
     # -- read-only views ------------------------------------------------------------------
     _frozen = staticmethod(read_only)
@@ -346,17 +366,8 @@ class Fluid:
         x0, y0, x1, y1 = self.bounds
         r = self.radius
         z = np.clip(z.real, x0 + r, x1 - r) + 1j * np.clip(z.imag, y0 + r, y1 - r)
-        ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
-        self._next_id += n
-        self._extras.append(self._kind, n, int(kind), self.time)
-        self._z = np.concatenate((self._z, z))
-        self._v = np.concatenate((self._v, vel[:, 0] + 1j * vel[:, 1]))
-        self._kind = np.concatenate((self._kind, np.full(n, kind, dtype=np.int16)))
-        self._ids = np.concatenate((self._ids, ids))
-        self._rho = np.concatenate((self._rho, np.full(n, self.definition.rest_density)))
-        self.wall_contacts = np.concatenate((self.wall_contacts, np.zeros(n, dtype=bool)))
-        self._touching = np.concatenate((self._touching, np.full(n, -1, dtype=np.intp)))
-        return ids
+        return self.particles.append(z, vel[:, 0] + 1j * vel[:, 1], int(kind), self.definition.rest_density,
+                                     self.time)
 
     def _lattice(self, x0, y0, x1, y1, what: str) -> np.ndarray:
         """Rest-lattice points of the box inside the bounds (clipped first: a box far larger than
@@ -424,23 +435,7 @@ class Fluid:
 
     def remove(self, indices) -> int:
         """Remove particles by current index; returns how many were removed."""
-        idx = np.unique(np.asarray(indices, dtype=np.intp))
-        if len(idx) == 0:
-            return 0
-        keep = np.ones(self.count, dtype=bool)
-        keep[idx] = False
-        self._keep(np.flatnonzero(keep))
-        return len(idx)
-
-    def _keep(self, keep: np.ndarray) -> None:
-        self._z = self._z.take(keep)
-        self._v = self._v.take(keep)
-        self._kind = self._kind.take(keep)
-        self._ids = self._ids.take(keep)
-        self._rho = self._rho.take(keep)
-        self.wall_contacts = self.wall_contacts.take(keep)
-        self._touching = self._touching.take(keep)
-        self._extras.keep(keep)
+        return self.particles.remove(indices)
 
     def set_kinds(self, indices, kind: int) -> None:
         """Change the kind of the particles at ``indices`` (reactions: water → poison, …)."""
@@ -676,8 +671,10 @@ class Fluid:
 
     def _sort(self) -> None:
         """Re-sort all particle arrays into cell order (fast gathers, valid pair search)."""
-        order = cell_order(self._z.real, self._z.imag, self.h)
-        self._keep(order)
+        self.particles.sort(self.h)
+
+    def _keep(self, rows: np.ndarray) -> None:
+        self.particles.keep(rows)
 
     def _gravity(self) -> np.ndarray:
         g = complex(self.space.gravity.x, self.space.gravity.y)
