@@ -10,6 +10,7 @@ compiled twin side by side (resolved once by the fluid's backend):
 pass                   what                                         arithmetic in
 =====================  ===========================================  ==========================
 predict                v* = v + g·dt (speed cap), p = x + v*·dt     here
+move_bodies            the bodies' colliders at the substep's end   ``coupling``
 collide_predicted      p out of walls and bounds (tunnel-proof)     ``boundary``
 sort_by_prediction     all particle arrays into p's cell order      ``neighbors``
 find_neighbours        unique pairs closer than h                   ``neighbors``
@@ -25,8 +26,9 @@ integrate              symplectic Euler v += a·dt, p = x + v·dt     here
 collide                p out of bodies, walls and bounds            ``boundary``, ``coupling``
 respond_to_pushes      a pushed particle leaves with its move's     ``response``
                        velocity, then friction and restitution
-commit                 positions, velocities, densities, contacts;  ``coupling``
-                       the bodies' share of the contacts
+commit                 positions, velocities, densities, contacts   here
+share_with_bodies      bodies and touching particles share the      ``coupling``
+                       contacts' impulses (contact-mass solve)
 =====================  ===========================================  ==========================
 
 ``PBF`` and ``SPH`` name the two solvers' lists. The spouts before the substeps and the groups,
@@ -90,8 +92,12 @@ def predict(fluid, s: Substep) -> None:
     s.x = fluid._z
     s.v = fluid._cap_speed(fluid._v + fluid._gravity() * s.dt, s.dt)
     s.p = s.x + s.v * s.dt
+
+
+def move_bodies(fluid, s: Substep) -> None:
+    """The bodies' colliders at their poses at the end of this substep, swept from the previous
+    ones (``BodyCoupling.colliders``); none when no body takes part."""
     if s.coupled:
-        # The bodies' poses at the end of this substep, swept from the previous ones.
         s.bodies = fluid._coupling.colliders()
 
 
@@ -220,8 +226,6 @@ def integrate(fluid, s: Substep) -> None:
     v = fluid._v + (s.acc + fluid._gravity()) * s.dt
     s.v = fluid._cap_speed(v, s.dt)
     s.p = s.x + s.v * s.dt
-    if s.coupled:
-        s.bodies = fluid._coupling.colliders()
 
 
 def collide(fluid, s: Substep) -> None:
@@ -247,23 +251,29 @@ def respond_to_pushes(fluid, s: Substep) -> None:
 
 # -- both ---------------------------------------------------------------------------------------
 def commit(fluid, s: Substep) -> None:
-    """Commit the substep's positions, velocities, densities and contacts; the bodies then share
-    what the contacts gave them (``BodyCoupling.end_substep``)."""
+    """Commit the substep's positions, velocities, densities and contacts."""
     normal, _, _, own = s.last
     fluid._z = s.p
     fluid._v = s.v_new
     fluid._rho = s.rho
     fluid.wall_contacts = normal != 0
     fluid._touching = own.copy() if own is fluid._no_owner_cache else own
+
+
+def share_with_bodies(fluid, s: Substep) -> None:
+    """The bodies and the particles touching them share the contacts' impulses
+    (``BodyCoupling.end_substep``: the contact-mass solve, then the bodies' velocity change)."""
     if s.coupled:
+        normal, _, _, own = s.last
         fluid._coupling.end_substep(own, s.p, normal, fluid._v, fluid.mass, fluid._n_walls)
 
 
-PBF = (predict, collide_predicted, sort_by_prediction, find_neighbours, solve_density, respond_to_contacts,
-       viscosity, credit_bounds, commit)
+PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, solve_density,
+       respond_to_contacts, viscosity, credit_bounds, commit, share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
 
-SPH = (sort, find_neighbours, sph_forces, integrate, collide, respond_to_pushes, commit)
+SPH = (sort, find_neighbours, sph_forces, integrate, move_bodies, collide, respond_to_pushes, commit,
+       share_with_bodies)
 """Weakly compressible SPH (Müller et al. 2003), as many substeps as the CFL bound asks."""
 
 
