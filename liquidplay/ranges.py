@@ -37,6 +37,7 @@ __all__ = [
     "SEED",
     "LIFETIME",
     "COLOR_MIXING",
+    "VISCOSITY",
     "GROUP_STIFFNESS",
     "GROUP_DAMPING",
 ]
@@ -152,6 +153,8 @@ LIFETIME = Range(0, 3600, "s")
 """Seconds a fluid particle of a kind lives; 0 is forever."""
 COLOR_MIXING = Range(0, 60, "1/s")
 """Rate at which touching fluid particles blend their colours; 0 keeps them."""
+VISCOSITY = Range(0, 10_000, "px²/s")
+"""A fluid kind's own kinematic viscosity ν; 0 flows as the solver alone makes it."""
 GROUP_STIFFNESS = Range(0, 1, "dimensionless", lo_open=True)
 """Share of the way an elastic particle group moves back to its rest shape per 1/60 s."""
 GROUP_DAMPING = Range(0, 1, "dimensionless")

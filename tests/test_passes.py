@@ -94,7 +94,8 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
 def test_each_solver_names_its_passes_in_order():
     assert Fluid(pymunk.Space(), FluidDef(solver="pbf")).passes == (
         "predict", "move_bodies", "collide_predicted", "sort_by_prediction", "find_neighbours",
-        "solve_density", "respond_to_contacts", "viscosity", "credit_bounds", "commit", "share_with_bodies")
+        "solve_density", "respond_to_contacts", "viscosity", "hold_wall_particles", "kind_viscosity",
+        "credit_bounds", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
         "sort", "find_neighbours", "sph_forces", "integrate", "move_bodies", "collide", "respond_to_pushes",
-        "commit", "share_with_bodies")
+        "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")

@@ -1,4 +1,5 @@
-"""Per-particle behaviours beside the solver: lifetimes, colours and their mixing, group membership.
+"""Per-particle behaviours beside the solver: lifetimes, colours and their mixing, group membership,
+wall particles' anchors.
 
 Their arrays live here, parallel to the fluid's, and are allocated at first use: a fluid whose
 particles use none of them carries none, reorders none and runs no pass for them (a behaviour no
@@ -10,6 +11,10 @@ drains, in this order:
 2. colours mix between touching particles, on the positions the groups settled;
 3. particles whose lifetime is up are removed, in one batch (so the drains and the contact report
    see only the living, and ``ids`` and ``touching`` stay parallel).
+
+Wall particles (a kind with ``wall``) are held inside the solver instead: ``pin`` puts them back on
+their anchors after every constraint iteration and at every substep's end, with velocity 0, so the
+others collide with them and shear against them as against a wall that does not move.
 
 Lifetimes follow LiquidFun's ``SetParticleLifetime`` (there in whole steps of a granularity; here
 in seconds of fluid time): a particle dies at the end of the step that brings its age to its
@@ -81,6 +86,7 @@ class ParticleExtras:
         self.kind_lifetime = np.array([k.lifetime for k in kinds], dtype=float)
         self.kind_color = np.array([k.color for k in kinds], dtype=float).reshape(-1, 4)
         self.kind_mixing = np.array([k.color_mixing for k in kinds], dtype=float)
+        self.kind_wall = np.array([k.wall for k in kinds], dtype=bool)
         self.w_rest = rest_pair_weight(spacing, h)
         self.expire: np.ndarray | None = None
         """(n,) fluid time (s) at which each particle dies; inf never."""
@@ -91,11 +97,18 @@ class ParticleExtras:
         self.rest: np.ndarray | None = None
         """(n,) complex rest offset of each grouped particle from its group's rest centre."""
         self.groups = None  # liquidplay.fluid.groups.GroupTable, created with the first group
+        self.anchor: np.ndarray | None = None
+        """(n,) complex position each wall particle is held at; NaN for the others."""
 
     # -- keeping the arrays parallel to the fluid's ----------------------------------------------
-    def append(self, kinds: np.ndarray, n: int, kind: int, now: float) -> None:
-        """``n`` particles of ``kind`` join those there were (of ``kinds``), at fluid time ``now``."""
+    def append(self, kinds: np.ndarray, n: int, kind: int, now: float, z: np.ndarray | None = None) -> None:
+        """``n`` particles of ``kind`` at complex positions ``z`` join those there were (of
+        ``kinds``), at fluid time ``now``."""
         count = len(kinds)
+        if self.kind_wall[kind] and self.anchor is None:
+            self.anchor = np.full(count, np.nan, dtype=complex)
+        if self.anchor is not None:
+            self.anchor = np.concatenate((self.anchor, z if self.kind_wall[kind] else np.full(n, np.nan, complex)))
         life = self.kind_lifetime[kind]
         if life > 0 and self.expire is None:
             self.expire = np.full(count, math.inf)
@@ -111,6 +124,8 @@ class ParticleExtras:
 
     def keep(self, keep: np.ndarray) -> None:
         """Keep (and order) the rows ``keep``, as ``Fluid._keep`` does with its own arrays."""
+        if self.anchor is not None:
+            self.anchor = self.anchor.take(keep)
         if self.expire is not None:
             self.expire = self.expire.take(keep)
         if self.color is not None:
@@ -123,9 +138,14 @@ class ParticleExtras:
         """(n, 4) colours of particles of ``kinds`` that never mixed: their kinds' colours."""
         return self.kind_color.take(kinds.astype(np.intp), axis=0)
 
-    def kind_changed(self, idx: np.ndarray, kind: int, kinds: np.ndarray, now: float) -> None:
-        """Particles ``idx`` (of ``kinds`` before the change) turn into ``kind``: their clock
-        restarts with its lifetime and they take its colour (a reaction makes a new substance)."""
+    def kind_changed(self, idx: np.ndarray, kind: int, kinds: np.ndarray, now: float, z: np.ndarray) -> None:
+        """Particles ``idx`` (of ``kinds`` before the change, at complex positions ``z``) turn
+        into ``kind``: their clock restarts with its lifetime and they take its colour (a reaction
+        makes a new substance); turned into a wall kind they are held where they are."""
+        if self.kind_wall[kind] and self.anchor is None:
+            self.anchor = np.full(len(kinds), np.nan, dtype=complex)
+        if self.anchor is not None:
+            self.anchor[idx] = z.take(idx) if self.kind_wall[kind] else np.nan
         life = self.kind_lifetime[kind]
         if life > 0 and self.expire is None:
             self.expire = np.full(len(kinds), math.inf)
@@ -145,6 +165,19 @@ class ParticleExtras:
         if self.color is None:
             self.color = self.colors_of_kinds(kinds)
         return self.color
+
+    def pin(self, z: np.ndarray, v: np.ndarray | None = None) -> np.ndarray | None:
+        """Put the wall particles of ``z`` (complex, in place) back on their anchors; returns
+        ``v`` with theirs set to 0 (a copy; ``v`` itself when there are none)."""
+        if self.anchor is None:
+            return v
+        held = np.flatnonzero(~np.isnan(self.anchor.real))
+        if len(held):
+            z[held] = self.anchor.take(held)
+            if v is not None:
+                v = v.copy()
+                v[held] = 0
+        return v
 
     # -- the pass after the solver ---------------------------------------------------------------
     def after_solve(self, fluid, dt: float) -> None:

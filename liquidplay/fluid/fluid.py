@@ -42,7 +42,9 @@ from liquidplay.fluid.neighbors import CellIndex, cell_order, find_pairs, pairs_
 from liquidplay.fluid.particles import Particles
 from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
-from liquidplay.ranges import COLOR_MIXING, GRAVITY_SCALE, LIFETIME, SEED, SPACING, Range, bounded, check_ranges
+from liquidplay.fluid.viscosity import KindViscosity
+from liquidplay.ranges import (COLOR_MIXING, GRAVITY_SCALE, LIFETIME, SEED, SPACING, VISCOSITY, Range, bounded,
+                               check_ranges)
 from liquidplay.readonly import read_only
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
@@ -63,8 +65,17 @@ class FluidKind:
     color_mixing: float = bounded(0.0, COLOR_MIXING)
     """Rate at which touching particles' colours blend, 1/s; 0 keeps colours. A pair blends at the
     smaller of its two kinds' rates. [0, 60]."""
+    viscosity: float = bounded(0.0, VISCOSITY)
+    """The kind's own kinematic viscosity ν, px²/s, on top of the solver's (XSPH or SPH μ): its
+    velocity diffuses as ν∇²v (``liquidplay.fluid.viscosity``). A pair shears at the larger of its
+    two kinds' ν. [0, 10000]; ooze ≈ 1,000–2,000, honey-slow from ~5,000."""
+    wall: bool = False
+    """Wall particles (LiquidFun's ``b2_wallParticle``): they never move (no gravity, no solver
+    push, velocity 0) and the others collide with them and shear against them (no slip)."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.wall, bool):
+            raise ValueError(f"FluidKind.wall must be True or False, got {self.wall!r}")
         if not (isinstance(self.gravity_scale, (int, float)) and math.isfinite(self.gravity_scale)):
             raise ValueError(f"FluidKind.gravity_scale must be a finite number, got {self.gravity_scale!r}")
         try:
@@ -233,10 +244,12 @@ class Fluid:
         lattice_w, self._grad_ref = pbf.rest_lattice_sums(d.spacing, self.h)
         # Mass calibrated so that particles on the rest lattice are exactly at rest density.
         self.mass = d.rest_density / lattice_w
-        self._gravity_scale = np.array([k.gravity_scale for k in d.kinds], dtype=float)
+        # Wall particles feel no gravity (they are pinned anyway; this keeps the prediction still).
+        self._gravity_scale = np.array([0.0 if k.wall else k.gravity_scale for k in d.kinds], dtype=float)
         self._rng = np.random.default_rng(d.seed)
         self.particles = Particles(ParticleExtras(d.kinds, d.spacing, self.h))
         """The particle arrays every pass reads and writes (``liquidplay.fluid.particles``)."""
+        self._viscosity = KindViscosity(d.kinds, d.spacing, self.h)
         self._walls: Colliders | None = None
         self._split = None
         self._split_key: tuple = ()
@@ -366,6 +379,7 @@ class Fluid:
         x0, y0, x1, y1 = self.bounds
         r = self.radius
         z = np.clip(z.real, x0 + r, x1 - r) + 1j * np.clip(z.imag, y0 + r, y1 - r)
+        self._viscosity.note_kind(int(kind))
         return self.particles.append(z, vel[:, 0] + 1j * vel[:, 1], int(kind), self.definition.rest_density,
                                      self.time)
 
@@ -442,7 +456,8 @@ class Fluid:
         if not 0 <= int(kind) < len(self.definition.kinds):
             raise ValueError(f"kind {kind} out of range")
         idx = np.asarray(indices, dtype=np.intp)
-        self._extras.kind_changed(idx[self._kind[idx] != kind], int(kind), self._kind, self.time)
+        self._extras.kind_changed(idx[self._kind[idx] != kind], int(kind), self._kind, self.time, self._z)
+        self._viscosity.note_kind(int(kind))
         self._kind[idx] = kind
 
     def set_positions(self, indices, positions) -> None:
@@ -455,6 +470,10 @@ class Fluid:
         if len(idx) != len(pts) or not np.all(np.isfinite(pts)):
             raise ValueError("set_positions needs one finite (x, y) per index")
         self._z[idx] = pts[:, 0] + 1j * pts[:, 1]
+        anchor = self._extras.anchor
+        if anchor is not None:
+            held = ~np.isnan(anchor.real.take(idx))
+            anchor[idx[held]] = self._z.take(idx[held])  # a wall particle moved is held there
         self._query_index = None
 
     def add_velocity(self, dv) -> None:

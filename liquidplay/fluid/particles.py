@@ -49,7 +49,7 @@ class Particles:
         n = len(z)
         ids = np.arange(self.next_id, self.next_id + n, dtype=np.int64)
         self.next_id += n
-        self.extras.append(self.kind, n, int(kind), now)
+        self.extras.append(self.kind, n, int(kind), now, z)
         self.z = np.concatenate((self.z, z))
         self.v = np.concatenate((self.v, v))
         self.kind = np.concatenate((self.kind, np.full(n, kind, dtype=np.int16)))

@@ -19,6 +19,9 @@ solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
 respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
                        impulses to walls and bodies
 viscosity              XSPH velocity smoothing                      ``pbf``
+hold_wall_particles    wall particles back on their anchors, v = 0  ``behaviours``
+kind_viscosity         each kind's own ν: pair sweeps, no slip at   ``viscosity``
+                       static walls
 credit_bounds          the bounds clamp's push to walls on them     here
 sort                   all particle arrays into x's cell order      ``neighbors``
 sph_forces             pressure + viscosity accelerations, ρ        ``sph``
@@ -162,6 +165,7 @@ def solve_density(fluid, s: Substep) -> None:
                                           clamped_previous=clamped_previous, previous=previous, weight=weight)
         if last:
             s.last = fluid._collide(p, s.x, s.walls, s.bodies, s.dt, index=s.index)
+        fluid._extras.pin(p)  # wall particles yield nothing to an iteration
     s.rho = rho
 
 
@@ -206,6 +210,20 @@ def credit_bounds(fluid, s: Substep) -> None:
         push = s.clamped.take(moved.take(c.particles))
         along = (push * np.conj(c.normal)).real * c.normal
         np.add.at(fluid._wall_impulse, c.collider, -(fluid.mass / s.dt) * along)
+
+
+def hold_wall_particles(fluid, s: Substep) -> None:
+    """Wall particles back on their anchors with velocity 0 (``behaviours.ParticleExtras.pin``)."""
+    s.v_new = fluid._extras.pin(s.p, s.v_new)
+
+
+def kind_viscosity(fluid, s: Substep) -> None:
+    """Each kind's own viscosity over the substep's pairs, then no slip for viscous particles
+    touching static walls (``viscosity.KindViscosity``); nothing while no particle is viscous."""
+    normal, _, _, own = s.last
+    visc = fluid._viscosity
+    v = visc.apply(s.v_new, s.p, fluid._kind, s.i, s.j, s.dt, fluid.backend)
+    s.v_new = visc.hold_at_walls(v, fluid._kind, normal, own, fluid._n_walls, s.dt)
 
 
 # -- SPH ----------------------------------------------------------------------------------------
@@ -269,11 +287,12 @@ def share_with_bodies(fluid, s: Substep) -> None:
 
 
 PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, solve_density,
-       respond_to_contacts, viscosity, credit_bounds, commit, share_with_bodies)
+       respond_to_contacts, viscosity, hold_wall_particles, kind_viscosity, credit_bounds, commit,
+       share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
 
-SPH = (sort, find_neighbours, sph_forces, integrate, move_bodies, collide, respond_to_pushes, commit,
-       share_with_bodies)
+SPH = (sort, find_neighbours, sph_forces, integrate, move_bodies, collide, respond_to_pushes,
+       hold_wall_particles, kind_viscosity, commit, share_with_bodies)
 """Weakly compressible SPH (Müller et al. 2003), as many substeps as the CFL bound asks."""
 
 

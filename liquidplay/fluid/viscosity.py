@@ -1,0 +1,196 @@
+"""Per-kind viscosity: a fluid kind's own kinematic viscosity ν, for both solvers.
+
+Each substep, after the solver has made the velocities, the velocity of every particle of a
+viscous kind diffuses with its neighbours' (LiquidFun's ``b2_viscousParticle`` made a physical
+viscosity):
+
+    Δv_i = Σ_j f_ij (v_j − v_i),   f_ij = ν_ij Δt c w_ij,   w_ij = 1 − r_ij/h,
+    c = 4 / Σ_lattice w r²
+
+This is the pair form of the Laplacian (Brookshaw 1985, as in Monaghan 2005 §5.2): a Taylor
+expansion of v_j − v_i over neighbours spread evenly about i gives Σ_j w_ij (v_j − v_i) ≈
+¼ Σ_j w_ij r_ij² ∇²v, so with ``c`` taken on the rest lattice the update is Δv = ν ∇²v Δt, the
+viscous term of the Navier–Stokes equations with ν in Space units²/s. A pair shears at the larger
+of its two kinds' viscosities (``ν_ij = max(ν_i, ν_j)``): a viscous kind drags whatever it
+touches, and a wall particle (ν = 0) brakes it as a no-slip wall does.
+
+Static walls (segments, polygons, terrain, the bounds) hold a viscous kind as a row of wall
+particles would: a particle touching one misses the neighbours the wall's side of the lattice
+would hold, Σ w over them = ``WALL_WEIGHT`` (the row half a spacing beyond the surface; the next
+row is out of reach), so its velocity along the wall relaxes as v_t ← v_t / (1 + ν Δt c W_wall)
+(implicit, stable at any ν). No-slip therefore holds half a spacing inside the wall surface for
+both kinds of wall. Moving bodies keep their Coulomb friction only.
+
+Every pair exchanges equal and opposite momentum (equal masses), so total momentum is conserved
+exactly, and the sweep is explicit Jacobi: where a particle's weights Σ_j f_ij would exceed ½ the
+substep is split into as many equal sweeps as keep every one at or under ½, which makes each sweep
+a convex blend (kinetic energy never rises, at any ν and Δt). The effective viscosity of a flowing
+fluid differs from ν by the solver's own (XSPH, the lattice's disorder): ``tests`` calibrate it on
+a shear wave and then predict plane Poiseuille flow from it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from liquidplay.fluid.scatter import pair_difference, sum_at
+
+__all__ = ["KindViscosity", "lattice_laplacian_scale", "wall_weight", "viscous_sweeps", "viscous_sweeps_loop", "MAX_SWEEPS"]
+
+MAX_SWEEPS = 64
+"""Most sweeps of one substep (the viscosity range keeps it far below this at the default spacing)."""
+
+def wall_weight(spacing: float, h: float) -> float:
+    """Σ (1 − r/h) from a lattice point half a spacing from a flat wall to the lattice points of
+    the rows behind the wall within h (dimensionless): the neighbours a wall takes the place of."""
+    n = int(math.ceil(h / spacing)) + 1
+    dx = np.arange(-n, n + 1) * spacing
+    dy = (np.arange(1, n + 1) * spacing)[:, None]
+    r = np.hypot(dx[None, :], dy).ravel()
+    r = r[r < h]
+    return float((1.0 - r / h).sum())
+
+
+_MAX_WEIGHT = 0.5
+"""Largest Σ_j f_ij of a particle in one sweep: keeps the explicit sweep a convex blend."""
+
+
+def lattice_laplacian_scale(spacing: float, h: float) -> float:
+    """c = 4 / Σ (1 − r/h) r² over the neighbours closer than h of a point of the square lattice
+    of ``spacing`` (units⁻²): the scale that makes the pair sum a Laplacian at rest spacing."""
+    n = int(math.ceil(h / spacing))
+    k = np.arange(-n, n + 1)
+    gx, gy = np.meshgrid(k, k)
+    r = np.hypot(gx, gy).ravel() * spacing
+    r = r[(r > 0) & (r < h)]
+    return 4.0 / float(((1.0 - r / h) * r * r).sum())
+
+
+def viscous_sweeps(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarray, nu: np.ndarray, h: float,
+                   scale: float, dt: float) -> np.ndarray:
+    """Δt of viscous diffusion (module docstring) on velocities ``v`` (complex units/s) of
+    particles at ``z`` (complex units); ``i, j``: unique pairs, ``nu`` (n,) each particle's
+    kinematic viscosity (units²/s), ``scale``: ``lattice_laplacian_scale``. Returns new velocities;
+    the numpy reference of ``viscous_sweeps_loop``."""
+    n = len(v)
+    if len(i) == 0:
+        return v
+    w = np.maximum(1.0 - np.abs(z.take(i) - z.take(j)) / h, 0.0)
+    f = np.maximum(nu.take(i), nu.take(j)) * (dt * scale) * w
+    load = float((sum_at(i, f, n) + sum_at(j, f, n)).max())
+    sweeps = min(MAX_SWEEPS, max(1, math.ceil(load / _MAX_WEIGHT - 1e-12)))
+    f = f / sweeps
+    for _ in range(sweeps):
+        d = f * (v.take(j) - v.take(i))
+        v = v + (pair_difference(i, j, d.real, n) + 1j * pair_difference(i, j, d.imag, n))
+    return v
+
+
+def viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps):
+    """``viscous_sweeps`` as loops over the pairs, for numba (one pass for the weights, one per
+    sweep; no temporaries). Returns new velocities (complex)."""
+    n = v.shape[0]
+    m_pairs = i.shape[0]
+    out = v.copy()
+    if m_pairs == 0:
+        return out
+    f = np.empty(m_pairs)
+    load = np.zeros(n)
+    for m in range(m_pairs):
+        a = i[m]
+        b = j[m]
+        d = z[a] - z[b]
+        w = 1.0 - math.sqrt(d.real * d.real + d.imag * d.imag) / h
+        if w < 0.0:
+            w = 0.0
+        nu_ab = nu[a] if nu[a] > nu[b] else nu[b]
+        fm = nu_ab * (dt * scale) * w
+        f[m] = fm
+        load[a] += fm
+        load[b] += fm
+    peak = 0.0
+    for k in range(n):
+        if load[k] > peak:
+            peak = load[k]
+    sweeps = int(math.ceil(peak / 0.5 - 1e-12))
+    if sweeps < 1:
+        sweeps = 1
+    if sweeps > max_sweeps:
+        sweeps = max_sweeps
+    dv = np.zeros(n, dtype=np.complex128)
+    for _ in range(sweeps):
+        for k in range(n):
+            dv[k] = 0j
+        for m in range(m_pairs):
+            a = i[m]
+            b = j[m]
+            d = (f[m] / sweeps) * (out[b] - out[a])
+            dv[a] += d
+            dv[b] -= d
+        for k in range(n):
+            out[k] += dv[k]
+    return out
+
+
+class KindViscosity:
+    """The per-kind viscosity table of a fluid and its pass (``apply``); free when no particle of
+    a viscous kind exists (``present`` is then False: the fluid sets it when it adds or converts
+    particles of a viscous kind, and the pass clears it when it finds none)."""
+
+    def __init__(self, kinds, spacing: float, h: float) -> None:
+        self.kind_nu = np.array([k.viscosity for k in kinds], dtype=float)
+        self.present = False
+        self.scale = lattice_laplacian_scale(spacing, h)
+        self.wall_weight = wall_weight(spacing, h)
+        self.h = h
+
+    def note_kind(self, kind: int) -> None:
+        """Particles of ``kind`` were added or made: the pass runs if that kind is viscous."""
+        if self.kind_nu[kind] > 0:
+            self.present = True
+
+    def apply(self, v: np.ndarray, z: np.ndarray, kinds: np.ndarray, i: np.ndarray, j: np.ndarray, dt: float,
+              backend) -> np.ndarray:
+        """The velocities after Δt = ``dt`` of each kind's viscosity (``v`` unchanged when no
+        particle is viscous). ``i, j``: the substep's pairs closer than h, in the order of ``z``;
+        ``backend`` resolves the compiled sweeps (or None: the numpy reference)."""
+        if not self.present or len(i) == 0:
+            return v
+        nu = self.kind_nu.take(kinds)
+        viscous = np.flatnonzero(nu)
+        if len(viscous) == 0:
+            self.present = False
+            return v
+        if len(viscous) < len(nu):
+            # Only pairs with a viscous end shear; the rest are dropped before the sweeps.
+            keep = np.flatnonzero((nu.take(i) > 0) | (nu.take(j) > 0))
+            i, j = i.take(keep), j.take(keep)
+        loop = backend.kernel(viscous_sweeps_loop)
+        if loop is not None:
+            return loop(v, z, i, j, nu, self.h, self.scale, dt, MAX_SWEEPS)
+        return viscous_sweeps(v, z, i, j, nu, self.h, self.scale, dt)
+
+    def hold_at_walls(self, v: np.ndarray, kinds: np.ndarray, normal: np.ndarray, own: np.ndarray, n_walls: int,
+                      dt: float) -> np.ndarray:
+        """No slip at static walls (module docstring) for the viscous particles whose contact
+        ``normal`` (complex unit, 0 none) is with a static wall (``own`` < ``n_walls``, −1 the
+        bounds); returns the velocities (``v`` itself when none)."""
+        if not self.present:
+            return v
+        touching = np.flatnonzero(normal)
+        if len(touching) == 0:
+            return v
+        nu = self.kind_nu.take(kinds.take(touching))
+        held = np.flatnonzero((nu > 0) & (own.take(touching) < n_walls))
+        if len(held) == 0:
+            return v
+        k = touching.take(held)
+        n = normal.take(k)
+        vk = v.take(k)
+        vn = (vk * np.conj(n)).real * n
+        keep = 1.0 / (1.0 + nu.take(held) * (dt * self.scale * self.wall_weight))
+        v = v.copy()
+        v[k] = vn + (vk - vn) * keep
+        return v

@@ -1,0 +1,190 @@
+"""A fluid kind's own viscosity (``FluidKind.viscosity``) and wall particles (``FluidKind.wall``).
+
+The viscosity is checked as the issue's table asks: its effective kinematic viscosity ν is
+calibrated on a shear wave (a stress-free slab whose mode u = U cos(πy/H) decays as
+exp(−ν π² t / H²)), then plane Poiseuille flow between two walls of wall particles under a body
+force g is predicted from that ν alone: u(y) = g y (L − y) / (2ν), peak g L² / (8ν).
+"""
+
+import numpy as np
+import pymunk
+import pytest
+
+from liquidplay.fluid import Fluid, FluidDef, FluidKind
+from liquidplay.fluid.viscosity import viscous_sweeps, viscous_sweeps_loop
+from tests.conftest import BACKENDS, needs_numba
+
+FRAME = 1 / 60
+S = 6.0  # the default spacing
+OOZE = FluidKind("ooze", viscosity=1000.0)
+WALL = FluidKind("wall", wall=True)
+CASES = [pytest.param("pbf", "numpy", id="pbf-numpy"),
+         pytest.param("pbf", "numba", id="pbf-numba", marks=needs_numba),
+         pytest.param("sph", "numba", id="sph-numba", marks=needs_numba)]
+
+
+def _rows(points: np.ndarray) -> np.ndarray:
+    """The points in a canonical order (the fluid reorders its particles)."""
+    return points[np.lexsort((points[:, 1], points[:, 0]))]
+
+
+def shear_wave_viscosity(solver: str, backend: str, kind: FluidKind = OOZE, rows: int = 20) -> float:
+    """ν (px²/s) from the decay of the slowest shear mode of a free slab in zero gravity."""
+    space = pymunk.Space()
+    fluid = Fluid(space, FluidDef(kinds=(kind,), solver=solver, backend=backend, bounds=(0, 0, 600, 400)))
+    depth, top = rows * S, 140.0
+    fluid.add_box((60, top, 540, top + depth))
+    vx = 30.0 * np.cos(np.pi * (fluid.positions[:, 1] - top) / depth)
+    fluid.add_velocity(np.stack((vx, 0 * vx), axis=1))
+    times, amplitudes = [], []
+    for _ in range(50):
+        fluid.step(FRAME)
+        z, v = fluid.positions, fluid.velocities
+        mid = np.flatnonzero((z[:, 0] > 180) & (z[:, 0] < 420))  # far from the slab's ends
+        c = np.cos(np.pi * (z[mid, 1] - top) / depth)
+        times.append(fluid.time)
+        amplitudes.append((v[mid, 0] * c).sum() / (c * c).sum())
+    rate = -np.polyfit(times[4:], np.log(amplitudes[4:]), 1)[0]
+    return rate * depth * depth / np.pi**2
+
+
+def poiseuille_profile(solver: str, backend: str, g: float = 100.0, rows: int = 10):
+    """(y of each fluid row from the channel's lower wall row, mean u_x of the row) after 2.5 s
+    of flow along a channel between two walls three wall particles thick."""
+    space = pymunk.Space()
+    space.gravity = (g, 0)
+    fluid = Fluid(space, FluidDef(kinds=(OOZE, WALL), solver=solver, backend=backend, bounds=(0, 0, 700, 260)))
+    top = 100.0
+    fluid.add_box((0, top - 3 * S, 700, top), kind=1)
+    fluid.add_box((0, top + rows * S, 700, top + (rows + 3) * S), kind=1)
+    fluid.add_box((30, top, 390, top + rows * S))
+    walls = fluid.positions[fluid.kinds == 1].copy()
+    for _ in range(150):
+        fluid.step(FRAME)
+    np.testing.assert_array_equal(_rows(fluid.positions[fluid.kinds == 1]), _rows(walls))
+    z, v = fluid.positions, fluid.velocities
+    sel = np.flatnonzero((fluid.kinds == 0) & (z[:, 0] > 250) & (z[:, 0] < 370))
+    row = np.clip(((z[sel, 1] - top) // S).astype(int), 0, rows - 1)
+    u = np.array([v[sel[row == r], 0].mean() for r in range(rows)])
+    # The wall particles hold u = 0 at their centres: the lower no-slip plane is the centre line of
+    # the first wall row, half a spacing below the first fluid row.
+    y = (np.arange(rows) + 1.0) * S
+    return y, u, (rows + 1) * S
+
+
+@pytest.mark.parametrize("solver, backend", CASES)
+def test_poiseuille_flow_peaks_where_the_shear_calibrated_viscosity_predicts(solver, backend):
+    nu = shear_wave_viscosity(solver, backend)
+    g = 100.0
+    y, u, width = poiseuille_profile(solver, backend, g)
+    a, b, c = np.polyfit(y, u, 2)
+    fit = np.polyval((a, b, c), y)
+    assert np.sqrt(np.mean((u - fit) ** 2)) < 0.02 * u.max()  # parabolic
+    # Its zeros are the no-slip planes: the centre lines of the first wall rows, 0 and width.
+    np.testing.assert_allclose(np.sort(np.roots((a, b, c)).real), [0.0, width], atol=0.15 * S)
+    peak = c - b * b / (4 * a)
+    assert peak == pytest.approx(g * width**2 / (8 * nu), rel=0.10)
+
+
+def test_the_shear_wave_decays_at_the_kinds_viscosity_plus_the_solvers_own():
+    water = shear_wave_viscosity("pbf", "numpy", FluidKind())
+    ooze = shear_wave_viscosity("pbf", "numpy", OOZE)
+    assert 0 < water < 150  # XSPH and the lattice's disorder alone
+    assert ooze - water == pytest.approx(OOZE.viscosity, rel=0.10)
+
+
+def _slump_front(kind: FluidKind, backend: str, floor: str = "segment", frames: int = 36) -> float:
+    """The front of a column 60 wide and 120 tall after ``frames`` frames on a static segment
+    floor, or on a floor of wall particles (``floor="particles"``)."""
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    fluid = Fluid(space, FluidDef(kinds=(kind, WALL), backend=backend, bounds=(0, 0, 500, 200)))
+    if floor == "particles":
+        fluid.add_box((0, 188, 500, 200), kind=1)
+    else:
+        space.add(pymunk.Segment(space.static_body, (-10, 191), (510, 191), 0))
+    fluid.add_box((0, 68, 60, 188))
+    for _ in range(frames):
+        fluid.step(FRAME)
+    return float(fluid.positions[fluid.kinds == 0, 0].max())
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_viscous_column_slumps_measurably_slower_than_water(backend):
+    water = _slump_front(FluidKind(), backend)
+    ooze = _slump_front(FluidKind("ooze", viscosity=2000.0), backend)
+    assert water > 200  # water has run well out across the floor by 0.6 s
+    assert ooze - 60 < 0.6 * (water - 60)
+
+
+def test_a_viscous_kind_holds_to_a_static_wall_as_to_a_wall_of_wall_particles():
+    ooze = FluidKind("ooze", viscosity=2000.0)
+    on_segment = _slump_front(ooze, "numpy", "segment", 48)
+    on_particles = _slump_front(ooze, "numpy", "particles", 48)
+    assert on_segment - 60 == pytest.approx(on_particles - 60, rel=0.05)
+
+
+def _random_pairs(n=300, seed=3):
+    rng = np.random.default_rng(seed)
+    z = rng.uniform(0, 60, n) + 1j * rng.uniform(0, 60, n)
+    i, j = np.triu_indices(n, 1)
+    close = np.abs(z[i] - z[j]) < 12.0
+    v = rng.normal(0, 50, n) + 1j * rng.normal(0, 50, n)
+    nu = np.where(rng.random(n) < 0.7, rng.uniform(0, 8000, n), 0.0)
+    return v, z, i[close].astype(np.intp), j[close].astype(np.intp), nu
+
+
+def test_the_viscous_sweeps_conserve_momentum_and_never_add_kinetic_energy():
+    v, z, i, j, nu = _random_pairs()
+    out = viscous_sweeps(v, z, i, j, nu, 12.0, 0.0256, 1 / 60)  # several sweeps at this ν·Δt
+    assert abs(out.sum() - v.sum()) < 1e-9 * np.abs(v).sum()
+    assert (np.abs(out) ** 2).sum() < (np.abs(v) ** 2).sum()
+    assert np.abs(out - v).max() > 1.0  # it did act
+    # A pair where neither particle is viscous exchanges nothing.
+    still = nu == 0
+    lonely = still & ~np.isin(np.arange(len(v)), np.concatenate((i[nu[j] > 0], j[nu[i] > 0])))
+    np.testing.assert_array_equal(out[lonely], v[lonely])
+
+
+@needs_numba
+def test_the_compiled_viscous_sweeps_match_the_numpy_reference():
+    from liquidplay.fluid.backend import compiled_loop
+
+    v, z, i, j, nu = _random_pairs()
+    loop = compiled_loop(viscous_sweeps_loop)
+    np.testing.assert_allclose(loop(v, z, i, j, nu, 12.0, 0.0256, 1 / 60, 64),
+                               viscous_sweeps(v, z, i, j, nu, 12.0, 0.0256, 1 / 60), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_wall_particles_hold_still_and_a_wall_three_particles_thick_holds_water(backend):
+    """Water thrown on a floor of wall particles three thick stays above its lower edge; without
+    the floor (the control) it falls through to the bounds. (One particle thick lets ~15 % through:
+    the density constraint is soft, so wall particles are no barrier yet.)"""
+    for with_wall in (True, False):
+        space = pymunk.Space()
+        space.gravity = (0, 980)
+        fluid = Fluid(space, FluidDef(kinds=(FluidKind(), WALL), backend=backend, bounds=(0, 0, 240, 300)))
+        if with_wall:
+            fluid.add_box((0, 150, 240, 168), kind=1)
+        fluid.add_box((30, 60, 210, 144), velocity=(0, 200))
+        anchors = fluid.positions[fluid.kinds == 1].copy()
+        for _ in range(90):
+            fluid.step(FRAME)
+        water = fluid.positions[fluid.kinds == 0]
+        below = int((water[:, 1] > 168).sum())
+        if with_wall:
+            assert below == 0
+            np.testing.assert_array_equal(_rows(fluid.positions[fluid.kinds == 1]), _rows(anchors))
+            assert np.all(fluid.velocities[fluid.kinds == 1] == 0)
+        else:
+            assert below > 0.9 * len(water)
+
+
+def test_bad_viscosity_or_wall_values_name_the_field_and_range():
+    with pytest.raises(ValueError, match=r"FluidKind\.viscosity: got -1.*\[0, 10000\] px²/s"):
+        FluidKind("ooze", viscosity=-1.0)
+    with pytest.raises(ValueError, match=r"FluidKind\.viscosity"):
+        FluidKind("ooze", viscosity=float("nan"))
+    with pytest.raises(ValueError, match=r"FluidKind\.wall must be True or False"):
+        FluidKind("wall", wall=1)
