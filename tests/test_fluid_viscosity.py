@@ -188,3 +188,30 @@ def test_bad_viscosity_or_wall_values_name_the_field_and_range():
         FluidKind("ooze", viscosity=float("nan"))
     with pytest.raises(ValueError, match=r"FluidKind\.wall must be True or False"):
         FluidKind("wall", wall=1)
+
+
+def _rows_level() -> dict:
+    import json
+    from pathlib import Path
+
+    return json.loads((Path(__file__).parent / "data" / "rows_level.json").read_text("utf-8"))
+
+
+def test_a_level_gives_its_kinds_viscosity_and_ooze_is_viscous_by_default():
+    from liquidplay.build import build_scene
+    from liquidplay.level import parse_level
+
+    data = _rows_level()
+    data["fluids"] = [{"name": "syrup", "color": [200, 140, 40], "viscosity": 800}]
+    kinds = {k.name: k for k in build_scene(parse_level(data), backend="numpy").fluid.definition.kinds}
+    assert kinds["syrup"].viscosity == 800 and kinds["ooze"].viscosity == 1500 and kinds["water"].viscosity == 0
+
+
+@pytest.mark.parametrize("value", [-1, 10001, "thick", True])
+def test_a_level_with_a_bad_viscosity_is_refused_with_its_path_and_range(value):
+    from liquidplay.level import LevelError, parse_level
+
+    data = _rows_level()
+    data["fluids"] = [{"name": "water"}, {"name": "ooze", "viscosity": value}]
+    with pytest.raises(LevelError, match=r"fluids\[1\]\.viscosity.*\[0, 10000\]"):
+        parse_level(data)

@@ -33,6 +33,7 @@ from liquidplay.ranges import (
     SPOUT_RATE,
     SPOUT_SPEED,
     SPOUT_SPREAD,
+    VISCOSITY,
     Range,
     bounded,
 )
@@ -204,12 +205,14 @@ class FluidKindDef:
     [0, 3600]."""
     color_mixing: float = bounded(0.0, COLOR_MIXING)
     """Rate at which touching particles blend colours, 1/s; 0 keeps them. [0, 60]."""
+    viscosity: float = bounded(0.0, VISCOSITY)
+    """The kind's own kinematic viscosity, px²/s; 0 flows like water. [0, 10000]."""
 
 
 DEFAULT_FLUIDS: Tuple[FluidKindDef, ...] = (
     FluidKindDef("water", 1.0, (60, 140, 255)),
     FluidKindDef("poison", 1.0, (150, 60, 200)),
-    FluidKindDef("ooze", 1.0, (90, 200, 60)),
+    FluidKindDef("ooze", 1.0, (90, 200, 60), viscosity=1500.0),
     FluidKindDef("steam", -0.3, (220, 220, 230)),
 )
 """Fluids every level has; a level's ``fluids`` entry with the same name overrides one."""

@@ -51,6 +51,7 @@ LEVEL_SETTINGS: Tuple[Tuple[Tuple[str, ...], type, str], ...] = (
     (("fluids", "[]", "color"), FluidKindDef, "color"),
     (("fluids", "[]", "lifetime"), FluidKindDef, "lifetime"),
     (("fluids", "[]", "color_mixing"), FluidKindDef, "color_mixing"),
+    (("fluids", "[]", "viscosity"), FluidKindDef, "viscosity"),
     (("pools", "[]", "stiffness"), PoolDef, "stiffness"),
     (("pools", "[]", "damping"), PoolDef, "damping"),
     (("reactions", "[]", "chance"), ReactionDef, "chance"),
