@@ -5,10 +5,13 @@ Run ``python benchmarks/bench_behaviours.py``; ``run()`` returns the rows. Every
 about 5,000 particles, differing only in what its particles do:
 
 * water: the reference;
-* declared, unused: the fluid's kinds have a lifetime and colour mixing, but every particle is
-  plain water (the cost of a behaviour nobody uses; the target is ≤ 2 %);
+* declared, unused: the fluid's kinds have a lifetime, colour mixing, a viscosity and wall
+  particles, but every particle is plain water (the cost of a behaviour nobody uses; the target
+  is ≤ 2 %);
 * lifetime: every particle mortal (long lifetimes: none dies while timed);
 * colour mixing: every particle mixes, half red and half blue;
+* viscosity: every particle is ooze (ν = 1,500 px²/s, the level default);
+* wall particles: the tank's floor is three rows of wall particles under the same column;
 * rigid / elastic groups: the column is 100 groups of 50 particles.
 
 Times are medians over frames stepped in turn with the water scene (so a burst of load on a
@@ -35,6 +38,8 @@ WATER = FluidKind("water")
 STEAM = FluidKind("steam", -0.3, lifetime=30.0)
 RED = FluidKind("red", color=(255, 0, 0, 255), color_mixing=5.0)
 BLUE = FluidKind("blue", color=(0, 0, 255, 255), color_mixing=5.0)
+OOZE = FluidKind("ooze", viscosity=1500.0)
+WALL = FluidKind("wall", wall=True)
 
 
 def _grouped(flags: str):
@@ -52,8 +57,19 @@ def _grouped(flags: str):
     return fluid
 
 
+def _walled() -> object:
+    """The dam break with three rows of wall particles along its floor (in place of the column's
+    bottom rows)."""
+    fluid = dam_break_scene(PARTICLES, FluidDef(kinds=(WATER, WALL)))
+    s = fluid.definition.spacing
+    x0, _, x1, y1 = fluid.bounds
+    fluid.remove(np.flatnonzero(fluid.positions[:, 1] > y1 - 3 * s))
+    fluid.add_box((x0, y1 - 3 * s, x1, y1), kind=1)
+    return fluid
+
+
 def _scenes() -> dict:
-    kinds = (WATER, STEAM, RED, BLUE)
+    kinds = (WATER, STEAM, RED, BLUE, OOZE, WALL)
     declared = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
     mortal = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
     mortal.set_lifetimes(np.arange(mortal.count), 60.0)
@@ -61,8 +77,11 @@ def _scenes() -> dict:
     half = np.flatnonzero(mixing.positions[:, 0] > np.median(mixing.positions[:, 0]))
     mixing.set_kinds(np.arange(mixing.count), 2)
     mixing.set_kinds(half, 3)
+    viscous = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
+    viscous.set_kinds(np.arange(viscous.count), 4)
     return {"water": dam_break_scene(PARTICLES, FluidDef()), "declared, unused": declared,
-            "lifetime": mortal, "colour mixing": mixing, "rigid groups": _grouped("rigid"),
+            "lifetime": mortal, "colour mixing": mixing, "viscosity": viscous, "wall particles": _walled(),
+            "rigid groups": _grouped("rigid"),
             "elastic groups": _grouped("elastic")}
 
 

@@ -30,6 +30,7 @@ from liquidplay.render.hud import draw_hud, font
 from liquidplay.render.sprites import draw_agents, draw_sprite, load_sprite
 from liquidplay.render.terrain_draw import TerrainCache, draw_terrain
 from liquidplay.render.view import View
+from liquidplay.render.fluid_looks import look_for
 from liquidplay.render.water import colors_for, draw_fluid
 
 __all__ = [
@@ -205,8 +206,12 @@ class SceneRenderer:
         particles = scene.fluid
         if fluid and particles.count:
             colors, alphas = fluid_palette(level)
+            kinds = particles.definition.kinds
+            mixing = [k.color_mixing > 0 for k in kinds]
             draw_fluid(surface, view, particles.positions, particles.kinds, colors=colors,
-                       particle_radius=particles.radius, alphas=alphas)
+                       particle_radius=particles.radius, alphas=alphas,
+                       looks=[look_for(k.name) for k in kinds],
+                       particle_colors=particles.colors[:, :3] if any(mixing) else None, mixing=mixing)
         for bid in sorted(scene.shapes):
             color = GATE_COLOR if bid in scene.gates else None
             for shape in scene.shapes[bid]:

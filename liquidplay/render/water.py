@@ -24,6 +24,7 @@ from typing import Sequence
 import numpy as np
 import pygame
 
+from liquidplay.render.fluid_looks import Look, draw_highlight, highlight_code, multiply_colors
 from liquidplay.render.view import View
 
 __all__ = [
@@ -98,13 +99,15 @@ class FluidStyle:
 
 
 def splat_density(
-    screen_xy: np.ndarray, kinds: np.ndarray, n_kinds: int, grid_w: int, grid_h: int, cell: float
+    screen_xy: np.ndarray, kinds: np.ndarray, n_kinds: int, grid_w: int, grid_h: int, cell: float,
+    weights: np.ndarray | None = None,
 ) -> np.ndarray:
     """Bilinear splat of particles into per-kind density grids.
 
     ``screen_xy`` ``(n, 2)`` pixels relative to the grid origin, ``kinds`` ``(n,)`` ints in
     ``[0, n_kinds)``, ``cell`` pixels per grid cell. Returns float32 ``(n_kinds, grid_h, grid_w)``:
-    particles per cell, so each particle adds exactly 1 (if it is inside the grid).
+    particles per cell, so each particle adds exactly 1 (if it is inside the grid), or its
+    ``weights`` entry ((n,), e.g. one colour channel) when given.
     """
     n_cells = grid_w * grid_h
     if len(screen_xy) == 0:
@@ -130,7 +133,7 @@ def splat_density(
         ok = (x >= 0) & (x < grid_w) & (y >= 0) & (y < grid_h)
         # Out-of-grid corners get weight 0 at a valid index instead of a boolean compaction.
         idx.append(base + np.where(ok, y * grid_w + x, 0))
-        wts.append(np.where(ok, w, 0.0))
+        wts.append(np.where(ok, w if weights is None else w * weights, 0.0))
     counts = np.bincount(
         np.concatenate(idx), weights=np.concatenate(wts), minlength=n_kinds * n_cells
     )
@@ -237,12 +240,18 @@ def draw_fluid(
     particle_radius: float = 4.0,
     alphas: Sequence[int] | None = None,
     style: FluidStyle = FluidStyle(),
+    looks: Sequence[Look] | None = None,
+    particle_colors: np.ndarray | None = None,
+    mixing: Sequence[bool] | None = None,
 ) -> None:
     """Draw fluid particles as a smooth, translucent liquid surface onto ``surface``.
 
     ``positions`` ``(n, 2)`` in Space units, ``kinds`` ``(n,)`` ints indexing ``colors`` (RGB per
     kind; ``None`` means all kind 0), ``particle_radius`` in Space units (half the rest spacing),
-    ``alphas`` opacity per kind 0–255 (defaults to :data:`FLUID_ALPHA`, else 200).
+    ``alphas`` opacity per kind 0–255 (defaults to :data:`FLUID_ALPHA`, else 200). ``looks``:
+    a :class:`~liquidplay.render.fluid_looks.Look` per kind (gloss, sheen, translucency).
+    ``particle_colors`` ``(n, 3)`` RGB 0–255 of each particle: the kinds ``mixing`` marks (one
+    bool per kind) are drawn in the blurred mean colour of their particles instead of their own.
     """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     n = len(positions)
@@ -289,11 +298,28 @@ def draw_fluid(
         tint = _EDGE_TINTS[known] if known is not None else (255, 255, 255)
         alpha = (alphas[k] if alphas is not None else
                  FLUID_ALPHA[known] if known is not None else 200)
-        _draw_code(surface, code, (x0, y0), ds, color, tint, alpha, style)
+        look = looks[k] if looks is not None else Look()
+        tint = look.edge_tint or tint
+        alpha = look.alpha if look.alpha is not None else alpha
+        rgb = None
+        if particle_colors is not None and mixing is not None and mixing[k]:
+            # Mean colour per cell, blurred like the density so it follows the same surface.
+            pc = np.asarray(particle_colors, dtype=np.float64).take(sel, axis=0)
+            zero = np.zeros(len(pk), np.intp)
+            chans = [blur_field(splat_density(pk, zero, 1, gw, gh, float(ds), pc[:, c])[0], sigma_cells)
+                     for c in range(3)]
+            rgb = np.stack(chans, axis=-1) / np.maximum(field, 1e-6)[..., None]
+            color = (255, 255, 255)  # the body is drawn grey, then multiplied by ``rgb``
+        _draw_code(surface, code, (x0, y0), ds, color, tint, alpha, style, rgb)
+        if look.highlight > 0:
+            shift = max(1, int(round(spacing_px / ds)))
+            light = highlight_code(code, shift, int(style.threshold * _FIELD_FULL_U8), look.highlight)
+            draw_highlight(surface, light, (x0, y0), ds, look.highlight_color)
 
 
-def _draw_code(surface, code, origin, ds, color, tint, alpha, style) -> None:
-    """Upsample an 8-bit field grid and blit it through the kind's lookup table."""
+def _draw_code(surface, code, origin, ds, color, tint, alpha, style, rgb=None) -> None:
+    """Upsample an 8-bit field grid and blit it through the kind's lookup table (its RGB then
+    multiplied by the colour grid ``rgb`` (h, w, 3), if given)."""
     gh, gw = code.shape
     low = pygame.Surface((gw, gh), 0, 32)
     # surfarray views are indexed (x, y): transpose the (row, col) grid.
@@ -314,5 +340,7 @@ def _draw_code(surface, code, origin, ds, color, tint, alpha, style) -> None:
     # uint8 indices cannot leave the 256-entry table anyway.
     np.take(table, src, out=dst, mode="clip")
     del src, dst
+    if rgb is not None:
+        multiply_colors(shaded, rgb)
     full = pygame.transform.smoothscale(shaded, (hw * 2, hh * 2))
     surface.blit(full, origin)

@@ -1,0 +1,86 @@
+"""How a fluid kind looks beyond its colour: translucency, a glossy highlight, a sheen, and the
+per-particle colours of mixing kinds (pygame only).
+
+``water.draw_fluid`` draws every kind as a smooth surface from its density field; a ``Look``
+adds two layers to that surface, both whole-grid operations on the kind's 8-bit field at ¼
+resolution:
+
+* a highlight where the surface faces up and to the left (the light of the scene): the field
+  minus the same field shifted from above-left is positive only inside a surface that faces the
+  light, so a thin bright crescent follows every up-left rim. Jelly gets a white one (glossy),
+  oil a violet one (its sheen);
+* for kinds whose particles mix colours, the body is drawn in grey and multiplied by the blurred
+  mean colour of the particles in each cell, so blends show where they happened.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pygame
+
+__all__ = ["Look", "LOOKS_BY_NAME", "look_for", "highlight_code", "draw_highlight",
+           "multiply_colors"]
+
+
+@dataclass(frozen=True)
+class Look:
+    """Extra drawing of one fluid kind; the defaults draw nothing extra."""
+
+    alpha: int | None = None
+    """Opacity of the body, 0–255 (None: the kind's default)."""
+    edge_tint: tuple[int, int, int] | None = None
+    """Colour the surface rim is mixed toward, RGB (None: the kind's default)."""
+    highlight: float = 0.0
+    """Strength of the up-left highlight, dimensionless (0 none, ~1 glossy)."""
+    highlight_color: tuple[int, int, int] = (255, 255, 255)
+    """Colour of the highlight, RGB (white gloss; a tint reads as a sheen)."""
+
+
+LOOKS_BY_NAME: dict[str, Look] = {
+    # Jelly: see-through, a white rim and a strong gloss.
+    "jelly": Look(alpha=150, edge_tint=(255, 255, 255), highlight=1.6),
+    # Oil: nearly opaque and dark, a violet-blue sheen along the top.
+    "oil": Look(alpha=240, edge_tint=(120, 100, 140), highlight=0.8, highlight_color=(170, 150, 235)),
+}
+"""Looks of the kinds that have one, by fluid name."""
+
+
+def look_for(name: str) -> Look:
+    """The look of the fluid kind called ``name`` (plain ``Look()`` when it has none)."""
+    return LOOKS_BY_NAME.get(name, Look())
+
+
+def highlight_code(code: np.ndarray, shift: int, threshold: int, strength: float) -> np.ndarray:
+    """uint8 (h, w) alpha of the highlight of an 8-bit field grid ``code`` (module docstring):
+    ``strength`` × 3 × (field − the field ``shift`` cells up and left), inside the surface
+    (``code`` ≥ ``threshold``) only."""
+    c = code.astype(np.float32)
+    above = np.zeros_like(c)
+    above[shift:, shift:] = c[:-shift, :-shift]
+    light = np.clip(c - above, 0.0, None) * (3.0 * strength)
+    light[code < threshold] = 0.0
+    return np.clip(light, 0, 255).astype(np.uint8)
+
+
+def draw_highlight(surface: pygame.Surface, light: np.ndarray, origin, ds: int, color) -> None:
+    """Blit the highlight alpha grid ``light`` (h, w) in ``color``, upsampled ``ds``×, at
+    ``origin`` (px)."""
+    gh, gw = light.shape
+    low = pygame.Surface((gw, gh), pygame.SRCALPHA, 32)
+    low.fill((*color, 0))
+    alpha = pygame.surfarray.pixels_alpha(low)
+    alpha[...] = light.T
+    del alpha
+    surface.blit(pygame.transform.smoothscale(low, (gw * ds, gh * ds)), origin)
+
+
+def multiply_colors(shaded: pygame.Surface, rgb_grid: np.ndarray) -> None:
+    """Multiply the RGB of ``shaded`` (alpha kept) by the colour grid ``rgb_grid`` (h, w, 3),
+    0–255, upsampled to the surface's size."""
+    gh, gw, _ = rgb_grid.shape
+    tint = pygame.Surface((gw, gh), 0, 32)
+    pygame.surfarray.blit_array(tint, np.clip(rgb_grid, 0, 255).astype(np.uint8).transpose(1, 0, 2))
+    tint = pygame.transform.smoothscale(tint, shaded.get_size())
+    shaded.blit(tint, (0, 0), special_flags=pygame.BLEND_RGB_MULT)
