@@ -215,3 +215,26 @@ def test_a_level_with_a_bad_viscosity_is_refused_with_its_path_and_range(value):
     data["fluids"] = [{"name": "water"}, {"name": "ooze", "viscosity": value}]
     with pytest.raises(LevelError, match=r"fluids\[1\]\.viscosity.*\[0, 10000\]"):
         parse_level(data)
+
+
+def test_a_declared_viscosity_no_particle_uses_changes_nothing_and_runs_no_pass():
+    def run(kinds):
+        space = pymunk.Space()
+        space.gravity = (0, 980)
+        fluid = Fluid(space, FluidDef(kinds=kinds, backend="numpy", bounds=(0, 0, 300, 200)))
+        fluid.add_box((0, 80, 60, 200))
+        for _ in range(20):
+            fluid.step(FRAME)
+        return fluid
+
+    plain, declared = run((FluidKind(),)), run((FluidKind(), OOZE, WALL))
+    np.testing.assert_array_equal(plain.positions, declared.positions)
+    np.testing.assert_array_equal(plain.velocities, declared.velocities)
+    assert not declared._viscosity.present and declared._extras.anchor is None
+    # Once a particle turns viscous the pass runs; when none is left it stops again.
+    declared.set_kinds([0, 1], 1)
+    declared.step(FRAME)
+    assert declared._viscosity.present
+    declared.set_kinds([0, 1], 0)
+    declared.step(FRAME)
+    assert not declared._viscosity.present

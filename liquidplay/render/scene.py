@@ -57,13 +57,16 @@ _SWITCH_ZONE_COLOR = (230, 170, 40)
 
 
 def fluid_palette(level) -> tuple[list[tuple[int, int, int]], list[int]]:
-    """Colours (the level's ``fluids[k].color``) and opacities (by fluid name) per fluid kind.
+    """Colours (the level's ``fluids[k].color``) and opacities (by fluid name, or the kind's
+    ``Look``) per fluid kind.
 
     The fluid's kind codes follow ``level.fluids`` (see :func:`liquidplay.build.build_scene`).
     """
     names = [k.name for k in level.fluids]
     _, alphas = colors_for(names)
-    return [tuple(int(c) for c in k.color) for k in level.fluids], list(alphas)
+    # A kind with a look of its own (jelly, oil) is drawn at the look's opacity.
+    alphas = [look_for(n).alpha if look_for(n).alpha is not None else a for n, a in zip(names, alphas)]
+    return [tuple(int(c) for c in k.color) for k in level.fluids], alphas
 
 
 def flow_hint_points(flow, world_size, spacing: float = FLOW_HINT_SPACING):
