@@ -611,3 +611,39 @@ def test_contacts_find_a_shape_by_identity_among_many():
     assert [c.index(s) for s in shapes] == list(range(500))
     assert c.index(pymunk.Segment(body, (0, 0), (0, 10), 1)) == -1
     assert c.count_of(shapes[7]) == 0 and c.impulse_of(shapes[7]).tolist() == [0.0, 0.0]
+
+
+def test_the_contact_report_follows_the_spaces_shapes_from_step_to_step():
+    """The fluid shares its shapes tuple and row index between steps while the walls, bodies
+    and sensors stay the same; when they change (a dig swaps terrain segments, a body is
+    added) the report lists exactly the Space's shapes again and finds each by identity."""
+    from liquidplay.terrain import Terrain
+
+    space = pymunk.Space()
+    space.gravity = (0, 500)
+    grid = np.zeros((60, 100), np.uint8)
+    grid[40:, :] = 1
+    terrain = Terrain(grid, cell_size=2.0)
+    terrain.attach(space)
+    fluid = Fluid(space, FluidDef(), bounds=(0, 0, 200, 120))
+    fluid.add_box((20, 40, 180, 78))
+    for _ in range(20):
+        fluid.step(1 / 60)
+    first = fluid.contacts
+    fluid.step(1 / 60)
+    second = fluid.contacts
+    assert second.shapes is first.shapes and second._rows is first._rows
+    assert sum(second.count_of(s) for s in terrain.shapes()) > 0
+    old = set(terrain.shapes())
+    terrain.dig([(60.0, 82.0), (140.0, 82.0)], radius=6.0)
+    box = pymunk.Body(1.0, 100.0)
+    box.position = (100, 20)
+    space.add(box, pymunk.Poly.create_box(box, (10, 10)))
+    fluid.step(1 / 60)
+    third = fluid.contacts
+    assert third.shapes is not second.shapes
+    seen = [s for s in space.shapes if not s.sensor]
+    assert sorted(map(id, third.shapes)) == sorted(map(id, seen))
+    assert [third.index(s) for s in third.shapes] == list(range(len(third.shapes)))
+    gone = [s for s in old if s not in set(terrain.shapes())]
+    assert gone and all(third.index(s) == -1 for s in gone)

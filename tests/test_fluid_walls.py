@@ -315,3 +315,49 @@ def test_a_fluid_on_dug_terrain_keeps_walls_equal_to_a_fresh_build(monkeypatch):
     for x, y in zip(_collider_arrays(walls), _collider_arrays(fresh)):
         assert np.array_equal(x, y)
     assert np.array_equal(fluid._walls_friction, other._walls_friction)
+
+
+def test_the_broadphase_median_is_numpys_median_bit_for_bit():
+    """The grid's cell size comes from one partition instead of ``np.median``: the same value
+    for odd and even counts, repeated values and a single collider."""
+    from liquidplay.fluid.grid_build import median
+
+    rng = np.random.default_rng(5)
+    for m in (1, 2, 3, 4, 7, 10, 233, 234):
+        for values in (rng.uniform(0, 50, m), np.round(rng.uniform(0, 5, m)), np.full(m, 0.1)):
+            assert median(values) == float(np.median(values))
+
+
+@needs_numba
+def test_compiled_broadphase_lists_equal_the_numpy_reference():
+    """The counting-sort grid fill lists every collider in the cells its box reaches, ascending
+    within a cell, the same arrays as the numpy stable sort, for boxes of every size (points,
+    boxes spanning many cells, boxes on cell borders); and a fluid's walls grid is the same
+    whichever built it."""
+    from liquidplay.fluid.backend import compiled_loop, get_backend
+    from liquidplay.fluid.grid_build import grid_lists, grid_lists_loop
+
+    fill = compiled_loop(grid_lists_loop)
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        m = int(rng.integers(1, 200))
+        x0 = np.round(rng.uniform(-40, 400, m), 1 if trial % 2 else 6)
+        y0 = np.round(rng.uniform(-40, 300, m), 1 if trial % 2 else 6)
+        x1 = x0 + rng.uniform(0, 80, m) * (rng.random(m) > 0.2)
+        y1 = y0 + rng.uniform(0, 80, m) * (rng.random(m) > 0.2)
+        cell = float(rng.choice([2.0, 5.0, 16.7]))
+        ref = grid_lists(x0, x1, y0, y1, float(x0.min()), float(y0.min()), cell)
+        got = fill(x0, x1, y0, y1, float(x0.min()), float(y0.min()), cell)
+        assert (int(got[0]), int(got[1])) == ref[:2]
+        for x, y in zip(got[2:], ref[2:]):
+            assert x.dtype == y.dtype and np.array_equal(x, y)
+    from liquidplay.fluid.boundary import Colliders, _Grid
+
+    space = pymunk.Space()
+    for k in range(40):
+        space.add(pymunk.Segment(space.static_body, (10 * k, 300 - 3 * k), (10 * k + 25, 290 - 2 * k), 1.0))
+    walls = Colliders.from_shapes(list(space.shapes), margin=4.5)
+    a, b = _Grid.build(walls._box, 4.5), _Grid.build(walls._box, 4.5, backend=get_backend("numba"))
+    assert (a.cell, a.ox, a.oy, a.ncols, a.nrows) == (b.cell, b.ox, b.oy, b.ncols, b.nrows)
+    for x, y in ((a.cell_keys, b.cell_keys), (a.cell_items, b.cell_items), (a.cell_start, b.cell_start)):
+        assert np.array_equal(x, y)

@@ -38,6 +38,7 @@ import numpy as np
 import pymunk
 
 from liquidplay.fluid.backend import NUMPY
+from liquidplay.fluid.grid_build import grid_lists, grid_lists_loop, median
 from liquidplay.fluid.neighbors import CellIndex
 
 __all__ = ["Colliders", "Contacts", "ShapeRows", "edge_frames", "shape_outline"]
@@ -475,39 +476,24 @@ class _Grid:
     """(x0, x1, y0, y1) per collider: the boxes the grid was built for (with any slack)."""
 
     @classmethod
-    def build(cls, boxes, margin: float, slack=None) -> "_Grid":
+    def build(cls, boxes, margin: float, slack=None, backend=NUMPY) -> "_Grid":
+        """The grid over ``boxes`` (x0, x1, y0, y1), grown by ``slack``; its cell lists filled on
+        ``backend`` (the same arrays on each, see ``grid_build``)."""
         x0, x1, y0, y1 = boxes
         if slack is not None:
             x0, x1, y0, y1 = x0 - slack, x1 + slack, y0 - slack, y1 + slack
-        m = len(x0)
         # Cell size: a third of the median collider extent, never below the margin, so that a
         # typical collider covers about 3 × 3 cells and a cell lists little more than the
         # colliders whose boxes hold its points (each listed collider costs a particle in the
         # cell a box test: cells of a whole extent listed twice as many on the short segments
         # of a fine terrain outline).
-        extent = np.maximum(x1 - x0, y1 - y0)
-        cell = max(float(np.median(extent)) / 3.0, margin, 1e-6)
+        cell = max(median(np.maximum(x1 - x0, y1 - y0)) / 3.0, margin, 1e-6)
         ox = float(x0.min())
         oy = float(y0.min())
-        cx0 = np.floor((x0 - ox) / cell).astype(np.intp)
-        cx1 = np.floor((x1 - ox) / cell).astype(np.intp)
-        cy0 = np.floor((y0 - oy) / cell).astype(np.intp)
-        cy1 = np.floor((y1 - oy) / cell).astype(np.intp)
-        ncols = int(cx1.max()) + 1
-        nrows = int(cy1.max()) + 1
-        wx = cx1 - cx0 + 1
-        wy = cy1 - cy0 + 1
-        per = wx * wy
-        owner = np.repeat(np.arange(m, dtype=np.intp), per)
-        local = np.arange(int(per.sum()), dtype=np.intp) - np.repeat(np.cumsum(per) - per, per)
-        cx = np.repeat(cx0, per) + local % np.repeat(wx, per)
-        cy = np.repeat(cy0, per) + local // np.repeat(wx, per)
-        keys = cy * ncols + cx
-        order = np.argsort(keys, kind="stable")
-        cell_keys = keys[order]
-        # Where each cell's run of colliders starts in ``cell_items`` (dense, for the loop).
-        cell_start = np.searchsorted(cell_keys, np.arange(ncols * nrows + 1, dtype=np.intp)).astype(np.intp)
-        return cls(cell, ox, oy, ncols, nrows, cell_keys, owner[order], cell_start, (x0, x1, y0, y1))
+        fill = backend.kernel(grid_lists_loop)
+        lists = (fill or grid_lists)(x0, x1, y0, y1, ox, oy, cell)
+        ncols, nrows, cell_keys, cell_items, cell_start = lists
+        return cls(cell, ox, oy, int(ncols), int(nrows), cell_keys, cell_items, cell_start, (x0, x1, y0, y1))
 
 
 class Colliders:
@@ -627,33 +613,32 @@ class Colliders:
             keep = [k for k, (r, s) in enumerate(zip(rows.tolist(), shapes)) if r >= 0 or id(s) in readable]
             order = order[keep]
             shapes = [shapes[k] for k in keep]
-        old = order >= 0
-        src = order[old]
-        m = len(order)
+        # Row r of the result is row order[r] of ``previous``, or the next of the fresh rows
+        # appended after them: one gather per array (the boxes too, so nothing is recomputed).
         n_new = len(new_verts)
-        verts = np.empty((m, kmax), dtype=complex)
-        counts = np.empty(m, dtype=np.intp)
-        radii = np.empty(m, dtype=float)
-        verts[old] = previous.verts[src]
-        counts[old] = previous.vertex_counts[src]
-        radii[old] = previous.radii[src]
-        edges = [np.empty((m, kmax), dtype=e.dtype) for e in
-                 (previous.edge_a, previous.edge_b, previous.edge_n, previous.edge_len)]
-        for e, prev_e in zip(edges, (previous.edge_a, previous.edge_b, previous.edge_n, previous.edge_len)):
-            e[old] = prev_e[src]
+        perm = order.copy()
+        perm[perm < 0] = previous.count + np.arange(n_new, dtype=np.intp)
+        old_parts = (previous.verts, previous.vertex_counts, previous.radii, previous.edge_b,
+                     previous.edge_n, previous.edge_len, *previous._box)
         if n_new:
             nv = np.empty((n_new, kmax), dtype=complex)
             nc = np.array([len(v) for v in new_verts], dtype=np.intp)
             for r, v in enumerate(new_verts):
                 nv[r, : len(v)] = v
                 nv[r, len(v):] = v[-1]
-            new = ~old
-            verts[new] = nv
-            counts[new] = nc
-            radii[new] = new_radii
-            for e, ne in zip(edges, edge_frames(nv, nc)):
-                e[new] = ne
-        patched = cls.from_arrays(shapes, verts, counts, radii, previous.margin, edges=tuple(edges))
+            nr = np.array(new_radii, dtype=float)
+            _, nb, nn, nl = edge_frames(nv, nc)
+            pad = nr + previous.margin
+            re, im = nv.real, nv.imag
+            new_parts = (nv, nc, nr, nb, nn, nl, re.min(axis=1) - pad, re.max(axis=1) + pad,
+                         im.min(axis=1) - pad, im.max(axis=1) + pad)
+            parts = [np.concatenate((a, b)).take(perm, axis=0) for a, b in zip(old_parts, new_parts)]
+        else:
+            parts = [a.take(perm, axis=0) for a in old_parts]
+        verts, counts, radii, edge_b, edge_n, edge_len, *boxes = parts
+        # edge_frames' edge starts are the vertices themselves.
+        patched = cls.from_arrays(shapes, verts, counts, radii, previous.margin,
+                                  edges=(verts, edge_b, edge_n, edge_len), boxes=tuple(boxes))
         patched._reused = order
         return patched
 
@@ -728,7 +713,7 @@ class Colliders:
             if np.all((x0 >= gx0) & (x1 <= gx1) & (y0 >= gy0) & (y1 <= gy1)):
                 self._grid_data = old
                 return old
-        self._grid_data = _Grid.build(self._box, self.margin, self._grid_slack)
+        self._grid_data = _Grid.build(self._box, self.margin, self._grid_slack, self.backend)
         return self._grid_data
 
     def candidates(self, z: np.ndarray, subset: np.ndarray | None = None):

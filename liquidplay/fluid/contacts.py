@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 
@@ -30,14 +30,19 @@ class FluidContacts:
     """(n,) intp per particle: index into ``shapes`` of the shape it touched (a solid shape at the
     last substep, else a sensor it is in), −1 for none. Valid until the particles are reordered
     (the next step or ``remove``); ``Fluid.touching`` is the live array."""
+    rows_of: InitVar[dict | None] = None
+    """The row index of an earlier ``FluidContacts`` with the very same ``shapes`` tuple, to
+    share instead of rebuilding (the fluid passes it while its shapes are unchanged)."""
     _rows: dict = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, rows_of: dict | None) -> None:
         # Row by shape identity (shapes hash by identity): a level asks for a few shapes by name
         # every frame, among hundreds of terrain segments.
-        rows: dict = {}
-        for k, s in enumerate(self.shapes):
-            rows.setdefault(id(s), k)
+        rows = rows_of
+        if rows is None:
+            rows = {}
+            for k, s in enumerate(self.shapes):
+                rows.setdefault(id(s), k)
         object.__setattr__(self, "_rows", rows)
 
     def index(self, shape) -> int:

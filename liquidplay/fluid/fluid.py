@@ -34,7 +34,7 @@ import pymunk
 from liquidplay.fluid import pbf, pipeline, sph
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.behaviours import ParticleExtras
-from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders, ShapeRows
+from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders
 from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
 from liquidplay.fluid.groups import Group, create_group
@@ -253,7 +253,7 @@ class Fluid:
         self._walls: Colliders | None = None
         self._split = None
         self._split_key: tuple = ()
-        self._split_class: tuple | None = None  # (ShapeRows, class per shape, the shapes)
+        self._split_class: tuple | None = None  # ({id: class} per shape, the shapes)
         self._walls_source = None
         self._walls_key: tuple = ()
         self.spouts: list[Spout] = []
@@ -275,6 +275,7 @@ class Fluid:
         self._wall_impulse = np.zeros(0, dtype=complex)
         self._contacts = FluidContacts((), np.zeros((0, len(d.kinds)), np.int64), np.zeros((0, 2)),
                                        self._touching)
+        self._contacts_key: tuple | None = None  # (wall, body, sensor shape lists) of _contacts
         self._query_index: QueryIndex | None = None
 
     # -- the particle arrays (``self.particles``) by the short names the passes use -----------
@@ -335,7 +336,7 @@ class Fluid:
         """Contacts of the last step: shapes, counts per kind, impulses, per-particle touching."""
         c = self._contacts
         if len(c.touching) != self.count or c.touching.base is not self._touching:
-            c = FluidContacts(c.shapes, c.counts, c.impulses, self.touching)
+            c = FluidContacts(c.shapes, c.counts, c.impulses, self.touching, c._rows)
         return c
 
     def use_backend(self, name: str) -> None:
@@ -522,27 +523,29 @@ class Fluid:
     def _split_uncached(self) -> tuple[list, list, list]:
         # Each shape's class (wall 0, moving 1, sensor 2, ignored 3) is kept by identity with the
         # shape list it was found for: a terrain change swaps a few dozen of ~200 shapes, and
-        # reading a shape's filter, sensor flag and body type from pymunk costs ~5 µs.
+        # reading a shape's filter, sensor flag and body type from pymunk costs ~5 us. One pass
+        # of dict lookups costs less than the array calls of an identity index at this size.
         shapes = list(self.space.shapes)
-        kinds = np.full(len(shapes), -1, dtype=np.intp)
-        if self._split_class is not None:
-            index, old_kinds, _ = self._split_class
-            rows = index.rows(shapes)
-            known = rows >= 0
-            kinds[known] = old_kinds[rows[known]]
+        known = self._split_class[0] if self._split_class is not None else {}
+        classes: dict[int, int] = {}
+        split: tuple[list, list, list, list] = ([], [], [], [])
         f = self.definition.filter
         static = pymunk.Body.STATIC
-        for k in np.flatnonzero(kinds < 0).tolist():
-            s = shapes[k]
-            body = s.body
-            if body is None or not filters_collide(f, s.filter):
-                kinds[k] = 3
-            elif s.sensor:
-                kinds[k] = 2
-            else:
-                kinds[k] = 0 if body.body_type == static else 1
-        self._split_class = (ShapeRows(shapes), kinds, shapes)
-        return tuple([shapes[k] for k in np.flatnonzero(kinds == kind).tolist()] for kind in range(3))
+        for s in shapes:
+            k = known.get(id(s))
+            if k is None:
+                body = s.body
+                if body is None or not filters_collide(f, s.filter):
+                    k = 3
+                elif s.sensor:
+                    k = 2
+                else:
+                    k = 0 if body.body_type == static else 1
+            classes[id(s)] = k
+            split[k].append(s)
+        # The list holds the shapes, so no id in ``classes`` can be reused while it is kept.
+        self._split_class = (classes, shapes)
+        return split[0], split[1], split[2]
 
     def _wall_shapes(self) -> list[pymunk.Shape]:
         return self._split_shapes()[0]
@@ -686,7 +689,15 @@ class Fluid:
             counts = np.concatenate((counts, sensor_counts))
             impulses = np.concatenate((impulses, np.zeros(ns, dtype=complex)))
         imp = np.stack((impulses.real, impulses.imag), axis=1) if len(impulses) else np.zeros((0, 2))
-        self._contacts = FluidContacts(tuple(shapes), counts.astype(np.int64), imp, self.touching)
+        # The same walls, body shapes and sensors as last step give the same shapes tuple: share
+        # it and its row index (a dict over hundreds of terrain segments costs ~50 us a frame).
+        key = (walls.shapes, cp.shapes, sensors)
+        last = self._contacts
+        if self._contacts_key is not None and all(a is b for a, b in zip(key, self._contacts_key)):
+            self._contacts = FluidContacts(last.shapes, counts.astype(np.int64), imp, self.touching, last._rows)
+        else:
+            self._contacts = FluidContacts(tuple(shapes), counts.astype(np.int64), imp, self.touching)
+            self._contacts_key = key
 
     def _sort(self) -> None:
         """Re-sort all particle arrays into cell order (fast gathers, valid pair search)."""
