@@ -149,6 +149,7 @@ def build_scene(level, backend: str = "auto") -> Scene:
     space.gravity = tuple(level.world.gravity)
 
     terrain = Terrain(level.terrain.grid(), level.terrain.cell_size)
+    terrain.use_backend(backend)
     terrain.attach(space)
 
     scene_bodies: dict[str, pymunk.Body] = {}

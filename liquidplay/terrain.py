@@ -39,7 +39,9 @@ from enum import IntEnum
 import numpy as np
 import pymunk
 
+from liquidplay.fluid.backend import numba_available
 from liquidplay.terrain_outline import cell_edges, smooth_contour
+from liquidplay.terrain_touch import touch_pairs, touch_pairs_compiled
 
 __all__ = ["Material", "DEFAULT_LEGEND", "Terrain", "SMOOTH_MAX_CELL"]
 
@@ -158,6 +160,24 @@ class Terrain:
         #: Halos ``(material, d) -> mask`` (see ``_halo``), patched by every change.
         self._halos: dict[tuple[int, int], np.ndarray] = {}
         self._halo_edge: dict[int, np.ndarray] = {}
+        self._compiled: bool | None = None  # None: "auto", decided at the first contact query
+
+    @property
+    def compiled(self) -> bool:
+        """Whether contact queries run compiled (numba, the ``fast`` extra) rather than on the
+        numpy reference; the same answers either way. Set with :meth:`use_backend`."""
+        if self._compiled is None:
+            self._compiled = numba_available()
+        return self._compiled
+
+    def use_backend(self, name: str) -> None:
+        """Contact queries on ``"numpy"``, ``"numba"`` or ``"auto"`` (numba when installed, the
+        default), like the fluid's backend."""
+        if name not in ("auto", "numpy", "numba"):
+            raise ValueError(f"unknown backend {name!r}: expected 'auto', 'numpy' or 'numba'")
+        if name == "numba" and not numba_available():
+            raise ImportError("backend 'numba' needs numba: pip install 'liquidplay[fast]'")
+        self._compiled = None if name == "auto" else name == "numba"
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -460,29 +480,12 @@ class Terrain:
         near = np.flatnonzero(self._in_halo(p, radius, material))
         if len(near) == 0:
             return near, np.zeros(0, dtype=np.int64)
-        q = p[near]
         span = int(math.floor(2.0 * radius / s)) + 2  # cells the disc's bounding box can cover
         pad = span + 1
-        padded = self._padded(pad)
-        pw = padded.shape[1]
-        d = np.arange(span, dtype=np.intp)
-        offsets = (d[:, None] * pw + d[None, :]).ravel()
-        # Windows starting beyond the padding are moved onto it: the cells they gain are outside
-        # the disc (the exact test below drops them), the ones they lose are outside the grid.
-        r0 = np.minimum(np.maximum(np.floor((q[:, 1] - radius) / s), -pad), self.rows).astype(np.intp)
-        c0 = np.minimum(np.maximum(np.floor((q[:, 0] - radius) / s), -pad), self.cols).astype(np.intp)
-        base = (r0 + pad) * pw + (c0 + pad)
-        # Cheap material test on every candidate first, exact disc-box test only on the matches.
-        pi, k = np.nonzero(padded.ravel().take(base[:, None] + offsets[None, :]) == material)
-        rr = r0[pi] + k // span
-        cc = c0[pi] + k % span
-        px = q[pi, 0]
-        py = q[pi, 1]
-        gx = np.maximum(np.maximum(cc * s - px, px - (cc + 1) * s), 0.0)
-        gy = np.maximum(np.maximum(rr * s - py, py - (rr + 1) * s), 0.0)
-        hit = np.flatnonzero(gx * gx + gy * gy <= radius * radius)
-        cells = (rr[hit] * self.cols + cc[hit]).astype(np.int64)
-        return near[pi[hit]], cells
+        query = touch_pairs_compiled() if self.compiled else None
+        pi, cells = (query or touch_pairs)(self._padded(pad), pad, self.rows, self.cols, s, p[near], radius,
+                                           material)
+        return near[pi], cells
 
     def cells_touching(self, points, radius: float, material) -> tuple[np.ndarray, np.ndarray]:
         """Cells of ``material`` that discs of ``radius`` px (+ :attr:`contact_slack`) around the

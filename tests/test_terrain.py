@@ -9,6 +9,7 @@ import pymunk
 import pytest
 
 from liquidplay.terrain import DEFAULT_LEGEND, Material, Terrain
+from tests.conftest import BACKENDS, needs_numba
 
 CELL = 4.0
 
@@ -401,10 +402,12 @@ def test_push_out_leaves_no_point_inside_solid_and_picks_the_nearest_empty_point
     assert np.hypot(*(out[0] - pts[0])) > 9 * CELL
 
 
-def test_cells_touching_matches_a_brute_force_disc_box_test():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_cells_touching_matches_a_brute_force_disc_box_test(backend):
     rng = np.random.default_rng(17)
     grid = random_grid(rng, 15, 18)
     t = Terrain(grid, cell_size=CELL)
+    t.use_backend(backend)
     pts = rng.uniform(-5, [t.width + 5, t.height + 5], size=(400, 2))
     pts[0] = (float("nan"), 3.0)  # a NaN point touches nothing
     pts[1] = (1e12, -1e12)  # so does a point very far away
@@ -454,9 +457,10 @@ def test_material_counts_follow_digs_and_set_cells():
     assert t.touches([[5 * 8.0 + 4.0, 5 * 8.0 + 4.0]], 2.0, Material.HOT).all()
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("radius", [3.0, 2.3])
 @pytest.mark.parametrize("outline", ["smooth", "cells"])
-def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outline, radius):
+def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outline, radius, backend):
     """Points outside the material's halo are skipped before their cells are read; the answers
     still equal the brute-force disc-box test after digs and cell changes patched the halo
     (the first query builds it, the later changes patch it)."""
@@ -464,6 +468,7 @@ def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outlin
     grid = np.full((40, 48), Material.DIRT, np.uint8)
     grid[rng.random(grid.shape) < 0.4] = Material.EMPTY
     t = Terrain(grid, cell_size=2.0, chunk_cells=8, outline=outline)
+    t.use_backend(backend)
     t.set_cells(np.array([[3, 5], [30, 40], [31, 40], [39, 47], [20, 0], [0, 20]]), Material.ALGAE)
     assert t.touches([[11.0, 7.0]], 3.0, Material.ALGAE).all()  # builds the halo
     t.dig([(10.0, 60.0), (60.0, 62.0)], 5.0)
@@ -494,3 +499,25 @@ def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outlin
     fresh.touches(pts[:1], radius, Material.ALGAE)
     assert t._halos.keys() == fresh._halos.keys()
     assert all(np.array_equal(t._halos[k], fresh._halos[k]) for k in t._halos)
+
+
+@needs_numba
+def test_compiled_touch_pairs_equal_the_numpy_reference_pair_for_pair():
+    """The compiled contact query lists the same (point, cell) pairs in the same order as the
+    numpy reference, on discs from under a cell to several cells wide and points off the grid."""
+    from liquidplay.fluid.backend import compiled_loop
+    from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop
+
+    loop = compiled_loop(touch_pairs_loop)
+    rng = np.random.default_rng(8)
+    t = Terrain(random_grid(rng, 30, 40), cell_size=2.0)
+    for radius in (0.3, 2.0, 5.2, 13.0):
+        span = int(math.floor(2.0 * radius / 2.0)) + 2
+        padded = t._padded(span + 1)
+        q = rng.uniform(-30, [t.width + 30, t.height + 30], size=(500, 2))
+        for material in (Material.DIRT, Material.ALGAE):
+            ref = touch_pairs(padded, span + 1, t.rows, t.cols, 2.0, q, radius, int(material))
+            got = loop(padded, span + 1, t.rows, t.cols, 2.0, q, radius, int(material))
+            assert len(ref[0]) > 0
+            for x, y in zip(got, ref):
+                assert x.dtype == y.dtype and np.array_equal(x, y)
