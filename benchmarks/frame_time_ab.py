@@ -1,10 +1,11 @@
 """Frame time of every shipped level in two checkouts, measured in alternation.
 
-``python benchmarks/frame_time_ab.py BEFORE_DIR [AFTER_DIR] [--rounds 2] [--frames 180]``
+``python benchmarks/frame_time_ab.py BEFORE_DIR [AFTER_DIR] [--rounds 2] [--frames 180] [--levels 04 10]``
 
 Each checkout's levels are played with their recorded solutions in a fresh process that imports
 that checkout's code (``PYTHONPATH``): 60 frames of warm-up, then ``--frames`` timed frames of
-``Game.step``. The runs alternate before/after for ``--rounds`` rounds, so a burst of load on a
+``Game.step``. ``--levels`` keeps the levels whose file names start with one of the given
+prefixes, so that a few levels can be timed over more rounds. The runs alternate before/after for ``--rounds`` rounds, so a burst of load on a
 shared machine hits both sides; the figure per level is the median over frames and rounds of the
 stepping thread's CPU time (``time.thread_time``, which other processes on the core do not
 inflate), with the wall time beside it. Prints one row per level with the ratio after/before.
@@ -26,8 +27,11 @@ from liquidplay.game import Game
 from liquidplay.level import default_levels_dir, load_level
 
 frames = int(sys.argv[1])
+only = sys.argv[2:]
 out = {}
 for path in sorted(default_levels_dir().glob("*.json")):
+    if only and not path.name.startswith(tuple(only)):
+        continue
     level = load_level(path)
     game = Game(level, stop_when_done=False)
     todo = sorted(level.solution, key=lambda a: a.frame)
@@ -48,9 +52,9 @@ print(json.dumps(out))
 """
 
 
-def _run(tree: Path, frames: int) -> dict:
+def _run(tree: Path, frames: int, levels: list[str]) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    res = subprocess.run([sys.executable, "-c", _CHILD, str(frames)], env=env, cwd=tree,
+    res = subprocess.run([sys.executable, "-c", _CHILD, str(frames), *levels], env=env, cwd=tree,
                          capture_output=True, text=True, check=True)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -61,11 +65,12 @@ def main() -> None:
     ap.add_argument("after", type=Path, nargs="?", default=Path(__file__).resolve().parent.parent)
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--frames", type=int, default=180)
+    ap.add_argument("--levels", nargs="*", default=[], help="level file name prefixes (default: all)")
     args = ap.parse_args()
     runs = {"before": [], "after": []}
     for _ in range(args.rounds):
         for side in ("before", "after"):
-            runs[side].append(_run(getattr(args, side), args.frames))
+            runs[side].append(_run(getattr(args, side), args.frames, args.levels))
     print(f"{'level':28s} {'cpu ms before':>13s} {'after':>7s} {'ratio':>6s}   {'wall ms before':>14s} {'after':>7s}")
     ratios = []
     for name in sorted(runs["after"][0]):
