@@ -4,11 +4,12 @@
 
 Each checkout's levels are played with their recorded solutions in a fresh process that imports
 that checkout's code (``PYTHONPATH``): 60 frames of warm-up, then ``--frames`` timed frames of
-``Game.step``. ``--levels`` keeps the levels whose file names start with one of the given
-prefixes, so that a few levels can be timed over more rounds. The runs alternate before/after for ``--rounds`` rounds, so a burst of load on a
+``Game.step``. The runs alternate before/after for ``--rounds`` rounds, so a burst of load on a
 shared machine hits both sides; the figure per level is the median over frames and rounds of the
 stepping thread's CPU time (``time.thread_time``, which other processes on the core do not
 inflate), with the wall time beside it. Prints one row per level with the ratio after/before.
+``--levels`` keeps the levels whose file names start with one of the given prefixes, so that a
+few levels can be timed over more rounds.
 """
 
 from __future__ import annotations
