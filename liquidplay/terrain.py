@@ -20,6 +20,8 @@ queries (:meth:`Terrain.touches`) widen their discs by :attr:`Terrain.contact_sl
 further from the cells the smooth outline can hold a particle, and first look each point's cell up
 in the material's halo (cells within reach of the material, patched at every change), so only
 points near the material read their window of cells (:meth:`Terrain.may_touch` is that lookup).
+The window test is :func:`liquidplay.terrain_touch.touch_pairs`, or its compiled twin on the numba
+backend (:meth:`Terrain.use_backend`; a level's scene uses the level's backend).
 
 Example::
 
@@ -39,9 +41,9 @@ from enum import IntEnum
 import numpy as np
 import pymunk
 
-from liquidplay.fluid.backend import numba_available
+from liquidplay.fluid.backend import get_backend
 from liquidplay.terrain_outline import cell_edges, smooth_contour
-from liquidplay.terrain_touch import touch_pairs, touch_pairs_compiled
+from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop
 
 __all__ = ["Material", "DEFAULT_LEGEND", "Terrain", "SMOOTH_MAX_CELL"]
 
@@ -160,24 +162,21 @@ class Terrain:
         #: Halos ``(material, d) -> mask`` (see ``_halo``), patched by every change.
         self._halos: dict[tuple[int, int], np.ndarray] = {}
         self._halo_edge: dict[int, np.ndarray] = {}
-        self._compiled: bool | None = None  # None: "auto", decided at the first contact query
+        self._backend = None  # None: "auto", resolved at the first contact query
 
     @property
-    def compiled(self) -> bool:
-        """Whether contact queries run compiled (numba, the ``fast`` extra) rather than on the
-        numpy reference; the same answers either way. Set with :meth:`use_backend`."""
-        if self._compiled is None:
-            self._compiled = numba_available()
-        return self._compiled
+    def backend(self):
+        """The backend object the contact queries run on (``liquidplay.fluid.backend``: numba's
+        compiled twin or the numpy reference; the same answers either way). Set with
+        :meth:`use_backend`."""
+        if self._backend is None:
+            self._backend = get_backend("auto")
+        return self._backend
 
     def use_backend(self, name: str) -> None:
         """Contact queries on ``"numpy"``, ``"numba"`` or ``"auto"`` (numba when installed, the
         default), like the fluid's backend."""
-        if name not in ("auto", "numpy", "numba"):
-            raise ValueError(f"unknown backend {name!r}: expected 'auto', 'numpy' or 'numba'")
-        if name == "numba" and not numba_available():
-            raise ImportError("backend 'numba' needs numba: pip install 'liquidplay[fast]'")
-        self._compiled = None if name == "auto" else name == "numba"
+        self._backend = get_backend(name)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -482,7 +481,7 @@ class Terrain:
             return near, np.zeros(0, dtype=np.int64)
         span = int(math.floor(2.0 * radius / s)) + 2  # cells the disc's bounding box can cover
         pad = span + 1
-        query = touch_pairs_compiled() if self.compiled else None
+        query = self.backend.kernel(touch_pairs_loop)
         pi, cells = (query or touch_pairs)(self._padded(pad), pad, self.rows, self.cols, s, p[near], radius,
                                            material)
         return near[pi], cells

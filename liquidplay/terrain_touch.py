@@ -6,8 +6,8 @@ the distance from the point to the cell's box ``[c·s, (c+1)·s) × [r·s, (r+1)
 reads the ``span × span`` window of cells its disc's bounding box can cover, ``span =
 ⌊2R/s⌋ + 2``, on the grid padded by ``pad = span + 1`` EMPTY cells (so no window leaves it).
 
-``touch_pairs`` is the numpy reference; ``touch_pairs_loop`` its compiled twin (numba, through
-``backend.compiled_loop``), the same pairs in the same order (point by point, each window row by
+``touch_pairs`` is the numpy reference; ``touch_pairs_loop`` its compiled twin (numba, resolved by
+the terrain's backend), the same pairs in the same order (point by point, each window row by
 row) from one pass instead of arrays of ``points × span²`` candidates: at 2 px cells a reaction
 rule's query reads ~50 cells per point near algae, hot or cold rock.
 """
@@ -78,9 +78,3 @@ def touch_pairs_loop(padded, pad, rows, cols, cell, q, radius, material):
                     t += 1
     return out_p[:t], out_c[:t]
 
-
-def touch_pairs_compiled():
-    """The compiled ``touch_pairs_loop``, or None without numba."""
-    from liquidplay.fluid.backend import compiled_loop
-
-    return compiled_loop(touch_pairs_loop)

@@ -199,3 +199,56 @@ def test_a_shipped_image_level_opens_draws_and_zooms(tmp_path):
     # Saved elsewhere, the image beside the level would be missing: refused, nothing written.
     assert not ed.save(tmp_path / "copy.json") and "image" in ed.message
     assert not list(tmp_path.iterdir())
+
+
+def test_polygon_tool_zoom_pan_and_switch_links_work_from_events(editor):
+    """The controls the end-to-end test does not use: a polygon clicked vertex by vertex and
+    closed with Enter becomes a terrain ``polygon`` shape; Ctrl+wheel zooms about the view and
+    a right-button drag pans it (the same world point then sits elsewhere on screen); the plain
+    wheel resizes the brush; ``L`` links the selected switch to the gate clicked next."""
+    d = Driver(editor)
+    d.key(pygame.K_2)  # rock
+    d.key(pygame.K_p)
+    for p in ((40, 40), (120, 40), (80, 120)):
+        d.click(p)
+    d.key(pygame.K_RETURN)
+    shape = editor.doc.data["terrain"]["shapes"][-1]
+    assert shape == {"polygon": [[40.0, 40.0], [120.0, 40.0], [80.0, 120.0]], "material": "rock"}
+    grid = editor.grid()
+    assert grid[int(60 / 4), int(80 / 4)] == MATERIAL_CODE["rock"]  # inside the triangle
+    assert grid[int(100 / 4), int(50 / 4)] == MATERIAL_CODE["empty"]  # outside it
+    d.key(pygame.K_p)
+    d.click((200, 200))
+    d.key(pygame.K_ESCAPE)  # a polygon left open is dropped
+    d.key(pygame.K_RETURN)
+    assert len(editor.doc.data["terrain"]["shapes"]) == 1
+
+    radius = editor.brush_radius
+    editor.handle(pygame.event.Event(pygame.MOUSEWHEEL, x=0, y=1))
+    assert editor.brush_radius == radius + 2.0 and editor.zoom == 1.0
+    before = d.scr((160, 120))
+    pygame.key.set_mods(pygame.KMOD_CTRL)
+    try:
+        editor.handle(pygame.event.Event(pygame.MOUSEWHEEL, x=0, y=1))
+    finally:
+        pygame.key.set_mods(0)
+    assert editor.zoom == 1.25
+    zoomed = d.scr((160, 120))
+    assert zoomed != before
+    ev = pygame.event.Event
+    editor.handle(ev(pygame.MOUSEBUTTONDOWN, pos=(300, 200), button=3))
+    editor.handle(ev(pygame.MOUSEMOTION, pos=(340, 220), rel=(40, 20), buttons=(0, 0, 1)))
+    editor.handle(ev(pygame.MOUSEBUTTONUP, pos=(340, 220), button=3))
+    panned = d.scr((160, 120))
+    assert (panned[0] - zoomed[0], panned[1] - zoomed[1]) == (40, 20)
+    assert editor.doc.data["terrain"]["shapes"][-1]["material"] == "rock"  # a pan paints nothing
+
+    editor.doc.add_element("gates", (250, 60))
+    editor.doc.add_element("switches", (250, 180))
+    d.key(pygame.K_s)
+    d.click((250, 180))
+    assert editor.selected == ("switches", 0)
+    d.key(pygame.K_l)
+    d.click(editor.doc.data["gates"][0]["path"][0])
+    gate = editor.doc.data["gates"][0]["id"]
+    assert editor.doc.data["switches"][0]["actions"][-1] == {"toggle_gate": gate}
