@@ -42,7 +42,7 @@ import numpy as np
 import pymunk
 
 from liquidplay.fluid.backend import get_backend
-from liquidplay.terrain_outline import cell_edges, smooth_contour
+from liquidplay.terrain_outline import cell_edges, contour_pieces_loop, smooth_contour
 from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop
 
 __all__ = ["Material", "DEFAULT_LEGEND", "Terrain", "SMOOTH_MAX_CELL"]
@@ -420,13 +420,16 @@ class Terrain:
             out |= rows[:, k:k + c1 - c0]
         return out
 
-    def _patch_halos(self, rows: np.ndarray, cols: np.ndarray) -> None:
-        """Recompute the cached halos over the changed cells' bounding box grown by ``d``."""
+    def _patch_halos(self, rows: np.ndarray, cols: np.ndarray, materials: set[int]) -> None:
+        """Recompute the cached halos of ``materials`` (the changed cells' old and new ones: no
+        other material's cells moved) over the changed cells' bounding box grown by ``d``."""
         if not self._halos:
             return
         rmin, rmax = int(rows.min()), int(rows.max())
         cmin, cmax = int(cols.min()), int(cols.max())
         for (material, d), halo in self._halos.items():
+            if material not in materials:
+                continue
             p = d + 1
             r0, r1 = rmin - d, rmax + d + 1
             c0, c1 = cmin - d, cmax + d + 1
@@ -549,7 +552,7 @@ class Terrain:
         rr += r0
         cc += c0
         self._recount(np.full(n, Material.DIRT, np.uint8), Material.EMPTY)
-        self._changed(rr, cc)
+        self._changed(rr, cc, {int(Material.DIRT), int(Material.EMPTY)})
         return n
 
     def set_cells(self, cells, material) -> int:
@@ -588,9 +591,10 @@ class Terrain:
         if flat.size == 0:
             return 0
         rows, cols = flat // self.cols, flat % self.cols
-        self._recount(g[flat], mat)
+        old = g[flat]
+        self._recount(old, mat)
         g[flat] = mat
-        self._changed(rows, cols)
+        self._changed(rows, cols, {int(mat), *old.tolist()})
         return int(flat.size)
 
     def _recount(self, old: np.ndarray, new: int) -> None:
@@ -598,10 +602,11 @@ class Terrain:
         np.subtract.at(self._counts, old.astype(np.intp), 1)
         self._counts[int(new)] += len(old)
 
-    def _changed(self, rows: np.ndarray, cols: np.ndarray) -> None:
-        """Bookkeeping after cells changed: bump the version and rebuild the affected chunks."""
+    def _changed(self, rows: np.ndarray, cols: np.ndarray, materials: set[int]) -> None:
+        """Bookkeeping after cells changed (from or to ``materials``): bump the version, patch
+        the halos and rebuild the affected chunks."""
         self.version += 1
-        self._patch_halos(rows, cols)
+        self._patch_halos(rows, cols, materials)
         k = self.chunk_cells
         # A cell's outline is owned by its own chunk and, when it sits on a seam, by the chunks
         # below, to the right and diagonally below-right (its bottom/right edges, and the
@@ -631,7 +636,8 @@ class Terrain:
         r1, c1 = min(r0 + k, self.rows), min(c0 + k, self.cols)
         if self.outline == "cells":
             return cell_edges(self._grid, r0, r1, c0, c1, self.cell_size)
-        return smooth_contour(self._grid, r0, r1, c0, c1, self.cell_size, self.tolerance)
+        return smooth_contour(self._grid, r0, r1, c0, c1, self.cell_size, self.tolerance,
+                              self.backend.kernel(contour_pieces_loop))
 
     def segments(self):
         """All boundary segments ``(a, b, material)`` of the grid, chunk by chunk in row-major order."""

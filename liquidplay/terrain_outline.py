@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 import pymunk.autogeometry
 
-__all__ = ["cell_edges", "smooth_contour"]
+__all__ = ["cell_edges", "contour_pieces", "contour_pieces_loop", "smooth_contour"]
 
 # Offset added to a run label when the solid cell lies below/right of the edge: keeps edges whose
 # solid side differs in separate segments, so each segment has one outward normal and one material.
@@ -172,6 +172,63 @@ def contour_pieces(grid: np.ndarray, r0: int, r1: int, c0: int, c1: int):
     return a2, b2, m
 
 
+def contour_pieces_loop(grid, r0, r1, c0, c1, n_seg, seg_table, edge_uv, corner_uv):
+    """``contour_pieces`` as loops over the chunk's squares, for numba (the case tables passed
+    in): the same segments in the same order (slot 0 of every square with a segment in row-major
+    order, then slot 1 of the saddles), the same orientation and materials."""
+    rows, cols = grid.shape
+    i1 = r1 if r1 == rows else r1 - 1
+    j1 = c1 if c1 == cols else c1 - 1
+    i0, j0 = r0 - 1, c0 - 1
+    h = i1 + 1 - i0
+    w = j1 + 1 - j0
+    mat = np.zeros((h, w), dtype=np.int16)
+    for i in range(max(i0, 0), min(i1 + 1, rows)):
+        for j in range(max(j0, 0), min(j1 + 1, cols)):
+            mat[i - i0, j - j0] = grid[i, j]
+    cases = np.empty((h - 1) * (w - 1), dtype=np.int64)
+    total = 0
+    for i in range(h - 1):
+        for j in range(w - 1):
+            c = (8 * (mat[i, j] != 0) + 4 * (mat[i, j + 1] != 0) + 2 * (mat[i + 1, j + 1] != 0)
+                 + (mat[i + 1, j] != 0))
+            cases[i * (w - 1) + j] = c
+            total += n_seg[c]
+    a2 = np.empty((total, 2), dtype=np.int64)
+    b2 = np.empty((total, 2), dtype=np.int64)
+    m = np.empty(total, dtype=np.uint8)
+    t = 0
+    for slot in range(2):
+        for i in range(h - 1):
+            for j in range(w - 1):
+                c = cases[i * (w - 1) + j]
+                if n_seg[c] <= slot:
+                    continue
+                ox = 2 * (j + j0) + 1
+                oy = 2 * (i + i0) + 1
+                e0 = seg_table[c, slot, 0]
+                e1 = seg_table[c, slot, 1]
+                k = seg_table[c, slot, 2]
+                ax = ox + edge_uv[e0, 0]
+                ay = oy + edge_uv[e0, 1]
+                bx = ox + edge_uv[e1, 0]
+                by = oy + edge_uv[e1, 1]
+                # Put the solid corner on the right of a -> b (screen, y down).
+                dx = bx - ax
+                dy = by - ay
+                ex = ox + corner_uv[k, 0] - ax
+                ey = oy + corner_uv[k, 1] - ay
+                if dx * ey - dy * ex < 0:
+                    ax, ay, bx, by = bx, by, ax, ay
+                a2[t, 0] = ax
+                a2[t, 1] = ay
+                b2[t, 0] = bx
+                b2[t, 1] = by
+                m[t] = mat[i + corner_uv[k, 1] // 2, j + corner_uv[k, 0] // 2]
+                t += 1
+    return a2, b2, m
+
+
 def _chains(a: np.ndarray, b: np.ndarray, m: np.ndarray):
     """Link oriented segments head to tail into polylines of one material each.
 
@@ -210,12 +267,17 @@ def _chains(a: np.ndarray, b: np.ndarray, m: np.ndarray):
     return chains
 
 
-def smooth_contour(grid: np.ndarray, r0: int, r1: int, c0: int, c1: int, cell: float, tolerance: float):
+def smooth_contour(grid: np.ndarray, r0: int, r1: int, c0: int, c1: int, cell: float, tolerance: float,
+                   pieces=None):
     """The chunk's marching-squares contour, simplified to within ``tolerance`` px.
 
     Segments are oriented like :func:`contour_pieces` (solid on the right of ``a → b``).
+    ``pieces``: the compiled ``contour_pieces_loop`` to use instead of the numpy reference.
     """
-    a, b, m = contour_pieces(grid, r0, r1, c0, c1)
+    if pieces is not None:
+        a, b, m = pieces(grid, r0, r1, c0, c1, _N_SEG, _SEG, _EDGE_UV, _CORNER_UV)
+    else:
+        a, b, m = contour_pieces(grid, r0, r1, c0, c1)
     if a.shape[0] == 0:
         return _empty()
     half = 0.5 * cell

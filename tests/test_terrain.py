@@ -463,7 +463,8 @@ def test_material_counts_follow_digs_and_set_cells():
 def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outline, radius, backend):
     """Points outside the material's halo are skipped before their cells are read; the answers
     still equal the brute-force disc-box test after digs and cell changes patched the halo
-    (the first query builds it, the later changes patch it)."""
+    (the first query builds it, the later changes patch it), and every cached halo, of the
+    materials a change involved or not, equals a fresh terrain's."""
     rng = np.random.default_rng(5)
     grid = np.full((40, 48), Material.DIRT, np.uint8)
     grid[rng.random(grid.shape) < 0.4] = Material.EMPTY
@@ -471,6 +472,10 @@ def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outlin
     t.use_backend(backend)
     t.set_cells(np.array([[3, 5], [30, 40], [31, 40], [39, 47], [20, 0], [0, 20]]), Material.ALGAE)
     assert t.touches([[11.0, 7.0]], 3.0, Material.ALGAE).all()  # builds the halo
+    t.set_cells(np.array([[1, 1], [38, 2]]), Material.ROCK)
+    t.set_cells(np.array([[1, 3]]), Material.HOT)
+    for other in (Material.DIRT, Material.ROCK, Material.HOT):
+        t.may_touch([[3.0, 3.0]], radius, other)  # cached halos of materials a change may not touch
     t.dig([(10.0, 60.0), (60.0, 62.0)], 5.0)
     t.set_cells(np.array([[31, 40]]), Material.ROCK)
     t.set_cells(np.array([[12, 30]]), Material.ALGAE)
@@ -496,7 +501,8 @@ def test_touch_queries_on_sparse_material_match_brute_force_after_changes(outlin
     assert counts.tolist() == by_cell[by_cell > 0].tolist()
     # The patched halo is the one a fresh terrain of the same grid builds.
     fresh = Terrain(g.copy(), cell_size=2.0, chunk_cells=8, outline=outline)
-    fresh.touches(pts[:1], radius, Material.ALGAE)
+    for material in (Material.ALGAE, Material.DIRT, Material.ROCK, Material.HOT):
+        fresh.may_touch(pts[:1], radius, material)
     assert t._halos.keys() == fresh._halos.keys()
     assert all(np.array_equal(t._halos[k], fresh._halos[k]) for k in t._halos)
 

@@ -13,6 +13,7 @@ import pytest
 from liquidplay import Fluid, FluidDef
 from liquidplay.terrain import Material, Terrain
 from liquidplay.terrain_outline import contour_pieces
+from tests.conftest import needs_numba
 
 CELL = 2.0  # the shipped levels' cell size
 DT = 1 / 60
@@ -218,3 +219,33 @@ def test_particles_left_in_solid_after_a_refill_are_pushed_out_next_to_the_smoot
     # The push-out lands on the disc's edge: as far from the centre as the disc's radius.
     r = np.hypot(out[:, 0] - 40.5 * CELL, out[:, 1] - 30.5 * CELL)
     assert np.abs(r - 18 * CELL).max() < 1.5 * CELL
+
+
+@needs_numba
+def test_compiled_contour_pieces_equal_the_numpy_reference_and_so_do_the_outlines():
+    """The compiled marching squares give the chunk's segments in the reference's order,
+    orientation and materials (the chains and their simplification then match too): a terrain
+    on the numba backend has the numpy backend's outline array for array."""
+    from liquidplay.fluid.backend import compiled_loop
+    from liquidplay.terrain_outline import _CORNER_UV, _EDGE_UV, _N_SEG, _SEG, contour_pieces_loop
+
+    loop = compiled_loop(contour_pieces_loop)
+    rng = np.random.default_rng(21)
+    for trial in range(12):
+        rows, cols = int(rng.integers(5, 50)), int(rng.integers(5, 50))
+        grid = random_blobs(rng, rows, cols)
+        k = int(rng.integers(3, 17))
+        for r0 in range(0, rows, k):
+            for c0 in range(0, cols, k):
+                box = (r0, min(r0 + k, rows), c0, min(c0 + k, cols))
+                ref = contour_pieces(grid, *box)
+                got = loop(grid, *box, _N_SEG, _SEG, _EDGE_UV, _CORNER_UV)
+                for x, y in zip(got, ref):
+                    assert x.dtype == y.dtype and np.array_equal(x, y)
+        by_backend = []
+        for backend in ("numpy", "numba"):
+            t = Terrain(grid, cell_size=CELL, chunk_cells=k)
+            t.use_backend(backend)
+            by_backend.append(t.segments())
+        for x, y in zip(*by_backend):
+            assert np.array_equal(x, y)
