@@ -1,6 +1,6 @@
 """The fluid's validation targets, measured on scenes of this script's own at 6 px spacing.
 
-Run ``python benchmarks/fluid_targets.py [--solver pbf|sph|all] [--only NAME] [--backend
+Run ``python benchmarks/fluid_targets.py [--solver pbf|sph|dfsph|all] [--only NAME] [--backend
 numpy|numba]``; it prints one table row per target and solver: what is measured, the required
 value, the measured value and pass/fail ("report" rows have no target). The figures are
 numbers, never assertions (``tests/test_fluid_targets_smoke.py`` asserts the few that hold).
@@ -702,14 +702,14 @@ def format_table(rows: list[tuple[str, Row]]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--solver", choices=("pbf", "sph", "all"), default="all")
+    parser.add_argument("--solver", choices=("pbf", "sph", "dfsph", "all"), default="all")
     parser.add_argument("--only", choices=sorted(SCENES | EXTRA), help="run one scene")
     parser.add_argument("--backend", choices=("numpy", "numba"), default="numba")
     parser.add_argument("--set", type=_override, action="append", default=[], metavar="FIELD=VALUE",
                         help="override a FluidDef field in every scene (repeatable), e.g. --set iterations=6")
     args = parser.parse_args(argv)
     OVERRIDES.update(dict(args.set))
-    solvers = ("pbf", "sph") if args.solver == "all" else (args.solver,)
+    solvers = ("pbf", "sph", "dfsph") if args.solver == "all" else (args.solver,)
     names = [args.only] if args.only else list(SCENES)
     rows = []
     for name in names:

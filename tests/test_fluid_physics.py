@@ -151,7 +151,7 @@ def test_hydrostatic_pressure_grows_as_rho_g_depth_in_sph(form, factor):
         assert slope == pytest.approx(d.rest_density * G, rel=0.15)
 
 
-@pytest.mark.parametrize("solver", ["pbf", "sph"])
+@pytest.mark.parametrize("solver", ["pbf", "sph", "dfsph"])
 def test_free_blob_conserves_momentum_and_never_gains_energy(solver):
     """Zero gravity, no walls touched: momentum drifts < 1e-3 of Σm|v|, energy never rises.
 

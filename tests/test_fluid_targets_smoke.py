@@ -43,7 +43,7 @@ def test_independent_density_is_rest_density_inside_a_rest_lattice(targets):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@pytest.mark.parametrize("solver", ["pbf", "sph"])
+@pytest.mark.parametrize("solver", ["pbf", "sph", "dfsph"])
 def test_spinning_disc_in_free_flight_conserves_momentum_to_1e_9(targets, solver, backend):
     drift, kept, touched = targets.spin(solver, backend, seconds=1.5)
     assert not touched

@@ -3,7 +3,8 @@
 One call, ``fluid.step(dt)``, advances the particles by ``dt`` seconds in a fixed order:
 
 1. spouts emit (new particles join before the solver sees the frame);
-2. substeps of the chosen solver ("pbf" by default, "sph" for Müller 2003 weakly compressible SPH),
+2. substeps of the chosen solver ("pbf" by default, "sph" for Müller 2003 weakly compressible SPH,
+   "dfsph" for divergence-free SPH),
    each a named pipeline of passes over the particle state (``liquidplay.fluid.pipeline``;
    ``fluid.passes`` lists them): for PBF predict → walls → sort → neighbours → density solve →
    contact response → viscosity; every pass runs on the backend ``FluidDef.backend`` names;
@@ -31,7 +32,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pymunk
 
-from liquidplay.fluid import pbf, pipeline, sph
+from liquidplay.fluid import dfsph, pbf, pipeline, sph
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.behaviours import ParticleExtras
 from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders
@@ -105,10 +106,11 @@ class FluidDef:
     """ρ0, mass per Space unit² (pymunk's shape density convention: water next to a body of
     density 0.5 makes it float half submerged). [0.01, 100]."""
     solver: str = "pbf"
-    """"pbf" (Position Based Fluids, default, stable at 1/60 s with ≤ 4 substeps) or "sph"
-    (Müller 2003 weakly compressible SPH, substeps from the CFL bound)."""
+    """"pbf" (Position Based Fluids, default, stable at 1/60 s with ≤ 4 substeps), "sph"
+    (Müller 2003 weakly compressible SPH, substeps from the CFL bound) or "dfsph" (Bender &
+    Koschier's divergence-free SPH, ``liquidplay.fluid.dfsph``; experimental)."""
     substeps: int = bounded(4, Range(1, 16, "dimensionless", integer=True))
-    """PBF substeps per ``step`` call. [1, 16]."""
+    """PBF substeps per ``step`` call; DFSPH's fewest (more when its CFL bound asks). [1, 16]."""
     iterations: int = bounded(4, Range(1, 10, "dimensionless", integer=True))
     """PBF constraint iterations per substep. [1, 10]."""
     chebyshev: float = bounded(0.8, Range(0, 0.92, "dimensionless"))
@@ -151,9 +153,23 @@ class FluidDef:
     """SPH only: Müller colour-field surface tension σ, mass·unit/s². 0 disables. [0, 50000]
     (at the default spacing, ~5,000 visibly rounds a free blob within a second)."""
     courant: float = bounded(0.4, Range(0.1, 0.5, "dimensionless"))
-    """SPH only: CFL number λ in dt ≤ λ h / (c + v_max). [0.1, 0.5]."""
+    """SPH and DFSPH: CFL number λ in dt ≤ λ h / (c + v_max) (DFSPH: c = 0, its pressure solves
+    need no sound speed). [0.1, 0.5]."""
     max_sph_substeps: int = bounded(200, Range(1, 10000, "dimensionless", integer=True))
-    """SPH only: cap on substeps per ``step`` call (a bound on the frame cost). [1, 10000]."""
+    """SPH and DFSPH: cap on substeps per ``step`` call (a bound on the frame cost). [1, 10000]."""
+    dfsph_density_error: float = bounded(0.001, Range(1e-5, 0.05, "dimensionless"))
+    """DFSPH only: the constant-density solve iterates until the mean predicted compression
+    max(ρ*/ρ0 − 1, 0) over the particles is below this, dimensionless. [1e-05, 0.05]."""
+    dfsph_divergence_error: float = bounded(0.001, Range(1e-5, 0.1, "dimensionless"))
+    """DFSPH only: the divergence-free solve iterates until the mean compression rate
+    |Dρ/Dt|·Δt/ρ0 per substep is below this, dimensionless. [1e-05, 0.1]."""
+    dfsph_max_iterations: int = bounded(50, Range(1, 1000, "dimensionless", integer=True))
+    """DFSPH only: cap on the conjugate-gradient iterations of each of its two solves per
+    substep (a bound on the frame cost). [1, 1000]."""
+    dfsph_viscosity: float = bounded(100.0, Range(0, 5000, "mass/(px·s)"))
+    """DFSPH only: dynamic viscosity μ of Cleary's central form, mass/(unit·s). [0, 5000]. It
+    damps the particle-scale jitter the solves leave (a still tank 30 deep: 16 px/s rms at 0,
+    7.5 at 100); the slosh mode it barely touches (ν k² ≈ 0.01/s)."""
     friction: float = bounded(1.0, Range(0, 2, "dimensionless"))
     """Multiplies each wall shape's ``friction`` (pymunk convention: contact friction is the
     product; a pymunk shape's own default is 0). Coulomb μ, dimensionless. [0, 2]."""
@@ -189,7 +205,7 @@ class FluidDef:
                 raise ValueError(f"FluidDef.{f.name}: must be a finite number, got {value!r}")
         check_ranges(self)
         checks = [
-            ("solver", self.solver in ("pbf", "sph")),
+            ("solver", self.solver in ("pbf", "sph", "dfsph")),
             ("kinds", len(self.kinds) >= 1 and all(isinstance(k, FluidKind) for k in self.kinds)),
             ("backend", self.backend in ("auto", "numpy", "numba")),
             ("pressure_form", self.pressure_form in ("muller", "monaghan")),
@@ -268,6 +284,8 @@ class Fluid:
         """Particles removed at the end of their lifetime, by kind."""
         self._no_owner_cache: np.ndarray | None = None
         self._coupling = BodyCoupling(self.radius + 0.5 * self.h, self.mass)
+        self._dfsph: dfsph.DFSPHSolver | None = None
+        """DFSPH's passes and warm-start stiffness (built at its first substep)."""
         self.use_backend(d.backend)
         self._no_vector = np.zeros(0, dtype=complex)
         self._n_walls = 0
@@ -738,6 +756,12 @@ class Fluid:
         passes = pipeline.passes_for(d.solver)
         if d.solver == "pbf":
             n_sub = d.substeps
+        elif d.solver == "dfsph":
+            # At least ``substeps``: at 1 substep a frame the walls inside the solves made a still
+            # tank boil (see dfsph's docstring).
+            v_max = float(np.abs(self._v).max()) if self.count else 0.0
+            n_sub = min(max(d.substeps, math.ceil(dt / dfsph.cfl_substep(self.h, v_max, d.courant))),
+                        d.max_sph_substeps)
         else:
             v_max = float(np.abs(self._v).max()) if self.count else 0.0
             dt_cfl = sph.cfl_substep(self.h, d.sound_speed, v_max, d.courant)

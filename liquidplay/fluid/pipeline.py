@@ -32,10 +32,18 @@ respond_to_pushes      a pushed particle leaves with its move's     ``response``
 commit                 positions, velocities, densities, contacts   here
 share_with_bodies      bodies and touching particles share the      ``coupling``
                        contacts' impulses (contact-mass solve)
+sort_with_stiffness    ``sort``; DFSPH's warm-start stiffness       ``dfsph``
+                       follows the particles
+dfsph_pressure         the divergence-free and constant-density      ``dfsph``
+                       solves on the velocities (walls and bounds
+                       inside them), then p = x + v·dt
+report_held            a particle a wall held in the solves          here
+                       touches it (contacts, ``touching``)
 =====================  ===========================================  ==========================
 
-``PBF`` and ``SPH`` name the two solvers' lists. The spouts before the substeps and the groups,
-colour mixing, lifetimes, drains and contact report after them are the step's own (``Fluid.step``).
+``PBF``, ``SPH`` and ``DFSPH`` name the three solvers' lists. The spouts before the substeps and
+the groups, colour mixing, lifetimes, drains and contact report after them are the step's own
+(``Fluid.step``).
 """
 
 from __future__ import annotations
@@ -44,12 +52,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from liquidplay.fluid import dfsph
 from liquidplay.fluid.boundary import Colliders
-from liquidplay.fluid.neighbors import CellIndex, cell_keys
+from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order
 from liquidplay.fluid.pbf import chebyshev_weight
 from liquidplay.fluid.response import contact_velocity_loop, fix_impulses, merge_first_contacts, wall_velocity
 
-__all__ = ["PBF", "PIPELINES", "SPH", "Substep", "passes_for"]
+__all__ = ["DFSPH", "PBF", "PIPELINES", "SPH", "Substep", "passes_for"]
 
 
 @dataclass
@@ -88,6 +97,8 @@ class Substep:
     """PBF: each particle's move by the bounds clamp between iterations (complex px), or None."""
     v_new: np.ndarray | None = None
     """The velocity the substep ends with."""
+    clip: object = None
+    """DFSPH: the walls' and bounds' constraints inside its solves (``dfsph.WallClip``)."""
 
 
 # -- PBF ----------------------------------------------------------------------------------------
@@ -267,6 +278,60 @@ def respond_to_pushes(fluid, s: Substep) -> None:
     s.v_new = v
 
 
+# -- DFSPH --------------------------------------------------------------------------------------
+def sort_with_stiffness(fluid, s: Substep) -> None:
+    """``sort``, with DFSPH's warm-start stiffness reordered alongside (and matched to the
+    particles by id when some were added or removed since the last substep)."""
+    d = fluid.definition
+    solver = fluid._dfsph
+    if solver is None:
+        solver = fluid._dfsph = dfsph.DFSPHSolver(d.spacing, fluid.h, d.rest_density, fluid.backend)
+    solver.use_backend(fluid.backend)
+    solver.begin(fluid._ids)
+    order = cell_order(fluid._z.real, fluid._z.imag, fluid.h)
+    fluid._keep(order)
+    solver.permute(order)
+    solver.end(fluid._ids)
+    s.x = fluid._z
+
+
+def dfsph_pressure(fluid, s: Substep) -> None:
+    """Gravity, viscosity and the two solves on the velocities; the walls and bounds within reach
+    take part (``dfsph.WallClip``) and get the impulses they gave; then p = x + v·dt."""
+    d = fluid.definition
+    s.clip = clip = dfsph.WallClip.build(s.x, s.walls, fluid._walls_friction * d.friction, fluid.bounds,
+                                         d.bounds_friction, fluid.radius, fluid._max_travel(s.dt), s.dt)
+    v, s.rho = fluid._dfsph.substep(s.x, fluid._v, s.i, s.j, fluid._gravity(), s.dt, d.dfsph_viscosity,
+                                    d.dfsph_density_error, d.dfsph_divergence_error, d.dfsph_max_iterations, clip)
+    on_wall = np.flatnonzero(clip.owner >= 0)
+    if len(on_wall):
+        np.add.at(fluid._wall_impulse, clip.owner.take(on_wall), -fluid.mass * clip.dv.take(on_wall))
+    s.v = fluid._cap_speed(v, s.dt)
+    s.p = s.x + s.v * s.dt
+
+
+def report_held(fluid, s: Substep) -> None:
+    """A particle a wall or bound held inside the solves touches it, as one the projection
+    pushed does (``wall_contacts``, ``touching`` and the contact counts)."""
+    c = s.clip
+    held = np.flatnonzero(c.dv != 0)
+    if len(held) == 0:
+        return
+    normal, mu, vw, own = s.last
+    k = c.particles.take(held)
+    free = np.flatnonzero(normal.take(k) == 0)
+    if len(free) == 0:
+        return
+    held, k = held.take(free), k.take(free)
+    normal, mu = normal.copy(), mu.copy()
+    own = own.copy()
+    # A particle held by two walls (a corner) reports the last; both already got their impulses.
+    normal[k] = c.normal.take(held)
+    mu[k] = c.mu.take(held)
+    own[k] = c.owner.take(held)
+    s.last = (normal, mu, vw, own)
+
+
 # -- both ---------------------------------------------------------------------------------------
 def commit(fluid, s: Substep) -> None:
     """Commit the substep's positions, velocities, densities and contacts."""
@@ -296,7 +361,13 @@ SPH = (sort, find_neighbours, sph_forces, integrate, move_bodies, collide, respo
 """Weakly compressible SPH (Müller et al. 2003), as many substeps as the CFL bound asks."""
 
 
-PIPELINES = {"pbf": PBF, "sph": SPH}
+DFSPH = (sort_with_stiffness, find_neighbours, dfsph_pressure, move_bodies, collide, respond_to_pushes, report_held,
+         commit, share_with_bodies)
+"""Divergence-free SPH (Bender & Koschier 2015, 2017), the CFL bound's substeps but at least
+``FluidDef.substeps``."""
+
+
+PIPELINES = {"pbf": PBF, "sph": SPH, "dfsph": DFSPH}
 """Each solver's passes, by ``FluidDef.solver``."""
 
 
