@@ -99,3 +99,6 @@ def test_each_solver_names_its_passes_in_order():
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
         "sort", "find_neighbours", "sph_forces", "integrate", "move_bodies", "collide", "respond_to_pushes",
         "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
+    assert Fluid(pymunk.Space(), FluidDef(solver="dfsph")).passes == (
+        "sort_with_stiffness", "find_neighbours", "dfsph_pressure", "move_bodies", "collide", "respond_to_pushes",
+        "report_held", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")

@@ -362,7 +362,7 @@ SPH = (sort, find_neighbours, sph_forces, integrate, move_bodies, collide, respo
 
 
 DFSPH = (sort_with_stiffness, find_neighbours, dfsph_pressure, move_bodies, collide, respond_to_pushes, report_held,
-         commit, share_with_bodies)
+         hold_wall_particles, kind_viscosity, commit, share_with_bodies)
 """Divergence-free SPH (Bender & Koschier 2015, 2017), the CFL bound's substeps but at least
 ``FluidDef.substeps``."""
 
