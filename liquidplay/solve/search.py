@@ -123,9 +123,10 @@ def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: 
     without improvement every individual but the elites is redrawn fresh.
 
     **Exploit** (from the first win on): parents come from the fittest winners found so far (up
-    to a population of them, whatever generation found them), are mutated with
-    ``config.exploit_rates`` (few new actions, shortening on) and steps of at most 1× (stagnation
-    does not widen them), and there are no restarts. So once the search holds a win it keeps
+    to a population of them, whatever generation found them) and there are no restarts. While no
+    winner has every star they breed with the exploring rates and adaptive steps (reaching another
+    duck takes new actions); from the first win with every star on, with ``config.exploit_rates``
+    (few new actions, shortening on) and steps of at most 1× (stagnation does not widen them). So once the search holds a win it keeps
     producing winners — shorter, faster or with more stars — instead of wandering off again.
 
     Genomes already evaluated are not rerun (rollouts are deterministic).
@@ -157,9 +158,14 @@ def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: 
         order = np.argsort(-scores, kind="stable")
         children = [pop[k] for k in order[: config.elite]]
         winners = _winners(seen, config.population)
+        # The fittest winner has the most stars: until it has them all, winners still need new
+        # actions (a stroke to the next duck), so they breed with the exploring rates and steps.
+        perfect = bool(winners) and _perfect(seen[winners[0]], ducks)
         if winners:
-            parents, parent_scores, rates = winners, np.array([seen[g].fitness for g in winners]), config.exploit_rates
-            scale = min(scale, 1.0)
+            parents, parent_scores = winners, np.array([seen[g].fitness for g in winners])
+            rates = config.exploit_rates if perfect else config.rates
+            if perfect:
+                scale = min(scale, 1.0)
         else:
             parents, parent_scores, rates = pop, scores, config.rates
             if stale >= config.restart_after:
@@ -178,7 +184,7 @@ def evolve(evaluator, space: SearchSpace, config: GAConfig = GAConfig(), ducks: 
         if best > history[-1]:
             scale, stale = max(SCALE_RANGE[0], scale / SCALE_DOWN), 0
         else:
-            scale, stale = min(1.0 if winners else SCALE_RANGE[1], scale * SCALE_UP), stale + 1
+            scale, stale = min(1.0 if perfect else SCALE_RANGE[1], scale * SCALE_UP), stale + 1
         history.append(float(scores.max()))
         if progress:
             progress(generation, history[-1], evaluator.rollouts - start)
