@@ -156,6 +156,26 @@ def test_the_compiled_viscous_sweeps_match_the_numpy_reference():
                                viscous_sweeps(v, z, i, j, nu, 12.0, 0.0256, 1 / 60), rtol=0, atol=1e-9)
 
 
+@needs_numba
+def test_the_compiled_pass_matches_the_numpy_reference_for_mixed_and_for_no_viscous_kinds():
+    from liquidplay.fluid.backend import NUMPY, get_backend
+    from liquidplay.fluid.viscosity import KindViscosity
+
+    v, z, i, j, _ = _random_pairs()
+    kinds = (np.arange(len(v)) % 3).astype(np.int16)  # water, ooze, syrup
+    table = (FluidKind(), FluidKind("ooze", viscosity=5000.0), FluidKind("syrup", viscosity=800.0))
+    numba = get_backend("numba")
+    for kinds_now in (kinds, np.zeros_like(kinds)):
+        ref, fast = KindViscosity(table, S, 12.0), KindViscosity(table, S, 12.0)
+        ref.present = fast.present = True
+        expected = ref.apply(v, z, kinds_now, i, j, 1 / 60, NUMPY)
+        got = fast.apply(v, z, kinds_now, i, j, 1 / 60, numba)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
+        assert fast.present == ref.present == bool(kinds_now.any())
+        assert (np.abs(expected - v).max() > 1.0) == bool(kinds_now.any())  # acts only with a viscous kind
+    assert abs(fast.apply(v, z, kinds, i, j, 1 / 60, numba).sum() - v.sum()) < 1e-9 * np.abs(v).sum()
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_wall_particles_hold_still_and_a_wall_three_particles_thick_holds_water(backend):
     """Water thrown on a floor of wall particles three thick stays above its lower edge; without

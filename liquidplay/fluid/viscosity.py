@@ -37,7 +37,8 @@ import numpy as np
 
 from liquidplay.fluid.scatter import pair_difference, sum_at
 
-__all__ = ["KindViscosity", "lattice_laplacian_scale", "wall_weight", "viscous_sweeps", "viscous_sweeps_loop", "MAX_SWEEPS"]
+__all__ = ["KindViscosity", "lattice_laplacian_scale", "wall_weight", "viscous_sweeps", "viscous_sweeps_loop",
+           "kind_viscosity_loop", "MAX_SWEEPS"]
 
 MAX_SWEEPS = 64
 """Most sweeps of one substep (the viscosity range keeps it far below this at the default spacing)."""
@@ -134,6 +135,39 @@ def viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps):
     return out
 
 
+def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps):
+    """``KindViscosity.apply`` in one compiled call, for numba: each particle's ν from its kind,
+    the pairs with a viscous end (in their order), then ``viscous_sweeps_loop`` over them. The
+    same arithmetic in the same order as ``apply``'s compiled path, without its numpy
+    temporaries (six per substep: at a level's thousand particles they cost more than the
+    sweeps). Returns (new velocities, number of viscous particles: with none, the velocities
+    are ``v``'s values unchanged)."""
+    n = v.shape[0]
+    nu = np.empty(n)
+    n_viscous = 0
+    for k in range(n):
+        nu[k] = kind_nu[kinds[k]]
+        if nu[k] > 0:
+            n_viscous += 1
+    if n_viscous == 0 or i.shape[0] == 0:
+        return v.copy(), n_viscous
+    if n_viscous == n:
+        return viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps), n_viscous
+    m_kept = 0
+    for m in range(i.shape[0]):
+        if nu[i[m]] > 0 or nu[j[m]] > 0:
+            m_kept += 1
+    ik = np.empty(m_kept, dtype=i.dtype)
+    jk = np.empty(m_kept, dtype=j.dtype)
+    m_kept = 0
+    for m in range(i.shape[0]):
+        if nu[i[m]] > 0 or nu[j[m]] > 0:
+            ik[m_kept] = i[m]
+            jk[m_kept] = j[m]
+            m_kept += 1
+    return viscous_sweeps_loop(v, z, ik, jk, nu, h, scale, dt, max_sweeps), n_viscous
+
+
 class KindViscosity:
     """The per-kind viscosity table of a fluid and its pass (``apply``); free when no particle of
     a viscous kind exists (``present`` is then False: the fluid sets it when it adds or converts
@@ -158,6 +192,13 @@ class KindViscosity:
         ``backend`` resolves the compiled sweeps (or None: the numpy reference)."""
         if not self.present or len(i) == 0:
             return v
+        loop = backend.kernel(kind_viscosity_loop, uses=(viscous_sweeps_loop,))
+        if loop is not None:
+            out, n_viscous = loop(v, z, kinds, self.kind_nu, i, j, self.h, self.scale, dt, MAX_SWEEPS)
+            if n_viscous == 0:
+                self.present = False
+                return v
+            return out
         nu = self.kind_nu.take(kinds)
         viscous = np.flatnonzero(nu)
         if len(viscous) == 0:
@@ -167,9 +208,6 @@ class KindViscosity:
             # Only pairs with a viscous end shear; the rest are dropped before the sweeps.
             keep = np.flatnonzero((nu.take(i) > 0) | (nu.take(j) > 0))
             i, j = i.take(keep), j.take(keep)
-        loop = backend.kernel(viscous_sweeps_loop)
-        if loop is not None:
-            return loop(v, z, i, j, nu, self.h, self.scale, dt, MAX_SWEEPS)
         return viscous_sweeps(v, z, i, j, nu, self.h, self.scale, dt)
 
     def hold_at_walls(self, v: np.ndarray, kinds: np.ndarray, normal: np.ndarray, own: np.ndarray, n_walls: int,
