@@ -361,3 +361,40 @@ def test_compiled_broadphase_lists_equal_the_numpy_reference():
     assert (a.cell, a.ox, a.oy, a.ncols, a.nrows) == (b.cell, b.ox, b.oy, b.ncols, b.nrows)
     for x, y in ((a.cell_keys, b.cell_keys), (a.cell_items, b.cell_items), (a.cell_start, b.cell_start)):
         assert np.array_equal(x, y)
+
+
+@needs_numba
+@pytest.mark.parametrize("with_owner", [False, True])
+def test_compiled_contact_settling_equals_the_numpy_reference_bit_for_bit(with_owner):
+    from liquidplay.fluid.backend import compiled_loop
+    from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Contacts
+    from liquidplay.fluid.collide import settle_contacts, settle_contacts_loop
+
+    rng = np.random.default_rng(5)
+    n, walls = 400, 7
+    z = rng.uniform(-5, 105, n) + 1j * rng.uniform(-5, 85, n)  # some beyond each bound, corners too
+    hit = rng.integers(0, n, 120)  # repeats: a particle pushed by two walls keeps the last
+    contacts = Contacts(hit.astype(np.intp), rng.integers(0, walls, 120).astype(np.intp),
+                        np.exp(1j * rng.uniform(0, 6.3, 120)), rng.normal(0, 0.3, 120) + 1j * rng.normal(0, 0.3, 120))
+    wall_mu = rng.uniform(0, 1, walls)
+    box = (3.0, 3.0, 97.0, 77.0)
+    vw0 = rng.normal(size=n) + 0j
+    out = {}
+    for name in ("numpy", "numba"):
+        zz, normal, mu = z.copy(), np.zeros(n, complex), np.zeros(n)
+        owner = np.full(n, -1, np.intp) if with_owner else None
+        vw = vw0.copy() if with_owner else None
+        impulse = np.zeros(walls, complex)
+        if name == "numpy":
+            owner = settle_contacts(zz, normal, mu, owner, vw, contacts, wall_mu, 0.7, impulse, 40.0, box, 0.3)
+        else:
+            if owner is None:
+                owner = np.full(n, -1, np.intp)
+            compiled_loop(settle_contacts_loop)(
+                zz, normal, mu, owner, np.zeros(0, complex) if vw is None else vw, contacts.particles,
+                contacts.collider, contacts.normal, contacts.displacement, wall_mu, 0.7, impulse, 40.0, *box, 0.3,
+                TOUCH_TOLERANCE)
+        out[name] = (zz, normal, mu, owner, impulse) + ((vw,) if vw is not None else ())
+    assert (out["numpy"][1] == 1j).any() and (out["numpy"][1] == -1).any()  # bounds contacts happened
+    for what, a, b in zip(("z", "normal", "mu", "owner", "impulse", "vw"), out["numpy"], out["numba"]):
+        assert a.tobytes() == b.tobytes(), what

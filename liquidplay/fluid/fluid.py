@@ -36,6 +36,7 @@ from liquidplay.fluid import dfsph, pbf, pipeline, sph
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.behaviours import ParticleExtras
 from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders
+from liquidplay.fluid.collide import settle_contacts, settle_contacts_loop
 from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
 from liquidplay.fluid.groups import Group, create_group
@@ -288,6 +289,7 @@ class Fluid:
         """DFSPH's passes and warm-start stiffness (built at its first substep)."""
         self.use_backend(d.backend)
         self._no_vector = np.zeros(0, dtype=complex)
+        self._no_index = np.zeros(0, dtype=np.intp)
         self._n_walls = 0
         self._sensors: list[pymunk.Shape] = []
         self._wall_impulse = np.zeros(0, dtype=complex)
@@ -615,35 +617,21 @@ class Fluid:
             owner, vw = self._coupling.collide(bodies, z, z_start, self.radius, per_dt, normal, mu,
                                                self.definition.friction, self._n_walls, index)
         contacts = walls.project(z, z_start, self.radius)
-        if len(contacts.particles):
-            normal[contacts.particles] = contacts.normal
-            mu[contacts.particles] = self._walls_friction.take(contacts.collider) * self.definition.friction
-            if owner is None:
-                owner = np.full(n, -1, dtype=np.intp)
-            owner[contacts.particles] = contacts.collider
-            if vw is not None:
-                vw[contacts.particles] = 0
-            np.add.at(self._wall_impulse, contacts.collider, -per_dt * contacts.displacement)
         x0, y0, x1, y1 = self.bounds
         r = self.radius
-        xr = np.clip(z.real, x0 + r, x1 - r)
-        yr = np.clip(z.imag, y0 + r, y1 - r)
-        # A particle a shape has just put exactly at its reach of a segment lying on a bound sits
-        # within rounding of the bound too: the shape keeps the contact (and its impulse).
-        hit_x = np.flatnonzero(np.abs(xr - z.real) > TOUCH_TOLERANCE)
-        hit_y = np.flatnonzero(np.abs(yr - z.imag) > TOUCH_TOLERANCE)
-        if len(hit_x) or len(hit_y):
-            normal[hit_x] = np.where(z.real[hit_x] < x0 + r, 1.0, -1.0)
-            normal[hit_y] = np.where(z.imag[hit_y] < y0 + r, 1j, -1j)
-            mu[hit_x] = self.definition.bounds_friction
-            mu[hit_y] = self.definition.bounds_friction
-            if owner is not None:
-                owner[hit_x] = -1
-                owner[hit_y] = -1
-            if vw is not None:
-                vw[hit_x] = 0
-                vw[hit_y] = 0
-            z[:] = xr + 1j * yr
+        box = (x0 + r, y0 + r, x1 - r, y1 - r)
+        d = self.definition
+        loop = self.backend.kernel(settle_contacts_loop)
+        if loop is None:
+            owner = settle_contacts(z, normal, mu, owner, vw, contacts, self._walls_friction, d.friction,
+                                    self._wall_impulse, per_dt, box, d.bounds_friction)
+        else:
+            if owner is None and len(contacts.particles):
+                owner = np.full(n, -1, dtype=np.intp)
+            loop(z, normal, mu, self._no_index if owner is None else owner, self._no_vector if vw is None else vw,
+                 contacts.particles, contacts.collider, contacts.normal, contacts.displacement,
+                 self._walls_friction, d.friction, self._wall_impulse, per_dt, *box, d.bounds_friction,
+                 TOUCH_TOLERANCE)
         if owner is None:
             owner = self._no_owner(n)
         return normal, mu, vw, owner
