@@ -102,3 +102,30 @@ def test_each_solver_names_its_passes_in_order():
     assert Fluid(pymunk.Space(), FluidDef(solver="dfsph")).passes == (
         "sort_with_stiffness", "find_neighbours", "dfsph_pressure", "move_bodies", "collide", "respond_to_pushes",
         "report_held", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
+
+
+@needs_numba
+def test_the_compiled_prediction_equals_the_numpy_reference_bit_for_bit_at_and_below_the_speed_cap():
+    from liquidplay.fluid import FluidKind
+    from liquidplay.fluid.pipeline import predict
+
+    space = pymunk.Space()
+    space.gravity = (35.0, 980.0)
+    fluid = Fluid(space, FluidDef(kinds=(FluidKind(), FluidKind("steam", gravity_scale=-0.3)), backend="numpy"),
+                  bounds=(0, 0, 400, 400))
+    fluid.add_box((20, 20, 200, 200))
+    fluid.add_box((220, 20, 380, 200), kind=1)
+    rng = np.random.default_rng(4)
+    vmax = fluid._max_travel(DT / 4) / (DT / 4)
+    speed = np.where(rng.random(fluid.count) < 0.2, rng.uniform(0.9, 3.0, fluid.count) * vmax, 50.0)
+    v = speed * np.exp(1j * rng.uniform(0, 2 * np.pi, fluid.count))
+    fluid.add_velocity(np.stack((v.real, v.imag), axis=1))
+    got = {}
+    for name in ("numpy", "numba"):
+        fluid.use_backend(name)
+        s = Substep(DT / 4, None, False)
+        predict(fluid, s)
+        got[name] = (s.v, s.p)
+    assert (np.abs(got["numpy"][0]) < vmax * (1 + 1e-12)).all() and (np.abs(v) > vmax).any()  # the cap acted
+    for a, b in zip(got["numpy"], got["numba"]):
+        assert a.tobytes() == b.tobytes()

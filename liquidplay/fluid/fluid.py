@@ -712,11 +712,16 @@ class Fluid:
     def _keep(self, rows: np.ndarray) -> None:
         self.particles.keep(rows)
 
-    def _gravity(self) -> np.ndarray:
+    def _gravity_vector(self) -> complex:
+        """The Space's gravity (complex px/s²), checked finite."""
         g = complex(self.space.gravity.x, self.space.gravity.y)
         if not cmath.isfinite(g):
             raise ValueError(f"space.gravity must be finite, got {tuple(self.space.gravity)!r}")
-        return g * self._gravity_scale.take(self._kind)
+        return g
+
+    def _gravity(self) -> np.ndarray:
+        """Each particle's gravity (complex px/s²): the Space's times its kind's scale."""
+        return self._gravity_vector() * self._gravity_scale.take(self._kind)
 
     def _cap_speed(self, v: np.ndarray, dt_sub: float) -> np.ndarray:
         vmax = self._max_travel(dt_sub) / dt_sub

@@ -104,8 +104,48 @@ class Substep:
 # -- PBF ----------------------------------------------------------------------------------------
 def predict(fluid, s: Substep) -> None:
     s.x = fluid._z
-    s.v = fluid._cap_speed(fluid._v + fluid._gravity() * s.dt, s.dt)
-    s.p = s.x + s.v * s.dt
+    loop = fluid.backend.kernel(predict_loop)
+    if loop is None:
+        s.v = fluid._cap_speed(fluid._v + fluid._gravity() * s.dt, s.dt)
+        s.p = s.x + s.v * s.dt
+        return
+    g = fluid._gravity_vector()
+    vmax = fluid._max_travel(s.dt) / s.dt
+    s.v, s.p, near = loop(s.x, fluid._v, fluid._kind, fluid._gravity_scale, g.real, g.imag, s.dt, vmax)
+    if len(near):
+        # The few particles near the speed cap get the numpy reference's own |v| and scaling.
+        v = s.v.take(near)
+        speed = np.abs(v)
+        fast = np.flatnonzero(speed > vmax)
+        if len(fast):
+            k = near.take(fast)
+            s.v[k] = v.take(fast) * (vmax / speed.take(fast))
+            s.p[k] = s.x.take(k) + s.v.take(k) * s.dt
+
+
+def predict_loop(x, v, kind, gravity_scale, gx, gy, dt, vmax):
+    """``predict``'s v* = v + g·dt and p = x + v*·dt for numba, in numpy's arithmetic (a real
+    factor times a complex number is a complex product with a zero imaginary part, signed zeros
+    included). The speed cap is left to the caller: numpy's |v| is not C's hypot, so this returns
+    the particles whose |v*| may reach ``vmax`` (|v*|² ≥ vmax²·(1 − 10⁻¹²): far outside
+    rounding) for it to cap. Returns (v*, p, those indices)."""
+    n = x.shape[0]
+    v_out = np.empty(n, dtype=np.complex128)
+    p = np.empty(n, dtype=np.complex128)
+    near = np.empty(n, dtype=np.intp)
+    n_near = 0
+    limit = vmax * vmax * (1.0 - 1e-12)
+    for k in range(n):
+        s = gravity_scale[kind[k]]
+        ax = gx * s - gy * 0.0
+        ay = gx * 0.0 + gy * s
+        vk = v[k] + complex(ax * dt - ay * 0.0, ax * 0.0 + ay * dt)
+        v_out[k] = vk
+        p[k] = x[k] + complex(vk.real * dt - vk.imag * 0.0, vk.real * 0.0 + vk.imag * dt)
+        if vk.real * vk.real + vk.imag * vk.imag >= limit:
+            near[n_near] = k
+            n_near += 1
+    return v_out, p, near[:n_near].copy()
 
 
 def move_bodies(fluid, s: Substep) -> None:
