@@ -157,23 +157,34 @@ def test_the_compiled_viscous_sweeps_match_the_numpy_reference():
 
 
 @needs_numba
-def test_the_compiled_pass_matches_the_numpy_reference_for_mixed_and_for_no_viscous_kinds():
-    from liquidplay.fluid.backend import NUMPY, get_backend
+def test_the_compiled_pass_equals_the_numpy_reference_bit_for_bit_with_mixed_held_and_no_viscous_kinds():
+    from liquidplay.fluid.backend import NUMPY, compiled_loop, get_backend
     from liquidplay.fluid.viscosity import KindViscosity
 
     v, z, i, j, _ = _random_pairs()
-    kinds = (np.arange(len(v)) % 3).astype(np.int16)  # water, ooze, syrup
+    n = len(v)
+    rng = np.random.default_rng(8)
+    kinds = (np.arange(n) % 3).astype(np.int16)  # water, ooze, syrup
+    normal = np.where(rng.random(n) < 0.3, np.exp(1j * rng.uniform(0, 6.3, n)), 0)  # touching something
+    own = rng.integers(-1, 6, n).astype(np.intp)  # walls 0..3, bodies 4 and 5, the bounds −1
     table = (FluidKind(), FluidKind("ooze", viscosity=5000.0), FluidKind("syrup", viscosity=800.0))
     numba = get_backend("numba")
     for kinds_now in (kinds, np.zeros_like(kinds)):
         ref, fast = KindViscosity(table, S, 12.0), KindViscosity(table, S, 12.0)
         ref.present = fast.present = True
-        expected = ref.apply(v, z, kinds_now, i, j, 1 / 60, NUMPY)
-        got = fast.apply(v, z, kinds_now, i, j, 1 / 60, numba)
-        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
+        expected = ref.run(v, z, kinds_now, i, j, normal, own, 4, 1 / 60, NUMPY)
+        got = fast.run(v, z, kinds_now, i, j, normal, own, 4, 1 / 60, numba)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)  # the sweeps sum in another order
         assert fast.present == ref.present == bool(kinds_now.any())
         assert (np.abs(expected - v).max() > 1.0) == bool(kinds_now.any())  # acts only with a viscous kind
-    assert abs(fast.apply(v, z, kinds, i, j, 1 / 60, numba).sum() - v.sum()) < 1e-9 * np.abs(v).sum()
+    # Byte for byte: the compiled sweeps over the pairs with a viscous end, then the numpy hold.
+    fast.present = True
+    nu = fast.kind_nu.take(kinds)
+    keep = (nu.take(i) > 0) | (nu.take(j) > 0)
+    sheared = compiled_loop(viscous_sweeps_loop)(v, z, i[keep], j[keep], nu, 12.0, fast.scale, 1 / 60, 64)
+    held = fast.hold_at_walls(sheared, kinds, normal, own, 4, 1 / 60)
+    assert held.tobytes() == fast.run(v, z, kinds, i, j, normal, own, 4, 1 / 60, numba).tobytes()
+    assert (held != sheared).sum() > 10  # the walls held some viscous particles
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -272,9 +272,8 @@ def kind_viscosity(fluid, s: Substep) -> None:
     """Each kind's own viscosity over the substep's pairs, then no slip for viscous particles
     touching static walls (``viscosity.KindViscosity``); nothing while no particle is viscous."""
     normal, _, _, own = s.last
-    visc = fluid._viscosity
-    v = visc.apply(s.v_new, s.p, fluid._kind, s.i, s.j, s.dt, fluid.backend)
-    s.v_new = visc.hold_at_walls(v, fluid._kind, normal, own, fluid._n_walls, s.dt)
+    s.v_new = fluid._viscosity.run(s.v_new, s.p, fluid._kind, s.i, s.j, normal, own, fluid._n_walls, s.dt,
+                                   fluid.backend)
 
 
 # -- SPH ----------------------------------------------------------------------------------------

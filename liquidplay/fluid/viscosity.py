@@ -135,13 +135,14 @@ def viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps):
     return out
 
 
-def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps):
-    """``KindViscosity.apply`` in one compiled call, for numba: each particle's ν from its kind,
-    the pairs with a viscous end (in their order), then ``viscous_sweeps_loop`` over them. The
-    same arithmetic in the same order as ``apply``'s compiled path, without its numpy
-    temporaries (six per substep: at a level's thousand particles they cost more than the
-    sweeps). Returns (new velocities, number of viscous particles: with none, the velocities
-    are ``v``'s values unchanged)."""
+def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps, normal, own, n_walls, wall_c):
+    """``KindViscosity.run`` in one compiled call, for numba: each particle's ν from its kind,
+    the pairs with a viscous end (in their order), ``viscous_sweeps_loop`` over them, and the
+    particles ``hold_at_walls`` holds with their factor 1 / (1 + ν·``wall_c``), ``wall_c`` =
+    Δt·c·W_wall. The same arithmetic in the same order as ``apply``, without its numpy
+    temporaries (at a level's thousand particles they cost more than the sweeps). Returns (new
+    velocities, number of viscous particles, held indices, their factors); with no viscous
+    particle the velocities are ``v``'s values unchanged and nothing is held."""
     n = v.shape[0]
     nu = np.empty(n)
     n_viscous = 0
@@ -149,27 +150,45 @@ def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps):
         nu[k] = kind_nu[kinds[k]]
         if nu[k] > 0:
             n_viscous += 1
-    if n_viscous == 0 or i.shape[0] == 0:
-        return v.copy(), n_viscous
-    if n_viscous == n:
-        return viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps), n_viscous
-    m_kept = 0
-    for m in range(i.shape[0]):
-        if nu[i[m]] > 0 or nu[j[m]] > 0:
-            m_kept += 1
-    ik = np.empty(m_kept, dtype=i.dtype)
-    jk = np.empty(m_kept, dtype=j.dtype)
-    m_kept = 0
-    for m in range(i.shape[0]):
-        if nu[i[m]] > 0 or nu[j[m]] > 0:
-            ik[m_kept] = i[m]
-            jk[m_kept] = j[m]
-            m_kept += 1
-    return viscous_sweeps_loop(v, z, ik, jk, nu, h, scale, dt, max_sweeps), n_viscous
+    held = np.empty(0, dtype=np.intp)
+    factor = np.empty(0)
+    if n_viscous == 0:
+        return v.copy(), n_viscous, held, factor
+    if i.shape[0] == 0:
+        out = v.copy()
+    elif n_viscous == n:
+        out = viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps)
+    else:
+        m_kept = 0
+        for m in range(i.shape[0]):
+            if nu[i[m]] > 0 or nu[j[m]] > 0:
+                m_kept += 1
+        ik = np.empty(m_kept, dtype=i.dtype)
+        jk = np.empty(m_kept, dtype=j.dtype)
+        m_kept = 0
+        for m in range(i.shape[0]):
+            if nu[i[m]] > 0 or nu[j[m]] > 0:
+                ik[m_kept] = i[m]
+                jk[m_kept] = j[m]
+                m_kept += 1
+        out = viscous_sweeps_loop(v, z, ik, jk, nu, h, scale, dt, max_sweeps)
+    n_held = 0
+    for k in range(n):
+        if normal[k] != 0 and nu[k] > 0 and own[k] < n_walls:
+            n_held += 1
+    held = np.empty(n_held, dtype=np.intp)
+    factor = np.empty(n_held)
+    n_held = 0
+    for k in range(n):
+        if normal[k] != 0 and nu[k] > 0 and own[k] < n_walls:
+            held[n_held] = k
+            factor[n_held] = 1.0 / (1.0 + nu[k] * wall_c)
+            n_held += 1
+    return out, n_viscous, held, factor
 
 
 class KindViscosity:
-    """The per-kind viscosity table of a fluid and its pass (``apply``); free when no particle of
+    """The per-kind viscosity table of a fluid and its pass (``run``); free when no particle of
     a viscous kind exists (``present`` is then False: the fluid sets it when it adds or converts
     particles of a viscous kind, and the pass clears it when it finds none)."""
 
@@ -185,20 +204,36 @@ class KindViscosity:
         if self.kind_nu[kind] > 0:
             self.present = True
 
-    def apply(self, v: np.ndarray, z: np.ndarray, kinds: np.ndarray, i: np.ndarray, j: np.ndarray, dt: float,
-              backend) -> np.ndarray:
-        """The velocities after Δt = ``dt`` of each kind's viscosity (``v`` unchanged when no
-        particle is viscous). ``i, j``: the substep's pairs closer than h, in the order of ``z``;
-        ``backend`` resolves the compiled sweeps (or None: the numpy reference)."""
-        if not self.present or len(i) == 0:
+    def run(self, v: np.ndarray, z: np.ndarray, kinds: np.ndarray, i: np.ndarray, j: np.ndarray,
+            normal: np.ndarray, own: np.ndarray, n_walls: int, dt: float, backend) -> np.ndarray:
+        """The pass: ``apply``, then ``hold_at_walls``; ``v`` itself while no particle is
+        viscous. On numba one compiled call (``kind_viscosity_loop``) does the sweeps and finds
+        the held particles; their velocities are then blended here, in numpy, exactly as
+        ``hold_at_walls`` blends them (numpy's complex product is not the loop's)."""
+        if not self.present:
             return v
         loop = backend.kernel(kind_viscosity_loop, uses=(viscous_sweeps_loop,))
-        if loop is not None:
-            out, n_viscous = loop(v, z, kinds, self.kind_nu, i, j, self.h, self.scale, dt, MAX_SWEEPS)
-            if n_viscous == 0:
-                self.present = False
-                return v
-            return out
+        if loop is None:
+            return self.hold_at_walls(self.apply(v, z, kinds, i, j, dt), kinds, normal, own, n_walls, dt)
+        out, n_viscous, k, keep = loop(v, z, kinds, self.kind_nu, i, j, self.h, self.scale, dt, MAX_SWEEPS,
+                                       normal, own, n_walls, dt * self.scale * self.wall_weight)
+        if n_viscous == 0:
+            self.present = False
+            return v
+        if len(k):
+            n = normal.take(k)
+            vk = out.take(k)
+            vn = (vk * np.conj(n)).real * n
+            out[k] = vn + (vk - vn) * keep
+        return out
+
+    def apply(self, v: np.ndarray, z: np.ndarray, kinds: np.ndarray, i: np.ndarray, j: np.ndarray,
+              dt: float) -> np.ndarray:
+        """The velocities after Δt = ``dt`` of each kind's viscosity (``v`` unchanged when no
+        particle is viscous). ``i, j``: the substep's pairs closer than h, in the order of ``z``.
+        The numpy reference of ``run``'s sweeps."""
+        if not self.present or len(i) == 0:
+            return v
         nu = self.kind_nu.take(kinds)
         viscous = np.flatnonzero(nu)
         if len(viscous) == 0:
