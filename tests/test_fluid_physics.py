@@ -269,6 +269,22 @@ def test_a_spinning_sph_blob_keeps_its_angular_momentum(form, kept):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_a_spinning_pbf_blob_keeps_its_angular_momentum(backend):
+    """Zero gravity, no walls: a PBF disc of water spun as a rigid body at 0.5 rad/s for 5 s
+    keeps ≥ 0.99 of its angular momentum (density corrections along the pair axis and central
+    XSPH have no torque). XSPH exchanging the whole velocity difference kept 0.84 here."""
+    fluid = Fluid(_space(0.0), FluidDef(solver="pbf", backend=backend), bounds=(0, 0, 1000, 1000))
+    fluid.add_circle((500, 500), 60)
+    rel = fluid.positions - fluid.positions.mean(axis=0)
+    fluid.add_velocity(0.5 * np.stack((-rel[:, 1], rel[:, 0]), 1))
+    start = _angular_momentum(fluid)
+    for _ in range(300):
+        fluid.step(DT)
+    assert not fluid.wall_contacts.any()
+    assert _angular_momentum(fluid) >= 0.99 * start
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_chebyshev_acceleration_reduces_the_compression_of_a_deep_tank(backend):
     """PBF with the same 4 × 4 iterations: the Chebyshev-accelerated iterations leave a tank
     50 particles deep at most 0.75 × the mean compression of plain Jacobi (measured 0.65× at 60

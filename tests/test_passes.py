@@ -15,7 +15,7 @@ DT = 1 / 60
 
 
 def _scene(solver: str):
-    """Water sloshing in a walled tank on a bounds floor, with a floating box and a ball in it."""
+    """Water sloshing in a walled tank on a bounds floor, with a box and a ball sinking in it (dense, so both press on the water when the pass outputs are compared)."""
     space = pymunk.Space()
     space.gravity = (0, 980)
     walls = [pymunk.Segment(space.static_body, (20, 0), (20, 300), 1.0),
@@ -28,7 +28,7 @@ def _scene(solver: str):
         body = pymunk.Body()
         body.position = pos
         s = pymunk.Poly.create_box(body, (40, 20)) if shape == "box" else pymunk.Circle(body, 12)
-        s.density = 0.5
+        s.density = 3.0
         s.friction = 0.8
         space.add(body, s)
     fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy"), bounds=(0, 0, 320, 300))

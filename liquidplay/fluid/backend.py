@@ -138,8 +138,8 @@ class NumpyBackend:
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
             return v
-        _, r2, _ = pbf.pair_geometry(z, i, j)
-        return pbf.xsph_viscosity(v, i, j, r2, rho, h, mass, strength)
+        dz, r2, _ = pbf.pair_geometry(z, i, j)
+        return pbf.xsph_viscosity(v, i, j, dz, r2, rho, h, mass, strength)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
                           pressure_form="monaghan", viscosity_form="central"):

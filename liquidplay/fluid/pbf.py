@@ -9,7 +9,12 @@ C_i = ρ_i/ρ0 − 1 (eq. 1) a few Jacobi iterations:
 
 Only compression is corrected (C clamped at 0): the free surface is not pulled together, which is
 the instability the paper's s_corr addresses and which the clamp removes for games. Velocities come
-from the position change, then XSPH viscosity smooths them (eq. 17).
+from the position change, then XSPH viscosity smooths them (eq. 17) in its central form: each pair
+exchanges only the part of its velocity difference along the line between the two particles, as
+Monaghan's (1992) artificial viscosity and Cleary's (1998) SPH viscosity do. The paper's form
+exchanges the whole difference, which brakes a rigidly spinning blob as if it were sheared (a
+disc kept 0.90 of its angular momentum over 10 s); a central pair impulse vanishes for rigid
+motion and has no torque, so angular momentum is conserved like linear momentum.
 
 Positions and velocities are complex numbers (x + iy): one gather per vector instead of two.
 All functions are pure over arrays; ``i, j`` are the unique neighbour pairs (i < j).
@@ -144,23 +149,29 @@ def xsph_viscosity(
     v: np.ndarray,
     i: np.ndarray,
     j: np.ndarray,
+    dz: np.ndarray,
     r2: np.ndarray,
     rho: np.ndarray,
     h: float,
     mass: float,
     strength: float,
 ) -> np.ndarray:
-    """XSPH velocity smoothing v_i += c Σ_j (m/ρ_j)(v_j − v_i) W_ij (Schechter & Bridson 2012).
+    """Central XSPH velocity smoothing (Schechter & Bridson 2012, projected on the pair axis):
+
+        v_i += c Σ_j (2m/(ρ_i + ρ_j)) W_ij ((v_j − v_i)·r̂_ij) r̂_ij
 
     The pair weight uses the mean density of the pair, so each pair exchanges equal and opposite
-    momentum: total momentum is conserved exactly. Returns the new velocity array.
+    momentum (total momentum is conserved exactly), and the exchange lies along r_ij, so it has no
+    torque (angular momentum is conserved) and leaves rigid rotation alone. ``dz`` and ``r2`` are
+    the pairs' separations z_i − z_j and their squares. Returns the new velocity array.
     """
     if strength <= 0.0 or len(i) == 0:
         return v
     n = len(v)
     w = poly6_r2(r2, h) * (strength * mass)
     dv = v.take(j) - v.take(i)
-    share = (2.0 * w / (rho.take(i) + rho.take(j))) * dv
+    along = (dv * np.conj(dz)).real / np.where(r2 > 0.0, r2, np.inf)
+    share = (2.0 * w / (rho.take(i) + rho.take(j)) * along) * dz
     ax = pair_difference(i, j, share.real, n)
     ay = pair_difference(i, j, share.imag, n)
     return v + (ax + 1j * ay)
@@ -331,7 +342,8 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
 
 
 def xsph_loop(v, z, pi, pj, rho, h, mass, strength):
-    """The compiled twin of ``xsph_viscosity`` (eq. 17, the pair's mean density); returns the new v."""
+    """The compiled twin of ``xsph_viscosity`` (eq. 17, central, the pair's mean density); returns
+    the new v."""
     c6 = 4.0 / (math.pi * h**8)
     h2 = h * h
     out = v.copy()
@@ -339,11 +351,13 @@ def xsph_loop(v, z, pi, pj, rho, h, mass, strength):
         a = pi[m]
         b = pj[m]
         d = z[a] - z[b]
-        q = h2 - (d.real * d.real + d.imag * d.imag)
-        if q <= 0.0:
+        r2 = d.real * d.real + d.imag * d.imag
+        q = h2 - r2
+        if q <= 0.0 or r2 <= 0.0:
             continue
         w = strength * mass * c6 * q * q * q * 2.0 / (rho[a] + rho[b])
-        dv = w * (v[b] - v[a])
+        dv = v[b] - v[a]
+        dv = (w * (dv.real * d.real + dv.imag * d.imag) / r2) * d
         out[a] += dv
         out[b] -= dv
     return out

@@ -353,7 +353,8 @@ def report_held(fluid, s: Substep) -> None:
     """A particle a wall or bound held inside the solves touches it, as one the projection
     pushed does (``wall_contacts``, ``touching`` and the contact counts)."""
     c = s.clip
-    held = np.flatnonzero(c.dv != 0)
+    # A hold below 1e-9 px/s is rounding (the two backends differ there), not a contact.
+    held = np.flatnonzero(np.abs(c.dv) > 1e-9)
     if len(held) == 0:
         return
     normal, mu, vw, own = s.last
