@@ -7,15 +7,21 @@ import numpy as np
 import pymunk
 import pytest
 
-from liquidplay.fluid import Fluid, FluidDef
+from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.pipeline import PIPELINES, Substep
 from tests.conftest import needs_numba
 
 DT = 1 / 60
 
 
+GOO = FluidKind("goo", tension=1e6, viscosity=500.0)
+"""A kind with its own tension and viscosity: the left end of the water, so the kind passes act."""
+
+
 def _scene(solver: str):
-    """Water sloshing in a walled tank on a bounds floor, with a box and a ball sinking in it (dense, so both press on the water when the pass outputs are compared)."""
+    """Water sloshing in a walled tank on a bounds floor, with a box and a ball sinking in it (dense,
+    so both press on the water when the pass outputs are compared); its left end is of a kind with a
+    tension and a viscosity of its own."""
     space = pymunk.Space()
     space.gravity = (0, 980)
     walls = [pymunk.Segment(space.static_body, (20, 0), (20, 300), 1.0),
@@ -31,8 +37,10 @@ def _scene(solver: str):
         s.density = 3.0
         s.friction = 0.8
         space.add(body, s)
-    fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy"), bounds=(0, 0, 320, 300))
+    fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=(FluidKind(), GOO)),
+                  bounds=(0, 0, 320, 300))
     fluid.add_box((24, 180, 200, 296), velocity=(120, 0))
+    fluid.set_kinds(np.flatnonzero(fluid.positions[:, 0] < 70), 1)
     for _ in range(12):
         fluid.step(DT)
         space.step(DT)
@@ -69,9 +77,12 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
     checked = []
     for run in PIPELINES[solver]:
         got = {}
+        before = states["numpy"].v_new
         for name, fluid in fluids.items():
             run(fluid, states[name])
             got[name] = _arrays(fluid, states[name])
+        if run.__name__ in ("kind_tension", "kind_viscosity"):
+            assert np.abs(states["numpy"].v_new - before).max() > 1e-3, run.__name__  # the pass acted
         ref, twin = got["numpy"], got["numba"]
         assert ref.keys() == twin.keys(), run.__name__
         for key in ref:
@@ -94,14 +105,14 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
 def test_each_solver_names_its_passes_in_order():
     assert Fluid(pymunk.Space(), FluidDef(solver="pbf")).passes == (
         "predict", "move_bodies", "collide_predicted", "sort_by_prediction", "find_neighbours",
-        "solve_density", "respond_to_contacts", "viscosity", "hold_wall_particles", "kind_viscosity",
-        "credit_bounds", "commit", "share_with_bodies")
+        "solve_density", "respond_to_contacts", "viscosity", "kind_tension", "hold_wall_particles",
+        "kind_viscosity", "credit_bounds", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
         "sort", "find_neighbours", "sph_forces", "integrate", "move_bodies", "collide", "respond_to_pushes",
-        "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
+        "kind_tension", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="dfsph")).passes == (
         "sort_with_stiffness", "find_neighbours", "dfsph_pressure", "move_bodies", "collide", "respond_to_pushes",
-        "report_held", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
+        "report_held", "kind_tension", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
 
 
 @needs_numba

@@ -44,9 +44,10 @@ from liquidplay.fluid.neighbors import CellIndex, cell_order, find_pairs, pairs_
 from liquidplay.fluid.particles import Particles
 from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
+from liquidplay.fluid.tension import KindTension
 from liquidplay.fluid.viscosity import KindViscosity
-from liquidplay.ranges import (COLOR_MIXING, GRAVITY_SCALE, LIFETIME, SEED, SPACING, VISCOSITY, Range, bounded,
-                               check_ranges)
+from liquidplay.ranges import (COLOR_MIXING, GRAVITY_SCALE, LIFETIME, SEED, SPACING, TENSION, VISCOSITY, Range,
+                               bounded, check_ranges)
 from liquidplay.readonly import read_only
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
@@ -74,6 +75,12 @@ class FluidKind:
     wall: bool = False
     """Wall particles (LiquidFun's ``b2_wallParticle``): they never move (no gravity, no solver
     push, velocity 0) and the others collide with them and shear against them (no slip)."""
+    tension: float = bounded(0.0, TENSION)
+    """The kind's surface tension γ, px³/s² (σ/ρ0: 2D surface tension per unit rest density):
+    Akinci's cohesion and curvature forces between its particles (``liquidplay.fluid.tension``),
+    so drops bead and a free blob rounds. A pair pulls at the smaller of its two kinds' γ (a kind
+    without tension does not cling to it). [0, 5000000] (the explicit force's stable bound at the default
+    spacing, ``tension``'s docstring); a resting PBF drop keeps rms motion of 8–10 px/s at 10⁶."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.wall, bool):
@@ -267,6 +274,7 @@ class Fluid:
         self.particles = Particles(ParticleExtras(d.kinds, d.spacing, self.h))
         """The particle arrays every pass reads and writes (``liquidplay.fluid.particles``)."""
         self._viscosity = KindViscosity(d.kinds, d.spacing, self.h)
+        self._tension = KindTension(d.kinds, self.h, self.mass, d.rest_density)
         self._walls: Colliders | None = None
         self._split = None
         self._split_key: tuple = ()
@@ -401,6 +409,7 @@ class Fluid:
         r = self.radius
         z = np.clip(z.real, x0 + r, x1 - r) + 1j * np.clip(z.imag, y0 + r, y1 - r)
         self._viscosity.note_kind(int(kind))
+        self._tension.note_kind(int(kind))
         return self.particles.append(z, vel[:, 0] + 1j * vel[:, 1], int(kind), self.definition.rest_density,
                                      self.time)
 
@@ -479,6 +488,7 @@ class Fluid:
         idx = np.asarray(indices, dtype=np.intp)
         self._extras.kind_changed(idx[self._kind[idx] != kind], int(kind), self._kind, self.time, self._z)
         self._viscosity.note_kind(int(kind))
+        self._tension.note_kind(int(kind))
         self._kind[idx] = kind
 
     def set_positions(self, indices, positions) -> None:

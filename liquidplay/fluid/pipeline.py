@@ -19,6 +19,8 @@ solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
 respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
                        impulses to walls and bodies
 viscosity              XSPH velocity smoothing                      ``pbf``
+kind_tension           each kind's surface tension: Akinci's        ``tension``
+                       cohesion and curvature pair forces
 hold_wall_particles    wall particles back on their anchors, v = 0  ``behaviours``
 kind_viscosity         each kind's own ν: pair sweeps, no slip at   ``viscosity``
                        static walls
@@ -268,6 +270,13 @@ def hold_wall_particles(fluid, s: Substep) -> None:
     s.v_new = fluid._extras.pin(s.p, s.v_new)
 
 
+def kind_tension(fluid, s: Substep) -> None:
+    """Each kind's surface tension as a velocity change over the substep's pairs, at the
+    positions it ends with (``tension.KindTension``); nothing while no particle is tensile. Before
+    the wall particles are held, so a wall kind given a tension pulls without moving."""
+    s.v_new = fluid._tension.apply(s.v_new, s.p, s.rho, fluid._kind, s.i, s.j, s.dt, fluid.backend)
+
+
 def kind_viscosity(fluid, s: Substep) -> None:
     """Each kind's own viscosity over the substep's pairs, then no slip for viscous particles
     touching static walls (``viscosity.KindViscosity``); nothing while no particle is viscous."""
@@ -392,17 +401,17 @@ def share_with_bodies(fluid, s: Substep) -> None:
 
 
 PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, solve_density,
-       respond_to_contacts, viscosity, hold_wall_particles, kind_viscosity, credit_bounds, commit,
+       respond_to_contacts, viscosity, kind_tension, hold_wall_particles, kind_viscosity, credit_bounds, commit,
        share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
 
-SPH = (sort, find_neighbours, sph_forces, integrate, move_bodies, collide, respond_to_pushes,
+SPH = (sort, find_neighbours, sph_forces, integrate, move_bodies, collide, respond_to_pushes, kind_tension,
        hold_wall_particles, kind_viscosity, commit, share_with_bodies)
 """Weakly compressible SPH (Müller et al. 2003), as many substeps as the CFL bound asks."""
 
 
 DFSPH = (sort_with_stiffness, find_neighbours, dfsph_pressure, move_bodies, collide, respond_to_pushes, report_held,
-         hold_wall_particles, kind_viscosity, commit, share_with_bodies)
+         kind_tension, hold_wall_particles, kind_viscosity, commit, share_with_bodies)
 """Divergence-free SPH (Bender & Koschier 2015, 2017), the CFL bound's substeps but at least
 ``FluidDef.substeps``."""
 

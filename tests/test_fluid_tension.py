@@ -1,0 +1,221 @@
+"""A fluid kind's surface tension (``FluidKind.tension``, Akinci et al. 2013), checked against the
+issue's independent numbers: a square blob in zero gravity relaxes towards a circle (circularity
+4πA/P² ≥ 0.95 within 2 s, no particle lost), momentum is conserved to rounding and the centre of
+mass of a free blob moves as a free body, and a drop on a floor beads for a high tension while a
+low one spreads like water.
+
+Circularity is measured on the blob's outline: the contour where the colour field
+c(x) = Σ_j V W_poly6(x − x_j) (1 inside the fluid at rest density, 0 outside) crosses ½, traced by
+marching squares on a 1 px grid. A disc scores ≈ 1 (the contour's segments cut its arc: 0.99+),
+a square π/4 = 0.785 (its corners, rounded by the kernel, lift it to 0.82); second moments could
+not tell the two apart (both are isotropic).
+"""
+
+import numpy as np
+import pymunk
+import pytest
+from pymunk.autogeometry import march_soft
+
+from liquidplay.fluid import Fluid, FluidDef, FluidKind
+from liquidplay.fluid.kernels import poly6_r2
+from liquidplay.fluid.tension import MAX_STIFFNESS, tension_forces, tension_forces_loop
+from tests.conftest import BACKENDS, needs_numba
+
+FRAME = 1 / 60
+TENSE = FluidKind("mercury", tension=1e6)
+CASES = [pytest.param("pbf", "numpy", id="pbf-numpy"),
+         pytest.param("pbf", "numba", id="pbf-numba", marks=needs_numba),
+         pytest.param("sph", "numba", id="sph-numba", marks=needs_numba)]
+
+
+def outline(fluid: Fluid, cell: float = 1.0) -> tuple[float, float, int]:
+    """(area px², perimeter px, closed loops) of the colour field's ½ contour."""
+    p = fluid.positions
+    h = fluid.h
+    volume = fluid.mass / fluid.definition.rest_density
+    x0, y0 = p.min(axis=0) - h
+    x1, y1 = p.max(axis=0) + h
+    nx, ny = int((x1 - x0) / cell) + 1, int((y1 - y0) / cell) + 1
+    gx, gy = np.meshgrid(x0 + cell * np.arange(nx), y0 + cell * np.arange(ny))
+    c = np.zeros_like(gx)
+    for k in range(0, len(p), 64):
+        q = p[k:k + 64]
+        c += volume * poly6_r2((gx[..., None] - q[:, 0]) ** 2 + (gy[..., None] - q[:, 1]) ** 2, h).sum(axis=-1)
+
+    def sample(point):
+        ix = min(max(int(round((point[0] - x0) / cell)), 0), nx - 1)
+        iy = min(max(int(round((point[1] - y0) / cell)), 0), ny - 1)
+        return float(c[iy, ix])
+
+    lines = march_soft(pymunk.BB(x0, y0, x0 + cell * (nx - 1), y0 + cell * (ny - 1)), nx, ny, 0.5, sample)
+    area = perimeter = 0.0
+    loops = 0
+    for line in lines:
+        pts = np.array([(v.x, v.y) for v in line])
+        if len(pts) < 3:
+            continue
+        loops += 1
+        d = np.diff(pts, axis=0)
+        perimeter += float(np.hypot(d[:, 0], d[:, 1]).sum())
+        area += abs(0.5 * float(np.sum(pts[:-1, 0] * pts[1:, 1] - pts[1:, 0] * pts[:-1, 1])))
+    return area, perimeter, loops
+
+
+def circularity(fluid: Fluid) -> tuple[float, int]:
+    area, perimeter, loops = outline(fluid)
+    return 4 * np.pi * area / perimeter**2, loops
+
+
+def _blob(kind: FluidKind, solver: str, backend: str) -> Fluid:
+    """A 120 × 120 px square of 400 particles in zero gravity, far from the bounds."""
+    fluid = Fluid(pymunk.Space(), FluidDef(kinds=(kind,), solver=solver, backend=backend), bounds=(0, 0, 1000, 1000))
+    fluid.add_box((440, 440, 560, 560))
+    return fluid
+
+
+@pytest.mark.parametrize("solver, backend", CASES)
+def test_a_square_blob_in_zero_gravity_relaxes_into_a_circle_within_two_seconds(solver, backend):
+    fluid = _blob(TENSE, solver, backend)
+    n = fluid.count
+    start, _ = circularity(fluid)
+    assert start < 0.85  # a square
+    scores = []
+    for frame in range(1, 121):
+        fluid.step(FRAME)
+        if frame % 30 == 0:
+            scores.append(circularity(fluid))
+    assert max(s for s, _ in scores) >= 0.95, scores
+    assert scores[-1][0] >= 0.95 and scores[-1][1] == 1, scores  # still round and in one piece at 2 s
+    assert fluid.count == n
+    r = np.hypot(*(fluid.positions - fluid.positions.mean(axis=0)).T)
+    assert r.max() < 1.2 * 120 / np.sqrt(np.pi)  # no particle has left the disc of equal area
+
+
+def test_without_tension_the_square_keeps_its_corners():
+    fluid = _blob(FluidKind(), "pbf", "numpy")
+    for _ in range(120):
+        fluid.step(FRAME)
+    assert circularity(fluid)[0] < 0.85
+
+
+@pytest.mark.parametrize("solver, backend", CASES)
+def test_tension_conserves_momentum_and_the_centre_of_mass_flies_free(solver, backend):
+    """A square blob thrown at (30, −20) px/s in zero gravity, far from every wall: its shape
+    changes under tension, its momentum and the motion of its centre do not."""
+    fluid = _blob(TENSE, solver, backend)
+    fluid.add_velocity(np.tile((30.0, -20.0), (fluid.count, 1)))
+    p0, c0 = fluid.momentum(), fluid.positions.mean(axis=0)
+    scale = fluid.mass * fluid.count * 36.0  # Σ m |v| at the throw
+    for _ in range(60):
+        fluid.step(FRAME)
+    assert np.abs(fluid.momentum() - p0).max() < 1e-10 * scale
+    np.testing.assert_allclose(fluid.positions.mean(axis=0), c0 + np.array([30.0, -20.0]) * fluid.time, atol=1e-7)
+    assert np.abs(fluid.velocities - (30.0, -20.0)).max() > 5.0  # the tension did move the particles
+
+
+def _drop_aspect(gamma: float, backend: str) -> float:
+    """Height over width of 90 particles (a 60 × 57 px block) after 3 s on a floor."""
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    floor = pymunk.Segment(space.static_body, (0, 280), (400, 280), 0)
+    floor.friction = 0.5
+    space.add(floor)
+    fluid = Fluid(space, FluidDef(kinds=(FluidKind("drop", tension=gamma),), backend=backend), bounds=(0, 0, 400, 300))
+    fluid.add_box((170, 220, 230, 277))
+    for _ in range(180):
+        fluid.step(FRAME)
+    s = fluid.definition.spacing
+    height, width = np.ptp(fluid.positions, axis=0)[::-1] + s
+    return float(height / width)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_drop_beads_on_a_floor_with_high_tension_and_spreads_with_low(backend):
+    """Capillary length √(γ/g): 55 px at γ = 3·10⁶ (more than the drop's 30 px radius: it beads),
+    3 px at 10⁴ (it spreads into a film a particle or two thick, as water does)."""
+    water = _drop_aspect(0.0, backend)
+    low = _drop_aspect(1e4, backend)
+    high = _drop_aspect(3e6, backend)
+    assert water < 0.08 and low < 0.08
+    assert high > 0.3
+    assert high > 4 * low
+
+
+def _random_pairs(n=300, seed=5):
+    rng = np.random.default_rng(seed)
+    z = rng.uniform(0, 60, n) + 1j * rng.uniform(0, 60, n)
+    i, j = np.triu_indices(n, 1)
+    close = np.abs(z[i] - z[j]) < 12.0
+    v = rng.normal(0, 50, n) + 1j * rng.normal(0, 50, n)
+    rho = rng.uniform(0.5, 1.1, n)
+    gamma = np.where(rng.random(n) < 0.7, rng.uniform(1e5, 5e6, n), 0.0)
+    return v, z, rho, i[close].astype(np.intp), j[close].astype(np.intp), gamma
+
+
+def test_the_tension_forces_are_pairwise_equal_and_opposite():
+    v, z, rho, i, j, gamma = _random_pairs()
+    both = (gamma[i] > 0) & (gamma[j] > 0)
+    out = tension_forces(v, z, rho, i[both], j[both], gamma, 12.0, 35.0, 1.0, 1 / 240)
+    assert abs(out.sum() - v.sum()) < 1e-12 * np.abs(v).sum()
+    assert np.abs(out - v).max() > 1.0  # it did act
+    lonely = gamma == 0
+    np.testing.assert_array_equal(out[lonely], v[lonely])
+
+
+@needs_numba
+def test_the_compiled_tension_forces_match_the_numpy_reference():
+    from liquidplay.fluid.backend import compiled_loop
+    from liquidplay.fluid.tension import CURVATURE_WEIGHT, cohesion_scale
+
+    v, z, rho, i, j, gamma = _random_pairs()
+    both = (gamma[i] > 0) & (gamma[j] > 0)
+    i, j = i[both], j[both]
+    loop = compiled_loop(tension_forces_loop)
+    np.testing.assert_allclose(loop(v, z, rho, i, j, gamma, 12.0, 35.0, 1.0, 1 / 240, cohesion_scale(12.0),
+                                    CURVATURE_WEIGHT),
+                               tension_forces(v, z, rho, i, j, gamma, 12.0, 35.0, 1.0, 1 / 240), rtol=0, atol=1e-9)
+
+
+def test_a_declared_tension_no_particle_uses_changes_nothing_and_runs_no_pass():
+    def run(kinds):
+        space = pymunk.Space()
+        space.gravity = (0, 980)
+        fluid = Fluid(space, FluidDef(kinds=kinds, backend="numpy", bounds=(0, 0, 300, 200)))
+        fluid.add_box((0, 80, 60, 200))
+        for _ in range(20):
+            fluid.step(FRAME)
+        return fluid
+
+    plain, declared = run((FluidKind(),)), run((FluidKind(), TENSE))
+    np.testing.assert_array_equal(plain.positions, declared.positions)
+    np.testing.assert_array_equal(plain.velocities, declared.velocities)
+    assert not declared._tension.present
+    declared.set_kinds([0, 1], 1)
+    declared.step(FRAME)
+    assert declared._tension.present
+    declared.set_kinds([0, 1], 0)
+    declared.step(FRAME)
+    assert not declared._tension.present
+
+
+def test_a_tension_beyond_the_stable_stiffness_is_held_at_it():
+    """At spacing 3 the range's top (5·10⁶) is 8× stiffer than at 6: the pass holds γΔt²/h³ at
+    ``MAX_STIFFNESS``, so a small disc at rest stays bounded instead of blowing apart."""
+    fluid = Fluid(pymunk.Space(), FluidDef(spacing=3.0, kinds=(FluidKind("t", tension=5e6),), backend="numpy"),
+                  bounds=(0, 0, 400, 400))
+    fluid.add_circle((200, 200), 20)
+    n = fluid.count
+    for _ in range(60):
+        fluid.step(FRAME)
+    r = np.hypot(*(fluid.positions - fluid.positions.mean(axis=0)).T)
+    assert fluid.count == n and r.max() < 25.0
+    assert MAX_STIFFNESS * fluid.h**3 / (FRAME / 4) ** 2 < 5e6 / 4
+
+
+def test_bad_tension_values_name_the_field_and_range():
+    with pytest.raises(ValueError, match=r"FluidKind\.tension: got -1.*\[0, 5000000\] px³/s²"):
+        FluidKind("t", tension=-1.0)
+    with pytest.raises(ValueError, match=r"FluidKind\.tension"):
+        FluidKind("t", tension=6e6)
+    with pytest.raises(ValueError, match=r"FluidKind\.tension"):
+        FluidKind("t", tension=float("nan"))
