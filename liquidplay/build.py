@@ -183,7 +183,8 @@ def build_scene(level, backend: str = "auto") -> Scene:
         scene_shapes[gdef.id] = shapes
 
     kinds = tuple(FluidKind(k.name, k.gravity_scale, lifetime=k.lifetime, color=(*k.color, 255),
-                            color_mixing=k.color_mixing, viscosity=k.viscosity) for k in level.fluids)
+                            color_mixing=k.color_mixing, viscosity=k.viscosity, tension=k.tension, wall=k.wall)
+             for k in level.fluids)
     names = [k.name for k in kinds]
     fluid = Fluid(space, FluidDef(spacing=level.world.spacing, kinds=kinds, seed=level.world.seed,
                                   backend=backend, bounds=(0.0, 0.0, float(w), float(h))))

@@ -219,3 +219,48 @@ def test_bad_tension_values_name_the_field_and_range():
         FluidKind("t", tension=6e6)
     with pytest.raises(ValueError, match=r"FluidKind\.tension"):
         FluidKind("t", tension=float("nan"))
+
+
+def _rows_level() -> dict:
+    import json
+    from pathlib import Path
+
+    return json.loads((Path(__file__).parent / "data" / "rows_level.json").read_text("utf-8"))
+
+
+def test_a_level_gives_its_kinds_tension_and_wall_particles_that_hold_still():
+    from liquidplay.build import build_scene
+    from liquidplay.level import parse_level
+
+    data = _rows_level()
+    data["fluids"] = [{"name": "mercury", "color": [190, 190, 200], "tension": 3000000},
+                      {"name": "glass", "color": [200, 220, 230], "wall": True}]
+    data["pools"] = [{"fluid": "glass", "box": [20, 40, 80, 58]}]
+    fluid = build_scene(parse_level(data), backend="numpy").fluid
+    kinds = {k.name: k for k in fluid.definition.kinds}
+    assert kinds["mercury"].tension == 3e6 and not kinds["mercury"].wall
+    assert kinds["glass"].wall and kinds["glass"].tension == 0
+    assert kinds["water"].tension == 0 and not kinds["water"].wall
+    glass = fluid.kinds == fluid.kind_index("glass")
+    assert glass.sum() > 0
+    start = np.sort(fluid.positions[glass], axis=0)
+    for _ in range(30):
+        fluid.step(FRAME)
+    np.testing.assert_array_equal(np.sort(fluid.positions[fluid.kinds == fluid.kind_index("glass")], axis=0), start)
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("tension", -1, r"fluids\[1\]\.tension.*px³/s² in \[0, 5000000\]"),
+    ("tension", 5000001, r"fluids\[1\]\.tension.*px³/s² in \[0, 5000000\]"),
+    ("tension", "strong", r"fluids\[1\]\.tension.*\[0, 5000000\]"),
+    ("tension", True, r"fluids\[1\]\.tension.*\[0, 5000000\]"),
+    ("wall", 1, r"fluids\[1\]\.wall.*true or false"),
+    ("wall", "yes", r"fluids\[1\]\.wall.*true or false"),
+])
+def test_a_level_with_a_bad_tension_or_wall_is_refused_with_its_path(key, value, expected):
+    from liquidplay.level import LevelError, parse_level
+
+    data = _rows_level()
+    data["fluids"] = [{"name": "water"}, {"name": "mercury", key: value}]
+    with pytest.raises(LevelError, match=expected):
+        parse_level(data)

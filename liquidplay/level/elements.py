@@ -33,6 +33,7 @@ from liquidplay.ranges import (
     SPOUT_RATE,
     SPOUT_SPEED,
     SPOUT_SPREAD,
+    TENSION,
     VISCOSITY,
     Range,
     bounded,
@@ -207,6 +208,12 @@ class FluidKindDef:
     """Rate at which touching particles blend colours, 1/s; 0 keeps them. [0, 60]."""
     viscosity: float = bounded(0.0, VISCOSITY)
     """The kind's own kinematic viscosity, px²/s; 0 flows like water. [0, 10000]."""
+    tension: float = bounded(0.0, TENSION)
+    """The kind's surface tension γ (σ/ρ0), px³/s²; 0 has none, drops bead from ~10⁶.
+    [0, 5000000]."""
+    wall: bool = False
+    """Wall particles: they never move, and the other fluids collide with them (a pool of them
+    is a fixed barrier)."""
 
 
 DEFAULT_FLUIDS: Tuple[FluidKindDef, ...] = (

@@ -52,6 +52,7 @@ LEVEL_SETTINGS: Tuple[Tuple[Tuple[str, ...], type, str], ...] = (
     (("fluids", "[]", "lifetime"), FluidKindDef, "lifetime"),
     (("fluids", "[]", "color_mixing"), FluidKindDef, "color_mixing"),
     (("fluids", "[]", "viscosity"), FluidKindDef, "viscosity"),
+    (("fluids", "[]", "tension"), FluidKindDef, "tension"),
     (("pools", "[]", "stiffness"), PoolDef, "stiffness"),
     (("pools", "[]", "damping"), PoolDef, "damping"),
     (("reactions", "[]", "chance"), ReactionDef, "chance"),
