@@ -157,7 +157,8 @@ COLOR_MIXING = Range(0, 60, "1/s")
 VISCOSITY = Range(0, 10_000, "px²/s")
 """A fluid kind's own kinematic viscosity ν; 0 flows as the solver alone makes it."""
 TENSION = Range(0, 5_000_000, "px³/s²")
-"""A fluid kind's surface tension γ (σ/ρ0, Akinci's cohesion and curvature); 0 has none."""
+"""A fluid kind's surface tension γ (in the units of σ/ρ0; Akinci's cohesion and curvature); 0 has
+none. The top is the explicit force's stable bound at the default spacing (``fluid.tension``)."""
 GROUP_STIFFNESS = Range(0, 1, "dimensionless", lo_open=True)
 """Share of the way an elastic particle group moves back to its rest shape per 1/60 s."""
 GROUP_DAMPING = Range(0, 1, "dimensionless")

@@ -76,7 +76,7 @@ class FluidKind:
     """Wall particles (LiquidFun's ``b2_wallParticle``): they never move (no gravity, no solver
     push, velocity 0) and the others collide with them and shear against them (no slip)."""
     tension: float = bounded(0.0, TENSION)
-    """The kind's surface tension γ, px³/s² (σ/ρ0: 2D surface tension per unit rest density):
+    """The kind's surface tension γ, px³/s² (the units of σ/ρ0; a strength, not a calibrated σ):
     Akinci's cohesion and curvature forces between its particles (``liquidplay.fluid.tension``),
     so drops bead and a free blob rounds. A pair pulls at the smaller of its two kinds' γ (a kind
     without tension does not cling to it). [0, 5000000] (the explicit force's stable bound at the default

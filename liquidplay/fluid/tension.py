@@ -32,8 +32,11 @@ carries β = ``CURVATURE_WEIGHT`` = 0.1. Measured on a 120 px square in zero gra
 ≥ 0.97 within 0.7 s, 0.5 lets the curvature term's outward push at the surface break the outline
 (0.85–0.90, particles at 200 px/s), and the opposite sign of the normals blows the blob apart.
 
-Units: γ (``FluidKind.tension``) is in px³/s², a 2D surface tension per unit rest density (σ/ρ0):
-the acceleration scale at the particle size is γ/h² (px/s²). Both terms are pair forces, equal and
+Units: γ (``FluidKind.tension``) is in px³/s², the units of a 2D surface tension per unit rest
+density (σ/ρ0); the acceleration scale at the particle size is γ/h² (px/s²). Its value is a
+strength, not calibrated against a measured σ: a free drop's mode-2 oscillation, whose Rayleigh
+frequency ω² = 6σ/(ρR³) would give σ, is damped within a period or two at these sizes (R = 30 px,
+γ = 10⁶; PBF and SPH), so no clean period could be read. Both terms are pair forces, equal and
 opposite (equal masses): total momentum is conserved to rounding and the centre of mass of a free
 blob does not move.
 
@@ -56,7 +59,8 @@ from numpy.polynomial import polynomial as P
 
 from liquidplay.fluid.scatter import pair_difference, sum_at
 
-__all__ = ["CURVATURE_WEIGHT", "KindTension", "MAX_STIFFNESS", "cohesion", "cohesion_scale", "tension_forces", "tension_forces_loop"]
+__all__ = ["CURVATURE_WEIGHT", "KindTension", "MAX_STIFFNESS", "cohesion", "cohesion_scale", "tension_forces",
+           "tension_forces_loop"]
 
 CURVATURE_WEIGHT = 0.1
 """β, the curvature term's weight against cohesion (dimensionless; module docstring)."""

@@ -209,7 +209,7 @@ class FluidKindDef:
     viscosity: float = bounded(0.0, VISCOSITY)
     """The kind's own kinematic viscosity, px²/s; 0 flows like water. [0, 10000]."""
     tension: float = bounded(0.0, TENSION)
-    """The kind's surface tension γ (σ/ρ0), px³/s²; 0 has none, drops bead from ~10⁶.
+    """The kind's surface tension γ (in the units of σ/ρ0), px³/s²; 0 has none, drops bead from ~10⁶.
     [0, 5000000]."""
     wall: bool = False
     """Wall particles: they never move, and the other fluids collide with them (a pool of them
