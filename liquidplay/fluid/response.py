@@ -106,7 +106,8 @@ def contact_velocity_loop(p, x, v_in, dt, normal, mu, vw, own, normal0, mu0, vw0
       (``wall_impulses``) or a body's shape (``own`` ≥ ``n_walls``: ``body_impulses``, and to
       the body through ``body_of``, ``body_j``, ``body_tau`` about ``cog_world``).
 
-    Returns the velocities and the merged normals and owners (complex, complex, intp).
+    Returns the velocities and the merged normals and owners (complex, complex, intp); the merged
+    μ is written into ``mu``.
     """
     n = p.shape[0]
     moving = vw.shape[0] == n
@@ -122,6 +123,7 @@ def contact_velocity_loop(p, x, v_in, dt, normal, mu, vw, own, normal0, mu0, vw0
         if nk == 0 and normal0[k] != 0:
             nk = normal0[k]
             muk = mu0[k]
+            mu[k] = muk  # the merged μ, as merge_first_contacts reports it
             ok = own0[k]
             wk = vw0[k] if moving0 else 0j
         normal_out[k] = nk
