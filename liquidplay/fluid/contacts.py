@@ -33,21 +33,26 @@ class FluidContacts:
     rows_of: InitVar[dict | None] = None
     """The row index of an earlier ``FluidContacts`` with the very same ``shapes`` tuple, to
     share instead of rebuilding (the fluid passes it while its shapes are unchanged)."""
-    _rows: dict = field(init=False, repr=False, compare=False)
+    _rows: dict | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self, rows_of: dict | None) -> None:
-        # Row by shape identity (shapes hash by identity): a level asks for a few shapes by name
-        # every frame, among hundreds of terrain segments.
-        rows = rows_of
+        # Row by shape identity (shapes hash by identity), built at the first ``index``: a level
+        # asks for a few shapes by name every frame, among hundreds of terrain segments, and
+        # most levels ask for none (building it costs ~70 us each time the terrain changes).
+        object.__setattr__(self, "_rows", rows_of)
+
+    def _row_index(self) -> dict:
+        rows = self._rows
         if rows is None:
             rows = {}
             for k, s in enumerate(self.shapes):
                 rows.setdefault(id(s), k)
-        object.__setattr__(self, "_rows", rows)
+            object.__setattr__(self, "_rows", rows)
+        return rows
 
     def index(self, shape) -> int:
         """Row of ``shape`` in ``shapes`` (identity), or −1 if the fluid does not see it."""
-        k = self._rows.get(id(shape), -1)
+        k = self._row_index().get(id(shape), -1)
         # The tuple holds the shapes, so an id in it cannot belong to another live object.
         return k if k >= 0 and self.shapes[k] is shape else -1
 
