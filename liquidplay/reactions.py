@@ -44,6 +44,36 @@ class ReactionResult:
     cells_changed: int
 
 
+class _NearCells:
+    """The cells of side ``touch`` each fluid kind occupies: two points closer than ``touch`` lie
+    in the same or in neighbouring cells, so two kinds with no such cells have no touching pair."""
+
+    def __init__(self, pos: np.ndarray, kinds: np.ndarray, touch: float) -> None:
+        self.kinds = kinds
+        self.key = None  # no grid (too large, or a position not finite): every pair of kinds may meet
+        lo, hi = pos.min(axis=0), pos.max(axis=0)
+        # Cells a hair wider than touch: rounding cannot put two touching points two cells apart.
+        inv = 1.0 / (touch * (1.0 + 1e-9))
+        span = (hi - lo) * inv + 3.0  # cells per axis, with an empty ring
+        if not (np.isfinite(span).all() and span[0] * span[1] <= 16 * len(pos) + 65536):
+            return
+        cell = np.floor((pos - lo) * inv).astype(np.intp) + 1
+        self.width = int(cell[:, 0].max()) + 2
+        self.size = (int(cell[:, 1].max()) + 2) * self.width
+        self.key = cell[:, 1] * self.width + cell[:, 0]
+
+    def meet(self, a: int, b: int) -> bool:
+        """Whether a particle of kind ``a`` and one of kind ``b`` lie in the same or neighbouring
+        cells (a superset of the pairs closer than ``touch``)."""
+        if self.key is None:
+            return True
+        occupied = np.zeros(self.size, dtype=bool)
+        occupied[self.key[self.kinds == a]] = True
+        kb = self.key[self.kinds == b]
+        w = self.width
+        return any(occupied.take(kb + d).any() for d in (0, -1, 1, -w, w, -w - 1, -w + 1, w - 1, w + 1))
+
+
 def _outcome(text: str, kinds: dict[str, int], material_ok: bool) -> tuple[str, int]:
     if text == "keep":
         return ("keep", -1)
@@ -110,6 +140,12 @@ class ReactionEngine:
         if self.fluid_rules:
             present = set(np.unique(kinds).tolist())
             wanted = [r for r in self.fluid_rules if r.a in present and r.b in present]
+            if wanted:
+                # A rule whose two fluids are nowhere within the touch distance finds no pair (and
+                # so draws no random numbers): most frames two fluids lie apart, and the pair
+                # search is most of the step.
+                near = _NearCells(fluid.positions, kinds, self.touch)
+                wanted = [r for r in wanted if near.meet(r.a, r.b)]
             if wanted:
                 i, j = fluid.pairs_within(self.touch)
                 ki, kj = kinds.take(i), kinds.take(j)

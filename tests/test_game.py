@@ -146,6 +146,33 @@ def test_ooze_and_water_destroy_each_other_in_equal_numbers():
     assert game.particle_balance() == 0
 
 
+def test_two_fluids_apart_skip_the_pair_search_and_touching_ones_always_meet():
+    from liquidplay.reactions import _NearCells
+
+    rng = np.random.default_rng(3)
+    touch = 7.2
+    touching = 0
+    for trial in range(200):
+        a = rng.uniform(0, 60, (40, 2))
+        b = rng.uniform(0, 60, (40, 2)) + rng.uniform(-80, 80, 2)
+        pos = np.concatenate((a, b))
+        kinds = np.repeat([0, 1], 40)
+        gap = np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1)).min()
+        if gap < touch:  # a touching pair: the cells must say the kinds meet
+            touching += 1
+            assert _NearCells(pos, kinds, touch).meet(0, 1) and _NearCells(pos, kinds, touch).meet(1, 0)
+    assert touching > 20
+    far = np.concatenate((rng.uniform(0, 50, (30, 2)), rng.uniform(80, 120, (30, 2))))
+    assert not _NearCells(far, np.repeat([0, 1], 30), touch).meet(0, 1)
+    # In a level: ooze kept apart from water by rock never runs the pair search.
+    game = game_of(pools=[{"fluid": "water", "box": [44, 44, 80, 78]}, {"fluid": "ooze", "box": [264, 44, 356, 78]}])
+    calls = []
+    search = game.scene.fluid.pairs_within
+    game.scene.fluid.pairs_within = lambda r: calls.append(r) or search(r)
+    game.run((), frames=20)
+    assert calls == []
+
+
 def test_hot_cells_boil_water_into_steam_that_rises():
     rows = list(ROWS)
     rows[3] = "R.RHHHHHHHHHR......R"  # the cup's floor is hot
