@@ -12,13 +12,14 @@ Everything is vectorised over contacts; the solver knows nothing of reactions.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from liquidplay.terrain import Material
 
-__all__ = ["CompiledRule", "ReactionEngine", "ReactionResult"]
+__all__ = ["CompiledRule", "ReactionEngine", "ReactionResult", "kinds_meet", "kinds_meet_loop"]
 
 _MATERIALS = {m.name.lower(): int(m) for m in Material}
 
@@ -44,34 +45,65 @@ class ReactionResult:
     cells_changed: int
 
 
-class _NearCells:
-    """The cells of side ``touch`` each fluid kind occupies: two points closer than ``touch`` lie
-    in the same or in neighbouring cells, so two kinds with no such cells have no touching pair."""
+def kinds_meet(pos: np.ndarray, kinds: np.ndarray, a: int, b: int, touch: float) -> bool:
+    """Whether some particle of kind ``a`` and some of kind ``b`` (``pos`` (n, 2) px) lie in the
+    same or neighbouring cells of a grid of side a hair over ``touch`` px: two particles closer
+    than ``touch`` always do, so False means no pair of them touches. The numpy reference of
+    ``kinds_meet_loop``; True when the grid would be too large (points far apart)."""
+    inv = 1.0 / (touch * (1.0 + 1e-9))  # the hair: rounding cannot put touching points two cells apart
+    both = np.flatnonzero((kinds == a) | (kinds == b))
+    k = kinds.take(both)
+    x, y = pos[:, 0].take(both), pos[:, 1].take(both)
+    x0, y0 = x.min(), y.min()
+    sx, sy = (x.max() - x0) * inv + 3.0, (y.max() - y0) * inv + 3.0  # cells per axis, with an empty ring
+    if not (math.isfinite(sx) and math.isfinite(sy) and sx * sy <= _MAX_MEET_CELLS):
+        return True
+    width = int(sx)
+    key = (((y - y0) * inv).astype(np.intp) + 1) * width + ((x - x0) * inv).astype(np.intp) + 1
+    occupied = np.zeros(int(sy) * width, dtype=bool)
+    occupied[key[k == a]] = True
+    kb = key[k == b]
+    return any(occupied.take(kb + d).any() for d in (0, -1, 1, -width, width, -width - 1, -width + 1,
+                                                      width - 1, width + 1))
 
-    def __init__(self, pos: np.ndarray, kinds: np.ndarray, touch: float) -> None:
-        self.kinds = kinds
-        self.key = None  # no grid (too large, or a position not finite): every pair of kinds may meet
-        lo, hi = pos.min(axis=0), pos.max(axis=0)
-        # Cells a hair wider than touch: rounding cannot put two touching points two cells apart.
-        inv = 1.0 / (touch * (1.0 + 1e-9))
-        span = (hi - lo) * inv + 3.0  # cells per axis, with an empty ring
-        if not (np.isfinite(span).all() and span[0] * span[1] <= 16 * len(pos) + 65536):
-            return
-        cell = np.floor((pos - lo) * inv).astype(np.intp) + 1
-        self.width = int(cell[:, 0].max()) + 2
-        self.size = (int(cell[:, 1].max()) + 2) * self.width
-        self.key = cell[:, 1] * self.width + cell[:, 0]
 
-    def meet(self, a: int, b: int) -> bool:
-        """Whether a particle of kind ``a`` and one of kind ``b`` lie in the same or neighbouring
-        cells (a superset of the pairs closer than ``touch``)."""
-        if self.key is None:
-            return True
-        occupied = np.zeros(self.size, dtype=bool)
-        occupied[self.key[self.kinds == a]] = True
-        kb = self.key[self.kinds == b]
-        w = self.width
-        return any(occupied.take(kb + d).any() for d in (0, -1, 1, -w, w, -w - 1, -w + 1, w - 1, w + 1))
+_MAX_MEET_CELLS = 1 << 20
+"""Largest grid ``kinds_meet`` builds (1 MB); beyond it the pair search decides."""
+
+
+def kinds_meet_loop(x, y, kinds, a, b, touch, max_cells):
+    """``kinds_meet`` for numba, on the coordinates ``x``, ``y`` (px): one pass for the box of
+    the two kinds, one to mark the cells of ``a``, one to look around those of ``b``."""
+    inv = 1.0 / (touch * (1.0 + 1e-9))
+    n = x.shape[0]
+    lox = np.inf
+    loy = np.inf
+    hix = -np.inf
+    hiy = -np.inf
+    for k in range(n):
+        if kinds[k] == a or kinds[k] == b:
+            if not (math.isfinite(x[k]) and math.isfinite(y[k])):
+                return True
+            lox = min(lox, x[k])
+            loy = min(loy, y[k])
+            hix = max(hix, x[k])
+            hiy = max(hiy, y[k])
+    sx = (hix - lox) * inv + 3.0
+    sy = (hiy - loy) * inv + 3.0
+    if not (math.isfinite(sx) and math.isfinite(sy) and sx * sy <= max_cells):
+        return True
+    width = int(sx)
+    occupied = np.zeros(int(sy) * width, dtype=np.bool_)
+    for k in range(n):
+        if kinds[k] == a:
+            occupied[(int((y[k] - loy) * inv) + 1) * width + int((x[k] - lox) * inv) + 1] = True
+    for k in range(n):
+        if kinds[k] == b:
+            c = (int((y[k] - loy) * inv) + 1) * width + int((x[k] - lox) * inv) + 1
+            for dr in (-width, 0, width):
+                if occupied[c + dr - 1] or occupied[c + dr] or occupied[c + dr + 1]:
+                    return True
+    return False
 
 
 def _outcome(text: str, kinds: dict[str, int], material_ok: bool) -> tuple[str, int]:
@@ -137,15 +169,20 @@ class ReactionEngine:
         new_kind = kinds.copy()
         remove = np.zeros(fluid.count, dtype=bool)
 
+        count = np.bincount(kinds, minlength=n_kinds)
         if self.fluid_rules:
-            present = set(np.unique(kinds).tolist())
-            wanted = [r for r in self.fluid_rules if r.a in present and r.b in present]
+            wanted = [r for r in self.fluid_rules if count[r.a] and count[r.b]]
             if wanted:
                 # A rule whose two fluids are nowhere within the touch distance finds no pair (and
                 # so draws no random numbers): most frames two fluids lie apart, and the pair
                 # search is most of the step.
-                near = _NearCells(fluid.positions, kinds, self.touch)
-                wanted = [r for r in wanted if near.meet(r.a, r.b)]
+                pos = fluid.positions
+                meet = fluid.backend.kernel(kinds_meet_loop)
+                if meet is None:
+                    wanted = [r for r in wanted if kinds_meet(pos, kinds, r.a, r.b, self.touch)]
+                else:
+                    x, y = pos[:, 0], pos[:, 1]
+                    wanted = [r for r in wanted if meet(x, y, kinds, r.a, r.b, self.touch, _MAX_MEET_CELLS)]
             if wanted:
                 i, j = fluid.pairs_within(self.touch)
                 ki, kj = kinds.take(i), kinds.take(j)
@@ -174,6 +211,8 @@ class ReactionEngine:
             reach = self.touch * 0.5 + 1e-6
             near = {}  # material -> which particles may touch it: one lookup for all its rules
             for r in self.material_rules:
+                if not count[r.a] or terrain.count(r.b) == 0:
+                    continue  # no particle of the fluid, or no cell of the material
                 if r.b not in near:
                     near[r.b] = terrain.may_touch(pos, reach, Material(r.b))
                 cand = np.flatnonzero((kinds == r.a) & ~busy & near[r.b])

@@ -10,6 +10,7 @@ import pytest
 from liquidplay.game import FRAME, Game, Replay
 from liquidplay.level import parse_level
 from liquidplay.terrain import Material
+from tests.conftest import BACKENDS
 
 ROWS = [
     "R..................R",
@@ -146,26 +147,38 @@ def test_ooze_and_water_destroy_each_other_in_equal_numbers():
     assert game.particle_balance() == 0
 
 
-def test_two_fluids_apart_skip_the_pair_search_and_touching_ones_always_meet():
-    from liquidplay.reactions import _NearCells
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_two_fluids_apart_skip_the_pair_search_and_touching_ones_always_meet(backend):
+    from liquidplay.fluid.backend import get_backend
+    from liquidplay.reactions import _MAX_MEET_CELLS, kinds_meet, kinds_meet_loop
+
+    loop = get_backend(backend).kernel(kinds_meet_loop)
+
+    def meet(pos, kinds, a, b):
+        if loop is None:
+            return kinds_meet(pos, kinds, a, b, 7.2)
+        return loop(pos[:, 0], pos[:, 1], kinds, a, b, 7.2, _MAX_MEET_CELLS)
 
     rng = np.random.default_rng(3)
-    touch = 7.2
-    touching = 0
-    for trial in range(200):
+    touching = apart = 0
+    for trial in range(300):
         a = rng.uniform(0, 60, (40, 2))
         b = rng.uniform(0, 60, (40, 2)) + rng.uniform(-80, 80, 2)
-        pos = np.concatenate((a, b))
-        kinds = np.repeat([0, 1], 40)
+        pos = np.concatenate((a, b, rng.uniform(-500, 500, (10, 2))))  # and a third kind anywhere
+        kinds = np.repeat(np.array([0, 1, 2], dtype=np.int16), [40, 40, 10])
         gap = np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1)).min()
-        if gap < touch:  # a touching pair: the cells must say the kinds meet
+        if gap < 7.2:  # a touching pair: the cells must say the kinds meet
             touching += 1
-            assert _NearCells(pos, kinds, touch).meet(0, 1) and _NearCells(pos, kinds, touch).meet(1, 0)
-    assert touching > 20
-    far = np.concatenate((rng.uniform(0, 50, (30, 2)), rng.uniform(80, 120, (30, 2))))
-    assert not _NearCells(far, np.repeat([0, 1], 30), touch).meet(0, 1)
-    # In a level: ooze kept apart from water by rock never runs the pair search.
+            assert meet(pos, kinds, 0, 1) and meet(pos, kinds, 1, 0)
+        elif gap > 2 * 7.2 * 1.5:  # two cells' diagonal apart: they cannot share neighbouring cells
+            apart += 1
+            assert not meet(pos, kinds, 0, 1)
+    assert touching > 20 and apart > 20
+    nan = np.array([[0.0, 0.0], [np.nan, 5.0]])
+    assert meet(nan, np.array([0, 1], dtype=np.int16), 0, 1)  # unknown: the search decides
+    # In a level: ooze kept apart from water never runs the pair search.
     game = game_of(pools=[{"fluid": "water", "box": [44, 44, 80, 78]}, {"fluid": "ooze", "box": [264, 44, 356, 78]}])
+    game.scene.fluid.use_backend(backend)
     calls = []
     search = game.scene.fluid.pairs_within
     game.scene.fluid.pairs_within = lambda r: calls.append(r) or search(r)
