@@ -155,3 +155,19 @@ def test_fluid_pairs_within_any_radius_equal_brute_force(backend):
         assert np.all(i < j)
         want = set(zip(*map(np.ndarray.tolist, np.nonzero(np.triu(d < radius, 1)))))
         assert set(zip(i.tolist(), j.tolist())) == want
+
+
+@needs_numba
+def test_compiled_cell_keys_equal_the_numpy_reference_bit_for_bit():
+    from liquidplay.fluid.backend import NumbaBackend
+    from liquidplay.fluid.neighbors import cell_keys
+
+    rng = np.random.default_rng(9)
+    z = rng.uniform(-50, 800, 2000) + 1j * rng.uniform(3, 600, 2000)
+    z[:200] = np.round(z[:200] / 6) * 6  # points exactly on cell borders
+    for radius in (2.0, 7.2, 12.0):
+        keys, ncols = cell_keys(z.real, z.imag, radius)
+        twin, twin_ncols = cell_keys(z.real, z.imag, radius, NumbaBackend())
+        assert twin.tobytes() == keys.tobytes() and twin_ncols == ncols
+    with pytest.raises(ValueError, match="radius"):
+        cell_keys(z.real, z.imag, 0.0, NumbaBackend())

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CellIndex", "MAX_CANDIDATES", "cell_keys", "cell_order", "candidate_ranges", "cap_ranges",
-           "ranges_from_keys", "pairs_sorted", "find_pairs"]
+__all__ = ["CellIndex", "MAX_CANDIDATES", "cell_keys", "cell_keys_loop", "cell_order", "candidate_ranges",
+           "cap_ranges", "ranges_from_keys", "pairs_sorted", "find_pairs"]
 
 MAX_CANDIDATES = 64
 """Most candidates a point takes from each of its two ranges (see the module docstring)."""
@@ -35,12 +35,16 @@ _CHUNK = 1 << 21
 """Candidates the numpy search tests per block: bounds its temporaries to ~100 MB."""
 
 
-def cell_keys(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, int]:
-    """Row-major cell key of each point (cells radius/2 wide, radius tall) and the row width."""
+def cell_keys(x: np.ndarray, y: np.ndarray, radius: float, backend=None) -> tuple[np.ndarray, int]:
+    """Row-major cell key of each point (cells radius/2 wide, radius tall) and the row width.
+    ``backend``: a fluid backend whose compiled twin (``cell_keys_loop``) computes them, if any."""
     if radius <= 0 or not np.isfinite(radius):
         raise ValueError(f"neighbour radius must be a positive finite number, got {radius!r}")
     inv_w = 2.0 / radius
     inv_h = 1.0 / radius
+    loop = backend.kernel(cell_keys_loop) if backend is not None and len(x) else None
+    if loop is not None:
+        return loop(x, y, inv_w, inv_h)
     cx = ((x - x.min()) * inv_w).astype(np.intp)
     cy = ((y - y.min()) * inv_h).astype(np.intp)
     # Two spare columns on the right so that c + 2 never wraps into the next row.
@@ -173,7 +177,7 @@ def find_pairs(points: np.ndarray, radius: float, backend=None) -> tuple[np.ndar
     if len(x) < 2:
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty
-    keys, ncols = cell_keys(x, y, radius)
+    keys, ncols = cell_keys(x, y, radius, backend)
     order = np.argsort(keys, kind="stable")
     if backend is None:
         i, j = pairs_sorted(x[order], y[order], radius)
@@ -266,3 +270,25 @@ def pairs_from_ranges_loop(x, y, own_end, lo, hi, radius):
             pj[m] = q
             m += dx * dx + dy * dy < r2max
     return pi[:m].copy(), pj[:m].copy()
+
+
+def cell_keys_loop(x, y, inv_w, inv_h):
+    """The compiled twin of ``cell_keys`` (same arithmetic: the keys and the row width), without
+    its eight temporaries; for at least one point."""
+    n = x.shape[0]
+    x0 = x[0]
+    y0 = y[0]
+    for k in range(1, n):
+        x0 = min(x0, x[k])
+        y0 = min(y0, y[k])
+    cx = np.empty(n, dtype=np.intp)
+    keys = np.empty(n, dtype=np.intp)
+    widest = 0
+    for k in range(n):
+        c = int((x[k] - x0) * inv_w)
+        cx[k] = c
+        widest = max(widest, c)
+    ncols = widest + 3
+    for k in range(n):
+        keys[k] = int((y[k] - y0) * inv_h) * ncols + cx[k]
+    return keys, ncols

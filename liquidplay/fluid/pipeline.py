@@ -163,7 +163,7 @@ def collide_predicted(fluid, s: Substep) -> None:
 
 def sort_by_prediction(fluid, s: Substep) -> None:
     """Sort by the predicted positions: the pair search and every later gather use them."""
-    keys, s.ncols = cell_keys(s.p.real, s.p.imag, fluid.h)
+    keys, s.ncols = cell_keys(s.p.real, s.p.imag, fluid.h, fluid.backend)
     order = np.argsort(keys, kind="stable")
     fluid._keep(order)
     s.x, s.v, s.p = fluid._z, s.v.take(order), s.p.take(order)
