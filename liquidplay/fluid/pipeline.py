@@ -11,11 +11,12 @@ pass                   what                                         arithmetic i
 =====================  ===========================================  ==========================
 predict                v* = v + g·dt (speed cap), p = x + v*·dt     here
 move_bodies            the bodies' colliders at the substep's end   ``coupling``
-collide_predicted      p out of walls and bounds (tunnel-proof)     ``boundary``
+collide_predicted      p out of walls and bounds (tunnel-proof)     ``boundary``, ``collide``
 sort_by_prediction     all particle arrays into p's cell order      ``neighbors``
 find_neighbours        unique pairs closer than h                   ``neighbors``
 solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
                        iterations; walls and bodies after the last  ``boundary``, ``coupling``
+                                                                    and ``collide``
 respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
                        impulses to walls and bodies
 viscosity              XSPH velocity smoothing                      ``pbf``
@@ -29,6 +30,7 @@ sort                   all particle arrays into x's cell order      ``neighbors`
 sph_forces             pressure + viscosity accelerations, ρ        ``sph``
 integrate              symplectic Euler v += a·dt, p = x + v·dt     here
 collide                p out of bodies, walls and bounds            ``boundary``, ``coupling``
+                                                                    and ``collide``
 respond_to_pushes      a pushed particle leaves with its move's     ``response``
                        velocity, then friction and restitution
 commit                 positions, velocities, densities, contacts   here
