@@ -77,12 +77,13 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
     checked = []
     for run in PIPELINES[solver]:
         got = {}
-        before = states["numpy"].v_new
+        velocity = "v" if run.__name__ == "predicted_tension" else "v_new"
+        before = getattr(states["numpy"], velocity)
         for name, fluid in fluids.items():
             run(fluid, states[name])
             got[name] = _arrays(fluid, states[name])
-        if run.__name__ in ("kind_tension", "kind_viscosity"):
-            assert np.abs(states["numpy"].v_new - before).max() > 1e-3, run.__name__  # the pass acted
+        if run.__name__ in ("predicted_tension", "kind_tension", "kind_viscosity"):
+            assert np.abs(getattr(states["numpy"], velocity) - before).max() > 1e-3, run.__name__  # it acted
         ref, twin = got["numpy"], got["numba"]
         assert ref.keys() == twin.keys(), run.__name__
         for key in ref:
@@ -105,7 +106,7 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
 def test_each_solver_names_its_passes_in_order():
     assert Fluid(pymunk.Space(), FluidDef(solver="pbf")).passes == (
         "predict", "move_bodies", "collide_predicted", "sort_by_prediction", "find_neighbours",
-        "solve_density", "respond_to_contacts", "viscosity", "kind_tension", "hold_wall_particles",
+        "predicted_tension", "solve_density", "respond_to_contacts", "viscosity", "hold_wall_particles",
         "kind_viscosity", "credit_bounds", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
         "sort", "find_neighbours", "sph_forces", "integrate", "move_bodies", "collide", "respond_to_pushes",

@@ -80,7 +80,7 @@ class FluidKind:
     Akinci's cohesion and curvature forces between its particles (``liquidplay.fluid.tension``),
     so drops bead and a free blob rounds. A pair pulls at the smaller of its two kinds' γ (a kind
     without tension does not cling to it). [0, 5000000] (the explicit force's stable bound at the default
-    spacing, ``tension``'s docstring); a resting PBF drop keeps rms motion of 8–10 px/s at 10⁶."""
+    spacing, ``tension``'s docstring); a resting PBF drop keeps rms motion of about 11 px/s at 10⁶."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.wall, bool):

@@ -14,14 +14,17 @@ move_bodies            the bodies' colliders at the substep's end   ``coupling``
 collide_predicted      p out of walls and bounds (tunnel-proof)     ``boundary``, ``collide``
 sort_by_prediction     all particle arrays into p's cell order      ``neighbors``
 find_neighbours        unique pairs closer than h                   ``neighbors``
+predicted_tension      each kind's surface tension (Akinci's        ``tension``
+                       cohesion and curvature) on v* and p, before
+                       the density solve
 solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
                        iterations; walls and bodies after the last  ``boundary``, ``coupling``
                                                                     and ``collide``
 respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
                        impulses to walls and bodies
 viscosity              XSPH velocity smoothing                      ``pbf``
-kind_tension           each kind's surface tension: Akinci's        ``tension``
-                       cohesion and curvature pair forces
+kind_tension           SPH, DFSPH: the same on the velocity the     ``tension``
+                       substep ends with
 hold_wall_particles    wall particles back on their anchors, v = 0  ``behaviours``
 kind_viscosity         each kind's own ν: pair sweeps, no slip at   ``viscosity``
                        static walls
@@ -272,10 +275,23 @@ def hold_wall_particles(fluid, s: Substep) -> None:
     s.v_new = fluid._extras.pin(s.p, s.v_new)
 
 
+def predicted_tension(fluid, s: Substep) -> None:
+    """PBF: each kind's surface tension as an external force on the predicted velocities, before
+    the density solve (``tension.KindTension``; Macklin & Müller's algorithm applies every force
+    there): p moves by Δv·dt and the solve then corrects what the cohesion compresses, so the
+    substep ends with the projected velocity. Applied after the solve instead, a resting drop kept
+    twice the motion (rms 23 against 11 px/s at γ = 10⁶). The densities are the last substep's.
+    Nothing while no particle is tensile."""
+    v = fluid._tension.apply(s.v, s.p, fluid._rho, fluid._kind, s.i, s.j, s.dt, fluid.backend)
+    if v is not s.v:
+        s.p = s.p + (v - s.v) * s.dt
+        s.v = v
+
+
 def kind_tension(fluid, s: Substep) -> None:
-    """Each kind's surface tension as a velocity change over the substep's pairs, at the
-    positions it ends with (``tension.KindTension``); nothing while no particle is tensile. Before
-    the wall particles are held, so a wall kind given a tension pulls without moving."""
+    """SPH and DFSPH: each kind's surface tension as a velocity change over the substep's pairs,
+    at the positions it ends with (``tension.KindTension``); nothing while no particle is tensile.
+    Before the wall particles are held, so a wall kind given a tension pulls without moving."""
     s.v_new = fluid._tension.apply(s.v_new, s.p, s.rho, fluid._kind, s.i, s.j, s.dt, fluid.backend)
 
 
@@ -402,8 +418,8 @@ def share_with_bodies(fluid, s: Substep) -> None:
         fluid._coupling.end_substep(own, s.p, normal, fluid._v, fluid.mass, fluid._n_walls)
 
 
-PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, solve_density,
-       respond_to_contacts, viscosity, kind_tension, hold_wall_particles, kind_viscosity, credit_bounds, commit,
+PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, predicted_tension,
+       solve_density, respond_to_contacts, viscosity, hold_wall_particles, kind_viscosity, credit_bounds, commit,
        share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
 

@@ -1,9 +1,9 @@
 """Per-kind surface tension: a fluid kind's cohesion and curvature forces, for every solver.
 
 After Akinci, Akinci & Teschner 2013, "Versatile surface tension and adhesion for SPH fluids"
-(eq. 1–6), in two dimensions, with particle volumes in place of masses. Each substep, after the
-solver has made the velocities, every pair of particles closer than h whose kinds both have a
-tension γ > 0 exchanges a force made of two parts:
+(eq. 1–6), in two dimensions, with particle volumes in place of masses. Each substep every pair
+of particles closer than h whose kinds both have a tension γ > 0 exchanges a force made of two
+parts:
 
     cohesion   a_ij^coh  = −γ_ij V C(r) r̂_ij                              (eq. 1)
     curvature  a_ij^curv = −γ_ij β (n_i − n_j)                            (eq. 4)
@@ -28,9 +28,9 @@ neighbours only:
 The paper weighs the two terms in SI units of water, where cohesion (m_j C ~ ρ0) outweighs
 curvature (dimensionless) about twentyfold; here both are dimensionless and the curvature term
 carries β = ``CURVATURE_WEIGHT`` = 0.1. Measured on a 120 px square in zero gravity at
-γ = 10⁶ (PBF): β = 0 (cohesion alone) rounds it slowly (circularity 0.947 at 2 s), 0.05–0.2 reach
-≥ 0.97 within 0.7 s, 0.5 lets the curvature term's outward push at the surface break the outline
-(0.85–0.90, particles at 200 px/s), and the opposite sign of the normals blows the blob apart.
+γ = 10⁶ (PBF): β = 0 (cohesion alone) rounds it slowly (circularity 0.949 at 2 s), 0.05–0.2 reach
+0.95–0.98 within 0.33 s and stay there, 0.5 lets the curvature term's outward push at the surface
+hold it at 0.86–0.92, and the opposite sign of the normals blows the blob apart.
 
 Units: γ (``FluidKind.tension``) is in px³/s², the units of a 2D surface tension per unit rest
 density (σ/ρ0); the acceleration scale at the particle size is γ/h² (px/s²). Its value is a
@@ -40,13 +40,18 @@ frequency ω² = 6σ/(ρR³) would give σ, is damped within a period or two at 
 opposite (equal masses): total momentum is conserved to rounding and the centre of mass of a free
 blob does not move.
 
+Where: PBF applies it as an external force, on the predicted velocity and position before the
+density solve (``pipeline.predicted_tension``), SPH and DFSPH on the velocity the substep ends
+with (``pipeline.kind_tension``).
+
 Stability: the step is explicit, once per substep. A disc at rest stays bounded while the
-stiffness number γ Δt²/h³ is ≤ 0.1 and its jitter then grows (measured at spacings 4 and 6 px,
-4 and 8 PBF substeps: growth from 0.15–0.17), so each substep uses min(γ, ``MAX_STIFFNESS`` h³/Δt²)
-with ``MAX_STIFFNESS`` = 0.05: 5·10⁶ px³/s² at the default spacing and 1/60 s frames of 4 substeps,
-the top of ``TENSION``'s range. The drop's own motion at rest (rms, PBF, default spacing): 2 px/s
-at γ = 10⁵, 8–10 at 10⁶, 40–60 at 5·10⁶ (the force and the density solve trade a little each
-substep); SPH is quieter (3 px/s at 10⁶).
+stiffness number γ Δt²/h³ is ≤ 0.1 and blows apart by 0.2 (PBF at the default spacing; with the
+force after the solve, spacings 4 and 6 px and 4 and 8 substeps agreed, growth from 0.15–0.17), so
+each substep uses min(γ, ``MAX_STIFFNESS`` h³/Δt²) with ``MAX_STIFFNESS`` = 0.05: 5·10⁶ px³/s² at
+the default spacing and 1/60 s frames of 4 substeps, the top of ``TENSION``'s range (at spacing 4
+that range's top is held at 0.05 and a disc stays at 20 px/s). A resting drop keeps a little motion
+of its own, the force and the density solve trading a little each substep (rms, default spacing):
+PBF 3 px/s at γ = 10⁵, 11 at 10⁶, 24 at 5·10⁶; SPH 3 and 15.
 """
 
 from __future__ import annotations
