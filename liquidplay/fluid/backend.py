@@ -106,7 +106,7 @@ class NumpyBackend:
 
         ``keys``/``ncols`` are the sorted cell keys of the sort that put them in order, if known.
         """
-        return pairs_sorted(z.real, z.imag, h)
+        return pairs_sorted(z.real, z.imag, h, keys, ncols)
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                       clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0):

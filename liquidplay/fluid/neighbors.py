@@ -31,8 +31,10 @@ __all__ = ["CellIndex", "MAX_CANDIDATES", "cell_keys", "cell_keys_loop", "cell_o
 MAX_CANDIDATES = 64
 """Most candidates a point takes from each of its two ranges (see the module docstring)."""
 
-_CHUNK = 1 << 21
-"""Candidates the numpy search tests per block: bounds its temporaries to ~100 MB."""
+_CHUNK = 1 << 15
+"""Candidates the numpy search tests per block (about 1 MB of temporaries). Small blocks reuse the
+same memory block after block and stay in cache; blocks of 2M candidates made every search
+page-fault its temporaries in afresh (about 1.5× slower at 10k particles)."""
 
 
 def cell_keys(x: np.ndarray, y: np.ndarray, radius: float, backend=None) -> tuple[np.ndarray, int]:
@@ -108,58 +110,93 @@ def cap_ranges(own_end: np.ndarray, lo: np.ndarray, hi: np.ndarray):
 
 
 def ranges_from_keys(keys: np.ndarray, ncols: int):
-    """``candidate_ranges`` from already sorted cell keys (saves recomputing them)."""
+    """``candidate_ranges`` from already sorted cell keys (saves recomputing them).
+
+    Where the grid has at most 8 cells per point, a table of where each cell's run starts gives
+    the three bounds by lookups (as the compiled twin does); a sparser grid (points spread far
+    apart) is searched with ``np.searchsorted``. Both give the same ranges.
+    """
+    n = len(keys)
     col = keys % ncols
-    own_end = np.searchsorted(keys, keys + 2, side="right")
     next_row = keys - col + ncols
+    cells = int(keys[-1]) + ncols + 4 if n else 0
+    if n and cells <= 8 * n + 1024:
+        start = np.zeros(cells + 1, dtype=np.intp)
+        np.cumsum(np.bincount(keys, minlength=cells), out=start[1:])
+        return (start.take(keys + 3), start.take(next_row + np.maximum(col - 2, 0)),
+                start.take(next_row + col + 3))
+    own_end = np.searchsorted(keys, keys + 2, side="right")
     lo = np.searchsorted(keys, next_row + np.maximum(col - 2, 0), side="left")
     hi = np.searchsorted(keys, next_row + col + 2, side="right")
     return own_end, lo, hi
 
 
-def pairs_sorted(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+def pairs_sorted(x: np.ndarray, y: np.ndarray, radius: float, keys: np.ndarray | None = None,
+                 ncols: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Unique pairs ``(i, j)``, ``i < j``, with distance < ``radius``, for points in cell order.
 
     The points must already be sorted by ``cell_order`` (computed with the same radius on the
-    same positions); unsorted input raises ValueError. Returns two intp arrays of equal length.
+    same positions); unsorted input raises ValueError. ``keys``/``ncols``: the sorted cell keys
+    of that sort (``cell_keys``), if the caller has them. Returns two intp arrays of equal
+    length: the pairs of every point's own row, by (i, j), then those of the next row, by (i, j).
     """
     n = len(x)
     if n < 2:
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty
-    own_end, lo, hi = candidate_ranges(x, y, radius)
-    idx = np.arange(n, dtype=np.intp)
-    starts = np.concatenate((idx + 1, lo))
-    counts = np.concatenate((own_end - idx - 1, hi - lo))
-    owners = np.concatenate((idx, idx))
-    ends = np.cumsum(counts)
-    total = int(ends[-1])
-    if total == 0:
+    if keys is None:
+        keys, ncols = cell_keys(x, y, radius)
+        if np.any(keys[1:] < keys[:-1]):
+            raise ValueError("pairs_sorted needs points in cell order (see cell_order)")
+    own_end, lo, hi = cap_ranges(*ranges_from_keys(keys, ncols))
+    x = np.ascontiguousarray(x, dtype=float)
+    y = np.ascontiguousarray(y, dtype=float)
+    first = np.arange(1, n + 1, dtype=np.intp)
+    own_i, own_j = _pairs_in_band(x, y, first, own_end - first, radius)
+    next_i, next_j = _pairs_in_band(x, y, lo, hi - lo, radius)
+    return np.concatenate((own_i, next_i)), np.concatenate((own_j, next_j))
+
+
+def _pairs_in_band(x: np.ndarray, y: np.ndarray, first: np.ndarray, count: np.ndarray, radius: float):
+    """The pairs (k, first[k] + d), 0 ≤ d < count[k], closer than ``radius``, by (k, d).
+
+    Candidates are laid out as a (width, points) table, width = the largest count (at most
+    ``MAX_CANDIDATES``): row d holds every point's d-th candidate, so each arithmetic step is one
+    long vectorised pass without index arrays per candidate (building those with ``np.repeat``
+    cost more than the distance test itself). Points go in blocks of about ``_CHUNK`` table cells,
+    which bounds the temporaries.
+    """
+    n = len(x)
+    width = int(count.max()) if n else 0
+    if width <= 0:
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty
-    # Blocks of whole ranges, each about _CHUNK candidates: the same pairs in the same order as
-    # one pass, with bounded temporaries.
-    cuts = np.searchsorted(ends, np.arange(_CHUNK, total, _CHUNK), side="left") + 1
-    bounds = np.concatenate(([0], np.unique(cuts), [len(counts)]))
+    xp = np.concatenate((x, np.zeros(width)))
+    yp = np.concatenate((y, np.zeros(width)))
+    offsets = np.arange(width, dtype=np.intp)[:, None]
+    r2max = radius * radius
+    block = max(1, _CHUNK // width)
     found_i, found_j = [], []
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        c = counts[a:b]
-        block = int(c.sum())
-        if block == 0:
-            continue
-        i = np.repeat(owners[a:b], c)
-        # j runs start, start+1, … within each owner's range.
-        shift = starts[a:b] - (np.cumsum(c) - c)
-        j = np.repeat(shift, c) + np.arange(block, dtype=np.intp)
-        dx = x.take(i) - x.take(j)
-        dy = y.take(i) - y.take(j)
-        close = np.flatnonzero(dx * dx + dy * dy < radius * radius)
-        found_i.append(i.take(close))
-        found_j.append(j.take(close))
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        q = first[a:b] + offsets
+        dx = xp.take(q)
+        dx -= x[a:b]
+        dx *= dx
+        dy = yp.take(q)
+        dy -= y[a:b]
+        dy *= dy
+        dx += dy
+        keep = dx < r2max
+        keep &= offsets < count[a:b]
+        flat = np.flatnonzero(keep.T)
+        k = flat // width
+        found_j.append(first.take(k + a) + (flat - k * width))
+        k += a
+        found_i.append(k)
     if len(found_i) == 1:
         return found_i[0], found_j[0]
-    empty = np.zeros(0, dtype=np.intp)
-    return np.concatenate(found_i or [empty]), np.concatenate(found_j or [empty])
+    return np.concatenate(found_i), np.concatenate(found_j)
 
 
 def find_pairs(points: np.ndarray, radius: float, backend=None) -> tuple[np.ndarray, np.ndarray]:
