@@ -17,6 +17,8 @@ import numpy as np
 
 from liquidplay.fluid import neighbors, pbf, sph
 from liquidplay.fluid.neighbors import cap_ranges, cell_keys, pairs_sorted
+from liquidplay.fluid.scatter import squared_length
+from liquidplay.fluid.scratch import Scratch
 
 __all__ = ["NUMPY", "NumpyBackend", "NumbaBackend", "compiled_loop", "get_backend", "njit_cached", "numba_available"]
 
@@ -97,6 +99,10 @@ class NumpyBackend:
 
     name = "numpy"
 
+    def __init__(self) -> None:
+        self._scratch = Scratch()
+        """The pair passes' work arrays (``scratch``): one fluid's, reused from call to call."""
+
     def kernel(self, loop, uses=()):
         """The compiled twin of ``loop`` on this backend, or None: run the numpy reference."""
         return None
@@ -117,14 +123,20 @@ class NumpyBackend:
         z ← previous + weight·(ẑ − previous); it is then overwritten with ``z``'s old value. The
         clamp's share goes through the same step (``clamped_previous``: its value one iterate back)."""
         old = z.copy() if previous is not None else None
-        rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega)
+        rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
+                                  self._scratch)
+        # In place, in the same order as previous + weight·(z − previous): no temporaries.
         if previous is not None:
             if weight != 1.0:
-                z[:] = previous + weight * (z - previous)
+                z -= previous
+                z *= weight
+                z += previous
             previous[:] = old
             if clamped_previous is not None:
                 now = clamped.copy()
-                clamped[:] = clamped_previous + weight * (now - clamped_previous)
+                clamped -= clamped_previous
+                clamped *= weight
+                clamped += clamped_previous
                 clamped_previous[:] = now
         if clamp is not None:
             x_lo, y_lo, x_hi, y_hi = clamp
@@ -132,19 +144,22 @@ class NumpyBackend:
             np.clip(z.real, x_lo, x_hi, out=z.real)
             np.clip(z.imag, y_lo, y_hi, out=z.imag)
             if clamped is not None:
-                clamped += z - free
+                clamped += np.subtract(z, free, out=free)
         return rho
 
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
             return v
-        dz, r2, _ = pbf.pair_geometry(z, i, j)
-        return pbf.xsph_viscosity(v, i, j, dz, r2, rho, h, mass, strength)
+        work, m = self._scratch, len(i)
+        dz = np.take(z, i, out=work("dz", m, complex), mode="clip")
+        dz -= np.take(z, j, out=work("zj", m, complex), mode="clip")
+        r2 = squared_length(dz, work("r2", m), work("sq", 2 * m))
+        return pbf.xsph_viscosity(v, i, j, dz, r2, rho, h, mass, strength, work)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
                           pressure_form="monaghan", viscosity_form="central"):
         return sph.accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
-                                 True, pressure_form, viscosity_form)
+                                 True, pressure_form, viscosity_form, self._scratch)
 
 
 class NumbaBackend(NumpyBackend):
@@ -153,6 +168,7 @@ class NumbaBackend(NumpyBackend):
     name = "numba"
 
     def __init__(self) -> None:
+        super().__init__()
         self._work_n = np.empty(0)
         self._work_pairs = np.empty(0)
 
@@ -209,7 +225,8 @@ class NumbaBackend(NumpyBackend):
 
 
 NUMPY = NumpyBackend()
-"""The numpy backend (stateless): what a pass runs on when no backend was given."""
+"""The numpy backend: what resolves the loops of a collider or coupling that was given no backend
+(it runs no pair pass, so its scratch stays empty)."""
 
 
 def get_backend(name: str):

@@ -28,7 +28,8 @@ import numpy as np
 
 from liquidplay.fluid.kernels import GOLDEN
 from liquidplay.fluid.kernels import poly6_r2, spiky_gradient_factor
-from liquidplay.fluid.scatter import pair_difference, pair_total
+from liquidplay.fluid.scratch import FRESH
+from liquidplay.fluid.scatter import pair_total, squared_length, vector_difference, vector_total
 
 __all__ = ["pair_geometry", "density", "project_density", "chebyshev_weight", "xsph_viscosity",
            "rest_lattice_sums"]
@@ -95,39 +96,80 @@ def project_density(
     scorr_n: int,
     grad_ref: float,
     omega: float = 1.0,
+    work=FRESH,
 ) -> np.ndarray:
     """One Jacobi iteration of the PBF density constraint; returns the densities it saw.
 
     ``z`` is moved in place. ``relaxation`` (ε) and ``scorr_k`` are dimensionless: they are
     multiplied by ``grad_ref``, the constraint-gradient sum of a particle in the rest lattice.
+    ``work``: a ``scratch.Scratch`` for the pair temporaries (the iterations of a substep reuse
+    them), or fresh arrays.
+
+    The kernels' constants are taken out of the pair sums (the pairs carry (h² − r²)³ and
+    (h − r)² r̂ only) and put back on the per-particle sums; the density and the squared
+    gradient norm share one complex scatter, so an iteration scatters three complex arrays.
     """
     n = len(z)
-    dz, r2, r = pair_geometry(z, i, j)
-    rho = density(n, i, j, r2, h, mass)
-    c = np.maximum(rho / rho0 - 1.0, 0.0)
-    unit = _unit(dz, r, i)
-    # ∇_{p_i} C_i contribution from pair (i, j): (m/ρ0) ∇W_spiky(p_i − p_j).
-    g = (mass / rho0) * spiky_gradient_factor(r, h)
-    gvec = g * unit
-    grad_x = pair_difference(i, j, gvec.real, n)
-    grad_y = pair_difference(i, j, gvec.imag, n)
-    g2 = g * g
-    denom = grad_x * grad_x + grad_y * grad_y
-    denom += pair_total(i, j, g2, n)
+    m = len(i)
+    dz = np.take(z, i, out=work("dz", m, complex), mode="clip")
+    dz -= np.take(z, j, out=work("zj", m, complex), mode="clip")
+    r2 = squared_length(dz, work("r2", m), work("sq", 2 * m))
+    q = np.subtract(h * h, r2, out=work("q", m))
+    np.maximum(q, 0.0, out=q)
+    # Per pair: real (h² − r²)³ for ρ (eq. 1), imag (h − r)⁴ for Σ|∇_j C_i|² (eq. 11).
+    sums = work("sums", m, complex)
+    np.multiply(q, q, out=sums.real)
+    sums.real *= q
+    r = np.sqrt(r2, out=r2)
+    s = np.subtract(h, r, out=q)
+    np.maximum(s, 0.0, out=s)
+    s *= s
+    np.multiply(s, s, out=sums.imag)
+    # ∇W_spiky(p_i − p_j) = cs (h − r)² r̂: the pair's unit-free gradient (h − r)² (p_i − p_j)/r.
+    grad = _spiky_direction(dz, r, s, i)
+    per_particle = vector_total(i, j, sums, n)
+    rho = per_particle.real + h**6
+    rho *= (4.0 / (math.pi * h**8)) * mass
+    c = rho / rho0 - 1.0
+    np.maximum(c, 0.0, out=c)
+    # ∇_{p_i} C_i = k Σ_j grad_ij with k = (m/ρ0) cs; λ_i (eq. 11) scaled by k so that the
+    # position step is Σ (λ_i + λ_j) grad_ij (eq. 12) with no constant per pair.
+    k = (mass / rho0) * (-30.0 / (math.pi * h**5))
     ref = grad_ref * (mass / rho0) ** 2
-    lam = -c / (denom + relaxation * ref)
-    coef = lam.take(i) + lam.take(j)
+    denom = squared_length(vector_difference(i, j, grad, n))
+    denom += per_particle.imag
+    denom *= k
+    denom += relaxation * ref / k
+    lam = np.divide(c, denom, out=c)
+    lam *= -omega
+    coef = np.take(lam, i, out=r, mode="clip")
+    coef += np.take(lam, j, out=work("lj", m), mode="clip")
     if scorr_k > 0.0:
-        w_dq = poly6_r2(scorr_dq * scorr_dq, h)
-        ratio = poly6_r2(r2, h) / w_dq
         # Artificial pressure pushes close pairs apart (anti-clumping). Dividing by the lattice
         # gradient sum makes k the constraint violation it is equivalent to.
-        coef -= scorr_k * ratio**scorr_n / ref
-    step = (omega * coef) * gvec
-    dx = pair_difference(i, j, step.real, n)
-    dy = pair_difference(i, j, step.imag, n)
-    z += dx + 1j * dy
+        ratio = sums.real / (h * h - scorr_dq * scorr_dq) ** 3
+        coef -= (omega * scorr_k * k / ref) * ratio**scorr_n
+    grad *= coef
+    z += vector_difference(i, j, grad, n)
     return rho
+
+
+def _spiky_direction(dz: np.ndarray, r: np.ndarray, s2: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """s2 · dz / r per pair (complex): the spiky gradient without its constant, for s2 = (h − r)².
+    Coincident pairs (r < 1e-9) point along the golden-angle direction of their first particle
+    (as ``_unit``); particles clamped into one corner make them common. Overwrites ``dz`` with
+    the result and ``s2`` with s2 / r (``r`` is left as it was)."""
+    if not len(r) or float(r.min()) >= 1e-9:
+        np.divide(s2, r, out=s2)
+        return np.multiply(dz, s2, out=dz)
+    tiny = np.flatnonzero(r < 1e-9)
+    held = r.take(tiny)
+    r[tiny] = 1.0
+    np.divide(s2, r, out=s2)
+    r[tiny] = held
+    out = np.multiply(dz, s2, out=dz)
+    out[tiny] = s2.take(tiny) * np.exp(1j * GOLDEN * i.take(tiny))
+    return out
 
 
 def chebyshev_weight(iteration: int, rho: float, previous_weight: float) -> float:
@@ -155,6 +197,7 @@ def xsph_viscosity(
     h: float,
     mass: float,
     strength: float,
+    work=FRESH,
 ) -> np.ndarray:
     """Central XSPH velocity smoothing (Schechter & Bridson 2012, projected on the pair axis):
 
@@ -163,18 +206,29 @@ def xsph_viscosity(
     The pair weight uses the mean density of the pair, so each pair exchanges equal and opposite
     momentum (total momentum is conserved exactly), and the exchange lies along r_ij, so it has no
     torque (angular momentum is conserved) and leaves rigid rotation alone. ``dz`` and ``r2`` are
-    the pairs' separations z_i − z_j and their squares. Returns the new velocity array.
+    the pairs' separations z_i − z_j and their squares. Returns the new velocity array. ``work``: a
+    ``scratch.Scratch`` for the pair temporaries, or fresh arrays.
     """
     if strength <= 0.0 or len(i) == 0:
         return v
-    n = len(v)
-    w = poly6_r2(r2, h) * (strength * mass)
-    dv = v.take(j) - v.take(i)
-    along = (dv * np.conj(dz)).real / np.where(r2 > 0.0, r2, np.inf)
-    share = (2.0 * w / (rho.take(i) + rho.take(j)) * along) * dz
-    ax = pair_difference(i, j, share.real, n)
-    ay = pair_difference(i, j, share.imag, n)
-    return v + (ax + 1j * ay)
+    m = len(i)
+    q = np.subtract(h * h, r2, out=work("q", m))
+    np.maximum(q, 0.0, out=q)
+    w = np.multiply(q, q, out=work("w", m))
+    w *= q
+    w *= 2.0 * (4.0 / (math.pi * h**8)) * strength * mass
+    pair_rho = np.take(rho, i, out=q, mode="clip")
+    pair_rho += np.take(rho, j, out=work("rj", m), mode="clip")
+    w /= pair_rho
+    # ((v_j − v_i)·r_ij)/r²: the velocity difference's part along the pair axis, 0 where r = 0.
+    dv = np.take(v, j, out=work("vj", m, complex), mode="clip")
+    dv -= np.take(v, i, out=work("vi", m, complex), mode="clip")
+    prod = np.multiply(dv.view(np.float64), np.ascontiguousarray(dz).view(np.float64), out=work("vd", 2 * m))
+    along = np.add(prod[0::2], prod[1::2], out=pair_rho)
+    along /= r2 if float(r2.min()) > 0.0 else np.where(r2 > 0.0, r2, np.inf)
+    w *= along
+    share = np.multiply(dz, w, out=dv)
+    return v + vector_difference(i, j, share, len(v))
 
 # -- compiled twins (numba, the ``fast`` extra; compiled lazily by ``backend.compiled_loop``) ----
 

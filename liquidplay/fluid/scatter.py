@@ -4,13 +4,17 @@
 int64 zeros, and an in-place ``+= float`` on the result fails. A frame in which no two particles
 are neighbours is ordinary (a spray of drops, the first frame of a spout), so every pair sum of
 the numpy backend goes through these functions, which always return float64.
+
+Vectors (complex x + iy) go through ``vector_difference`` / ``vector_total``: one ``np.add.at``
+of complex weights per side costs about what one float ``np.bincount`` does (numpy ≥ 1.25 has a
+fast path for 1-D ``add.at``), so a vector sum is half the scatters of summing its parts.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["sum_at", "pair_difference", "pair_total"]
+__all__ = ["sum_at", "pair_difference", "pair_total", "vector_difference", "vector_total", "squared_length"]
 
 
 def sum_at(index: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
@@ -27,3 +31,29 @@ def pair_difference(i: np.ndarray, j: np.ndarray, weights: np.ndarray, n: int) -
 def pair_total(i: np.ndarray, j: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
     """Symmetric pair sum: each pair adds ``w`` to both of its particles (densities, weights)."""
     return sum_at(i, weights, n) + sum_at(j, weights, n)
+
+
+def vector_difference(i: np.ndarray, j: np.ndarray, w: np.ndarray, n: int) -> np.ndarray:
+    """``pair_difference`` of complex weights (vectors): (n,) complex, ``+w`` at i, ``−w`` at j,
+    summed in pair order."""
+    out = np.zeros(n, dtype=complex)
+    np.add.at(out, i, w)
+    np.subtract.at(out, j, w)
+    return out
+
+
+def vector_total(i: np.ndarray, j: np.ndarray, w: np.ndarray, n: int) -> np.ndarray:
+    """``pair_total`` of complex weights: (n,) complex, ``w`` at both i and j. Two float sums over
+    the same pairs ride in one call as real and imaginary parts."""
+    out = np.zeros(n, dtype=complex)
+    np.add.at(out, i, w)
+    np.add.at(out, j, w)
+    return out
+
+
+def squared_length(z: np.ndarray, out: np.ndarray | None = None, work: np.ndarray | None = None) -> np.ndarray:
+    """|z|² of complex ``z`` (float64, into ``out`` if given): the real and imaginary parts squared
+    in one pass over the interleaved pairs, then added (half the passes of ``z.real**2 +
+    z.imag**2``, and the same rounding). ``work``: a float array of 2·len(z) for the squares."""
+    sq = np.square(np.ascontiguousarray(z, dtype=complex).view(np.float64), out=work)
+    return np.add(sq[0::2], sq[1::2], out=out)

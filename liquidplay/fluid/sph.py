@@ -34,14 +34,10 @@ import math
 
 import numpy as np
 
-from liquidplay.fluid.kernels import (
-    GOLDEN,
-    poly6_gradient_factor,
-    spiky_gradient_factor,
-    viscosity_laplacian,
-)
-from liquidplay.fluid.pbf import _unit, density
-from liquidplay.fluid.scatter import pair_difference, sum_at
+from liquidplay.fluid.kernels import GOLDEN, poly6_gradient_factor, viscosity_laplacian
+from liquidplay.fluid.pbf import _spiky_direction
+from liquidplay.fluid.scatter import pair_total, squared_length, sum_at, vector_difference
+from liquidplay.fluid.scratch import FRESH
 
 __all__ = ["accelerations", "cfl_substep"]
 
@@ -66,46 +62,80 @@ def accelerations(
     clamp_negative: bool = True,
     pressure_form: str = "monaghan",
     viscosity_form: str = "central",
+    work=FRESH,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pressure, viscosity and surface-tension accelerations (complex, units/s²) and densities.
 
     ``stiffness`` k is in units²/s² (k = c²), ``viscosity`` μ in mass/(unit·s) — with densities in
-    mass/unit² the 2D analogue of Pa·s — and ``surface_tension`` σ in mass·unit/s².
+    mass/unit² the 2D analogue of Pa·s — and ``surface_tension`` σ in mass·unit/s². ``work``: a
+    ``scratch.Scratch`` for the pair temporaries, or fresh arrays.
+
+    Pressure and central viscosity both act along the pair's line, so each pair carries one real
+    coefficient times the spiky direction (h − r)² r̂, summed in one complex scatter; the kernels'
+    constants ride on the coefficients.
     """
     n = len(z)
-    dz = z.take(i) - z.take(j)
-    r2 = dz.real * dz.real + dz.imag * dz.imag
-    r = np.sqrt(r2)
-    rho = density(n, i, j, r2, h, mass)
+    m = len(i)
+    dz = np.take(z, i, out=work("dz", m, complex), mode="clip")
+    dz -= np.take(z, j, out=work("zj", m, complex), mode="clip")
+    r2 = squared_length(dz, work("r2", m), work("sq", 2 * m))
+    q = np.subtract(h * h, r2, out=work("q", m))
+    np.maximum(q, 0.0, out=q)
+    w = np.multiply(q, q, out=work("w", m))
+    w *= q
+    rho = pair_total(i, j, w, n)
+    rho += h**6
+    rho *= (4.0 / (math.pi * h**8)) * mass
     p = stiffness * (rho - rho0)
     if clamp_negative:
         p = np.maximum(p, 0.0)
-    unit = _unit(dz, r, i)
-    inv = 1.0 / (rho.take(i) * rho.take(j))
+    surface = (_surface_tension(n, i, j, dz, r2, rho, h, mass, surface_tension, surface_threshold)
+               if surface_tension > 0.0 else None)
+    cs = -30.0 / (math.pi * h**5)
+    inv = None
+    if pressure_form == "muller" or viscosity > 0.0:
+        inv = np.take(rho, i, out=work("inv", m), mode="clip")
+        inv *= np.take(rho, j, out=work("rj", m), mode="clip")
+        np.divide(1.0, inv, out=inv)
+    coef = work("coef", m)
     if pressure_form == "muller":
         # Pressure: a_i = −m (p_i + p_j)/(2 ρ_i ρ_j) ∇W_spiky; ∇W points along ±unit.
-        pp = 0.5 * (p.take(i) + p.take(j)) * inv
+        np.take(p, i, out=coef, mode="clip")
+        coef += np.take(p, j, out=w, mode="clip")
+        coef *= inv
+        coef *= -0.5 * mass * cs
     else:
         # Monaghan (1992): a_i = −m (p_i/ρ_i² + p_j/ρ_j²) ∇W, consistent for a linear field.
-        pp = p.take(i) / rho.take(i) ** 2 + p.take(j) / rho.take(j) ** 2
-    fp = -mass * pp * spiky_gradient_factor(r, h)
-    acc = fp * unit
+        a = p / (rho * rho)
+        np.take(a, i, out=coef, mode="clip")
+        coef += np.take(a, j, out=w, mode="clip")
+        coef *= -mass * cs
     if viscosity > 0.0 and viscosity_form == "central":
         # Cleary (1998): a_i = Σ ξ·2μ m/(ρ_i ρ_j) (v_ij·r_ij)/(r² + η²) ∇W_ij with ξ = 4 in 2D,
         # a central pair force: it conserves angular momentum and leaves rigid rotation alone.
-        vij = v.take(i) - v.take(j)
-        approach = (vij * np.conj(dz)).real / (r2 + 0.01 * h * h)
-        acc_v = (8.0 * viscosity * mass) * inv * approach * spiky_gradient_factor(r, h) * unit
-    elif viscosity > 0.0:
+        vij = np.take(v, i, out=work("vi", m, complex), mode="clip")
+        vij -= np.take(v, j, out=work("vj", m, complex), mode="clip")
+        prod = np.multiply(vij.view(np.float64), dz.view(np.float64), out=work("sq", 2 * m))
+        approach = np.add(prod[0::2], prod[1::2], out=w)
+        approach /= r2 + 0.01 * h * h
+        approach *= inv
+        approach *= 8.0 * viscosity * mass * cs
+        coef += approach
+    r = np.sqrt(r2, out=r2)
+    s = np.subtract(h, r, out=q)
+    np.maximum(s, 0.0, out=s)
+    s *= s
+    acc = _spiky_direction(dz, r, s, i)
+    acc *= coef
+    if viscosity > 0.0 and viscosity_form != "central":
         # Müller (2003): a_i = μ m (v_j − v_i)/(ρ_i ρ_j) ∇²W_visc, along the velocity difference.
-        acc_v = (viscosity * mass) * inv * viscosity_laplacian(r, h) * (v.take(j) - v.take(i))
-    else:
-        acc_v = np.zeros_like(acc)
-    ax = pair_difference(i, j, acc.real + acc_v.real, n)
-    ay = pair_difference(i, j, acc.imag + acc_v.imag, n)
-    out = ax + 1j * ay
-    if surface_tension > 0.0:
-        out += _surface_tension(n, i, j, dz, r2, rho, h, mass, surface_tension, surface_threshold)
+        lap = viscosity_laplacian(r, h)
+        lap *= inv
+        lap *= viscosity * mass
+        acc += lap * (v.take(j) - v.take(i))
+    out = vector_difference(i, j, acc, n)
+    if surface is not None:
+        out += surface
     return out, rho
 
 
