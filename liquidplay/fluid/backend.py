@@ -17,7 +17,6 @@ import numpy as np
 
 from liquidplay.fluid import neighbors, pbf, sph
 from liquidplay.fluid.neighbors import cap_ranges, cell_keys, pairs_sorted
-from liquidplay.fluid.scatter import squared_length
 from liquidplay.fluid.scratch import Scratch
 
 __all__ = ["NUMPY", "NumpyBackend", "NumbaBackend", "compiled_loop", "get_backend", "njit_cached", "numba_available"]
@@ -150,11 +149,8 @@ class NumpyBackend:
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
             return v
-        work, m = self._scratch, len(i)
-        dz = np.take(z, i, out=work("dz", m, complex), mode="clip")
-        dz -= np.take(z, j, out=work("zj", m, complex), mode="clip")
-        r2 = squared_length(dz, work("r2", m), work("sq", 2 * m))
-        return pbf.xsph_viscosity(v, i, j, dz, r2, rho, h, mass, strength, work)
+        dz, r2, _ = pbf.pair_separation(z, i, j, h, self._scratch)
+        return pbf.xsph_viscosity(v, i, j, dz, r2, rho, h, mass, strength, self._scratch)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
                           pressure_form="monaghan", viscosity_form="central"):

@@ -31,7 +31,7 @@ from liquidplay.fluid.kernels import poly6_r2, spiky_gradient_factor
 from liquidplay.fluid.scratch import FRESH
 from liquidplay.fluid.scatter import pair_total, squared_length, vector_difference, vector_total
 
-__all__ = ["pair_geometry", "density", "project_density", "chebyshev_weight", "xsph_viscosity",
+__all__ = ["pair_geometry", "pair_separation", "density", "project_density", "chebyshev_weight", "xsph_viscosity",
            "rest_lattice_sums"]
 
 
@@ -45,6 +45,18 @@ def pair_geometry(z: np.ndarray, i: np.ndarray, j: np.ndarray):
     r2 = dz.real * dz.real + dz.imag * dz.imag
     r = np.sqrt(r2)
     return dz, r2, r
+
+
+def pair_separation(z: np.ndarray, i: np.ndarray, j: np.ndarray, h: float, work=FRESH):
+    """Per pair: ``dz = z_i − z_j`` (complex), r² and q = max(h² − r², 0) (poly6's base), in the
+    ``work`` arrays "dz", "r2" and "q" (``scratch``) when given one."""
+    m = len(i)
+    dz = np.take(z, i, out=work("dz", m, complex), mode="clip")
+    dz -= np.take(z, j, out=work("zj", m, complex), mode="clip")
+    r2 = squared_length(dz, work("r2", m), work("sq", 2 * m))
+    q = np.subtract(h * h, r2, out=work("q", m))
+    np.maximum(q, 0.0, out=q)
+    return dz, r2, q
 
 
 def _unit(dz: np.ndarray, r: np.ndarray, i: np.ndarray) -> np.ndarray:
@@ -111,11 +123,7 @@ def project_density(
     """
     n = len(z)
     m = len(i)
-    dz = np.take(z, i, out=work("dz", m, complex), mode="clip")
-    dz -= np.take(z, j, out=work("zj", m, complex), mode="clip")
-    r2 = squared_length(dz, work("r2", m), work("sq", 2 * m))
-    q = np.subtract(h * h, r2, out=work("q", m))
-    np.maximum(q, 0.0, out=q)
+    dz, r2, q = pair_separation(z, i, j, h, work)
     # Per pair: real (h² − r²)³ for ρ (eq. 1), imag (h − r)⁴ for Σ|∇_j C_i|² (eq. 11).
     sums = work("sums", m, complex)
     np.multiply(q, q, out=sums.real)

@@ -35,8 +35,8 @@ import math
 import numpy as np
 
 from liquidplay.fluid.kernels import GOLDEN, poly6_gradient_factor, viscosity_laplacian
-from liquidplay.fluid.pbf import _spiky_direction
-from liquidplay.fluid.scatter import pair_total, squared_length, sum_at, vector_difference
+from liquidplay.fluid.pbf import _spiky_direction, pair_separation
+from liquidplay.fluid.scatter import pair_total, sum_at, vector_difference
 from liquidplay.fluid.scratch import FRESH
 
 __all__ = ["accelerations", "cfl_substep"]
@@ -76,11 +76,7 @@ def accelerations(
     """
     n = len(z)
     m = len(i)
-    dz = np.take(z, i, out=work("dz", m, complex), mode="clip")
-    dz -= np.take(z, j, out=work("zj", m, complex), mode="clip")
-    r2 = squared_length(dz, work("r2", m), work("sq", 2 * m))
-    q = np.subtract(h * h, r2, out=work("q", m))
-    np.maximum(q, 0.0, out=q)
+    dz, r2, q = pair_separation(z, i, j, h, work)
     w = np.multiply(q, q, out=work("w", m))
     w *= q
     rho = pair_total(i, j, w, n)
