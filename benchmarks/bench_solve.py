@@ -33,14 +33,15 @@ def run() -> list[dict]:
 
     from liquidplay.level import default_levels_dir
     from liquidplay.solve import GAConfig, SearchSpace, evolve, random_search
-    from liquidplay.solve.genome import planned_genome
+    from liquidplay.solve.genome import planned_genome, start_frames
     from liquidplay.solve.evaluate import Evaluator
     from liquidplay.solve.report import _horizon_frames, level_text
 
     path = default_levels_dir() / LEVEL_NAME
     level, _, text = level_text(path)
     horizon = _horizon_frames(level, None)
-    space = SearchSpace.from_level(level, horizon // 6)
+    latest, early = start_frames(horizon)
+    space = SearchSpace.from_level(level, latest, early_frames=early)
     rng = np.random.default_rng(0)
     genomes = [planned_genome(rng, space) for _ in range(GENOMES)]
     rows = []

@@ -64,7 +64,7 @@ def _random_baseline(source: Path, out: Path, jobs: int, seed: int) -> None:
         if r["solved"] and "difficulty" not in r:
             level, _, text = level_text(r["level"])
             horizon = int(round(r["horizon_seconds"] * 60))
-            space = SearchSpace.from_level(level, r["max_start_frame"])
+            space = SearchSpace.from_level(level, r["max_start_frame"], early_frames=r.get("early_start_frame"))
             with Evaluator(text, r["max_start_frame"], None, horizon, jobs) as ev:
                 rnd = random_search(ev, space, r["rollouts"], seed)
             r["difficulty"] = difficulty(r["wins"], r["rollouts"], rnd)
@@ -88,13 +88,14 @@ def compare(paths, budget: int, population: int, jobs: int, seed: int, out: Path
     """``budget`` rollouts of each search in ``searches`` ("ga": the GA, not stopping at a perfect
     win; "random": random search) on each level; one JSON line per level and search."""
     from liquidplay.solve import Evaluator, GAConfig, SearchSpace, evolve, random_search
-    from liquidplay.solve.genome import dig_length
+    from liquidplay.solve.genome import dig_length, start_frames
     from liquidplay.solve.report import _horizon_frames
 
     for path in paths:
         level, _, text = level_text(path)
         horizon = _horizon_frames(level, None)
-        space = SearchSpace.from_level(level, horizon // 6)
+        latest, early = start_frames(horizon)  # the defaults of `liquidplay solve`
+        space = SearchSpace.from_level(level, latest, early_frames=early)
         for search in searches:
             with Evaluator(text, space.max_frame, None, horizon, jobs) as ev:
                 if search == "ga":
@@ -103,6 +104,7 @@ def compare(paths, budget: int, population: int, jobs: int, seed: int, out: Path
                 else:
                     result = random_search(ev, space, budget, seed, batch=population)
             row = {"level": str(path), "search": search, "budget": budget, "seed": seed, "commit": _commit(),
+                   "max_start_frame": space.max_frame, "early_start_frame": space.early_frames,
                    "rollouts": result.rollouts, "wins": result.wins,
                    "first_batch_rollouts": result.batch_rollouts[0], "first_batch_wins": result.batch_wins[0],
                    "batch_wins": result.batch_wins, "seconds": round(result.seconds, 1),

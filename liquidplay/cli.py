@@ -225,6 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--taps", action=argparse.BooleanOptionalAction, default=None,
                        help="--taps requires tappable elements, --no-taps digs only (default: taps if the level has any)")
     solve.add_argument("--max-actions", type=int, default=6, help="most actions in a solution (default 6)")
+    solve.add_argument("--max-frame", type=int, metavar="F",
+                       help="latest start frame of an action (default: two thirds of the rollout horizon)")
     solve.add_argument("--robustness", type=int, default=20, metavar="TRIALS",
                        help="jittered replays of the witness (default 20, 0 = skip)")
     solve.add_argument("--jitter", type=float, default=5.0, metavar="PX", help="point jitter, ± px (default 5)")

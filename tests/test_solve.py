@@ -13,8 +13,8 @@ from liquidplay.level import parse_level
 from liquidplay.solve import (DigGene, Evaluator, GAConfig, SearchSpace, TapGene, crossover, evolve,
                               jitter, mutate, random_genome, random_search, replay_wins, robustness,
                               to_actions, to_solution, write_solution)
-from liquidplay.solve.genome import MAX_POINTS, MIN_POINTS, dig_length, planned_genome
-from liquidplay.solve.operators import EXPLOIT_RATES, MutationRates, extend
+from liquidplay.solve.genome import MAX_POINTS, MIN_POINTS, dig_length, planned_genome, start_frames
+from liquidplay.solve.operators import EXPLOIT_RATES, MutationRates, extend, retime
 from liquidplay.solve.report import level_text
 from liquidplay.solve.routes import Routes, simplify
 
@@ -95,6 +95,25 @@ def test_the_uniform_sampler_covers_the_whole_genome_space():
     assert {len(g) for g in genomes} == set(range(1, space.max_actions + 1))
     frames = [x.frame for g in genomes for x in g]
     assert min(frames) <= 3 and max(frames) >= space.max_frame - 3
+
+
+def test_planned_strokes_start_early_and_retiming_reaches_the_latest_start():
+    # The default start range of a 1800-frame horizon (1.5 x a 20 s par): any action up to the
+    # par time (1200), planned strokes in the first sixth (300).
+    assert start_frames(1800) == (1200, 300)
+    assert start_frames(2250) == (1500, 375)
+    space = SearchSpace.from_level(parse_level(plate_text()), 1200, early_frames=300)
+    rng = np.random.default_rng(4)
+    planned = [g.frame for _ in range(60) for g in planned_genome(rng, space)]
+    assert max(planned) <= 300 and min(planned) <= 5
+    genome = planned_genome(rng, space)
+    retimed = [retime(rng, genome, space) for _ in range(200)]
+    for child in retimed:
+        assert_valid(child, space)
+        assert sum(a != b for a, b in zip(child, genome)) <= 1  # one action moved, nothing else
+        assert [g.points for g in child] == [g.points for g in genome]
+    frames = [g.frame for child in retimed for g in child]
+    assert max(frames) > 900  # a wait of many seconds: Gaussian frame steps (20 frames) never get there
 
 
 # Rock (R) with a wall between the pool's floor gap and the drain: the route must go round it.
@@ -269,6 +288,7 @@ def test_random_search_and_robustness_report_rates_of_real_rollouts(serial):
     (["--seconds", "nan"], "--seconds must be a finite number > 0, got nan"),
     (["--seconds", "inf"], "--seconds must be a finite number > 0, got inf"),
     (["--jobs", "0"], "--jobs must be at least 1, got 0"),
+    (["--max-frame", "-1"], "--max-frame must be >= 0, got -1"),
     (["--budget", "0"], "--budget must be at least 1, got 0"),
     (["--out", "/nonexistent-folder/report.json"], "--out: no such folder"),
     (["--taps"], "has no tappable element"),
@@ -302,6 +322,8 @@ def test_solve_command_reports_json_and_writes_a_witness_check_passes(tmp_path, 
     report = json.loads(capsys.readouterr().out)
     assert code == 0 and report["solved"] and report == json.loads(out.read_text())
     assert report["rollouts"] <= 8 and report["difficulty"]["random_rollouts"] == report["rollouts"]
+    # 6 s = 360 frames: actions start up to two thirds of it, planned strokes in the first sixth
+    assert (report["max_start_frame"], report["early_start_frame"]) == (240, 60)
     assert report["robustness"]["trials"] == 2 and 0 <= report["robustness"]["success_rate"] <= 1
     assert report["trim_rollouts"] <= 3 and report["dig_px"] <= report["dig_px_untrimmed"]
     assert math.isfinite(report["wall_seconds"])

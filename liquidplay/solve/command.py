@@ -22,6 +22,7 @@ def _usage_error(args) -> str:
          f"--seconds must be a finite number > 0, got {args.seconds}"),
         (args.jobs is None or args.jobs >= 1, f"--jobs must be at least 1, got {args.jobs}"),
         (1 <= args.max_actions <= 16, f"--max-actions must be 1-16, got {args.max_actions}"),
+        (args.max_frame is None or args.max_frame >= 0, f"--max-frame must be >= 0, got {args.max_frame}"),
         (args.robustness >= 0, f"--robustness must be >= 0, got {args.robustness}"),
         (args.trim >= 0, f"--trim must be >= 0, got {args.trim}"),
         (math.isfinite(args.jitter) and args.jitter >= 0, f"--jitter must be a finite number >= 0, got {args.jitter}"),
@@ -50,7 +51,7 @@ def run(args) -> int:
     options = SolveOptions(
         ga=GAConfig(population=args.population, generations=args.generations, budget=args.budget,
                     seed=args.seed, tournament=min(3, args.population), elite=min(2, args.population - 1)),
-        seconds=args.seconds, taps=args.taps, max_actions=args.max_actions,
+        seconds=args.seconds, max_frame=args.max_frame, taps=args.taps, max_actions=args.max_actions,
         jobs=args.jobs or default_jobs(), scheduler=args.scheduler,
         robustness_trials=args.robustness, jitter_px=args.jitter, jitter_frames=args.jitter_frames,
         difficulty=not args.no_difficulty, trim_rollouts=args.trim)

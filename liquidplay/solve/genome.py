@@ -31,13 +31,31 @@ import numpy as np
 
 __all__ = ["BRUSH_RANGE", "MAX_POINTS", "MIN_POINTS", "DigGene", "TapGene", "Genome", "SearchSpace",
            "random_genome", "random_gene", "random_dig", "random_tap", "planned_genome", "planned_route",
-           "strokes_along", "early_frame", "to_actions", "to_solution", "dig_length"]
+           "strokes_along", "early_frame", "any_frame", "start_frames", "to_actions", "to_solution", "dig_length"]
 
 BRUSH_RANGE = (6.0, 40.0)
 """Brush radius range, px: what the play screen's wheel allows a player."""
 
 MIN_POINTS, MAX_POINTS = 2, 8
 """Control points of one dig stroke."""
+
+LATEST_START = 2 / 3
+"""Latest start frame of an action as a share of the rollout horizon (dimensionless): at the
+default horizon (1.5 × the par time) that is the par time. A player may wait for one flow to end
+before starting the next (level 04 digs the water's way once the ooze has run over the algae,
+18–23 s in), and the last third of the horizon leaves the fluid time to reach the drain."""
+
+EARLY_START = 1 / 6
+"""Share of the rollout horizon in which planned strokes start (dimensionless, skewed toward 0):
+most levels want the first dig soon, and an early action keeps the rollout short."""
+
+
+def start_frames(horizon: int) -> tuple[int, int]:
+    """``(latest, early)`` start frames for a rollout horizon of ``horizon`` frames: the latest
+    start of any action (:data:`LATEST_START`) and of a planned stroke's early start
+    (:data:`EARLY_START`)."""
+    # floor, with a hair of slack: 1800 × (1/6) is 299.99999999999997 in floating point
+    return math.floor(horizon * LATEST_START + 1e-9), math.floor(horizon * EARLY_START + 1e-9)
 
 
 class DigGene(NamedTuple):
@@ -78,6 +96,8 @@ class SearchSpace:
     """Terrain cell size, px."""
     max_frame: int
     """Latest start frame of an action (1/60 s frames)."""
+    early_frames: int | None = None
+    """Latest start frame of a planned stroke's early start (:func:`early_frame`); None: ``max_frame``."""
     taps: tuple[tuple[float, float], ...] = ()
     """Positions (px) of the tappable elements (tap-to-release spouts)."""
     source_boxes: tuple[Box, ...] = ()
@@ -99,9 +119,11 @@ class SearchSpace:
     """Most genes in a genome."""
 
     @classmethod
-    def from_level(cls, level, max_frame: int, taps: bool | None = None, max_actions: int = 6) -> "SearchSpace":
+    def from_level(cls, level, max_frame: int, taps: bool | None = None, max_actions: int = 6,
+                   early_frames: int | None = None) -> "SearchSpace":
         """The search space of ``level``. ``taps``: None = use taps if the level has tappable
-        elements, True = require them (ValueError if there are none), False = digs only."""
+        elements, True = require them (ValueError if there are none), False = digs only.
+        ``early_frames``: see the attribute (at most ``max_frame``)."""
         from liquidplay.level import MATERIAL_CODE
 
         tappable = tuple(tuple(map(float, s.position)) for s in level.spouts if s.tap_to_release)
@@ -133,7 +155,9 @@ class SearchSpace:
             return tuple(tuple(float(v) for v in b) for b in items)
 
         return cls(size=tuple(map(float, level.world.size)), grid=grid, cell=cell,
-                   max_frame=int(max_frame), taps=tappable, source_boxes=boxes(b for b, _ in sources),
+                   max_frame=int(max_frame),
+                   early_frames=None if early_frames is None else min(int(early_frames), int(max_frame)),
+                   taps=tappable, source_boxes=boxes(b for b, _ in sources),
                    source_useful=tuple(bool(u) for _, u in sources), goal_boxes=boxes(goals),
                    stop_boxes=boxes(stops), duck_boxes=boxes(ducks), digging=digging,
                    max_actions=int(max_actions))
@@ -168,12 +192,12 @@ def random_dig(rng: np.random.Generator, space: SearchSpace) -> DigGene:
     w, h = space.size
     pts = tuple(space.clip_point(x, y) for x, y in rng.uniform((0.0, 0.0), (w, h), (n, 2)))
     lo, hi = space.radius_range
-    return DigGene(int(rng.integers(space.max_frame + 1)), space.clip_radius(rng.uniform(lo, hi)), pts)
+    return DigGene(any_frame(rng, space), space.clip_radius(rng.uniform(lo, hi)), pts)
 
 
 def random_tap(rng: np.random.Generator, space: SearchSpace) -> TapGene:
     """A tap on a uniformly chosen tappable element at a uniform frame."""
-    return TapGene(int(rng.integers(space.max_frame + 1)), int(rng.integers(len(space.taps))))
+    return TapGene(any_frame(rng, space), int(rng.integers(len(space.taps))))
 
 
 def random_gene(rng: np.random.Generator, space: SearchSpace):
@@ -192,9 +216,15 @@ def random_genome(rng: np.random.Generator, space: SearchSpace) -> Genome:
 # -- the geometry-informed sampler ----------------------------------------------------------------
 
 def early_frame(rng: np.random.Generator, space: SearchSpace) -> int:
-    """A start frame, early more often than late (u³ skew): most levels want the first dig soon,
-    and an early action keeps the rollout short."""
-    return space.clip_frame(space.max_frame * rng.random() ** 3)
+    """A start frame in ``[0, space.early_frames]``, early more often than late (u³ skew): most
+    levels want the first dig soon, and an early action keeps the rollout short."""
+    early = space.max_frame if space.early_frames is None else space.early_frames
+    return space.clip_frame(early * rng.random() ** 3)
+
+
+def any_frame(rng: np.random.Generator, space: SearchSpace) -> int:
+    """A start frame uniform in ``[0, space.max_frame]``."""
+    return int(rng.integers(space.max_frame + 1))
 
 
 UPHILL_COSTS = (0.0, 2.0, 8.0)

@@ -9,8 +9,10 @@ the whole search.
 Besides Gaussian moves, two operators use the level's geometry (:mod:`.routes`): **extension**
 continues a stroke from its end along the cheapest route through diggable ground toward a goal
 (a stroke that stops short of the drain is the commonest near miss), and **insertion** adds
-either a uniform random action or a stroke along a planned route. ``scale`` multiplies every
-Gaussian step: the GA raises it while the search stagnates and lowers it after progress.
+either a uniform random action or a stroke along a planned route. **Retiming** moves one action
+to any start frame: a flow that must wait for another (water after ooze) needs a wait of
+seconds, which Gaussian steps do not make. ``scale`` multiplies every Gaussian step: the GA
+raises it while the search stagnates and lowers it after progress.
 """
 
 from __future__ import annotations
@@ -20,9 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from liquidplay.solve.genome import (MAX_POINTS, MIN_POINTS, DigGene, Genome, SearchSpace, TapGene,
-                                     early_frame, planned_route, random_gene, strokes_along)
+                                     any_frame, early_frame, planned_route, random_gene, strokes_along)
 
-__all__ = ["MutationRates", "EXPLOIT_RATES", "mutate", "crossover", "tournament", "shorten", "shorter_digs"]
+__all__ = ["MutationRates", "EXPLOIT_RATES", "mutate", "crossover", "tournament", "shorten", "shorter_digs",
+           "retime"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,12 @@ class MutationRates:
     """Chance per genome of extending one dig along a route toward a goal (:func:`extend`)."""
     planned_insert: float = 0.5
     """Share of inserted actions that are strokes along a planned route (the rest uniform)."""
+    late_insert: float = 0.5
+    """Share of inserted planned strokes that start at any frame up to the latest start (the rest
+    early): a second flow may have to wait for the first (water after the ooze)."""
+    retime: float = 0.1
+    """Chance per genome of moving one action to a start frame uniform in ``[0, max_frame]``: a
+    wait of seconds, which steps of ``frame_sigma`` frames do not cross."""
     shorten: float = 0.0
     """Chance per genome of shortening one dig (:func:`shorten`): players like short solutions.
     Off until a win is found: before that, a stroke that stops short of the drain is the
@@ -150,21 +159,31 @@ def shorten(rng: np.random.Generator, genome: Genome) -> Genome:
 
 
 def _new_gene(rng, space: SearchSpace, r: MutationRates):
-    """An inserted action: a stroke along a planned route (share ``planned_insert``), else uniform."""
+    """An inserted action: a stroke along a planned route (share ``planned_insert``; early or, with
+    chance ``late_insert``, at any frame), else uniform."""
     if space.digging and rng.random() < r.planned_insert:
         route = planned_route(rng, space)
         if route is not None:
-            return strokes_along(rng, space, route, early_frame(rng, space))[0]
+            frame = any_frame(rng, space) if rng.random() < r.late_insert else early_frame(rng, space)
+            return strokes_along(rng, space, route, frame)[0]
     return random_gene(rng, space)
+
+
+def retime(rng: np.random.Generator, genome: Genome, space: SearchSpace) -> Genome:
+    """One action, chosen at random, moved to a start frame uniform in ``[0, space.max_frame]``."""
+    i = int(rng.integers(len(genome)))
+    return genome[:i] + (genome[i]._replace(frame=any_frame(rng, space)),) + genome[i + 1:]
 
 
 def mutate(rng: np.random.Generator, genome: Genome, space: SearchSpace,
            rates: MutationRates = MutationRates(), scale: float = 1.0) -> Genome:
     """Gaussian moves of points, radius and timing (steps × ``scale``); point insert/delete;
-    stroke extension along a route; stroke shortening; action insert/delete."""
+    stroke extension along a route; retiming an action; stroke shortening; action insert/delete."""
     genes = [(_mutate_dig if isinstance(g, DigGene) else _mutate_tap)(rng, g, space, rates, scale) for g in genome]
     if space.digging and rng.random() < rates.extend:
         genes = list(extend(rng, tuple(genes), space))
+    if rng.random() < rates.retime:
+        genes = list(retime(rng, tuple(genes), space))
     if rates.shorten and rng.random() < rates.shorten:
         genes = list(shorten(rng, tuple(genes)))
     if len(genes) < space.max_actions and rng.random() < rates.insert:

@@ -34,8 +34,9 @@ class SolveOptions:
     seconds: float | None = None
     """Rollout horizon, simulated s; None: 1.5 × the level's par time, within its time limit."""
     max_frame: int | None = None
-    """Latest start frame of an action; None: a sixth of the horizon (most levels want the first
-    action soon, and a late action makes every rollout longer)."""
+    """Latest start frame of an action; None: two thirds of the horizon, the par time at the
+    default horizon (:func:`~liquidplay.solve.genome.start_frames`). Planned strokes start in the
+    first sixth of the horizon either way."""
     taps: bool | None = None
     """None: tap the level's tappable elements if it has any; True: require them; False: digs only."""
     max_actions: int = 6
@@ -136,15 +137,15 @@ def solve_level(path, options: SolveOptions = SolveOptions(), progress: Progress
     """
     from liquidplay.game import FRAME
     from liquidplay.solve.evaluate import Evaluator
-    from liquidplay.solve.genome import SearchSpace, to_solution
-    from liquidplay.solve.genome import dig_length
+    from liquidplay.solve.genome import SearchSpace, dig_length, start_frames, to_solution
     from liquidplay.solve.search import evolve, random_search, robustness
     from liquidplay.solve.trim import trim
 
     level, _, text = level_text(path)
     horizon = _horizon_frames(level, options.seconds)
-    max_frame = options.max_frame if options.max_frame is not None else horizon // 6
-    space = SearchSpace.from_level(level, max_frame, options.taps, options.max_actions)
+    latest, early = start_frames(horizon)
+    max_frame = options.max_frame if options.max_frame is not None else latest
+    space = SearchSpace.from_level(level, max_frame, options.taps, options.max_actions, early_frames=early)
     ducks = len(level.ducks)
     bar = progress or ProgressBar(options.ga.budget, enabled=False)
     t0 = time.perf_counter()
@@ -167,6 +168,7 @@ def solve_level(path, options: SolveOptions = SolveOptions(), progress: Progress
             "rollouts_per_second": round(ga.rollouts / ga.seconds, 3) if ga.seconds > 0 else None,
             "seed": options.ga.seed, "budget": options.ga.budget, "population": options.ga.population,
             "horizon_seconds": round(horizon * FRAME, 3), "max_start_frame": max_frame,
+            "early_start_frame": space.early_frames,
             "jobs": None if options.scheduler else options.jobs, "scheduler": options.scheduler,
             "dig_px": round(dig_length(witness), 1),
             "dig_px_untrimmed": round(trimmed.dig_before, 1) if trimmed else None,
