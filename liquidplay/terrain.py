@@ -149,13 +149,15 @@ class Terrain:
         self.chunk_cols = -(-self.cols // self.chunk_cells)
         #: Incremented on every change of the grid, so users can cache derived data.
         self.version = 0
-        #: Chunks ``(chunk_row, chunk_col)`` whose geometry the last change rebuilt, sorted.
+        #: Chunks ``(chunk_row, chunk_col)`` the last change touched, sorted (their segments were
+        #: rebuilt where the outline changed).
         self.last_rebuilt_chunks: tuple[tuple[int, int], ...] = ()
         self._space: pymunk.Space | None = None
         self._friction = 0.7
         self._radius = 0.0
         self._elasticity = 0.0
         self._chunk_shapes: dict[tuple[int, int], list[pymunk.Segment]] = {}
+        self._chunk_outline: dict[tuple[int, int], tuple] = {}  # (a, b, material) of each chunk's shapes
         self._shape_material: dict[pymunk.Shape, Material] = {}
         self._pad_cache: tuple | None = None
         self._counts = np.bincount(self._grid.ravel(), minlength=_N_MATERIALS)  # cells per material
@@ -518,7 +520,8 @@ class Terrain:
         ``points`` is a polyline ``(k, 2)`` in px (one point digs a disc); ``radius`` is the brush
         radius in px. A cell is carved when its centre lies within ``radius`` of the polyline and
         it holds DIRT; rock, algae, hot and cold are not diggable. The attached space's segments are
-        rebuilt for the touched chunks before this returns (see :attr:`last_rebuilt_chunks`), so
+        rebuilt for the touched chunks whose outline changed before this returns (see
+        :attr:`last_rebuilt_chunks`: every touched chunk), so
         call it between ``space.step`` calls, not from a collision callback (pymunk forbids
         adding or removing shapes during a step).
         """
@@ -560,7 +563,9 @@ class Terrain:
 
         ``cells`` is a boolean ``(rows, cols)`` mask, a 1-D array of flat indices
         (``row * cols + col``) or a ``(k, 2)`` integer array of ``(row, col)`` pairs. Returns the
-        number of cells whose material changed; their chunks are rebuilt in the attached space.
+        number of cells whose material changed; their chunks are rebuilt in the attached space
+        where the outline changed (a chunk whose outline and materials along it stay keeps its
+        shapes, and the fluid its walls).
         """
         mat = Material(material)
         a = np.asarray(cells)
@@ -676,6 +681,7 @@ class Terrain:
             if shapes:
                 self._space.remove(*shapes)
         self._chunk_shapes = {}
+        self._chunk_outline = {}
         self._shape_material = {}
         self._space = None
 
@@ -698,12 +704,19 @@ class Terrain:
         added: list[pymunk.Segment] = []
         materials = tuple(Material)
         for key in chunks:
+            a, b, mat = self.chunk_segments(*key)
+            kept = self._chunk_outline.get(key)
+            if kept is not None and all(np.array_equal(x, y) for x, y in zip(kept, (a, b, mat))):
+                # The change left this chunk's outline as it was (a cell inside the solid, or one
+                # solid material turned into another away from the surface): its shapes stay, and
+                # so do the fluid's walls made from them.
+                continue
+            self._chunk_outline[key] = (a, b, mat)
             old = self._chunk_shapes.pop(key, None)
             if old:
                 removed.extend(old)
                 for sh in old:
                     del self._shape_material[sh]
-            a, b, mat = self.chunk_segments(*key)
             new = []
             # One Python call per segment is unavoidable: pymunk creates shapes one by one.
             for (ax, ay), (bx, by), m in zip(a.tolist(), b.tolist(), mat.tolist()):

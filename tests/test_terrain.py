@@ -527,3 +527,25 @@ def test_compiled_touch_pairs_equal_the_numpy_reference_pair_for_pair():
             assert len(ref[0]) > 0
             for x, y in zip(got, ref):
                 assert x.dtype == y.dtype and np.array_equal(x, y)
+
+
+@pytest.mark.parametrize("outline", ["cells", "smooth"])
+def test_a_change_that_leaves_a_chunks_outline_as_it_was_keeps_its_shapes(outline):
+    grid = np.full((32, 48), Material.DIRT, np.uint8)
+    grid[:4] = Material.EMPTY
+    t = Terrain(grid, cell_size=CELL, chunk_cells=16, outline=outline)
+    space = pymunk.Space()
+    t.attach(space)
+    before = list(space.shapes)
+    # Deep in the dirt a cell turns to rock: the outline and the materials along it are unchanged.
+    assert t.set_cells(np.array([[20, 20]]), Material.ROCK) == 1
+    assert t.last_rebuilt_chunks == ((1, 1),)
+    assert list(space.shapes) == before  # the very same shapes, in the same order
+    # A cell on the surface does change the outline: its chunk's shapes are replaced.
+    assert t.set_cells(np.array([[4, 20]]), Material.EMPTY) == 1
+    assert set(t.chunk_shapes(0, 1)).isdisjoint(before) and len(space.shapes) != 0
+    # Either way the shapes are what a fresh build of the grid gives.
+    fresh = Terrain(t.grid.copy(), cell_size=CELL, chunk_cells=16, outline=outline)
+    fresh.attach(pymunk.Space())
+    ends = lambda terrain: sorted((s.a.x, s.a.y, s.b.x, s.b.y, int(terrain.shape_material(s))) for s in terrain.shapes())
+    assert ends(t) == ends(fresh)
