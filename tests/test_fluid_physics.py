@@ -248,13 +248,10 @@ def _angular_momentum(fluid):
     return fluid.mass * float(np.sum(p[:, 0] * v[:, 1] - p[:, 1] * v[:, 0]))
 
 
-@pytest.mark.parametrize("form, kept", [("central", 0.98), ("muller", None)])
-def test_a_spinning_sph_blob_keeps_its_angular_momentum(form, kept):
-    """Zero gravity, no walls: an SPH disc of water spun as a rigid body at 0.5 rad/s for 5 s.
-    Central pair forces (the pressure and Cleary's viscosity, the default) conserve its angular
-    momentum to ≥ 0.98. The control, Müller's viscosity (pair forces along the velocity
-    difference), brakes the rigid rotation: less than half is left."""
-    fluid = Fluid(_space(0.0), FluidDef(solver="sph", viscosity_form=form), bounds=(0, 0, 1000, 1000))
+def _spun_disc_kept(definition: FluidDef) -> float:
+    """L(5 s)/L(0) of a disc of water 60 px across spun as a rigid body at 0.5 rad/s, in zero
+    gravity and far from any wall (asserted: a wall would void the measure)."""
+    fluid = Fluid(_space(0.0), definition, bounds=(0, 0, 1000, 1000))
     fluid.add_circle((500, 500), 60)
     rel = fluid.positions - fluid.positions.mean(axis=0)
     fluid.add_velocity(0.5 * np.stack((-rel[:, 1], rel[:, 0]), 1))
@@ -262,26 +259,28 @@ def test_a_spinning_sph_blob_keeps_its_angular_momentum(form, kept):
     for _ in range(300):
         fluid.step(DT)
     assert not fluid.wall_contacts.any()
+    return _angular_momentum(fluid) / start
+
+
+@pytest.mark.parametrize("form, kept", [("central", 0.98), ("muller", None)])
+def test_a_spinning_sph_blob_keeps_its_angular_momentum(form, kept):
+    """Zero gravity, no walls: an SPH disc of water spun as a rigid body for 5 s. Central pair
+    forces (the pressure and Cleary's viscosity, the default) conserve its angular momentum to
+    ≥ 0.98. The control, Müller's viscosity (pair forces along the velocity difference), brakes
+    the rigid rotation: less than half is left."""
+    ratio = _spun_disc_kept(FluidDef(solver="sph", viscosity_form=form))
     if kept is not None:
-        assert _angular_momentum(fluid) >= kept * start
+        assert ratio >= kept
     else:
-        assert _angular_momentum(fluid) < 0.5 * start
+        assert ratio < 0.5
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_a_spinning_pbf_blob_keeps_its_angular_momentum(backend):
-    """Zero gravity, no walls: a PBF disc of water spun as a rigid body at 0.5 rad/s for 5 s
-    keeps ≥ 0.99 of its angular momentum (density corrections along the pair axis and central
-    XSPH have no torque). XSPH exchanging the whole velocity difference kept 0.84 here."""
-    fluid = Fluid(_space(0.0), FluidDef(solver="pbf", backend=backend), bounds=(0, 0, 1000, 1000))
-    fluid.add_circle((500, 500), 60)
-    rel = fluid.positions - fluid.positions.mean(axis=0)
-    fluid.add_velocity(0.5 * np.stack((-rel[:, 1], rel[:, 0]), 1))
-    start = _angular_momentum(fluid)
-    for _ in range(300):
-        fluid.step(DT)
-    assert not fluid.wall_contacts.any()
-    assert _angular_momentum(fluid) >= 0.99 * start
+    """Zero gravity, no walls: a PBF disc of water spun as a rigid body for 5 s keeps ≥ 0.99 of
+    its angular momentum (density corrections along the pair axis and central XSPH have no
+    torque). XSPH exchanging the whole velocity difference keeps 0.84 here."""
+    assert _spun_disc_kept(FluidDef(solver="pbf", backend=backend)) >= 0.99
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
