@@ -9,3 +9,20 @@ needs_numba = pytest.mark.skipif(not numba_available(), reason="numba is not ins
 
 BACKENDS = [pytest.param("numpy", id="numpy"), pytest.param("numba", id="numba", marks=needs_numba)]
 """``@pytest.mark.parametrize("backend", BACKENDS)``: the numpy reference and the compiled loops."""
+
+
+def water_column(kinds, frames: int = 20):
+    """A numpy-backend fluid of ``kinds`` (all particles of kind 0) after ``frames`` 1/60 s frames
+    of a 60 × 120 px column slumping in a 300 × 200 px box: the scene in which a behaviour that
+    no particle uses must change nothing."""
+    import pymunk
+
+    from liquidplay.fluid import Fluid, FluidDef
+
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    fluid = Fluid(space, FluidDef(kinds=kinds, backend="numpy", bounds=(0, 0, 300, 200)))
+    fluid.add_box((0, 80, 60, 200))
+    for _ in range(frames):
+        fluid.step(1 / 60)
+    return fluid

@@ -19,7 +19,7 @@ from pymunk.autogeometry import march_soft
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.kernels import poly6_r2
 from liquidplay.fluid.tension import MAX_STIFFNESS, tension_forces, tension_forces_loop
-from tests.conftest import BACKENDS, needs_numba
+from tests.conftest import BACKENDS, needs_numba, water_column
 
 FRAME = 1 / 60
 TENSE = FluidKind("mercury", tension=1e6)
@@ -177,16 +177,7 @@ def test_the_compiled_tension_forces_match_the_numpy_reference():
 
 
 def test_a_declared_tension_no_particle_uses_changes_nothing_and_runs_no_pass():
-    def run(kinds):
-        space = pymunk.Space()
-        space.gravity = (0, 980)
-        fluid = Fluid(space, FluidDef(kinds=kinds, backend="numpy", bounds=(0, 0, 300, 200)))
-        fluid.add_box((0, 80, 60, 200))
-        for _ in range(20):
-            fluid.step(FRAME)
-        return fluid
-
-    plain, declared = run((FluidKind(),)), run((FluidKind(), TENSE))
+    plain, declared = water_column((FluidKind(),)), water_column((FluidKind(), TENSE))
     np.testing.assert_array_equal(plain.positions, declared.positions)
     np.testing.assert_array_equal(plain.velocities, declared.velocities)
     assert not declared._tension.present

@@ -12,7 +12,7 @@ import pytest
 
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.viscosity import viscous_sweeps, viscous_sweeps_loop
-from tests.conftest import BACKENDS, needs_numba
+from tests.conftest import BACKENDS, needs_numba, water_column
 
 FRAME = 1 / 60
 S = 6.0  # the default spacing
@@ -249,16 +249,7 @@ def test_a_level_with_a_bad_viscosity_is_refused_with_its_path_and_range(value):
 
 
 def test_a_declared_viscosity_no_particle_uses_changes_nothing_and_runs_no_pass():
-    def run(kinds):
-        space = pymunk.Space()
-        space.gravity = (0, 980)
-        fluid = Fluid(space, FluidDef(kinds=kinds, backend="numpy", bounds=(0, 0, 300, 200)))
-        fluid.add_box((0, 80, 60, 200))
-        for _ in range(20):
-            fluid.step(FRAME)
-        return fluid
-
-    plain, declared = run((FluidKind(),)), run((FluidKind(), OOZE, WALL))
+    plain, declared = water_column((FluidKind(),)), water_column((FluidKind(), OOZE, WALL))
     np.testing.assert_array_equal(plain.positions, declared.positions)
     np.testing.assert_array_equal(plain.velocities, declared.velocities)
     assert not declared._viscosity.present and declared._extras.anchor is None
