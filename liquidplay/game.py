@@ -103,14 +103,22 @@ class Game:
         self._accepted = {d.id: [self.kind_names.index(f) for f in d.accepts] for d in level.drains}
         self._forbidden = {d.id: [self.kind_names.index(f) for f in d.forbidden] for d in level.drains}
         # The rules are fixed for the session: which kinds can still become a drain's fluid.
-        self._usable_kinds = {d.id: np.array(sorted(self.reactions.converts_to(set(self._accepted[d.id]))))
+        self._usable_kinds = {d.id: np.array(sorted(self.reactions.converts_to(set(self._accepted[d.id]))),
+                                          dtype=np.intp)
                               for d in level.drains}
-        self._duck_kinds = {d.id: (np.array([self.kind_names.index(f) for f in d.accepts], dtype=np.int16),
-                                   np.array([self.kind_names.index(f) for f in d.ruined_by], dtype=np.int16))
+        # Per kind, whether a duck takes it / is ruined by it: one lookup per particle near the
+        # duck (``np.isin`` cost ~10 us a call, two a duck a frame).
+        self._duck_kinds = {d.id: (self._kind_table(d.accepts), self._kind_table(d.ruined_by))
                             for d in level.ducks}
         self._guard = TerrainGuard(self.scene.terrain, self.scene.bodies.values())
         self.stranded = 0
         self.flock_goal_reached = {f.id: False for f in level.flocks}
+
+    def _kind_table(self, names) -> np.ndarray:
+        """(number of kinds,) bool: True at the index of each fluid kind in ``names``."""
+        table = np.zeros(len(self.kind_names), dtype=bool)
+        table[[self.kind_names.index(f) for f in names]] = True
+        return table
 
     # -- player actions --------------------------------------------------------------------
     @property
@@ -226,11 +234,11 @@ class Game:
                 continue
             accepts, ruins = self._duck_kinds[d.id]
             near_kinds = kinds.take(near)
-            if np.isin(near_kinds, ruins).any():
+            if ruins.take(near_kinds).any():
                 state.ruined = True
                 self._event("duck_ruined", d.id)
                 continue
-            take = near[np.isin(near_kinds, accepts)]
+            take = near[accepts.take(near_kinds)]
             take = take[: max(0, d.amount - state.filled)]
             state.filled += len(take)
             absorbed.append(take)
@@ -385,7 +393,7 @@ class Game:
         """Particles that could still reach the drain: present, convertible, or yet to be emitted."""
         usable = self._usable_kinds[drain_id]
         fluid = self.scene.fluid
-        present = int(np.isin(fluid.kinds, usable).sum()) if fluid.count else 0
+        present = int(np.bincount(fluid.kinds, minlength=len(self.kind_names)).take(usable).sum()) if fluid.count else 0
         future = 0.0
         for spout in self.scene.spouts.values():
             if np.isin(spout.definition.kind, usable):

@@ -42,6 +42,7 @@ import numpy as np
 import pymunk
 
 from liquidplay.fluid.backend import get_backend
+from liquidplay.terrain_cells import halo_hits, halo_hits_loop, material_at, material_at_loop
 from liquidplay.terrain_outline import cell_edges, contour_pieces_loop, smooth_contour
 from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop
 
@@ -163,7 +164,6 @@ class Terrain:
         self._counts = np.bincount(self._grid.ravel(), minlength=_N_MATERIALS)  # cells per material
         #: Halos ``(material, d) -> mask`` (see ``_halo``), patched by every change.
         self._halos: dict[tuple[int, int], np.ndarray] = {}
-        self._halo_edge: dict[int, np.ndarray] = {}
         self._backend = None  # None: "auto", resolved at the first contact query
 
     @property
@@ -292,10 +292,7 @@ class Terrain:
     def material_at(self, points) -> np.ndarray:
         """Material (uint8) of the cell under each of the ``(n, 2)`` points; EMPTY outside the grid."""
         p = _as_points(points)
-        row, col, inside = self._cells_of(p)
-        mats = self._grid.ravel().take(row * self.cols + col)
-        mats[~inside] = Material.EMPTY
-        return mats
+        return (self.backend.kernel(material_at_loop) or material_at)(self._grid, self.cell_size, p)
 
     def solid_at(self, points) -> np.ndarray:
         """True for each of the ``(n, 2)`` points that lies in a solid (non-EMPTY) cell."""
@@ -401,8 +398,6 @@ class Terrain:
             halo = np.zeros((self.rows + 2 * p, self.cols + 2 * p), dtype=bool)
             halo[1:-1, 1:-1] = self._dilated(material, d, -d, self.rows + d, -d, self.cols + d)
             self._halos[key] = halo
-            # The last (x, y) index of the halo, where far points are clamped to.
-            self._halo_edge[d] = np.array([halo.shape[1] - 1, halo.shape[0] - 1], dtype=float)
         return halo
 
     def _dilated(self, material: int, d: int, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
@@ -444,14 +439,9 @@ class Terrain:
         s = self.cell_size
         reach = int(math.ceil(radius / s)) + 1
         halo = self._halo(material, reach)
-        # Each point's halo cell, shifted by the ring: fmax/fmin send NaN and far points onto the
-        # ring, which is False (np.clip costs ~10x as much).
-        h = p * (1.0 / s)
-        h += reach + 1
-        np.fmax(h, 0.0, out=h)
-        np.fmin(h, self._halo_edge[reach], out=h)
-        cell = h.astype(np.intp)
-        return halo.ravel().take(cell[:, 1] * halo.shape[1] + cell[:, 0])
+        # Each point's halo cell, shifted by the ring; NaN and far points land on the ring, which
+        # is False.
+        return (self.backend.kernel(halo_hits_loop) or halo_hits)(halo, s, reach + 1, p)
 
     def may_touch(self, points, radius: float, material) -> np.ndarray:
         """True for each point whose disc of ``radius`` px (+ :attr:`contact_slack`) may overlap a

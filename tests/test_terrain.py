@@ -529,6 +529,30 @@ def test_compiled_touch_pairs_equal_the_numpy_reference_pair_for_pair():
                 assert x.dtype == y.dtype and np.array_equal(x, y)
 
 
+@needs_numba
+def test_compiled_point_lookups_equal_the_numpy_reference():
+    """The compiled material and halo lookups give the numpy reference's cells for points inside,
+    on the edges of and far off the grid, and for NaN and infinite points."""
+    from liquidplay.fluid.backend import compiled_loop
+    from liquidplay.terrain_cells import halo_hits, halo_hits_loop, material_at, material_at_loop
+
+    rng = np.random.default_rng(9)
+    grid = random_grid(rng, 30, 40)
+    q = rng.uniform(-30, [110, 90], size=(2000, 2))
+    odd = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 80.0, 80.0 - 1e-13, 60.0, 60.0 - 1e-13, 1e300])
+    q[: len(odd) ** 2] = np.stack(np.meshgrid(odd, odd), axis=-1).reshape(-1, 2)
+    got = compiled_loop(material_at_loop)(grid, 2.0, q)
+    ref = material_at(grid, 2.0, q)
+    assert got.dtype == ref.dtype and np.array_equal(got, ref)
+    assert len(np.unique(ref)) > 2
+    halo = rng.random((36, 46)) < 0.5
+    for ring in (1, 3):
+        got = compiled_loop(halo_hits_loop)(halo, 2.0, ring, q)
+        ref = halo_hits(halo, 2.0, ring, q)
+        assert got.dtype == ref.dtype and np.array_equal(got, ref)
+        assert 0 < ref.sum() < len(ref)
+
+
 @pytest.mark.parametrize("outline", ["cells", "smooth"])
 def test_a_change_that_leaves_a_chunks_outline_as_it_was_keeps_its_shapes(outline):
     grid = np.full((32, 48), Material.DIRT, np.uint8)

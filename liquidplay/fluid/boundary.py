@@ -661,21 +661,27 @@ class Colliders:
         """(shapes kept, world core vertices per shape, radii) of the shapes liquidplay collides
         with, at their bodies' current transforms."""
         kept, verts, radii = [], [], []
+        poses = {}  # body -> (rotation, position): most shapes share the static body
         for shape in shapes:
             outline = shape_outline(shape)
             if outline is None:
                 continue
             local, radius = outline
             body = shape.body
-            rot = complex(body.rotation_vector.x, body.rotation_vector.y)
-            pos = complex(body.position.x, body.position.y)
-            world = local * rot + pos
-            if not (np.all(np.isfinite(world)) and math.isfinite(radius)):
-                raise ValueError(f"{shape!r} has non-finite geometry (vertices {np.round(world, 3).tolist()}, "
-                                 f"radius {radius}): the fluid cannot collide with it")
+            pose = poses.get(body)
+            if pose is None:
+                pose = poses[body] = (complex(body.rotation_vector.x, body.rotation_vector.y),
+                                      complex(body.position.x, body.position.y))
+            rot, pos = pose
             kept.append(shape)
-            verts.append(world)
+            verts.append(local * rot + pos)
             radii.append(radius)
+        # One finiteness test for all (a test per shape cost ~2 us of each shape's ~8 us).
+        if verts and not (np.isfinite(np.concatenate(verts)).all() and np.isfinite(radii).all()):
+            for shape, world, radius in zip(kept, verts, radii):
+                if not (np.all(np.isfinite(world)) and math.isfinite(radius)):
+                    raise ValueError(f"{shape!r} has non-finite geometry (vertices {np.round(world, 3).tolist()}, "
+                                     f"radius {radius}): the fluid cannot collide with it")
         return kept, verts, radii
 
     # -- broadphase -------------------------------------------------------------------------

@@ -120,14 +120,17 @@ def viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps):
         sweeps = 1
     if sweeps > max_sweeps:
         sweeps = max_sweeps
+    for m in range(m_pairs):
+        f[m] = f[m] / sweeps  # each sweep's share, the same quotient every sweep used to take
     dv = np.zeros(n, dtype=np.complex128)
-    for _ in range(sweeps):
-        for k in range(n):
-            dv[k] = 0j
+    for sweep in range(sweeps):
+        if sweep:
+            for k in range(n):
+                dv[k] = 0j
         for m in range(m_pairs):
             a = i[m]
             b = j[m]
-            d = (f[m] / sweeps) * (out[b] - out[a])
+            d = f[m] * (out[b] - out[a])
             dv[a] += d
             dv[b] -= d
         for k in range(n):
@@ -159,31 +162,29 @@ def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps, no
     elif n_viscous == n:
         out = viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps)
     else:
+        # One pass keeps the pairs with a viscous end, in their order (most pairs of a level
+        # have none: the filter reads every pair, the sweeps only the kept).
+        ik = np.empty(i.shape[0], dtype=i.dtype)
+        jk = np.empty(i.shape[0], dtype=j.dtype)
         m_kept = 0
         for m in range(i.shape[0]):
-            if nu[i[m]] > 0 or nu[j[m]] > 0:
+            a = i[m]
+            b = j[m]
+            if nu[a] > 0 or nu[b] > 0:
+                ik[m_kept] = a
+                jk[m_kept] = b
                 m_kept += 1
-        ik = np.empty(m_kept, dtype=i.dtype)
-        jk = np.empty(m_kept, dtype=j.dtype)
-        m_kept = 0
-        for m in range(i.shape[0]):
-            if nu[i[m]] > 0 or nu[j[m]] > 0:
-                ik[m_kept] = i[m]
-                jk[m_kept] = j[m]
-                m_kept += 1
-        out = viscous_sweeps_loop(v, z, ik, jk, nu, h, scale, dt, max_sweeps)
-    n_held = 0
-    for k in range(n):
-        if normal[k] != 0 and nu[k] > 0 and own[k] < n_walls:
-            n_held += 1
-    held = np.empty(n_held, dtype=np.intp)
-    factor = np.empty(n_held)
+        out = viscous_sweeps_loop(v, z, ik[:m_kept], jk[:m_kept], nu, h, scale, dt, max_sweeps)
+    held = np.empty(n, dtype=np.intp)
     n_held = 0
     for k in range(n):
         if normal[k] != 0 and nu[k] > 0 and own[k] < n_walls:
             held[n_held] = k
-            factor[n_held] = 1.0 / (1.0 + nu[k] * wall_c)
             n_held += 1
+    held = held[:n_held].copy()
+    factor = np.empty(n_held)
+    for r in range(n_held):
+        factor[r] = 1.0 / (1.0 + nu[held[r]] * wall_c)
     return out, n_viscous, held, factor
 
 

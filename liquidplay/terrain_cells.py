@@ -1,0 +1,91 @@
+"""Which grid cell each point lies in: the terrain's per-point lookups.
+
+Two lookups run on every particle every frame: the material under each point (``material_at``:
+the push out of new terrain asks it for every particle) and whether a point's cell lies in a
+material's halo (``halo_hits``: the first filter of every reaction rule's contact query). Each
+is a dozen array calls over the particles in numpy; the ``*_loop`` twins (numba, resolved by the
+terrain's backend) do the same arithmetic in one pass: the same products, comparisons and
+floors, so the same cells.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["halo_hits", "halo_hits_loop", "material_at", "material_at_loop"]
+
+
+def material_at(grid: np.ndarray, cell: float, p: np.ndarray) -> np.ndarray:
+    """Material (uint8) of the cell of ``grid`` (rows × cols, cells of ``cell`` px) under each of
+    the points ``p`` (n, 2) px; EMPTY (0) outside the grid and for NaN points."""
+    rows, cols = grid.shape
+    inv = 1.0 / cell
+    fx = p[:, 0] * inv
+    fy = p[:, 1] * inv
+    # Comparisons are False for NaN, so NaN points count as outside.
+    inside = (fx >= 0.0) & (fx < cols) & (fy >= 0.0) & (fy < rows)
+    col = np.floor(np.where(inside, fx, 0.0)).astype(np.intp)
+    row = np.floor(np.where(inside, fy, 0.0)).astype(np.intp)
+    # fx < cols can still floor to cols after rounding when x is a hair below the edge.
+    np.minimum(col, cols - 1, out=col)
+    np.minimum(row, rows - 1, out=row)
+    mats = grid.ravel().take(row * cols + col)
+    mats[~inside] = 0
+    return mats
+
+
+def material_at_loop(grid, cell, p):
+    """``material_at`` as one loop over the points, for numba."""
+    rows, cols = grid.shape
+    inv = 1.0 / cell
+    n = p.shape[0]
+    out = np.zeros(n, dtype=grid.dtype)
+    for k in range(n):
+        fx = p[k, 0] * inv
+        fy = p[k, 1] * inv
+        if fx >= 0.0 and fx < cols and fy >= 0.0 and fy < rows:
+            c = min(int(math.floor(fx)), cols - 1)
+            r = min(int(math.floor(fy)), rows - 1)
+            out[k] = grid[r, c]
+    return out
+
+
+def halo_hits(halo: np.ndarray, cell: float, ring: int, p: np.ndarray) -> np.ndarray:
+    """Per point of ``p`` (n, 2) px: ``halo`` at the point's cell, ``halo`` being a boolean grid
+    of ``cell`` px cells padded by ``ring`` cells on every side; far and NaN points read the
+    outermost cells (``Terrain._halo`` keeps them False)."""
+    edge = np.array([halo.shape[1] - 1, halo.shape[0] - 1], dtype=float)
+    h = p * (1.0 / cell)
+    h += ring
+    # fmax/fmin send NaN and far points onto the ring (np.clip costs ~10x as much).
+    np.fmax(h, 0.0, out=h)
+    np.fmin(h, edge, out=h)
+    idx = h.astype(np.intp)
+    return halo.ravel().take(idx[:, 1] * halo.shape[1] + idx[:, 0])
+
+
+def halo_hits_loop(halo, cell, ring, p):
+    """``halo_hits`` as one loop over the points, for numba: NaN goes to 0 as ``np.fmax`` sends
+    it, values past the last cell to it as ``np.fmin`` does, then truncation as ``astype``."""
+    n = p.shape[0]
+    h_rows, h_cols = halo.shape
+    ex = float(h_cols - 1)
+    ey = float(h_rows - 1)
+    inv = 1.0 / cell
+    ring_f = float(ring)
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        hx = p[k, 0] * inv + ring_f
+        hy = p[k, 1] * inv + ring_f
+        if not hx >= 0.0:
+            hx = 0.0
+        if not hy >= 0.0:
+            hy = 0.0
+        if hx > ex:
+            hx = ex
+        if hy > ey:
+            hy = ey
+        out[k] = halo[int(hy), int(hx)]
+    return out
