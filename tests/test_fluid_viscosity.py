@@ -260,3 +260,42 @@ def test_a_declared_viscosity_no_particle_uses_changes_nothing_and_runs_no_pass(
     declared.set_kinds([0, 1], 0)
     declared.step(FRAME)
     assert not declared._viscosity.present
+
+
+@needs_numba
+def test_the_compiled_fma_rounds_once_and_numpys_complex_product_is_reproduced():
+    """``fused_multiply_add`` compiles to one rounding of x·y + z (the exact reference), and the
+    rounding ``numpy_rounding`` reports gives numpy's complex products bit for bit."""
+    import numba
+
+    from liquidplay.fluid.complex_product import fma_intrinsic, fused_multiply_add, numpy_rounding
+
+    fma = fma_intrinsic()
+
+    @numba.njit
+    def fused(x, y, z):
+        out = np.empty(x.shape[0])
+        for k in range(x.shape[0]):
+            out[k] = fma(x[k], y[k], z[k])
+        return out
+
+    rng = np.random.default_rng(21)
+    x, y, z = rng.normal(size=(3, 500))
+    x[:3], y[:3], z[:3] = (1 + 2.0**-30, 1 - 2.0**-30, -1.0), (1 + 2.0**-30, 1 + 2.0**-30, 0.0), (-1.0, -1.0, 0.0)
+    ref = np.array([fused_multiply_add(a, b, c) for a, b, c in zip(x.tolist(), y.tolist(), z.tolist())])
+    assert fused(x, y, z).tobytes() == ref.tobytes()
+    assert (ref != x * y + z).any()  # the single rounding shows
+    a = rng.normal(size=300) + 1j * rng.normal(size=300)
+    b = rng.normal(size=300) + 1j * rng.normal(size=300)
+    mode = numpy_rounding()
+    if mode is None:
+        pytest.skip("this numpy rounds complex products neither fused nor plain")
+    if mode == "fused":
+        re = [fused_multiply_add(p.real, q.real, -(p.imag * q.imag)) for p, q in zip(a, b)]
+        im = [fused_multiply_add(p.real, q.imag, p.imag * q.real) for p, q in zip(a, b)]
+    else:
+        re = [p.real * q.real - p.imag * q.imag for p, q in zip(a, b)]
+        im = [p.real * q.imag + p.imag * q.real for p, q in zip(a, b)]
+    expected = np.empty(len(a), dtype=complex)
+    expected.real, expected.imag = re, im
+    assert (a * b).tobytes() == expected.tobytes()

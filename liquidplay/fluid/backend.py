@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from liquidplay.fluid import neighbors, pbf, sph
+from liquidplay.fluid.complex_product import fma_intrinsic, fused_multiply_add
 from liquidplay.fluid.neighbors import cap_ranges, cell_keys, pairs_sorted
 from liquidplay.fluid.scratch import Scratch
 
@@ -31,6 +32,9 @@ def numba_available() -> bool:
 
 
 _COMPILED: dict = {}
+_BY_LOOP: dict = {}
+"""``compiled_loop``'s answers by the very function object asked for: a pass asks for its loop
+every substep (~60 times a frame), and the lookup by name cost ~0.7 us of attribute reads."""
 
 
 def njit_cached(func):
@@ -78,18 +82,27 @@ def compiled_loop(loop, uses=()):
     bound under their names in the loop's module, so numba compiles the calls (the compiled
     functions stay callable from Python). Call them once per loop, not per element: each call
     passes and reference-counts every array argument. Keep a loop and its callees in one file:
-    numba's disk cache notices edits to the loop's own file only.
+    numba's disk cache notices edits to the loop's own file only. ``complex_product``'s
+    ``fused_multiply_add`` in ``uses`` binds LLVM's fma instead (inlined, fine per element).
     """
+    known = _BY_LOOP.get(loop)
+    if known is not None:
+        return known
     func = getattr(loop, "py_func", loop)
     key = (func.__module__, func.__qualname__)
     if key not in _COMPILED:
         if numba_available():
             for callee in uses:
-                func.__globals__[getattr(callee, "py_func", callee).__name__] = compiled_loop(callee)
+                # ``fused_multiply_add`` compiles to LLVM's fma (see ``complex_product``).
+                twin = fma_intrinsic() if callee is fused_multiply_add else compiled_loop(callee)
+                func.__globals__[getattr(callee, "py_func", callee).__name__] = twin
             _COMPILED[key] = njit_cached(func)
         else:
             _COMPILED[key] = None
-    return _COMPILED[key]
+    compiled = _COMPILED[key]
+    if compiled is not None:
+        _BY_LOOP[loop] = compiled
+    return compiled
 
 
 class NumpyBackend:
@@ -167,6 +180,8 @@ class NumbaBackend(NumpyBackend):
         super().__init__()
         self._work_n = np.empty(0)
         self._work_pairs = np.empty(0)
+        self._work_views = ((-1, -1), None)  # (n, npairs) and the views ``_work`` gave for them
+        self._clamp_box = (None, _NO_CLAMP)  # the last clamp tuple and its array
 
     def kernel(self, loop, uses=()):
         return compiled_loop(loop, uses)
@@ -186,17 +201,29 @@ class NumbaBackend(NumpyBackend):
         """Scratch (8, n) and (3, npairs) for the compiled iteration, reused across calls and
         grown as needed. Each is a C-contiguous reshape of the front of a flat buffer: numba
         compiles C-contiguous arrays to tighter loops than strided views (measured in
-        isolation: one iteration at 5,000 particles 0.27 → 0.22 ms)."""
+        isolation: one iteration at 5,000 particles 0.27 → 0.22 ms). The views of the last size
+        are kept: a substep's iterations ask for the same size each time."""
+        key, views = self._work_views
+        if key == (n, npairs):
+            return views
         if self._work_n.size < 8 * n:
             self._work_n = np.empty(8 * max(n, int(1.25 * self._work_n.size / 8)))
         if self._work_pairs.size < 3 * npairs:
             self._work_pairs = np.empty(3 * max(npairs, int(1.25 * self._work_pairs.size / 3)))
-        return self._work_n[: 8 * n].reshape(8, n), self._work_pairs[: 3 * npairs].reshape(3, npairs)
+        views = self._work_n[: 8 * n].reshape(8, n), self._work_pairs[: 3 * npairs].reshape(3, npairs)
+        self._work_views = ((n, npairs), views)
+        return views
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                       clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0):
         work_n, work_pairs = self._work(len(z), len(i))
-        box = _NO_CLAMP if clamp is None else np.asarray(clamp, dtype=float)
+        box = _NO_CLAMP
+        if clamp is not None:
+            last, box = self._clamp_box
+            # A substep passes one tuple to each of its iterations (a tuple cannot change).
+            if clamp is not last or type(clamp) is not tuple:
+                box = np.asarray(clamp, dtype=float)
+                self._clamp_box = (clamp, box)
         return self.kernel(pbf.project_density_loop)(
             z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega, work_n, work_pairs,
             box, _NO_CLAMPED if clamped is None else clamped,

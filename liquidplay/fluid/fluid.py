@@ -277,7 +277,7 @@ class Fluid:
         self._tension = KindTension(d.kinds, self.h, self.mass, d.rest_density)
         self._walls: Colliders | None = None
         self._split = None
-        self._split_key: tuple = ()
+        self._split_key: list = []  # the Space's shapes the cached split was made from
         self._split_class: tuple | None = None  # ({id: class} per shape, the shapes)
         self._walls_source = None
         self._walls_key: tuple = ()
@@ -539,23 +539,24 @@ class Fluid:
     def _split_shapes(self) -> tuple[list, list, list]:
         """The Space's shapes the fluid sees: (static walls, shapes of moving bodies, sensors).
 
-        Cached on the identities of the Space's shapes: re-sorting ~200 shapes by type and filter
-        every frame cost ~0.4 ms. The cache holds the shapes, so no id can be reused while it
-        lives. After changing a shape's filter, sensor flag or body type, call ``walls_changed``.
+        Cached on the Space's shapes in their order: re-sorting ~200 shapes by type and filter
+        every frame cost ~0.4 ms. Two lists of shapes compare equal only when they hold the same
+        objects in the same order (a shape equals only itself), which costs a third of building
+        the tuple of their ids. After changing a shape's filter, sensor flag or body type, call
+        ``walls_changed``.
         """
-        ids = tuple(map(id, self.space.shapes))
-        if ids == self._split_key and self._split is not None:
+        shapes = list(self.space.shapes)
+        if self._split is not None and shapes == self._split_key:
             return self._split
-        self._split = self._split_uncached()
-        self._split_key = ids
+        self._split = self._split_uncached(shapes)
+        self._split_key = shapes
         return self._split
 
-    def _split_uncached(self) -> tuple[list, list, list]:
+    def _split_uncached(self, shapes: list) -> tuple[list, list, list]:
         # Each shape's class (wall 0, moving 1, sensor 2, ignored 3) is kept by identity with the
         # shape list it was found for: a terrain change swaps a few dozen of ~200 shapes, and
         # reading a shape's filter, sensor flag and body type from pymunk costs ~5 us. One pass
         # of dict lookups costs less than the array calls of an identity index at this size.
-        shapes = list(self.space.shapes)
         known = self._split_class[0] if self._split_class is not None else {}
         classes: dict[int, int] = {}
         split: tuple[list, list, list, list] = ([], [], [], [])

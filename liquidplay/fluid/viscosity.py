@@ -35,6 +35,7 @@ import math
 
 import numpy as np
 
+from liquidplay.fluid.complex_product import fused_multiply_add, numpy_rounding
 from liquidplay.fluid.scatter import pair_difference, sum_at
 
 __all__ = ["KindViscosity", "lattice_laplacian_scale", "wall_weight", "viscous_sweeps", "viscous_sweeps_loop",
@@ -138,12 +139,15 @@ def viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps):
     return out
 
 
-def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps, normal, own, n_walls, wall_c):
+def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps, normal, own, n_walls, wall_c,
+                        blend):
     """``KindViscosity.run`` in one compiled call, for numba: each particle's ν from its kind,
     the pairs with a viscous end (in their order), ``viscous_sweeps_loop`` over them, and the
     particles ``hold_at_walls`` holds with their factor 1 / (1 + ν·``wall_c``), ``wall_c`` =
     Δt·c·W_wall. The same arithmetic in the same order as ``apply``, without its numpy
-    temporaries (at a level's thousand particles they cost more than the sweeps). Returns (new
+    temporaries (at a level's thousand particles they cost more than the sweeps). ``blend``: 1
+    or 0 blends the held velocities here with numpy's complex products rounded fused or plain
+    (``complex_product.numpy_rounding``), −1 leaves the blend to the caller. Returns (new
     velocities, number of viscous particles, held indices, their factors); with no viscous
     particle the velocities are ``v``'s values unchanged and nothing is held."""
     n = v.shape[0]
@@ -185,7 +189,40 @@ def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps, no
     factor = np.empty(n_held)
     for r in range(n_held):
         factor[r] = 1.0 / (1.0 + nu[held[r]] * wall_c)
+    if blend >= 0:
+        for r in range(n_held):
+            k = held[r]
+            out[k] = _held_blend(out[k], normal[k], factor[r], blend == 1)
+        held = held[:0]
+        factor = factor[:0]
     return out, n_viscous, held, factor
+
+
+def _held_blend(vk, n, keep, fused):
+    """``hold_at_walls``' vn + (vk − vn)·keep, vn = Re(vk·n̄)·n, for numba, with each of its
+    complex products rounded as numpy's (``fused``: from one fma per part); the real factors
+    are complex products with a zero imaginary part, as numpy computes them."""
+    if fused:
+        s = fused_multiply_add(vk.real, n.real, -(vk.imag * -n.imag))
+        vn_re = fused_multiply_add(s, n.real, -(0.0 * n.imag))
+        vn_im = fused_multiply_add(s, n.imag, 0.0 * n.real)
+        d_re = vk.real - vn_re
+        d_im = vk.imag - vn_im
+        w_re = fused_multiply_add(d_re, keep, -(d_im * 0.0))
+        w_im = fused_multiply_add(d_re, 0.0, d_im * keep)
+    else:
+        s = vk.real * n.real - vk.imag * -n.imag
+        vn_re = s * n.real - 0.0 * n.imag
+        vn_im = s * n.imag + 0.0 * n.real
+        d_re = vk.real - vn_re
+        d_im = vk.imag - vn_im
+        w_re = d_re * keep - d_im * 0.0
+        w_im = d_re * 0.0 + d_im * keep
+    return complex(vn_re + w_re, vn_im + w_im)
+
+
+_BLEND = {"fused": 1, "plain": 0, None: -1}
+"""``kind_viscosity_loop``'s ``blend`` for each ``numpy_rounding``."""
 
 
 class KindViscosity:
@@ -208,16 +245,18 @@ class KindViscosity:
     def run(self, v: np.ndarray, z: np.ndarray, kinds: np.ndarray, i: np.ndarray, j: np.ndarray,
             normal: np.ndarray, own: np.ndarray, n_walls: int, dt: float, backend) -> np.ndarray:
         """The pass: ``apply``, then ``hold_at_walls``; ``v`` itself while no particle is
-        viscous. On numba one compiled call (``kind_viscosity_loop``) does the sweeps and finds
-        the held particles; their velocities are then blended here, in numpy, exactly as
-        ``hold_at_walls`` blends them (numpy's complex product is not the loop's)."""
+        viscous. On numba one compiled call (``kind_viscosity_loop``) does the sweeps, finds the
+        held particles and blends their velocities with numpy's roundings (``complex_product``);
+        where those are unknown it returns the held particles for this method to blend in numpy
+        exactly as ``hold_at_walls`` does."""
         if not self.present:
             return v
-        loop = backend.kernel(kind_viscosity_loop, uses=(viscous_sweeps_loop,))
+        loop = backend.kernel(kind_viscosity_loop, uses=(fused_multiply_add, viscous_sweeps_loop, _held_blend))
         if loop is None:
             return self.hold_at_walls(self.apply(v, z, kinds, i, j, dt), kinds, normal, own, n_walls, dt)
+        blend = _BLEND[numpy_rounding()]
         out, n_viscous, k, keep = loop(v, z, kinds, self.kind_nu, i, j, self.h, self.scale, dt, MAX_SWEEPS,
-                                       normal, own, n_walls, dt * self.scale * self.wall_weight)
+                                       normal, own, n_walls, dt * self.scale * self.wall_weight, blend)
         if n_viscous == 0:
             self.present = False
             return v
