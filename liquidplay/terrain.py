@@ -42,7 +42,8 @@ import numpy as np
 import pymunk
 
 from liquidplay.fluid.backend import get_backend
-from liquidplay.terrain_cells import halo_hits, halo_hits_loop, material_at, material_at_loop
+from liquidplay.terrain_cells import (dilated, dilated_loop, halo_hits, halo_hits_loop, material_at,
+                                     material_at_loop)
 from liquidplay.terrain_outline import cell_edges, contour_pieces_loop, smooth_contour
 from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop
 
@@ -402,20 +403,8 @@ class Terrain:
 
     def _dilated(self, material: int, d: int, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
         """For the cells ``[r0, r1) × [c0, c1)`` (may leave the grid): whether a cell of
-        ``material`` lies within ``d`` cells, by two passes of shifted ORs (rows, then columns)."""
-        w = 2 * d
-        src = np.zeros((r1 - r0 + w, c1 - c0 + w), dtype=bool)
-        a0, a1 = max(r0 - d, 0), min(r1 + d, self.rows)
-        b0, b1 = max(c0 - d, 0), min(c1 + d, self.cols)
-        if a0 < a1 and b0 < b1:
-            src[a0 - r0 + d:a1 - r0 + d, b0 - c0 + d:b1 - c0 + d] = self._grid[a0:a1, b0:b1] == material
-        rows = src[: r1 - r0].copy()
-        for k in range(1, w + 1):
-            rows |= src[k:k + r1 - r0]
-        out = rows[:, : c1 - c0].copy()
-        for k in range(1, w + 1):
-            out |= rows[:, k:k + c1 - c0]
-        return out
+        ``material`` lies within ``d`` cells (``terrain_cells.dilated``)."""
+        return (self.backend.kernel(dilated_loop) or dilated)(self._grid, material, d, r0, r1, c0, c1)
 
     def _patch_halos(self, rows: np.ndarray, cols: np.ndarray, materials: set[int]) -> None:
         """Recompute the cached halos of ``materials`` (the changed cells' old and new ones: no

@@ -1,10 +1,12 @@
-"""Which grid cell each point lies in: the terrain's per-point lookups.
+"""Which grid cell each point lies in, and which cells lie near a material: the terrain's
+per-point lookups and its halos.
 
 Two lookups run on every particle every frame: the material under each point (``material_at``:
 the push out of new terrain asks it for every particle) and whether a point's cell lies in a
-material's halo (``halo_hits``: the first filter of every reaction rule's contact query). Each
-is a dozen array calls over the particles in numpy; the ``*_loop`` twins (numba, resolved by the
-terrain's backend) do the same arithmetic in one pass: the same products, comparisons and
+material's halo (``halo_hits``: the first filter of every reaction rule's contact query). A halo
+is patched around every change of its material (``dilated``: growing algae changes a few cells
+a frame). Each is a dozen or more array calls in numpy; the ``*_loop`` twins (numba, resolved by
+the terrain's backend) do the same arithmetic in one pass: the same products, comparisons and
 floors, so the same cells.
 """
 
@@ -14,7 +16,7 @@ import math
 
 import numpy as np
 
-__all__ = ["halo_hits", "halo_hits_loop", "material_at", "material_at_loop"]
+__all__ = ["dilated", "dilated_loop", "halo_hits", "halo_hits_loop", "material_at", "material_at_loop"]
 
 
 def material_at(grid: np.ndarray, cell: float, p: np.ndarray) -> np.ndarray:
@@ -88,4 +90,49 @@ def halo_hits_loop(halo, cell, ring, p):
         if hy > ey:
             hy = ey
         out[k] = halo[int(hy), int(hx)]
+    return out
+
+
+def dilated(grid: np.ndarray, material: int, d: int, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+    """For the cells ``[r0, r1) × [c0, c1)`` (may leave ``grid``): whether a cell of ``material``
+    lies within ``d`` cells (Chebyshev), by two passes of shifted ORs (rows, then columns)."""
+    rows_n, cols_n = grid.shape
+    w = 2 * d
+    src = np.zeros((r1 - r0 + w, c1 - c0 + w), dtype=bool)
+    a0, a1 = max(r0 - d, 0), min(r1 + d, rows_n)
+    b0, b1 = max(c0 - d, 0), min(c1 + d, cols_n)
+    if a0 < a1 and b0 < b1:
+        src[a0 - r0 + d:a1 - r0 + d, b0 - c0 + d:b1 - c0 + d] = grid[a0:a1, b0:b1] == material
+    rows = src[: r1 - r0].copy()
+    for k in range(1, w + 1):
+        rows |= src[k:k + r1 - r0]
+    out = rows[:, : c1 - c0].copy()
+    for k in range(1, w + 1):
+        out |= rows[:, k:k + c1 - c0]
+    return out
+
+
+def dilated_loop(grid, material, d, r0, r1, c0, c1):
+    """``dilated`` as loops, for numba: the same two passes over the window."""
+    rows_n, cols_n = grid.shape
+    w = 2 * d
+    h = r1 - r0
+    wd = c1 - c0
+    rows = np.zeros((h, wd + w), dtype=np.bool_)
+    for i in range(h):
+        for k in range(w + 1):
+            r = r0 + i + k - d
+            if r < 0 or r >= rows_n:
+                continue
+            for jj in range(wd + w):
+                c = c0 + jj - d
+                if 0 <= c < cols_n and grid[r, c] == material:
+                    rows[i, jj] = True
+    out = np.zeros((h, wd), dtype=np.bool_)
+    for i in range(h):
+        for j in range(wd):
+            for k in range(w + 1):
+                if rows[i, j + k]:
+                    out[i, j] = True
+                    break
     return out

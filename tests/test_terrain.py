@@ -532,9 +532,11 @@ def test_compiled_touch_pairs_equal_the_numpy_reference_pair_for_pair():
 @needs_numba
 def test_compiled_point_lookups_equal_the_numpy_reference():
     """The compiled material and halo lookups give the numpy reference's cells for points inside,
-    on the edges of and far off the grid, and for NaN and infinite points."""
+    on the edges of and far off the grid, and for NaN and infinite points; the compiled halo
+    dilation gives its windows."""
     from liquidplay.fluid.backend import compiled_loop
-    from liquidplay.terrain_cells import halo_hits, halo_hits_loop, material_at, material_at_loop
+    from liquidplay.terrain_cells import (dilated, dilated_loop, halo_hits, halo_hits_loop, material_at,
+                                         material_at_loop)
 
     rng = np.random.default_rng(9)
     grid = random_grid(rng, 30, 40)
@@ -551,6 +553,12 @@ def test_compiled_point_lookups_equal_the_numpy_reference():
         ref = halo_hits(halo, 2.0, ring, q)
         assert got.dtype == ref.dtype and np.array_equal(got, ref)
         assert 0 < ref.sum() < len(ref)
+    # Halo windows inside, across the edges of and wholly off the grid.
+    for d, r0, r1, c0, c1 in ((1, 3, 9, 4, 12), (4, -6, 36, -6, 46), (3, 25, 40, 35, 50), (2, -9, -4, 0, 5)):
+        for material in (Material.DIRT, Material.ALGAE):
+            got = compiled_loop(dilated_loop)(grid, int(material), d, r0, r1, c0, c1)
+            ref = dilated(grid, int(material), d, r0, r1, c0, c1)
+            assert got.dtype == ref.dtype and np.array_equal(got, ref)
 
 
 @pytest.mark.parametrize("outline", ["cells", "smooth"])

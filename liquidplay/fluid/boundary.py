@@ -763,12 +763,8 @@ class Colliders:
         On the numba backend it runs as ``grid_project_loop``; below is the
         numpy reference.
         """
-        contacts = Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex),
-                            np.zeros(0, complex))
-        if self.count == 0 or len(z) == 0:
-            return contacts
         kernel = self.backend.kernel(grid_project_loop, _GRID_PROJECT_USES)
-        if kernel is not None:
+        if kernel is not None and self.count and len(z):
             g = self._grid()
             x0, x1, y0, y1 = self._box
             rot = _AT_REST if self.start_rot is None else self.start_rot
@@ -777,6 +773,10 @@ class Colliders:
                                     g.cell_items, x0, x1, y0, y1, rot, shift, self.edge_a, self.edge_b,
                                     self.edge_n, self.vertex_counts, self.radii, self.solid,
                                     float(particle_radius), int(passes)))
+        contacts = Contacts(np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0, complex),
+                            np.zeros(0, complex))
+        if self.count == 0 or len(z) == 0:
+            return contacts
         pi, ci = self.candidates(z)
         if len(pi) == 0:
             return contacts
