@@ -213,13 +213,7 @@ class ReactionEngine:
             for r in self.material_rules:
                 if not count[r.a] or terrain.count(r.b) == 0:
                     continue  # no particle of the fluid, or no cell of the material
-                if r.b not in near:
-                    near[r.b] = terrain.may_touch(pos, reach, Material(r.b))
-                cand = np.flatnonzero((kinds == r.a) & ~busy & near[r.b])
-                if len(cand) == 0:
-                    continue
-                touching = terrain.touches(pos[cand], reach, Material(r.b))
-                hit = cand[touching]
+                hit = terrain.points_touching(pos, reach, r.b, (kinds == r.a) & ~busy, near)
                 if len(hit) == 0:
                     continue
                 if r.chance < 1.0:

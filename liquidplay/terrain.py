@@ -45,7 +45,7 @@ from liquidplay.fluid.backend import get_backend
 from liquidplay.terrain_cells import (dilated, dilated_loop, halo_hits, halo_hits_loop, material_at,
                                      material_at_loop)
 from liquidplay.terrain_outline import cell_edges, contour_pieces_loop, smooth_contour
-from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop
+from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop, touching_points_loop
 
 __all__ = ["Material", "DEFAULT_LEGEND", "Terrain", "SMOOTH_MAX_CELL"]
 
@@ -482,6 +482,41 @@ class Terrain:
         _, cells = self._touch_pairs(p, radius, material)
         cells, counts = np.unique(cells, return_counts=True)
         return cells.astype(np.int64), counts.astype(np.int64)
+
+    def points_touching(self, points, radius: float, material, among, near: dict | None = None) -> np.ndarray:
+        """Indices (ascending, intp) of the points with ``among`` (bool, one per point) set whose
+        disc of ``radius`` px (+ :attr:`contact_slack`) overlaps a cell of ``material``: what
+        ``np.flatnonzero(among & touches(points, radius, material))`` gives, from one compiled
+        query on numba (``terrain_touch.touching_points_loop``). ``near``: a dict in which the
+        numpy path keeps each material's :meth:`may_touch` of these points at this radius, so
+        that calls for several subsets of the same points share it."""
+        p = _as_points(points)
+        radius = float(radius)
+        if not (math.isfinite(radius) and radius >= 0.0):
+            raise ValueError(f"radius must be a finite number >= 0 px, got {radius!r}")
+        material = int(Material(material))
+        among = np.asarray(among, dtype=bool)
+        if among.shape != (p.shape[0],):
+            raise ValueError(f"among must hold one flag per point ({p.shape[0]}), got shape {among.shape}")
+        if self.count(material) == 0:
+            return np.zeros(0, dtype=np.intp)
+        query = self.backend.kernel(touching_points_loop)
+        if query is None:
+            in_halo = None if near is None else near.get(material)
+            if in_halo is None:
+                in_halo = self.may_touch(p, radius, material)
+                if near is not None:
+                    near[material] = in_halo
+            cand = np.flatnonzero(among & in_halo)
+            if len(cand) == 0:
+                return cand
+            return cand[self.touches(p[cand], radius, material)]
+        r = radius + self.contact_slack
+        s = self.cell_size
+        reach = int(math.ceil(r / s)) + 1  # as _in_halo
+        span = int(math.floor(2.0 * r / s)) + 2  # as _touch_pairs
+        return query(self._padded(span + 1), span + 1, self.rows, self.cols, s, p, r, material, among,
+                     self._halo(material, reach), reach + 1)
 
     def touches(self, points, radius: float, material) -> np.ndarray:
         """True for each point whose disc of ``radius`` px (+ :attr:`contact_slack`) overlaps a cell

@@ -561,6 +561,33 @@ def test_compiled_point_lookups_equal_the_numpy_reference():
             assert got.dtype == ref.dtype and np.array_equal(got, ref)
 
 
+@needs_numba
+def test_compiled_points_touching_equals_the_numpy_query():
+    """``points_touching`` gives on numba the points (among those asked about) that the numpy
+    path's halo filter and window test give, for several radii and materials."""
+    rng = np.random.default_rng(10)
+    grid = random_grid(rng, 30, 40)
+    fast, ref = Terrain(grid.copy(), cell_size=2.0), Terrain(grid.copy(), cell_size=2.0)
+    fast.use_backend("numba")
+    ref.use_backend("numpy")
+    q = rng.uniform(-10, [90, 70], size=(800, 2))
+    among = rng.random(800) < 0.6
+    near = {}
+    for radius in (0.3, 3.6, 9.0):
+        for material in (Material.DIRT, Material.ALGAE):
+            got = fast.points_touching(q, radius, material, among)
+            expected = ref.points_touching(q, radius, material, among)
+            assert got.dtype == expected.dtype and np.array_equal(got, expected)
+            assert np.array_equal(expected, np.flatnonzero(among & ref.touches(q, radius, material)))
+            assert 0 < len(expected) < among.sum()
+        # The numpy path shares one halo lookup per material between the subsets it is asked about.
+        first = ref.points_touching(q, radius, Material.DIRT, among, near)
+        assert np.array_equal(ref.points_touching(q, radius, Material.DIRT, ~among, near),
+                              np.flatnonzero(~among & ref.touches(q, radius, Material.DIRT)))
+        assert np.array_equal(first, fast.points_touching(q, radius, Material.DIRT, among))
+        near.clear()
+
+
 @pytest.mark.parametrize("outline", ["cells", "smooth"])
 def test_a_change_that_leaves_a_chunks_outline_as_it_was_keeps_its_shapes(outline):
     grid = np.full((32, 48), Material.DIRT, np.uint8)
