@@ -680,15 +680,14 @@ class Fluid:
         """Build ``contacts`` from the last substep's solid contacts and a sensor pass."""
         nk = len(self.definition.kinds)
         cp = self._coupling
-        solid = list(walls.shapes) + list(cp.shapes)
-        n_solid = len(solid)
+        n_solid = len(walls.shapes) + len(cp.shapes)
         touching = self._touching
         kind = self._kind.astype(np.intp)
         sel = np.flatnonzero(touching >= 0)
         counts = np.bincount(touching.take(sel) * nk + kind.take(sel), minlength=n_solid * nk)
         counts = counts[: n_solid * nk].reshape(n_solid, nk)
         impulses = np.concatenate((self._wall_impulse, cp.impulses))
-        shapes = solid
+        detector = None
         if sensors:
             detector = Colliders.from_shapes(sensors, margin=self.radius)
             detector.backend = self.backend
@@ -702,18 +701,20 @@ class Fluid:
                 free = c.particles[touching.take(c.particles) < 0]
                 free_c = c.collider[touching.take(c.particles) < 0]
                 touching[free] = n_solid + free_c
-            shapes = solid + list(detector.shapes)
             counts = np.concatenate((counts, sensor_counts))
             impulses = np.concatenate((impulses, np.zeros(ns, dtype=complex)))
-        imp = np.stack((impulses.real, impulses.imag), axis=1) if len(impulses) else np.zeros((0, 2))
+        # (m, 2) float64 of the real and imaginary parts: the fresh complex array seen as pairs.
+        imp = impulses.view(np.float64).reshape(-1, 2)
+        counts = counts.astype(np.int64, copy=False)
         # The same walls, body shapes and sensors as last step give the same shapes tuple: share
         # it and its row index (a dict over hundreds of terrain segments costs ~50 us a frame).
         key = (walls.shapes, cp.shapes, sensors)
         last = self._contacts
         if self._contacts_key is not None and all(a is b for a, b in zip(key, self._contacts_key)):
-            self._contacts = FluidContacts(last.shapes, counts.astype(np.int64), imp, self.touching, last._rows)
+            self._contacts = FluidContacts(last.shapes, counts, imp, self.touching, last._rows)
         else:
-            self._contacts = FluidContacts(tuple(shapes), counts.astype(np.int64), imp, self.touching)
+            shapes = list(walls.shapes) + list(cp.shapes) + (list(detector.shapes) if detector is not None else [])
+            self._contacts = FluidContacts(tuple(shapes), counts, imp, self.touching)
             self._contacts_key = key
 
     def _sort(self) -> None:
