@@ -162,8 +162,8 @@ class NumpyBackend:
     def xsph(self, v, z, i, j, rho, h, mass, strength):
         if strength <= 0.0 or len(i) == 0:
             return v
-        dz, r2, _ = pbf.pair_separation(z, i, j, h, self._scratch)
-        return pbf.xsph_viscosity(v, i, j, dz, r2, rho, h, mass, strength, self._scratch)
+        dz, r2, q = pbf.pair_separation(z, i, j, h, self._scratch)
+        return pbf.xsph_viscosity(v, i, j, dz, r2, q, rho, h, mass, strength, self._scratch)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
                           pressure_form="monaghan", viscosity_form="central"):

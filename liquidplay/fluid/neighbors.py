@@ -152,48 +152,67 @@ def pairs_sorted(x: np.ndarray, y: np.ndarray, radius: float, keys: np.ndarray |
     x = np.ascontiguousarray(x, dtype=float)
     y = np.ascontiguousarray(y, dtype=float)
     first = np.arange(1, n + 1, dtype=np.intp)
-    own_i, own_j = _pairs_in_band(x, y, first, own_end - first, radius)
+    own_i, own_j = _pairs_in_band(x, y, first, own_end - first, radius, following=True)
     next_i, next_j = _pairs_in_band(x, y, lo, hi - lo, radius)
     return np.concatenate((own_i, next_i)), np.concatenate((own_j, next_j))
 
 
-def _pairs_in_band(x: np.ndarray, y: np.ndarray, first: np.ndarray, count: np.ndarray, radius: float):
+def _pairs_in_band(x: np.ndarray, y: np.ndarray, first: np.ndarray, count: np.ndarray, radius: float,
+                   following: bool = False):
     """The pairs (k, first[k] + d), 0 ≤ d < count[k], closer than ``radius``, by (k, d).
 
-    Candidates are laid out as a (width, points) table, width = the largest count (at most
-    ``MAX_CANDIDATES``): row d holds every point's d-th candidate, so each arithmetic step is one
-    long vectorised pass without index arrays per candidate (building those with ``np.repeat``
-    cost more than the distance test itself). Points go in blocks of about ``_CHUNK`` table cells,
-    which bounds the temporaries.
+    Candidates are laid out as a (width, points) table: row d holds
+    every point's d-th candidate, so each arithmetic step is one long vectorised pass without index
+    arrays per candidate (building those with ``np.repeat`` cost more than the distance test
+    itself). Points go in blocks of about ``_CHUNK`` table cells, which bounds the temporaries;
+    each block's table is as wide as its own largest count (a few crowded points elsewhere do
+    not widen it: a fifth fewer cells to test in a dam break). ``following``: first[k] = k + 1
+    (the rest of a point's own row), so row d of the table is the points shifted by d + 1, a
+    strided view of the coordinates read without a gather.
     """
     n = len(x)
     width = int(count.max()) if n else 0
     if width <= 0:
         empty = np.zeros(0, dtype=np.intp)
         return empty, empty
-    xp = np.concatenate((x, np.zeros(width)))
-    yp = np.concatenate((y, np.zeros(width)))
+    xp = np.concatenate((x, np.zeros(width + 1)))
+    yp = np.concatenate((y, np.zeros(width + 1)))
+    if following:
+        # shifted_x[d, k] = xp[k + d]: the candidates of the own row without an index table.
+        shifted_x = np.lib.stride_tricks.sliding_window_view(xp, width).T
+        shifted_y = np.lib.stride_tricks.sliding_window_view(yp, width).T
     offsets = np.arange(width, dtype=np.intp)[:, None]
     r2max = radius * radius
     block = max(1, _CHUNK // width)
     found_i, found_j = [], []
     for a in range(0, n, block):
         b = min(n, a + block)
-        q = first[a:b] + offsets
-        dx = xp.take(q)
-        dx -= x[a:b]
+        c = count[a:b]
+        w = int(c.max())
+        if w <= 0:
+            continue
+        if following:
+            dx = np.subtract(shifted_x[:w, a + 1:b + 1], x[a:b])
+            dy = np.subtract(shifted_y[:w, a + 1:b + 1], y[a:b])
+        else:
+            q = first[a:b] + offsets[:w]
+            dx = xp.take(q)
+            dx -= x[a:b]
+            dy = yp.take(q)
+            dy -= y[a:b]
         dx *= dx
-        dy = yp.take(q)
-        dy -= y[a:b]
         dy *= dy
         dx += dy
         keep = dx < r2max
-        keep &= offsets < count[a:b]
+        keep &= offsets[:w] < c
         flat = np.flatnonzero(keep.T)
-        k = flat // width
-        found_j.append(first.take(k + a) + (flat - k * width))
+        k = flat // w
+        found_j.append(first.take(k + a) + (flat - k * w))
         k += a
         found_i.append(k)
+    if not found_i:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty
     if len(found_i) == 1:
         return found_i[0], found_j[0]
     return np.concatenate(found_i), np.concatenate(found_j)

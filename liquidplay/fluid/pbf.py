@@ -201,6 +201,7 @@ def xsph_viscosity(
     j: np.ndarray,
     dz: np.ndarray,
     r2: np.ndarray,
+    q: np.ndarray,
     rho: np.ndarray,
     h: float,
     mass: float,
@@ -213,30 +214,34 @@ def xsph_viscosity(
 
     The pair weight uses the mean density of the pair, so each pair exchanges equal and opposite
     momentum (total momentum is conserved exactly), and the exchange lies along r_ij, so it has no
-    torque (angular momentum is conserved) and leaves rigid rotation alone. ``dz`` and ``r2`` are
-    the pairs' separations z_i − z_j and their squares. Returns the new velocity array. ``work``: a
-    ``scratch.Scratch`` for the pair temporaries, or fresh arrays.
+    torque (angular momentum is conserved) and leaves rigid rotation alone. ``dz``, ``r2`` and
+    ``q`` are ``pair_separation``'s: the pairs' separations z_i − z_j, their squares and
+    max(h² − r², 0). Returns the new velocity array. ``work``: a ``scratch.Scratch`` for the pair
+    temporaries, or fresh arrays (``q`` is overwritten).
+
+    The constant 2·c·m·(4/(π h⁸)) of W_poly6 goes on the per-particle sums, not on the pairs.
     """
     if strength <= 0.0 or len(i) == 0:
         return v
     m = len(i)
-    q = np.subtract(h * h, r2, out=work("q", m))
-    np.maximum(q, 0.0, out=q)
     w = np.multiply(q, q, out=work("w", m))
     w *= q
-    w *= 2.0 * (4.0 / (math.pi * h**8)) * strength * mass
-    pair_rho = np.take(rho, i, out=q, mode="clip")
-    pair_rho += np.take(rho, j, out=work("rj", m), mode="clip")
-    w /= pair_rho
-    # ((v_j − v_i)·r_ij)/r²: the velocity difference's part along the pair axis, 0 where r = 0.
+    # ((v_j − v_i)·r_ij)/(r² (ρ_i + ρ_j)): the velocity difference's part along the pair axis
+    # over the pair's density, 0 where r = 0.
     dv = np.take(v, j, out=work("vj", m, complex), mode="clip")
     dv -= np.take(v, i, out=work("vi", m, complex), mode="clip")
     prod = np.multiply(dv.view(np.float64), np.ascontiguousarray(dz).view(np.float64), out=work("vd", 2 * m))
-    along = np.add(prod[0::2], prod[1::2], out=pair_rho)
-    along /= r2 if float(r2.min()) > 0.0 else np.where(r2 > 0.0, r2, np.inf)
-    w *= along
+    w *= np.add(prod[0::2], prod[1::2], out=work("along", m))
+    den = np.take(rho, i, out=q, mode="clip")
+    den += np.take(rho, j, out=work("rj", m), mode="clip")
+    den *= r2
+    if float(r2.min()) <= 0.0:
+        den[r2 <= 0.0] = np.inf
+    w /= den
     share = np.multiply(dz, w, out=dv)
-    return v + vector_difference(i, j, share, len(v))
+    dv_total = vector_difference(i, j, share, len(v))
+    dv_total *= 2.0 * (4.0 / (math.pi * h**8)) * strength * mass
+    return v + dv_total
 
 # -- compiled twins (numba, the ``fast`` extra; compiled lazily by ``backend.compiled_loop``) ----
 
