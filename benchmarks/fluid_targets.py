@@ -185,11 +185,16 @@ def make_fluid(solver: str, backend: str, bounds, gravity: float = G) -> Fluid:
 
 
 def _override(text: str) -> tuple[str, object]:
-    """``name=value`` for ``--set``: a FluidDef field and a number (int if it reads as one) or word."""
+    """``name=value`` for ``--set``: a FluidDef field and a number (int if it reads as one), a
+    truth value for a bool field (true/false, 1/0) or a word."""
     name, sep, value = text.partition("=")
     names = {f.name for f in dataclasses.fields(FluidDef)}
     if not sep or name not in names:
         raise argparse.ArgumentTypeError(f"expected FIELD=VALUE with a FluidDef field, got {text!r}")
+    if isinstance(getattr(FluidDef(), name), bool):
+        if value.lower() not in ("true", "false", "1", "0"):
+            raise argparse.ArgumentTypeError(f"{name} is true or false, got {value!r}")
+        return name, value.lower() in ("true", "1")
     for cast in (int, float):
         try:
             return name, cast(value)

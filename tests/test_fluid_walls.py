@@ -186,14 +186,10 @@ def test_compiled_wall_projection_agrees_with_the_numpy_reference():
     assert key(ca) == key(cb)
 
 
-@pytest.mark.parametrize("on_bounds", [True, False], ids=["segments-on-bounds", "segments-inside"])
-def test_a_tank_floor_carries_the_weight_of_the_water_wherever_its_segments_lie(on_bounds):
-    """Newton: water at rest in a tank of frictionless segments puts its whole weight on the
-    floor segment (ρ0·g·d per unit width), whether the segments lie exactly on the world bounds
-    or inside them. (The bounds are a wall too, but where a segment lies on a bound the segment
-    is the wall that must report the force.)"""
-    s, g, dt = 6.0, 980.0, 1 / 60
-    width, depth = 20 * s, 24 * s
+def _segment_tank(on_bounds: bool, width: float, depth: float, **fluid_fields):
+    """A tank of frictionless segments filled ``depth`` deep, lying on the world bounds or 30 px
+    inside them; returns (fluid, floor segment, g)."""
+    g = 980.0
     inset = 0.0 if on_bounds else 30.0
     space = pymunk.Space()
     space.gravity = (0, g)
@@ -203,8 +199,21 @@ def test_a_tank_floor_carries_the_weight_of_the_water_wherever_its_segments_lie(
     for seg in (floor, *sides):
         seg.friction = 0.0
     space.add(floor, *sides)
-    fluid = Fluid(space, FluidDef(), bounds=(0, 0, x1 + inset, floor_y + inset))
+    fluid = Fluid(space, FluidDef(**fluid_fields), bounds=(0, 0, x1 + inset, floor_y + inset))
     fluid.add_box((x0, floor_y - depth, x1, floor_y))
+    return fluid, floor, g
+
+
+@pytest.mark.parametrize("on_bounds, each", [(True, False), (False, False), (False, True)],
+                         ids=["segments-on-bounds", "segments-inside", "segments-inside-walls-each-iteration"])
+def test_a_tank_floor_carries_the_weight_of_the_water_wherever_its_segments_lie(on_bounds, each):
+    """Newton: water at rest in a tank of frictionless segments puts its whole weight on the
+    floor segment (ρ0·g·d per unit width), whether the segments lie exactly on the world bounds
+    or inside them. (The bounds are a wall too, but where a segment lies on a bound the segment
+    is the wall that must report the force.) Projecting the walls after every iteration credits
+    each push once, though the Chebyshev step extrapolates from the projected positions."""
+    s, dt = 6.0, 1 / 60
+    fluid, floor, g = _segment_tank(on_bounds, 20 * s, 24 * s, walls_each_iteration=each)
     pushes = []
     for frame in range(240):
         fluid.step(dt)
@@ -212,6 +221,27 @@ def test_a_tank_floor_carries_the_weight_of_the_water_wherever_its_segments_lie(
             pushes.append(fluid.contacts.impulse_of(floor)[1] / dt)
     weight = fluid.count * fluid.mass * g
     assert np.mean(pushes) == pytest.approx(weight, rel=0.05)
+
+
+def test_walls_each_iteration_settles_water_on_segments_inside_as_on_the_bounds():
+    """Where the tank's segments lie must not change how the water packs: with the walls
+    projected after every iteration, the most compressed particle of a tank whose segments lie
+    inside the bounds is within a percent of the tank on the bounds (the bounds are enforced
+    inside every iteration). Projected after the last iteration only, the floor row is pushed
+    into the floor by it and put back by the projection, and the corners pack far tighter."""
+    s, dt = 6.0, 1 / 60
+
+    def max_compression(on_bounds, each):
+        fluid, _, _ = _segment_tank(on_bounds, 20 * s, 45 * s, walls_each_iteration=each)
+        for _ in range(240):
+            fluid.step(dt)
+        return float(np.max(fluid.compute_densities()) / fluid.definition.rest_density - 1.0)
+
+    on_bounds = max_compression(True, False)
+    inside_each = max_compression(False, True)
+    inside_last = max_compression(False, False)
+    assert inside_each == pytest.approx(on_bounds, abs=0.01)
+    assert inside_last > on_bounds + 0.02
 
 
 def test_sph_particles_in_a_corner_move_no_faster_than_the_water_around_them():

@@ -128,6 +128,15 @@ class FluidDef:
     extra cost, and the residual compression no longer springs back (a squeezed blob's kinetic
     energy never rises). From 0.85 the extrapolation overshoots where water rests against wall
     joints (a still pool there shimmers at 20–40 px/s instead of 3) and above ~0.93 it diverges."""
+    walls_each_iteration: bool = False
+    """PBF: project walls and bodies after every constraint iteration (Macklin & Müller's order)
+    instead of only after the prediction and the last one. Off by default: it costs ~1.4× a
+    level's frame (median of the shipped levels, 1.2–1.8×). What it buys is water resting on
+    segment walls inside the bounds as it rests on the bounds: a tank 90 particles deep with
+    its segments inside settles at 1.39 % mean / 6.9 % max compression (1.80 / 15 % without,
+    where the last iteration pushes the floor row into the floor and the projection puts it
+    back), 45 deep at 0.71 / 4.0 % (0.94 / 8.2 %); a pool over a V floor settles without the
+    15 px/s start by its joints (8 px/s)."""
     omega: float = bounded(0.75, Range(0.3, 1, "dimensionless"))
     """PBF under-relaxation of each Jacobi iteration's correction, dimensionless. [0.3, 1]. Below 1
     it damps the checkerboard mode that makes deep water jitter when iterations are many."""
@@ -219,6 +228,7 @@ class FluidDef:
             ("pressure_form", self.pressure_form in ("muller", "monaghan")),
             ("viscosity_form", self.viscosity_form in ("central", "muller")),
             ("filter", isinstance(self.filter, pymunk.ShapeFilter)),
+            ("walls_each_iteration", isinstance(self.walls_each_iteration, bool)),
         ]
         for name, ok in checks:
             if not ok:

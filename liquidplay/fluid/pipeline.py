@@ -19,7 +19,7 @@ predicted_tension      each kind's surface tension (Akinci's        ``tension``
                        the density solve
 solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
                        iterations; walls and bodies after the last  ``boundary``, ``coupling``
-                                                                    and ``collide``
+                       (or after each: ``walls_each_iteration``)    and ``collide``
 respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
                        impulses to walls and bodies
 viscosity              XSPH velocity smoothing                      ``pbf``
@@ -194,8 +194,9 @@ def solve_density(fluid, s: Substep) -> None:
     """The PBF iterations. Between them only the bounds are enforced (inside the iteration's own
     pass); walls and bodies are projected after the prediction and after the last iteration:
     sides are decided against the substep's start, so that stays tunnel-proof, and an iteration
-    moves a particle by far less than a radius (a wall pass costs ~0.3 ms; three per substep were
-    60 % of a level's frame)."""
+    moves a particle by far less than a radius. ``FluidDef.walls_each_iteration`` projects them
+    after every iteration instead (Macklin & Müller's order): water resting on segment walls
+    inside the bounds then settles as it does on the bounds, for ~1.4× a level's frame."""
     d = fluid.definition
     p = s.p
     x0, y0, x1, y1 = fluid.bounds
@@ -223,6 +224,13 @@ def solve_density(fluid, s: Substep) -> None:
                                           clamped_previous=clamped_previous, previous=previous, weight=weight)
         if last:
             s.last = fluid._collide(p, s.x, s.walls, s.bodies, s.dt, index=s.index)
+        elif d.walls_each_iteration:
+            before = p.copy() if previous is not None else None
+            s.last = fluid._collide(p, s.x, s.walls, s.bodies, s.dt, index=s.index)
+            if before is not None:
+                # The next Chebyshev step extrapolates from the projected iterate: the walls'
+                # push enters once, as the impulse they were credited with, not amplified.
+                previous += p - before
         fluid._extras.pin(p)  # wall particles yield nothing to an iteration
     s.rho = rho
 
