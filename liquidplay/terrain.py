@@ -42,10 +42,10 @@ import numpy as np
 import pymunk
 
 from liquidplay.fluid.backend import get_backend
-from liquidplay.terrain_cells import (dilated, dilated_loop, halo_hits, halo_hits_loop, material_at,
-                                     material_at_loop)
+from liquidplay.terrain_cells import dilated, dilated_loop, material_at, material_at_loop
 from liquidplay.terrain_outline import cell_edges, contour_pieces_loop, smooth_contour
-from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop, touching_points_loop
+from liquidplay.terrain_touch import (halo_at, halo_hits, halo_hits_loop, touch_pairs, touch_pairs_loop,
+                                     touching_points_loop, window_touches)
 
 __all__ = ["Material", "DEFAULT_LEGEND", "Terrain", "SMOOTH_MAX_CELL"]
 
@@ -430,7 +430,7 @@ class Terrain:
         halo = self._halo(material, reach)
         # Each point's halo cell, shifted by the ring; NaN and far points land on the ring, which
         # is False.
-        return (self.backend.kernel(halo_hits_loop) or halo_hits)(halo, s, reach + 1, p)
+        return (self.backend.kernel(halo_hits_loop, uses=(halo_at,)) or halo_hits)(halo, s, reach + 1, p)
 
     def may_touch(self, points, radius: float, material) -> np.ndarray:
         """True for each point whose disc of ``radius`` px (+ :attr:`contact_slack`) may overlap a
@@ -465,7 +465,7 @@ class Terrain:
             return near, np.zeros(0, dtype=np.int64)
         span = int(math.floor(2.0 * radius / s)) + 2  # cells the disc's bounding box can cover
         pad = span + 1
-        query = self.backend.kernel(touch_pairs_loop)
+        query = self.backend.kernel(touch_pairs_loop, uses=(window_touches,))
         pi, cells = (query or touch_pairs)(self._padded(pad), pad, self.rows, self.cols, s, p[near], radius,
                                            material)
         return near[pi], cells
@@ -500,7 +500,7 @@ class Terrain:
             raise ValueError(f"among must hold one flag per point ({p.shape[0]}), got shape {among.shape}")
         if self.count(material) == 0:
             return np.zeros(0, dtype=np.intp)
-        query = self.backend.kernel(touching_points_loop)
+        query = self.backend.kernel(touching_points_loop, uses=(halo_at, window_touches))
         if query is None:
             in_halo = None if near is None else near.get(material)
             if in_halo is None:

@@ -1,13 +1,12 @@
 """Which grid cell each point lies in, and which cells lie near a material: the terrain's
-per-point lookups and its halos.
+per-point material lookup and the dilation its halos are made of.
 
-Two lookups run on every particle every frame: the material under each point (``material_at``:
-the push out of new terrain asks it for every particle) and whether a point's cell lies in a
-material's halo (``halo_hits``: the first filter of every reaction rule's contact query). A halo
-is patched around every change of its material (``dilated``: growing algae changes a few cells
-a frame). Each is a dozen or more array calls in numpy; the ``*_loop`` twins (numba, resolved by
-the terrain's backend) do the same arithmetic in one pass: the same products, comparisons and
-floors, so the same cells.
+The material under each point (``material_at``) is asked for every particle every frame (the push
+out of new terrain); a material's halo (the cells within a contact's reach of it, which the
+contact query looks each point up in first: ``terrain_touch.halo_hits``) is patched around every
+change of that material (``dilated``: growing algae changes a few cells a frame). Each is a dozen
+or more array calls in numpy; the ``*_loop`` twins (numba, resolved by the terrain's backend) do
+the same arithmetic in one pass: the same products, comparisons and floors, so the same cells.
 """
 
 from __future__ import annotations
@@ -16,7 +15,7 @@ import math
 
 import numpy as np
 
-__all__ = ["dilated", "dilated_loop", "halo_hits", "halo_hits_loop", "material_at", "material_at_loop"]
+__all__ = ["dilated", "dilated_loop", "material_at", "material_at_loop"]
 
 
 def material_at(grid: np.ndarray, cell: float, p: np.ndarray) -> np.ndarray:
@@ -51,45 +50,6 @@ def material_at_loop(grid, cell, p):
             c = min(int(math.floor(fx)), cols - 1)
             r = min(int(math.floor(fy)), rows - 1)
             out[k] = grid[r, c]
-    return out
-
-
-def halo_hits(halo: np.ndarray, cell: float, ring: int, p: np.ndarray) -> np.ndarray:
-    """Per point of ``p`` (n, 2) px: ``halo`` at the point's cell, ``halo`` being a boolean grid
-    of ``cell`` px cells padded by ``ring`` cells on every side; far and NaN points read the
-    outermost cells (``Terrain._halo`` keeps them False)."""
-    edge = np.array([halo.shape[1] - 1, halo.shape[0] - 1], dtype=float)
-    h = p * (1.0 / cell)
-    h += ring
-    # fmax/fmin send NaN and far points onto the ring (np.clip costs ~10x as much).
-    np.fmax(h, 0.0, out=h)
-    np.fmin(h, edge, out=h)
-    idx = h.astype(np.intp)
-    return halo.ravel().take(idx[:, 1] * halo.shape[1] + idx[:, 0])
-
-
-def halo_hits_loop(halo, cell, ring, p):
-    """``halo_hits`` as one loop over the points, for numba: NaN goes to 0 as ``np.fmax`` sends
-    it, values past the last cell to it as ``np.fmin`` does, then truncation as ``astype``."""
-    n = p.shape[0]
-    h_rows, h_cols = halo.shape
-    ex = float(h_cols - 1)
-    ey = float(h_rows - 1)
-    inv = 1.0 / cell
-    ring_f = float(ring)
-    out = np.empty(n, dtype=np.bool_)
-    for k in range(n):
-        hx = p[k, 0] * inv + ring_f
-        hy = p[k, 1] * inv + ring_f
-        if not hx >= 0.0:
-            hx = 0.0
-        if not hy >= 0.0:
-            hy = 0.0
-        if hx > ex:
-            hx = ex
-        if hy > ey:
-            hy = ey
-        out[k] = halo[int(hy), int(hx)]
     return out
 
 

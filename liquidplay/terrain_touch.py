@@ -5,14 +5,18 @@ the distance from the point to the cell's box ``[c·s, (c+1)·s) × [r·s, (r+1)
 ``R``: with ``gx = max(c·s − x, x − (c+1)·s, 0)`` and ``gy`` alike, ``gx² + gy² ≤ R²``. Each point
 reads the ``span × span`` window of cells its disc's bounding box can cover, ``span =
 ⌊2R/s⌋ + 2``, on the grid padded by ``pad = span + 1`` EMPTY cells (so no window leaves it).
+First, each point's cell is looked up in the material's halo (``halo_hits``: the cells within
+the disc's reach of the material, kept by the terrain), so only points near the material read a
+window.
 
-``touch_pairs`` is the numpy reference; ``touch_pairs_loop`` its compiled twin (numba, resolved by
-the terrain's backend), the same pairs in the same order (point by point, each window row by
-row) from one pass instead of arrays of ``points × span²`` candidates: at 2 px cells a reaction
-rule's query reads ~50 cells per point near algae, hot or cold rock. ``touching_points_loop``
-answers a rule's whole question in one call: which of the points it asks about (a mask) touch a
-cell of the material, the halo filter (``terrain_cells.halo_hits``) and the windows together
-(the numpy path chains ``may_touch`` and ``touches``: a dozen array calls a rule a frame).
+``touch_pairs`` and ``halo_hits`` are the numpy references; the ``*_loop`` functions their
+compiled twins (numba, resolved by the terrain's backend), the same pairs in the same order
+(point by point, each window row by row) from one pass instead of arrays of ``points × span²``
+candidates: at 2 px cells a reaction rule's query reads ~50 cells per point near algae, hot or
+cold rock. ``touching_points_loop`` answers a rule's whole question in one call: which of the
+points it asks about (a mask) touch a cell of the material, the halo lookup and the windows
+together (the numpy path chains ``may_touch`` and ``touches``: a dozen array calls a rule a
+frame).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import math
 
 import numpy as np
 
-__all__ = ["touch_pairs", "touch_pairs_loop", "touching_points_loop"]
+__all__ = ["halo_hits", "halo_hits_loop", "touch_pairs", "touch_pairs_loop", "touching_points_loop"]
 
 
 def touch_pairs(padded: np.ndarray, pad: int, rows: int, cols: int, cell: float, q: np.ndarray,
@@ -51,89 +55,101 @@ def touch_pairs(padded: np.ndarray, pad: int, rows: int, cols: int, cell: float,
     return pi[hit].astype(np.intp), (rr[hit] * cols + cc[hit]).astype(np.int64)
 
 
+def window_touches(padded, pad, rows, cols, s, px, py, radius, span, material, i, out_p, out_c, t, first):
+    """The cells of ``material`` the disc of ``radius`` px around (px, py) overlaps, written as
+    (``i``, flat cell) at ``out_p[t:]``, ``out_c[t:]`` window row by row, for numba; returns the
+    new end. ``first``: stop at the first such cell."""
+    r2 = radius * radius
+    r0 = int(min(max(math.floor((py - radius) / s), -pad), rows))
+    c0 = int(min(max(math.floor((px - radius) / s), -pad), cols))
+    for dr in range(span):
+        rr = r0 + dr
+        line = padded[rr + pad]
+        for dc in range(span):
+            cc = c0 + dc
+            if line[cc + pad] != material:
+                continue
+            gx = max(max(cc * s - px, px - (cc + 1) * s), 0.0)
+            gy = max(max(rr * s - py, py - (rr + 1) * s), 0.0)
+            if gx * gx + gy * gy <= r2:
+                out_p[t] = i
+                out_c[t] = rr * cols + cc
+                t += 1
+                if first:
+                    return t
+    return t
+
+
 def touch_pairs_loop(padded, pad, rows, cols, cell, q, radius, material):
     """``touch_pairs`` as one loop over the points and their windows, for numba: the same
     floors, the same box distances, the same order."""
-    s = cell
-    span = int(math.floor(2.0 * radius / s)) + 2
+    span = int(math.floor(2.0 * radius / cell)) + 2
     n = q.shape[0]
     out_p = np.empty(n * span * span, dtype=np.intp)
     out_c = np.empty(n * span * span, dtype=np.int64)
-    r2 = radius * radius
     t = 0
     for i in range(n):
-        px = q[i, 0]
-        py = q[i, 1]
-        r0 = int(min(max(math.floor((py - radius) / s), -pad), rows))
-        c0 = int(min(max(math.floor((px - radius) / s), -pad), cols))
-        for dr in range(span):
-            rr = r0 + dr
-            line = padded[rr + pad]
-            for dc in range(span):
-                cc = c0 + dc
-                if line[cc + pad] != material:
-                    continue
-                gx = max(max(cc * s - px, px - (cc + 1) * s), 0.0)
-                gy = max(max(rr * s - py, py - (rr + 1) * s), 0.0)
-                if gx * gx + gy * gy <= r2:
-                    out_p[t] = i
-                    out_c[t] = rr * cols + cc
-                    t += 1
+        t = window_touches(padded, pad, rows, cols, cell, q[i, 0], q[i, 1], radius, span, material, i, out_p,
+                           out_c, t, False)
     return out_p[:t], out_c[:t]
 
+
+def halo_hits(halo: np.ndarray, cell: float, ring: int, p: np.ndarray) -> np.ndarray:
+    """Per point of ``p`` (n, 2) px: ``halo`` at the point's cell, ``halo`` being a boolean grid
+    of ``cell`` px cells padded by ``ring`` cells on every side; far and NaN points read the
+    outermost cells (``Terrain._halo`` keeps them False)."""
+    edge = np.array([halo.shape[1] - 1, halo.shape[0] - 1], dtype=float)
+    h = p * (1.0 / cell)
+    h += ring
+    # fmax/fmin send NaN and far points onto the ring (np.clip costs ~10x as much).
+    np.fmax(h, 0.0, out=h)
+    np.fmin(h, edge, out=h)
+    idx = h.astype(np.intp)
+    return halo.ravel().take(idx[:, 1] * halo.shape[1] + idx[:, 0])
+
+
+def halo_at(halo, inv, ring, px, py):
+    """``halo`` at the cell of (px, py) as ``halo_hits`` finds it (``inv`` = 1 / cell, ``ring``
+    a float), for numba: NaN goes to 0 as ``np.fmax`` sends it, values past the last cell to it
+    as ``np.fmin`` does, then truncation as ``astype``."""
+    hx = px * inv + ring
+    hy = py * inv + ring
+    if not hx >= 0.0:
+        hx = 0.0
+    if not hy >= 0.0:
+        hy = 0.0
+    hx = min(hx, float(halo.shape[1] - 1))
+    hy = min(hy, float(halo.shape[0] - 1))
+    return halo[int(hy), int(hx)]
+
+
+def halo_hits_loop(halo, cell, ring, p):
+    """``halo_hits`` as one loop over the points, for numba."""
+    n = p.shape[0]
+    inv = 1.0 / cell
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        out[k] = halo_at(halo, inv, float(ring), p[k, 0], p[k, 1])
+    return out
 
 
 def touching_points_loop(padded, pad, rows, cols, cell, p, radius, material, among, halo, ring):
     """Indices (ascending, intp) of the points ``p`` (n, 2) px with ``among`` set whose disc of
     ``radius`` px overlaps a cell of ``material``, for numba: a point whose cell lies outside
-    ``halo`` (``halo_hits_loop``'s lookup, ``ring`` cells of padding) is out at once, the others
-    scan their window as ``touch_pairs_loop`` does and stop at the first touched cell."""
-    s = cell
-    span = int(math.floor(2.0 * radius / s)) + 2
+    ``halo`` (``ring`` cells of padding) is out at once, the others scan their window as
+    ``touch_pairs_loop`` does and stop at the first touched cell."""
+    span = int(math.floor(2.0 * radius / cell)) + 2
     n = p.shape[0]
-    h_rows, h_cols = halo.shape
-    ex = float(h_cols - 1)
-    ey = float(h_rows - 1)
-    inv = 1.0 / s
-    ring_f = float(ring)
-    r2 = radius * radius
+    inv = 1.0 / cell
     out = np.empty(n, dtype=np.intp)
+    found_p = np.empty(1, dtype=np.intp)
+    found_c = np.empty(1, dtype=np.int64)
     t = 0
     for i in range(n):
-        if not among[i]:
+        if not among[i] or not halo_at(halo, inv, float(ring), p[i, 0], p[i, 1]):
             continue
-        px = p[i, 0]
-        py = p[i, 1]
-        hx = px * inv + ring_f
-        hy = py * inv + ring_f
-        if not hx >= 0.0:
-            hx = 0.0
-        if not hy >= 0.0:
-            hy = 0.0
-        if hx > ex:
-            hx = ex
-        if hy > ey:
-            hy = ey
-        if not halo[int(hy), int(hx)]:
-            continue
-        r0 = int(min(max(math.floor((py - radius) / s), -pad), rows))
-        c0 = int(min(max(math.floor((px - radius) / s), -pad), cols))
-        touched = False
-        for dr in range(span):
-            rr = r0 + dr
-            line = padded[rr + pad]
-            for dc in range(span):
-                cc = c0 + dc
-                if line[cc + pad] != material:
-                    continue
-                gx = max(max(cc * s - px, px - (cc + 1) * s), 0.0)
-                gy = max(max(rr * s - py, py - (rr + 1) * s), 0.0)
-                if gx * gx + gy * gy <= r2:
-                    touched = True
-                    break
-            if touched:
-                break
-        if touched:
+        if window_touches(padded, pad, rows, cols, cell, p[i, 0], p[i, 1], radius, span, material, i, found_p,
+                          found_c, 0, True):
             out[t] = i
             t += 1
     return out[:t].copy()

@@ -512,9 +512,9 @@ def test_compiled_touch_pairs_equal_the_numpy_reference_pair_for_pair():
     """The compiled contact query lists the same (point, cell) pairs in the same order as the
     numpy reference, on discs from under a cell to several cells wide and points off the grid."""
     from liquidplay.fluid.backend import compiled_loop
-    from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop
+    from liquidplay.terrain_touch import touch_pairs, touch_pairs_loop, window_touches
 
-    loop = compiled_loop(touch_pairs_loop)
+    loop = compiled_loop(touch_pairs_loop, uses=(window_touches,))
     rng = np.random.default_rng(8)
     t = Terrain(random_grid(rng, 30, 40), cell_size=2.0)
     for radius in (0.3, 2.0, 5.2, 13.0):
@@ -535,8 +535,8 @@ def test_compiled_point_lookups_equal_the_numpy_reference():
     on the edges of and far off the grid, and for NaN and infinite points; the compiled halo
     dilation gives its windows."""
     from liquidplay.fluid.backend import compiled_loop
-    from liquidplay.terrain_cells import (dilated, dilated_loop, halo_hits, halo_hits_loop, material_at,
-                                         material_at_loop)
+    from liquidplay.terrain_cells import dilated, dilated_loop, material_at, material_at_loop
+    from liquidplay.terrain_touch import halo_at, halo_hits, halo_hits_loop
 
     rng = np.random.default_rng(9)
     grid = random_grid(rng, 30, 40)
@@ -549,7 +549,7 @@ def test_compiled_point_lookups_equal_the_numpy_reference():
     assert len(np.unique(ref)) > 2
     halo = rng.random((36, 46)) < 0.5
     for ring in (1, 3):
-        got = compiled_loop(halo_hits_loop)(halo, 2.0, ring, q)
+        got = compiled_loop(halo_hits_loop, uses=(halo_at,))(halo, 2.0, ring, q)
         ref = halo_hits(halo, 2.0, ring, q)
         assert got.dtype == ref.dtype and np.array_equal(got, ref)
         assert 0 < ref.sum() < len(ref)
