@@ -29,18 +29,25 @@ _ROUNDING: list = []
 
 def numpy_rounding() -> str | None:
     """How this numpy rounds a complex product: ``"fused"`` (each part from one fma, as above),
-    ``"plain"`` (every product rounded) or None (neither: compiled loops must leave such
-    products to numpy). Measured once on products where the two roundings differ."""
+    ``"plain"`` (every product rounded) or None (neither, or not the same way for every array
+    length: compiled loops must then leave such products to numpy). Measured once, on arrays of
+    1 to 17 and 64 products (a vectorised loop may treat its tail apart) where the two roundings
+    differ."""
     if not _ROUNDING:
         rng = np.random.default_rng(13)
-        a = rng.normal(size=64) + 1j * rng.normal(size=64)
-        b = rng.normal(size=64) + 1j * rng.normal(size=64)
-        got = (a * b).tolist()
-        fused = [complex(fused_multiply_add(x.real, y.real, -(x.imag * y.imag)),
-                         fused_multiply_add(x.real, y.imag, x.imag * y.real)) for x, y in zip(a.tolist(), b.tolist())]
-        plain = [complex(x.real * y.real - x.imag * y.imag, x.real * y.imag + x.imag * y.real)
-                 for x, y in zip(a.tolist(), b.tolist())]
-        _ROUNDING.append("fused" if got == fused else "plain" if got == plain else None)
+        seen = set()
+        for n in (*range(1, 18), 64):
+            a = rng.normal(size=n) + 1j * rng.normal(size=n)
+            b = rng.normal(size=n) + 1j * rng.normal(size=n)
+            got = (a * b).tolist()
+            pairs = list(zip(a.tolist(), b.tolist()))
+            fused = [complex(fused_multiply_add(x.real, y.real, -(x.imag * y.imag)),
+                             fused_multiply_add(x.real, y.imag, x.imag * y.real)) for x, y in pairs]
+            plain = [complex(x.real * y.real - x.imag * y.imag, x.real * y.imag + x.imag * y.real) for x, y in pairs]
+            # Where both roundings agree on every product, the length tells nothing.
+            if fused != plain:
+                seen.add("fused" if got == fused else "plain" if got == plain else None)
+        _ROUNDING.append(seen.pop() if len(seen) == 1 else None)
     return _ROUNDING[0]
 
 
