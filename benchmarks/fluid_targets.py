@@ -423,14 +423,18 @@ def tank_rows(solver: str, backend: str) -> list[Row]:
 
 # -- scene: dam break ---------------------------------------------------------------------------
 def dam_break_front(solver: str, backend: str, a: float = 120.0) -> np.ndarray:
-    """(k, 2) samples (T, Z) of the front in a box 16a long, until T passes the table's end."""
+    """(k, 3) samples (T, Z, Z₅) of the front in a box 16a long, until T passes the table's end:
+    Z from the furthest particle, Z₅ from the fifth furthest (a lone particle skidding ahead
+    along the floor is spray, not the surge's front)."""
     fluid = make_fluid(solver, backend, (0.0, 0.0, 16 * a, 2.5 * a))
     fluid.add_box((0.0, 0.5 * a, a, 2.5 * a))
     scale = math.sqrt(2 * G / a)
     samples = []
     while fluid.time * scale < MARTIN_MOYCE_T[-1] + 0.3:
         fluid.step(DT)
-        samples.append((fluid.time * scale, (fluid.positions[:, 0].max() + fluid.radius) / a))
+        x = fluid.positions[:, 0]
+        fifth = np.partition(x, len(x) - 5)[len(x) - 5] if len(x) >= 5 else x.min()
+        samples.append((fluid.time * scale, (x.max() + fluid.radius) / a, (fifth + fluid.radius) / a))
     return np.array(samples)
 
 
@@ -465,12 +469,16 @@ def dambreak_rows(solver: str, backend: str) -> list[Row]:
     z = np.interp(MARTIN_MOYCE_T, samples[:, 0], samples[:, 1])
     err = np.abs(z / MARTIN_MOYCE_Z - 1)
     worst = int(np.argmax(err))
+    err5 = np.abs(np.interp(MARTIN_MOYCE_T, samples[:, 0], samples[:, 2]) / MARTIN_MOYCE_Z - 1)
+    worst5 = int(np.argmax(err5))
     peak, bump = wall_climb(solver, backend)
     return [
         Row("dam break a = 120 px", "max relative error of Z, T 0.83–9.24", "≤ 10 %",
             f"{_pct(err[worst])} at T = {MARTIN_MOYCE_T[worst]}", bool(err[worst] <= 0.10)),
         Row("dam break a = 120 px", "max relative error of Z, T 0.83–3.35", "",
             _pct(float(err[MARTIN_MOYCE_T <= 3.4].max()))),
+        Row("dam break a = 120 px", "the same, Z from the 5th furthest particle", "",
+            f"{_pct(err5[worst5])} at T = {MARTIN_MOYCE_T[worst5]}"),
         Row("dam break a = 120 px", "Z at T = 0.83 / 3.35 / 9.24 (MM 1.22 / 4.13 / 13.97)", "",
             f"{z[0]:.2f} / {z[4]:.2f} / {z[-1]:.2f}"),
         Row("dam break, 4a box", "highest water at the far wall / 2a", "", f"{peak:.2f}"),

@@ -37,7 +37,9 @@ def _scene(solver: str):
         s.density = 3.0
         s.friction = 0.8
         space.add(body, s)
-    fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=(FluidKind(), GOO)),
+    # The compression projection on (off by default), so it acts as well as XSPH.
+    fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=(FluidKind(), GOO),
+                                  velocity_iterations=1),
                   bounds=(0, 0, 320, 300))
     fluid.add_box((24, 180, 200, 296), velocity=(120, 0))
     fluid.set_kinds(np.flatnonzero(fluid.positions[:, 0] < 70), 1)
@@ -82,7 +84,7 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
         for name, fluid in fluids.items():
             run(fluid, states[name])
             got[name] = _arrays(fluid, states[name])
-        if run.__name__ in ("predicted_tension", "kind_tension", "kind_viscosity"):
+        if run.__name__ in ("predicted_tension", "kind_tension", "kind_viscosity", "project_compression", "viscosity"):
             assert np.abs(getattr(states["numpy"], velocity) - before).max() > 1e-3, run.__name__  # it acted
         ref, twin = got["numpy"], got["numba"]
         assert ref.keys() == twin.keys(), run.__name__
@@ -106,7 +108,7 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
 def test_each_solver_names_its_passes_in_order():
     assert Fluid(pymunk.Space(), FluidDef(solver="pbf")).passes == (
         "predict", "move_bodies", "collide_predicted", "sort_by_prediction", "find_neighbours",
-        "predicted_tension", "solve_density", "respond_to_contacts", "viscosity", "hold_wall_particles",
+        "predicted_tension", "solve_density", "respond_to_contacts", "project_compression", "viscosity", "hold_wall_particles",
         "kind_viscosity", "credit_bounds", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
         "sort", "find_neighbours", "sph_forces", "integrate", "move_bodies", "collide", "respond_to_pushes",

@@ -151,6 +151,9 @@ class FluidDef:
     """PBF artificial-pressure reference distance Δq as a fraction of h. [0.1, 0.3]."""
     xsph: float = bounded(0.05, Range(0, 0.5, "dimensionless"))
     """XSPH viscosity c, dimensionless. [0, 0.5]."""
+    velocity_iterations: int = bounded(0, Range(0, 10, "dimensionless", integer=True))
+    """PBF: Jacobi steps per substep of the projection that removes the velocities' compression
+    rate after the density solve (``liquidplay.fluid.divergence``); 0 disables it. [0, 10]."""
     sound_speed: float = bounded(3200.0, Range(100, 20000, "px/s"))
     """SPH only: speed of sound c (units/s); stiffness k = c². [100, 20000]. Water at rest is
     compressed by g·depth/c² (Monaghan's pressure term): at the default a tank 90 particles deep

@@ -22,6 +22,8 @@ solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
                        (or after each: ``walls_each_iteration``)    and ``collide``
 respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
                        impulses to walls and bodies
+project_compression    the velocities' compression rate removed     ``divergence``
+                       (Jacobi steps of a DFSPH-style projection)
 viscosity              XSPH velocity smoothing                      ``pbf``
 kind_tension           SPH, DFSPH: the same on the velocity the     ``tension``
                        substep ends with
@@ -59,7 +61,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid import dfsph
+from liquidplay.fluid import dfsph, divergence
 from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order
 from liquidplay.fluid.pbf import chebyshev_weight
@@ -257,6 +259,18 @@ def respond_to_contacts(fluid, s: Substep) -> None:
     s.last = (normal, mu, vw, own)
 
 
+def project_compression(fluid, s: Substep) -> None:
+    """The velocities' compression rate removed (``divergence``), ``FluidDef.velocity_iterations``
+    Jacobi steps; nothing at 0."""
+    d = fluid.definition
+    if d.velocity_iterations <= 0:
+        return
+    args = (s.v_new, s.p, s.i, s.j, fluid.h, fluid.mass, d.rest_density, d.relaxation, fluid._grad_ref,
+            d.velocity_iterations)
+    loop = fluid.backend.kernel(divergence.project_compression_loop)
+    s.v_new = divergence.project_compression(*args) if loop is None else loop(*args)
+
+
 def viscosity(fluid, s: Substep) -> None:
     s.v_new = fluid.backend.xsph(s.v_new, s.p, s.i, s.j, s.rho, fluid.h, fluid.mass, fluid.definition.xsph)
 
@@ -427,7 +441,7 @@ def share_with_bodies(fluid, s: Substep) -> None:
 
 
 PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, predicted_tension,
-       solve_density, respond_to_contacts, viscosity, hold_wall_particles, kind_viscosity, credit_bounds, commit,
+       solve_density, respond_to_contacts, project_compression, viscosity, hold_wall_particles, kind_viscosity, credit_bounds, commit,
        share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
 

@@ -1,0 +1,106 @@
+"""PBF's compression-rate projection (``liquidplay.fluid.divergence``, ``FluidDef.velocity_iterations``)
+against conservation laws and linear sloshing theory."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from liquidplay.fluid import divergence
+from liquidplay.fluid.kernels import spiky_gradient_factor
+from liquidplay.fluid.neighbors import find_pairs
+from liquidplay.fluid.pbf import rest_lattice_sums
+from tests.conftest import needs_numba
+
+H, MASS, RHO0 = 12.0, 36.0, 1.0
+
+
+def _cloud(seed=4, n=400):
+    """A jittered lattice of water at 6 px spacing with random velocities, and its pairs."""
+    rng = np.random.default_rng(seed)
+    g = np.arange(20) * 6.0
+    x, y = np.meshgrid(g, g)
+    z = (x.ravel() + 1j * y.ravel())[:n] + rng.uniform(-1.0, 1.0, n) + 1j * rng.uniform(-1.0, 1.0, n)
+    v = rng.normal(0.0, 40.0, n) + 1j * rng.normal(0.0, 40.0, n)
+    i, j = find_pairs(np.stack((z.real, z.imag), axis=1), H)
+    return z, v, i, j
+
+
+def _project(v, z, i, j, iterations=3):
+    _, grad_ref = rest_lattice_sums(6.0, H)
+    return divergence.project_compression(v, z, i, j, H, MASS, RHO0, 0.05, grad_ref, iterations)
+
+
+def _compression_rate(v, z, i, j):
+    """Dρ_i/Dt / ρ0 per particle, the spiky-gradient sum written out independently."""
+    dz = z[i] - z[j]
+    r = np.abs(dz)
+    g = spiky_gradient_factor(r, H) * dz / r
+    pair = (MASS / RHO0) * ((v[i] - v[j]) * np.conj(g)).real
+    return np.bincount(i, pair, len(z)) + np.bincount(j, pair, len(z))
+
+
+def test_the_projection_conserves_momentum_and_angular_momentum_and_never_adds_energy():
+    z, v, i, j = _cloud()
+    out = _project(v, z, i, j)
+    scale = np.abs(v).sum()
+    assert abs(out.sum() - v.sum()) <= 1e-12 * scale
+    assert abs((np.conj(z) * out).imag.sum() - (np.conj(z) * v).imag.sum()) <= 1e-12 * scale * np.abs(z).max()
+    assert np.sum(np.abs(out) ** 2) < np.sum(np.abs(v) ** 2)
+
+
+def test_the_projection_lowers_the_compression_rate_and_leaves_separation_alone():
+    z, v, i, j = _cloud()
+    before = _compression_rate(v, z, i, j)
+    after = _compression_rate(_project(v, z, i, j, iterations=5), z, i, j)
+    inside = np.flatnonzero((z.real > 2 * H) & (z.real < 114 - 2 * H) & (z.imag > 2 * H) & (z.imag < 114 - 2 * H))
+    closing = inside[before[inside] > 0]
+    assert len(closing) > 20
+    # Jacobi steps on overlapping constraints: most of each particle's closing-in is gone.
+    assert np.median(after[closing] / before[closing]) < 0.5
+    # A rigid motion (a translation plus a rotation) closes in nowhere and is left as it was.
+    rigid = (30.0 - 20.0j) + 0.8j * (z - z.mean())
+    np.testing.assert_allclose(_project(rigid, z, i, j), rigid, rtol=0, atol=1e-9)
+
+
+def test_a_line_of_particles_is_left_alone():
+    """Particles stacked on one line (a one-particle-wide column along a wall) approach each
+    other freely: the projection would otherwise hold them up as a rigid pillar."""
+    z = 3.0 + 1j * np.arange(12) * 4.0
+    v = 1j * np.linspace(50.0, -50.0, 12)  # the column closes in on its middle
+    i, j = find_pairs(np.stack((z.real, z.imag), axis=1), H)
+    np.testing.assert_array_equal(_project(v, z, i, j), v)
+
+
+@needs_numba
+def test_the_compiled_projection_matches_the_numpy_reference():
+    from liquidplay.fluid.backend import compiled_loop
+
+    z, v, i, j = _cloud(seed=9)
+    _, grad_ref = rest_lattice_sums(6.0, H)
+    loop = compiled_loop(divergence.project_compression_loop)
+    got = loop(v, z, i, j, H, MASS, RHO0, 0.05, grad_ref, 3)
+    np.testing.assert_allclose(got, _project(v, z, i, j), rtol=0, atol=1e-9 * np.abs(v).max())
+
+
+def test_the_slosh_keeps_more_of_its_amplitude_with_the_projection_than_with_xsph_alone():
+    """Mode-1 sloshing, 30 particles deep in a tank twice as long (``benchmarks/fluid_targets.py``'s
+    scene, 6 s): with one projection step a substep and XSPH at 0.01 the period is linear theory's
+    2π/√(gk tanh kh) within 3 % and the water keeps ≥ 0.75 of its amplitude per period (measured
+    0.79 with numba, 0.81 with numpy; real water keeps > 0.95); with the defaults (XSPH 0.05, no
+    projection) it keeps 0.69."""
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "fluid_targets.py"
+    spec = importlib.util.spec_from_file_location("liquidplay_fluid_targets_divergence", path)
+    targets = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = targets
+    try:
+        spec.loader.exec_module(targets)
+        targets.OVERRIDES.update(xsph=0.01, velocity_iterations=1)
+        m = targets.slosh("pbf", "auto", depth_rows=30, seconds=6.0)
+    finally:
+        sys.modules.pop(spec.name, None)
+    assert m["extrema"] >= 4
+    assert abs(m["period"] / m["theory"] - 1) <= 0.03
+    assert m["kept"] >= 0.75
