@@ -39,6 +39,7 @@ __all__ = [
     "COLOR_MIXING",
     "VISCOSITY",
     "TENSION",
+    "GRAIN_FRICTION",
     "GROUP_STIFFNESS",
     "GROUP_DAMPING",
 ]
@@ -159,6 +160,8 @@ VISCOSITY = Range(0, 10_000, "px²/s")
 TENSION = Range(0, 5_000_000, "px³/s²")
 """A fluid kind's surface tension γ (in the units of σ/ρ0; Akinci's cohesion and curvature); 0 has
 none. The top is the explicit force's stable bound at the default spacing (``fluid.tension``)."""
+GRAIN_FRICTION = Range(0, 2, "dimensionless")
+"""A granular fluid kind's Coulomb friction coefficient μ between grains and on walls; 0 is a liquid."""
 GROUP_STIFFNESS = Range(0, 1, "dimensionless", lo_open=True)
 """Share of the way an elastic particle group moves back to its rest shape per 1/60 s."""
 GROUP_DAMPING = Range(0, 1, "dimensionless")

@@ -16,12 +16,14 @@ DT = 1 / 60
 
 GOO = FluidKind("goo", tension=1e6, viscosity=500.0)
 """A kind with its own tension and viscosity: the left end of the water, so the kind passes act."""
+SAND = FluidKind("sand", grain_friction=0.5)
+"""A granular kind: the right end of the water, so the grain contacts act in the density solve."""
 
 
 def _scene(solver: str):
     """Water sloshing in a walled tank on a bounds floor, with a box and a ball sinking in it (dense,
     so both press on the water when the pass outputs are compared); its left end is of a kind with a
-    tension and a viscosity of its own."""
+    tension and a viscosity of its own, and (PBF) its right end is sand."""
     space = pymunk.Space()
     space.gravity = (0, 980)
     walls = [pymunk.Segment(space.static_body, (20, 0), (20, 300), 1.0),
@@ -38,11 +40,13 @@ def _scene(solver: str):
         s.friction = 0.8
         space.add(body, s)
     # The compression projection on (off by default), so it acts as well as XSPH.
-    fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=(FluidKind(), GOO),
-                                  velocity_iterations=1),
+    kinds = (FluidKind(), GOO) if solver != "pbf" else (FluidKind(), GOO, SAND)
+    fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=kinds, velocity_iterations=1),
                   bounds=(0, 0, 320, 300))
     fluid.add_box((24, 180, 200, 296), velocity=(120, 0))
     fluid.set_kinds(np.flatnonzero(fluid.positions[:, 0] < 70), 1)
+    if solver == "pbf":
+        fluid.set_kinds(np.flatnonzero(fluid.positions[:, 0] > 150), 2)
     for _ in range(12):
         fluid.step(DT)
         space.step(DT)
@@ -86,6 +90,8 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
             got[name] = _arrays(fluid, states[name])
         if run.__name__ in ("predicted_tension", "kind_tension", "kind_viscosity", "project_compression", "viscosity"):
             assert np.abs(getattr(states["numpy"], velocity) - before).max() > 1e-3, run.__name__  # it acted
+        if run.__name__ == "solve_density" and solver == "pbf":
+            assert states["numpy"].grains is not None and len(states["numpy"].grains.gi) > 100  # grains took part
         ref, twin = got["numpy"], got["numba"]
         assert ref.keys() == twin.keys(), run.__name__
         for key in ref:

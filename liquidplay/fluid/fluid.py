@@ -39,6 +39,7 @@ from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders
 from liquidplay.fluid.collide import settle_contacts, settle_contacts_loop
 from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
+from liquidplay.fluid.granular import KindGrains
 from liquidplay.fluid.groups import Group, create_group
 from liquidplay.fluid.neighbors import CellIndex, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.particles import Particles
@@ -46,8 +47,8 @@ from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.fluid.tension import KindTension
 from liquidplay.fluid.viscosity import KindViscosity
-from liquidplay.ranges import (COLOR_MIXING, GRAVITY_SCALE, LIFETIME, SEED, SPACING, TENSION, VISCOSITY, Range,
-                               bounded, check_ranges)
+from liquidplay.ranges import (COLOR_MIXING, GRAIN_FRICTION, GRAVITY_SCALE, LIFETIME, SEED, SPACING, TENSION,
+                               VISCOSITY, Range, bounded, check_ranges)
 from liquidplay.readonly import read_only
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
@@ -81,6 +82,12 @@ class FluidKind:
     so drops bead and a free blob rounds. A pair pulls at the smaller of its two kinds' γ (a kind
     without tension does not cling to it). [0, 5000000] (the explicit force's stable bound at the default
     spacing, ``tension``'s docstring); a resting PBF drop keeps rms motion of about 11 px/s at 10⁶."""
+    grain_friction: float = bounded(0.0, GRAIN_FRICTION)
+    """Coulomb friction coefficient μ of this kind's grains, dimensionless: > 0 makes a granular
+    kind (sand, powder) whose particles touch and rub instead of flowing under pressure, and heap
+    (``liquidplay.fluid.granular``; the PBF solver only). A pair rubs at the smaller of its two
+    kinds' μ, so grains slip past water; grains rub on static walls with their own μ. 0 is a
+    liquid. [0, 2]; sand ≈ 0.5–1."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.wall, bool):
@@ -236,6 +243,10 @@ class FluidDef:
         for name, ok in checks:
             if not ok:
                 raise ValueError(f"FluidDef.{name}: invalid value {getattr(self, name)!r}")
+        grains = [k.name for k in self.kinds if k.grain_friction > 0]
+        if grains and self.solver != "pbf":
+            raise ValueError(f"FluidDef.kinds: {', '.join(grains)} set grain_friction (granular kinds), which "
+                             f"only the pbf solver has; solver={self.solver!r} cannot make grains")
         x0, y0, x1, y1 = bounds = tuple(float(v) for v in self.bounds)
         if not (all(math.isfinite(v) for v in bounds) and x1 - x0 > self.spacing and y1 - y0 > self.spacing):
             raise ValueError(f"FluidDef.bounds {self.bounds!r} must be (x0, y0, x1, y1), larger than one "
@@ -288,6 +299,7 @@ class Fluid:
         """The particle arrays every pass reads and writes (``liquidplay.fluid.particles``)."""
         self._viscosity = KindViscosity(d.kinds, d.spacing, self.h)
         self._tension = KindTension(d.kinds, self.h, self.mass, d.rest_density)
+        self._grains = KindGrains(d.kinds)
         self._walls: Colliders | None = None
         self._split = None
         self._split_key: list = []  # the Space's shapes the cached split was made from
@@ -423,6 +435,7 @@ class Fluid:
         z = np.clip(z.real, x0 + r, x1 - r) + 1j * np.clip(z.imag, y0 + r, y1 - r)
         self._viscosity.note_kind(int(kind))
         self._tension.note_kind(int(kind))
+        self._grains.note_kind(int(kind))
         return self.particles.append(z, vel[:, 0] + 1j * vel[:, 1], int(kind), self.definition.rest_density,
                                      self.time)
 
@@ -502,6 +515,7 @@ class Fluid:
         self._extras.kind_changed(idx[self._kind[idx] != kind], int(kind), self._kind, self.time, self._z)
         self._viscosity.note_kind(int(kind))
         self._tension.note_kind(int(kind))
+        self._grains.note_kind(int(kind))
         self._kind[idx] = kind
 
     def set_positions(self, indices, positions) -> None:

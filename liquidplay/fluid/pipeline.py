@@ -18,8 +18,10 @@ predicted_tension      each kind's surface tension (Akinci's        ``tension``
                        cohesion and curvature) on v* and p, before
                        the density solve
 solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
-                       iterations; walls and bodies after the last  ``boundary``, ``coupling``
-                       (or after each: ``walls_each_iteration``)    and ``collide``
+                       iterations (grains: contacts with Coulomb    ``granular``
+                       friction instead, and on walls); walls and   ``boundary``, ``coupling``
+                       bodies after the last (or after each:        and ``collide``
+                       ``walls_each_iteration``)
 respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
                        impulses to walls and bodies
 project_compression    the velocities' compression rate removed     ``divergence``
@@ -61,7 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid import dfsph, divergence
+from liquidplay.fluid import dfsph, divergence, granular, pbf
 from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order
 from liquidplay.fluid.pbf import chebyshev_weight
@@ -108,6 +110,34 @@ class Substep:
     """The velocity the substep ends with."""
     clip: object = None
     """DFSPH: the walls' and bounds' constraints inside its solves (``dfsph.WallClip``)."""
+    grains: Grains | None = None
+    """PBF: the substep's grains and the pairs split between them and the liquid (``granular``);
+    None without grains."""
+
+
+@dataclass
+class Grains:
+    """The grains of one PBF substep: the pairs split by ``granular.KindGrains.split`` into two
+    liquid particles (the density constraint, XSPH) or a grain in them (contacts with friction),
+    and what the contacts carry from one iteration to the next."""
+
+    li: np.ndarray
+    lj: np.ndarray
+    gi: np.ndarray
+    gj: np.ndarray
+    mu: np.ndarray
+    """Each grain pair's μ."""
+    mu_particle: np.ndarray
+    """Each particle's μ (0 for a liquid one)."""
+    d0: np.ndarray
+    """Each grain pair's contact distance (units)."""
+    grain: np.ndarray | None = None
+    """The grains' indices."""
+    resting: np.ndarray | None = None
+    """The grains the prediction found on a static wall or bound."""
+    pushed: np.ndarray | None = None
+    rubbed: np.ndarray | None = None
+    """Each grain pair's normal push and friction so far in the substep (units)."""
 
 
 # -- PBF ----------------------------------------------------------------------------------------
@@ -200,6 +230,10 @@ def solve_density(fluid, s: Substep) -> None:
     after every iteration instead (Macklin & Müller's order): water resting on segment walls
     inside the bounds then settles as it does on the bounds, for ~1.4× a level's frame."""
     d = fluid.definition
+    # Grains leave the density constraint to contacts with friction (``granular``), swept after
+    # each iteration; the Chebyshev step does not extrapolate their moves.
+    g = s.grains = _begin_grains(fluid, s)
+    li, lj = (s.i, s.j) if g is None else (g.li, g.lj)
     p = s.p
     x0, y0, x1, y1 = fluid.bounds
     r = fluid.radius
@@ -220,12 +254,19 @@ def solve_density(fluid, s: Substep) -> None:
         last = it == d.iterations - 1
         if accelerate:
             weight = chebyshev_weight(it, d.chebyshev, weight) if not last else 1.0
-        rho = fluid.backend.pbf_iteration(p, s.i, s.j, fluid.h, fluid.mass, d.rest_density, d.relaxation,
+            if g is not None:
+                previous[g.grain] = p.take(g.grain)
+        rho = fluid.backend.pbf_iteration(p, li, lj, fluid.h, fluid.mass, d.rest_density, d.relaxation,
                                           d.scorr_k, d.scorr_dq * fluid.h, 4, fluid._grad_ref, d.omega,
                                           clamp=None if last else inside_bounds, clamped=s.clamped,
                                           clamped_previous=clamped_previous, previous=previous, weight=weight)
+        if g is not None:
+            _sweep_grains(fluid, s, g, last)
         if last:
+            before = p.copy() if g is not None else None
             s.last = fluid._collide(p, s.x, s.walls, s.bodies, s.dt, index=s.index)
+            if g is not None:
+                fluid._grains.rub_on_walls(p, s.x, s.v, before, s.dt, s.last, g.mu_particle, fluid._n_walls)
         elif d.walls_each_iteration:
             before = p.copy() if previous is not None else None
             s.last = fluid._collide(p, s.x, s.walls, s.bodies, s.dt, index=s.index)
@@ -234,7 +275,55 @@ def solve_density(fluid, s: Substep) -> None:
                 # push enters once, as the impulse they were credited with, not amplified.
                 previous += p - before
         fluid._extras.pin(p)  # wall particles yield nothing to an iteration
+    if g is not None:  # every particle's density, the grains' neighbours included
+        _, r2, _ = pbf.pair_geometry(p, s.i, s.j)
+        rho = pbf.density(len(p), s.i, s.j, r2, fluid.h, fluid.mass)
     s.rho = rho
+
+
+def _begin_grains(fluid, s: Substep) -> Grains | None:
+    """The substep's grains (None without any), after the pre-stabilisation (Macklin 2014 §5.1):
+    the overlaps the substep starts with are resolved on x and p alike, so they move the grains
+    apart without giving them speed, and kept out of the walls from the side each grain started
+    on (no impulse: nothing hit them). ``s.x`` becomes the moved start positions."""
+    split = fluid._grains.split(fluid._kind, fluid._ids, s.i, s.j, fluid.definition.spacing)
+    if split is None:
+        return None
+    g = Grains(*split)
+    g.grain = grain = np.flatnonzero(g.mu_particle > 0)
+    g.pushed, g.rubbed = np.zeros(len(g.gi)), np.zeros(len(g.gi))
+    moved = fluid._grains.prestabilize(s.x, g.gi, g.gj, g.mu, g.d0, fluid.backend)
+    moved[grain] = _grains_on_walls(fluid, s, moved.take(grain), s.x.take(grain), grain, g, False)
+    normal0, _, _, own0 = s.first
+    g.resting = grain.take(np.flatnonzero((normal0.take(grain) != 0) & (own0.take(grain) < fluid._n_walls)))
+    s.p += moved - s.x
+    s.x = moved
+    return g
+
+
+def _sweep_grains(fluid, s: Substep, g: Grains, last: bool) -> None:
+    """One iteration's ``granular.SWEEPS`` sweeps of the grain contacts on ``s.p``; then (but
+    after the last iteration, which projects every particle) the walls hold the grains resting on
+    them: a pile's bottom row pushed into the floor by the rows above would otherwise give way
+    until the last iteration, and the rows above sink into it."""
+    for _ in range(granular.SWEEPS):
+        fluid._grains.project(s.p, s.x, g.gi, g.gj, g.mu, g.d0, g.pushed, g.rubbed, fluid.backend)
+    if not last and len(g.resting):
+        k = g.resting
+        s.p[k] = _grains_on_walls(fluid, s, s.p.take(k), s.x.take(k), k, g, True)
+
+
+def _grains_on_walls(fluid, s: Substep, z: np.ndarray, start: np.ndarray, grain: np.ndarray, g: Grains,
+                     count: bool) -> np.ndarray:
+    """The grains' positions ``z`` (complex, ``grain`` their indices) projected out of the static
+    walls and bounds from their sides at ``start``, then rubbed on them (``KindGrains.rub_on_walls``,
+    with no approach of their own); ``count``: the pushes go into the walls' impulses. Returns
+    the new positions."""
+    before = z.copy()
+    contacts = fluid._collide(z, start, s.walls, None, s.dt, count_displacement=count)
+    fluid._grains.rub_on_walls(z, start, np.zeros(len(z), dtype=complex), before, s.dt, contacts,
+                               g.mu_particle.take(grain), fluid._n_walls)
+    return z
 
 
 def respond_to_contacts(fluid, s: Substep) -> None:
@@ -265,14 +354,17 @@ def project_compression(fluid, s: Substep) -> None:
     d = fluid.definition
     if d.velocity_iterations <= 0:
         return
-    args = (s.v_new, s.p, s.i, s.j, fluid.h, fluid.mass, d.rest_density, d.relaxation, fluid._grad_ref,
+    i, j = (s.i, s.j) if s.grains is None else (s.grains.li, s.grains.lj)  # grains have no pressure
+    args = (s.v_new, s.p, i, j, fluid.h, fluid.mass, d.rest_density, d.relaxation, fluid._grad_ref,
             d.velocity_iterations)
     loop = fluid.backend.kernel(divergence.project_compression_loop)
     s.v_new = divergence.project_compression(*args) if loop is None else loop(*args)
 
 
 def viscosity(fluid, s: Substep) -> None:
-    s.v_new = fluid.backend.xsph(s.v_new, s.p, s.i, s.j, s.rho, fluid.h, fluid.mass, fluid.definition.xsph)
+    """XSPH over the liquid's pairs (grains carry no viscosity: ``granular``)."""
+    i, j = (s.i, s.j) if s.grains is None else (s.grains.li, s.grains.lj)
+    s.v_new = fluid.backend.xsph(s.v_new, s.p, i, j, s.rho, fluid.h, fluid.mass, fluid.definition.xsph)
 
 
 def credit_bounds(fluid, s: Substep) -> None:
