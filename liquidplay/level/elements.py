@@ -34,6 +34,7 @@ from liquidplay.ranges import (
     SPOUT_SPEED,
     SPOUT_SPREAD,
     TENSION,
+    GRAIN_FRICTION,
     VISCOSITY,
     Range,
     bounded,
@@ -214,6 +215,9 @@ class FluidKindDef:
     wall: bool = False
     """Wall particles: they never move, and the other fluids collide with them (a pool of them
     is a fixed barrier)."""
+    grain_friction: float = bounded(0.0, GRAIN_FRICTION)
+    """Coulomb friction μ of a granular kind's grains (dimensionless); > 0 makes sand or powder
+    that heaps (angle of repose ≈ 25° at 0.3, 33–35° from 0.4–0.5 up); 0 is a liquid. [0, 2]."""
 
 
 DEFAULT_FLUIDS: Tuple[FluidKindDef, ...] = (
@@ -221,6 +225,7 @@ DEFAULT_FLUIDS: Tuple[FluidKindDef, ...] = (
     FluidKindDef("poison", 1.0, (150, 60, 200)),
     FluidKindDef("ooze", 1.0, (90, 200, 60), viscosity=1500.0),
     FluidKindDef("steam", -0.3, (220, 220, 230)),
+    FluidKindDef("sand", 1.0, (214, 178, 108), grain_friction=0.5),
 )
 """Fluids every level has; a level's ``fluids`` entry with the same name overrides one."""
 

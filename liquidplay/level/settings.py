@@ -53,6 +53,7 @@ LEVEL_SETTINGS: Tuple[Tuple[Tuple[str, ...], type, str], ...] = (
     (("fluids", "[]", "color_mixing"), FluidKindDef, "color_mixing"),
     (("fluids", "[]", "viscosity"), FluidKindDef, "viscosity"),
     (("fluids", "[]", "tension"), FluidKindDef, "tension"),
+    (("fluids", "[]", "grain_friction"), FluidKindDef, "grain_friction"),
     (("pools", "[]", "stiffness"), PoolDef, "stiffness"),
     (("pools", "[]", "damping"), PoolDef, "damping"),
     (("reactions", "[]", "chance"), ReactionDef, "chance"),
