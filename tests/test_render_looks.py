@@ -75,3 +75,27 @@ def test_oil_is_dark_with_a_blue_violet_sheen_along_its_top():
     assert body.mean() < 60  # dark
     top = oil[102:108, 100:220].reshape(-1, 3).mean(axis=0)
     assert top[2] > top[0] + 20 and top.mean() > body.mean() + 30  # a bright blue-violet sheen
+
+
+def test_sand_is_drawn_as_separate_grains_each_its_own_shade():
+    from liquidplay.render.fluid_looks import grain_shades
+
+    pts = _block(60, 80, 260, 180)
+    kinds = np.zeros(len(pts), int)
+    tan = [(214, 178, 108)]
+    ids = np.arange(len(pts)) + 1000
+    sand = _draw(pts, kinds, tan, looks=[look_for("sand")], particle_ids=ids)
+    smooth = _draw(pts, kinds, tan, looks=[Look()])
+    inner = (slice(100, 160), slice(80, 240))
+    # Grainy: the body's brightness varies from grain to grain, a smooth surface's hardly at all.
+    assert sand[inner].mean(axis=2).std() > 3 * smooth[inner].mean(axis=2).std() + 5
+    # Each grain's centre pixel carries its own shade (lit from the upper left: a little darker at the centre).
+    shades = grain_shades(ids, tan[0])
+    centre = np.rint(pts).astype(int)
+    drawn = sand[centre[:, 1], centre[:, 0]]
+    np.testing.assert_allclose(drawn, shades, atol=4.0)
+    assert shades.std(axis=0).min() > 5
+    # No surface beyond the grains: a grain alone is a disc of its radius, nothing around it.
+    alone = _draw(np.array([[100.0, 100.0]]), np.zeros(1, int), tan, looks=[look_for("sand")], particle_ids=[7])
+    assert np.abs(alone[100, 100] - grain_shades([7], tan[0])[0]).max() <= 4
+    assert (alone[100, 100 + int(RADIUS) + 2] == GREY).all() and (alone[100 - int(RADIUS) - 2, 100] == GREY).all()

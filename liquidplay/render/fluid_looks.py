@@ -11,6 +11,10 @@ resolution:
   oil a violet one (its sheen);
 * for kinds whose particles mix colours, the body is drawn in grey and multiplied by the blurred
   mean colour of the particles in each cell, so blends show where they happened.
+
+A grainy look (sand) draws no surface at all: each particle is a small disc of the kind's colour,
+its shade jittered by the particle's id (``grain_shades``) and lit from the upper left
+(``draw_grains``), so a heap reads as loose grains rather than a liquid.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import numpy as np
 import pygame
 
 __all__ = ["Look", "LOOKS_BY_NAME", "look_for", "highlight_code", "draw_highlight",
-           "multiply_colors"]
+           "multiply_colors", "grain_shades", "draw_grains"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,8 @@ class Look:
     """Strength of the up-left highlight, dimensionless (0 none, ~1 glossy)."""
     highlight_color: tuple[int, int, int] = (255, 255, 255)
     """Colour of the highlight, RGB (white gloss; a tint reads as a sheen)."""
+    grains: bool = False
+    """Draw each particle as a grain (``draw_grains``) instead of a smooth surface."""
 
 
 LOOKS_BY_NAME: dict[str, Look] = {
@@ -43,6 +49,8 @@ LOOKS_BY_NAME: dict[str, Look] = {
     "jelly": Look(alpha=150, edge_tint=(255, 255, 255), highlight=1.6),
     # Oil: nearly opaque and dark, a violet-blue sheen along the top.
     "oil": Look(alpha=240, edge_tint=(120, 100, 140), highlight=0.8, highlight_color=(170, 150, 235)),
+    # Sand: loose grains, each its own shade.
+    "sand": Look(grains=True),
 }
 """Looks of the kinds that have one, by fluid name."""
 
@@ -84,3 +92,41 @@ def multiply_colors(shaded: pygame.Surface, rgb_grid: np.ndarray) -> None:
     pygame.surfarray.blit_array(tint, np.clip(rgb_grid, 0, 255).astype(np.uint8).transpose(1, 0, 2))
     tint = pygame.transform.smoothscale(tint, shaded.get_size())
     shaded.blit(tint, (0, 0), special_flags=pygame.BLEND_RGB_MULT)
+
+
+GRAIN_JITTER = 0.35
+"""Spread of the grains' brightness, a fraction of the kind's colour (0.825–1.175×)."""
+
+
+def grain_shades(ids: np.ndarray, color) -> np.ndarray:
+    """(n, 3) float RGB 0–255 of grains with particle ``ids``: ``color`` (RGB) scaled in
+    brightness by 1 ± ``GRAIN_JITTER``/2 and warmed or cooled a little, both from the id through
+    the golden-ratio sequence (a grain keeps its shade for life; neighbours differ)."""
+    ids = np.asarray(ids, dtype=np.float64)
+    bright = 1.0 + GRAIN_JITTER * (np.modf(ids * 0.6180339887498949)[0] - 0.5)
+    warm = 0.12 * (np.modf(ids * 0.7548776662466927)[0] - 0.5)
+    rgb = np.asarray(color, dtype=np.float64)[None, :3] * bright[:, None]
+    rgb[:, 0] *= 1.0 + warm
+    rgb[:, 2] *= 1.0 - warm
+    return np.clip(rgb, 0.0, 255.0)
+
+
+def draw_grains(surface: pygame.Surface, screen_xy: np.ndarray, shades: np.ndarray, radius_px: float) -> None:
+    """Draw grains as discs of ``radius_px`` at ``screen_xy`` (n, 2, pixels) in ``shades``
+    (n, 3 RGB), lit from the upper left (brighter there, darker at the lower right), straight into
+    ``surface``'s pixels in one vector pass (later grains cover earlier ones)."""
+    r = max(1.0, float(radius_px))
+    reach = int(np.ceil(r))
+    dx, dy = np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1))
+    inside = dx * dx + dy * dy <= r * r + 0.25
+    dx, dy = dx[inside], dy[inside]
+    light = 1.0 - 0.18 * (dx + dy) / (2.0 * r)  # (k,) brighter up-left
+    centre = np.rint(np.asarray(screen_xy, dtype=np.float64)).astype(np.int64)
+    px = centre[:, 0:1] + dx[None, :]
+    py = centre[:, 1:2] + dy[None, :]
+    w, h = surface.get_size()
+    ok = (px >= 0) & (px < w) & (py >= 0) & (py < h)
+    rgb = np.clip(shades[:, None, :] * light[None, :, None], 0, 255).astype(np.uint8)
+    pixels = pygame.surfarray.pixels3d(surface)
+    pixels[px[ok], py[ok]] = rgb[ok]
+    del pixels

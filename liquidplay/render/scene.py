@@ -214,7 +214,8 @@ class SceneRenderer:
             draw_fluid(surface, view, particles.positions, particles.kinds, colors=colors,
                        particle_radius=particles.radius, alphas=alphas,
                        looks=[look_for(k.name) for k in kinds],
-                       particle_colors=particles.colors[:, :3] if any(mixing) else None, mixing=mixing)
+                       particle_colors=particles.colors[:, :3] if any(mixing) else None, mixing=mixing,
+                       particle_ids=particles.ids)
         for bid in sorted(scene.shapes):
             color = GATE_COLOR if bid in scene.gates else None
             for shape in scene.shapes[bid]:

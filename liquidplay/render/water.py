@@ -24,7 +24,8 @@ from typing import Sequence
 import numpy as np
 import pygame
 
-from liquidplay.render.fluid_looks import Look, draw_highlight, highlight_code, multiply_colors
+from liquidplay.render.fluid_looks import (Look, draw_grains, draw_highlight, grain_shades, highlight_code,
+                                           multiply_colors)
 from liquidplay.render.view import View
 
 __all__ = [
@@ -243,6 +244,7 @@ def draw_fluid(
     looks: Sequence[Look] | None = None,
     particle_colors: np.ndarray | None = None,
     mixing: Sequence[bool] | None = None,
+    particle_ids: np.ndarray | None = None,
 ) -> None:
     """Draw fluid particles as a smooth, translucent liquid surface onto ``surface``.
 
@@ -252,6 +254,8 @@ def draw_fluid(
     a :class:`~liquidplay.render.fluid_looks.Look` per kind (gloss, sheen, translucency).
     ``particle_colors`` ``(n, 3)`` RGB 0–255 of each particle: the kinds ``mixing`` marks (one
     bool per kind) are drawn in the blurred mean colour of their particles instead of their own.
+    A kind whose look has ``grains`` is drawn as separate grains, shaded by ``particle_ids``
+    ``(n,)`` (each particle's stable id; the index when None).
     """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     n = len(positions)
@@ -275,6 +279,11 @@ def draw_fluid(
         if len(sel) == 0:
             continue
         pk = xy.take(sel, axis=0)
+        look = looks[k] if looks is not None else Look()
+        if look.grains:
+            ids = sel if particle_ids is None else np.asarray(particle_ids).take(sel)
+            draw_grains(surface, pk, grain_shades(ids, colors[k]), particle_radius * view.scale)
+            continue
         # Bounding box of this kind, grown by the blur reach, clipped to the surface and
         # aligned to the downsample grid so the two ×2 upsamples land on whole pixels.
         x0 = max(0, int(np.floor(pk[:, 0].min())) - pad_px) // ds * ds
@@ -298,7 +307,6 @@ def draw_fluid(
         tint = _EDGE_TINTS[known] if known is not None else (255, 255, 255)
         alpha = (alphas[k] if alphas is not None else
                  FLUID_ALPHA[known] if known is not None else 200)
-        look = looks[k] if looks is not None else Look()
         tint = look.edge_tint or tint
         alpha = look.alpha if look.alpha is not None else alpha
         rgb = None
