@@ -6,12 +6,14 @@ about 5,000 particles, differing only in what its particles do:
 
 * water: the reference;
 * declared, unused: the fluid's kinds have a lifetime, colour mixing, a viscosity, a surface
-  tension and wall particles, but every particle is plain water (the cost of a behaviour nobody
-  uses; the target is ≤ 2 %);
+  tension, grains and wall particles, but every particle is plain water (the cost of a behaviour
+  nobody uses; the target is ≤ 2 %);
 * lifetime: every particle mortal (long lifetimes: none dies while timed);
 * colour mixing: every particle mixes, half red and half blue;
 * viscosity: every particle is ooze (ν = 1,500 px²/s, the level default);
 * surface tension: every particle of a kind with γ = 10⁶ px³/s² (drops bead);
+* sand: every particle a grain (``grain_friction`` 0.5: contacts with friction instead of the
+  density solve, ``liquidplay.fluid.granular``);
 * wall particles: the tank's floor is three rows of wall particles under the same column;
 * rigid / elastic groups: the column is 100 groups of 50 particles.
 
@@ -42,6 +44,7 @@ BLUE = FluidKind("blue", color=(0, 0, 255, 255), color_mixing=5.0)
 OOZE = FluidKind("ooze", viscosity=1500.0)
 WALL = FluidKind("wall", wall=True)
 TENSE = FluidKind("mercury", tension=1e6)
+SAND = FluidKind("sand", grain_friction=0.5)
 
 
 def _grouped(flags: str):
@@ -71,7 +74,7 @@ def _walled() -> object:
 
 
 def _scenes() -> dict:
-    kinds = (WATER, STEAM, RED, BLUE, OOZE, WALL, TENSE)
+    kinds = (WATER, STEAM, RED, BLUE, OOZE, WALL, TENSE, SAND)
     declared = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
     mortal = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
     mortal.set_lifetimes(np.arange(mortal.count), 60.0)
@@ -83,8 +86,10 @@ def _scenes() -> dict:
     viscous.set_kinds(np.arange(viscous.count), 4)
     tense = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
     tense.set_kinds(np.arange(tense.count), 6)
+    grains = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
+    grains.set_kinds(np.arange(grains.count), 7)
     return {"water": dam_break_scene(PARTICLES, FluidDef()), "declared, unused": declared,
-            "lifetime": mortal, "colour mixing": mixing, "viscosity": viscous, "surface tension": tense,
+            "lifetime": mortal, "colour mixing": mixing, "viscosity": viscous, "surface tension": tense, "sand": grains,
             "wall particles": _walled(),
             "rigid groups": _grouped("rigid"),
             "elastic groups": _grouped("elastic")}

@@ -7,7 +7,8 @@ kinetic energy.
 
 The heap's angle is measured on its surface: the highest grain of each column one spacing wide,
 then on each side of the peak a least-squares line through the surface points between 20 % and
-80 % of the heap's height; the angle is the mean of the two sides' atan |slope|.
+80 % of the heap's height; a heap's angle is the mean of its two sides' atan |slope|, and a kind's
+the median over three heaps poured with different spout jitter (seeds).
 """
 
 import functools
@@ -61,16 +62,18 @@ def poured_heap(mu: float, backend: str, seed: int, count: int = 300, rate: floa
     return fluid
 
 
-LOW, HIGH = 0.35, 0.5
-"""Two friction coefficients on the rising part of the heap's angle against μ (module docstring of
-``granular``: ≈ 25° at 0.3, 33–35° from 0.4–0.5 up, where it levels off)."""
+LOW, HIGH = 0.35, 0.6
+"""Two friction coefficients on the rising part of the heap's angle against μ (``granular``'s
+docstring: ≈ 27° at 0.3, 37° at 0.6, no steeper beyond)."""
 
 
 @functools.lru_cache(maxsize=None)
 def repose(mu: float, backend: str) -> tuple[float, ...]:
-    """The heap's height (px) for seeds 0 and 1, then its angle of repose (°) averaged over them."""
-    runs = [heap_angle(poured_heap(mu, backend, seed).positions, FLOOR - 0.5 * SPACING) for seed in (0, 1)]
-    return (*(h for h, _ in runs), float(np.mean([a for _, a in runs])))
+    """The heap's height (px) for seeds 0, 1 and 2, then the median of their angles of repose (°):
+    one heap in six stands 5–10° off its kind's typical angle (its last avalanche stopped high or
+    ran long), and the median of three is not moved by it."""
+    runs = [heap_angle(poured_heap(mu, backend, seed).positions, FLOOR - 0.5 * SPACING) for seed in (0, 1, 2)]
+    return (*(h for h, _ in runs), float(np.median([a for _, a in runs])))
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

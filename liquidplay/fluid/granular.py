@@ -43,10 +43,11 @@ Three more rules make a heap, each checked by ``tests/test_fluid_sand.py``:
 * **No viscosity.** Grain pairs are left out of XSPH (grains carry no viscosity: a heap smoothed by
   it slumps to 12° at μ 0.5); a kind's own ``viscosity`` still acts if one is set.
 
-Measured (``tests/test_fluid_sand.py``, 300 grains poured 150 px onto a floor): the angle of repose
-rises with μ, about 11° at μ 0.1, 17° at 0.2, 25° at 0.3, 33° at 0.4, and stays near 35–38° from
-μ ≈ 0.5 to 2 (non-rotating grains lock in their pockets there: the slope no longer slides but
-avalanches). A pair rubs at the smaller of its two kinds' μ, so a grain and a water particle only
+Measured (``benchmarks/sand_figures.py``: the test's 300 grains poured 150 px onto a floor of
+friction 0.5, mean of 4 seeds): the angle of repose rises with μ, 11° at μ 0.1, 20° at 0.2, 24° at
+0.3, 30° at 0.35–0.4, 35° at 0.5; beyond, it rises no more and scatters from heap to heap (μ 0.8:
+30–36°, μ 1: 36–47°, μ 2: 23–38°): the grains lock in their pockets (they cannot roll) and the
+slope fails by avalanches, not by sliding. A pair rubs at the smaller of its two kinds' μ, so a grain and a water particle only
 keep apart: water pushes sand and seeps past it. Grains do not spin (PBD particles have no
 orientation), so there is no rolling to resist, and there is no cohesion (dry sand). Bodies push
 grains as they push water (the contact response's friction).
@@ -86,35 +87,35 @@ SWEEPS = 6
 bottom through the Jacobi sweeps, one contact per sweep (at 3, a poured heap at μ 2 stood at
 24°; at 6, 30°)."""
 
+NEAR = 1.25
+"""The grain pairs a substep's contacts take: closer than this many contact distances at the
+predicted positions (within the kernel radius h = 2 spacings there are twice as many; a pair
+this far apart does not touch before the next substep's search)."""
+
 MAX_PUSH = 0.2
 """Largest normal push of one grain pair in one pre-stabilisation sweep, a fraction of d_ij
 (before the Jacobi share): a deep overlap is resolved over a few substeps, not in one jump."""
 
 
 def grain_contacts(p: np.ndarray, x: np.ndarray, i: np.ndarray, j: np.ndarray, mu: np.ndarray,
-                   d0: np.ndarray, pushed: np.ndarray, rubbed: np.ndarray, max_push: float) -> np.ndarray:
+                   target: np.ndarray, d0: np.ndarray, pushed: np.ndarray, rubbed: np.ndarray,
+                   max_push: float) -> np.ndarray:
     """One Jacobi sweep of the grain contacts and their friction (module docstring); returns the
     new positions. ``p`` current and ``x`` start positions (complex units); ``i, j`` the pairs
-    with a grain in them; ``mu``, ``d0`` (pairs,) their μ and contact distance (units);
-    ``pushed``, ``rubbed`` (pairs,) the normal push and the friction each pair gave so far this
-    substep (units), updated in place. ``max_push`` finite: a pre-stabilisation sweep (pairs
-    pushed to d0, at most ``max_push``·d0 each; ``x`` is then the positions the sweeps started
-    from); ``np.inf``: an iteration's sweep (no pair pushed beyond its start distance plus
-    ``SLACK``). The numpy reference of ``grain_contacts_loop``."""
+    with a grain in them; ``mu``, ``target``, ``d0`` (pairs,) their μ, the distance a pair closer
+    than it is pushed back to, and its contact distance (units); ``pushed``, ``rubbed`` (pairs,)
+    the normal push and the friction each pair gave so far this substep (units), updated in
+    place; ``max_push``: the largest push of a pair, a fraction of its d0 (``np.inf`` in the
+    iterations, ``MAX_PUSH`` in the pre-stabilisation). The numpy reference of
+    ``grain_contacts_loop``."""
     n = len(p)
     if len(i) == 0:
         return p
     dz = p.take(i) - p.take(j)
     r = np.sqrt(dz.real * dz.real + dz.imag * dz.imag)
-    if max_push < np.inf:  # pre-stabilisation: the start positions are p itself
-        target = d0
-    else:
-        dx = x.take(i) - x.take(j)
-        target = np.minimum(np.sqrt(dx.real * dx.real + dx.imag * dx.imag) + SLACK * d0, d0)
-    touch = (r > 1e-9) & (r < target)
-    if not touch.any():
+    k = np.flatnonzero((r > 1e-9) & (r < target))
+    if len(k) == 0:
         return p
-    k = np.flatnonzero(touch)
     i, j, mu, dz, r = i.take(k), j.take(k), mu.take(k), dz.take(k), r.take(k)
     unit = dz / r
     depth = np.minimum(target.take(k) - r, max_push * d0.take(k))
@@ -133,34 +134,27 @@ def grain_contacts(p: np.ndarray, x: np.ndarray, i: np.ndarray, j: np.ndarray, m
     return p + (pair_difference(i, j, move.real, n) + 1j * pair_difference(i, j, move.imag, n))
 
 
-def grain_contacts_loop(p, x, i, j, mu, d0, pushed, rubbed, max_push, slack, sor):
-    """The compiled twin of ``grain_contacts`` (``slack`` = ``SLACK``, ``sor`` = ``SOR``); returns
-    the new positions."""
+def grain_contacts_loop(p, x, i, j, mu, target, d0, pushed, rubbed, max_push, sor):
+    """The compiled twin of ``grain_contacts`` (``sor`` = ``SOR``); returns the new positions."""
     n = p.shape[0]
+    m_pairs = i.shape[0]
     count = np.zeros(n)
-    target = np.empty(i.shape[0])
-    for m in range(i.shape[0]):
-        if max_push < np.inf:
-            target[m] = d0[m]
-        else:
-            e = x[i[m]] - x[j[m]]
-            target[m] = min(math.sqrt(e.real * e.real + e.imag * e.imag) + slack * d0[m], d0[m])
+    r = np.empty(m_pairs)
+    for m in range(m_pairs):
         d = p[i[m]] - p[j[m]]
-        r = math.sqrt(d.real * d.real + d.imag * d.imag)
-        if r > 1e-9 and r < target[m]:
+        r[m] = math.sqrt(d.real * d.real + d.imag * d.imag)
+        if r[m] > 1e-9 and r[m] < target[m]:
             count[i[m]] += 1.0
             count[j[m]] += 1.0
     moved = np.zeros(n)
     moved_y = np.zeros(n)
-    for m in range(i.shape[0]):
+    for m in range(m_pairs):
+        if not (r[m] > 1e-9 and r[m] < target[m]):
+            continue
         a = i[m]
         b = j[m]
-        d = p[a] - p[b]
-        r = math.sqrt(d.real * d.real + d.imag * d.imag)
-        if not (r > 1e-9 and r < target[m]):
-            continue
-        u = d / r
-        depth = min(target[m] - r, max_push * d0[m])
+        u = (p[a] - p[b]) / r[m]
+        depth = min(target[m] - r[m], max_push * d0[m])
         share = min(sor / max(count[a], count[b]), 1.0)
         push = share * depth
         pushed[m] += push
@@ -204,12 +198,14 @@ class KindGrains:
         if self.kind_mu[kind] > 0:
             self.present = True
 
-    def split(self, kinds: np.ndarray, ids: np.ndarray, i: np.ndarray, j: np.ndarray, spacing: float):
+    def split(self, kinds: np.ndarray, ids: np.ndarray, p: np.ndarray, i: np.ndarray, j: np.ndarray,
+              spacing: float):
         """The substep's pairs split into (liquid i, liquid j, grain i, grain j, grain μ, each
         particle's μ, each grain pair's contact distance): the density constraint and XSPH take
-        the pairs of two liquid particles, the contacts every pair with a grain in it (``ids``:
-        the particles' ids, which fix the grains' diameters). None while there are no grains
-        (the passes then use the pairs as they are)."""
+        the pairs of two liquid particles, the contacts the pairs with a grain in them closer
+        than ``NEAR`` contact distances at ``p`` (the predicted positions: the others cannot
+        touch within the substep; ``ids``: the particles' ids, which fix the grains'
+        diameters). None while there are no grains (the passes then use the pairs as they are)."""
         if not self.present:
             return None
         mu_particle = self.kind_mu.take(kinds)
@@ -222,19 +218,29 @@ class KindGrains:
         rubbing = np.flatnonzero(has_grain)
         gi, gj = i.take(rubbing), j.take(rubbing)
         size = grain_diameters(ids, grain, spacing)
+        d0 = 0.5 * (size.take(gi) + size.take(gj))
+        near = np.flatnonzero(np.abs(p.take(gi) - p.take(gj)) < NEAR * d0)
+        gi, gj, d0 = gi.take(near), gj.take(near), d0.take(near)
         return (i.take(liquid), j.take(liquid), gi, gj, np.minimum(mu_particle.take(gi), mu_particle.take(gj)),
-                mu_particle, 0.5 * (size.take(gi) + size.take(gj)))
+                mu_particle, d0)
 
     @staticmethod
-    def project(p: np.ndarray, x: np.ndarray, i: np.ndarray, j: np.ndarray, mu: np.ndarray, d0: np.ndarray,
-                pushed: np.ndarray, rubbed: np.ndarray, backend) -> None:
-        """One sweep of the contacts (``grain_contacts``), in place on ``p``: no pair is pushed
-        apart beyond its distance at ``x`` (plus ``SLACK``)."""
+    def targets(x: np.ndarray, i: np.ndarray, j: np.ndarray, d0: np.ndarray) -> np.ndarray:
+        """Per pair, the distance the iterations push it back to: d0, or its distance at the
+        start positions ``x`` plus ``SLACK``·d0 if that is less (contacts stop approaches, they
+        do not push apart)."""
+        return np.minimum(np.abs(x.take(i) - x.take(j)) + SLACK * d0, d0)
+
+    @staticmethod
+    def project(p: np.ndarray, x: np.ndarray, i: np.ndarray, j: np.ndarray, mu: np.ndarray, target: np.ndarray,
+                d0: np.ndarray, pushed: np.ndarray, rubbed: np.ndarray, backend) -> None:
+        """One sweep of the contacts (``grain_contacts``) in place on ``p``, pushing pairs back
+        to ``target`` (``targets``) with friction on their slide since ``x``."""
         loop = backend.kernel(grain_contacts_loop)
         if loop is None:
-            p[:] = grain_contacts(p, x, i, j, mu, d0, pushed, rubbed, np.inf)
+            p[:] = grain_contacts(p, x, i, j, mu, target, d0, pushed, rubbed, np.inf)
         else:
-            p[:] = loop(p, x, i, j, mu, d0, pushed, rubbed, np.inf, SLACK, SOR)
+            p[:] = loop(p, x, i, j, mu, target, d0, pushed, rubbed, np.inf, SOR)
 
     @staticmethod
     def prestabilize(x: np.ndarray, i: np.ndarray, j: np.ndarray, mu: np.ndarray, d0: np.ndarray,
@@ -246,9 +252,9 @@ class KindGrains:
         pushed, rubbed = np.zeros(len(i)), np.zeros(len(i))
         for _ in range(PRESTABILIZE):
             if loop is None:
-                x = grain_contacts(x, start, i, j, mu, d0, pushed, rubbed, MAX_PUSH)
+                x = grain_contacts(x, start, i, j, mu, d0, d0, pushed, rubbed, MAX_PUSH)
             else:
-                x = loop(x, start, i, j, mu, d0, pushed, rubbed, MAX_PUSH, SLACK, SOR)
+                x = loop(x, start, i, j, mu, d0, d0, pushed, rubbed, MAX_PUSH, SOR)
         return x
 
     @staticmethod

@@ -135,6 +135,8 @@ class Grains:
     """The grains' indices."""
     resting: np.ndarray | None = None
     """The grains the prediction found on a static wall or bound."""
+    target: np.ndarray | None = None
+    """Each grain pair's distance the iterations push it back to (``KindGrains.targets``)."""
     pushed: np.ndarray | None = None
     rubbed: np.ndarray | None = None
     """Each grain pair's normal push and friction so far in the substep (units)."""
@@ -286,7 +288,7 @@ def _begin_grains(fluid, s: Substep) -> Grains | None:
     the overlaps the substep starts with are resolved on x and p alike, so they move the grains
     apart without giving them speed, and kept out of the walls from the side each grain started
     on (no impulse: nothing hit them). ``s.x`` becomes the moved start positions."""
-    split = fluid._grains.split(fluid._kind, fluid._ids, s.i, s.j, fluid.definition.spacing)
+    split = fluid._grains.split(fluid._kind, fluid._ids, s.p, s.i, s.j, fluid.definition.spacing)
     if split is None:
         return None
     g = Grains(*split)
@@ -298,6 +300,7 @@ def _begin_grains(fluid, s: Substep) -> Grains | None:
     g.resting = grain.take(np.flatnonzero((normal0.take(grain) != 0) & (own0.take(grain) < fluid._n_walls)))
     s.p += moved - s.x
     s.x = moved
+    g.target = fluid._grains.targets(moved, g.gi, g.gj, g.d0)
     return g
 
 
@@ -307,7 +310,7 @@ def _sweep_grains(fluid, s: Substep, g: Grains, last: bool) -> None:
     them: a pile's bottom row pushed into the floor by the rows above would otherwise give way
     until the last iteration, and the rows above sink into it."""
     for _ in range(granular.SWEEPS):
-        fluid._grains.project(s.p, s.x, g.gi, g.gj, g.mu, g.d0, g.pushed, g.rubbed, fluid.backend)
+        fluid._grains.project(s.p, s.x, g.gi, g.gj, g.mu, g.target, g.d0, g.pushed, g.rubbed, fluid.backend)
     if not last and len(g.resting):
         k = g.resting
         s.p[k] = _grains_on_walls(fluid, s, s.p.take(k), s.x.take(k), k, g, True)
