@@ -64,7 +64,7 @@ def poured_heap(mu: float, backend: str, seed: int, count: int = 300, rate: floa
 
 LOW, HIGH = 0.35, 0.6
 """Two friction coefficients on the rising part of the heap's angle against μ (``granular``'s
-docstring: ≈ 27° at 0.3, 37° at 0.6, no steeper beyond)."""
+docstring: a mean of 30° at 0.35 and 37° at 0.6 over six heaps, no steeper beyond)."""
 
 
 @functools.lru_cache(maxsize=None)

@@ -114,8 +114,9 @@ def test_documentation_names_every_top_level_key():
 
 def test_default_fluids_and_reactions_apply_when_the_level_gives_none(example):
     level = parse_level(example)
-    assert [k.name for k in level.fluids] == ["water", "poison", "ooze", "steam"]
+    assert [k.name for k in level.fluids] == ["water", "poison", "ooze", "steam", "sand"]
     assert level.fluid("steam").gravity_scale < 0
+    assert level.fluid("sand").grain_friction > 0 and level.fluid("water").grain_friction == 0
     assert level.reactions == DEFAULT_REACTIONS
 
 

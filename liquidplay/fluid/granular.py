@@ -44,10 +44,10 @@ Three more rules make a heap, each checked by ``tests/test_fluid_sand.py``:
   it slumps to 12° at μ 0.5); a kind's own ``viscosity`` still acts if one is set.
 
 Measured (``benchmarks/sand_figures.py``: the test's 300 grains poured 150 px onto a floor of
-friction 0.5, mean of 4 seeds): the angle of repose rises with μ, 11° at μ 0.1, 20° at 0.2, 24° at
-0.3, 30° at 0.35–0.4, 35° at 0.5; beyond, it rises no more and scatters from heap to heap (μ 0.8:
-30–36°, μ 1: 36–47°, μ 2: 23–38°): the grains lock in their pockets (they cannot roll) and the
-slope fails by avalanches, not by sliding. A pair rubs at the smaller of its two kinds' μ, so a grain and a water particle only
+friction 0.5, mean of 6 seeds): the angle of repose rises with μ, 11° at μ 0.1, 19° at 0.2, 27° at
+0.3, 30° at 0.35, 32° at 0.4 and 37° at 0.5; beyond, it rises no more (36–39° up to μ 2) and
+scatters more from heap to heap (28–50° at μ 0.5–2): the grains lock in their pockets (they
+cannot roll) and the slope fails by avalanches, not by sliding. A pair rubs at the smaller of its two kinds' μ, so a grain and a water particle only
 keep apart: water pushes sand and seeps past it. Grains do not spin (PBD particles have no
 orientation), so there is no rolling to resist, and there is no cohesion (dry sand). Bodies push
 grains as they push water (the contact response's friction).

@@ -217,7 +217,7 @@ class FluidKindDef:
     is a fixed barrier)."""
     grain_friction: float = bounded(0.0, GRAIN_FRICTION)
     """Coulomb friction μ of a granular kind's grains (dimensionless); > 0 makes sand or powder
-    that heaps (angle of repose ≈ 24° at 0.3, 35° at 0.5, no steeper beyond); 0 is a liquid. [0, 2]."""
+    that heaps (angle of repose ≈ 27° at 0.3, 37° at 0.5, no steeper beyond); 0 is a liquid. [0, 2]."""
 
 
 DEFAULT_FLUIDS: Tuple[FluidKindDef, ...] = (
