@@ -16,6 +16,7 @@ from liquidplay.game import Game  # noqa: E402
 from liquidplay.level import load_level  # noqa: E402
 from liquidplay.play import fit_window  # noqa: E402
 from liquidplay.render import View  # noqa: E402
+from liquidplay.render.fluid_looks import grain_shades, look_for  # noqa: E402
 from liquidplay.render.scene import SceneRenderer, fluid_palette  # noqa: E402
 
 LEVELS = sorted((Path(__file__).resolve().parents[1] / "levels").glob("*.json"))
@@ -67,7 +68,8 @@ def test_level_render_shows_its_fluids_where_its_pools_are(path):
         s = level.world.spacing
         inner = mine & (pos[:, 0] > x0 + 2 * s) & (pos[:, 0] < x1 - 2 * s) \
             & (pos[:, 1] > y0 + 2 * s) & (pos[:, 1] < y1 - 2 * s)
-        sample = pos[inner if inner.any() else mine]
+        chosen = np.flatnonzero(inner if inner.any() else mine)
+        sample = pos[chosen]
         # Leave out what is drawn in front of the water: ducks, agents and bodies (each with
         # a reach a little larger than its sprite or shape, in px).
         front = [(*d.position, 1.4 * d.radius) for d in level.ducks]
@@ -80,14 +82,19 @@ def test_level_render_shows_its_fluids_where_its_pools_are(path):
         if front:
             f = np.asarray(front, dtype=float)
             gap = np.hypot(sample[:, None, 0] - f[None, :, 0], sample[:, None, 1] - f[None, :, 1])
-            sample = sample[np.all(gap > f[None, :, 2], axis=1)]
+            clear = np.all(gap > f[None, :, 2], axis=1)
+            sample, chosen = sample[clear], chosen[clear]
         assert len(sample) >= 5
         pts = view.to_screen(sample)
         px = img[pts[:, 1], pts[:, 0]]
         under = ref[pts[:, 1], pts[:, 0]]
-        # Independent number: the fluid's colour alpha-blended over what is behind it.
-        a = alphas[kind] / 255.0
-        expected = under * (1 - a) + np.asarray(colors[kind]) * a
+        # Independent number: the fluid's colour alpha-blended over what is behind it, or for a
+        # grainy kind (sand) each grain's own opaque shade at its centre.
+        if look_for(pool.fluid).grains:
+            expected = grain_shades(fluid.ids[chosen], colors[kind])
+        else:
+            a = alphas[kind] / 255.0
+            expected = under * (1 - a) + np.asarray(colors[kind]) * a
         err = np.abs(px - expected).max(axis=1)
         # (Measured: median error below 1 level; the surface rim and depth shading stay under 8.)
         assert np.median(err) < 8, (pool.fluid, np.median(err))
