@@ -6,7 +6,7 @@ about 5,000 particles, differing only in what its particles do:
 
 * water: the reference;
 * declared, unused: the fluid's kinds have a lifetime, colour mixing, a viscosity, a surface
-  tension, grains and wall particles, but every particle is plain water (the cost of a behaviour
+  tension, grains, wall particles and a density of 0.8, but every particle is plain water (the cost of a behaviour
   nobody uses; the target is ≤ 2 %);
 * lifetime: every particle mortal (long lifetimes: none dies while timed);
 * colour mixing: every particle mixes, half red and half blue;
@@ -15,6 +15,8 @@ about 5,000 particles, differing only in what its particles do:
 * sand: every particle a grain (``grain_friction`` 0.5: contacts with friction instead of the
   density solve, ``liquidplay.fluid.granular``);
 * wall particles: the tank's floor is three rows of wall particles under the same column;
+* density ratio: the column's upper half is oil (``density`` 0.8), the lower half water (the
+  mass-weighted passes and the bounds' rows on every particle; the oil rises through the water);
 * rigid / elastic groups: the column is 100 groups of 50 particles.
 
 Times are medians over frames stepped in turn with the water scene (so a burst of load on a
@@ -45,6 +47,7 @@ OOZE = FluidKind("ooze", viscosity=1500.0)
 WALL = FluidKind("wall", wall=True)
 TENSE = FluidKind("mercury", tension=1e6)
 SAND = FluidKind("sand", grain_friction=0.5)
+OIL = FluidKind("oil", density=0.8)
 
 
 def _grouped(flags: str):
@@ -74,7 +77,7 @@ def _walled() -> object:
 
 
 def _scenes() -> dict:
-    kinds = (WATER, STEAM, RED, BLUE, OOZE, WALL, TENSE, SAND)
+    kinds = (WATER, STEAM, RED, BLUE, OOZE, WALL, TENSE, SAND, OIL)
     declared = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
     mortal = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
     mortal.set_lifetimes(np.arange(mortal.count), 60.0)
@@ -88,9 +91,11 @@ def _scenes() -> dict:
     tense.set_kinds(np.arange(tense.count), 6)
     grains = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
     grains.set_kinds(np.arange(grains.count), 7)
+    oily = dam_break_scene(PARTICLES, FluidDef(kinds=kinds))
+    oily.set_kinds(np.flatnonzero(oily.positions[:, 1] < np.median(oily.positions[:, 1])), 8)
     return {"water": dam_break_scene(PARTICLES, FluidDef()), "declared, unused": declared,
             "lifetime": mortal, "colour mixing": mixing, "viscosity": viscous, "surface tension": tense, "sand": grains,
-            "wall particles": _walled(),
+            "wall particles": _walled(), "density ratio": oily,
             "rigid groups": _grouped("rigid"),
             "elastic groups": _grouped("elastic")}
 

@@ -184,7 +184,8 @@ def build_scene(level, backend: str = "auto") -> Scene:
 
     kinds = tuple(FluidKind(k.name, k.gravity_scale, lifetime=k.lifetime, color=(*k.color, 255),
                             color_mixing=k.color_mixing, viscosity=k.viscosity, tension=k.tension, wall=k.wall,
-                            grain_friction=k.grain_friction)
+                            grain_friction=k.grain_friction,
+                            density=k.density)
              for k in level.fluids)
     names = [k.name for k in kinds]
     fluid = Fluid(space, FluidDef(spacing=level.world.spacing, kinds=kinds, seed=level.world.seed,

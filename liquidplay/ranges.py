@@ -29,6 +29,7 @@ __all__ = [
     "check_ranges",
     "SPACING",
     "GRAVITY_SCALE",
+    "DENSITY_RATIO",
     "SPOUT_RATE",
     "SPOUT_SPEED",
     "SPOUT_ANGLE",
@@ -151,6 +152,10 @@ SPOUT_COUNT = Range(1, 20_000, "particles", integer=True)
 """Particles a finite spout emits in total."""
 SEED = Range(0, 2**63 - 1, "dimensionless", integer=True)
 """Seed of ``numpy.random.default_rng``."""
+DENSITY_RATIO = Range(0.25, 4, "dimensionless")
+"""A fluid kind's particle mass relative to the fluid's rest density (oil ≈ 0.8, water 1); the
+interval is the one measured stable (``liquidplay.fluid.pbf``: layers settle in order and stay
+flat at both ends)."""
 LIFETIME = Range(0, 3600, "s")
 """Seconds a fluid particle of a kind lives; 0 is forever."""
 COLOR_MIXING = Range(0, 60, "1/s")

@@ -423,7 +423,7 @@ def test_compiled_contact_settling_equals_the_numpy_reference_bit_for_bit(with_o
             compiled_loop(settle_contacts_loop)(
                 zz, normal, mu, owner, np.zeros(0, complex) if vw is None else vw, contacts.particles,
                 contacts.collider, contacts.normal, contacts.displacement, wall_mu, 0.7, impulse, 40.0, *box, 0.3,
-                TOUCH_TOLERANCE)
+                TOUCH_TOLERANCE, np.zeros(0))
         out[name] = (zz, normal, mu, owner, impulse) + ((vw,) if vw is not None else ())
     assert (out["numpy"][1] == 1j).any() and (out["numpy"][1] == -1).any()  # bounds contacts happened
     for what, a, b in zip(("z", "normal", "mu", "owner", "impulse", "vw"), out["numpy"], out["numba"]):

@@ -18,12 +18,15 @@ GOO = FluidKind("goo", tension=1e6, viscosity=500.0)
 """A kind with its own tension and viscosity: the left end of the water, so the kind passes act."""
 SAND = FluidKind("sand", grain_friction=0.5)
 """A granular kind: the right end of the water, so the grain contacts act in the density solve."""
+OIL, HEAVY = FluidKind("oil", density=0.8), FluidKind("heavy", density=1.5)
+"""Kinds of other density (the mass-weighted passes): the right half of the water."""
 
 
-def _scene(solver: str):
+def _scene(solver: str, densities: bool = False):
     """Water sloshing in a walled tank on a bounds floor, with a box and a ball sinking in it (dense,
     so both press on the water when the pass outputs are compared); its left end is of a kind with a
-    tension and a viscosity of its own, and (PBF) its right end is sand."""
+    tension and a viscosity of its own, and (PBF) its right end is sand; with ``densities`` its middle is oil and heavy fluid in
+    stripes (``FluidKind.density``: the mass-weighted passes and the bounds' rows)."""
     space = pymunk.Space()
     space.gravity = (0, 980)
     walls = [pymunk.Segment(space.static_body, (20, 0), (20, 300), 1.0),
@@ -41,12 +44,18 @@ def _scene(solver: str):
         space.add(body, s)
     # The compression projection on (off by default), so it acts as well as XSPH.
     kinds = (FluidKind(), GOO) if solver != "pbf" else (FluidKind(), GOO, SAND)
+    kinds += (OIL, HEAVY) if densities else ()
     fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=kinds, velocity_iterations=1),
                   bounds=(0, 0, 320, 300))
     fluid.add_box((24, 180, 200, 296), velocity=(120, 0))
     fluid.set_kinds(np.flatnonzero(fluid.positions[:, 0] < 70), 1)
     if solver == "pbf":
         fluid.set_kinds(np.flatnonzero(fluid.positions[:, 0] > 150), 2)
+    if densities:
+        x, y = fluid.positions.T
+        middle = (x > 70) & (x <= 150)
+        fluid.set_kinds(np.flatnonzero(middle & (y // 18 % 2 == 0)), len(kinds) - 2)
+        fluid.set_kinds(np.flatnonzero(middle & (y // 18 % 2 == 1)), len(kinds) - 1)
     for _ in range(12):
         fluid.step(DT)
         space.step(DT)
@@ -69,9 +78,9 @@ def _arrays(fluid: Fluid, s: Substep) -> dict:
 
 
 @needs_numba
-@pytest.mark.parametrize("solver", sorted(PIPELINES))
-def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(solver):
-    fluids = {name: _scene(solver) for name in ("numpy", "numba")}
+@pytest.mark.parametrize("solver, densities", [(s, False) for s in sorted(PIPELINES)] + [("pbf", True), ("sph", True)])
+def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(solver, densities):
+    fluids = {name: _scene(solver, densities) for name in ("numpy", "numba")}
     assert fluids["numpy"]._z.tobytes() == fluids["numba"]._z.tobytes()  # deterministic start
     states = {}
     for name, fluid in fluids.items():

@@ -71,6 +71,7 @@ def njit_cached(func):
     return numba.njit(cache=False, error_model="numpy")(func)
 _NO_CLAMP = np.zeros(0)
 _NO_CLAMPED = np.zeros(0, dtype=complex)
+_NO_BOUNDS = (np.zeros(0), 1.0, np.zeros(0), np.zeros(0))
 
 
 def compiled_loop(loop, uses=()):
@@ -127,16 +128,19 @@ class NumpyBackend:
         return pairs_sorted(z.real, z.imag, h, keys, ncols)
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                      clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0):
+                      clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0, inv_mass=None,
+                      bounds=None):
         """One PBF density iteration in place on ``z``; returns the densities. ``clamp``:
         (x_lo, y_lo, x_hi, y_hi) box the moved particles are then clipped to, or None;
         ``clamped`` (complex (n,), or None) accumulates each particle's move by that clip.
         ``previous`` (complex (n,), or None): the iterate before ``z``, for the Chebyshev step
         z ← previous + weight·(ẑ − previous); it is then overwritten with ``z``'s old value. The
-        clamp's share goes through the same step (``clamped_previous``: its value one iterate back)."""
+        clamp's share goes through the same step (``clamped_previous``: its value one iterate back).
+        ``inv_mass``: (n,) m0/m_i of kinds of different density (mass-weighted corrections), or None;
+        ``bounds``: with it, (box, ``pbf.bound_rows``): the bounds' rows carry pressure."""
         old = z.copy() if previous is not None else None
         rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                                  self._scratch)
+                                  self._scratch, inv_mass, bounds)
         # In place, in the same order as previous + weight·(z − previous): no temporaries.
         if previous is not None:
             if weight != 1.0:
@@ -159,16 +163,19 @@ class NumpyBackend:
                 clamped += np.subtract(z, free, out=free)
         return rho
 
-    def xsph(self, v, z, i, j, rho, h, mass, strength):
+    def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None):
         if strength <= 0.0 or len(i) == 0:
             return v
         dz, r2, q = pbf.pair_separation(z, i, j, h, self._scratch)
-        return pbf.xsph_viscosity(v, i, j, dz, r2, q, rho, h, mass, strength, self._scratch)
+        return pbf.xsph_viscosity(v, i, j, dz, r2, q, rho, h, mass, strength, self._scratch, inv_mass)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
-                          pressure_form="monaghan", viscosity_form="central"):
-        return sph.accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
-                                 True, pressure_form, viscosity_form, self._scratch)
+                          pressure_form="monaghan", viscosity_form="central", inv_mass=None):
+        """Pair accelerations and densities (``sph.accelerations``); ``inv_mass`` (n,) m0/m_i of
+        kinds of different density, or None (``sph.density_contrast``)."""
+        acc, rho = sph.accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
+                                     True, pressure_form, viscosity_form, self._scratch)
+        return sph.density_contrast(acc, inv_mass), rho
 
 
 class NumbaBackend(NumpyBackend):
@@ -215,7 +222,8 @@ class NumbaBackend(NumpyBackend):
         return views
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                      clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0):
+                      clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0, inv_mass=None,
+                      bounds=None):
         work_n, work_pairs = self._work(len(z), len(i))
         box = _NO_CLAMP
         if clamp is not None:
@@ -228,23 +236,26 @@ class NumbaBackend(NumpyBackend):
             z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega, work_n, work_pairs,
             box, _NO_CLAMPED if clamped is None else clamped,
             _NO_CLAMPED if clamped_previous is None else clamped_previous,
-            _NO_CLAMPED if previous is None else previous, float(weight))
+            _NO_CLAMPED if previous is None else previous, float(weight),
+            _NO_CLAMP if inv_mass is None else inv_mass,
+            *(_NO_BOUNDS if bounds is None else (np.asarray(bounds[0], dtype=float), *bounds[1])))
 
-    def xsph(self, v, z, i, j, rho, h, mass, strength):
+    def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None):
         if strength <= 0.0 or len(i) == 0:
             return v
-        return self.kernel(pbf.xsph_loop)(v, z, i, j, rho, h, mass, strength)
+        return self.kernel(pbf.xsph_loop)(v, z, i, j, rho, h, mass, strength,
+                                          _NO_CLAMP if inv_mass is None else inv_mass)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
-                          pressure_form="monaghan", viscosity_form="central"):
+                          pressure_form="monaghan", viscosity_form="central", inv_mass=None):
         if surface_tension > 0.0:
             # The colour field lives in the numpy reference only.
             return super().sph_accelerations(z, v, i, j, h, mass, rho0, stiffness, viscosity,
-                                             surface_tension, threshold, pressure_form, viscosity_form)
+                                             surface_tension, threshold, pressure_form, viscosity_form, inv_mass)
         rho = self.kernel(pbf.density_loop)(z, i, j, h, mass)
         acc = self.kernel(sph.accelerations_loop)(z, v, i, j, rho, h, mass, rho0, stiffness, viscosity, True,
                                                  pressure_form == "monaghan", viscosity_form == "central")
-        return acc, rho
+        return sph.density_contrast(acc, inv_mass), rho
 
 
 NUMPY = NumpyBackend()

@@ -23,14 +23,15 @@ __all__ = ["settle_contacts", "settle_contacts_loop"]
 
 
 def settle_contacts(z, normal, mu, owner, vw, contacts, wall_mu, friction, wall_impulse, per_dt, box,
-                    bounds_friction):
+                    bounds_friction, ratio=None):
     """Record the walls' ``contacts`` (``boundary.Contacts``) and clamp ``z`` (complex px, in
     place) into ``box`` = (x_lo, y_lo, x_hi, y_hi), the bounds less the particle radius.
 
     ``normal`` (complex), ``mu``, ``owner`` (intp, or None) and ``vw`` (complex, or None) are
     the per-particle contact arrays, updated in place; ``wall_mu`` each wall's friction,
     ``friction`` the fluid's, ``wall_impulse`` (complex, per wall) gets −``per_dt``·Δz of each
-    push (``per_dt`` = m/dt, kg/s). Returns ``owner``, allocated (−1 everywhere else) at the
+    push (``per_dt`` = m/dt, kg/s; times the particle's ``ratio`` m_i/m, (n,), when kinds differ
+    in density, or None). Returns ``owner``, allocated (−1 everywhere else) at the
     first wall contact when it was None."""
     n = len(z)
     if len(contacts.particles):
@@ -41,7 +42,10 @@ def settle_contacts(z, normal, mu, owner, vw, contacts, wall_mu, friction, wall_
         owner[contacts.particles] = contacts.collider
         if vw is not None:
             vw[contacts.particles] = 0
-        np.add.at(wall_impulse, contacts.collider, -per_dt * contacts.displacement)
+        push = -per_dt * contacts.displacement
+        if ratio is not None:
+            push *= ratio.take(contacts.particles)
+        np.add.at(wall_impulse, contacts.collider, push)
     x_lo, y_lo, x_hi, y_hi = box
     xr = np.clip(z.real, x_lo, x_hi)
     yr = np.clip(z.imag, y_lo, y_hi)
@@ -63,11 +67,13 @@ def settle_contacts(z, normal, mu, owner, vw, contacts, wall_mu, friction, wall_
 
 
 def settle_contacts_loop(z, normal, mu, owner, vw, particles, collider, contact_normal, displacement, wall_mu,
-                         friction, wall_impulse, per_dt, x_lo, y_lo, x_hi, y_hi, bounds_friction, tolerance):
-    """``settle_contacts`` as loops, for numba: ``owner`` and ``vw`` are empty arrays for None
-    (the caller allocates ``owner`` when there are wall contacts), the contacts come as their
-    four arrays. Returns nothing; everything is updated in place."""
+                         friction, wall_impulse, per_dt, x_lo, y_lo, x_hi, y_hi, bounds_friction, tolerance,
+                         ratio):
+    """``settle_contacts`` as loops, for numba: ``owner``, ``vw`` and ``ratio`` are empty arrays
+    for None (the caller allocates ``owner`` when there are wall contacts), the contacts come as
+    their four arrays. Returns nothing; everything is updated in place."""
     n = z.shape[0]
+    weighted = ratio.shape[0] == n
     has_owner = owner.shape[0] == n
     has_vw = vw.shape[0] == n
     for m in range(particles.shape[0]):
@@ -79,7 +85,10 @@ def settle_contacts_loop(z, normal, mu, owner, vw, particles, collider, contact_
             owner[k] = c
         if has_vw:
             vw[k] = 0
-        wall_impulse[c] += (-per_dt) * displacement[m]
+        if weighted:
+            wall_impulse[c] += ((-per_dt) * displacement[m]) * ratio[k]
+        else:
+            wall_impulse[c] += (-per_dt) * displacement[m]
     any_hit = False
     for k in range(n):
         x = z[k].real

@@ -136,12 +136,14 @@ def particle_impulses_loop(collider, impulse, point, owner_of, cog_world, impuls
 
 
 def contact_share_loop(touching, first, owner, points, normals, cog_world, inv_m, inv_i, j, tau, m,
-                       velocities, impulses, vel, w):
+                       velocities, impulses, vel, w, ratio):
     """``BodyCoupling.end_substep`` as loops over the touching particles and the bodies, for
     numba: the same contact-mass system per body, solved by Gaussian elimination (it is symmetric
-    positive definite). Updates ``velocities``, ``impulses``, ``vel`` and ``w`` in place."""
+    positive definite). Each particle's mass is ``m`` times its ``ratio`` unless that is empty.
+    Updates ``velocities``, ``impulses``, ``vel`` and ``w`` in place."""
     nb = inv_m.shape[0]
     n = touching.shape[0]
+    weighted = ratio.shape[0] == n
     a = np.zeros((nb, 3, 3))
     for p in range(n):
         t = touching[p]
@@ -152,9 +154,10 @@ def contact_share_loop(touching, first, owner, points, normals, cog_world, inv_m
         ny = normals[p].imag
         r = points[p] - cog_world[b]
         g = (nx, ny, r.real * ny - r.imag * nx)
+        mp = m * ratio[p] if weighted else m
         for row in range(3):
             for col in range(3):
-                a[b, row, col] += m * g[row] * g[col]
+                a[b, row, col] += mp * g[row] * g[col]
     u = np.zeros((nb, 3))
     for b in range(nb):
         if inv_m[b] <= 0.0:
@@ -194,18 +197,19 @@ def contact_share_loop(touching, first, owner, points, normals, cog_world, inv_m
         along = nrm.real * u[b, 0] + nrm.imag * u[b, 1] + (r.real * nrm.imag - r.imag * nrm.real) * u[b, 2]
         share = along * nrm
         velocities[p] += share
-        impulses[t - first] -= m * share
+        impulses[t - first] -= (m * ratio[p] if weighted else m) * share
 
 
 def body_contacts_loop(z, pi, ci, correction, contact_normal, owner_of, friction, vel, w, cog_world, radius, per_dt,
-                       mu_scale, first, normal, mu, impulses, j, tau):
+                       mu_scale, first, normal, mu, impulses, j, tau, ratio):
     """The end of ``BodyCoupling.collide`` as loops over the contacts (particle ``pi``, collider
     ``ci``, ``correction``, ``contact_normal``), for numba: move each particle by the mean of its
     contacts' corrections, then record every contact (normal, μ, touched shape, the body's
     velocity at the contact) and give the body the opposite of the impulse its contact gave the
-    particle. Returns the per-particle owner (shape index in the contact list, −1) and body
-    velocity (complex) arrays."""
+    particle (times its ``ratio`` m_i/m unless that is empty). Returns the per-particle owner
+    (shape index in the contact list, −1) and body velocity (complex) arrays."""
     n = z.shape[0]
+    weighted = ratio.shape[0] == n
     m = pi.shape[0]
     count = np.zeros(n, dtype=np.intp)
     total = np.zeros(n, dtype=np.complex128)
@@ -233,6 +237,8 @@ def body_contacts_loop(z, pi, ci, correction, contact_normal, owner_of, friction
         vw[p] = vel[b] + 1j * w[b] * arm
         # The particle got per_dt · (its share of the move); the body gets the opposite.
         jb = -per_dt * correction[r] / count[p]
+        if weighted:
+            jb = jb * ratio[p]
         impulses[c] += jb
         j[b] += jb
         tau[b] += arm.real * jb.imag - arm.imag * jb.real
@@ -481,7 +487,7 @@ class BodyCoupling:
         return colliders
 
     def collide(self, bodies: Colliders, z: np.ndarray, z_start: np.ndarray, radius: float, per_dt: float,
-                normal: np.ndarray, mu: np.ndarray, mu_scale: float, first: int, index=None):
+                normal: np.ndarray, mu: np.ndarray, mu_scale: float, first: int, index=None, ratio=None):
         """Project particles ``z`` (complex, in place) out of the bodies' ``colliders()`` and
         record the contacts: ``normal`` and ``mu`` (per particle, in place) get each contact's
         push-out direction and friction (shape friction × ``mu_scale``), and each body the
@@ -490,6 +496,7 @@ class BodyCoupling:
         Returns, per particle, the touched shape's index in the fluid's contact list (bodies'
         shapes start at ``first``; −1 for none) and the body's velocity there (complex), or
         (None, None) when no particle touched a body. ``index``: the particles' ``CellIndex``.
+        ``ratio``: (n,) each particle's m_i/m (its impulse's factor) when kinds differ in density.
         """
         found = bodies.indexed_contacts(z, z_start, index, radius) if index is not None else None
         kernel = self.backend.kernel(body_contacts_loop) if found is not None else None
@@ -499,7 +506,7 @@ class BodyCoupling:
                 return None, None
             return kernel(z, pi, ci, correction, contact_normal, self.owner, self.friction, self.vel, self.w,
                           self.cog_world, float(radius), float(per_dt), float(mu_scale), int(first), normal, mu,
-                          self.impulses, self._j, self._tau)
+                          self.impulses, self._j, self._tau, _NO_SCALAR if ratio is None else ratio)
         c = bodies.project(z, z_start, radius, passes=1)
         if len(c.particles) == 0:
             return None, None
@@ -512,7 +519,10 @@ class BodyCoupling:
         point = z.take(c.particles) - c.normal * radius
         vw = np.zeros(n, dtype=complex)
         vw[c.particles] = self.point_velocity(c.collider, point)
-        self.add_particle_impulses(c.collider, per_dt * c.displacement, point)
+        impulse = per_dt * c.displacement
+        if ratio is not None:
+            impulse *= ratio.take(c.particles)
+        self.add_particle_impulses(c.collider, impulse, point)
         return owner, vw
 
     def impulse_targets(self):
@@ -548,7 +558,8 @@ class BodyCoupling:
         self._tau += np.bincount(b, (np.conj(r) * j).imag, nb)
 
     def end_substep(self, touching: np.ndarray, points: np.ndarray, normals: np.ndarray,
-                    velocities: np.ndarray, particle_mass: float, first_body_shape: int) -> None:
+                    velocities: np.ndarray, particle_mass: float, first_body_shape: int,
+                    ratio: np.ndarray | None = None) -> None:
         """Apply the substep's summed impulses to the bodies, sharing them with the particles in
         contact (``velocities`` is updated in place).
 
@@ -563,12 +574,13 @@ class BodyCoupling:
 
         ``touching`` holds, per particle, its shape's index in the fluid's contact list, in which
         the bodies' shapes start at ``first_body_shape``; ``normals`` are the contact normals.
+        ``ratio``: (n,) each particle's m_i / ``particle_mass`` when kinds differ in density.
         """
         kernel = self.backend.kernel(contact_share_loop)
         if kernel is not None:
             kernel(touching, first_body_shape, self.owner, points, normals, self.cog_world, self.inv_m,
                    self.inv_i, self._j, self._tau, float(particle_mass), velocities, self.impulses,
-                   self.vel, self.w)
+                   self.vel, self.w, _NO_SCALAR if ratio is None else ratio)
             self._j[:] = 0
             self._tau[:] = 0
             return
@@ -578,12 +590,15 @@ class BodyCoupling:
         b = self.owner.take(shape)
         n = normals.take(sel)
         r = points.take(sel) - self.cog_world.take(b)
-        m = particle_mass
+        m = particle_mass if ratio is None else particle_mass * ratio.take(sel)
         g = np.stack((n.real, n.imag, (np.conj(r) * n).imag), axis=1)  # (P, 3)
         a = np.zeros((nb, 3, 3))
         for row in range(3):
             for col in range(row, 3):
-                a[:, row, col] = a[:, col, row] = m * np.bincount(b, g[:, row] * g[:, col], nb)
+                if ratio is None:
+                    a[:, row, col] = a[:, col, row] = m * np.bincount(b, g[:, row] * g[:, col], nb)
+                else:
+                    a[:, row, col] = a[:, col, row] = np.bincount(b, m * g[:, row] * g[:, col], nb)
         dynamic = self.inv_m > 0
         mass = np.where(dynamic, 1.0 / np.where(dynamic, self.inv_m, 1.0), 1.0)
         spins = self.inv_i > 0

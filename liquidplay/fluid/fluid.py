@@ -47,7 +47,7 @@ from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.fluid.tension import KindTension
 from liquidplay.fluid.viscosity import KindViscosity
-from liquidplay.ranges import (COLOR_MIXING, GRAIN_FRICTION, GRAVITY_SCALE, LIFETIME, SEED, SPACING, TENSION,
+from liquidplay.ranges import (COLOR_MIXING, DENSITY_RATIO, GRAIN_FRICTION, GRAVITY_SCALE, LIFETIME, SEED, SPACING, TENSION,
                                VISCOSITY, Range, bounded, check_ranges)
 from liquidplay.readonly import read_only
 
@@ -88,6 +88,14 @@ class FluidKind:
     (``liquidplay.fluid.granular``; the PBF solver only). A pair rubs at the smaller of its two
     kinds' μ, so grains slip past water; grains rub on static walls with their own μ. 0 is a
     liquid. [0, 2]; sand ≈ 0.5–1."""
+    density: float = bounded(1.0, DENSITY_RATIO)
+    """The kind's density relative to ``FluidDef.rest_density``, dimensionless: its particles
+    carry m = density · m0 (m0 puts the rest lattice at ρ0), so a kind below 1 floats on one at 1
+    (oil ≈ 0.8) and one above sinks through it. Gravity still accelerates every kind alike; the
+    buoyancy comes from the pressure, which pushes a light particle further (``fluid.pbf``:
+    Macklin et al. 2014 §7.1; ``fluid.sph``: Solenthaler & Pajarola 2008). Bodies feel each
+    particle's own mass (Archimedes with layers). [0.25, 4] (measured stable); PBF and SPH only
+    (DFSPH raises). A kind's tension and own viscosity still treat its particles as mass m0."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.wall, bool):
@@ -247,6 +255,10 @@ class FluidDef:
         if grains and self.solver != "pbf":
             raise ValueError(f"FluidDef.kinds: {', '.join(grains)} set grain_friction (granular kinds), which "
                              f"only the pbf solver has; solver={self.solver!r} cannot make grains")
+        if self.solver == "dfsph" and any(k.density != 1.0 for k in self.kinds):
+            # Its implicit solves assume one particle mass (their diagonal would change).
+            raise ValueError("FluidDef.solver 'dfsph' takes kinds of density 1 only; "
+                             "use 'pbf' or 'sph' for kinds of other density")
         x0, y0, x1, y1 = bounds = tuple(float(v) for v in self.bounds)
         if not (all(math.isfinite(v) for v in bounds) and x1 - x0 > self.spacing and y1 - y0 > self.spacing):
             raise ValueError(f"FluidDef.bounds {self.bounds!r} must be (x0, y0, x1, y1), larger than one "
@@ -294,6 +306,15 @@ class Fluid:
         self.mass = d.rest_density / lattice_w
         # Wall particles feel no gravity (they are pinned anyway; this keeps the prediction still).
         self._gravity_scale = np.array([0.0 if k.wall else k.gravity_scale for k in d.kinds], dtype=float)
+        # Mass ratios m_i/m0 by kind; None while every kind has m0 (the equal-mass passes, unchanged).
+        ratios = np.array([k.density for k in d.kinds], dtype=float)
+        self._density_ratio = ratios if np.any(ratios != 1.0) else None
+        self._bound_rows = None
+        self._weighted = False
+        """Whether a particle of a kind of other density exists this step (``_begin_step``)."""
+        if self._density_ratio is not None:
+            # The bounds carry pressure for PBF's buoyancy (``pbf.bound_rows``).
+            self._bound_rows = (self.bounds, pbf.bound_rows(d.spacing, self.h))
         self._rng = np.random.default_rng(d.seed)
         self.particles = Particles(ParticleExtras(d.kinds, d.spacing, self.h))
         """The particle arrays every pass reads and writes (``liquidplay.fluid.particles``)."""
@@ -322,6 +343,7 @@ class Fluid:
         """DFSPH's passes and warm-start stiffness (built at its first substep)."""
         self.use_backend(d.backend)
         self._no_vector = np.zeros(0, dtype=complex)
+        self._no_scalar = np.zeros(0)
         self._no_index = np.zeros(0, dtype=np.intp)
         self._n_walls = 0
         self._sensors: list[pymunk.Shape] = []
@@ -375,8 +397,32 @@ class Fluid:
 
     @property
     def densities(self) -> np.ndarray:
-        """(n,) densities from the last solver pass (mass/unit²), read-only view."""
-        return self._frozen(self._rho)
+        """(n,) densities from the last solver pass (mass/unit²), read-only view. A kind of
+        relative ``density`` r rests at r·ρ0 (ρ_i = m_i δ_i, δ the number density)."""
+        if self._density_ratio is None:
+            return self._frozen(self._rho)
+        return self._frozen(self._rho * self._density_ratio.take(self._kind))
+
+    @property
+    def masses(self) -> np.ndarray:
+        """(n,) each particle's mass (mass units): m0 · its kind's ``density``."""
+        ratio = self._mass_ratios()
+        return np.full(self.count, self.mass) if ratio is None else self.mass * ratio
+
+    def _mass_ratios(self) -> np.ndarray | None:
+        """(n,) m_i/m0 in the current particle order, or None when every kind has m0."""
+        if self._density_ratio is None:
+            return None
+        return self._density_ratio.take(self._kind)
+
+    def _step_ratios(self) -> np.ndarray | None:
+        """``_mass_ratios`` for the passes: None unless a particle of other density exists this
+        step, so a fluid that only declares such a kind runs the equal-mass passes, bit for bit."""
+        return self._density_ratio.take(self._kind) if self._weighted else None
+
+    def _inverse_masses(self) -> np.ndarray | None:
+        """(n,) m0/m_i (the mass-weighted corrections' w) for the passes, or None (``_step_ratios``)."""
+        return 1.0 / self._density_ratio.take(self._kind) if self._weighted else None
 
     @property
     def touching(self) -> np.ndarray:
@@ -651,9 +697,10 @@ class Fluid:
         owner = None  # allocated at the first shape contact: most collides in open water have none
         vw = None
         per_dt = self.mass / dt_sub if count_displacement else 0.0
+        ratio = self._step_ratios()
         if bodies is not None:
             owner, vw = self._coupling.collide(bodies, z, z_start, self.radius, per_dt, normal, mu,
-                                               self.definition.friction, self._n_walls, index)
+                                               self.definition.friction, self._n_walls, index, ratio)
         contacts = walls.project(z, z_start, self.radius)
         x0, y0, x1, y1 = self.bounds
         r = self.radius
@@ -662,14 +709,14 @@ class Fluid:
         loop = self.backend.kernel(settle_contacts_loop)
         if loop is None:
             owner = settle_contacts(z, normal, mu, owner, vw, contacts, self._walls_friction, d.friction,
-                                    self._wall_impulse, per_dt, box, d.bounds_friction)
+                                    self._wall_impulse, per_dt, box, d.bounds_friction, ratio)
         else:
             if owner is None and len(contacts.particles):
                 owner = np.full(n, -1, dtype=np.intp)
             loop(z, normal, mu, self._no_index if owner is None else owner, self._no_vector if vw is None else vw,
                  contacts.particles, contacts.collider, contacts.normal, contacts.displacement,
                  self._walls_friction, d.friction, self._wall_impulse, per_dt, *box, d.bounds_friction,
-                 TOUCH_TOLERANCE)
+                 TOUCH_TOLERANCE, self._no_scalar if ratio is None else ratio)
         if owner is None:
             owner = self._no_owner(n)
         return normal, mu, vw, owner
@@ -773,6 +820,8 @@ class Fluid:
     def _begin_step(self) -> tuple[Colliders, list[pymunk.Shape]]:
         """The step's walls (colliders) and sensors; the bodies' shapes selected for coupling,
         the contacts and the wall impulses cleared."""
+        self._weighted = self._density_ratio is not None and bool(
+            np.any(self._density_ratio.take(self._kind) != 1.0))
         wall_shapes, moving, sensors = self._split_shapes()
         walls = self._current_walls(wall_shapes)
         self._n_walls = walls.count
@@ -938,10 +987,13 @@ class Fluid:
         return rho
 
     def kinetic_energy(self) -> float:
-        """Total kinetic energy ½ Σ m |v|² (mass·unit²/s²)."""
-        return 0.5 * self.mass * float((self._v.real ** 2 + self._v.imag ** 2).sum())
+        """Total kinetic energy ½ Σ m_i |v_i|² (mass·unit²/s²)."""
+        ratio = self._mass_ratios()
+        speed2 = self._v.real ** 2 + self._v.imag ** 2
+        return 0.5 * self.mass * float((speed2 if ratio is None else ratio * speed2).sum())
 
     def momentum(self) -> np.ndarray:
-        """Total momentum Σ m v as (px, py)."""
-        p = self.mass * self._v.sum()
+        """Total momentum Σ m_i v_i as (px, py)."""
+        ratio = self._mass_ratios()
+        p = self.mass * (self._v if ratio is None else ratio * self._v).sum()
         return np.array([p.real, p.imag])

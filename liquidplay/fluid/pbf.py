@@ -16,6 +16,31 @@ exchanges the whole difference, which brakes a rigidly spinning blob as if it we
 disc kept 0.90 of its angular momentum over 10 s); a central pair impulse vanishes for rigid
 motion and has no torque, so angular momentum is conserved like linear momentum.
 
+Kinds of different density (``FluidKind.density``, a mass ratio r_i = m_i/m0) follow Macklin et
+al. 2014, "Unified particle physics for real-time applications", §7.1, with the number density
+of Solenthaler & Pajarola 2008, "Density contrast SPH interfaces": the constraint is on the number
+density, C_i = δ_i/δ0 − 1 with δ_i = Σ_j W_ij (so ρ_i = m_i δ_i and each phase rests at its own
+ρ0_i = r_i ρ0, with no spurious tension at the interface), and the corrections are mass-weighted
+with w_i = 1/r_i:
+
+    λ_i  = −C_i / (w_i |∇_i C_i|² + Σ_j w_j |∇_j C_i|² + ε)
+    Δp_i = w_i Σ_j (λ_i + λ_j + s_corr) ∇W_spiky(p_i − p_j)
+
+Each pair then moves its particles by corrections whose momenta m_i Δp_i are equal and opposite,
+so the constraint's "pressure force" on a particle does not depend on its mass while gravity's
+does: a light kind rises, a heavy one sinks (buoyancy). XSPH exchanges the reduced-mass share
+2 w_i/(w_i + w_j) of the equal-mass exchange, so momentum stays exact and the relative velocity
+damps as before. At r = 1 everywhere both reduce to the equations above (``inv_mass`` None: the
+same arithmetic as without it).
+
+With kinds of different density the world bounds also carry the pressure: a particle within h of
+a bound counts the rest lattice's rows beyond it, Ψ(d) = Σ W_poly6 over them, in its number
+density, and their spiky gradient G(d) n̂ in ∇_i C_i (``bound_rows``). The rows do not move and
+mirror the particle's own λ (pressure mirroring, Akinci et al. 2012, "Versatile rigid-fluid
+coupling for incompressible SPH"): Δp_i gains w_i 2 λ_i G n̂. Without them a particle touching a bound is under-dense, feels no
+pressure, and a light one pressed against the floor by the water above never rises (a row of oil
+stayed on the tank's floor for 30 s, columns of water stuck up the side walls).
+
 Positions and velocities are complex numbers (x + iy): one gather per vector instead of two.
 All functions are pure over arrays; ``i, j`` are the unique neighbour pairs (i < j).
 """
@@ -29,7 +54,7 @@ import numpy as np
 from liquidplay.fluid.kernels import GOLDEN
 from liquidplay.fluid.kernels import poly6_r2, spiky_gradient_factor
 from liquidplay.fluid.scratch import FRESH
-from liquidplay.fluid.scatter import pair_total, squared_length, vector_difference, vector_total
+from liquidplay.fluid.scatter import pair_total, squared_length, sum_at, vector_difference, vector_total
 
 __all__ = ["pair_geometry", "pair_separation", "density", "project_density", "chebyshev_weight", "xsph_viscosity",
            "rest_lattice_sums"]
@@ -109,13 +134,19 @@ def project_density(
     grad_ref: float,
     omega: float = 1.0,
     work=FRESH,
+    inv_mass: np.ndarray | None = None,
+    bounds: tuple | None = None,
 ) -> np.ndarray:
     """One Jacobi iteration of the PBF density constraint; returns the densities it saw.
 
     ``z`` is moved in place. ``relaxation`` (ε) and ``scorr_k`` are dimensionless: they are
     multiplied by ``grad_ref``, the constraint-gradient sum of a particle in the rest lattice.
     ``work``: a ``scratch.Scratch`` for the pair temporaries (the iterations of a substep reuse
-    them), or fresh arrays.
+    them), or fresh arrays. ``inv_mass``: (n,) w_i = m0/m_i for kinds of different density (the
+    mass-weighted corrections of the module docstring), or None when every particle has m0; the
+    densities returned are then m0 δ_i (the number density in water's mass). ``bounds``: with
+    ``inv_mass``, ((x0, y0, x1, y1), rows) where ``rows`` is ``bound_rows``: the bounds' rows
+    of the module docstring take part.
 
     The kernels' constants are taken out of the pair sums (the pairs carry (h² − r²)³ and
     (h − r)² r̂ only) and put back on the per-particle sums; the density and the squared
@@ -137,6 +168,10 @@ def project_density(
     grad = _spiky_direction(dz, r, s, i)
     per_particle = vector_total(i, j, sums, n)
     rho = per_particle.real + h**6
+    wall_grad = None
+    if inv_mass is not None and bounds is not None:
+        psi, wall_grad = bound_density(z, *bounds)
+        rho += psi
     rho *= (4.0 / (math.pi * h**8)) * mass
     c = rho / rho0 - 1.0
     np.maximum(c, 0.0, out=c)
@@ -144,8 +179,18 @@ def project_density(
     # position step is Σ (λ_i + λ_j) grad_ij (eq. 12) with no constant per pair.
     k = (mass / rho0) * (-30.0 / (math.pi * h**5))
     ref = grad_ref * (mass / rho0) ** 2
-    denom = squared_length(vector_difference(i, j, grad, n))
-    denom += per_particle.imag
+    gsum = vector_difference(i, j, grad, n)
+    if wall_grad is not None:
+        gsum += wall_grad
+    denom = squared_length(gsum)
+    if inv_mass is not None:
+        # w_i |∇_i C_i|² + Σ_j w_j |∇_j C_i|²: each neighbour's share carries its own w.
+        denom *= inv_mass
+        s4 = sums.imag.copy()
+        denom += sum_at(i, s4 * inv_mass.take(j), n)
+        denom += sum_at(j, s4 * inv_mass.take(i), n)
+    else:
+        denom += per_particle.imag
     denom *= k
     denom += relaxation * ref / k
     lam = np.divide(c, denom, out=c)
@@ -158,8 +203,49 @@ def project_density(
         ratio = sums.real / (h * h - scorr_dq * scorr_dq) ** 3
         coef -= (omega * scorr_k * k / ref) * ratio**scorr_n
     grad *= coef
+    if inv_mass is not None:
+        step = vector_difference(i, j, grad, n)
+        if wall_grad is not None:
+            step += 2.0 * lam * wall_grad
+        z += inv_mass * step
+        return rho
     z += vector_difference(i, j, grad, n)
     return rho
+
+
+def bound_rows(spacing: float, h: float, samples: int = 64):
+    """The rest lattice's rows beyond a flat wall, seen from a particle at distance d in [0, h]
+    from it: (step, Ψ, G) with Ψ[k] = Σ (h² − r²)³ and G[k] = Σ (h − r)² (d_⊥/r) over the lattice
+    points (columns a·spacing, rows spacing/2 + b·spacing beyond the wall) at d = k·step (poly6's
+    and the spiky gradient's sums without their constants, as ``project_density`` carries its
+    pairs). A particle at rest a radius from the wall then has the rest lattice's density."""
+    step = h / samples
+    d = np.arange(samples + 1) * step
+    reach = int(np.ceil(h / spacing)) + 1
+    cols = np.arange(-reach, reach + 1) * spacing
+    rows = spacing / 2 + np.arange(reach + 1) * spacing
+    dy = d[:, None, None] + rows[None, :, None]
+    r = np.hypot(cols[None, None, :], dy)
+    q = np.maximum(h * h - r * r, 0.0)
+    s = np.maximum(h - r, 0.0)
+    psi = (q * q * q).sum(axis=(1, 2))
+    g = (s * s * dy / r).sum(axis=(1, 2))
+    return step, psi, g
+
+
+def bound_density(z: np.ndarray, box, rows):
+    """Per particle at ``z`` (complex): the bound rows' Ψ (as ``project_density``'s density sums)
+    and their gradient Σ G(d) n̂ (complex, n̂ pointing from each bound into the box) for the four
+    sides of ``box`` = (x0, y0, x1, y1); ``rows`` from ``bound_rows``."""
+    step, psi_table, g_table = rows
+    x0, y0, x1, y1 = box
+    samples = np.arange(len(psi_table)) * step
+    psi = np.zeros(len(z))
+    grad = np.zeros(len(z), dtype=complex)
+    for d, normal in ((z.real - x0, 1.0), (x1 - z.real, -1.0), (z.imag - y0, 1j), (y1 - z.imag, -1j)):
+        psi += np.interp(d, samples, psi_table, right=0.0)
+        grad += np.interp(d, samples, g_table, right=0.0) * normal
+    return psi, grad
 
 
 def _spiky_direction(dz: np.ndarray, r: np.ndarray, s2: np.ndarray, i: np.ndarray) -> np.ndarray:
@@ -207,6 +293,7 @@ def xsph_viscosity(
     mass: float,
     strength: float,
     work=FRESH,
+    inv_mass: np.ndarray | None = None,
 ) -> np.ndarray:
     """Central XSPH velocity smoothing (Schechter & Bridson 2012, projected on the pair axis):
 
@@ -217,7 +304,9 @@ def xsph_viscosity(
     torque (angular momentum is conserved) and leaves rigid rotation alone. ``dz``, ``r2`` and
     ``q`` are ``pair_separation``'s: the pairs' separations z_i − z_j, their squares and
     max(h² − r², 0). Returns the new velocity array. ``work``: a ``scratch.Scratch`` for the pair
-    temporaries, or fresh arrays (``q`` is overwritten).
+    temporaries, or fresh arrays (``q`` is overwritten). ``inv_mass`` (n,) w = m0/m, or None:
+    particle i then takes 2 w_i/(w_i + w_j) of the pair's exchange and j 2 w_j/(w_i + w_j)
+    (momenta equal and opposite, the relative velocity damped as between equal masses).
 
     The constant 2·c·m·(4/(π h⁸)) of W_poly6 goes on the per-particle sums, not on the pairs.
     """
@@ -239,8 +328,12 @@ def xsph_viscosity(
         den[r2 <= 0.0] = np.inf
     w /= den
     share = np.multiply(dz, w, out=dv)
+    if inv_mass is not None:
+        share *= 2.0 / (inv_mass.take(i) + inv_mass.take(j))
     dv_total = vector_difference(i, j, share, len(v))
     dv_total *= 2.0 * (4.0 / (math.pi * h**8)) * strength * mass
+    if inv_mass is not None:
+        dv_total *= inv_mass
     return v + dv_total
 
 # -- compiled twins (numba, the ``fast`` extra; compiled lazily by ``backend.compiled_loop``) ----
@@ -267,7 +360,8 @@ def density_loop(z, pi, pj, h, mass):
 
 
 def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                  work_n, work_pairs, clamp, clamped, clamped_previous, previous, weight):
+                  work_n, work_pairs, clamp, clamped, clamped_previous, previous, weight, inv_mass,
+                  bound_box, bound_step, bound_psi, bound_g):
     """The compiled twin of ``project_density`` (eq. 11-14) with the Chebyshev step and the bounds
     clamp fused in: one Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
 
@@ -280,9 +374,14 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     z ← previous + weight·(ẑ − previous), applied before the clamp; it then holds z's old value.
     The clamp's share of each position goes through the same step (``clamped_previous`` holds
     its value one iterate back), so ``clamped`` stays the part of the position the clamp caused.
+    ``inv_mass`` (n,) w_i = m0/m_i, or empty: every particle has m0 (the mass-weighted
+    corrections of the module docstring). ``bound_box`` (x0, y0, x1, y1) or empty, with
+    ``bound_step``, ``bound_psi`` and ``bound_g`` (``bound_rows``): the bounds' rows take part
+    (weighted only).
     """
     n = z.shape[0]
     npairs = pi.shape[0]
+    weighted = inv_mass.shape[0] == n
     c6 = 4.0 / (math.pi * h**8)
     cs = -30.0 / (math.pi * h**5)
     h2 = h * h
@@ -344,8 +443,54 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
         gxs[b] -= vx
         gys[b] -= vy
         g2 = g * g
-        g2sum[a] += g2
-        g2sum[b] += g2
+        if weighted:
+            g2sum[a] += g2 * inv_mass[b]
+            g2sum[b] += g2 * inv_mass[a]
+        else:
+            g2sum[a] += g2
+            g2sum[b] += g2
+    walls = weighted and bound_box.shape[0] == 4
+    if walls:
+        # The bounds' rows (``bound_density``): Ψ into ρ, G n̂ into Σ∇W, kept in x/y of gw.
+        last = bound_psi.shape[0] - 1
+        for k in range(n):
+            wx = 0.0
+            wy = 0.0
+            for side in range(4):
+                if side == 0:
+                    d = x[k] - bound_box[0]
+                elif side == 1:
+                    d = bound_box[2] - x[k]
+                elif side == 2:
+                    d = y[k] - bound_box[1]
+                else:
+                    d = bound_box[3] - y[k]
+                t = d / bound_step
+                if t >= last:
+                    continue
+                if t <= 0.0:
+                    ps = bound_psi[0]
+                    gs = bound_g[0]
+                else:
+                    e = int(t)
+                    f = t - e
+                    ps = bound_psi[e] + f * (bound_psi[e + 1] - bound_psi[e])
+                    gs = bound_g[e] + f * (bound_g[e + 1] - bound_g[e])
+                rho[k] += c6 * ps
+                g = vol * cs * gs
+                if side == 0:
+                    wx += g
+                elif side == 1:
+                    wx -= g
+                elif side == 2:
+                    wy += g
+                else:
+                    wy -= g
+            gxs[k] += wx
+            gys[k] += wy
+            # Kept for the step below: the rows' share moves the particle by w_k 2 λ_k G n̂.
+            dx_acc[k] = wx
+            dy_acc[k] = wy
     ref = grad_ref * vol * vol
     soft = relaxation * ref
     for k in range(n):
@@ -353,7 +498,13 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
         c = rho[k] / rho0 - 1.0
         if c < 0.0:
             c = 0.0
-        lam[k] = -omega * c / (gxs[k] * gxs[k] + gys[k] * gys[k] + g2sum[k] + soft)
+        own = gxs[k] * gxs[k] + gys[k] * gys[k]
+        if weighted:
+            own *= inv_mass[k]
+        lam[k] = -omega * c / (own + g2sum[k] + soft)
+        if walls:
+            dx_acc[k] *= 2.0 * lam[k] * inv_mass[k]
+            dy_acc[k] *= 2.0 * lam[k] * inv_mass[k]
     use_scorr = scorr_k > 0.0
     scorr_scale = 0.0
     inv_wdq = 0.0
@@ -371,10 +522,18 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             for _ in range(scorr_n):
                 power *= ratio
             coef -= scorr_scale * power
-        dx_acc[a] += coef * gx[m]
-        dy_acc[a] += coef * gy[m]
-        dx_acc[b] -= coef * gx[m]
-        dy_acc[b] -= coef * gy[m]
+        if weighted:
+            ca = coef * inv_mass[a]
+            cb = coef * inv_mass[b]
+            dx_acc[a] += ca * gx[m]
+            dy_acc[a] += ca * gy[m]
+            dx_acc[b] -= cb * gx[m]
+            dy_acc[b] -= cb * gy[m]
+        else:
+            dx_acc[a] += coef * gx[m]
+            dy_acc[a] += coef * gy[m]
+            dx_acc[b] -= coef * gx[m]
+            dy_acc[b] -= coef * gy[m]
     if previous.shape[0] == n:
         for k in range(n):
             old = previous[k]
@@ -408,9 +567,10 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     return rho
 
 
-def xsph_loop(v, z, pi, pj, rho, h, mass, strength):
+def xsph_loop(v, z, pi, pj, rho, h, mass, strength, inv_mass):
     """The compiled twin of ``xsph_viscosity`` (eq. 17, central, the pair's mean density); returns
-    the new v."""
+    the new v. ``inv_mass`` (n,) w = m0/m, or empty (every particle m0)."""
+    weighted = inv_mass.shape[0] == v.shape[0]
     c6 = 4.0 / (math.pi * h**8)
     h2 = h * h
     out = v.copy()
@@ -425,6 +585,11 @@ def xsph_loop(v, z, pi, pj, rho, h, mass, strength):
         w = strength * mass * c6 * q * q * q * 2.0 / (rho[a] + rho[b])
         dv = v[b] - v[a]
         dv = (w * (dv.real * d.real + dv.imag * d.imag) / r2) * d
-        out[a] += dv
-        out[b] -= dv
+        if weighted:
+            dv = dv * (2.0 / (inv_mass[a] + inv_mass[b]))
+            out[a] += inv_mass[a] * dv
+            out[b] -= inv_mass[b] * dv
+        else:
+            out[a] += dv
+            out[b] -= dv
     return out

@@ -110,6 +110,11 @@ class Substep:
     """The velocity the substep ends with."""
     clip: object = None
     """DFSPH: the walls' and bounds' constraints inside its solves (``dfsph.WallClip``)."""
+    inv_mass: np.ndarray | None = None
+    """m0/m_i per particle in the sorted order, or None while every kind has m0
+    (``FluidKind.density``; set by ``find_neighbours``)."""
+    ratio: np.ndarray | None = None
+    """m_i/m0 per particle in the sorted order, or None (the impulses' factor)."""
     grains: Grains | None = None
     """PBF: the substep's grains and the pairs split between them and the liquid (``granular``);
     None without grains."""
@@ -217,6 +222,8 @@ def sort_by_prediction(fluid, s: Substep) -> None:
 
 
 def find_neighbours(fluid, s: Substep) -> None:
+    """The pairs, and each particle's mass ratio in the order the later passes see."""
+    s.inv_mass, s.ratio = fluid._inverse_masses(), fluid._step_ratios()
     if s.keys is not None:
         s.i, s.j = fluid.backend.pairs(s.p, fluid.h, s.keys, s.ncols)
         s.index = CellIndex.of_sorted(s.p, s.keys, s.ncols, fluid.h) if s.coupled else None
@@ -261,7 +268,8 @@ def solve_density(fluid, s: Substep) -> None:
         rho = fluid.backend.pbf_iteration(p, li, lj, fluid.h, fluid.mass, d.rest_density, d.relaxation,
                                           d.scorr_k, d.scorr_dq * fluid.h, 4, fluid._grad_ref, d.omega,
                                           clamp=None if last else inside_bounds, clamped=s.clamped,
-                                          clamped_previous=clamped_previous, previous=previous, weight=weight)
+                                          clamped_previous=clamped_previous, previous=previous, weight=weight,
+                                          inv_mass=s.inv_mass, bounds=fluid._bound_rows)
         if g is not None:
             _sweep_grains(fluid, s, g, last)
         if last:
@@ -342,11 +350,12 @@ def respond_to_contacts(fluid, s: Substep) -> None:
         s.v_new, normal, own = kernel(
             s.p, s.x, s.v, s.dt, normal, mu, none if vw is None else vw, own, normal0, mu0,
             none if vw0 is None else vw0, own0, d.restitution, fluid.mass, fluid.radius, fluid._n_walls,
-            *cp.impulse_targets(), fluid._wall_impulse)
+            *cp.impulse_targets(), fluid._wall_impulse, fluid._no_scalar if s.ratio is None else s.ratio)
     else:
         normal, mu, vw, own = merge_first_contacts(s.last, s.first)
         v_new, hit, dv = wall_velocity((s.p - s.x) / s.dt, s.v, normal, mu, d.restitution, vw)
-        fix_impulses(hit, dv, own, s.p, normal, fluid.mass, fluid.radius, fluid._n_walls, cp, fluid._wall_impulse)
+        fix_impulses(hit, dv, own, s.p, normal, fluid.mass, fluid.radius, fluid._n_walls, cp, fluid._wall_impulse,
+                     s.ratio)
         s.v_new = v_new
     s.last = (normal, mu, vw, own)
 
@@ -367,7 +376,8 @@ def project_compression(fluid, s: Substep) -> None:
 def viscosity(fluid, s: Substep) -> None:
     """XSPH over the liquid's pairs (grains carry no viscosity: ``granular``)."""
     i, j = (s.i, s.j) if s.grains is None else (s.grains.li, s.grains.lj)
-    s.v_new = fluid.backend.xsph(s.v_new, s.p, i, j, s.rho, fluid.h, fluid.mass, fluid.definition.xsph)
+    s.v_new = fluid.backend.xsph(s.v_new, s.p, i, j, s.rho, fluid.h, fluid.mass, fluid.definition.xsph,
+                                 s.inv_mass)
 
 
 def credit_bounds(fluid, s: Substep) -> None:
@@ -382,8 +392,11 @@ def credit_bounds(fluid, s: Substep) -> None:
     z = s.p.take(moved)
     c = s.walls.project(z.copy(), z, fluid.radius * (1.0 + 1e-6) + 1e-6, passes=1)
     if len(c.particles):
-        push = s.clamped.take(moved.take(c.particles))
+        k = moved.take(c.particles)
+        push = s.clamped.take(k)
         along = (push * np.conj(c.normal)).real * c.normal
+        if s.ratio is not None:
+            along *= s.ratio.take(k)
         np.add.at(fluid._wall_impulse, c.collider, -(fluid.mass / s.dt) * along)
 
 
@@ -430,7 +443,7 @@ def sph_forces(fluid, s: Substep) -> None:
     d = fluid.definition
     s.acc, s.rho = fluid.backend.sph_accelerations(s.x, fluid._v, s.i, s.j, fluid.h, fluid.mass, d.rest_density,
                                                    d.sound_speed ** 2, d.viscosity, d.surface_tension, 0.0,
-                                                   d.pressure_form, d.viscosity_form)
+                                                   d.pressure_form, d.viscosity_form, s.inv_mass)
 
 
 def integrate(fluid, s: Substep) -> None:
@@ -457,7 +470,7 @@ def respond_to_pushes(fluid, s: Substep) -> None:
         v[pushed] = (s.p.take(pushed) - s.x.take(pushed)) / s.dt
     v, hit, dv = wall_velocity(v, s.v, normal, mu, fluid.definition.restitution, vw)
     fix_impulses(hit, dv, own, s.p, normal, fluid.mass, fluid.radius, fluid._n_walls, fluid._coupling,
-                 fluid._wall_impulse)
+                 fluid._wall_impulse, s.ratio)
     s.v_new = v
 
 
@@ -532,7 +545,7 @@ def share_with_bodies(fluid, s: Substep) -> None:
     (``BodyCoupling.end_substep``: the contact-mass solve, then the bodies' velocity change)."""
     if s.coupled:
         normal, _, _, own = s.last
-        fluid._coupling.end_substep(own, s.p, normal, fluid._v, fluid.mass, fluid._n_walls)
+        fluid._coupling.end_substep(own, s.p, normal, fluid._v, fluid.mass, fluid._n_walls, s.ratio)
 
 
 PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, predicted_tension,

@@ -55,14 +55,18 @@ def wall_velocity(v: np.ndarray, v_in: np.ndarray, normal: np.ndarray, mu: np.nd
 
 
 def fix_impulses(hit: np.ndarray, dv: np.ndarray, owner: np.ndarray, p: np.ndarray, normal: np.ndarray,
-                 mass: float, radius: float, n_walls: int, coupling, wall_impulse: np.ndarray) -> None:
+                 mass: float, radius: float, n_walls: int, coupling, wall_impulse: np.ndarray,
+                 ratio: np.ndarray | None = None) -> None:
     """The velocity fix m·Δv of each contact (``hit``: particle indices, ``dv``: their Δv) goes,
     opposite, to the shape it touched: ``owner`` < ``n_walls`` is a wall (``wall_impulse``, in
-    place), larger a body's shape (``coupling.add_particle_impulses`` at p − r·n)."""
+    place), larger a body's shape (``coupling.add_particle_impulses`` at p − r·n). ``ratio``:
+    (n,) each particle's m_i/m when kinds differ in density, or None."""
     if len(hit) == 0:
         return
     o = owner.take(hit)
     jm = mass * dv
+    if ratio is not None:
+        jm *= ratio.take(hit)
     on_body = np.flatnonzero(o >= n_walls)
     if len(on_body):
         h = hit.take(on_body)
@@ -94,7 +98,7 @@ def merge_first_contacts(last, first):
 
 
 def contact_velocity_loop(p, x, v_in, dt, normal, mu, vw, own, normal0, mu0, vw0, own0, restitution, mass,
-                          radius, n_walls, body_of, cog_world, body_impulses, body_j, body_tau, wall_impulses):
+                          radius, n_walls, body_of, cog_world, body_impulses, body_j, body_tau, wall_impulses, ratio):
     """``merge_first_contacts``, the velocity (p − x)/dt, ``wall_velocity`` and ``fix_impulses``
     as one loop over the particles of a PBF substep:
 
@@ -104,7 +108,8 @@ def contact_velocity_loop(p, x, v_in, dt, normal, mu, vw, own, normal0, mu0, vw0
       relative to the touched shape's velocity ``vw`` (empty arrays: shapes at rest);
     * the velocity change m·Δv goes, opposite, to the shape it touched: a wall
       (``wall_impulses``) or a body's shape (``own`` ≥ ``n_walls``: ``body_impulses``, and to
-      the body through ``body_of``, ``body_j``, ``body_tau`` about ``cog_world``).
+      the body through ``body_of``, ``body_j``, ``body_tau`` about ``cog_world``); m is ``mass``
+      times the particle's ``ratio`` (m_i/m) when that is not empty (kinds of other density).
 
     Returns the velocities and the merged normals and owners (complex, complex, intp); the merged
     μ is written into ``mu``.
@@ -112,6 +117,7 @@ def contact_velocity_loop(p, x, v_in, dt, normal, mu, vw, own, normal0, mu0, vw0
     n = p.shape[0]
     moving = vw.shape[0] == n
     moving0 = vw0.shape[0] == n
+    weighted = ratio.shape[0] == n
     v = np.empty(n, dtype=np.complex128)
     normal_out = np.empty(n, dtype=np.complex128)
     own_out = np.empty(n, dtype=np.intp)
@@ -143,6 +149,8 @@ def contact_velocity_loop(p, x, v_in, dt, normal, mu, vw, own, normal0, mu0, vw0
         new = vt * scale + max(vn, restitution * lost) * nk
         v[k] = new + wk
         jm = mass * (new - vh)
+        if weighted:
+            jm = jm * ratio[k]
         if ok >= n_walls:
             c = ok - n_walls
             b = body_of[c]

@@ -25,6 +25,14 @@ between the two particles: it brakes a rigidly spinning blob as if it were shear
 same μ∇²v, whose pair forces lie on the line between the particles and vanish for rigid motion, so
 angular momentum is conserved like linear momentum.
 
+Kinds of different density (``FluidKind.density``, r_i = m_i/m0) follow Solenthaler & Pajarola
+2008, "Density contrast SPH interfaces": with the number density δ_i = Σ_j W_ij, ρ_i = m_i δ_i,
+the pressure force −Σ_j (p_i/δ_i² + p_j/δ_j²) ∇W_ij and the viscous force (1/(δ_i δ_j) in place
+of m/(ρ_i ρ_j)) do not depend on the masses, and a_i = f_i/m_i. Every phase shares the bulk
+modulus c²ρ0, p_i = c² ρ0 (δ_i/δ0 − 1), so the pair sums above, computed with m0 for every
+particle, are exactly m0 f_i, and a_i is the equal-mass acceleration times m0/m_i
+(``density_contrast``). Pair forces stay equal and opposite: momentum Σ m_i v_i is conserved.
+
 The stable substep is the CFL bound dt ≤ λ h / (c + v_max) with c = √k (Becker & Teschner 2007).
 """
 
@@ -39,12 +47,21 @@ from liquidplay.fluid.pbf import _spiky_direction, pair_separation
 from liquidplay.fluid.scatter import pair_total, sum_at, vector_difference
 from liquidplay.fluid.scratch import FRESH
 
-__all__ = ["accelerations", "cfl_substep"]
+__all__ = ["accelerations", "cfl_substep", "density_contrast"]
 
 
 def cfl_substep(h: float, sound_speed: float, v_max: float, courant: float = 0.4) -> float:
     """Largest stable substep (s) for smoothing radius ``h`` and speeds in Space units/s."""
     return courant * h / (sound_speed + v_max)
+
+
+def density_contrast(acc: np.ndarray, inv_mass: np.ndarray | None) -> np.ndarray:
+    """The accelerations of particles of mass m_i = m0/w_i from the equal-mass ones ``acc``
+    (complex px/s²) computed with m0 (Solenthaler & Pajarola 2008; the module docstring):
+    a_i = w_i · acc_i. ``inv_mass`` None (every particle m0) returns ``acc`` itself."""
+    if inv_mass is None:
+        return acc
+    return acc * inv_mass
 
 
 def accelerations(

@@ -22,6 +22,7 @@ from liquidplay.fluid.sources import SpoutDef
 from liquidplay.level.safe_json import MAX_AGENTS
 from liquidplay.ranges import (
     COLOR_MIXING,
+    DENSITY_RATIO,
     GROUP_DAMPING,
     GROUP_STIFFNESS,
     GRAVITY_SCALE,
@@ -212,6 +213,9 @@ class FluidKindDef:
     tension: float = bounded(0.0, TENSION)
     """The kind's surface tension γ (in the units of σ/ρ0), px³/s²; 0 has none, drops bead from ~10⁶.
     [0, 5000000]."""
+    density: float = bounded(1.0, DENSITY_RATIO)
+    """Density relative to water's (the particles' mass ratio), dimensionless; below 1 floats on
+    water (oil 0.8), above sinks through it. [0.25, 4]."""
     wall: bool = False
     """Wall particles: they never move, and the other fluids collide with them (a pool of them
     is a fixed barrier)."""

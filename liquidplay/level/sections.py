@@ -109,7 +109,7 @@ def _fluid_kinds(r: Reader, path: str, value: Any) -> Tuple[FluidKindDef, ...]:
     for i, item in enumerate(r.list(path, value, "fluid kinds", 0, 16)):
         ip = f"{path}[{i}]"
         d = r.obj(ip, item, ["name"], ["gravity_scale", "color", "lifetime", "color_mixing", "viscosity", "tension",
-                                       "wall", "grain_friction"], "fluid kind")
+                                       "wall", "grain_friction", "density"], "fluid kind")
         name = d["name"]
         if not isinstance(name, str) or not ID_RE.match(name):
             r.fail(f"{ip}.name", name, "a fluid name: a letter or _, then letters, digits, _ or -")
@@ -130,7 +130,7 @@ def _fluid_kinds(r: Reader, path: str, value: Any) -> Tuple[FluidKindDef, ...]:
             rc = range_of(FluidKindDef, "color")
             color = tuple(r.setting(f"{cp}[{j}]", c, rc) for j, c in enumerate(d["color"]))
         extra = {key: r.setting(f"{ip}.{key}", d[key], range_of(FluidKindDef, key))
-                 for key in ("lifetime", "color_mixing", "viscosity", "tension", "grain_friction") if key in d}
+                 for key in ("lifetime", "color_mixing", "viscosity", "tension", "grain_friction", "density") if key in d}
         if "wall" in d:
             extra["wall"] = r.boolean(f"{ip}.wall", d["wall"])
         kinds[name] = dataclasses.replace(base, name=name, gravity_scale=scale, color=color, **extra)

@@ -54,6 +54,7 @@ LEVEL_SETTINGS: Tuple[Tuple[Tuple[str, ...], type, str], ...] = (
     (("fluids", "[]", "viscosity"), FluidKindDef, "viscosity"),
     (("fluids", "[]", "tension"), FluidKindDef, "tension"),
     (("fluids", "[]", "grain_friction"), FluidKindDef, "grain_friction"),
+    (("fluids", "[]", "density"), FluidKindDef, "density"),
     (("pools", "[]", "stiffness"), PoolDef, "stiffness"),
     (("pools", "[]", "damping"), PoolDef, "damping"),
     (("reactions", "[]", "chance"), ReactionDef, "chance"),
