@@ -114,9 +114,10 @@ def test_documentation_names_every_top_level_key():
 
 def test_default_fluids_and_reactions_apply_when_the_level_gives_none(example):
     level = parse_level(example)
-    assert [k.name for k in level.fluids] == ["water", "poison", "ooze", "steam", "sand"]
+    assert [k.name for k in level.fluids] == ["water", "poison", "ooze", "steam", "sand", "oil", "fire"]
     assert level.fluid("steam").gravity_scale < 0
     assert level.fluid("sand").grain_friction > 0 and level.fluid("water").grain_friction == 0
+    assert level.fluid("oil").density == 0.8 and level.fluid("fire").lifetime == 1.0
     assert level.reactions == DEFAULT_REACTIONS
 
 
@@ -251,7 +252,7 @@ MUTATIONS = [
     ("solution inline and file", _add("solution_file", "x.solution.json"), "$.solution_file"),
     ("solution_file without a folder", lambda d: (d.pop("solution"), d.update(solution_file="x.json")),
      "$.solution_file"),
-    ("spout of unknown fluid", _add("spouts", [dict(SPOUT, fluid="oil")]), "$.spouts[0].fluid"),
+    ("spout of unknown fluid", _add("spouts", [dict(SPOUT, fluid="lava")]), "$.spouts[0].fluid"),
     ("spout rate zero", _add("spouts", [dict(SPOUT, rate=0)]), "$.spouts[0].rate"),
     ("spout count too big", _add("spouts", [dict(SPOUT, count=10**6)]), "$.spouts[0].count"),
     ("switch opens missing gate",

@@ -99,3 +99,19 @@ def test_sand_is_drawn_as_separate_grains_each_its_own_shade():
     alone = _draw(np.array([[100.0, 100.0]]), np.zeros(1, int), tan, looks=[look_for("sand")], particle_ids=[7])
     assert np.abs(alone[100, 100] - grain_shades([7], tan[0])[0]).max() <= 4
     assert (alone[100, 100 + int(RADIUS) + 2] == GREY).all() and (alone[100 - int(RADIUS) - 2, 100] == GREY).all()
+
+
+def test_fire_is_bright_orange_and_glows_beyond_its_body():
+    pts = _block(120, 90, 200, 150)
+    kinds = np.zeros(len(pts), int)
+    orange = [(255, 150, 40)]
+    plain = _draw(pts, kinds, orange, looks=[Look()])
+    fire = _draw(pts, kinds, orange, looks=[look_for("fire")])
+    body = fire[120, 160]
+    assert body[0] > 240 and body[1] > 130 and body[2] < 120  # bright orange inside
+    # Around it the grey background is lit (light added, red most), where the plain look leaves
+    # it grey: 6 px beyond the body's right edge (measured +32 red, +3 blue; gone by 30 px).
+    halo, bare = fire[120, 206], plain[120, 206]
+    assert np.allclose(bare, GREY, atol=2)
+    assert halo[0] > bare[0] + 20 and halo[0] - halo[2] > 15
+    assert np.allclose(fire[120, 240], GREY, atol=2)

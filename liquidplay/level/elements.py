@@ -230,6 +230,10 @@ DEFAULT_FLUIDS: Tuple[FluidKindDef, ...] = (
     FluidKindDef("ooze", 1.0, (90, 200, 60), viscosity=1500.0),
     FluidKindDef("steam", -0.3, (220, 220, 230)),
     FluidKindDef("sand", 1.0, (214, 178, 108), grain_friction=0.5),
+    # Oil floats on water (density 0.8) and burns: a hot cell sets it alight into fire, a
+    # short-lived flame that rises and spreads along the oil it touches (DEFAULT_REACTIONS).
+    FluidKindDef("oil", 1.0, (45, 38, 28), density=0.8),
+    FluidKindDef("fire", -0.6, (255, 150, 40), lifetime=1.0),
 )
 """Fluids every level has; a level's ``fluids`` entry with the same name overrides one."""
 
@@ -263,6 +267,9 @@ DEFAULT_REACTIONS: Tuple[ReactionDef, ...] = (
     ReactionDef("ooze", "algae", "keep", "rock"),
     ReactionDef("water", "algae", "destroy", "grow", 0.05),
     ReactionDef("poison", "algae", "keep", "empty"),
+    ReactionDef("oil", "hot", "fire", "keep"),
+    ReactionDef("fire", "oil", "keep", "fire"),
+    ReactionDef("fire", "water", "destroy", "keep"),
 )
 """Rules every level has unless it sets ``"default_reactions": false``; a level rule for the same
 (a, b) pair replaces the default one."""

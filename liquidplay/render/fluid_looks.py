@@ -10,7 +10,9 @@ resolution:
   light, so a thin bright crescent follows every up-left rim. Jelly gets a white one (glossy),
   oil a violet one (its sheen);
 * for kinds whose particles mix colours, the body is drawn in grey and multiplied by the blurred
-  mean colour of the particles in each cell, so blends show where they happened.
+  mean colour of the particles in each cell, so blends show where they happened;
+* a glow (fire): the kind's field blurred twice as wide, added (``BLEND_RGB_ADD``) in the glow
+  colour over what lies around it, so a flame lights the water and rock it rises past.
 
 A grainy look (sand) draws no surface at all: each particle is a small disc of the kind's colour,
 its shade jittered by the particle's id (``grain_shades``) and lit from the upper left
@@ -25,7 +27,7 @@ import numpy as np
 import pygame
 
 __all__ = ["Look", "LOOKS_BY_NAME", "look_for", "highlight_code", "draw_highlight",
-           "multiply_colors", "grain_shades", "draw_grains"]
+           "multiply_colors", "grain_shades", "draw_grains", "draw_glow"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,10 @@ class Look:
     """Colour of the highlight, RGB (white gloss; a tint reads as a sheen)."""
     grains: bool = False
     """Draw each particle as a grain (``draw_grains``) instead of a smooth surface."""
+    glow: float = 0.0
+    """Strength of an additive glow around the body, dimensionless (0 none, 1 a flame's)."""
+    glow_color: tuple[int, int, int] = (255, 140, 40)
+    """Colour the glow adds, RGB."""
 
 
 LOOKS_BY_NAME: dict[str, Look] = {
@@ -51,6 +57,8 @@ LOOKS_BY_NAME: dict[str, Look] = {
     "oil": Look(alpha=240, edge_tint=(120, 100, 140), highlight=0.8, highlight_color=(170, 150, 235)),
     # Sand: loose grains, each its own shade.
     "sand": Look(grains=True),
+    # Fire: a bright yellow rim on orange, glowing (added light, so it brightens what it crosses).
+    "fire": Look(alpha=235, edge_tint=(255, 240, 140), glow=1.0, glow_color=(255, 120, 20)),
 }
 """Looks of the kinds that have one, by fluid name."""
 
@@ -82,6 +90,17 @@ def draw_highlight(surface: pygame.Surface, light: np.ndarray, origin, ds: int, 
     alpha[...] = light.T
     del alpha
     surface.blit(pygame.transform.smoothscale(low, (gw * ds, gh * ds)), origin)
+
+
+def draw_glow(surface: pygame.Surface, code: np.ndarray, origin, ds: int, color, strength: float) -> None:
+    """Add the glow of an 8-bit field grid ``code`` (h, w; already blurred as wide as the glow
+    should reach) in ``color`` × ``strength`` × field/255, upsampled ``ds``×, at ``origin`` (px)."""
+    gh, gw = code.shape
+    light = code.astype(np.float32) * (strength / 255.0)
+    rgb = np.clip(light[..., None] * np.asarray(color, dtype=np.float32), 0, 255).astype(np.uint8)
+    low = pygame.Surface((gw, gh), 0, 32)
+    pygame.surfarray.blit_array(low, rgb.transpose(1, 0, 2))
+    surface.blit(pygame.transform.smoothscale(low, (gw * ds, gh * ds)), origin, special_flags=pygame.BLEND_RGB_ADD)
 
 
 def multiply_colors(shaded: pygame.Surface, rgb_grid: np.ndarray) -> None:

@@ -24,8 +24,8 @@ from typing import Sequence
 import numpy as np
 import pygame
 
-from liquidplay.render.fluid_looks import (Look, draw_grains, draw_highlight, grain_shades, highlight_code,
-                                           multiply_colors)
+from liquidplay.render.fluid_looks import (Look, draw_glow, draw_grains, draw_highlight, grain_shades,
+                                           highlight_code, multiply_colors)
 from liquidplay.render.view import View
 
 __all__ = [
@@ -284,12 +284,14 @@ def draw_fluid(
             ids = sel if particle_ids is None else np.asarray(particle_ids).take(sel)
             draw_grains(surface, pk, grain_shades(ids, colors[k]), particle_radius * view.scale)
             continue
+        # A glow reaches twice the blur: its box grows as far.
+        pad = pad_px if look.glow <= 0 else 2 * pad_px
         # Bounding box of this kind, grown by the blur reach, clipped to the surface and
         # aligned to the downsample grid so the two ×2 upsamples land on whole pixels.
-        x0 = max(0, int(np.floor(pk[:, 0].min())) - pad_px) // ds * ds
-        y0 = max(0, int(np.floor(pk[:, 1].min())) - pad_px) // ds * ds
-        x1 = min(sw, int(np.ceil(pk[:, 0].max())) + pad_px)
-        y1 = min(sh, int(np.ceil(pk[:, 1].max())) + pad_px)
+        x0 = max(0, int(np.floor(pk[:, 0].min())) - pad) // ds * ds
+        y0 = max(0, int(np.floor(pk[:, 1].min())) - pad) // ds * ds
+        x1 = min(sw, int(np.ceil(pk[:, 0].max())) + pad)
+        y1 = min(sh, int(np.ceil(pk[:, 1].max())) + pad)
         if x1 <= x0 or y1 <= y0:
             continue
         gw = -(-(x1 - x0) // ds)
@@ -318,6 +320,11 @@ def draw_fluid(
                      for c in range(3)]
             rgb = np.stack(chans, axis=-1) / np.maximum(field, 1e-6)[..., None]
             color = (255, 255, 255)  # the body is drawn grey, then multiplied by ``rgb``
+        if look.glow > 0:
+            # Under the body: the flame's light spreads twice the blur beyond its surface.
+            halo = blur_field(field, 2.0 * sigma_cells)
+            draw_glow(surface, np.clip(halo * (_FIELD_FULL_U8 / rest), 0, 255).astype(np.uint8), (x0, y0), ds,
+                      look.glow_color, look.glow)
         _draw_code(surface, code, (x0, y0), ds, color, tint, alpha, style, rgb)
         if look.highlight > 0:
             shift = max(1, int(round(spacing_px / ds)))
