@@ -681,12 +681,14 @@ class Fluid:
         self._split_class = None
 
     def _collide(self, z: np.ndarray, z_start: np.ndarray, walls: Colliders, bodies: Colliders | None = None,
-                 dt_sub: float = 1.0, count_displacement: bool = True, index: CellIndex | None = None):
+                 dt_sub: float = 1.0, count_displacement: bool = True, index: CellIndex | None = None,
+                 particles: np.ndarray | None = None):
         """Project ``z`` out of bodies, walls and bounds, in that order (static walls have the
         last word); returns per-particle contact normal, μ, wall velocity (complex, or None when
         no moving body was touched) and the touched shape's index in ``contacts.shapes`` (−1).
         ``index``: the particles' ``CellIndex`` if ``z`` is in cell order (finds body candidates
-        without a pass over every particle).
+        without a pass over every particle). ``particles``: the indices of the particles ``z``
+        holds when it is not all of them (their masses weigh the impulses).
 
         The impulse each contact gave its particle, m·Δz/dt, goes opposite to the body (and into
         the walls' contact report).
@@ -698,6 +700,8 @@ class Fluid:
         vw = None
         per_dt = self.mass / dt_sub if count_displacement else 0.0
         ratio = self._step_ratios()
+        if ratio is not None and particles is not None:
+            ratio = ratio.take(particles)  # ``z`` holds only these particles
         if bodies is not None:
             owner, vw = self._coupling.collide(bodies, z, z_start, self.radius, per_dt, normal, mu,
                                                self.definition.friction, self._n_walls, index, ratio)

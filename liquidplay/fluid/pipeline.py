@@ -331,7 +331,7 @@ def _grains_on_walls(fluid, s: Substep, z: np.ndarray, start: np.ndarray, grain:
     with no approach of their own); ``count``: the pushes go into the walls' impulses. Returns
     the new positions."""
     before = z.copy()
-    contacts = fluid._collide(z, start, s.walls, None, s.dt, count_displacement=count)
+    contacts = fluid._collide(z, start, s.walls, None, s.dt, count_displacement=count, particles=grain)
     fluid._grains.rub_on_walls(z, start, np.zeros(len(z), dtype=complex), before, s.dt, contacts,
                                g.mu_particle.take(grain), fluid._n_walls)
     return z
