@@ -299,3 +299,36 @@ def test_the_compiled_fma_rounds_once_and_numpys_complex_product_is_reproduced()
     expected = np.empty(len(a), dtype=complex)
     expected.real, expected.imag = re, im
     assert (a * b).tobytes() == expected.tobytes()
+
+
+@needs_numba
+def test_the_pass_blends_in_numpy_where_numpys_complex_rounding_is_unknown(monkeypatch):
+    """With the rounding unknown (``numpy_rounding`` None) the compiled pass leaves the held
+    particles' blend to numpy: the same bytes as the compiled blend where numpy fuses, and the
+    held particles are really blended."""
+    from liquidplay.fluid import viscosity
+    from liquidplay.fluid.backend import get_backend
+    from liquidplay.fluid.viscosity import KindViscosity
+
+    v, z, i, j, _ = _random_pairs()
+    n = len(v)
+    rng = np.random.default_rng(11)
+    kinds = (np.arange(n) % 3).astype(np.int16)
+    normal = np.where(rng.random(n) < 0.3, np.exp(1j * rng.uniform(0, 6.3, n)), 0)
+    own = rng.integers(-1, 6, n).astype(np.intp)
+    table = (FluidKind(), FluidKind("ooze", viscosity=5000.0), FluidKind("syrup", viscosity=800.0))
+    numba = get_backend("numba")
+    measured = viscosity.numpy_rounding()
+    runs = []
+    for rounding in (measured, None):
+        monkeypatch.setattr(viscosity, "numpy_rounding", lambda r=rounding: r)
+        kv = KindViscosity(table, S, 12.0)
+        kv.present = True
+        runs.append(kv.run(v, z, kinds, i, j, normal, own, 4, 1 / 60, numba))
+    compiled, in_numpy = runs
+    if measured is not None:
+        assert compiled.tobytes() == in_numpy.tobytes()
+    held = (normal != 0) & (kv.kind_nu.take(kinds) > 0) & (own < 4)
+    sheared = kv.apply(v, z, kinds, i, j, 1 / 60)
+    assert held.sum() > 10
+    assert np.abs(in_numpy[held] - sheared[held]).max() > 1.0  # the walls slowed them
