@@ -237,7 +237,7 @@ class NumbaBackend(NumpyBackend):
             box, _NO_CLAMPED if clamped is None else clamped,
             _NO_CLAMPED if clamped_previous is None else clamped_previous,
             _NO_CLAMPED if previous is None else previous, float(weight),
-            _NO_CLAMP if inv_mass is None else inv_mass,
+            inv_mass,
             *(_NO_BOUNDS if bounds is None else (np.asarray(bounds[0], dtype=float), *bounds[1])))
 
     def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None):

@@ -374,14 +374,14 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     z ← previous + weight·(ẑ − previous), applied before the clamp; it then holds z's old value.
     The clamp's share of each position goes through the same step (``clamped_previous`` holds
     its value one iterate back), so ``clamped`` stays the part of the position the clamp caused.
-    ``inv_mass`` (n,) w_i = m0/m_i, or empty: every particle has m0 (the mass-weighted
-    corrections of the module docstring). ``bound_box`` (x0, y0, x1, y1) or empty, with
+    ``inv_mass`` (n,) w_i = m0/m_i, or None: every particle has m0 (the mass-weighted
+    corrections of the module docstring; numba compiles the None case without them, so equal
+    masses pay nothing in the pair loops). ``bound_box`` (x0, y0, x1, y1) or empty, with
     ``bound_step``, ``bound_psi`` and ``bound_g`` (``bound_rows``): the bounds' rows take part
     (weighted only).
     """
     n = z.shape[0]
     npairs = pi.shape[0]
-    weighted = inv_mass.shape[0] == n
     c6 = 4.0 / (math.pi * h**8)
     cs = -30.0 / (math.pi * h**5)
     h2 = h * h
@@ -443,13 +443,15 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
         gxs[b] -= vx
         gys[b] -= vy
         g2 = g * g
-        if weighted:
+        if inv_mass is not None:
             g2sum[a] += g2 * inv_mass[b]
             g2sum[b] += g2 * inv_mass[a]
         else:
             g2sum[a] += g2
             g2sum[b] += g2
-    walls = weighted and bound_box.shape[0] == 4
+    walls = False
+    if inv_mass is not None:
+        walls = bound_box.shape[0] == 4
     if walls:
         # The bounds' rows (``bound_density``): Ψ into ρ, G n̂ into Σ∇W, kept in x/y of gw.
         last = bound_psi.shape[0] - 1
@@ -499,12 +501,13 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
         if c < 0.0:
             c = 0.0
         own = gxs[k] * gxs[k] + gys[k] * gys[k]
-        if weighted:
+        if inv_mass is not None:
             own *= inv_mass[k]
         lam[k] = -omega * c / (own + g2sum[k] + soft)
-        if walls:
-            dx_acc[k] *= 2.0 * lam[k] * inv_mass[k]
-            dy_acc[k] *= 2.0 * lam[k] * inv_mass[k]
+        if inv_mass is not None:
+            if walls:
+                dx_acc[k] *= 2.0 * lam[k] * inv_mass[k]
+                dy_acc[k] *= 2.0 * lam[k] * inv_mass[k]
     use_scorr = scorr_k > 0.0
     scorr_scale = 0.0
     inv_wdq = 0.0
@@ -522,7 +525,7 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             for _ in range(scorr_n):
                 power *= ratio
             coef -= scorr_scale * power
-        if weighted:
+        if inv_mass is not None:
             ca = coef * inv_mass[a]
             cb = coef * inv_mass[b]
             dx_acc[a] += ca * gx[m]
