@@ -26,3 +26,23 @@ def water_column(kinds, frames: int = 20):
     for _ in range(frames):
         fluid.step(1 / 60)
     return fluid
+
+
+def assert_unused_kind_runs_no_pass(kinds, present):
+    """A fluid declaring ``kinds`` (water first) with no particle of the others steps bit for bit as
+    plain water does (``water_column``), and its behaviour's pass is off (``present(fluid)`` False);
+    it turns on once particles take kind 1 and off again when none is left."""
+    import numpy as np
+
+    from liquidplay.fluid import FluidKind
+
+    plain, declared = water_column((FluidKind(),)), water_column(kinds)
+    np.testing.assert_array_equal(plain.positions, declared.positions)
+    np.testing.assert_array_equal(plain.velocities, declared.velocities)
+    assert not present(declared)
+    declared.set_kinds([0, 1], 1)
+    declared.step(1 / 60)
+    assert present(declared)
+    declared.set_kinds([0, 1], 0)
+    declared.step(1 / 60)
+    assert not present(declared)

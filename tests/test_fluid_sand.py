@@ -20,7 +20,7 @@ import pytest
 
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.sources import SpoutDef
-from tests.conftest import BACKENDS, water_column
+from tests.conftest import BACKENDS, assert_unused_kind_runs_no_pass
 
 FRAME = 1 / 60
 FLOOR = 300.0
@@ -170,16 +170,7 @@ def test_a_granular_kind_needs_the_pbf_solver():
 
 
 def test_a_declared_granular_kind_no_particle_uses_changes_nothing_and_runs_no_pass():
-    plain, declared = water_column((FluidKind(),)), water_column((FluidKind(), sand(0.5)))
-    np.testing.assert_array_equal(plain.positions, declared.positions)
-    np.testing.assert_array_equal(plain.velocities, declared.velocities)
-    assert not declared._grains.present
-    declared.set_kinds([0, 1], 1)
-    declared.step(FRAME)
-    assert declared._grains.present
-    declared.set_kinds([0, 1], 0)
-    declared.step(FRAME)
-    assert not declared._grains.present
+    assert_unused_kind_runs_no_pass((FluidKind(), sand(0.5)), lambda fluid: fluid._grains.present)
 
 
 def _rows_level() -> dict:

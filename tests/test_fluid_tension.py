@@ -19,7 +19,7 @@ from pymunk.autogeometry import march_soft
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.kernels import poly6_r2
 from liquidplay.fluid.tension import MAX_STIFFNESS, tension_forces, tension_forces_loop
-from tests.conftest import BACKENDS, needs_numba, water_column
+from tests.conftest import BACKENDS, needs_numba, assert_unused_kind_runs_no_pass
 
 FRAME = 1 / 60
 TENSE = FluidKind("mercury", tension=1e6)
@@ -177,16 +177,7 @@ def test_the_compiled_tension_forces_match_the_numpy_reference():
 
 
 def test_a_declared_tension_no_particle_uses_changes_nothing_and_runs_no_pass():
-    plain, declared = water_column((FluidKind(),)), water_column((FluidKind(), TENSE))
-    np.testing.assert_array_equal(plain.positions, declared.positions)
-    np.testing.assert_array_equal(plain.velocities, declared.velocities)
-    assert not declared._tension.present
-    declared.set_kinds([0, 1], 1)
-    declared.step(FRAME)
-    assert declared._tension.present
-    declared.set_kinds([0, 1], 0)
-    declared.step(FRAME)
-    assert not declared._tension.present
+    assert_unused_kind_runs_no_pass((FluidKind(), TENSE), lambda fluid: fluid._tension.present)
 
 
 def test_a_tension_beyond_the_stable_stiffness_is_held_at_it():

@@ -12,7 +12,7 @@ import pytest
 
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.viscosity import viscous_sweeps, viscous_sweeps_loop
-from tests.conftest import BACKENDS, needs_numba, water_column
+from tests.conftest import BACKENDS, needs_numba, assert_unused_kind_runs_no_pass
 
 FRAME = 1 / 60
 S = 6.0  # the default spacing
@@ -249,17 +249,9 @@ def test_a_level_with_a_bad_viscosity_is_refused_with_its_path_and_range(value):
 
 
 def test_a_declared_viscosity_no_particle_uses_changes_nothing_and_runs_no_pass():
-    plain, declared = water_column((FluidKind(),)), water_column((FluidKind(), OOZE, WALL))
-    np.testing.assert_array_equal(plain.positions, declared.positions)
-    np.testing.assert_array_equal(plain.velocities, declared.velocities)
-    assert not declared._viscosity.present and declared._extras.anchor is None
-    # Once a particle turns viscous the pass runs; when none is left it stops again.
-    declared.set_kinds([0, 1], 1)
-    declared.step(FRAME)
-    assert declared._viscosity.present
-    declared.set_kinds([0, 1], 0)
-    declared.step(FRAME)
-    assert not declared._viscosity.present
+    # The wall kind is declared too: no anchors are kept while no particle is a wall particle.
+    assert_unused_kind_runs_no_pass((FluidKind(), OOZE, WALL),
+                                    lambda fluid: fluid._viscosity.present or fluid._extras.anchor is not None)
 
 
 @needs_numba
