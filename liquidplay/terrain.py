@@ -74,6 +74,15 @@ _N_MATERIALS = len(Material)
 
 SMOOTH_MAX_CELL = 4.0
 """Largest cell size (px) that ``outline="auto"`` traces with the smooth contour."""
+def _query(points, radius, material) -> tuple[np.ndarray, float, int]:
+    """A contact query's arguments checked: points as (n, 2) float64, ``radius`` a finite number
+    ≥ 0 px, ``material`` a ``Material`` code; ``ValueError`` otherwise."""
+    radius = float(radius)
+    if not (math.isfinite(radius) and radius >= 0.0):
+        raise ValueError(f"radius must be a finite number >= 0 px, got {radius!r}")
+    return _as_points(points), radius, int(Material(material))
+
+
 def _as_points(points) -> np.ndarray:
     """Points as a float64 (n, 2) array (copy only when needed)."""
     p = np.asarray(points, dtype=np.float64)
@@ -437,11 +446,7 @@ class Terrain:
         cell of ``material``: a superset of :meth:`touches` from one lookup per point (a halo
         of the material's cells, patched at every change). Callers that query several subsets of
         the same points against one material filter them with it first."""
-        p = _as_points(points)
-        radius = float(radius)
-        if not (math.isfinite(radius) and radius >= 0.0):
-            raise ValueError(f"radius must be a finite number >= 0 px, got {radius!r}")
-        material = int(Material(material))
+        p, radius, material = _query(points, radius, material)
         if self.count(material) == 0:
             return np.zeros(p.shape[0], dtype=bool)
         return self._in_halo(p, radius + self.contact_slack, material)
@@ -490,11 +495,7 @@ class Terrain:
         query on numba (``terrain_touch.touching_points_loop``). ``near``: a dict in which the
         numpy path keeps each material's :meth:`may_touch` of these points at this radius, so
         that calls for several subsets of the same points share it."""
-        p = _as_points(points)
-        radius = float(radius)
-        if not (math.isfinite(radius) and radius >= 0.0):
-            raise ValueError(f"radius must be a finite number >= 0 px, got {radius!r}")
-        material = int(Material(material))
+        p, radius, material = _query(points, radius, material)
         among = np.asarray(among, dtype=bool)
         if among.shape != (p.shape[0],):
             raise ValueError(f"among must hold one flag per point ({p.shape[0]}), got shape {among.shape}")
