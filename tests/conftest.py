@@ -46,3 +46,11 @@ def assert_unused_kind_runs_no_pass(kinds, present):
     declared.set_kinds([0, 1], 0)
     declared.step(1 / 60)
     assert not present(declared)
+
+
+def oil_and_heavy_inverse_masses(n: int, seed: int = 6):
+    """(n,) w = m0/m of a random mix of oil (density 0.8) and a heavy kind (2.0), about half each:
+    the ``inv_mass`` of the mass-weighted pair passes' unit tests."""
+    import numpy as np
+
+    return np.where(np.random.default_rng(seed).random(n) < 0.5, 1 / 0.8, 1 / 2.0)

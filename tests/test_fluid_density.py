@@ -179,6 +179,47 @@ def test_mixed_densities_in_free_flight_conserve_momentum_and_never_gain_energy(
     assert np.all(np.diff(energy) <= 1e-9 * energy[0])
 
 
+PAIR_PASSES = {
+    # pass: (what both kinds carry, FluidDef settings, the largest kinetic-energy rise a frame may
+    # show, a fraction of the start's; None: the pass is not dissipative)
+    "tension": ({"tension": 1e6}, {}, None),
+    "viscosity": ({"viscosity": 2000.0}, {}, 1e-9),
+    "velocity_iterations": ({}, {"velocity_iterations": 2}, 1e-9),
+    # The grain contacts may part a pair ``granular.SLACK`` of a diameter further than it started
+    # (measured here: one frame of +1.8e-9, none with the slack at 0).
+    "grains": ({"grain_friction": 1.0}, {}, 1e-8),
+}
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("pass_name", sorted(PAIR_PASSES))
+def test_each_pair_pass_with_oil_and_a_heavy_kind_conserves_momentum_in_free_flight(backend, pass_name):
+    """Two blocks of oil (0.8) and a heavy kind (2.0) mixed at random collide with random
+    velocities, no gravity and no wall within reach, with one pair pass acting between them: its
+    exchanges are split by inverse mass, so Σ m_i v_i is kept to 1e-9 and (a dissipative pass)
+    the kinetic energy never rises. The equal-mass exchanges these passes had lost 2–30 % of the
+    momentum's scale here."""
+    own, settings, rise = PAIR_PASSES[pass_name]
+    kinds = (FluidKind("oil", density=0.8, **own), FluidKind("heavy", density=2.0, **own))
+    fluid = Fluid(pymunk.Space(), FluidDef(kinds=kinds, backend=backend, bounds=(0, 0, 2000, 2000), **settings))
+    fluid.add_box((900, 950, 960, 1010), velocity=(150, 0))
+    fluid.add_box((1000, 965, 1060, 1025), velocity=(-150, 20))
+    rng = np.random.default_rng(5)
+    fluid.add_velocity(rng.normal(0, 30, (fluid.count, 2)))
+    fluid.set_kinds(np.flatnonzero(rng.random(fluid.count) < 0.5), 1)
+    assert set(np.round(fluid.masses / fluid.mass, 12)) == {0.8, 2.0}
+    p0 = fluid.momentum()
+    energy = [fluid.kinetic_energy()]
+    for _ in range(90):
+        fluid.step(DT)
+        energy.append(fluid.kinetic_energy())
+    scale = float(np.abs(fluid.masses[:, None] * fluid.velocities).sum())
+    assert np.abs(fluid.momentum() - p0).max() <= 1e-9 * scale
+    assert energy[-1] < 0.7 * energy[0]  # the pass acted (the blocks met and merged or bounced)
+    if rise is not None:
+        assert np.diff(energy).max() <= rise * energy[0]
+
+
 def _box_of_segments(with_walls, backend):
     space, fluid = _tank(backend, width=400.0, height=400.0)
     if with_walls:

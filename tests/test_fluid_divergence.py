@@ -12,7 +12,7 @@ from liquidplay.fluid import divergence
 from liquidplay.fluid.kernels import spiky_gradient_factor
 from liquidplay.fluid.neighbors import find_pairs
 from liquidplay.fluid.pbf import rest_lattice_sums
-from tests.conftest import needs_numba
+from tests.conftest import needs_numba, oil_and_heavy_inverse_masses
 
 H, MASS, RHO0 = 12.0, 36.0, 1.0
 
@@ -28,9 +28,9 @@ def _cloud(seed=4, n=400):
     return z, v, i, j
 
 
-def _project(v, z, i, j, iterations=3):
+def _project(v, z, i, j, iterations=3, inv_mass=None):
     _, grad_ref = rest_lattice_sums(6.0, H)
-    return divergence.project_compression(v, z, i, j, H, MASS, RHO0, 0.05, grad_ref, iterations)
+    return divergence.project_compression(v, z, i, j, H, MASS, RHO0, 0.05, grad_ref, iterations, inv_mass)
 
 
 def _compression_rate(v, z, i, j):
@@ -42,13 +42,21 @@ def _compression_rate(v, z, i, j):
     return np.bincount(i, pair, len(z)) + np.bincount(j, pair, len(z))
 
 
-def test_the_projection_conserves_momentum_and_angular_momentum_and_never_adds_energy():
+@pytest.mark.parametrize("weighted", [False, True], ids=["equal-masses", "oil-and-heavy"])
+def test_the_projection_conserves_momentum_and_angular_momentum_and_never_adds_energy(weighted):
     z, v, i, j = _cloud()
-    out = _project(v, z, i, j)
-    scale = np.abs(v).sum()
-    assert abs(out.sum() - v.sum()) <= 1e-12 * scale
-    assert abs((np.conj(z) * out).imag.sum() - (np.conj(z) * v).imag.sum()) <= 1e-12 * scale * np.abs(z).max()
-    assert np.sum(np.abs(out) ** 2) < np.sum(np.abs(v) ** 2)
+    w = oil_and_heavy_inverse_masses(len(v)) if weighted else None
+    m = 1.0 if w is None else 1.0 / w
+    out = _project(v, z, i, j, inv_mass=w)
+    scale = (m * np.abs(v)).sum()
+    assert abs((m * out).sum() - (m * v).sum()) <= 1e-12 * scale
+    angular = [(m * np.conj(z) * u).imag.sum() for u in (out, v)]
+    assert abs(angular[0] - angular[1]) <= 1e-12 * scale * np.abs(z).max()
+    assert np.sum(m * np.abs(out) ** 2) < np.sum(m * np.abs(v) ** 2)
+    if weighted:  # the weighted steps still remove most of the closing-in
+        before, after = _compression_rate(v, z, i, j), _compression_rate(_project(v, z, i, j, 5, w), z, i, j)
+        closing = before > 1.0
+        assert np.median(after[closing] / before[closing]) < 0.5
 
 
 def test_the_projection_lowers_the_compression_rate_and_leaves_separation_alone():
@@ -75,14 +83,16 @@ def test_a_line_of_particles_is_left_alone():
 
 
 @needs_numba
-def test_the_compiled_projection_matches_the_numpy_reference():
+@pytest.mark.parametrize("weighted", [False, True], ids=["equal-masses", "oil-and-heavy"])
+def test_the_compiled_projection_matches_the_numpy_reference(weighted):
     from liquidplay.fluid.backend import compiled_loop
 
     z, v, i, j = _cloud(seed=9)
+    w = oil_and_heavy_inverse_masses(len(v)) if weighted else None
     _, grad_ref = rest_lattice_sums(6.0, H)
     loop = compiled_loop(divergence.project_compression_loop)
-    got = loop(v, z, i, j, H, MASS, RHO0, 0.05, grad_ref, 3)
-    np.testing.assert_allclose(got, _project(v, z, i, j), rtol=0, atol=1e-9 * np.abs(v).max())
+    got = loop(v, z, i, j, H, MASS, RHO0, 0.05, grad_ref, 3, w)
+    np.testing.assert_allclose(got, _project(v, z, i, j, inv_mass=w), rtol=0, atol=1e-9 * np.abs(v).max())
 
 
 def test_the_slosh_keeps_more_of_its_amplitude_with_the_projection_than_with_xsph_alone():

@@ -20,7 +20,7 @@ import pytest
 
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.sources import SpoutDef
-from tests.conftest import BACKENDS, assert_unused_kind_runs_no_pass
+from tests.conftest import BACKENDS, assert_unused_kind_runs_no_pass, needs_numba, oil_and_heavy_inverse_masses
 
 FRAME = 1 / 60
 FLOOR = 300.0
@@ -209,3 +209,54 @@ def test_a_level_with_a_bad_grain_friction_is_refused_with_its_path_and_range(va
     data["fluids"] = [{"name": "water"}, {"name": "sand", "grain_friction": value}]
     with pytest.raises(LevelError, match=expected):
         parse_level(data)
+
+
+def _overlapping_grains(seed=2, n=200):
+    """Grains jittered about a 6 px lattice (many overlap), moved since the substep's start, with
+    their contact pairs: the arguments of ``granular.grain_contacts``."""
+    from liquidplay.fluid.neighbors import find_pairs
+
+    rng = np.random.default_rng(seed)
+    g = np.arange(15) * 6.0
+    gx, gy = np.meshgrid(g, g)
+    x = (gx.ravel() + 1j * gy.ravel())[:n] + rng.uniform(-1.5, 1.5, n) + 1j * rng.uniform(-1.5, 1.5, n)
+    p = x + rng.uniform(-1.0, 1.0, n) + 1j * rng.uniform(-1.0, 1.0, n)
+    i, j = find_pairs(np.stack((p.real, p.imag), axis=1), 7.5)
+    d0 = np.full(len(i), 6.0)
+    return p, x, i, j, np.full(len(i), 0.5), d0
+
+
+@pytest.mark.parametrize("weighted", [False, True], ids=["equal-masses", "oil-and-heavy"])
+def test_a_contact_sweep_moves_each_pair_by_equal_and_opposite_momenta(weighted):
+    from liquidplay.fluid.granular import grain_contacts
+
+    p, x, i, j, mu, d0 = _overlapping_grains()
+    w = oil_and_heavy_inverse_masses(len(p)) if weighted else None
+    m = 1.0 if w is None else 1.0 / w
+    out = grain_contacts(p, x, i, j, mu, d0, d0, np.zeros(len(i)), np.zeros(len(i)), np.inf, w)
+    assert np.abs(out - p).max() > 0.3  # it pushed
+    assert abs((m * (out - p)).sum()) <= 1e-12 * (m * np.abs(out - p)).sum()
+    if weighted:  # a lone pair's relative move is the equal-mass one, split by inverse mass
+        k = np.flatnonzero(np.abs(p[i] - p[j]) < 5.0)[:1]
+        a, b = i[k][0], j[k][0]
+        args = (p, x, i[k], j[k], mu[k], d0[k], d0[k])
+        mixed = grain_contacts(*args, np.zeros(1), np.zeros(1), np.inf, w)
+        equal = grain_contacts(*args, np.zeros(1), np.zeros(1), np.inf)
+        assert mixed[a] - mixed[b] == pytest.approx(equal[a] - equal[b], rel=1e-12)
+        assert abs(mixed[a] - p[a]) / abs(mixed[b] - p[b]) == pytest.approx(w[a] / w[b], rel=1e-12)
+
+
+@needs_numba
+@pytest.mark.parametrize("weighted", [False, True], ids=["equal-masses", "oil-and-heavy"])
+def test_the_compiled_contact_sweep_matches_the_numpy_reference(weighted):
+    from liquidplay.fluid.backend import compiled_loop
+    from liquidplay.fluid.granular import SOR, grain_contacts, grain_contacts_loop
+
+    loop = compiled_loop(grain_contacts_loop)
+    p, x, i, j, mu, d0 = _overlapping_grains(seed=3)
+    w = oil_and_heavy_inverse_masses(len(p)) if weighted else None
+    sums = [(np.zeros(len(i)), np.zeros(len(i))) for _ in range(2)]
+    got = loop(p, x, i, j, mu, d0, d0, *sums[0], np.inf, SOR, w)
+    ref = grain_contacts(p, x, i, j, mu, d0, d0, *sums[1], np.inf, w)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sums[0], sums[1], rtol=0, atol=1e-12)

@@ -19,7 +19,7 @@ from pymunk.autogeometry import march_soft
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.kernels import poly6_r2
 from liquidplay.fluid.tension import MAX_STIFFNESS, tension_forces, tension_forces_loop
-from tests.conftest import BACKENDS, needs_numba, assert_unused_kind_runs_no_pass
+from tests.conftest import BACKENDS, needs_numba, assert_unused_kind_runs_no_pass, oil_and_heavy_inverse_masses
 
 FRAME = 1 / 60
 TENSE = FluidKind("mercury", tension=1e6)
@@ -152,28 +152,39 @@ def _random_pairs(n=300, seed=5):
     return v, z, rho, i[close].astype(np.intp), j[close].astype(np.intp), gamma
 
 
-def test_the_tension_forces_are_pairwise_equal_and_opposite():
+@pytest.mark.parametrize("weighted", [False, True], ids=["equal-masses", "oil-and-heavy"])
+def test_the_tension_forces_are_pairwise_equal_and_opposite(weighted):
     v, z, rho, i, j, gamma = _random_pairs()
     both = (gamma[i] > 0) & (gamma[j] > 0)
-    out = tension_forces(v, z, rho, i[both], j[both], gamma, 12.0, 35.0, 1.0, 1 / 240)
-    assert abs(out.sum() - v.sum()) < 1e-12 * np.abs(v).sum()
+    w = oil_and_heavy_inverse_masses(len(v)) if weighted else None
+    out = tension_forces(v, z, rho, i[both], j[both], gamma, 12.0, 35.0, 1.0, 1 / 240, w)
+    m = 1.0 if w is None else 1.0 / w
+    assert abs((m * out).sum() - (m * v).sum()) < 1e-12 * (m * np.abs(v)).sum()
     assert np.abs(out - v).max() > 1.0  # it did act
     lonely = gamma == 0
     np.testing.assert_array_equal(out[lonely], v[lonely])
+    if weighted:  # a pair's relative velocity changes as between equal masses
+        a, b = i[both][0], j[both][0]
+        alone = tension_forces(v, z, rho, i[both][:1], j[both][:1], gamma, 12.0, 35.0, 1.0, 1 / 240, w)
+        equal = tension_forces(v, z, rho, i[both][:1], j[both][:1], gamma, 12.0, 35.0, 1.0, 1 / 240)
+        assert (alone[a] - alone[b]) == pytest.approx(equal[a] - equal[b], rel=1e-12)
+        assert abs(alone[a] - v[a]) / abs(alone[b] - v[b]) == pytest.approx(w[a] / w[b], rel=1e-12)
 
 
 @needs_numba
-def test_the_compiled_tension_forces_match_the_numpy_reference():
+@pytest.mark.parametrize("weighted", [False, True], ids=["equal-masses", "oil-and-heavy"])
+def test_the_compiled_tension_forces_match_the_numpy_reference(weighted):
     from liquidplay.fluid.backend import compiled_loop
     from liquidplay.fluid.tension import CURVATURE_WEIGHT, cohesion_scale
 
     v, z, rho, i, j, gamma = _random_pairs()
     both = (gamma[i] > 0) & (gamma[j] > 0)
     i, j = i[both], j[both]
+    w = oil_and_heavy_inverse_masses(len(v)) if weighted else None
     loop = compiled_loop(tension_forces_loop)
     np.testing.assert_allclose(loop(v, z, rho, i, j, gamma, 12.0, 35.0, 1.0, 1 / 240, cohesion_scale(12.0),
-                                    CURVATURE_WEIGHT),
-                               tension_forces(v, z, rho, i, j, gamma, 12.0, 35.0, 1.0, 1 / 240), rtol=0, atol=1e-9)
+                                    CURVATURE_WEIGHT, w),
+                               tension_forces(v, z, rho, i, j, gamma, 12.0, 35.0, 1.0, 1 / 240, w), rtol=0, atol=1e-9)
 
 
 def test_a_declared_tension_no_particle_uses_changes_nothing_and_runs_no_pass():
@@ -246,3 +257,4 @@ def test_a_level_with_a_bad_tension_or_wall_is_refused_with_its_path(key, value,
     data["fluids"] = [{"name": "water"}, {"name": "mercury", key: value}]
     with pytest.raises(LevelError, match=expected):
         parse_level(data)
+

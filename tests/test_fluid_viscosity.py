@@ -12,7 +12,7 @@ import pytest
 
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.viscosity import viscous_sweeps, viscous_sweeps_loop
-from tests.conftest import BACKENDS, needs_numba, assert_unused_kind_runs_no_pass
+from tests.conftest import BACKENDS, needs_numba, assert_unused_kind_runs_no_pass, oil_and_heavy_inverse_masses
 
 FRAME = 1 / 60
 S = 6.0  # the default spacing
@@ -134,11 +134,14 @@ def _random_pairs(n=300, seed=3):
     return v, z, i[close].astype(np.intp), j[close].astype(np.intp), nu
 
 
-def test_the_viscous_sweeps_conserve_momentum_and_never_add_kinetic_energy():
+@pytest.mark.parametrize("weighted", [False, True], ids=["equal-masses", "oil-and-heavy"])
+def test_the_viscous_sweeps_conserve_momentum_and_never_add_kinetic_energy(weighted):
     v, z, i, j, nu = _random_pairs()
-    out = viscous_sweeps(v, z, i, j, nu, 12.0, 0.0256, 1 / 60)  # several sweeps at this ν·Δt
-    assert abs(out.sum() - v.sum()) < 1e-9 * np.abs(v).sum()
-    assert (np.abs(out) ** 2).sum() < (np.abs(v) ** 2).sum()
+    w = oil_and_heavy_inverse_masses(len(v)) if weighted else None
+    m = 1.0 if w is None else 1.0 / w
+    out = viscous_sweeps(v, z, i, j, nu, 12.0, 0.0256, 1 / 60, w)  # several sweeps at this ν·Δt
+    assert abs((m * out).sum() - (m * v).sum()) < 1e-9 * (m * np.abs(v)).sum()
+    assert (m * np.abs(out) ** 2).sum() < (m * np.abs(v) ** 2).sum()
     assert np.abs(out - v).max() > 1.0  # it did act
     # A pair where neither particle is viscous exchanges nothing.
     still = nu == 0
@@ -147,13 +150,29 @@ def test_the_viscous_sweeps_conserve_momentum_and_never_add_kinetic_energy():
 
 
 @needs_numba
-def test_the_compiled_viscous_sweeps_match_the_numpy_reference():
+@pytest.mark.parametrize("weighted", [False, True], ids=["equal-masses", "oil-and-heavy"])
+def test_the_compiled_viscous_sweeps_match_the_numpy_reference(weighted):
     from liquidplay.fluid.backend import compiled_loop
 
     v, z, i, j, nu = _random_pairs()
+    w = oil_and_heavy_inverse_masses(len(v)) if weighted else None
     loop = compiled_loop(viscous_sweeps_loop)
-    np.testing.assert_allclose(loop(v, z, i, j, nu, 12.0, 0.0256, 1 / 60, 64),
-                               viscous_sweeps(v, z, i, j, nu, 12.0, 0.0256, 1 / 60), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(loop(v, z, i, j, nu, 12.0, 0.0256, 1 / 60, 64, w),
+                               viscous_sweeps(v, z, i, j, nu, 12.0, 0.0256, 1 / 60, w), rtol=0, atol=1e-9)
+
+
+def test_a_light_particle_takes_more_of_a_viscous_exchange_than_a_heavy_one():
+    """One pair, oil (0.8) against a heavy kind (2.0): the relative velocity relaxes as between
+    equal masses, and each takes its inverse-mass share, 2.0/2.8 and 0.8/2.8 of it."""
+    v = np.array([100.0 + 0j, 0j])
+    z = np.array([0j, 6.0 + 0j])
+    i, j = np.array([0], dtype=np.intp), np.array([1], dtype=np.intp)
+    nu = np.array([1000.0, 1000.0])
+    equal = viscous_sweeps(v, z, i, j, nu, 12.0, 0.0256, 1 / 240)
+    mixed = viscous_sweeps(v, z, i, j, nu, 12.0, 0.0256, 1 / 240, np.array([1 / 0.8, 1 / 2.0]))
+    assert (mixed[0] - mixed[1]).real == pytest.approx((equal[0] - equal[1]).real, rel=1e-12)
+    assert 0.8 * mixed[0] + 2.0 * mixed[1] == pytest.approx(0.8 * 100.0, rel=1e-12)
+    assert (v[0] - mixed[0]).real / (100.0 - (equal[0] - equal[1]).real) == pytest.approx(2.0 / 2.8, rel=1e-12)
 
 
 @needs_numba
@@ -181,7 +200,7 @@ def test_the_compiled_pass_equals_the_numpy_reference_bit_for_bit_with_mixed_hel
     fast.present = True
     nu = fast.kind_nu.take(kinds)
     keep = (nu.take(i) > 0) | (nu.take(j) > 0)
-    sheared = compiled_loop(viscous_sweeps_loop)(v, z, i[keep], j[keep], nu, 12.0, fast.scale, 1 / 60, 64)
+    sheared = compiled_loop(viscous_sweeps_loop)(v, z, i[keep], j[keep], nu, 12.0, fast.scale, 1 / 60, 64, None)
     held = fast.hold_at_walls(sheared, kinds, normal, own, 4, 1 / 60)
     assert held.tobytes() == fast.run(v, z, kinds, i, j, normal, own, 4, 1 / 60, numba).tobytes()
     assert (held != sheared).sum() > 10  # the walls held some viscous particles

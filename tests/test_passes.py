@@ -18,15 +18,18 @@ GOO = FluidKind("goo", tension=1e6, viscosity=500.0)
 """A kind with its own tension and viscosity: the left end of the water, so the kind passes act."""
 SAND = FluidKind("sand", grain_friction=0.5)
 """A granular kind: the right end of the water, so the grain contacts act in the density solve."""
-OIL, HEAVY = FluidKind("oil", density=0.8), FluidKind("heavy", density=1.5)
-"""Kinds of other density (the mass-weighted passes): the right half of the water."""
+OIL = FluidKind("oil", density=0.8, tension=1e6, viscosity=500.0)
+HEAVY = FluidKind("heavy", density=1.5, tension=1e6, viscosity=500.0)
+HEAVY_SAND = FluidKind("heavy sand", grain_friction=0.5, density=2.0)
+"""Kinds of other density (the mass-weighted passes): stripes of oil and a heavy fluid, both with a
+tension and a viscosity of their own, in the middle of the water, and sand of density 2."""
 
 
 def _scene(solver: str, densities: bool = False):
     """Water sloshing in a walled tank on a bounds floor, with a box and a ball sinking in it (dense,
     so both press on the water when the pass outputs are compared); its left end is of a kind with a
     tension and a viscosity of its own, and (PBF) its right end is sand; with ``densities`` its middle is oil and heavy fluid in
-    stripes (``FluidKind.density``: the mass-weighted passes and the bounds' rows)."""
+    stripes and the sand is heavy (``FluidKind.density``: the mass-weighted passes and the bounds' rows)."""
     space = pymunk.Space()
     space.gravity = (0, 980)
     walls = [pymunk.Segment(space.static_body, (20, 0), (20, 300), 1.0),
@@ -43,7 +46,7 @@ def _scene(solver: str, densities: bool = False):
         s.friction = 0.8
         space.add(body, s)
     # The compression projection on (off by default), so it acts as well as XSPH.
-    kinds = (FluidKind(), GOO) if solver != "pbf" else (FluidKind(), GOO, SAND)
+    kinds = (FluidKind(), GOO) if solver != "pbf" else (FluidKind(), GOO, HEAVY_SAND if densities else SAND)
     kinds += (OIL, HEAVY) if densities else ()
     fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=kinds, velocity_iterations=1),
                   bounds=(0, 0, 320, 300))
@@ -114,6 +117,7 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
             pairs = [set(zip(g["s.i"].tolist(), g["s.j"].tolist())) for g in (ref, twin)]
             assert pairs[0] == pairs[1], run.__name__
         checked.append(run.__name__)
+    assert (states["numpy"].inv_mass is not None) == densities  # the mass-weighted arithmetic ran
     touched = states["numpy"].last[3]
     n_walls = fluids["numpy"]._n_walls
     assert (touched >= n_walls).any() and ((touched >= 0) & (touched < n_walls)).any()  # bodies and walls

@@ -19,8 +19,16 @@ on velocities instead of positions:
 
 Only compression is corrected (C clamped at 0): particles may always move apart, so a splash is
 never held back. Each pair exchanges equal and opposite velocity changes along the line between
-its particles (equal masses), so linear and angular momentum are conserved exactly, a rigid
-motion (C = 0) is left alone, and kinetic energy only falls. ε is PBF's relaxation; the
+its particles, so linear and angular momentum are conserved exactly, a rigid motion (C = 0) is
+left alone, and kinetic energy only falls. Kinds of different density (``FluidKind.density``,
+w_i = m0/m_i) are weighted as in ``pbf``'s density solve (Macklin et al. 2014, §7.1), C_i staying
+the number density's rate:
+
+    λ_i  = −max(C_i, 0) / (w_i |∇_i C_i|² + Σ_j w_j |∇_j C_i|² + ε)
+    Δv_i = w_i (m/ρ0) Σ_j (λ_i + λ_j) ∇W_spiky(p_i − p_j)
+
+so the pair's momenta m_i Δv_i stay equal and opposite and a light particle gives way more than a
+heavy one. ε is PBF's relaxation; the
 gradients are taken at the substep's projected positions.
 
 A particle whose neighbours lie almost on one line (the spread ratio below under ``SPREAD``) is
@@ -35,7 +43,7 @@ import math
 
 import numpy as np
 
-from liquidplay.fluid.scatter import pair_difference, pair_total, squared_length
+from liquidplay.fluid.scatter import pair_difference, pair_total, squared_length, sum_at
 
 __all__ = ["SPREAD", "project_compression", "project_compression_loop", "spread_ratio"]
 
@@ -58,10 +66,12 @@ def spread_ratio(mxx: np.ndarray, myy: np.ndarray, mxy: np.ndarray) -> np.ndarra
 
 
 def project_compression(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarray, h: float, mass: float,
-                        rho0: float, relaxation: float, grad_ref: float, iterations: int) -> np.ndarray:
+                        rho0: float, relaxation: float, grad_ref: float, iterations: int,
+                        inv_mass: np.ndarray | None = None) -> np.ndarray:
     """``iterations`` Jacobi steps of the compression-rate projection (module docstring) of the
     velocities ``v`` (complex px/s) at positions ``z`` (complex px) over the pairs ``i < j``;
-    ``relaxation`` (ε) is dimensionless, scaled by ``grad_ref`` as PBF's is. Returns new
+    ``relaxation`` (ε) is dimensionless, scaled by ``grad_ref`` as PBF's is; ``inv_mass`` (n,)
+    w = m0/m, or None (every particle m0): the mass-weighted steps. Returns new
     velocities (``v`` is not modified). The scatters are real ``bincount`` sums, one per
     component: numpy runs them several times faster than a complex ``add.at``."""
     n = len(v)
@@ -80,7 +90,12 @@ def project_compression(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarr
     k = (mass / rho0) * (-30.0 / (math.pi * h**5))
     ref = grad_ref * (mass / rho0) ** 2
     sx, sy = pair_difference(i, j, gx, n), pair_difference(i, j, gy, n)
-    denom = sx * sx + sy * sy + pair_total(i, j, s * s, n)
+    if inv_mass is None:
+        denom = sx * sx + sy * sy + pair_total(i, j, s * s, n)
+    else:
+        # w_i |∇_i C_i|² + Σ_j w_j |∇_j C_i|²: each neighbour's share carries its own w.
+        s4 = s * s
+        denom = (sx * sx + sy * sy) * inv_mass + sum_at(i, s4 * inv_mass.take(j), n) + sum_at(j, s4 * inv_mass.take(i), n)
     denom *= k
     denom += relaxation * ref / k
     w = np.maximum(h * h - r2, 0.0) ** 3
@@ -96,13 +111,18 @@ def project_compression(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarr
         lam /= denom
         f = lam.take(i) + lam.take(j)
         f = -f
-        vx += pair_difference(i, j, f * gx, n)
-        vy += pair_difference(i, j, f * gy, n)
+        if inv_mass is None:
+            vx += pair_difference(i, j, f * gx, n)
+            vy += pair_difference(i, j, f * gy, n)
+        else:
+            vx += inv_mass * pair_difference(i, j, f * gx, n)
+            vy += inv_mass * pair_difference(i, j, f * gy, n)
     return vx + 1j * vy
 
 
-def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, iterations):
-    """The compiled twin of ``project_compression``: the same sums in pair order."""
+def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, iterations, inv_mass):
+    """The compiled twin of ``project_compression``: the same sums in pair order (``inv_mass`` None:
+    numba compiles it without the mass weights)."""
     n = v.shape[0]
     npairs = pi.shape[0]
     out = v.copy()
@@ -146,12 +166,19 @@ def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, 
         sumy[a] += gy[m]
         sumx[b] -= gx[m]
         sumy[b] -= gy[m]
-        g4[a] += s * s
-        g4[b] += s * s
+        if inv_mass is not None:
+            g4[a] += s * s * inv_mass[b]
+            g4[b] += s * s * inv_mass[a]
+        else:
+            g4[a] += s * s
+            g4[b] += s * s
     denom = np.empty(n)
     acts = np.empty(n, dtype=np.bool_)
     for a in range(n):
-        denom[a] = (sumx[a] * sumx[a] + sumy[a] * sumy[a] + g4[a]) * k + relaxation * ref / k
+        own = sumx[a] * sumx[a] + sumy[a] * sumy[a]
+        if inv_mass is not None:
+            own *= inv_mass[a]
+        denom[a] = (own + g4[a]) * k + relaxation * ref / k
         half = 0.5 * (mxx[a] + myy[a])
         disc = math.sqrt(max(half * half - (mxx[a] * myy[a] - mxy[a] * mxy[a]), 0.0))
         hi = half + disc
@@ -178,10 +205,18 @@ def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, 
             a = pi[m]
             b = pj[m]
             f = -(lam[a] + lam[b])
-            vx[a] += f * gx[m]
-            vy[a] += f * gy[m]
-            vx[b] -= f * gx[m]
-            vy[b] -= f * gy[m]
+            if inv_mass is not None:
+                fa = f * inv_mass[a]
+                fb = f * inv_mass[b]
+                vx[a] += fa * gx[m]
+                vy[a] += fa * gy[m]
+                vx[b] -= fb * gx[m]
+                vy[b] -= fb * gy[m]
+            else:
+                vx[a] += f * gx[m]
+                vy[a] += f * gy[m]
+                vx[b] -= f * gx[m]
+                vy[b] -= f * gy[m]
     for a in range(n):
         out[a] = complex(vx[a], vy[a])
     return out

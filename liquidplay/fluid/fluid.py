@@ -95,7 +95,8 @@ class FluidKind:
     buoyancy comes from the pressure, which pushes a light particle further (``fluid.pbf``:
     Macklin et al. 2014 §7.1; ``fluid.sph``: Solenthaler & Pajarola 2008). Bodies feel each
     particle's own mass (Archimedes with layers). [0.25, 4] (measured stable); PBF and SPH only
-    (DFSPH raises). A kind's tension and own viscosity still treat its particles as mass m0."""
+    (DFSPH raises). Every pair pass (tension, viscosity, XSPH, the compression-rate
+    projection, grain contacts) splits its exchange by inverse mass, so Σ m v is kept."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.wall, bool):

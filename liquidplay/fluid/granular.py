@@ -16,7 +16,11 @@ the overlap push):
 
 r_x is the pair's distance at the substep's start x and n_i the number of contacts of particle i.
 The averaging (Macklin 2014 §4.2, over-relaxed by ω = ``SOR``) moves each pair's two grains by
-equal and opposite amounts, so momentum is conserved exactly. Σδ_n and Σδ_t are the pair's
+equal and opposite amounts, so momentum is conserved exactly. With kinds of different density
+(``FluidKind.density``, w_i = m0/m_i) the move is split by inverse mass instead of in halves,
+p_i += w_i/(w_i + w_j)·(δ_n n − δ_t t̂) and p_j −= w_j/(w_i + w_j)·(the same) (Macklin 2014 §4.2's
+mass-weighted distance constraint): the pair's moves m_i Δp_i are equal and opposite, the
+relative move is the same, and a heavy grain is pushed less than a light one. Σδ_n and Σδ_t are the pair's
 normal push and friction so far in the substep: the friction is static (the whole relative slide
 is cancelled) while the slide is within μ times the normal correction, and kinetic (it removes μ
 times the normal correction) beyond, which is Coulomb's law on the substep's contact impulse.
@@ -99,14 +103,15 @@ MAX_PUSH = 0.2
 
 def grain_contacts(p: np.ndarray, x: np.ndarray, i: np.ndarray, j: np.ndarray, mu: np.ndarray,
                    target: np.ndarray, d0: np.ndarray, pushed: np.ndarray, rubbed: np.ndarray,
-                   max_push: float) -> np.ndarray:
+                   max_push: float, inv_mass: np.ndarray | None = None) -> np.ndarray:
     """One Jacobi sweep of the grain contacts and their friction (module docstring); returns the
     new positions. ``p`` current and ``x`` start positions (complex units); ``i, j`` the pairs
     with a grain in them; ``mu``, ``target``, ``d0`` (pairs,) their μ, the distance a pair closer
     than it is pushed back to, and its contact distance (units); ``pushed``, ``rubbed`` (pairs,)
     the normal push and the friction each pair gave so far this substep (units), updated in
     place; ``max_push``: the largest push of a pair, a fraction of its d0 (``np.inf`` in the
-    iterations, ``MAX_PUSH`` in the pre-stabilisation). The numpy reference of
+    iterations, ``MAX_PUSH`` in the pre-stabilisation); ``inv_mass`` (n,) w = m0/m, or None (every
+    particle m0): the moves are then split by inverse mass. The numpy reference of
     ``grain_contacts_loop``."""
     n = len(p)
     if len(i) == 0:
@@ -131,11 +136,15 @@ def grain_contacts(p: np.ndarray, x: np.ndarray, i: np.ndarray, j: np.ndarray, m
     rubbed[k] += rub
     along = rub / np.where(slide > 0.0, slide, 1.0)
     move = 0.5 * (push * unit - along * tangent)
+    if inv_mass is not None:
+        move *= 2.0 / (inv_mass.take(i) + inv_mass.take(j))
+        return p + inv_mass * (pair_difference(i, j, move.real, n) + 1j * pair_difference(i, j, move.imag, n))
     return p + (pair_difference(i, j, move.real, n) + 1j * pair_difference(i, j, move.imag, n))
 
 
-def grain_contacts_loop(p, x, i, j, mu, target, d0, pushed, rubbed, max_push, sor):
-    """The compiled twin of ``grain_contacts`` (``sor`` = ``SOR``); returns the new positions."""
+def grain_contacts_loop(p, x, i, j, mu, target, d0, pushed, rubbed, max_push, sor, inv_mass):
+    """The compiled twin of ``grain_contacts`` (``sor`` = ``SOR``; ``inv_mass`` None: numba compiles
+    it without the mass weights); returns the new positions."""
     n = p.shape[0]
     m_pairs = i.shape[0]
     count = np.zeros(n)
@@ -167,11 +176,19 @@ def grain_contacts_loop(p, x, i, j, mu, target, d0, pushed, rubbed, max_push, so
         along = rub / (slide if slide > 0.0 else 1.0)
         mx = 0.5 * (push * u.real - along * tangent.real)
         my = 0.5 * (push * u.imag - along * tangent.imag)
+        if inv_mass is not None:
+            split = 2.0 / (inv_mass[a] + inv_mass[b])
+            mx *= split
+            my *= split
         moved[a] += mx
         moved[b] -= mx
         moved_y[a] += my
         moved_y[b] -= my
     out = np.empty(n, dtype=np.complex128)
+    if inv_mass is not None:
+        for k in range(n):
+            out[k] = p[k] + complex(inv_mass[k] * moved[k], inv_mass[k] * moved_y[k])
+        return out
     for k in range(n):
         out[k] = p[k] + complex(moved[k], moved_y[k])
     return out
@@ -233,28 +250,31 @@ class KindGrains:
 
     @staticmethod
     def project(p: np.ndarray, x: np.ndarray, i: np.ndarray, j: np.ndarray, mu: np.ndarray, target: np.ndarray,
-                d0: np.ndarray, pushed: np.ndarray, rubbed: np.ndarray, backend) -> None:
+                d0: np.ndarray, pushed: np.ndarray, rubbed: np.ndarray, backend,
+                inv_mass: np.ndarray | None = None) -> None:
         """One sweep of the contacts (``grain_contacts``) in place on ``p``, pushing pairs back
-        to ``target`` (``targets``) with friction on their slide since ``x``."""
+        to ``target`` (``targets``) with friction on their slide since ``x``; ``inv_mass`` (n,)
+        m0/m, or None while every particle has m0."""
         loop = backend.kernel(grain_contacts_loop)
         if loop is None:
-            p[:] = grain_contacts(p, x, i, j, mu, target, d0, pushed, rubbed, np.inf)
+            p[:] = grain_contacts(p, x, i, j, mu, target, d0, pushed, rubbed, np.inf, inv_mass)
         else:
-            p[:] = loop(p, x, i, j, mu, target, d0, pushed, rubbed, np.inf, SOR)
+            p[:] = loop(p, x, i, j, mu, target, d0, pushed, rubbed, np.inf, SOR, inv_mass)
 
     @staticmethod
     def prestabilize(x: np.ndarray, i: np.ndarray, j: np.ndarray, mu: np.ndarray, d0: np.ndarray,
-                     backend) -> np.ndarray:
+                     backend, inv_mass: np.ndarray | None = None) -> np.ndarray:
         """The start positions ``x`` with their grain overlaps pushed apart (with friction, at
-        most ``MAX_PUSH``·d0 a pair a sweep), ``PRESTABILIZE`` sweeps; returns new positions."""
+        most ``MAX_PUSH``·d0 a pair a sweep), ``PRESTABILIZE`` sweeps; returns new positions
+        (``inv_mass``: as ``project``'s)."""
         loop = backend.kernel(grain_contacts_loop)
         start = x
         pushed, rubbed = np.zeros(len(i)), np.zeros(len(i))
         for _ in range(PRESTABILIZE):
             if loop is None:
-                x = grain_contacts(x, start, i, j, mu, d0, d0, pushed, rubbed, MAX_PUSH)
+                x = grain_contacts(x, start, i, j, mu, d0, d0, pushed, rubbed, MAX_PUSH, inv_mass)
             else:
-                x = loop(x, start, i, j, mu, d0, d0, pushed, rubbed, MAX_PUSH, SOR)
+                x = loop(x, start, i, j, mu, d0, d0, pushed, rubbed, MAX_PUSH, SOR, inv_mass)
         return x
 
     @staticmethod

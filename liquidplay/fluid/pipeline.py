@@ -302,7 +302,7 @@ def _begin_grains(fluid, s: Substep) -> Grains | None:
     g = Grains(*split)
     g.grain = grain = np.flatnonzero(g.mu_particle > 0)
     g.pushed, g.rubbed = np.zeros(len(g.gi)), np.zeros(len(g.gi))
-    moved = fluid._grains.prestabilize(s.x, g.gi, g.gj, g.mu, g.d0, fluid.backend)
+    moved = fluid._grains.prestabilize(s.x, g.gi, g.gj, g.mu, g.d0, fluid.backend, s.inv_mass)
     moved[grain] = _grains_on_walls(fluid, s, moved.take(grain), s.x.take(grain), grain, g, False)
     normal0, _, _, own0 = s.first
     g.resting = grain.take(np.flatnonzero((normal0.take(grain) != 0) & (own0.take(grain) < fluid._n_walls)))
@@ -318,7 +318,8 @@ def _sweep_grains(fluid, s: Substep, g: Grains, last: bool) -> None:
     them: a pile's bottom row pushed into the floor by the rows above would otherwise give way
     until the last iteration, and the rows above sink into it."""
     for _ in range(granular.SWEEPS):
-        fluid._grains.project(s.p, s.x, g.gi, g.gj, g.mu, g.target, g.d0, g.pushed, g.rubbed, fluid.backend)
+        fluid._grains.project(s.p, s.x, g.gi, g.gj, g.mu, g.target, g.d0, g.pushed, g.rubbed, fluid.backend,
+                              s.inv_mass)
     if not last and len(g.resting):
         k = g.resting
         s.p[k] = _grains_on_walls(fluid, s, s.p.take(k), s.x.take(k), k, g, True)
@@ -368,7 +369,7 @@ def project_compression(fluid, s: Substep) -> None:
         return
     i, j = (s.i, s.j) if s.grains is None else (s.grains.li, s.grains.lj)  # grains have no pressure
     args = (s.v_new, s.p, i, j, fluid.h, fluid.mass, d.rest_density, d.relaxation, fluid._grad_ref,
-            d.velocity_iterations)
+            d.velocity_iterations, s.inv_mass)
     loop = fluid.backend.kernel(divergence.project_compression_loop)
     s.v_new = divergence.project_compression(*args) if loop is None else loop(*args)
 
@@ -412,7 +413,7 @@ def predicted_tension(fluid, s: Substep) -> None:
     substep ends with the projected velocity. Applied after the solve instead, a resting drop kept
     twice the motion (rms 23 against 11 px/s at γ = 10⁶). The densities are the last substep's.
     Nothing while no particle is tensile."""
-    v = fluid._tension.apply(s.v, s.p, fluid._rho, fluid._kind, s.i, s.j, s.dt, fluid.backend)
+    v = fluid._tension.apply(s.v, s.p, fluid._rho, fluid._kind, s.i, s.j, s.dt, fluid.backend, s.inv_mass)
     if v is not s.v:
         s.p = s.p + (v - s.v) * s.dt
         s.v = v
@@ -422,7 +423,8 @@ def kind_tension(fluid, s: Substep) -> None:
     """SPH and DFSPH: each kind's surface tension as a velocity change over the substep's pairs,
     at the positions it ends with (``tension.KindTension``); nothing while no particle is tensile.
     Before the wall particles are held, so a wall kind given a tension pulls without moving."""
-    s.v_new = fluid._tension.apply(s.v_new, s.p, s.rho, fluid._kind, s.i, s.j, s.dt, fluid.backend)
+    s.v_new = fluid._tension.apply(s.v_new, s.p, s.rho, fluid._kind, s.i, s.j, s.dt, fluid.backend,
+                                     s.inv_mass)
 
 
 def kind_viscosity(fluid, s: Substep) -> None:
@@ -430,7 +432,7 @@ def kind_viscosity(fluid, s: Substep) -> None:
     touching static walls (``viscosity.KindViscosity``); nothing while no particle is viscous."""
     normal, _, _, own = s.last
     s.v_new = fluid._viscosity.run(s.v_new, s.p, fluid._kind, s.i, s.j, normal, own, fluid._n_walls, s.dt,
-                                   fluid.backend)
+                                   fluid.backend, s.inv_mass)
 
 
 # -- SPH ----------------------------------------------------------------------------------------

@@ -37,8 +37,12 @@ density (σ/ρ0); the acceleration scale at the particle size is γ/h² (px/s²)
 strength, not calibrated against a measured σ: a free drop's mode-2 oscillation, whose Rayleigh
 frequency ω² = 6σ/(ρR³) would give σ, is damped within a period or two at these sizes (R = 30 px,
 γ = 10⁶; PBF and SPH), so no clean period could be read. Both terms are pair forces, equal and
-opposite (equal masses): total momentum is conserved to rounding and the centre of mass of a free
-blob does not move.
+opposite: total momentum is conserved to rounding and the centre of mass of a free blob does not
+move. With kinds of different density (``FluidKind.density``, w_i = m0/m_i) each pair's velocity
+change is split by inverse mass, Δv_i = 2 w_i/(w_i + w_j) a_ij Δt and Δv_j = −2 w_j/(w_i + w_j)
+a_ij Δt: the momenta m_i Δv_i and m_j Δv_j are equal and opposite and the pair's relative velocity
+changes as between equal masses (so γ stays σ/ρ of the kind, whatever its density; ``pbf``'s XSPH
+splits its exchange the same way).
 
 Where: PBF applies it as an external force, on the predicted velocity and position before the
 density solve (``pipeline.predicted_tension``), SPH and DFSPH on the velocity the substep ends
@@ -98,11 +102,13 @@ def cohesion(r: np.ndarray, h: float) -> np.ndarray:
 
 
 def tension_forces(v: np.ndarray, z: np.ndarray, rho: np.ndarray, i: np.ndarray, j: np.ndarray,
-                   gamma: np.ndarray, h: float, mass: float, rho0: float, dt: float) -> np.ndarray:
+                   gamma: np.ndarray, h: float, mass: float, rho0: float, dt: float,
+                   inv_mass: np.ndarray | None = None) -> np.ndarray:
     """Velocities ``v`` (complex units/s) after Δt = ``dt`` of the tension forces (module
     docstring) between particles at ``z`` (complex units) of densities ``rho``; ``i, j``: unique
-    pairs whose particles are both tensile, ``gamma`` (n,) each particle's γ (units³/s²). The numpy
-    reference of ``tension_forces_loop``."""
+    pairs whose particles are both tensile, ``gamma`` (n,) each particle's γ (units³/s²),
+    ``inv_mass`` (n,) w = m0/m, or None (every particle m0): each pair's change is then split by
+    inverse mass. The numpy reference of ``tension_forces_loop``."""
     n = len(v)
     if len(i) == 0:
         return v
@@ -118,6 +124,9 @@ def tension_forces(v: np.ndarray, z: np.ndarray, rho: np.ndarray, i: np.ndarray,
     k = (2.0 * rho0) * np.minimum(gamma.take(i), gamma.take(j)) / ((rho.take(i) + rho.take(j)) * h * h)
     f = k * ((mass / rho0) * cohesion(r, h) * u + CURVATURE_WEIGHT * (normal.take(i) - normal.take(j)))
     dv = -dt * f
+    if inv_mass is not None:
+        dv *= 2.0 / (inv_mass.take(i) + inv_mass.take(j))
+        return v + inv_mass * (pair_difference(i, j, dv.real, n) + 1j * pair_difference(i, j, dv.imag, n))
     return v + (pair_difference(i, j, dv.real, n) + 1j * pair_difference(i, j, dv.imag, n))
 
 
@@ -126,10 +135,12 @@ def _normals(i, j, gi, gj, n):
     return (sum_at(j, gj.real, n) - sum_at(i, gi.real, n)) + 1j * (sum_at(j, gj.imag, n) - sum_at(i, gi.imag, n))
 
 
-def tension_forces_loop(v, z, rho, i, j, gamma, h, mass, rho0, dt, c, beta):
+def tension_forces_loop(v, z, rho, i, j, gamma, h, mass, rho0, dt, c, beta, inv_mass):
     """``tension_forces`` as two loops over the pairs, for numba: the normals (keeping each pair's
     distance and direction), then the forces; ``c``: ``cohesion_scale(h)``, ``beta``:
-    ``CURVATURE_WEIGHT``. Returns new velocities (complex). Real arithmetic on x and y throughout:
+    ``CURVATURE_WEIGHT``, ``inv_mass``: (n,) w = m0/m or None (numba then compiles the loop
+    without the split by inverse mass). Returns new velocities (complex). Real arithmetic on x
+    and y throughout:
     1.5× faster than complex numbers (5,000 particles, 26,600 pairs: 0.33 against 0.51 ms)."""
     n = v.shape[0]
     m_pairs = i.shape[0]
@@ -186,10 +197,18 @@ def tension_forces_loop(v, z, rho, i, j, gamma, h, mass, rho0, dt, c, beta):
             coh = c * (q if 2.0 * r > h else 2.0 * q - h6)
         fx = dt * k * (volume * coh * ux[m] + beta * (nx[a] - nx[b]))
         fy = dt * k * (volume * coh * uy[m] + beta * (ny[a] - ny[b]))
+        if inv_mass is not None:
+            split = 2.0 / (inv_mass[a] + inv_mass[b])
+            fx *= split
+            fy *= split
         dvx[a] -= fx
         dvy[a] -= fy
         dvx[b] += fx
         dvy[b] += fy
+    if inv_mass is not None:
+        for t in range(n):
+            out[t] += complex(inv_mass[t] * dvx[t], inv_mass[t] * dvy[t])
+        return out
     for t in range(n):
         out[t] += complex(dvx[t], dvy[t])
     return out
@@ -212,10 +231,11 @@ class KindTension:
             self.present = True
 
     def apply(self, v: np.ndarray, z: np.ndarray, rho: np.ndarray, kinds: np.ndarray, i: np.ndarray,
-              j: np.ndarray, dt: float, backend) -> np.ndarray:
+              j: np.ndarray, dt: float, backend, inv_mass: np.ndarray | None = None) -> np.ndarray:
         """The velocities after Δt = ``dt`` of each kind's tension (``v`` unchanged when no
         particle is tensile). ``i, j``: the substep's pairs closer than h, in the order of ``z``;
-        ``backend`` resolves the compiled loop (or None: the numpy reference)."""
+        ``backend`` resolves the compiled loop (or None: the numpy reference); ``inv_mass`` (n,)
+        m0/m of each particle, or None while every particle has m0."""
         if not self.present or len(i) == 0:
             return v
         gamma = self.kind_gamma.take(kinds)
@@ -230,5 +250,5 @@ class KindTension:
         loop = backend.kernel(tension_forces_loop)
         if loop is not None:
             return loop(v, z, rho, i, j, gamma, self.h, self.mass, self.rho0, dt, self.scale,
-                        CURVATURE_WEIGHT)
-        return tension_forces(v, z, rho, i, j, gamma, self.h, self.mass, self.rho0, dt)
+                        CURVATURE_WEIGHT, inv_mass)
+        return tension_forces(v, z, rho, i, j, gamma, self.h, self.mass, self.rho0, dt, inv_mass)

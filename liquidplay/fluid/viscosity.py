@@ -21,10 +21,17 @@ row is out of reach), so its velocity along the wall relaxes as v_t ← v_t / (1
 (implicit, stable at any ν). No-slip therefore holds half a spacing inside the wall surface for
 both kinds of wall. Moving bodies keep their Coulomb friction only.
 
-Every pair exchanges equal and opposite momentum (equal masses), so total momentum is conserved
-exactly, and the sweep is explicit Jacobi: where a particle's weights Σ_j f_ij would exceed ½ the
-substep is split into as many equal sweeps as keep every one at or under ½, which makes each sweep
-a convex blend (kinetic energy never rises, at any ν and Δt). The effective viscosity of a flowing
+Every pair exchanges equal and opposite momentum, so total momentum is conserved exactly, and the
+sweep is explicit Jacobi: where a particle's weights Σ_j f_ij would exceed ½ the substep is split
+into as many equal sweeps as keep every one at or under ½, which makes each sweep a convex blend
+(kinetic energy never rises, at any ν and Δt). With kinds of different density
+(``FluidKind.density``, w_i = m0/m_i) the pair's exchange is split by inverse mass, as XSPH's:
+particle i takes 2 w_i/(w_i + w_j) f_ij (v_j − v_i) and j the opposite momentum, so the relative
+velocity relaxes as between equal masses and a light particle takes more of it than a heavy one;
+the weights a particle's sweep count is set by are those shares. Kinetic energy still never
+rises: a sweep is v ← v − M⁻¹Lv with L the pairs' symmetric Laplacian of weights 2 m0 f_ij/(w_i +
+w_j), and KE falls while the eigenvalues of M⁻¹L stay under 2, which Gershgorin's bound of twice
+the largest share sum (≤ 1) keeps. The wall hold is a particle's own (a wall has no mass to share). The effective viscosity of a flowing
 fluid differs from ν by the solver's own (XSPH, the lattice's disorder): ``tests`` calibrate it on
 a shear wave and then predict plane Poiseuille flow from it.
 """
@@ -71,28 +78,35 @@ def lattice_laplacian_scale(spacing: float, h: float) -> float:
 
 
 def viscous_sweeps(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarray, nu: np.ndarray, h: float,
-                   scale: float, dt: float) -> np.ndarray:
+                   scale: float, dt: float, inv_mass: np.ndarray | None = None) -> np.ndarray:
     """Δt of viscous diffusion (module docstring) on velocities ``v`` (complex units/s) of
     particles at ``z`` (complex units); ``i, j``: unique pairs, ``nu`` (n,) each particle's
-    kinematic viscosity (units²/s), ``scale``: ``lattice_laplacian_scale``. Returns new velocities;
-    the numpy reference of ``viscous_sweeps_loop``."""
+    kinematic viscosity (units²/s), ``scale``: ``lattice_laplacian_scale``, ``inv_mass`` (n,)
+    w = m0/m or None (every particle m0): the exchanges are then split by inverse mass. Returns
+    new velocities; the numpy reference of ``viscous_sweeps_loop``."""
     n = len(v)
     if len(i) == 0:
         return v
     w = np.maximum(1.0 - np.abs(z.take(i) - z.take(j)) / h, 0.0)
     f = np.maximum(nu.take(i), nu.take(j)) * (dt * scale) * w
-    load = float((sum_at(i, f, n) + sum_at(j, f, n)).max())
+    if inv_mass is not None:
+        f *= 2.0 / (inv_mass.take(i) + inv_mass.take(j))
+        load = float((inv_mass * (sum_at(i, f, n) + sum_at(j, f, n))).max())
+    else:
+        load = float((sum_at(i, f, n) + sum_at(j, f, n)).max())
     sweeps = min(MAX_SWEEPS, max(1, math.ceil(load / _MAX_WEIGHT - 1e-12)))
     f = f / sweeps
     for _ in range(sweeps):
         d = f * (v.take(j) - v.take(i))
-        v = v + (pair_difference(i, j, d.real, n) + 1j * pair_difference(i, j, d.imag, n))
+        dv = pair_difference(i, j, d.real, n) + 1j * pair_difference(i, j, d.imag, n)
+        v = v + (dv if inv_mass is None else inv_mass * dv)
     return v
 
 
-def viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps):
+def viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps, inv_mass):
     """``viscous_sweeps`` as loops over the pairs, for numba (one pass for the weights, one per
-    sweep; no temporaries). Returns new velocities (complex)."""
+    sweep; no temporaries); ``inv_mass`` (n,) w = m0/m, or None (numba then compiles the loops
+    without the split by inverse mass). Returns new velocities (complex)."""
     n = v.shape[0]
     m_pairs = i.shape[0]
     out = v.copy()
@@ -109,9 +123,14 @@ def viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps):
             w = 0.0
         nu_ab = nu[a] if nu[a] > nu[b] else nu[b]
         fm = nu_ab * (dt * scale) * w
+        if inv_mass is not None:
+            fm *= 2.0 / (inv_mass[a] + inv_mass[b])
         f[m] = fm
         load[a] += fm
         load[b] += fm
+    if inv_mass is not None:
+        for k in range(n):
+            load[k] *= inv_mass[k]
     peak = 0.0
     for k in range(n):
         if load[k] > peak:
@@ -134,20 +153,25 @@ def viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps):
             d = f[m] * (out[b] - out[a])
             dv[a] += d
             dv[b] -= d
-        for k in range(n):
-            out[k] += dv[k]
+        if inv_mass is not None:
+            for k in range(n):
+                out[k] += inv_mass[k] * dv[k]
+        else:
+            for k in range(n):
+                out[k] += dv[k]
     return out
 
 
 def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps, normal, own, n_walls, wall_c,
-                        blend):
+                        blend, inv_mass):
     """``KindViscosity.run`` in one compiled call, for numba: each particle's ν from its kind,
     the pairs with a viscous end (in their order), ``viscous_sweeps_loop`` over them, and the
     particles ``hold_at_walls`` holds with their factor 1 / (1 + ν·``wall_c``), ``wall_c`` =
     Δt·c·W_wall. The same arithmetic in the same order as ``apply``, without its numpy
     temporaries (at a level's thousand particles they cost more than the sweeps). ``blend``: 1
     or 0 blends the held velocities here with numpy's complex products rounded fused or plain
-    (``complex_product.numpy_rounding``), −1 leaves the blend to the caller. Returns (new
+    (``complex_product.numpy_rounding``), −1 leaves the blend to the caller; ``inv_mass``: (n,)
+    m0/m or None (``viscous_sweeps_loop``). Returns (new
     velocities, number of viscous particles, held indices, their factors); with no viscous
     particle the velocities are ``v``'s values unchanged and nothing is held."""
     n = v.shape[0]
@@ -164,7 +188,7 @@ def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps, no
     if i.shape[0] == 0:
         out = v.copy()
     elif n_viscous == n:
-        out = viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps)
+        out = viscous_sweeps_loop(v, z, i, j, nu, h, scale, dt, max_sweeps, inv_mass)
     else:
         # One pass keeps the pairs with a viscous end, in their order (most pairs of a level
         # have none: the filter reads every pair, the sweeps only the kept).
@@ -178,7 +202,7 @@ def kind_viscosity_loop(v, z, kinds, kind_nu, i, j, h, scale, dt, max_sweeps, no
                 ik[m_kept] = a
                 jk[m_kept] = b
                 m_kept += 1
-        out = viscous_sweeps_loop(v, z, ik[:m_kept], jk[:m_kept], nu, h, scale, dt, max_sweeps)
+        out = viscous_sweeps_loop(v, z, ik[:m_kept], jk[:m_kept], nu, h, scale, dt, max_sweeps, inv_mass)
     held = np.empty(n, dtype=np.intp)
     n_held = 0
     for k in range(n):
@@ -243,9 +267,10 @@ class KindViscosity:
             self.present = True
 
     def run(self, v: np.ndarray, z: np.ndarray, kinds: np.ndarray, i: np.ndarray, j: np.ndarray,
-            normal: np.ndarray, own: np.ndarray, n_walls: int, dt: float, backend) -> np.ndarray:
+            normal: np.ndarray, own: np.ndarray, n_walls: int, dt: float, backend,
+            inv_mass: np.ndarray | None = None) -> np.ndarray:
         """The pass: ``apply``, then ``hold_at_walls``; ``v`` itself while no particle is
-        viscous. On numba one compiled call (``kind_viscosity_loop``) does the sweeps, finds the
+        viscous; ``inv_mass`` (n,) m0/m of each particle, or None while all have m0. On numba one compiled call (``kind_viscosity_loop``) does the sweeps, finds the
         held particles and blends their velocities with numpy's roundings (``complex_product``);
         where those are unknown it returns the held particles for this method to blend in numpy
         exactly as ``hold_at_walls`` does."""
@@ -253,10 +278,10 @@ class KindViscosity:
             return v
         loop = backend.kernel(kind_viscosity_loop, uses=(fused_multiply_add, viscous_sweeps_loop, _held_blend))
         if loop is None:
-            return self.hold_at_walls(self.apply(v, z, kinds, i, j, dt), kinds, normal, own, n_walls, dt)
+            return self.hold_at_walls(self.apply(v, z, kinds, i, j, dt, inv_mass), kinds, normal, own, n_walls, dt)
         blend = _BLEND[numpy_rounding()]
         out, n_viscous, k, keep = loop(v, z, kinds, self.kind_nu, i, j, self.h, self.scale, dt, MAX_SWEEPS,
-                                       normal, own, n_walls, dt * self.scale * self.wall_weight, blend)
+                                       normal, own, n_walls, dt * self.scale * self.wall_weight, blend, inv_mass)
         if n_viscous == 0:
             self.present = False
             return v
@@ -268,7 +293,7 @@ class KindViscosity:
         return out
 
     def apply(self, v: np.ndarray, z: np.ndarray, kinds: np.ndarray, i: np.ndarray, j: np.ndarray,
-              dt: float) -> np.ndarray:
+              dt: float, inv_mass: np.ndarray | None = None) -> np.ndarray:
         """The velocities after Δt = ``dt`` of each kind's viscosity (``v`` unchanged when no
         particle is viscous). ``i, j``: the substep's pairs closer than h, in the order of ``z``.
         The numpy reference of ``run``'s sweeps."""
@@ -283,7 +308,7 @@ class KindViscosity:
             # Only pairs with a viscous end shear; the rest are dropped before the sweeps.
             keep = np.flatnonzero((nu.take(i) > 0) | (nu.take(j) > 0))
             i, j = i.take(keep), j.take(keep)
-        return viscous_sweeps(v, z, i, j, nu, self.h, self.scale, dt)
+        return viscous_sweeps(v, z, i, j, nu, self.h, self.scale, dt, inv_mass)
 
     def hold_at_walls(self, v: np.ndarray, kinds: np.ndarray, normal: np.ndarray, own: np.ndarray, n_walls: int,
                       dt: float) -> np.ndarray:
