@@ -71,6 +71,7 @@ def njit_cached(func):
     return numba.njit(cache=False, error_model="numpy")(func)
 _NO_CLAMP = np.zeros(0)
 _NO_CLAMPED = np.zeros(0, dtype=complex)
+_NO_FULL = np.zeros(0, dtype=np.bool_)
 _NO_BOUNDS = (np.zeros(0), 1.0, np.zeros(0), np.zeros(0))
 
 
@@ -163,11 +164,14 @@ class NumpyBackend:
                 clamped += np.subtract(z, free, out=free)
         return rho
 
-    def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None):
+    def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None, full=None, surface=1.0):
+        """Central XSPH (``pbf.xsph_viscosity``); ``full`` (n,) bool or None and ``surface``: the
+        share of a pair with a particle that is not full."""
         if strength <= 0.0 or len(i) == 0:
             return v
         dz, r2, q = pbf.pair_separation(z, i, j, h, self._scratch)
-        return pbf.xsph_viscosity(v, i, j, dz, r2, q, rho, h, mass, strength, self._scratch, inv_mass)
+        return pbf.xsph_viscosity(v, i, j, dz, r2, q, rho, h, mass, strength, self._scratch, inv_mass, full,
+                                  surface)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
                           pressure_form="monaghan", viscosity_form="central", inv_mass=None):
@@ -240,11 +244,12 @@ class NumbaBackend(NumpyBackend):
             inv_mass,
             *(_NO_BOUNDS if bounds is None else (np.asarray(bounds[0], dtype=float), *bounds[1])))
 
-    def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None):
+    def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None, full=None, surface=1.0):
         if strength <= 0.0 or len(i) == 0:
             return v
         return self.kernel(pbf.xsph_loop)(v, z, i, j, rho, h, mass, strength,
-                                          _NO_CLAMP if inv_mass is None else inv_mass)
+                                          _NO_CLAMP if inv_mass is None else inv_mass,
+                                          _NO_FULL if full is None else full, surface)
 
     def sph_accelerations(self, z, v, i, j, h, mass, rho0, stiffness, viscosity, surface_tension, threshold,
                           pressure_form="monaghan", viscosity_form="central", inv_mass=None):

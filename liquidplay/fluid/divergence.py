@@ -34,7 +34,9 @@ gradients are taken at the substep's projected positions.
 A particle whose neighbours lie almost on one line (the spread ratio below under ``SPREAD``) is
 left out: correcting it would stand a one-particle-wide stack of particles up a vertical wall as
 a rigid pillar. With the pass the slosh keeps 0.81–0.84 per period (``benchmarks/RESULTS.md``);
-the price is a livelier surface and one to three more pair passes a substep.
+the price is a livelier surface and one to three more pair passes a substep. With XSPH smoothing
+the bulk harder and the surface hardly (``FluidDef.xsph=0.1, xsph_surface=0.05``) still water is
+stiller than at the defaults and the slosh keeps 0.80–0.81, but its period is 4 % short.
 """
 
 from __future__ import annotations

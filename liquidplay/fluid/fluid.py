@@ -167,6 +167,14 @@ class FluidDef:
     """PBF artificial-pressure reference distance Δq as a fraction of h. [0.1, 0.3]."""
     xsph: float = bounded(0.05, Range(0, 0.5, "dimensionless"))
     """XSPH viscosity c, dimensionless. [0, 0.5]."""
+    xsph_surface: float = bounded(1.0, Range(0, 1, "dimensionless"))
+    """PBF: the share of ``xsph`` a pair takes when one of its particles is not inside the water
+    (density below ``pbf.FULL`` = 0.95 ρ0: the free surface, spray), dimensionless; 1 smooths
+    every pair alike. [0, 1]. Still water's particle-scale jitter lives in the bulk, while the
+    slosh leaks its energy through XSPH at the sparse surface: with ``xsph=0.1``,
+    ``xsph_surface=0.05`` and ``velocity_iterations=1`` a pool by wall joints rests at 2–3 px/s
+    (95th percentile) and a slosh keeps ~0.79 of its amplitude per period (the defaults: 4.5–5.3
+    px/s, 0.68–0.71; ``benchmarks/RESULTS.md``)."""
     velocity_iterations: int = bounded(0, Range(0, 10, "dimensionless", integer=True))
     """PBF: Jacobi steps per substep of the projection that removes the velocities' compression
     rate after the density solve (``liquidplay.fluid.divergence``); 0 disables it. [0, 10]."""

@@ -56,8 +56,14 @@ from liquidplay.fluid.kernels import poly6_r2, spiky_gradient_factor
 from liquidplay.fluid.scratch import FRESH
 from liquidplay.fluid.scatter import pair_total, squared_length, sum_at, vector_difference, vector_total
 
-__all__ = ["pair_geometry", "pair_separation", "density", "project_density", "chebyshev_weight", "xsph_viscosity",
-           "rest_lattice_sums"]
+__all__ = ["FULL", "pair_geometry", "pair_separation", "density", "project_density", "chebyshev_weight",
+           "xsph_viscosity", "rest_lattice_sums"]
+
+FULL = 0.95
+"""The density, as a fraction of ρ0, from which a particle counts as inside the water for XSPH's
+surface share (``FluidDef.xsph_surface``), dimensionless: a particle of the free surface or of
+the spray has neighbours on one side only and stays below it (its density ρ_i = m0 δ_i, the
+number density in water's mass, so every kind is judged alike)."""
 
 
 def pair_geometry(z: np.ndarray, i: np.ndarray, j: np.ndarray):
@@ -294,6 +300,8 @@ def xsph_viscosity(
     strength: float,
     work=FRESH,
     inv_mass: np.ndarray | None = None,
+    full: np.ndarray | None = None,
+    surface: float = 1.0,
 ) -> np.ndarray:
     """Central XSPH velocity smoothing (Schechter & Bridson 2012, projected on the pair axis):
 
@@ -307,6 +315,8 @@ def xsph_viscosity(
     temporaries, or fresh arrays (``q`` is overwritten). ``inv_mass`` (n,) w = m0/m, or None:
     particle i then takes 2 w_i/(w_i + w_j) of the pair's exchange and j 2 w_j/(w_i + w_j)
     (momenta equal and opposite, the relative velocity damped as between equal masses).
+    ``full`` (n,) bool, or None: a pair with a particle that is not full (below ``FULL`` ρ0: the
+    free surface, spray) exchanges only ``surface`` times as much (``FluidDef.xsph_surface``).
 
     The constant 2·c·m·(4/(π h⁸)) of W_poly6 goes on the per-particle sums, not on the pairs.
     """
@@ -327,6 +337,8 @@ def xsph_viscosity(
     if float(r2.min()) <= 0.0:
         den[r2 <= 0.0] = np.inf
     w /= den
+    if full is not None:
+        w *= np.where(full.take(i) & full.take(j), 1.0, surface)
     share = np.multiply(dz, w, out=dv)
     if inv_mass is not None:
         share *= 2.0 / (inv_mass.take(i) + inv_mass.take(j))
@@ -570,10 +582,13 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     return rho
 
 
-def xsph_loop(v, z, pi, pj, rho, h, mass, strength, inv_mass):
+def xsph_loop(v, z, pi, pj, rho, h, mass, strength, inv_mass, full, surface):
     """The compiled twin of ``xsph_viscosity`` (eq. 17, central, the pair's mean density); returns
-    the new v. ``inv_mass`` (n,) w = m0/m, or empty (every particle m0)."""
+    the new v. ``inv_mass`` (n,) w = m0/m, or empty (every particle m0); ``full`` (n,) bool, or
+    empty (every pair takes ``strength``): a pair with a particle not full takes ``surface`` ×
+    ``strength``."""
     weighted = inv_mass.shape[0] == v.shape[0]
+    split = full.shape[0] == v.shape[0]
     c6 = 4.0 / (math.pi * h**8)
     h2 = h * h
     out = v.copy()
@@ -586,6 +601,8 @@ def xsph_loop(v, z, pi, pj, rho, h, mass, strength, inv_mass):
         if q <= 0.0 or r2 <= 0.0:
             continue
         w = strength * mass * c6 * q * q * q * 2.0 / (rho[a] + rho[b])
+        if split and not (full[a] and full[b]):
+            w *= surface
         dv = v[b] - v[a]
         dv = (w * (dv.real * d.real + dv.imag * d.imag) / r2) * d
         if weighted:

@@ -26,7 +26,8 @@ respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response
                        impulses to walls and bodies
 project_compression    the velocities' compression rate removed     ``divergence``
                        (Jacobi steps of a DFSPH-style projection)
-viscosity              XSPH velocity smoothing                      ``pbf``
+viscosity              XSPH velocity smoothing (a share of it at    ``pbf``
+                       the free surface: ``xsph_surface``)
 kind_tension           SPH, DFSPH: the same on the velocity the     ``tension``
                        substep ends with
 hold_wall_particles    wall particles back on their anchors, v = 0  ``behaviours``
@@ -375,10 +376,13 @@ def project_compression(fluid, s: Substep) -> None:
 
 
 def viscosity(fluid, s: Substep) -> None:
-    """XSPH over the liquid's pairs (grains carry no viscosity: ``granular``)."""
+    """XSPH over the liquid's pairs (grains carry no viscosity: ``granular``); a pair reaching
+    out of the water takes ``FluidDef.xsph_surface`` of it, judged by the solve's last density."""
+    d = fluid.definition
     i, j = (s.i, s.j) if s.grains is None else (s.grains.li, s.grains.lj)
-    s.v_new = fluid.backend.xsph(s.v_new, s.p, i, j, s.rho, fluid.h, fluid.mass, fluid.definition.xsph,
-                                 s.inv_mass)
+    full = None if d.xsph_surface == 1.0 else s.rho >= pbf.FULL * d.rest_density
+    s.v_new = fluid.backend.xsph(s.v_new, s.p, i, j, s.rho, fluid.h, fluid.mass, d.xsph, s.inv_mass, full,
+                                 d.xsph_surface)
 
 
 def credit_bounds(fluid, s: Substep) -> None:
