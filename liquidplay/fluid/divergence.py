@@ -33,7 +33,8 @@ gradients are taken at the substep's projected positions.
 
 A particle whose neighbours lie almost on one line (the spread ratio below under ``SPREAD``) is
 left out: correcting it would stand a one-particle-wide stack of particles up a vertical wall as
-a rigid pillar. With the pass the slosh keeps 0.81–0.84 per period (``benchmarks/RESULTS.md``);
+a rigid pillar. With one step and XSPH 0.01 the slosh keeps 0.76–0.81 per period at 4–6 % of
+the depth (the defaults 0.65–0.71; ``benchmarks/RESULTS.md``), its period 2.6–4.2 % short;
 the price is a livelier surface and one to three more pair passes a substep. With XSPH smoothing
 the bulk harder and the surface hardly (``FluidDef.xsph=0.1, xsph_surface=0.05``) still water is
 stiller than at the defaults and the slosh keeps 0.80–0.81, but its period is 4 % short.
