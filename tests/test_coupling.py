@@ -140,8 +140,8 @@ def test_box_twice_as_dense_as_water_sinks_to_the_floor():
     for _ in range(150):
         world.step(DT)
     # It goes under and down to the floor; a film of two or three particle rows stays trapped
-    # beneath it (boundaries add nothing to the particles' density, so a film between two walls
-    # carries load like a solid and drains slowly).
+    # beneath it (the body counts in the particles' density, ``body_rows``, but the floor does
+    # not, so the floor's row is under-dense and the film carries load like a solid).
     s = fluid.definition.spacing
     assert TOP - 3 * s <= body.position.y + BOX_H / 2 <= TOP
     assert body.position.y - BOX_H / 2 > _surface_top(fluid, 0, 72) + s
@@ -342,20 +342,25 @@ def test_very_light_and_very_heavy_bodies_stay_stable():
     heavy_shape.friction = 0.0
     _fill(fluid, D)
     world = World(space, fluid)
-    spins, sinks = [], []
+    spins, sinks, drafts = [], [], []
     for frame in range(180):
         world.step(DT)
         assert np.all(np.isfinite(fluid.positions))
         if frame >= 120:  # the last second: the water still rocks the light box a little
             spins.append(light.angular_velocity)
             sinks.append(light.velocity.y)
+            # The surface beside the box (the heavy box's wave still sloshes the tank), in a
+            # strip 10 px clear of it on its side away from the near wall.
+            x = light.position.x
+            lo = x + 50 if x < W / 2 else x - 110
+            drafts.append(light.position.y + 20 - _surface_top(fluid, lo, lo + 60))
     assert np.isfinite(light.position).all() and np.isfinite(heavy.position).all()
     # On the floor, give or take the film of water trapped beneath it (see the sinking test).
     assert TOP - 3 * fluid.definition.spacing <= heavy.position.y + 20 <= TOP
-    # The light box floats on top, its draft about a tenth of its height (within a spacing).
-    surface = _surface_top(fluid, 0, 60)
+    # The light box floats on top, its draft about a tenth of its height (within a spacing),
+    # averaged over its rocking: the wave throws it about and at times leaves water on its top.
     s = fluid.definition.spacing
-    assert -s <= light.position.y + 20 - surface <= 4.0 + s
+    assert -s <= float(np.mean(drafts)) <= 4.0 + s
     # The light box still rocks (period ~1 s): the RMS spin of its last second is chaotic in the
     # rounding, 0.3-1.2 rad/s over start positions moved by 1e-12 px, on either backend; a
     # runaway would be far above 2.
@@ -552,7 +557,8 @@ def test_compiled_coupling_agrees_with_the_numpy_reference(solver):
 @pytest.mark.parametrize("friction", [0.0, 1.0])
 def test_moving_belt_carries_water_by_its_shape_friction(friction):
     """A kinematic belt sliding at 60 px/s under a puddle: Coulomb friction against the belt's
-    own velocity drags the water along when the shape has friction, and not at all without."""
+    own velocity drags the water along when the shape has friction, and not at all without.
+    The puddle takes ~1.5 s to come up to the belt's speed (1 s: 42 px/s, 2 s: 59 px/s)."""
     space = pymunk.Space()
     space.gravity = (0, G)
     fluid = Fluid(space, FluidDef(friction=1.0), bounds=(0, 0, 2000, 400))
@@ -564,7 +570,7 @@ def test_moving_belt_carries_water_by_its_shape_friction(friction):
     space.add(belt, shape)
     fluid.add_box((900, 250, 1000, 289))
     world = World(space, fluid)
-    for _ in range(60):
+    for _ in range(120):
         world.step(DT)
     on_belt = fluid.touching == fluid.contacts.index(shape)
     assert np.count_nonzero(on_belt) >= 10

@@ -73,6 +73,7 @@ _NO_CLAMP = np.zeros(0)
 _NO_CLAMPED = np.zeros(0, dtype=complex)
 _NO_FULL = np.zeros(0, dtype=np.bool_)
 _NO_BOUNDS = (np.zeros(0), 1.0, np.zeros(0), np.zeros(0))
+_NO_BODY = (np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0, dtype=complex))
 
 
 def compiled_loop(loop, uses=()):
@@ -130,7 +131,7 @@ class NumpyBackend:
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                       clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0, inv_mass=None,
-                      bounds=None):
+                      bounds=None, body=None):
         """One PBF density iteration in place on ``z``; returns the densities. ``clamp``:
         (x_lo, y_lo, x_hi, y_hi) box the moved particles are then clipped to, or None;
         ``clamped`` (complex (n,), or None) accumulates each particle's move by that clip.
@@ -138,10 +139,11 @@ class NumpyBackend:
         z ← previous + weight·(ẑ − previous); it is then overwritten with ``z``'s old value. The
         clamp's share goes through the same step (``clamped_previous``: its value one iterate back).
         ``inv_mass``: (n,) m0/m_i of kinds of different density (mass-weighted corrections), or None;
-        ``bounds``: with it, (box, ``pbf.bound_rows``): the bounds' rows carry pressure."""
+        ``bounds``: with it, (box, ``pbf.bound_rows``): the bounds' rows carry pressure.
+        ``body``: (particle, Ψ, G n̂) per frame of the bodies' rows (``body_rows``), or None."""
         old = z.copy() if previous is not None else None
         rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                                  self._scratch, inv_mass, bounds)
+                                  self._scratch, inv_mass, bounds, body)
         # In place, in the same order as previous + weight·(z − previous): no temporaries.
         if previous is not None:
             if weight != 1.0:
@@ -227,7 +229,7 @@ class NumbaBackend(NumpyBackend):
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                       clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0, inv_mass=None,
-                      bounds=None):
+                      bounds=None, body=None):
         work_n, work_pairs = self._work(len(z), len(i))
         box = _NO_CLAMP
         if clamp is not None:
@@ -242,7 +244,8 @@ class NumbaBackend(NumpyBackend):
             _NO_CLAMPED if clamped_previous is None else clamped_previous,
             _NO_CLAMPED if previous is None else previous, float(weight),
             inv_mass,
-            *(_NO_BOUNDS if bounds is None else (np.asarray(bounds[0], dtype=float), *bounds[1])))
+            *(_NO_BOUNDS if bounds is None else (np.asarray(bounds[0], dtype=float), *bounds[1])),
+            *(_NO_BODY if body is None else body))
 
     def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None, full=None, surface=1.0):
         if strength <= 0.0 or len(i) == 0:

@@ -46,6 +46,7 @@ except ImportError:  # pymunk without the batch module: read the bodies one by o
     _batch = None
 
 from liquidplay.fluid.backend import NUMPY
+from liquidplay.fluid.body_rows import BodyRows, rows_inside
 from liquidplay.fluid.boundary import Colliders, edge_frames, shape_outline
 
 __all__ = ["BodyCoupling", "FluidContacts", "filters_collide"]
@@ -265,9 +266,13 @@ class BodyCoupling:
     """Lightest dynamic body the water may push, as a fraction of one particle's mass: below it
     one contact's velocity change overflows (a body of mass 1e-20 got infinite speed)."""
 
-    def __init__(self, margin: float, particle_mass: float = 1.0) -> None:
+    def __init__(self, margin: float, particle_mass: float = 1.0, rows: BodyRows | None = None) -> None:
         self.margin = float(margin)
         self.particle_mass = float(particle_mass)
+        self.rows = rows
+        """The fluid's ``BodyRows`` (PBF: the shapes' rows in its density), or None."""
+        self.shape_rows = np.zeros(0, dtype=np.intp)
+        """Per shape: the lattice rows inside it (``body_rows.rows_inside``; 0 without ``rows``)."""
         self._key: tuple = ()
         self._source = None
         self.shapes: list[pymunk.Shape] = []
@@ -331,6 +336,10 @@ class BodyCoupling:
         # Edge frames in the body frame: each substep only rotates and shifts them.
         self._edges_local = edge_frames(local, self.vertex_counts) if m else None
         self.radii = np.array([rad for _, rad in outlines], dtype=float)
+        if self.rows is None or m == 0:
+            self.shape_rows = np.zeros(m, dtype=np.intp)
+        else:
+            self.shape_rows = rows_inside(local, self.vertex_counts, self.radii, self.rows.spacing, self.rows.most)
         # Farthest point of each shape from its body's origin: bounds how far a rotation moves it.
         self.reach = np.abs(local).max(axis=1) + self.radii if m else np.zeros(0)
         # Each body's reach (units, from its origin): caps its spin in ``end_step``.

@@ -35,6 +35,7 @@ import pymunk
 from liquidplay.fluid import dfsph, pbf, pipeline, sph
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.behaviours import ParticleExtras
+from liquidplay.fluid.body_rows import BodyRows
 from liquidplay.fluid.boundary import TOUCH_TOLERANCE, Colliders
 from liquidplay.fluid.collide import settle_contacts, settle_contacts_loop
 from liquidplay.fluid.contacts import FluidContacts
@@ -347,7 +348,9 @@ class Fluid:
         self.expired = np.zeros(len(d.kinds), dtype=np.int64)
         """Particles removed at the end of their lifetime, by kind."""
         self._no_owner_cache: np.ndarray | None = None
-        self._coupling = BodyCoupling(self.radius + 0.5 * self.h, self.mass)
+        # PBF counts the bodies' rows in its density (``body_rows``); the SPH solvers do not.
+        self._body_rows = BodyRows(d.spacing, self.h) if d.solver == "pbf" else None
+        self._coupling = BodyCoupling(self.radius + 0.5 * self.h, self.mass, self._body_rows)
         self._dfsph: dfsph.DFSPHSolver | None = None
         """DFSPH's passes and warm-start stiffness (built at its first substep)."""
         self.use_backend(d.backend)

@@ -142,6 +142,7 @@ def project_density(
     work=FRESH,
     inv_mass: np.ndarray | None = None,
     bounds: tuple | None = None,
+    body: tuple | None = None,
 ) -> np.ndarray:
     """One Jacobi iteration of the PBF density constraint; returns the densities it saw.
 
@@ -152,7 +153,9 @@ def project_density(
     mass-weighted corrections of the module docstring), or None when every particle has m0; the
     densities returned are then m0 δ_i (the number density in water's mass). ``bounds``: with
     ``inv_mass``, ((x0, y0, x1, y1), rows) where ``rows`` is ``bound_rows``: the bounds' rows
-    of the module docstring take part.
+    of the module docstring take part. ``body``: (particle, Ψ, G n̂) per frame of the bodies'
+    rows (``body_rows``, in these sums' units), whatever the masses: they count in the density
+    and in the constraint's gradient, but move nobody (the contact projection takes that part).
 
     The kernels' constants are taken out of the pair sums (the pairs carry (h² − r²)³ and
     (h − r)² r̂ only) and put back on the per-particle sums; the density and the squared
@@ -178,6 +181,11 @@ def project_density(
     if inv_mass is not None and bounds is not None:
         psi, wall_grad = bound_density(z, *bounds)
         rho += psi
+    if body is not None:
+        body_k, body_psi, body_g = body
+        rho += sum_at(body_k, body_psi, n)
+        body_grad = np.zeros(n, dtype=complex)
+        np.add.at(body_grad, body_k, body_g)
     rho *= (4.0 / (math.pi * h**8)) * mass
     c = rho / rho0 - 1.0
     np.maximum(c, 0.0, out=c)
@@ -188,6 +196,8 @@ def project_density(
     gsum = vector_difference(i, j, grad, n)
     if wall_grad is not None:
         gsum += wall_grad
+    if body is not None:
+        gsum += body_grad
     denom = squared_length(gsum)
     if inv_mass is not None:
         # w_i |∇_i C_i|² + Σ_j w_j |∇_j C_i|²: each neighbour's share carries its own w.
@@ -373,7 +383,7 @@ def density_loop(z, pi, pj, h, mass):
 
 def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                   work_n, work_pairs, clamp, clamped, clamped_previous, previous, weight, inv_mass,
-                  bound_box, bound_step, bound_psi, bound_g):
+                  bound_box, bound_step, bound_psi, bound_g, body_k, body_psi, body_g):
     """The compiled twin of ``project_density`` (eq. 11-14) with the Chebyshev step and the bounds
     clamp fused in: one Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
 
@@ -390,7 +400,8 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     corrections of the module docstring; numba compiles the None case without them, so equal
     masses pay nothing in the pair loops). ``bound_box`` (x0, y0, x1, y1) or empty, with
     ``bound_step``, ``bound_psi`` and ``bound_g`` (``bound_rows``): the bounds' rows take part
-    (weighted only).
+    (weighted only). ``body_k``, ``body_psi``, ``body_g`` (complex): the bodies' rows per frame
+    (``body_rows``; empty for none), whatever the masses: in ρ and Σ∇W only.
     """
     n = z.shape[0]
     npairs = pi.shape[0]
@@ -505,6 +516,13 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             # Kept for the step below: the rows' share moves the particle by w_k 2 λ_k G n̂.
             dx_acc[k] = wx
             dy_acc[k] = wy
+    nbody = body_k.shape[0]
+    for r in range(nbody):
+        # The bodies' rows (``body_rows``): Ψ into ρ, G n̂ into Σ∇W (not into the step).
+        k = body_k[r]
+        rho[k] += c6 * body_psi[r]
+        gxs[k] += vol * cs * body_g[r].real
+        gys[k] += vol * cs * body_g[r].imag
     ref = grad_ref * vol * vol
     soft = relaxation * ref
     for k in range(n):

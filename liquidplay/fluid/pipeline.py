@@ -65,6 +65,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from liquidplay.fluid import dfsph, divergence, granular, pbf
+from liquidplay.fluid.body_rows import Frames
 from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order
 from liquidplay.fluid.pbf import chebyshev_weight
@@ -260,17 +261,21 @@ def solve_density(fluid, s: Substep) -> None:
     clamped_previous = np.zeros(len(p), dtype=complex) if accelerate and s.clamped is not None else None
     weight = 1.0
     rho = fluid._rho
+    frames = _body_frames(fluid, s, g)
+    body = None
     for it in range(d.iterations):
         last = it == d.iterations - 1
         if accelerate:
             weight = chebyshev_weight(it, d.chebyshev, weight) if not last else 1.0
             if g is not None:
                 previous[g.grain] = p.take(g.grain)
+        if frames is not None:
+            body = (frames.particle, *fluid._body_rows.sums(frames, p))
         rho = fluid.backend.pbf_iteration(p, li, lj, fluid.h, fluid.mass, d.rest_density, d.relaxation,
                                           d.scorr_k, d.scorr_dq * fluid.h, 4, fluid._grad_ref, d.omega,
                                           clamp=None if last else inside_bounds, clamped=s.clamped,
                                           clamped_previous=clamped_previous, previous=previous, weight=weight,
-                                          inv_mass=s.inv_mass, bounds=fluid._bound_rows)
+                                          inv_mass=s.inv_mass, bounds=fluid._bound_rows, body=body)
         if g is not None:
             _sweep_grains(fluid, s, g, last)
         if last:
@@ -290,6 +295,27 @@ def solve_density(fluid, s: Substep) -> None:
         _, r2, _ = pbf.pair_geometry(p, s.i, s.j)
         rho = pbf.density(len(p), s.i, s.j, r2, fluid.h, fluid.mass)
     s.rho = rho
+
+
+def _body_frames(fluid, s: Substep, g: Grains | None):
+    """The frames of the bodies' rows (``body_rows``) for this substep's density solve: the
+    particles within h of a body shape, but grains (no pressure) and wall particles (pinned);
+    None without any."""
+    if fluid._body_rows is None or not s.coupled or s.bodies is None or s.index is None:
+        return None
+    f = fluid._body_rows.frames(s.bodies, fluid._coupling.shape_rows, s.p, s.index, fluid.backend)
+    if f is None:
+        return None
+    anchor = fluid._extras.anchor
+    held = None if anchor is None else ~np.isnan(anchor.real)
+    if g is not None:
+        held = (g.mu_particle > 0) if held is None else held | (g.mu_particle > 0)
+    if held is not None:
+        keep = np.flatnonzero(~held.take(f.particle))
+        if len(keep) == 0:
+            return None
+        f = Frames(*(a.take(keep) for a in (f.particle, f.collider, f.rows, f.distance, f.normal, f.anchor)))
+    return f
 
 
 def _begin_grains(fluid, s: Substep) -> Grains | None:

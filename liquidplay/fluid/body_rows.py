@@ -1,0 +1,221 @@
+"""The bodies' share of the PBF density: the rest lattice's rows inside each body shape.
+
+A particle next to a body misses the neighbours whose place the body takes, so its density is
+low and PBF's constraint (which corrects only compression) gives it no pressure. Water then packs
+against a body tighter than the lattice (15 particles in a row under a floating box 60 px wide
+where the lattice holds 10), a film under a heavy body is squeezed in from the sides and carries
+the body like a solid, and light particles against a body's sides are held there by the water's
+pressure: oil crept down a floating body's sides, and a body of 0.9 ρ0 under an oil layer sank
+until its bottom was 31 px below the interface where two-layer Archimedes gives 18.
+
+So each body shape counts, in the density of every particle within h of its surface, the rows of
+the rest lattice that would fill it, as the world bounds do (``pbf.bound_rows``; Akinci et al.
+2012, "Versatile rigid-fluid coupling for incompressible SPH", give a body's boundary particles
+the same role, and Macklin et al. 2014, "Unified particle physics", §7.1, count solid particles
+in the fluid's density). The surface is taken as flat at the particle's nearest point: at
+distance d along the outward normal n̂ the rows add Ψ(d) to the particle's density sum and
+G(d) n̂ to its constraint gradient, so its λ is that of a particle in the bulk. Only rows inside
+the shape count: a row at depth spacing/2 + b·spacing belongs to a shape thicker than that (a
+plank 8 px thick holds one row, a box 24 px thick the two that h reaches).
+
+The rows move nobody: a particle pushed towards a body by its neighbours' λ reaches the body's
+surface and the contact projection puts it back, and that projection is what gives the body its
+impulse (``coupling``), so momentum stays exact and friction acts on every particle the water
+presses against a body. Mirroring the particle's λ onto the rows instead (Akinci's pressure
+mirroring, a push 2 λ G n̂ with its reaction on the body) counts half a row of pressure too much at
+a face: in a column λ grows with depth, and the mirror gives the rows the λ of the row below
+them. Measured with a box held at a fixed depth in still water, the water's force on it was then
+6.7 % steeper with depth than ρ0·g; floating boxes rode 2 px high (0.9 ρ0 under oil: 10 px high)
+and water on a sliding belt lost its contact and its friction.
+
+A particle's frames are found once per substep (``frames``); during the iterations its distance
+follows its own move along n̂.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from liquidplay.fluid.boundary import Colliders, indexed_candidates_loop
+from liquidplay.fluid.neighbors import CellIndex
+
+__all__ = ["BodyRows", "Frames", "rows_inside", "row_tables"]
+
+
+def row_tables(spacing: float, h: float, samples: int = 64):
+    """The rest lattice's rows beyond a flat surface, seen from a particle at distance d in
+    [0, h] from it, for shapes holding 0, 1, 2, … rows: (step, Ψ, G) with Ψ[b, k] and G[b, k]
+    the sums of (h² − r²)³ and (h − r)² (d_⊥/r) over the lattice points (columns a·spacing, rows
+    spacing/2 + c·spacing for c < b) at d = k·step, as ``pbf.bound_rows`` sums all of them."""
+    step = h / samples
+    d = np.arange(samples + 1) * step
+    reach = int(np.ceil(h / spacing)) + 1
+    cols = np.arange(-reach, reach + 1) * spacing
+    rows = spacing / 2 + np.arange(reach + 1) * spacing
+    dy = d[:, None, None] + rows[None, :, None]
+    r = np.hypot(cols[None, None, :], dy)
+    q = np.maximum(h * h - r * r, 0.0)
+    s = np.maximum(h - r, 0.0)
+    per_row_psi = (q * q * q).sum(axis=2)  # (samples + 1, rows)
+    per_row_g = (s * s * dy / r).sum(axis=2)
+    psi = np.zeros((len(rows) + 1, samples + 1))
+    g = np.zeros((len(rows) + 1, samples + 1))
+    psi[1:] = np.cumsum(per_row_psi, axis=1).T
+    g[1:] = np.cumsum(per_row_g, axis=1).T
+    return step, psi, g
+
+
+def rows_inside(local: np.ndarray, counts: np.ndarray, radii: np.ndarray, spacing: float, most: int) -> np.ndarray:
+    """Per shape (padded core vertices ``local`` (m, K) complex, ``counts`` real vertices,
+    ``radii``): how many lattice rows lie inside it, those at depth spacing/2 + b·spacing below
+    its thickness T (the narrowest width of a polygon's core plus 2 r; 2 r for a segment or a
+    circle), at most ``most``."""
+    m = len(counts)
+    thickness = 2.0 * np.asarray(radii, dtype=float)
+    for c in range(m):  # once per shape when the bodies are selected, not per particle
+        k = int(counts[c])
+        if k < 3:
+            continue
+        v = local[c, :k]
+        e = np.roll(v, -1) - v
+        n = -1j * e / np.where(np.abs(e) > 0, np.abs(e), 1.0)
+        widths = np.abs(((v[None, :] - v[:, None]) * np.conj(n)[:, None]).real).max(axis=1)
+        thickness[c] += float(widths[np.abs(e) > 0].min()) if np.any(np.abs(e) > 0) else 0.0
+    return np.clip(np.floor((thickness - 0.5 * spacing) / spacing).astype(np.intp) + 1, 0, most)
+
+
+def indexed_candidates(z: np.ndarray, index: CellIndex, boxes) -> tuple[np.ndarray, np.ndarray]:
+    """The numpy twin of ``boundary.indexed_candidates_loop``: (particle, collider) pairs of the
+    particles ``z`` (in ``index``'s order) inside each collider's box, boxes = (x0, x1, y0, y1)."""
+    empty = np.zeros(0, dtype=np.intp)
+    keys = index.keys
+    n = len(z)
+    if n == 0 or len(boxes[0]) == 0:
+        return empty, empty
+    bx0, bx1, by0, by1 = boxes
+    slack = float(np.abs(z - index.keyed).max())
+    inv_w, inv_h = 2.0 / index.radius, 1.0 / index.radius
+    ox, oy, ncols = index.origin.real, index.origin.imag, index.ncols
+    nrows = int(keys[n - 1]) // ncols + 1
+    fx0 = np.floor((bx0 - slack - ox) * inv_w)
+    fx1 = np.floor((bx1 + slack - ox) * inv_w)
+    fy0 = np.maximum(np.floor((by0 - slack - oy) * inv_h), 0)
+    fy1 = np.minimum(np.floor((by1 + slack - oy) * inv_h), nrows - 1)
+    span = np.where((fx1 < 0) | (fx0 >= ncols), 0, np.maximum(fy1 - fy0 + 1, 0)).astype(np.intp)
+    total = int(span.sum())
+    if total == 0:
+        return empty, empty
+    owner = np.repeat(np.arange(len(bx0), dtype=np.intp), span)
+    row = fy0.astype(np.intp).take(owner) + np.arange(total) - np.repeat(np.cumsum(span) - span, span)
+    cx0 = np.maximum(fx0, 0).astype(np.intp).take(owner)
+    cx1 = np.minimum(fx1, ncols - 1).astype(np.intp).take(owner)
+    lo = np.searchsorted(keys, row * ncols + cx0)
+    hi = np.searchsorted(keys, row * ncols + cx1, side="right")
+    length = hi - lo
+    count = int(length.sum())
+    if count == 0:
+        return empty, empty
+    p = np.repeat(lo - (np.cumsum(length) - length), length) + np.arange(count, dtype=np.intp)
+    c = np.repeat(owner, length)
+    zp = z.take(p)
+    inside = np.flatnonzero((zp.real >= bx0.take(c)) & (zp.real <= bx1.take(c)) & (zp.imag >= by0.take(c))
+                            & (zp.imag <= by1.take(c)))
+    return p.take(inside), c.take(inside)
+
+
+@dataclass
+class Frames:
+    """The (particle, body shape) pairs of one substep within h of the shape's surface."""
+
+    particle: np.ndarray
+    """(m,) intp particle index."""
+    collider: np.ndarray
+    """(m,) intp index of the shape in the bodies' ``Colliders``."""
+    rows: np.ndarray
+    """(m,) intp the shape's rows inside it (``rows_inside``)."""
+    distance: np.ndarray
+    """(m,) distance (units) of the particle from the surface when found, negative inside."""
+    normal: np.ndarray
+    """(m,) complex outward unit normal of the surface at the particle's nearest point."""
+    anchor: np.ndarray
+    """(m,) complex the particle's position when found."""
+
+
+class BodyRows:
+    """The rows of the bodies' shapes for a PBF fluid of ``spacing`` and kernel support ``h``."""
+
+    def __init__(self, spacing: float, h: float) -> None:
+        self.spacing = float(spacing)
+        self.h = float(h)
+        self.step, self.psi, self.g = row_tables(self.spacing, self.h)
+        self.most = self.psi.shape[0] - 1
+
+    def frames(self, bodies: Colliders, rows: np.ndarray, z: np.ndarray, index: CellIndex, backend) -> Frames | None:
+        """The frames of particles ``z`` (complex, in ``index``'s order) within h of a shape of
+        ``bodies`` holding rows (``rows`` per shape), or None when there are none."""
+        if bodies is None or bodies.count == 0 or len(z) == 0 or not np.any(rows > 0):
+            return None
+        pad = bodies.radii + self.h
+        re, im = bodies.verts.real, bodies.verts.imag
+        boxes = (re.min(axis=1) - pad, re.max(axis=1) + pad, im.min(axis=1) - pad, im.max(axis=1) + pad)
+        kernel = backend.kernel(indexed_candidates_loop)
+        if kernel is not None:
+            pi, ci = kernel(z, index.keyed, index.keys, index.origin.real, index.origin.imag, 2.0 / index.radius,
+                            1.0 / index.radius, index.ncols, *boxes)
+        else:
+            pi, ci = indexed_candidates(z, index, boxes)
+        keep = np.flatnonzero(rows.take(ci) > 0)
+        pi, ci = pi.take(keep), ci.take(keep)
+        if len(pi) == 0:
+            return None
+        distance, normal = surface_frames(bodies, z.take(pi), ci)
+        near = np.flatnonzero(distance < self.h)
+        if len(near) == 0:
+            return None
+        pi, ci = pi.take(near), ci.take(near)
+        return Frames(pi, ci, rows.take(ci), distance.take(near), normal.take(near), z.take(pi))
+
+    def sums(self, f: Frames, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per frame at the particles' positions ``z`` now: the rows' Ψ and G n̂ (complex), the
+        sums ``pbf.project_density`` carries without their kernel constants."""
+        d = f.distance + ((z.take(f.particle) - f.anchor) * np.conj(f.normal)).real
+        t = np.clip(d / self.step, 0.0, None)
+        last = self.psi.shape[1] - 1
+        e = np.minimum(t.astype(np.intp), last - 1)
+        frac = np.minimum(t - e, 1.0)
+        b = f.rows
+        psi = self.psi[b, e] + frac * (self.psi[b, e + 1] - self.psi[b, e])
+        g = self.g[b, e] + frac * (self.g[b, e + 1] - self.g[b, e])
+        beyond = t >= last
+        if np.any(beyond):
+            psi[beyond] = 0.0
+            g[beyond] = 0.0
+        return psi, g * f.normal
+
+
+def surface_frames(bodies: Colliders, p: np.ndarray, ci: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from the surface (units, negative inside) and outward unit normal (complex) of
+    each point ``p`` (complex) to collider ``ci`` of ``bodies``: outside the core, from its
+    nearest core point; inside a polygon's core, through the nearest edge."""
+    a = bodies.edge_a[ci]
+    b = bodies.edge_b[ci]
+    n = bodies.edge_n[ci]
+    e = b - a
+    ee = (e * np.conj(e)).real
+    rel = p[:, None] - a
+    t = np.clip((rel * np.conj(e)).real / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+    d = rel - t * e
+    dist2 = (d * np.conj(d)).real
+    k = np.argmin(dist2, axis=1)
+    rows = np.arange(len(ci))
+    dist = np.sqrt(dist2[rows, k])
+    radial = np.where(dist > 1e-12, d[rows, k] / np.where(dist > 1e-12, dist, 1.0), n[rows, k])
+    side = (rel * np.conj(n)).real
+    inside = bodies.solid.take(ci) & np.all(side < 0, axis=1)
+    deepest = np.argmax(side, axis=1)
+    distance = np.where(inside, side[rows, deepest], dist) - bodies.radii.take(ci)
+    normal = np.where(inside, n[rows, deepest], radial)
+    return distance, normal
+
