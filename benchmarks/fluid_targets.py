@@ -70,6 +70,15 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   water 20 spacings deep in a tank 360 px wide (static frictionless segments on the world
   bounds), run with ``World`` (fluid, then ``space.step``) for 5 s: the gap between the box's
   lowest point and the floor, in spacings, averaged over the last second (target ≤ 1).
+- ``layers`` — two-layer Archimedes: a box 72 × 36 px of density 0.9 ρ0 in a tank 240 px wide
+  (world bounds) holding water 72 px deep under an oil layer (``FluidKind`` density 0.8) 48 px
+  thick, released with its bottom on the interface (its body in the oil), run with ``World`` for
+  8 s: the depth of its bottom below the interface, averaged over the last 4 s, against the
+  two-layer Archimedes depth (0.9 − 0.8)/(1 − 0.8) · 36 = 18 px (the oil covers its top);
+  target within one spacing. The interface is the height that best splits the particles of the
+  two end strips 50 px wide (34 px clear of the box) into oil above and water below. The target
+  is PBF's (only PBF counts the bodies in its density, ``fluid/body_rows.py``); SPH's figure is
+  reported; DFSPH takes kinds of density 1 only.
 - ``speed`` — the bench's dam break (a column a × 2a at 10k, 20k, 40k particles in a 4a × 2.5a
   box): median frame time of frames 5–45 (the collapse) as this thread's CPU time (wall time
   beside it), the exponent of t ∝ nᵖ fitted over the three, and the numpy backend's frame time
@@ -89,7 +98,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from liquidplay import Fluid, FluidDef, World
+from liquidplay import Fluid, FluidDef, FluidKind, World
 
 G = 980.0
 """Gravity, px/s² (y down)."""
@@ -580,6 +589,68 @@ def body_rows(solver: str, backend: str) -> list[Row]:
                 "≤ 1", f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f})", m["gap"] <= 1.0)]
 
 
+# -- scene: a body floating in water under oil -----------------------------------------------------
+def interface_height(fluid: Fluid, light: int, heavy: int, strips) -> float:
+    """The height (y) that best splits the particles of kinds ``light`` and ``heavy`` in the x
+    ranges ``strips`` into ``light`` above and ``heavy`` below (most particles on their side)."""
+    p, k = fluid.positions, fluid.kinds
+    sel = np.zeros(len(p), dtype=bool)
+    for lo, hi in strips:
+        sel |= (p[:, 0] >= lo) & (p[:, 0] < hi)
+    sel &= (k == light) | (k == heavy)
+    order = np.argsort(p[sel, 1])
+    y, up = p[sel, 1][order], (k[sel] == light)[order]
+    # Splitting after the m-th highest particle: light ones above plus heavy ones below.
+    right = np.concatenate(([0], np.cumsum(up))) + np.concatenate(([0], np.cumsum((~up)[::-1])))[::-1]
+    m = int(np.argmax(right))
+    return float(y[m - 1] if m == len(y) else (y[m] if m == 0 else 0.5 * (y[m - 1] + y[m])))
+
+
+def body_in_layers(solver: str, backend: str, seconds: float = 8.0) -> dict:
+    """A 0.9 ρ0 box in water under oil (module docstring): its bottom's depth below the interface
+    (px) averaged over the second half of the run, (min, max), and the two-layer Archimedes depth."""
+    width, height, water, oil = 240.0, 180.0, 72.0, 48.0
+    box_w, box_h, rho_body, rho_oil = 72.0, 36.0, 0.9, 0.8
+    space = pymunk.Space()
+    space.gravity = (0.0, G)
+    kinds = (FluidKind("water"), FluidKind("oil", density=rho_oil))
+    fluid = Fluid(space, FluidDef(spacing=S, solver=solver, backend=backend, kinds=kinds, **OVERRIDES),
+                  bounds=(0.0, 0.0, width, height))
+    interface0 = height - water
+    body = pymunk.Body()
+    body.position = (0.5 * width, interface0 - 0.5 * box_h)
+    box = pymunk.Poly.create_box(body, (box_w, box_h))
+    box.density = rho_body * fluid.definition.rest_density
+    box.friction = 0.5
+    space.add(body, box)
+    fluid.add_box((0.0, interface0, width, height), kind=0)
+    fluid.add_box((0.0, interface0 - oil, width, interface0), kind=1)
+    world = World(space, fluid=fluid)
+    frames = int(round(seconds / DT))
+    depths = []
+    for f in range(frames):
+        world.step(DT)
+        if f >= frames // 2:
+            level = interface_height(fluid, 1, 0, ((0.0, 50.0), (width - 50.0, width)))
+            depths.append(body.position.y + 0.5 * box_h - level)
+    theory = (rho_body - rho_oil) / (1.0 - rho_oil) * box_h
+    return {"depth": float(np.mean(depths)), "range": (float(np.min(depths)), float(np.max(depths))),
+            "theory": theory}
+
+
+def layers_rows(solver: str, backend: str) -> list[Row]:
+    scene = "box 72 × 36 px, 0.9 ρ0, in water under oil (0.8)"
+    target = "bottom below the interface, px (two-layer Archimedes 18)"
+    if solver == "dfsph":
+        return [Row(scene, target, "within 1 spacing", "— (DFSPH takes kinds of density 1 only)")]
+    m = body_in_layers(solver, backend)
+    lo, hi = m["range"]
+    error = (m["depth"] - m["theory"]) / S
+    return [Row(scene, target, "within 1 spacing",
+                f"{m['depth']:.1f} ({error:+.2f} spacings; last 4 s: {lo:.1f}–{hi:.1f})",
+                abs(error) <= 1.0 if solver == "pbf" else None)]
+
+
 # -- scene: speed -----------------------------------------------------------------------------------
 def dam_break_frame_ms(solver: str, backend: str, n: int, warmup: int = 5,
                        frames: int = 40) -> tuple[float, float, int]:
@@ -692,6 +763,7 @@ SCENES = {
     "freeflight": freeflight_rows,
     "corners": corner_rows,
     "body": body_rows,
+    "layers": layers_rows,
 }
 """Scenes run by default, in table order."""
 EXTRA = {"speed": speed_rows}

@@ -149,6 +149,39 @@ def test_a_body_floats_in_oil_at_the_draft_of_the_oils_own_density(backend):
     assert float(np.mean(drafts)) == pytest.approx(draft, rel=0.12)
 
 
+LAYERS_W, LAYERS_H, WATER_D, OIL_T = 240.0, 180.0, 72.0, 48.0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_body_floats_in_water_under_oil_at_the_two_layer_archimedes_depth(backend):
+    """Archimedes with two layers: a box of 0.9 ρ0 released with its bottom on the interface of
+    water under oil (0.8) sinks until the water and the oil it displaces weigh what it does, its
+    bottom (0.9 − 0.8)/(1 − 0.8) · H = 18 px below the interface. Light particles that crept down
+    its sides would hold it deeper: it sank to 35 px before the bodies counted in the density."""
+    space, fluid = _tank(backend, kinds=(WATER, OIL), width=LAYERS_W, height=LAYERS_H)
+    interface0 = LAYERS_H - WATER_D
+    body = pymunk.Body()
+    body.position = (LAYERS_W / 2, interface0 - BOX_H / 2)
+    shape = pymunk.Poly.create_box(body, (BOX_W, BOX_H))
+    shape.density = 0.9 * fluid.definition.rest_density
+    shape.friction = 0.5
+    space.add(body, shape)
+    fluid.add_box((0, interface0, LAYERS_W, LAYERS_H), kind=0)
+    fluid.add_box((0, interface0 - OIL_T, LAYERS_W, interface0), kind=1)
+    world = World(space, fluid)
+    depths = []
+    for frame in range(240):
+        world.step(DT)
+        if frame >= 150:  # it takes ~2.5 s to sink its 18 px through the water
+            # The interface far from the body: the mean split of the two end strips, 34 px clear of it.
+            level = 0.5 * (_interface(fluid, 1, 0, 0, 50)[0] + _interface(fluid, 1, 0, LAYERS_W - 50, LAYERS_W)[0])
+            depths.append(body.position.y + BOX_H / 2 - level)
+    draft = (0.9 - OIL.density) / (1.0 - OIL.density) * BOX_H
+    # Measured 18.3 (numba) and 20.3 px (numpy); without the bodies' rows 37.9 and 36.9 px.
+    # The target is one spacing.
+    assert float(np.mean(depths)) == pytest.approx(draft, abs=SPACING)
+
+
 def _add_three_densities(fluid, pts, seed, speed):
     """Particles at ``pts``, each of water, oil or the heavy kind at random, with random
     velocities of rms ``speed`` (px/s) per axis."""
