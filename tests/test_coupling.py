@@ -334,6 +334,10 @@ def test_rotating_box_keeps_all_its_water_while_the_control_spills():
 # -- stability --------------------------------------------------------------------------------
 
 def test_very_light_and_very_heavy_bodies_stay_stable():
+    """A box of 10 ρ0 plunges to the floor beside one of 0.1 ρ0: nothing blows up. The plunge's
+    wave still sloshes the tank after 3 s and throws the light box about (its motion is chaotic
+    in the rounding), so it is checked against the water around it: it moves with the water, and
+    stays afloat. Its draft in still water is the next test's."""
     W, TOP, D = 360.0, 200.0, 84.0
     space, fluid = _tank(W, TOP, D)
     rho0 = fluid.definition.rest_density
@@ -342,30 +346,45 @@ def test_very_light_and_very_heavy_bodies_stay_stable():
     heavy_shape.friction = 0.0
     _fill(fluid, D)
     world = World(space, fluid)
-    spins, sinks, drafts = [], [], []
+    spins, sinks, water, drafts = [], [], [], []
     for frame in range(180):
         world.step(DT)
         assert np.all(np.isfinite(fluid.positions))
-        if frame >= 120:  # the last second: the water still rocks the light box a little
+        if frame >= 120:  # the last second
             spins.append(light.angular_velocity)
             sinks.append(light.velocity.y)
-            # The surface beside the box (the heavy box's wave still sloshes the tank), in a
-            # strip 10 px clear of it on its side away from the near wall.
+            near = np.abs(fluid.positions[:, 0] - light.position.x) < 100
+            water.append(np.mean(np.square(fluid.velocities[near, 1])))
+            # The surface in a strip beside the box, 10 px clear of it, away from the near wall.
             x = light.position.x
             lo = x + 50 if x < W / 2 else x - 110
             drafts.append(light.position.y + 20 - _surface_top(fluid, lo, lo + 60))
     assert np.isfinite(light.position).all() and np.isfinite(heavy.position).all()
     # On the floor, give or take the film of water trapped beneath it (see the sinking test).
     assert TOP - 3 * fluid.definition.spacing <= heavy.position.y + 20 <= TOP
-    # The light box floats on top, its draft about a tenth of its height (within a spacing),
-    # averaged over its rocking: the wave throws it about and at times leaves water on its top.
+    # Afloat: less than half of it under the surface beside it (the wave at times leaves water on
+    # its top), never sunk below it.
     s = fluid.definition.spacing
-    assert -s <= float(np.mean(drafts)) <= 4.0 + s
-    # The light box still rocks (period ~1 s): the RMS spin of its last second is chaotic in the
-    # rounding, 0.3-1.2 rad/s over start positions moved by 1e-12 px, on either backend; a
-    # runaway would be far above 2.
-    assert np.sqrt(np.mean(np.square(sinks))) < 30 and np.sqrt(np.mean(np.square(spins))) < 2.0
+    assert -s <= float(np.mean(drafts)) <= 20.0
+    # It rides the wave: its RMS vertical speed over the last second is that of the water within
+    # 100 px of it (measured 0.7-1.2 times over start positions 1 px apart), its RMS spin under
+    # 2 rad/s (0.4-1.4 measured); a runaway would be far above both.
+    assert np.sqrt(np.mean(np.square(sinks))) < 2.0 * np.sqrt(np.mean(water))
+    assert np.sqrt(np.mean(np.square(spins))) < 2.0
     assert np.abs(fluid.velocities).max() < 300
+
+
+def test_a_very_light_box_floats_at_its_draft_in_still_water():
+    """Archimedes at 0.1 ρ0: a box 80 × 40 px floats with a tenth of its height under the surface
+    (4 px) within half a spacing, the resolution of a surface of particles (measured 1.7 px with
+    numba, 2.1 with numpy; 3.8 before the bodies counted in the density)."""
+    W, TOP, D = 360.0, 200.0, 84.0
+    space, fluid = _tank(W, TOP, D)
+    light, _ = _box_body(space, (W / 2, TOP - D - 10), (80, 40), 0.1 * fluid.definition.rest_density)
+    _fill(fluid, D)
+    world = World(space, fluid)
+    draft = _settled_draft(world, light, 20.0, frames=180, settle=120)
+    assert draft == pytest.approx(4.0, abs=0.5 * fluid.definition.spacing)
 
 
 def test_feather_light_pinned_plank_hit_by_a_dam_break_stays_on_its_pivot():

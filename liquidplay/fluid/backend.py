@@ -73,7 +73,14 @@ _NO_CLAMP = np.zeros(0)
 _NO_CLAMPED = np.zeros(0, dtype=complex)
 _NO_FULL = np.zeros(0, dtype=np.bool_)
 _NO_BOUNDS = (np.zeros(0), 1.0, np.zeros(0), np.zeros(0))
-_NO_BODY = (np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0, dtype=complex))
+_NO_BODY = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0, dtype=complex),
+            np.zeros(0, dtype=complex), 1.0, np.zeros((1, 2)), np.zeros((1, 2)))
+
+
+def _body_arrays(frames, rows):
+    """The compiled density loop's arguments for the bodies' rows (``pbf.project_density_loop``)."""
+    return (frames.particle, frames.rows, frames.distance, frames.normal, frames.anchor, rows.step, rows.psi,
+            rows.g)
 
 
 def compiled_loop(loop, uses=()):
@@ -140,8 +147,11 @@ class NumpyBackend:
         clamp's share goes through the same step (``clamped_previous``: its value one iterate back).
         ``inv_mass``: (n,) m0/m_i of kinds of different density (mass-weighted corrections), or None;
         ``bounds``: with it, (box, ``pbf.bound_rows``): the bounds' rows carry pressure.
-        ``body``: (particle, Ψ, G n̂) per frame of the bodies' rows (``body_rows``), or None."""
+        ``body``: (``body_rows.Frames``, ``body_rows.BodyRows``): the bodies' rows take part, or None."""
         old = z.copy() if previous is not None else None
+        if body is not None:
+            frames, rows = body
+            body = (frames.particle, *rows.sums(frames, z))
         rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                                   self._scratch, inv_mass, bounds, body)
         # In place, in the same order as previous + weight·(z − previous): no temporaries.
@@ -245,7 +255,7 @@ class NumbaBackend(NumpyBackend):
             _NO_CLAMPED if previous is None else previous, float(weight),
             inv_mass,
             *(_NO_BOUNDS if bounds is None else (np.asarray(bounds[0], dtype=float), *bounds[1])),
-            *(_NO_BODY if body is None else body))
+            *(_NO_BODY if body is None else _body_arrays(*body)))
 
     def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None, full=None, surface=1.0):
         if strength <= 0.0 or len(i) == 0:

@@ -34,6 +34,7 @@ follows its own move along n̂.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -160,12 +161,17 @@ class BodyRows:
         pad = bodies.radii + self.h
         re, im = bodies.verts.real, bodies.verts.imag
         boxes = (re.min(axis=1) - pad, re.max(axis=1) + pad, im.min(axis=1) - pad, im.max(axis=1) + pad)
-        kernel = backend.kernel(indexed_candidates_loop)
+        kernel = backend.kernel(frames_loop)
         if kernel is not None:
-            pi, ci = kernel(z, index.keyed, index.keys, index.origin.real, index.origin.imag, 2.0 / index.radius,
-                            1.0 / index.radius, index.ncols, *boxes)
-        else:
-            pi, ci = indexed_candidates(z, index, boxes)
+            pi, ci = backend.kernel(indexed_candidates_loop)(
+                z, index.keyed, index.keys, index.origin.real, index.origin.imag, 2.0 / index.radius,
+                1.0 / index.radius, index.ncols, *boxes)
+            pi, ci, distance, normal = kernel(z, pi, ci, bodies.edge_a, bodies.edge_b, bodies.edge_n, bodies.radii,
+                                              bodies.solid, rows, self.h)
+            if len(pi) == 0:
+                return None
+            return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi))
+        pi, ci = indexed_candidates(z, index, boxes)
         keep = np.flatnonzero(rows.take(ci) > 0)
         pi, ci = pi.take(keep), ci.take(keep)
         if len(pi) == 0:
@@ -218,4 +224,65 @@ def surface_frames(bodies: Colliders, p: np.ndarray, ci: np.ndarray) -> tuple[np
     distance = np.where(inside, side[rows, deepest], dist) - bodies.radii.take(ci)
     normal = np.where(inside, n[rows, deepest], radial)
     return distance, normal
+
+
+# -- compiled twins (numba, the ``fast`` extra; compiled lazily by ``backend.compiled_loop``) -----
+
+
+def frames_loop(z, pi, ci, edge_a, edge_b, edge_n, radii, solid, rows, h):
+    """``BodyRows.frames``' narrow phase for numba: per candidate pair (particle ``pi``, shape
+    ``ci``) ``surface_frames``' distance and normal, kept where the shape holds rows and the
+    particle lies within ``h`` of its surface. Returns (particle, collider, distance, normal)."""
+    m = pi.shape[0]
+    kmax = edge_a.shape[1]
+    out_p = np.empty(m, dtype=np.intp)
+    out_c = np.empty(m, dtype=np.intp)
+    out_d = np.empty(m)
+    out_n = np.empty(m, dtype=np.complex128)
+    count = 0
+    for r in range(m):
+        c = ci[r]
+        if rows[c] <= 0:
+            continue
+        p = z[pi[r]]
+        best_d2 = np.inf
+        best_d = 0j
+        best_n = 0j
+        all_in = True
+        deepest = -np.inf
+        deepest_n = 0j
+        for k in range(kmax):
+            a = edge_a[c, k]
+            e = edge_b[c, k] - a
+            ee = e.real * e.real + e.imag * e.imag
+            rel = p - a
+            t = (rel.real * e.real + rel.imag * e.imag) / (ee if ee > 0 else 1.0)
+            t = min(max(t, 0.0), 1.0)
+            d = rel - t * e
+            d2 = d.real * d.real + d.imag * d.imag
+            nk = edge_n[c, k]
+            if d2 < best_d2:
+                best_d2 = d2
+                best_d = d
+                best_n = nk
+            side = rel.real * nk.real + rel.imag * nk.imag
+            if side >= 0:
+                all_in = False
+            if side > deepest:
+                deepest = side
+                deepest_n = nk
+        if solid[c] and all_in:
+            distance = deepest - radii[c]
+            normal = deepest_n
+        else:
+            dist = math.sqrt(best_d2)
+            distance = dist - radii[c]
+            normal = best_d / dist if dist > 1e-12 else best_n
+        if distance < h:
+            out_p[count] = pi[r]
+            out_c[count] = c
+            out_d[count] = distance
+            out_n[count] = normal
+            count += 1
+    return out_p[:count].copy(), out_c[:count].copy(), out_d[:count].copy(), out_n[:count].copy()
 

@@ -262,15 +262,13 @@ def solve_density(fluid, s: Substep) -> None:
     weight = 1.0
     rho = fluid._rho
     frames = _body_frames(fluid, s, g)
-    body = None
+    body = None if frames is None else (frames, fluid._body_rows)
     for it in range(d.iterations):
         last = it == d.iterations - 1
         if accelerate:
             weight = chebyshev_weight(it, d.chebyshev, weight) if not last else 1.0
             if g is not None:
                 previous[g.grain] = p.take(g.grain)
-        if frames is not None:
-            body = (frames.particle, *fluid._body_rows.sums(frames, p))
         rho = fluid.backend.pbf_iteration(p, li, lj, fluid.h, fluid.mass, d.rest_density, d.relaxation,
                                           d.scorr_k, d.scorr_dq * fluid.h, 4, fluid._grad_ref, d.omega,
                                           clamp=None if last else inside_bounds, clamped=s.clamped,
