@@ -4,11 +4,12 @@ import numpy as np
 import pymunk
 import pytest
 
-from liquidplay.fluid.backend import NUMPY
-from liquidplay.fluid.body_rows import BodyRows, indexed_candidates, rows_inside, surface_frames
-from liquidplay.fluid.boundary import Colliders
+from liquidplay.fluid.backend import NUMPY, get_backend
+from liquidplay.fluid.body_rows import BodyRows, rows_inside
+from liquidplay.fluid.boundary import Colliders, indexed_candidates, surface_distances
 from liquidplay.fluid.neighbors import CellIndex, cell_keys
 from liquidplay.fluid.pbf import rest_lattice_sums
+from tests.conftest import needs_numba
 
 SPACING, H = 6.0, 12.0
 
@@ -60,7 +61,7 @@ def test_only_the_rows_inside_a_shape_count():
 def test_the_surface_distance_is_signed_and_the_normal_points_out():
     bodies, _ = _box_colliders((0.0, 0.0), (40.0, 20.0))
     p = np.array([0 + 13j, 0 - 15j, 25 + 0j, 0 + 5j, 26 + 16j])
-    d, n = surface_frames(bodies, p, np.zeros(len(p), dtype=np.intp))
+    d, n = surface_distances(bodies, p, np.zeros(len(p), dtype=np.intp))
     np.testing.assert_allclose(d, [3.0, 5.0, 5.0, -5.0, np.hypot(6, 6)], atol=1e-12)
     np.testing.assert_allclose(n, [1j, -1j, 1, 1j, (1 + 1j) / np.sqrt(2)], atol=1e-12)
 
@@ -75,3 +76,32 @@ def test_the_numpy_candidate_scan_finds_exactly_the_particles_in_each_box():
     want = sorted((c, k) for c in range(2) for k in range(len(z))
                   if boxes[0][c] <= moved[k].real <= boxes[1][c] and boxes[2][c] <= moved[k].imag <= boxes[3][c])
     assert got == want and len(want) > 20
+
+
+@needs_numba
+def test_the_compiled_frame_search_finds_what_the_numpy_reference_finds():
+    """Boxes, a thin plank that holds no row and a circle among scattered particles: the same
+    pairs, distances and normals from ``surface_frames_loop`` as from the numpy reference."""
+    space = pymunk.Space()
+    shapes = []
+    for pos, make in (((60, 60), lambda b: pymunk.Poly.create_box(b, (40, 20), radius=1.0)),
+                      ((140, 70), lambda b: pymunk.Circle(b, 12)),
+                      ((100, 120), lambda b: pymunk.Segment(b, (-30, 0), (30, 0), 1.0))):
+        body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        body.position = pos
+        body.angle = 0.3
+        shape = make(body)
+        space.add(body, shape)
+        shapes.append(shape)
+    bodies = Colliders.from_shapes(shapes, margin=SPACING / 2)
+    rows = np.array([4, 4, 0])
+    rng = np.random.default_rng(5)
+    z, index = _index(rng.uniform(0, 200, 600) + 1j * rng.uniform(0, 150, 600))
+    want = bodies.surface_frames(z, index, H, rows)
+    bodies.backend = get_backend("numba")
+    got = bodies.surface_frames(z, index, H, rows)
+    order_w = np.lexsort((want[0], want[1]))
+    order_g = np.lexsort((got[0], got[1]))
+    assert len(want[0]) > 50 and not np.any(want[1] == 2)
+    for a, b in zip(want, got):
+        np.testing.assert_allclose(a[order_w], b[order_g], rtol=0, atol=1e-12)

@@ -34,12 +34,11 @@ follows its own move along n̂.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid.boundary import Colliders, indexed_candidates_loop
+from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex
 
 __all__ = ["BodyRows", "Frames", "rows_inside", "row_tables"]
@@ -87,45 +86,6 @@ def rows_inside(local: np.ndarray, counts: np.ndarray, radii: np.ndarray, spacin
     return np.clip(np.floor((thickness - 0.5 * spacing) / spacing).astype(np.intp) + 1, 0, most)
 
 
-def indexed_candidates(z: np.ndarray, index: CellIndex, boxes) -> tuple[np.ndarray, np.ndarray]:
-    """The numpy twin of ``boundary.indexed_candidates_loop``: (particle, collider) pairs of the
-    particles ``z`` (in ``index``'s order) inside each collider's box, boxes = (x0, x1, y0, y1)."""
-    empty = np.zeros(0, dtype=np.intp)
-    keys = index.keys
-    n = len(z)
-    if n == 0 or len(boxes[0]) == 0:
-        return empty, empty
-    bx0, bx1, by0, by1 = boxes
-    slack = float(np.abs(z - index.keyed).max())
-    inv_w, inv_h = 2.0 / index.radius, 1.0 / index.radius
-    ox, oy, ncols = index.origin.real, index.origin.imag, index.ncols
-    nrows = int(keys[n - 1]) // ncols + 1
-    fx0 = np.floor((bx0 - slack - ox) * inv_w)
-    fx1 = np.floor((bx1 + slack - ox) * inv_w)
-    fy0 = np.maximum(np.floor((by0 - slack - oy) * inv_h), 0)
-    fy1 = np.minimum(np.floor((by1 + slack - oy) * inv_h), nrows - 1)
-    span = np.where((fx1 < 0) | (fx0 >= ncols), 0, np.maximum(fy1 - fy0 + 1, 0)).astype(np.intp)
-    total = int(span.sum())
-    if total == 0:
-        return empty, empty
-    owner = np.repeat(np.arange(len(bx0), dtype=np.intp), span)
-    row = fy0.astype(np.intp).take(owner) + np.arange(total) - np.repeat(np.cumsum(span) - span, span)
-    cx0 = np.maximum(fx0, 0).astype(np.intp).take(owner)
-    cx1 = np.minimum(fx1, ncols - 1).astype(np.intp).take(owner)
-    lo = np.searchsorted(keys, row * ncols + cx0)
-    hi = np.searchsorted(keys, row * ncols + cx1, side="right")
-    length = hi - lo
-    count = int(length.sum())
-    if count == 0:
-        return empty, empty
-    p = np.repeat(lo - (np.cumsum(length) - length), length) + np.arange(count, dtype=np.intp)
-    c = np.repeat(owner, length)
-    zp = z.take(p)
-    inside = np.flatnonzero((zp.real >= bx0.take(c)) & (zp.real <= bx1.take(c)) & (zp.imag >= by0.take(c))
-                            & (zp.imag <= by1.take(c)))
-    return p.take(inside), c.take(inside)
-
-
 @dataclass
 class Frames:
     """The (particle, body shape) pairs of one substep within h of the shape's surface."""
@@ -156,32 +116,12 @@ class BodyRows:
     def frames(self, bodies: Colliders, rows: np.ndarray, z: np.ndarray, index: CellIndex, backend) -> Frames | None:
         """The frames of particles ``z`` (complex, in ``index``'s order) within h of a shape of
         ``bodies`` holding rows (``rows`` per shape), or None when there are none."""
-        if bodies is None or bodies.count == 0 or len(z) == 0 or not np.any(rows > 0):
+        if bodies is None or bodies.count == 0 or len(z) == 0:
             return None
-        pad = bodies.radii + self.h
-        re, im = bodies.verts.real, bodies.verts.imag
-        boxes = (re.min(axis=1) - pad, re.max(axis=1) + pad, im.min(axis=1) - pad, im.max(axis=1) + pad)
-        kernel = backend.kernel(frames_loop)
-        if kernel is not None:
-            pi, ci = backend.kernel(indexed_candidates_loop)(
-                z, index.keyed, index.keys, index.origin.real, index.origin.imag, 2.0 / index.radius,
-                1.0 / index.radius, index.ncols, *boxes)
-            pi, ci, distance, normal = kernel(z, pi, ci, bodies.edge_a, bodies.edge_b, bodies.edge_n, bodies.radii,
-                                              bodies.solid, rows, self.h)
-            if len(pi) == 0:
-                return None
-            return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi))
-        pi, ci = indexed_candidates(z, index, boxes)
-        keep = np.flatnonzero(rows.take(ci) > 0)
-        pi, ci = pi.take(keep), ci.take(keep)
+        pi, ci, distance, normal = bodies.surface_frames(z, index, self.h, rows)
         if len(pi) == 0:
             return None
-        distance, normal = surface_frames(bodies, z.take(pi), ci)
-        near = np.flatnonzero(distance < self.h)
-        if len(near) == 0:
-            return None
-        pi, ci = pi.take(near), ci.take(near)
-        return Frames(pi, ci, rows.take(ci), distance.take(near), normal.take(near), z.take(pi))
+        return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi))
 
     def sums(self, f: Frames, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per frame at the particles' positions ``z`` now: the rows' Ψ and G n̂ (complex), the
@@ -199,90 +139,3 @@ class BodyRows:
             psi[beyond] = 0.0
             g[beyond] = 0.0
         return psi, g * f.normal
-
-
-def surface_frames(bodies: Colliders, p: np.ndarray, ci: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distance from the surface (units, negative inside) and outward unit normal (complex) of
-    each point ``p`` (complex) to collider ``ci`` of ``bodies``: outside the core, from its
-    nearest core point; inside a polygon's core, through the nearest edge."""
-    a = bodies.edge_a[ci]
-    b = bodies.edge_b[ci]
-    n = bodies.edge_n[ci]
-    e = b - a
-    ee = (e * np.conj(e)).real
-    rel = p[:, None] - a
-    t = np.clip((rel * np.conj(e)).real / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
-    d = rel - t * e
-    dist2 = (d * np.conj(d)).real
-    k = np.argmin(dist2, axis=1)
-    rows = np.arange(len(ci))
-    dist = np.sqrt(dist2[rows, k])
-    radial = np.where(dist > 1e-12, d[rows, k] / np.where(dist > 1e-12, dist, 1.0), n[rows, k])
-    side = (rel * np.conj(n)).real
-    inside = bodies.solid.take(ci) & np.all(side < 0, axis=1)
-    deepest = np.argmax(side, axis=1)
-    distance = np.where(inside, side[rows, deepest], dist) - bodies.radii.take(ci)
-    normal = np.where(inside, n[rows, deepest], radial)
-    return distance, normal
-
-
-# -- compiled twins (numba, the ``fast`` extra; compiled lazily by ``backend.compiled_loop``) -----
-
-
-def frames_loop(z, pi, ci, edge_a, edge_b, edge_n, radii, solid, rows, h):
-    """``BodyRows.frames``' narrow phase for numba: per candidate pair (particle ``pi``, shape
-    ``ci``) ``surface_frames``' distance and normal, kept where the shape holds rows and the
-    particle lies within ``h`` of its surface. Returns (particle, collider, distance, normal)."""
-    m = pi.shape[0]
-    kmax = edge_a.shape[1]
-    out_p = np.empty(m, dtype=np.intp)
-    out_c = np.empty(m, dtype=np.intp)
-    out_d = np.empty(m)
-    out_n = np.empty(m, dtype=np.complex128)
-    count = 0
-    for r in range(m):
-        c = ci[r]
-        if rows[c] <= 0:
-            continue
-        p = z[pi[r]]
-        best_d2 = np.inf
-        best_d = 0j
-        best_n = 0j
-        all_in = True
-        deepest = -np.inf
-        deepest_n = 0j
-        for k in range(kmax):
-            a = edge_a[c, k]
-            e = edge_b[c, k] - a
-            ee = e.real * e.real + e.imag * e.imag
-            rel = p - a
-            t = (rel.real * e.real + rel.imag * e.imag) / (ee if ee > 0 else 1.0)
-            t = min(max(t, 0.0), 1.0)
-            d = rel - t * e
-            d2 = d.real * d.real + d.imag * d.imag
-            nk = edge_n[c, k]
-            if d2 < best_d2:
-                best_d2 = d2
-                best_d = d
-                best_n = nk
-            side = rel.real * nk.real + rel.imag * nk.imag
-            if side >= 0:
-                all_in = False
-            if side > deepest:
-                deepest = side
-                deepest_n = nk
-        if solid[c] and all_in:
-            distance = deepest - radii[c]
-            normal = deepest_n
-        else:
-            dist = math.sqrt(best_d2)
-            distance = dist - radii[c]
-            normal = best_d / dist if dist > 1e-12 else best_n
-        if distance < h:
-            out_p[count] = pi[r]
-            out_c[count] = c
-            out_d[count] = distance
-            out_n[count] = normal
-            count += 1
-    return out_p[:count].copy(), out_c[:count].copy(), out_d[:count].copy(), out_n[:count].copy()
-

@@ -44,6 +44,7 @@ from liquidplay.fluid.neighbors import CellIndex
 __all__ = ["Colliders", "Contacts", "ShapeRows", "edge_frames", "shape_outline"]
 
 _AT_REST = np.zeros(0, dtype=complex)  # no start transform: colliders at rest
+_NO_BOX = 1e18
 
 TOUCH_TOLERANCE = 1e-9
 """Units inside the reach a particle must be to count as touching. A particle the last pass put
@@ -349,6 +350,91 @@ def indexed_contacts_loop(z, z_start, keyed, keys, ox, oy, inv_w, inv_h, ncols, 
     return pi[:k], ci[:k], correction[:k], normal[:k]
 
 
+def surface_frames_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, verts, edge_a, edge_b, edge_n, radii, solid,
+                        rows, reach):
+    """``Colliders.surface_frames`` as one compiled call, for numba: each collider's box grown by
+    its radius and ``reach``, its candidates from the particles' ``CellIndex``
+    (``indexed_candidates_loop``), then per pair the distance from the collider's surface and
+    its outward normal (``surface_distances``), kept where the collider holds rows and the
+    distance is under ``reach``. Returns (particle, collider, distance, normal) arrays."""
+    nc = verts.shape[0]
+    kmax = verts.shape[1]
+    bx0 = np.empty(nc)
+    bx1 = np.empty(nc)
+    by0 = np.empty(nc)
+    by1 = np.empty(nc)
+    for c in range(nc):
+        pad = radii[c] + reach
+        if rows[c] <= 0:  # an inverted box: no cell row lies in it
+            bx0[c] = _NO_BOX
+            bx1[c] = -_NO_BOX
+            by0[c] = _NO_BOX
+            by1[c] = -_NO_BOX
+            continue
+        lo_x = np.inf
+        hi_x = -np.inf
+        lo_y = np.inf
+        hi_y = -np.inf
+        for k in range(kmax):
+            v = verts[c, k]
+            lo_x = min(lo_x, v.real)
+            hi_x = max(hi_x, v.real)
+            lo_y = min(lo_y, v.imag)
+            hi_y = max(hi_y, v.imag)
+        bx0[c] = lo_x - pad
+        bx1[c] = hi_x + pad
+        by0[c] = lo_y - pad
+        by1[c] = hi_y + pad
+    pi, ci = indexed_candidates_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, bx0, bx1, by0, by1)
+    m = pi.shape[0]
+    out_d = np.empty(m)
+    out_n = np.empty(m, dtype=np.complex128)
+    count = 0
+    for r in range(m):
+        c = ci[r]
+        p = z[pi[r]]
+        best_d2 = np.inf
+        best_d = 0j
+        best_n = 0j
+        all_in = True
+        deepest = -np.inf
+        deepest_n = 0j
+        for k in range(kmax):
+            a = edge_a[c, k]
+            e = edge_b[c, k] - a
+            ee = e.real * e.real + e.imag * e.imag
+            rel = p - a
+            t = (rel.real * e.real + rel.imag * e.imag) / (ee if ee > 0 else 1.0)
+            t = min(max(t, 0.0), 1.0)
+            d = rel - t * e
+            d2 = d.real * d.real + d.imag * d.imag
+            nk = edge_n[c, k]
+            if d2 < best_d2:
+                best_d2 = d2
+                best_d = d
+                best_n = nk
+            side = rel.real * nk.real + rel.imag * nk.imag
+            if side >= 0:
+                all_in = False
+            if side > deepest:
+                deepest = side
+                deepest_n = nk
+        if solid[c] and all_in:
+            distance = deepest - radii[c]
+            normal = deepest_n
+        else:
+            dist = math.sqrt(best_d2)
+            distance = dist - radii[c]
+            normal = best_d / dist if dist > 1e-12 else best_n
+        if distance < reach:
+            pi[count] = pi[r]
+            ci[count] = c
+            out_d[count] = distance
+            out_n[count] = normal
+            count += 1
+    return pi[:count], ci[:count], out_d[:count], out_n[:count]
+
+
 def grid_project_loop(z, z_start, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx0, bx1, by0, by1,
                       start_rot, start_shift, edge_a, edge_b, edge_n, counts, radii, solid, particle_radius,
                       passes):
@@ -436,6 +522,7 @@ def average_corrections_loop(z, pi, correction, contact, n_per):
 
 _GRID_PROJECT_USES = (candidates_loop, resolve_pairs_loop, average_corrections_loop)
 _CONTACTS_USES = (indexed_candidates_loop, resolve_pairs_loop)
+_FRAMES_USES = (indexed_candidates_loop,)
 
 
 class ShapeRows:
@@ -829,6 +916,30 @@ class Colliders:
                       self.start_shift, self.edge_a, self.edge_b, self.edge_n, self.vertex_counts, self.radii,
                       self.solid, float(particle_radius))
 
+    def surface_frames(self, z: np.ndarray, index: CellIndex, reach: float, rows: np.ndarray):
+        """The (particle, collider) pairs of particles ``z`` (complex, in ``index``'s order) lying
+        within ``reach`` of a collider's surface, for the colliders with ``rows`` > 0: particle
+        and collider indices, the distance from the surface (units, negative inside a polygon's
+        core) and the surface's outward unit normal there (complex). On the numba backend one
+        compiled call (``surface_frames_loop``); below is the numpy reference."""
+        kernel = self.backend.kernel(surface_frames_loop, _FRAMES_USES)
+        if kernel is not None and self.count and len(z):
+            return kernel(z, index.keyed, index.keys, index.origin.real, index.origin.imag, 2.0 / index.radius,
+                          1.0 / index.radius, index.ncols, self.verts, self.edge_a, self.edge_b, self.edge_n,
+                          self.radii, self.solid, rows, float(reach))
+        empty = np.zeros(0, dtype=np.intp)
+        if self.count == 0 or len(z) == 0:
+            return empty, empty, np.zeros(0), np.zeros(0, dtype=complex)
+        pad = self.radii + reach
+        re, im = self.verts.real, self.verts.imag
+        held = rows > 0  # the others get an inverted box: no cell row lies in it
+        boxes = (np.where(held, re.min(axis=1) - pad, _NO_BOX), np.where(held, re.max(axis=1) + pad, -_NO_BOX),
+                 np.where(held, im.min(axis=1) - pad, _NO_BOX), np.where(held, im.max(axis=1) + pad, -_NO_BOX))
+        pi, ci = indexed_candidates(z, index, boxes)
+        distance, normal = surface_distances(self, z.take(pi), ci)
+        near = np.flatnonzero(distance < reach)
+        return pi.take(near), ci.take(near), distance.take(near), normal.take(near)
+
     def _resolve(self, z, z_start, pi, ci, particle_radius, p0_pairs=None):
         """Corrections (complex displacement), normals and the indices of pairs in contact."""
         p0 = z_start.take(pi) if p0_pairs is None else p0_pairs
@@ -909,3 +1020,67 @@ class Colliders:
 
         hit_idx = np.flatnonzero(contact)
         return correction.take(hit_idx), normal.take(hit_idx), hit_idx
+
+
+def indexed_candidates(z: np.ndarray, index: CellIndex, boxes) -> tuple[np.ndarray, np.ndarray]:
+    """The numpy twin of ``boundary.indexed_candidates_loop``: (particle, collider) pairs of the
+    particles ``z`` (in ``index``'s order) inside each collider's box, boxes = (x0, x1, y0, y1)."""
+    empty = np.zeros(0, dtype=np.intp)
+    keys = index.keys
+    n = len(z)
+    if n == 0 or len(boxes[0]) == 0:
+        return empty, empty
+    bx0, bx1, by0, by1 = boxes
+    slack = float(np.abs(z - index.keyed).max())
+    inv_w, inv_h = 2.0 / index.radius, 1.0 / index.radius
+    ox, oy, ncols = index.origin.real, index.origin.imag, index.ncols
+    nrows = int(keys[n - 1]) // ncols + 1
+    fx0 = np.floor((bx0 - slack - ox) * inv_w)
+    fx1 = np.floor((bx1 + slack - ox) * inv_w)
+    fy0 = np.maximum(np.floor((by0 - slack - oy) * inv_h), 0)
+    fy1 = np.minimum(np.floor((by1 + slack - oy) * inv_h), nrows - 1)
+    span = np.where((fx1 < 0) | (fx0 >= ncols), 0, np.maximum(fy1 - fy0 + 1, 0)).astype(np.intp)
+    total = int(span.sum())
+    if total == 0:
+        return empty, empty
+    owner = np.repeat(np.arange(len(bx0), dtype=np.intp), span)
+    row = fy0.astype(np.intp).take(owner) + np.arange(total) - np.repeat(np.cumsum(span) - span, span)
+    cx0 = np.maximum(fx0, 0).astype(np.intp).take(owner)
+    cx1 = np.minimum(fx1, ncols - 1).astype(np.intp).take(owner)
+    lo = np.searchsorted(keys, row * ncols + cx0)
+    hi = np.searchsorted(keys, row * ncols + cx1, side="right")
+    length = hi - lo
+    count = int(length.sum())
+    if count == 0:
+        return empty, empty
+    p = np.repeat(lo - (np.cumsum(length) - length), length) + np.arange(count, dtype=np.intp)
+    c = np.repeat(owner, length)
+    zp = z.take(p)
+    inside = np.flatnonzero((zp.real >= bx0.take(c)) & (zp.real <= bx1.take(c)) & (zp.imag >= by0.take(c))
+                            & (zp.imag <= by1.take(c)))
+    return p.take(inside), c.take(inside)
+
+
+def surface_distances(bodies: "Colliders", p: np.ndarray, ci: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from the surface (units, negative inside) and outward unit normal (complex) of
+    each point ``p`` (complex) to collider ``ci`` of ``bodies``: outside the core, from its
+    nearest core point; inside a polygon's core, through the nearest edge."""
+    a = bodies.edge_a[ci]
+    b = bodies.edge_b[ci]
+    n = bodies.edge_n[ci]
+    e = b - a
+    ee = (e * np.conj(e)).real
+    rel = p[:, None] - a
+    t = np.clip((rel * np.conj(e)).real / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+    d = rel - t * e
+    dist2 = (d * np.conj(d)).real
+    k = np.argmin(dist2, axis=1)
+    rows = np.arange(len(ci))
+    dist = np.sqrt(dist2[rows, k])
+    radial = np.where(dist > 1e-12, d[rows, k] / np.where(dist > 1e-12, dist, 1.0), n[rows, k])
+    side = (rel * np.conj(n)).real
+    inside = bodies.solid.take(ci) & np.all(side < 0, axis=1)
+    deepest = np.argmax(side, axis=1)
+    distance = np.where(inside, side[rows, deepest], dist) - bodies.radii.take(ci)
+    normal = np.where(inside, n[rows, deepest], radial)
+    return distance, normal
