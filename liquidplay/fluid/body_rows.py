@@ -6,13 +6,14 @@ against a body tighter than the lattice (15 particles in a row under a floating 
 where the lattice holds 10), a film under a heavy body is squeezed in from the sides and carries
 the body like a solid, and light particles against a body's sides are held there by the water's
 pressure: oil crept down a floating body's sides, and a body of 0.9 ρ0 under an oil layer sank
-until its bottom was 31 px below the interface where two-layer Archimedes gives 18.
+until its bottom was 35 px below the interface where two-layer Archimedes gives 18.
 
-So each body shape counts, in the density of every particle within h of its surface, the rows of
-the rest lattice that would fill it, as the world bounds do (``pbf.bound_rows``; Akinci et al.
-2012, "Versatile rigid-fluid coupling for incompressible SPH", give a body's boundary particles
-the same role, and Macklin et al. 2014, "Unified particle physics", §7.1, count solid particles
-in the fluid's density). The surface is taken as flat at the particle's nearest point: at
+So each body shape counts, in the density of every particle near its surface (within
+h − spacing/2: farther out no row lies within h), the rows of the rest lattice that would fill
+it, as the world bounds do (``pbf.bound_rows``; Akinci et al. 2012, "Versatile rigid-fluid
+coupling for incompressible SPH", give a body's boundary particles the same role, and Macklin
+et al. 2014, "Unified particle physics", §7.1, count solid particles in the fluid's density).
+The surface is taken as flat at the particle's nearest point: at
 distance d along the outward normal n̂ the rows add Ψ(d) to the particle's density sum and
 G(d) n̂ to its constraint gradient, so its λ is that of a particle in the bulk. Only rows inside
 the shape count: a row at depth spacing/2 + b·spacing belongs to a shape thicker than that (a
@@ -22,11 +23,11 @@ The rows move nobody: a particle pushed towards a body by its neighbours' λ rea
 surface and the contact projection puts it back, and that projection is what gives the body its
 impulse (``coupling``), so momentum stays exact and friction acts on every particle the water
 presses against a body. Mirroring the particle's λ onto the rows instead (Akinci's pressure
-mirroring, a push 2 λ G n̂ with its reaction on the body) counts half a row of pressure too much at
-a face: in a column λ grows with depth, and the mirror gives the rows the λ of the row below
-them. Measured with a box held at a fixed depth in still water, the water's force on it was then
-6.7 % steeper with depth than ρ0·g; floating boxes rode 2 px high (0.9 ρ0 under oil: 10 px high)
-and water on a sliding belt lost its contact and its friction.
+mirroring, a push 2 λ G n̂ with its reaction on the body) pushes too hard at a face: in a column
+λ grows with depth, and the mirror gives the rows inside the body the λ of the row below them.
+Measured with a box held at a fixed depth in still water, the water's force on it was then
+6.7 % steeper with depth than ρ0·g, and floating boxes rode 2 px high (0.9 ρ0 under oil: 10 px
+high).
 
 A particle's frames are found once per substep (``frames``); during the iterations its distance
 follows its own move along n̂.
@@ -88,7 +89,8 @@ def rows_inside(local: np.ndarray, counts: np.ndarray, radii: np.ndarray, spacin
 
 @dataclass
 class Frames:
-    """The (particle, body shape) pairs of one substep within h of the shape's surface."""
+    """The (particle, body shape) pairs of one substep within ``BodyRows.reach`` of the shape's
+    surface."""
 
     particle: np.ndarray
     """(m,) intp particle index."""
@@ -111,14 +113,17 @@ class BodyRows:
         self.spacing = float(spacing)
         self.h = float(h)
         self.step, self.psi, self.g = row_tables(self.spacing, self.h)
+        self.reach = self.h - 0.5 * self.spacing
+        """How far from a surface its rows count (units): the nearest row lies spacing/2 inside it,
+        so a particle farther than h − spacing/2 has none within h."""
         self.most = self.psi.shape[0] - 1
 
     def frames(self, bodies: Colliders, rows: np.ndarray, z: np.ndarray, index: CellIndex, backend) -> Frames | None:
-        """The frames of particles ``z`` (complex, in ``index``'s order) within h of a shape of
-        ``bodies`` holding rows (``rows`` per shape), or None when there are none."""
+        """The frames of particles ``z`` (complex, in ``index``'s order) within ``reach`` of a shape
+        of ``bodies`` holding rows (``rows`` per shape), or None when there are none."""
         if bodies is None or bodies.count == 0 or len(z) == 0:
             return None
-        pi, ci, distance, normal = bodies.surface_frames(z, index, self.h, rows)
+        pi, ci, distance, normal = bodies.surface_frames(z, index, self.reach, rows)
         if len(pi) == 0:
             return None
         return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi))

@@ -350,13 +350,15 @@ def indexed_contacts_loop(z, z_start, keyed, keys, ox, oy, inv_w, inv_h, ncols, 
     return pi[:k], ci[:k], correction[:k], normal[:k]
 
 
-def surface_frames_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, verts, edge_a, edge_b, edge_n, radii, solid,
-                        rows, reach):
+def surface_frames_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, verts, edge_a, edge_b, edge_n, counts, radii,
+                        solid, rows, reach):
     """``Colliders.surface_frames`` as one compiled call, for numba: each collider's box grown by
     its radius and ``reach``, its candidates from the particles' ``CellIndex``
     (``indexed_candidates_loop``), then per pair the distance from the collider's surface and
     its outward normal (``surface_distances``), kept where the collider holds rows and the
-    distance is under ``reach``. Returns (particle, collider, distance, normal) arrays."""
+    distance is under ``reach``. Only a collider's ``counts`` real edges are visited: its padding
+    edges repeat its last vertex with the previous normal and change no minimum or maximum.
+    Returns (particle, collider, distance, normal) arrays."""
     nc = verts.shape[0]
     kmax = verts.shape[1]
     bx0 = np.empty(nc)
@@ -399,7 +401,7 @@ def surface_frames_loop(z, keyed, keys, ox, oy, inv_w, inv_h, ncols, verts, edge
         all_in = True
         deepest = -np.inf
         deepest_n = 0j
-        for k in range(kmax):
+        for k in range(min(max(counts[c], 1), kmax)):
             a = edge_a[c, k]
             e = edge_b[c, k] - a
             ee = e.real * e.real + e.imag * e.imag
@@ -926,7 +928,7 @@ class Colliders:
         if kernel is not None and self.count and len(z):
             return kernel(z, index.keyed, index.keys, index.origin.real, index.origin.imag, 2.0 / index.radius,
                           1.0 / index.radius, index.ncols, self.verts, self.edge_a, self.edge_b, self.edge_n,
-                          self.radii, self.solid, rows, float(reach))
+                          self.vertex_counts, self.radii, self.solid, rows, float(reach))
         empty = np.zeros(0, dtype=np.intp)
         if self.count == 0 or len(z) == 0:
             return empty, empty, np.zeros(0), np.zeros(0, dtype=complex)

@@ -297,8 +297,8 @@ def solve_density(fluid, s: Substep) -> None:
 
 def _body_frames(fluid, s: Substep, g: Grains | None):
     """The frames of the bodies' rows (``body_rows``) for this substep's density solve: the
-    particles within h of a body shape, but grains (no pressure) and wall particles (pinned);
-    None without any."""
+    particles near a body shape (``BodyRows.reach``), but grains (no pressure) and wall particles
+    (pinned); None without any."""
     if fluid._body_rows is None or not s.coupled or s.bodies is None or s.index is None:
         return None
     f = fluid._body_rows.frames(s.bodies, fluid._coupling.shape_rows, s.p, s.index, fluid.backend)
