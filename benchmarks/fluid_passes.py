@@ -1,7 +1,7 @@
 """Where a fluid frame's time goes, pass by pass, on each backend.
 
 Run ``python benchmarks/fluid_passes.py [--solver pbf|sph|dfsph] [--backend numpy,numba]
-[--particles N] [--frames N]``: the speed bench's dam break (a column a × 2a in a 4a × 2.5a box,
+[--particles N] [--frames N] [--set FIELD=VALUE ...]``: the speed bench's dam break (a column a × 2a in a 4a × 2.5a box,
 ``fluid_targets.dam_break_frame_ms``' scene), 5 frames to start the collapse, then the mean CPU
 time (this thread's) per frame of each pass of the solver's pipeline
 (``liquidplay.fluid.pipeline``) and of the backend's pair methods inside them, over the next
@@ -69,7 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--backend", default="numpy,numba", help="comma-separated: numpy, numba")
     parser.add_argument("--particles", type=int, default=10_000)
     parser.add_argument("--frames", type=int, default=20)
+    parser.add_argument("--set", type=ft._override, action="append", default=[], metavar="FIELD=VALUE",
+                        help="override a FluidDef field (repeatable), e.g. --set wall_density=true")
     args = parser.parse_args(argv)
+    ft.OVERRIDES.update(dict(args.set))
     backends = args.backend.split(",")
     results = {b: pass_times(args.solver, b, args.particles, args.frames) for b in backends}
     names = list(dict.fromkeys(k for _, passes, _ in results.values() for k in passes))

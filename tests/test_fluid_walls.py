@@ -204,16 +204,21 @@ def _segment_tank(on_bounds: bool, width: float, depth: float, **fluid_fields):
     return fluid, floor, g
 
 
-@pytest.mark.parametrize("on_bounds, each", [(True, False), (False, False), (False, True)],
-                         ids=["segments-on-bounds", "segments-inside", "segments-inside-walls-each-iteration"])
+@pytest.mark.parametrize("on_bounds, each", [(True, False), (False, False), (False, True), (True, "density"),
+                                             (False, "density")],
+                         ids=["segments-on-bounds", "segments-inside", "segments-inside-walls-each-iteration",
+                              "segments-on-bounds-wall-density", "segments-inside-wall-density"])
 def test_a_tank_floor_carries_the_weight_of_the_water_wherever_its_segments_lie(on_bounds, each):
     """Newton: water at rest in a tank of frictionless segments puts its whole weight on the
     floor segment (ρ0·g·d per unit width), whether the segments lie exactly on the world bounds
     or inside them. (The bounds are a wall too, but where a segment lies on a bound the segment
     is the wall that must report the force.) Projecting the walls after every iteration credits
-    each push once, though the Chebyshev step extrapolates from the projected positions."""
+    each push once, though the Chebyshev step extrapolates from the projected positions; with the
+    walls' density the floor holds the water up through the density constraint and is credited
+    its share of every step."""
     s, dt = 6.0, 1 / 60
-    fluid, floor, g = _segment_tank(on_bounds, 20 * s, 24 * s, walls_each_iteration=each)
+    fields = dict(walls_each_iteration=True, wall_density=True) if each == "density" else dict(walls_each_iteration=each)
+    fluid, floor, g = _segment_tank(on_bounds, 20 * s, 24 * s, **fields)
     pushes = []
     for frame in range(240):
         fluid.step(dt)

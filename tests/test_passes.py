@@ -9,6 +9,7 @@ import pytest
 
 from liquidplay.fluid import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.pipeline import PIPELINES, Substep
+from liquidplay.fluid.wall_list import WallList
 from tests.conftest import needs_numba
 
 DT = 1 / 60
@@ -25,11 +26,16 @@ HEAVY_SAND = FluidKind("heavy sand", grain_friction=0.5, density=2.0)
 tension and a viscosity of their own, in the middle of the water, and sand of density 2."""
 
 
-def _scene(solver: str, densities: bool = False):
+WALLS = dict(walls_each_iteration=True, wall_density=True, iterations=6, density_tolerance=0.002, min_iterations=2)
+"""The walls' contact list in every iteration, the walls' density and an adaptive iteration count."""
+
+
+def _scene(solver: str, densities: bool = False, **fields):
     """Water sloshing in a walled tank on a bounds floor, with a box and a ball sinking in it (dense,
     so both press on the water when the pass outputs are compared); its left end is of a kind with a
     tension and a viscosity of its own, and (PBF) its right end is sand; with ``densities`` its middle is oil and heavy fluid in
-    stripes and the sand is heavy (``FluidKind.density``: the mass-weighted passes and the bounds' rows)."""
+    stripes and the sand is heavy (``FluidKind.density``: the mass-weighted passes and the bounds' rows).
+    ``fields``: more FluidDef fields."""
     space = pymunk.Space()
     space.gravity = (0, 980)
     walls = [pymunk.Segment(space.static_body, (20, 0), (20, 300), 1.0),
@@ -50,7 +56,7 @@ def _scene(solver: str, densities: bool = False):
     kinds = (FluidKind(), GOO) if solver != "pbf" else (FluidKind(), GOO, HEAVY_SAND if densities else SAND)
     kinds += (OIL, HEAVY) if densities else ()
     fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=kinds, velocity_iterations=1,
-                                  xsph_surface=0.5 if densities else 1.0),
+                                  xsph_surface=0.5 if densities else 1.0, **fields),
                   bounds=(0, 0, 320, 300))
     fluid.add_box((24, 180, 200, 296), velocity=(120, 0))
     fluid.set_kinds(np.flatnonzero(fluid.positions[:, 0] < 70), 1)
@@ -79,13 +85,17 @@ def _arrays(fluid: Fluid, s: Substep) -> dict:
                 out[f"s.{f.name}[{k}]"] = part
         elif isinstance(value, np.ndarray):
             out[f"s.{f.name}"] = value
+        elif isinstance(value, WallList):
+            out.update({f"s.{f.name}.{g.name}": getattr(value, g.name) for g in dataclasses.fields(value)})
     return {k: np.array(v) for k, v in out.items() if v is not None}
 
 
 @needs_numba
-@pytest.mark.parametrize("solver, densities", [(s, False) for s in sorted(PIPELINES)] + [("pbf", True), ("sph", True)])
-def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(solver, densities):
-    fluids = {name: _scene(solver, densities) for name in ("numpy", "numba")}
+@pytest.mark.parametrize("solver, densities, fields", [(s, False, {}) for s in sorted(PIPELINES)]
+                         + [("pbf", True, {}), ("sph", True, {}), ("pbf", False, WALLS), ("pbf", True, WALLS)],
+                         ids=["dfsph", "pbf", "sph", "pbf-densities", "sph-densities", "pbf-walls", "pbf-densities-walls"])
+def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(solver, densities, fields):
+    fluids = {name: _scene(solver, densities, **fields) for name in ("numpy", "numba")}
     assert fluids["numpy"]._z.tobytes() == fluids["numba"]._z.tobytes()  # deterministic start
     states = {}
     for name, fluid in fluids.items():
@@ -106,6 +116,9 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
             assert np.abs(getattr(states["numpy"], velocity) - before).max() > 1e-3, run.__name__  # it acted
         if run.__name__ == "solve_density" and solver == "pbf":
             assert states["numpy"].grains is not None and len(states["numpy"].grains.gi) > 100  # grains took part
+        if run.__name__ == "list_walls" and fields:
+            near = states["numpy"].near_walls
+            assert len(near.pi) > 10 and len(near.tp) > 50 and len(near.near) > 50  # walls and bounds listed
         ref, twin = got["numpy"], got["numba"]
         assert ref.keys() == twin.keys(), run.__name__
         for key in ref:
@@ -113,6 +126,9 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
             if key in ("s.i", "s.j"):
                 continue  # compared as a set of pairs below
             assert a.shape == b.shape, (run.__name__, key)
+            if a.size and not np.isfinite(a).all():  # the walls' cover of the bounds: ±inf where none
+                np.testing.assert_array_equal(b, a, err_msg=f"{run.__name__}: {key}")
+                continue
             scale = max(1.0, float(np.abs(a).max())) if a.size else 1.0
             np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * scale, err_msg=f"{run.__name__}: {key}")
         if "s.i" in ref:
@@ -129,7 +145,7 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
 def test_each_solver_names_its_passes_in_order():
     assert Fluid(pymunk.Space(), FluidDef(solver="pbf")).passes == (
         "predict", "move_bodies", "collide_predicted", "sort_by_prediction", "find_neighbours",
-        "predicted_tension", "solve_density", "respond_to_contacts", "project_compression", "viscosity", "hold_wall_particles",
+        "predicted_tension", "list_walls", "solve_density", "respond_to_contacts", "project_compression", "viscosity", "hold_wall_particles",
         "kind_viscosity", "credit_bounds", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
         "sort", "find_neighbours", "sph_forces", "integrate", "move_bodies", "collide", "respond_to_pushes",

@@ -101,6 +101,9 @@ def test_the_ends_of_each_range_are_accepted():
                 value = int(end) if rng.integer else float(end)
                 if cls is FlockDef and name in ("min_speed", "max_speed"):
                     continue  # bounded by each other as well
+                if cls.__name__ == "FluidDef" and name == "min_iterations":
+                    cls(min_iterations=value, iterations=value)  # at most iterations as well
+                    continue
                 cls(**{name: value})
 
 

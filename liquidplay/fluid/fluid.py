@@ -48,6 +48,7 @@ from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.fluid.tension import KindTension
 from liquidplay.fluid.viscosity import KindViscosity
+from liquidplay.fluid.wall_list import wall_tables
 from liquidplay.ranges import (COLOR_MIXING, DENSITY_RATIO, GRAIN_FRICTION, GRAVITY_SCALE, LIFETIME, SEED, SPACING, TENSION,
                                VISCOSITY, Range, bounded, check_ranges)
 from liquidplay.readonly import read_only
@@ -137,23 +138,44 @@ class FluidDef:
     substeps: int = bounded(4, Range(1, 16, "dimensionless", integer=True))
     """PBF substeps per ``step`` call; DFSPH's fewest (more when its CFL bound asks). [1, 16]."""
     iterations: int = bounded(4, Range(1, 10, "dimensionless", integer=True))
-    """PBF constraint iterations per substep. [1, 10]."""
+    """PBF constraint iterations per substep, at most (``density_tolerance`` stops them earlier
+    once the water is within it; with the tolerance at 0, exactly this many). [1, 10]."""
     chebyshev: float = bounded(0.8, Range(0, 0.92, "dimensionless"))
     """PBF: spectral-radius estimate ρ of the Chebyshev acceleration of the constraint
-    iterations (Wang 2015), dimensionless; 0 disables it. [0, 0.92]. At the default 0.8 a tank 90
-    particles deep settles at 1.4 % mean / 6.7 % max compression (2.0 / 10.1 % without), at no
-    extra cost, and the residual compression no longer springs back (a squeezed blob's kinetic
-    energy never rises). From 0.85 the extrapolation overshoots where water rests against wall
+    iterations (Wang 2015), dimensionless; 0 disables it. [0, 0.92]. At 0.8 and 4 fixed iterations
+    (without the walls' density) a tank 90 particles deep settles at 1.4 % mean / 6.7 % max
+    compression (2.0 / 10.1 % without), at no extra cost, and the residual compression no longer
+    springs back (a squeezed blob's kinetic energy never rises). From 0.85 the extrapolation overshoots where water rests against wall
     joints (a still pool there shimmers at 20–40 px/s instead of 3) and above ~0.93 it diverges."""
     walls_each_iteration: bool = False
-    """PBF: project walls and bodies after every constraint iteration (Macklin & Müller's order)
-    instead of only after the prediction and the last one. Off by default: it costs ~1.4× a
-    level's frame (median of the shipped levels, 1.2–1.8×). What it buys is water resting on
-    segment walls inside the bounds as it rests on the bounds: a tank 90 particles deep with
-    its segments inside settles at 1.39 % mean / 6.9 % max compression (1.80 / 15 % without,
-    where the last iteration pushes the floor row into the floor and the projection puts it
-    back), 45 deep at 0.71 / 4.0 % (0.94 / 8.2 %); a pool over a V floor settles without the
-    15 px/s start by its joints (8 px/s)."""
+    """PBF: project the static walls after every constraint iteration (Macklin & Müller's order),
+    not only after the prediction and the last one (which still project walls, bodies and bounds
+    with the full tunnel-proof pass). The iterations project over the substep's contact list
+    (``liquidplay.fluid.wall_list``: the walls' broad phase runs once a substep), one pass each.
+    Without it the last iteration pushes the floor row into segment walls lying inside the bounds
+    and the projection puts it back: a tank 90 particles deep with its segments inside settled at
+    1.80 / 15 % mean / max compression against 1.39 / 6.9 % with it (4 iterations, no walls'
+    density)."""
+    wall_density: bool = False
+    """PBF: the static walls and the bounds carry density (Akinci et al. 2012, with the rest
+    lattice continued behind each wall instead of boundary particles; ``liquidplay.fluid.wall_list``):
+    a particle near a wall counts the lattice rows behind it in its density and their gradient
+    in its constraint, so the rows next to a wall are not under-dense and the floor row and the
+    corners do not pack tighter than the bulk; each wall is credited the impulse of its push
+    (``contacts``). Segments, polygon edges and the bounds (except where a shape lies on them);
+    not circles. With ``walls_each_iteration`` a tank 90 particles deep (4 fixed iterations)
+    settles at 1.29 / 3.1 % mean / max compression, 6 iterations at 0.80 / 2.0 %."""
+    density_tolerance: float = bounded(0.0, Range(0, 0.05, "dimensionless"))
+    """PBF: stop the constraint iterations of a substep once the mean compression
+    max(ρ_i/ρ0 − 1, 0) the solver sees is at most this (dimensionless; the IISPH/DFSPH rule),
+    between ``min_iterations`` and ``iterations``; 0 always runs ``iterations``. [0, 0.05]. The
+    solver's mean counts the walls' density and the free surface (which reads 0), so shallow
+    level water stops after 1–3 iterations (``Fluid.last_iterations``) and a tank 90 particles
+    deep runs to the cap. The count depends only on the state: the same inputs give the same
+    iterations."""
+    min_iterations: int = bounded(1, Range(1, 10, "dimensionless", integer=True))
+    """PBF with ``density_tolerance``: the fewest constraint iterations per substep, at most
+    ``iterations``. [1, 10]."""
     omega: float = bounded(0.75, Range(0.3, 1, "dimensionless"))
     """PBF under-relaxation of each Jacobi iteration's correction, dimensionless. [0.3, 1]. Below 1
     it damps the checkerboard mode that makes deep water jitter when iterations are many."""
@@ -257,10 +279,14 @@ class FluidDef:
             ("viscosity_form", self.viscosity_form in ("central", "muller")),
             ("filter", isinstance(self.filter, pymunk.ShapeFilter)),
             ("walls_each_iteration", isinstance(self.walls_each_iteration, bool)),
+            ("wall_density", isinstance(self.wall_density, bool)),
         ]
         for name, ok in checks:
             if not ok:
                 raise ValueError(f"FluidDef.{name}: invalid value {getattr(self, name)!r}")
+        if self.min_iterations > self.iterations:
+            raise ValueError(f"FluidDef.min_iterations {self.min_iterations} must be at most iterations "
+                             f"({self.iterations})")
         grains = [k.name for k in self.kinds if k.grain_friction > 0]
         if grains and self.solver != "pbf":
             raise ValueError(f"FluidDef.kinds: {', '.join(grains)} set grain_friction (granular kinds), which "
@@ -325,6 +351,9 @@ class Fluid:
         if self._density_ratio is not None:
             # The bounds carry pressure for PBF's buoyancy (``pbf.bound_rows``).
             self._bound_rows = (self.bounds, pbf.bound_rows(d.spacing, self.h))
+        self._wall_tables = wall_tables(d.spacing, self.h) if d.wall_density else None
+        self._wall_cover = None
+        """(walls, ``wall_list.bound_cover``) of the walls' density (``pipeline.list_walls``)."""
         self._rng = np.random.default_rng(d.seed)
         self.particles = Particles(ParticleExtras(d.kinds, d.spacing, self.h))
         """The particle arrays every pass reads and writes (``liquidplay.fluid.particles``)."""
@@ -342,6 +371,9 @@ class Fluid:
         self.time = 0.0
         self.frame = 0
         self.last_substeps = 0
+        self.last_iterations: list[int] = []
+        """PBF: the constraint iterations each substep of the last step ran (``iterations``, or
+        fewer with ``density_tolerance``)."""
         self.emitted = np.zeros(len(d.kinds), dtype=np.int64)
         self.drained = np.zeros(len(d.kinds), dtype=np.int64)
         self.removed = np.zeros(len(d.kinds), dtype=np.int64)
@@ -868,6 +900,7 @@ class Fluid:
         coupled = cp.count > 0
         if coupled:
             cp.begin_step(dt_sub)
+        self.last_iterations = []
         for _ in range(n_sub):
             state = pipeline.Substep(dt_sub, walls, coupled)
             for run in passes:

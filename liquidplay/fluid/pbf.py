@@ -143,6 +143,7 @@ def project_density(
     inv_mass: np.ndarray | None = None,
     bounds: tuple | None = None,
     body: tuple | None = None,
+    wall: tuple | None = None,
 ) -> np.ndarray:
     """One Jacobi iteration of the PBF density constraint; returns the densities it saw.
 
@@ -156,6 +157,12 @@ def project_density(
     of the module docstring take part. ``body``: (particle, Ψ, G n̂) per frame of the bodies'
     rows (``body_rows``, in these sums' units), whatever the masses: they count in the density
     and in the constraint's gradient, but move nobody (the contact projection takes that part).
+    ``wall``: (Ψ (n,), gradient (n,) complex), the walls' density sums and their gradient (``wall_list.WallList.density``, in the pair sums' units),
+    added to each particle's own sums; the walls do not move, so the particle alone takes the
+    step λ_i w_i ∇Ψ_i along their gradient (no mirrored λ: with it the step overshot twice and
+    water resting by the walls shimmered at 40–60 px/s); and a (n,) array that receives each
+    particle's factor c_i of that step c_i·gradient (what the walls pushed it by: their
+    impulse); or None.
 
     The kernels' constants are taken out of the pair sums (the pairs carry (h² − r²)³ and
     (h − r)² r̂ only) and put back on the per-particle sums; the density and the squared
@@ -186,6 +193,9 @@ def project_density(
         rho += sum_at(body_k, body_psi, n)
         body_grad = np.zeros(n, dtype=complex)
         np.add.at(body_grad, body_k, body_g)
+    if wall is not None:
+        rho += wall[0]
+        wall_grad = wall[1] if wall_grad is None else wall_grad + wall[1]
     rho *= (4.0 / (math.pi * h**8)) * mass
     c = rho / rho0 - 1.0
     np.maximum(c, 0.0, out=c)
@@ -221,11 +231,19 @@ def project_density(
     grad *= coef
     if inv_mass is not None:
         step = vector_difference(i, j, grad, n)
+        if wall is not None:  # (the caller passes no bounds then: the walls' density has them)
+            np.multiply(lam, inv_mass, out=wall[2])
+            z += inv_mass * step
+            z += wall[2] * wall_grad
+            return rho
         if wall_grad is not None:
             step += 2.0 * lam * wall_grad
         z += inv_mass * step
         return rho
     z += vector_difference(i, j, grad, n)
+    if wall is not None:
+        wall[2][:] = lam
+        z += wall[2] * wall_grad
     return rho
 
 
@@ -384,7 +402,7 @@ def density_loop(z, pi, pj, h, mass):
 def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                   work_n, work_pairs, clamp, clamped, clamped_previous, previous, weight, inv_mass,
                   bound_box, bound_step, bound_psi, bound_g, body_k, body_rows, body_d, body_n, body_anchor,
-                  body_step, body_psi, body_g):
+                  body_step, body_psi, body_g, wall_psi, wall_grad, wall_scale):
     """The compiled twin of ``project_density`` (eq. 11-14) with the Chebyshev step and the bounds
     clamp fused in: one Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
 
@@ -404,7 +422,9 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     (weighted only). ``body_k``, ``body_rows``, ``body_d``, ``body_n``, ``body_anchor``: the
     frames of the bodies' rows (``body_rows.Frames``; empty for none) with their tables
     ``body_step``, ``body_psi``, ``body_g`` (``body_rows.row_tables``), whatever the masses: Ψ and
-    G n̂ at each particle's distance now (``BodyRows.sums``), in ρ and Σ∇W only.
+    G n̂ at each particle's distance now (``BodyRows.sums``), in ρ and Σ∇W only. ``wall_psi``
+    (n,) and ``wall_grad`` (complex, n), or empty: the walls' density, and ``wall_scale`` (n,)
+    receives each particle's factor of its walls' step (``project_density``'s ``wall``).
     """
     n = z.shape[0]
     npairs = pi.shape[0]
@@ -538,6 +558,14 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
         rho[k] += c6 * ps
         gxs[k] += vol * cs * (gs * nr.real)
         gys[k] += vol * cs * (gs * nr.imag)
+    has_wall = wall_psi.shape[0] == n
+    g0 = vol * cs
+    if has_wall:
+        # The walls' density (``wall_list``): Ψ into ρ, its gradient into Σ∇W and the step.
+        for k in range(n):
+            rho[k] += c6 * wall_psi[k]
+            gxs[k] += g0 * wall_grad[k].real
+            gys[k] += g0 * wall_grad[k].imag
     ref = grad_ref * vol * vol
     soft = relaxation * ref
     for k in range(n):
@@ -553,6 +581,12 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             if walls:
                 dx_acc[k] *= 2.0 * lam[k] * inv_mass[k]
                 dy_acc[k] *= 2.0 * lam[k] * inv_mass[k]
+        if has_wall:
+            # The walls do not move: the particle alone takes the step along their gradient.
+            c = lam[k] * g0 if inv_mass is None else lam[k] * inv_mass[k] * g0
+            wall_scale[k] = c
+            dx_acc[k] += c * wall_grad[k].real
+            dy_acc[k] += c * wall_grad[k].imag
     use_scorr = scorr_k > 0.0
     scorr_scale = 0.0
     inv_wdq = 0.0

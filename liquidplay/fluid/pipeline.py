@@ -17,11 +17,17 @@ find_neighbours        unique pairs closer than h                   ``neighbors`
 predicted_tension      each kind's surface tension (Akinci's        ``tension``
                        cohesion and curvature) on v* and p, before
                        the density solve
+list_walls             the static walls' contact list of the        ``wall_list``
+                       substep (``walls_each_iteration``,
+                       ``wall_density``; else nothing)
 solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
                        iterations (grains: contacts with Coulomb    ``granular``
-                       friction instead, and on walls); walls and   ``boundary``, ``coupling``
-                       bodies after the last (or after each:        and ``collide``
-                       ``walls_each_iteration``)
+                       friction instead, and on walls), a fixed     ``boundary``, ``coupling``
+                       count or to ``density_tolerance``; walls     and ``collide``,
+                       and bodies after the last (static walls      ``wall_list``
+                       after each from the list:
+                       ``walls_each_iteration``; the walls'
+                       density inside each: ``wall_density``)
 respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
                        impulses to walls and bodies
 project_compression    the velocities' compression rate removed     ``divergence``
@@ -70,6 +76,7 @@ from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order
 from liquidplay.fluid.pbf import chebyshev_weight
 from liquidplay.fluid.response import contact_velocity_loop, fix_impulses, merge_first_contacts, wall_velocity
+from liquidplay.fluid.wall_list import WALL_SLACK, WallList, bound_cover
 
 __all__ = ["DFSPH", "PBF", "PIPELINES", "SPH", "Substep", "passes_for"]
 
@@ -120,6 +127,8 @@ class Substep:
     grains: Grains | None = None
     """PBF: the substep's grains and the pairs split between them and the liquid (``granular``);
     None without grains."""
+    near_walls: WallList | None = None
+    """PBF: the static walls' contact list (``list_walls``), or None when no pass uses it."""
 
 
 @dataclass
@@ -233,13 +242,34 @@ def find_neighbours(fluid, s: Substep) -> None:
         s.i, s.j = fluid.backend.pairs(s.x, fluid.h)
 
 
+def list_walls(fluid, s: Substep) -> None:
+    """The static walls' contact list of the substep (``wall_list``): the broad phase once, for
+    the iterations' wall projections (``walls_each_iteration``) and the walls' density
+    (``wall_density``); nothing when neither is on."""
+    d = fluid.definition
+    if not (d.walls_each_iteration or d.wall_density):
+        return
+    walls = s.walls
+    s.near_walls = near = WallList.build(walls, s.p, fluid.bounds, fluid.h - fluid.radius, fluid.radius,
+                                         WALL_SLACK * d.spacing, fluid.backend)
+    if d.wall_density and len(near.near):
+        cached = fluid._wall_cover
+        if cached is None or cached[0] is not walls:
+            fluid._wall_cover = cached = (walls, bound_cover(walls, fluid.bounds, d.spacing))
+        near.cover = cached[1]
+
+
 def solve_density(fluid, s: Substep) -> None:
     """The PBF iterations. Between them only the bounds are enforced (inside the iteration's own
     pass); walls and bodies are projected after the prediction and after the last iteration:
     sides are decided against the substep's start, so that stays tunnel-proof, and an iteration
-    moves a particle by far less than a radius. ``FluidDef.walls_each_iteration`` projects them
-    after every iteration instead (Macklin & Müller's order): water resting on segment walls
-    inside the bounds then settles as it does on the bounds, for ~1.4× a level's frame."""
+    moves a particle by far less than a radius. ``FluidDef.walls_each_iteration`` also projects
+    the static walls after every iteration (Macklin & Müller's order), over the substep's contact
+    list (``list_walls``): water resting on segment walls inside the bounds then settles as it
+    does on the bounds. ``FluidDef.wall_density`` adds the walls' density to each iteration's
+    constraint and credits the walls its push. ``FluidDef.density_tolerance`` ends the
+    iterations early once the solver's own mean compression is within it: the last one run is
+    then an extrapolated (Chebyshev) iterate, followed by the full collision pass as always."""
     d = fluid.definition
     # Grains leave the density constraint to contacts with friction (``granular``), swept after
     # each iteration; the Chebyshev step does not extrapolate their moves.
@@ -263,17 +293,32 @@ def solve_density(fluid, s: Substep) -> None:
     rho = fluid._rho
     frames = _body_frames(fluid, s, g)
     body = None if frames is None else (frames, fluid._body_rows)
+    near = s.near_walls
+    wall = None
+    bound_rows = None if d.wall_density else fluid._bound_rows  # the walls' density has the bounds
+    per_dt = fluid.mass / s.dt
+    # An adaptive count stops after the iteration whose own density error (of the positions it
+    # started from) is within ``density_tolerance``, once ``min_iterations`` have run.
+    adaptive = d.density_tolerance > 0.0
+    limit = (1.0 + d.density_tolerance) * d.rest_density * len(p)
     for it in range(d.iterations):
         last = it == d.iterations - 1
         if accelerate:
             weight = chebyshev_weight(it, d.chebyshev, weight) if not last else 1.0
             if g is not None:
                 previous[g.grain] = p.take(g.grain)
+        if d.wall_density:
+            wall = near.density(p, fluid._wall_tables, fluid.bounds, fluid.backend)
         rho = fluid.backend.pbf_iteration(p, li, lj, fluid.h, fluid.mass, d.rest_density, d.relaxation,
                                           d.scorr_k, d.scorr_dq * fluid.h, 4, fluid._grad_ref, d.omega,
                                           clamp=None if last else inside_bounds, clamped=s.clamped,
                                           clamped_previous=clamped_previous, previous=previous, weight=weight,
-                                          inv_mass=s.inv_mass, bounds=fluid._bound_rows, body=body)
+                                          inv_mass=s.inv_mass, bounds=bound_rows, body=body, wall=wall)
+        if wall is not None:
+            near.credit(fluid._wall_impulse, per_dt, s.ratio, weight, fluid.backend)
+        if adaptive and not last and it + 1 >= d.min_iterations:
+            # mean max(ρ/ρ0 − 1, 0) ≤ tolerance, as Σ max(ρ, ρ0) ≤ (1 + tolerance) ρ0 n.
+            last = float(np.maximum(rho, d.rest_density).sum()) <= limit
         if g is not None:
             _sweep_grains(fluid, s, g, last)
         if last:
@@ -282,13 +327,15 @@ def solve_density(fluid, s: Substep) -> None:
             if g is not None:
                 fluid._grains.rub_on_walls(p, s.x, s.v, before, s.dt, s.last, g.mu_particle, fluid._n_walls)
         elif d.walls_each_iteration:
-            before = p.copy() if previous is not None else None
-            s.last = fluid._collide(p, s.x, s.walls, s.bodies, s.dt, index=s.index)
-            if before is not None:
-                # The next Chebyshev step extrapolates from the projected iterate: the walls'
-                # push enters once, as the impulse they were credited with, not amplified.
-                previous += p - before
+            # The static walls of the substep's list; the next Chebyshev step extrapolates from
+            # the projected iterate (``previous`` moves with it): the walls' push enters once,
+            # as the impulse they were credited with, not amplified.
+            near.project(p, s.x, s.walls, fluid.radius, fluid._wall_impulse, per_dt, s.ratio, previous,
+                         fluid.backend)
         fluid._extras.pin(p)  # wall particles yield nothing to an iteration
+        if last:
+            break
+    fluid.last_iterations.append(it + 1)
     if g is not None:  # every particle's density, the grains' neighbours included
         _, r2, _ = pbf.pair_geometry(p, s.i, s.j)
         rho = pbf.density(len(p), s.i, s.j, r2, fluid.h, fluid.mass)
@@ -579,7 +626,7 @@ def share_with_bodies(fluid, s: Substep) -> None:
 
 
 PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, predicted_tension,
-       solve_density, respond_to_contacts, project_compression, viscosity, hold_wall_particles, kind_viscosity, credit_bounds, commit,
+       list_walls, solve_density, respond_to_contacts, project_compression, viscosity, hold_wall_particles, kind_viscosity, credit_bounds, commit,
        share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
 

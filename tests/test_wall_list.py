@@ -1,0 +1,134 @@
+"""The walls' contact list and density (``liquidplay.fluid.wall_list``) and the adaptive
+iteration count (``FluidDef.density_tolerance``)."""
+
+import numpy as np
+import pymunk
+import pytest
+
+from liquidplay import Fluid, FluidDef
+from liquidplay.fluid.pipeline import Substep
+from tests.conftest import BACKENDS
+
+DT = 1 / 60
+S = 6.0
+
+
+def _first_row_density(floor: str, backend: str) -> np.ndarray:
+    """The solver's density (walls' density on) of the bottom row of a rest lattice 8 rows deep,
+    resting a radius above a floor: one segment, a chain of short segments, or the bounds."""
+    space = pymunk.Space()
+    y_floor = 200.0
+    if floor == "segment":
+        space.add(pymunk.Segment(space.static_body, (-50, y_floor), (450, y_floor), 0.0))
+    elif floor == "chain":
+        xs = np.linspace(-50, 450, 60)  # joints every ~8.5 px, at no fixed phase to the lattice
+        space.add(*[pymunk.Segment(space.static_body, (a, y_floor), (b, y_floor), 0.0) for a, b in zip(xs, xs[1:])])
+    bottom = y_floor if floor != "bounds" else 200.0
+    fluid = Fluid(space, FluidDef(spacing=S, wall_density=True, backend=backend),
+                  bounds=(-100, -100, 500, bottom if floor == "bounds" else 300))
+    xs = np.arange(100, 300, S) + 0.5 * S
+    ys = bottom - 0.5 * S - S * np.arange(8)
+    x, y = np.meshgrid(xs, ys)
+    fluid.add_particles(np.stack((x.ravel(), y.ravel()), 1))
+    fluid._sort()
+    walls, _ = fluid._begin_step()
+    s = Substep(DT, walls, False)
+    s.x = s.p = fluid._z.copy()
+    s.keys = None
+    from liquidplay.fluid import pipeline
+    pipeline.find_neighbours(fluid, s)
+    pipeline.list_walls(fluid, s)
+    wall = s.near_walls.density(s.p, fluid._wall_tables, fluid.bounds, fluid.backend)
+    d = fluid.definition
+    rho = fluid.backend.pbf_iteration(s.p.copy(), s.i, s.j, fluid.h, fluid.mass, d.rest_density, d.relaxation,
+                                      0.0, 0.2 * fluid.h, 4, fluid._grad_ref, d.omega, wall=wall)
+    z = fluid._z
+    row = np.flatnonzero((np.abs(z.imag - ys[0]) < 1e-6) & (z.real > 130) & (z.real < 270))
+    return rho[row] / d.rest_density
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("floor", ["segment", "chain", "bounds"])
+def test_the_rest_lattice_resting_on_a_wall_is_at_rest_density_with_the_walls_density(floor, backend):
+    """The rest lattice is at ρ0 by construction of the particle mass; its bottom row, a radius
+    above a wall, counts the lattice continued behind the wall, so it reads ρ0 too (within the
+    along-the-wall average: 1 %), whether the wall is one segment, a chain of short segments
+    joined end to end (the joints read no denser) or a world bound."""
+    rho = _first_row_density(floor, backend)
+    assert len(rho) > 20
+    np.testing.assert_allclose(rho, 1.0, atol=0.01)
+
+
+def _film(backend: str, **fields):
+    """A film two particles thick resting against a frictionless vertical wall, released."""
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    wall = pymunk.Segment(space.static_body, (100, 0), (100, 1000), 0.0)
+    wall.friction = 0.0
+    space.add(wall)
+    fluid = Fluid(space, FluidDef(spacing=S, backend=backend, **fields), bounds=(0, 0, 400, 1200))
+    ys = 100 + S * np.arange(30)
+    for col in range(2):
+        fluid.add_particles(np.stack((np.full(len(ys), 100 + (col + 0.5) * S), ys), 1))
+    return fluid
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_thin_film_on_a_frictionless_wall_falls_freely_with_the_walls_density(backend):
+    """The walls' density only pushes (the constraint corrects compression only): a film two
+    particles thick against a frictionless wall falls as in free fall, g·t after t = 0.25 s
+    (within 3 %), and does not climb or cling to the wall."""
+    fluid = _film(backend, walls_each_iteration=True, wall_density=True)
+    frames = 15
+    for _ in range(frames):
+        fluid.step(DT)
+    vy = fluid.velocities[:, 1]
+    assert np.mean(vy) == pytest.approx(980 * frames * DT, rel=0.03)
+    assert fluid.positions[:, 0].min() >= 100.0 + 0.5 * S - 1e-6  # never into the wall
+
+
+def _pool(depth_rows: int, backend: str = "numba", **fields):
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    fluid = Fluid(space, FluidDef(spacing=S, backend=backend, **fields), bounds=(0, 0, 240, depth_rows * S + 60))
+    fluid.add_box((0, 60, 240, depth_rows * S + 60))
+    return fluid
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_adaptive_iteration_count_stops_early_in_shallow_water_and_iterates_in_deep(backend):
+    """With ``density_tolerance`` the iterations of a substep stop once the mean compression the
+    solver sees is within it: a settled pool 6 rows deep needs fewer than a pool 40 rows deep,
+    which iterates to the cap; the same start gives the same iterations and the same state."""
+    fields = dict(iterations=8, density_tolerance=0.003, min_iterations=1)
+    counts = {}
+    for rows in (6, 40):
+        runs = []
+        for _ in range(2):
+            fluid = _pool(rows, backend, **fields)
+            its = []
+            for frame in range(60):
+                fluid.step(DT)
+                if frame >= 40:
+                    its += fluid.last_iterations
+            runs.append((its, fluid.positions.tobytes()))
+        assert runs[0] == runs[1]
+        counts[rows] = np.mean(runs[0][0])
+    assert counts[6] < 3.0
+    assert counts[40] > counts[6] + 2.0
+
+
+def test_a_fixed_iteration_count_runs_every_iteration():
+    fluid = _pool(6, "numpy")
+    fluid.step(DT)
+    assert fluid.last_iterations == [FluidDef().iterations] * FluidDef().substeps
+
+
+@pytest.mark.parametrize("fields, message", [
+    (dict(iterations=3, min_iterations=4), "min_iterations 4 must be at most iterations"),
+    (dict(wall_density="yes"), "wall_density"),
+    (dict(density_tolerance=0.5), "density_tolerance"),
+])
+def test_bad_iteration_and_wall_fields_raise_a_clear_error(fields, message):
+    with pytest.raises(ValueError, match=message):
+        FluidDef(**fields)
