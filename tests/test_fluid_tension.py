@@ -1,8 +1,9 @@
 """A fluid kind's surface tension (``FluidKind.tension``, Akinci et al. 2013), checked against the
 issue's independent numbers: a square blob in zero gravity relaxes towards a circle (circularity
 4πA/P² ≥ 0.95 within 2 s, no particle lost), momentum is conserved to rounding and the centre of
-mass of a free blob moves as a free body, and a drop on a floor beads for a high tension while a
-low one spreads like water.
+mass of a free blob moves as a free body, a drop on a floor beads for a high tension while a
+low one spreads like water, and σ measured from one drop's capillary oscillation (Rayleigh's 2D
+mode 2) predicts another radius's frequency by ω ∝ R^(−3/2).
 
 Circularity is measured on the blob's outline: the contour where the colour field
 c(x) = Σ_j V W_poly6(x − x_j) (1 inside the fluid at rest density, 0 outside) crosses ½, traced by
@@ -10,6 +11,8 @@ marching squares on a 1 px grid. A disc scores ≈ 1 (the contour's segments cut
 a square π/4 = 0.785 (its corners, rounded by the kernel, lift it to 0.82); second moments could
 not tell the two apart (both are isotropic).
 """
+
+import math
 
 import numpy as np
 import pymunk
@@ -258,3 +261,78 @@ def test_a_level_with_a_bad_tension_or_wall_is_refused_with_its_path(key, value,
     with pytest.raises(LevelError, match=expected):
         parse_level(data)
 
+
+KICK = 0.12
+"""The mode-2 kick's rim speed, a fraction of R ω_γ (ω_γ = √(6γ/R³), the frequency if σ/ρ0 were
+γ): the drop then stretches to an aspect of about 1.4, far above its own noise (rms 11 px/s at
+γ = 10⁶), which at a third of this kick leaves the fit unreadable."""
+
+
+def drop_oscillation(gamma: float, radius: float, backend: str, kick: float = KICK) -> dict:
+    """A free drop's mode-2 capillary oscillation (zero gravity, 1/60 s frames): a disc of
+    ``radius`` px of a kind of ``tension`` γ settles for 1 s, is kicked with the mode's own
+    potential flow v = (x, −y)·U/R (U = ``kick``·R·ω_γ), and its deformation
+    D = (I_xx − I_yy)/(I_xx + I_yy) of the second moments is fitted with a damped cosine
+    e^(−βt)(a cos ωt + b sin ωt) + c over nine periods of ω_γ. Returns R (√(2⟨r²⟩) at the kick,
+    px), ω0 = √(ω² + β²) (the undamped frequency, rad/s), β (1/s), the fit's R², and σ/ρ0 =
+    ω0² R³ / 6 (px³/s²) from Rayleigh's 2D law ω² = (n³ − n) σ/(ρ R³) at n = 2."""
+    fluid = Fluid(pymunk.Space(), FluidDef(kinds=(FluidKind("tense", tension=gamma),), backend=backend),
+                  bounds=(0, 0, 2000, 2000))
+    fluid.add_circle((1000, 1000), radius)
+    for _ in range(60):
+        fluid.step(FRAME)
+    d = fluid.positions - fluid.positions.mean(axis=0)
+    r = math.sqrt(2.0 * float((d ** 2).sum(axis=1).mean()))
+    nominal = math.sqrt(6.0 * gamma / r**3)
+    kick_v = np.stack((d[:, 0], -d[:, 1]), axis=1) * (kick * nominal)
+    fluid.add_velocity(kick_v - fluid.velocities)
+    frames = int(math.ceil(9 * 2 * math.pi / nominal / FRAME))
+    t = FRAME * np.arange(1, frames + 1)
+    shape = np.empty(frames)
+    for k in range(frames):
+        fluid.step(FRAME)
+        d = fluid.positions - fluid.positions.mean(axis=0)
+        ixx, iyy = float((d[:, 0] ** 2).sum()), float((d[:, 1] ** 2).sum())
+        shape[k] = (ixx - iyy) / (ixx + iyy)
+    omega, beta, quality = _fit_damped_cosine(t, shape, nominal)
+    omega0 = math.hypot(omega, beta)
+    return {"radius": r, "omega": omega0, "beta": beta, "quality": quality, "sigma": omega0**2 * r**3 / 6.0}
+
+
+def _fit_damped_cosine(t: np.ndarray, y: np.ndarray, scale: float) -> tuple[float, float, float]:
+    """(ω, β, R²) of the least-squares fit y ≈ e^(−βt)(a cos ωt + b sin ωt) + c: a grid over
+    ω ∈ (0.03, 1.5)·``scale`` and β ∈ [0, 0.6]·``scale``, each point solved for a, b, c, then a
+    finer grid about the best point."""
+    def residuals(omegas, betas):
+        w, b = np.meshgrid(omegas, betas, indexing="ij")
+        e = np.exp(-b[..., None] * t)
+        cols = np.stack((e * np.cos(w[..., None] * t), e * np.sin(w[..., None] * t), np.ones_like(e)), axis=-1)
+        normal = np.einsum("...ti,...tj->...ij", cols, cols)
+        coef = np.linalg.solve(normal, np.einsum("...ti,t->...i", cols, y)[..., None])[..., 0]
+        res = ((np.einsum("...ti,...i->...t", cols, coef) - y) ** 2).sum(axis=-1)
+        k = np.unravel_index(int(np.argmin(res)), res.shape)
+        return float(w[k]), float(b[k]), float(res[k])
+
+    omega, beta, _ = residuals(np.linspace(0.03, 1.5, 150) * scale, np.linspace(0.0, 0.6, 25) * scale)
+    dw, db = 0.01 * scale, 0.025 * scale
+    omega, beta, res = residuals(np.linspace(omega - dw, omega + dw, 41), np.linspace(max(beta - db, 0.0), beta + db, 41))
+    return omega, beta, 1.0 - res / float(((y - y.mean()) ** 2).sum())
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_sigma_measured_on_one_drop_predicts_another_drops_capillary_frequency(backend):
+    """σ/ρ0 from a drop of R = 45 px's mode-2 oscillation (Rayleigh, 2D: ω² = 6σ/(ρR³)) predicts
+    the frequency of a drop of R = 30 px by the capillary scaling ω ∝ R^(−3/2) within 12 %
+    (measured: numba +3 %, numpy −5 %). The tolerance tells the scaling from its neighbours:
+    ω ∝ R^(−1) or R^(−2) would miss by about 20 %."""
+    gamma = 1e6
+    big, small = drop_oscillation(gamma, 45.0, backend), drop_oscillation(gamma, 30.0, backend)
+    assert big["quality"] > 0.9 and small["quality"] > 0.9  # a clean damped oscillation each
+    assert big["beta"] < 0.5 * big["omega"]  # underdamped: a period could be read
+    predicted = math.sqrt(6.0 * big["sigma"] / small["radius"] ** 3)
+    assert small["omega"] == pytest.approx(predicted, rel=0.12)
+    ratio = big["radius"] / small["radius"]
+    for power in (1.0, 2.0):
+        assert abs(small["omega"] / (big["omega"] * ratio**power) - 1.0) > 0.12
+    # What a `tension` means: σ/ρ0 ≈ 0.13 γ here (benchmarks/tension_calibration.py has the table).
+    assert 0.08 < big["sigma"] / gamma < 0.2

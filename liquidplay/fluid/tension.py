@@ -33,10 +33,11 @@ carries β = ``CURVATURE_WEIGHT`` = 0.1. Measured on a 120 px square in zero gra
 hold it at 0.86–0.92, and the opposite sign of the normals blows the blob apart.
 
 Units: γ (``FluidKind.tension``) is in px³/s², the units of a 2D surface tension per unit rest
-density (σ/ρ0); the acceleration scale at the particle size is γ/h² (px/s²). Its value is a
-strength, not calibrated against a measured σ: a free drop's mode-2 oscillation, whose Rayleigh
-frequency ω² = 6σ/(ρR³) would give σ, is damped within a period or two at these sizes (R = 30 px,
-γ = 10⁶; PBF and SPH), so no clean period could be read. Both terms are pair forces, equal and
+density (σ/ρ0); the acceleration scale at the particle size is γ/h² (px/s²). The surface tension
+it makes is measured from a free drop's mode-2 oscillation (Rayleigh, 2D: ω² = 6σ/(ρR³)),
+kicked with the mode's own flow (``benchmarks/tension_calibration.py``): σ ≈ 0.12 ρ0 γ
+(0.10–0.15 for γ from 3·10⁵ to 5·10⁶ and R from 30 to 60 px, PBF defaults), and σ measured at
+one radius predicts the frequency at another by ω ∝ R^(−3/2) within 3–11 %. Both terms are pair forces, equal and
 opposite: total momentum is conserved to rounding and the centre of mass of a free blob does not
 move. With kinds of different density (``FluidKind.density``, w_i = m0/m_i) each pair's velocity
 change is split by inverse mass, Δv_i = 2 w_i/(w_i + w_j) a_ij Δt and Δv_j = −2 w_j/(w_i + w_j)
