@@ -16,6 +16,11 @@ for the same BUDGET (``--searches`` picks one or both; each run is one JSON line
 run at different times), and prints their win counts with 95 % intervals (the GA ÷ random table).
 The hit rate is the share of rollouts that win; "after batch 1" leaves out the GA's first
 generation, which is mostly planned routes, so it shows what the evolution itself adds.
+
+``--recorded TRIALS`` instead replays each level's recorded solution and TRIALS copies of it
+jittered as ``liquidplay solve --robustness`` jitters its witness (every dig point ±5 px, every
+action ±5 frames; ``--seed`` picks the copies) and prints how many win and at which frames:
+the robustness of the solution a level ships with.
 """
 
 from __future__ import annotations
@@ -115,6 +120,37 @@ def compare(paths, budget: int, population: int, jobs: int, seed: int, out: Path
             print(json.dumps(row), flush=True)
 
 
+def recorded(paths, trials: int, jobs: int, seed: int) -> None:
+    """The recorded solution of each level and ``trials`` jittered copies of it (module docstring),
+    replayed to the solver's horizon; one line per level."""
+    import numpy as np
+
+    from liquidplay.solve import Evaluator, SearchSpace
+    from liquidplay.solve.genome import DigGene, TapGene, start_frames
+    from liquidplay.solve.report import _horizon_frames
+    from liquidplay.solve.search import jitter
+
+    for path in paths:
+        level, _, text = level_text(path)
+        horizon = _horizon_frames(level, None)
+        latest, early = start_frames(horizon)
+        space = SearchSpace.from_level(level, latest, early_frames=early)
+        taps = np.array(space.taps, dtype=float).reshape(-1, 2)
+        # A recorded tap becomes a tap on the nearest tappable element (a tap hits within 30 px).
+        genome = tuple(DigGene(a.frame, a.radius, tuple(map(tuple, a.points))) if hasattr(a, "points")
+                       else TapGene(a.frame, int(np.argmin(np.hypot(*(taps - a.position).T))))
+                       for a in level.solution)
+        rng = np.random.default_rng([seed, 2])
+        copies = [genome] + [jitter(rng, genome, space, 5.0, 5) for _ in range(trials)]
+        with Evaluator(text, latest, None, horizon, jobs) as ev:
+            out = ev.map(copies)
+        wins = [o.frames for o in out[1:] if o.won]
+        lost = [round(o.goal_fraction, 2) for o in out[1:] if not o.won]
+        print(f"{Path(path).stem}: recorded {'won' if out[0].won else out[0].status} at frame {out[0].frames}; "
+              f"jittered {len(wins)}/{trials} win (±5 px, ±5 f, seed {seed}), frames {min(wins, default='-')}–"
+              f"{max(wins, default='-')}; the losses' goal fractions {lost}", flush=True)
+
+
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     """95 % Wilson score interval of a hit rate k / n."""
     if n == 0:
@@ -181,9 +217,14 @@ def main(argv=None) -> int:
                    help="GA and random search with BUDGET rollouts each (see the module docstring)")
     p.add_argument("--searches", default="ga,random",
                    help="with --compare: which searches to run, comma-separated (ga, random)")
+    p.add_argument("--recorded", type=int, metavar="TRIALS",
+                   help="replay each level's recorded solution and TRIALS jittered copies (module docstring)")
     args = p.parse_args(argv)
     out = Path(args.out)
     paths = args.levels or sorted(str(q) for q in default_levels_dir().glob("*.json"))
+    if args.recorded:
+        recorded(paths, args.recorded, args.jobs, args.seed)
+        return 0
     if args.compare:
         if not args.table_only:
             compare(paths, args.compare, args.population, args.jobs, args.seed, out, args.searches.split(","))
