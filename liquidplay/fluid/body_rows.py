@@ -41,6 +41,7 @@ import numpy as np
 
 from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex
+from liquidplay.fluid.pbf import lattice_beyond_wall
 
 __all__ = ["BodyRows", "Frames", "rows_inside", "row_tables"]
 
@@ -49,20 +50,13 @@ def row_tables(spacing: float, h: float, samples: int = 64):
     """The rest lattice's rows beyond a flat surface, seen from a particle at distance d in
     [0, h] from it, for shapes holding 0, 1, 2, … rows: (step, Ψ, G) with Ψ[b, k] and G[b, k]
     the sums of (h² − r²)³ and (h − r)² (d_⊥/r) over the lattice points (columns a·spacing, rows
-    spacing/2 + c·spacing for c < b) at d = k·step, as ``pbf.bound_rows`` sums all of them."""
-    step = h / samples
-    d = np.arange(samples + 1) * step
-    reach = int(np.ceil(h / spacing)) + 1
-    cols = np.arange(-reach, reach + 1) * spacing
-    rows = spacing / 2 + np.arange(reach + 1) * spacing
-    dy = d[:, None, None] + rows[None, :, None]
-    r = np.hypot(cols[None, None, :], dy)
-    q = np.maximum(h * h - r * r, 0.0)
-    s = np.maximum(h - r, 0.0)
+    spacing/2 + c·spacing for c < b, ``pbf.lattice_beyond_wall``) at d = k·step, as
+    ``pbf.bound_rows`` sums all of them."""
+    step, dy, r, q, s = lattice_beyond_wall(spacing, h, samples)
     per_row_psi = (q * q * q).sum(axis=2)  # (samples + 1, rows)
     per_row_g = (s * s * dy / r).sum(axis=2)
-    psi = np.zeros((len(rows) + 1, samples + 1))
-    g = np.zeros((len(rows) + 1, samples + 1))
+    psi = np.zeros((dy.shape[1] + 1, samples + 1))
+    g = np.zeros((dy.shape[1] + 1, samples + 1))
     psi[1:] = np.cumsum(per_row_psi, axis=1).T
     g[1:] = np.cumsum(per_row_g, axis=1).T
     return step, psi, g

@@ -247,12 +247,13 @@ def project_density(
     return rho
 
 
-def bound_rows(spacing: float, h: float, samples: int = 64):
-    """The rest lattice's rows beyond a flat wall, seen from a particle at distance d in [0, h]
-    from it: (step, Ψ, G) with Ψ[k] = Σ (h² − r²)³ and G[k] = Σ (h − r)² (d_⊥/r) over the lattice
-    points (columns a·spacing, rows spacing/2 + b·spacing beyond the wall) at d = k·step (poly6's
-    and the spiky gradient's sums without their constants, as ``project_density`` carries its
-    pairs). A particle at rest a radius from the wall then has the rest lattice's density."""
+def lattice_beyond_wall(spacing: float, h: float, samples: int = 64):
+    """The rest lattice continued beyond a flat wall, seen from a particle at distance
+    d = k·step (k = 0 … ``samples``, step = h/samples) in front of it: (step, dy, r, q, s), each
+    of shape (samples + 1, rows, columns) over the lattice points (columns a·spacing, rows
+    spacing/2 + b·spacing beyond the wall): dy their distance along the normal, r their distance,
+    q = max(h² − r², 0) and s = max(h − r, 0). ``bound_rows`` and ``body_rows.row_tables`` sum
+    poly6's and the spiky gradient's terms over them."""
     step = h / samples
     d = np.arange(samples + 1) * step
     reach = int(np.ceil(h / spacing)) + 1
@@ -262,6 +263,16 @@ def bound_rows(spacing: float, h: float, samples: int = 64):
     r = np.hypot(cols[None, None, :], dy)
     q = np.maximum(h * h - r * r, 0.0)
     s = np.maximum(h - r, 0.0)
+    return step, dy, r, q, s
+
+
+def bound_rows(spacing: float, h: float, samples: int = 64):
+    """The rest lattice's rows beyond a flat wall, seen from a particle at distance d in [0, h]
+    from it: (step, Ψ, G) with Ψ[k] = Σ (h² − r²)³ and G[k] = Σ (h − r)² (d_⊥/r) over the lattice
+    points of ``lattice_beyond_wall`` at d = k·step (poly6's and the spiky gradient's sums
+    without their constants, as ``project_density`` carries its pairs). A particle at rest a
+    radius from the wall then has the rest lattice's density."""
+    step, dy, r, q, s = lattice_beyond_wall(spacing, h, samples)
     psi = (q * q * q).sum(axis=(1, 2))
     g = (s * s * dy / r).sum(axis=(1, 2))
     return step, psi, g
