@@ -1,12 +1,13 @@
 """The bodies' share of the PBF density: the rest lattice's rows inside each body shape.
 
 A particle next to a body misses the neighbours whose place the body takes, so its density is
-low and PBF's constraint (which corrects only compression) gives it no pressure. Water then packs
-against a body tighter than the lattice (15 particles in a row under a floating box 60 px wide
-where the lattice holds 10), a film under a heavy body is squeezed in from the sides and carries
-the body like a solid, and light particles against a body's sides are held there by the water's
-pressure: oil crept down a floating body's sides, and a body of 0.9 ρ0 under an oil layer sank
-until its bottom was 35 px below the interface where two-layer Archimedes gives 18.
+low and PBF's constraint (which corrects only compression) gives it no pressure. Without the
+rows, water packs against a body tighter than the lattice (15 particles in a row under a floating
+box 60 px wide where the lattice holds 10), a film under a heavy body is squeezed in from the
+sides and carries the body like a solid, and light particles against a body's sides are held
+there by the water's pressure: oil creeps down a floating body's sides, and a body of 0.9 ρ0
+under an oil layer sinks until its bottom is 35 px below the interface where two-layer
+Archimedes gives 18 (with the rows: 18.3, ``benchmarks/fluid_targets.py --only layers``).
 
 So each body shape counts, in the density of every particle near its surface (within
 h − spacing/2: farther out no row lies within h), the rows of the rest lattice that would fill
