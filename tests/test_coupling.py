@@ -377,7 +377,7 @@ def test_very_light_and_very_heavy_bodies_stay_stable():
 def test_a_very_light_box_floats_at_its_draft_in_still_water():
     """Archimedes at 0.1 ρ0: a box 80 × 40 px floats with a tenth of its height under the surface
     (4 px) within half a spacing, the resolution of a surface of particles (measured 1.7 px with
-    numba, 2.1 with numpy; 3.8 before the bodies counted in the density)."""
+    numba, 2.1 with numpy; without the bodies' rows in the density it floats at 3.8)."""
     W, TOP, D = 360.0, 200.0, 84.0
     space, fluid = _tank(W, TOP, D)
     light, _ = _box_body(space, (W / 2, TOP - D - 10), (80, 40), 0.1 * fluid.definition.rest_density)

@@ -157,7 +157,7 @@ def test_a_body_floats_in_water_under_oil_at_the_two_layer_archimedes_depth(back
     """Archimedes with two layers: a box of 0.9 ρ0 released with its bottom on the interface of
     water under oil (0.8) sinks until the water and the oil it displaces weigh what it does, its
     bottom (0.9 − 0.8)/(1 − 0.8) · H = 18 px below the interface. Light particles that crept down
-    its sides would hold it deeper: it sank to 35 px before the bodies counted in the density."""
+    its sides would hold it deeper: without the bodies' rows in the density it sinks to 35 px."""
     space, fluid = _tank(backend, kinds=(WATER, OIL), width=LAYERS_W, height=LAYERS_H)
     interface0 = LAYERS_H - WATER_D
     body = pymunk.Body()
