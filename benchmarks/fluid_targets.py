@@ -29,11 +29,15 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
 - ``torricelli`` — a tank 300 px wide filled 60 particles (360 px) deep; its right wall has a slot
   6 particles (36 px) tall whose centre is 48 px above the floor (static segments of radius 2 px
   with rounded ends, the opening between them exactly 36 px); the jet falls into open space and
-  is drained below and beyond. From 0.5 s to 1.5 s: the jet speed = median |v| of the particles
-  at the vena contracta (from a/3 to 2a/3 past the wall's outer face, a = 36 px; the jet is
-  still accelerating through the slot itself), against √(2gh) with the head h = slot centre − the
-  surface at the same frame (surface from the tank's particle count, s² each, over its width);
-  Cd = Q/(a√(2gh)) with Q = s² × the particles leaving the tank per second (0.2 s windows).
+  is drained below and beyond. From 0.5 s to 1.5 s: the jet speed = median over the particles
+  one to two slot widths a past the wall's outer face (the vena contracta: Kirchhoff's ideal jet
+  from a slot is done contracting there, its fluid at 0.9998 of the final speed, against 0.975 at
+  a/3–2a/3, ``kirchhoff_jet_speed``) of |v| / √(2g(y − surface)), y the particle's own height (the
+  jet falls) and the surface that of the moment it left the slot (the tank drains); the surface
+  as a gauge reads it: the median top particle of the columns more than 5 spacings from either
+  wall, less half a spacing (the particle count over the width overstates it wherever the water
+  is denser than ρ0; the difference is reported); Cd = Q/(a√(2gh)) with Q = s² × the particles
+  leaving the tank per second (0.2 s windows) and h = slot centre − surface.
 - ``tank`` — a still tank 40 particles wide (240 px), filled 90 (and 45) particles deep, walled by
   frictionless static segments of radius 0: a floor and two side walls, each side wall split into
   segments 10 spacings (60 px) long. Variant "on bounds": the segments lie exactly on the world
@@ -291,9 +295,41 @@ def slosh_rows(solver: str, backend: str) -> list[Row]:
 
 
 # -- scene: Torricelli ----------------------------------------------------------------------------
+def kirchhoff_jet(n: int = 1200) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kirchhoff's free-streamline jet from a sharp slot of half-width 1 in an infinite wall
+    (e.g. Milne-Thomson, *Theoretical Hydrodynamics* §11.40), sampled: with ζ = (u − iv)/V on the
+    quarter disc, z(ζ) = −L (1/ζ + log((ζ − 1)/(ζ + 1))) + 2iδ, δ = π/(π + 2) the jet's final
+    half-width (contraction Cc = δ), L = 2δ/π; the wall is x = 0, the jet runs along +x. Returns
+    the upper half of the flow sampled on an n × n polar grid of ζ, graded towards the jet's far
+    end ζ = 1 (1 − r and θ log-spaced down to 10⁻⁷): positions z, speeds |ζ| (/ V) and each
+    sample's area |dz/dζ|² r dr dθ."""
+    delta = math.pi / (math.pi + 2)
+    scale = 2 * delta / math.pi
+    r1 = 1.0 - np.logspace(0, -7, n)[1:]
+    th1 = 0.5 * math.pi * np.logspace(-7, 0, n)[:-1]
+    r, th = np.meshgrid(r1, th1)
+    dr, dth = np.meshgrid(np.gradient(r1), np.gradient(th1))
+    zeta = r * np.exp(1j * th)
+    z = -scale * (1 / zeta + np.log((zeta - 1) / (zeta + 1))) + 2j * delta
+    area = np.abs(scale * (1 / zeta ** 2 - 2 / (zeta ** 2 - 1))) ** 2 * r * dr * dth
+    return z, r, area
+
+
+def kirchhoff_jet_speed(x0: float, x1: float) -> float:
+    """Median speed / V of the ideal jet's fluid (``kirchhoff_jet``) between x0 and x1 slot
+    half-widths past the slot, by area: how far past the slot a measured speed is the jet's own
+    (0.84 over the first 2/3 of a half-width, 0.975 at 0.78–1.44, 0.9998 at 2–4)."""
+    z, speed, area = kirchhoff_jet()
+    inside = (z.real >= x0) & (z.real < x1)
+    speed, weight = speed[inside], area[inside]
+    order = np.argsort(speed)
+    cum = np.cumsum(weight[order])
+    return float(speed[order][np.searchsorted(cum, 0.5 * cum[-1])])
+
+
 def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5) -> dict:
     """A tank emptying through a side slot; returns jet speed / √(2gh) and Cd (means over the
-    window), and the head range."""
+    window), the head range and the head the particle count would give instead."""
     width = 50 * S
     fill = 60 * S
     floor = fill + 6 * S
@@ -311,23 +347,46 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
     fluid.add_drain((width + 420.0, 0.0, width + 480.0, floor + 150.0))
     fluid.add_box((0.0, floor - fill, width - rw, floor))
     inner_width = width - rw
+    columns = int(math.ceil(width / S))
+    outer = width + rw
     window = int(round(0.2 / DT))
-    counts, heads, ratios = [], [], []
+    times, counts, surfaces, counted = [], [], [], []
+    jets = []
     for _ in range(int(round(stop / DT))):
         fluid.step(DT)
         pos, vel = fluid.positions, fluid.velocities
         in_tank = pos[:, 0] < width
-        surface = floor - in_tank.sum() * S * S / inner_width
-        head = centre - surface
+        # The free surface as a gauge reads it: the median over the columns more than 5 spacings
+        # from either wall of the highest particle, less half a spacing (where a rest lattice's
+        # top row puts its volume's edge). The particle count over the width reads it only for
+        # water at ρ0 everywhere: PBF's is 1 % denser at depth and packs its row along the floor
+        # and each side wall at 2/3 of a spacing, which put that surface 10 px too high.
+        col = (pos[in_tank, 0] // S).astype(int)
+        top = np.full(columns, np.inf)
+        np.minimum.at(top, col, pos[in_tank, 1])
+        gauge = top[5:columns - 5]
+        surface = float(np.median(gauge[np.isfinite(gauge)])) - 0.5 * S
+        times.append(fluid.time)
         counts.append(int(in_tank.sum()))
-        heads.append(head)
+        surfaces.append(surface)
+        counted.append(floor - in_tank.sum() * S * S / inner_width)
         if fluid.time >= start - 1e-9:
-            # At the vena contracta, about half a slot width past the wall's outer face.
-            jet = ((pos[:, 0] > width + rw + slot / 3) & (pos[:, 0] < width + rw + 2 * slot / 3)
-                   & (np.abs(pos[:, 1] - centre) < 0.5 * slot))
-            if jet.sum() >= 3:
-                ratios.append(float(np.median(np.hypot(*vel[jet].T))) / math.sqrt(2 * G * head))
-    counts, heads = np.array(counts), np.array(heads)
+            jets.append((fluid.time, pos, vel))
+    times, counts, surfaces = np.array(times), np.array(counts), np.array(surfaces)
+    ratios = []
+    for t, pos, vel in jets:
+        # Past the contraction: from one to two slot widths beyond the wall's outer face an ideal
+        # jet moves at 0.9998 of its final speed (``kirchhoff_jet_speed``; at a/3–2a/3, where this
+        # scene read it before, 0.975). Bernoulli from the surface along each particle's path,
+        # with its own height (the jet falls) and the head of when it left the slot (the tank
+        # drains meanwhile).
+        jet = ((pos[:, 0] > outer + slot) & (pos[:, 0] < outer + 2 * slot)
+               & (np.abs(pos[:, 1] - centre) < slot))
+        if jet.sum() >= 3:
+            left = t - (pos[jet, 0] - width) / np.maximum(vel[jet, 0], 1.0)
+            fall = pos[jet, 1] - np.interp(left, times, surfaces)
+            ratios.append(float(np.median(np.hypot(*vel[jet].T) / np.sqrt(2 * G * fall))))
+    heads = centre - surfaces
     first = int(round(start / DT)) - 1
     cds = []
     for k0 in range(first, len(counts) - window, window):
@@ -335,16 +394,18 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
         h = 0.5 * (heads[k0] + heads[k0 + window])
         cds.append(q / (slot * math.sqrt(2 * G * h)))
     return {"speed": float(np.mean(ratios)) if ratios else float("nan"), "cd": float(np.mean(cds)),
-            "head": (float(heads[first]), float(heads[-1]))}
+            "head": (float(heads[first]), float(heads[-1])),
+            "count_head": float(np.mean(centre - np.array(counted[first:])) - np.mean(heads[first:]))}
 
 
 def torricelli_rows(solver: str, backend: str) -> list[Row]:
     m = torricelli(solver, backend)
     name = "Torricelli, slot 36 px"
     return [
-        Row(name, "jet speed / √(2gh)", "≥ 0.92",
+        Row(name, "jet speed / √(2gh), a–2a past the slot", "≥ 0.92",
             f"{m['speed']:.3f} (head {m['head'][0]:.0f}→{m['head'][1]:.0f} px)", m["speed"] >= 0.92),
         Row(name, "discharge coefficient Cd", "0.55–0.67", f"{m['cd']:.3f}", 0.55 <= m["cd"] <= 0.67),
+        Row(name, "head from the particle count − gauge head, px", "", f"{m['count_head']:+.1f}"),
     ]
 
 

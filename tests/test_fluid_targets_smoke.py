@@ -58,3 +58,21 @@ def test_pbf_tank_walls_inside_the_bounds_carry_hydrostatic_pressure(targets, ba
                            columns=24, panel_rows=4)
     assert m["wall_slope"] == pytest.approx(1.0, abs=0.10)
     assert m["floor"] == pytest.approx(1.0, abs=0.10)
+
+
+def test_kirchhoff_reference_jet_contracts_to_pi_over_pi_plus_2_and_is_done_accelerating_past_one_slot(targets):
+    """The ideal jet the Torricelli scene's window is chosen by: its free streamline leaves the
+    lip (0, 1) and ends at half-width π/(π + 2) (Kirchhoff's contraction coefficient 0.611), the
+    samples tile the slot's mouth with their areas, and its fluid moves at V only once it is past
+    the contraction (not yet at the mouth)."""
+    import math
+
+    z, speed, area = targets.kirchhoff_jet()
+    far = (z.real > 3) & (z.real < 4)
+    assert z.imag[far].max() == pytest.approx(math.pi / (math.pi + 2), abs=2e-3)
+    near_lip = np.argmin(np.abs(z - 1j))
+    assert abs(z.flat[near_lip] - 1j) < 1e-2 and speed.flat[near_lip] > 0.99  # the free streamline is at V
+    mouth = (z.real > -1) & (z.real < 0) & (z.imag < 1)
+    assert area[mouth].sum() == pytest.approx(1.0, rel=2e-3)
+    assert targets.kirchhoff_jet_speed(0.0, 2 / 3) < 0.9
+    assert targets.kirchhoff_jet_speed(2.0, 4.0) > 0.999
