@@ -25,7 +25,7 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   periods.) Over 9 s (about 4 periods): period = twice the mean time between successive
   zero crossings of a(t) against linear theory 2π/ω, ω² = g k tanh(k h), k = π/L; amplitude
   kept per period = exp(slope·T), the slope of log max|a| between crossings against time
-  (target ≥ 0.85).
+  (target ≥ 0.85). ``slosh3`` (only when named) runs it at A = 4, 5 and 6 % of h.
 - ``torricelli`` — a tank 300 px wide filled 60 particles (360 px) deep; its right wall has a slot
   6 particles (36 px) tall whose centre is 48 px above the floor (static segments of radius 2 px
   with rounded ends, the opening between them exactly 36 px); the jet falls into open space and
@@ -37,7 +37,9 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   as a gauge reads it: the median top particle of the columns more than 5 spacings from either
   wall, less half a spacing (the particle count over the width overstates it wherever the water
   is denser than ρ0; the difference is reported); Cd = Q/(a√(2gh)) with Q = s² × the particles
-  leaving the tank per second (0.2 s windows) and h = slot centre − surface.
+  leaving the tank per second (0.2 s windows) and h = slot centre − surface. Reported beside: the
+  same jet speed of the particles that 0.3 s before were in the row against the slot's wall or
+  the floor (centres within a spacing of its face) and of the others, with their shares.
 - ``tank`` — a still tank 40 particles wide (240 px), filled 90 (and 45) particles deep, walled by
   frictionless static segments of radius 0: a floor and two side walls, each side wall split into
   segments 10 spacings (60 px) long. Variant "on bounds": the segments lie exactly on the world
@@ -282,10 +284,10 @@ def slosh(solver: str, backend: str, depth_rows: int = 30, seconds: float = 9.0,
             "extrema": len(peaks)}
 
 
-def slosh_rows(solver: str, backend: str) -> list[Row]:
-    m = slosh(solver, backend)
+def slosh_rows(solver: str, backend: str, amplitude: float = 0.05) -> list[Row]:
+    m = slosh(solver, backend, amplitude=amplitude)
     err = m["period"] / m["theory"] - 1
-    name = "sloshing h/L = 0.5, L = 360 px, A = 5 % h"
+    name = f"sloshing h/L = 0.5, L = 360 px, A = {100 * amplitude:.0f} % h"
     return [
         Row(name, f"period vs linear theory {m['theory']:.3f} s", "within 3 %",
             f"{m['period']:.3f} s ({100 * err:+.1f} %)", abs(err) <= 0.03),
@@ -294,8 +296,14 @@ def slosh_rows(solver: str, backend: str) -> list[Row]:
     ]
 
 
+def slosh_amplitude_rows(solver: str, backend: str) -> list[Row]:
+    """``slosh`` started at A = 4, 5 and 6 % of h: one amplitude's figure scatters by a few
+    hundredths of the kept share from setting to setting, three show whether a change holds."""
+    return [r for a in (0.04, 0.05, 0.06) for r in slosh_rows(solver, backend, a)]
+
+
 # -- scene: Torricelli ----------------------------------------------------------------------------
-def kirchhoff_jet(n: int = 1200) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def kirchhoff_jet(n: int = 500) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Kirchhoff's free-streamline jet from a sharp slot of half-width 1 in an infinite wall
     (e.g. Milne-Thomson, *Theoretical Hydrodynamics* §11.40), sampled: with ζ = (u − iv)/V on the
     quarter disc, z(ζ) = −L (1/ζ + log((ζ − 1)/(ζ + 1))) + 2iδ, δ = π/(π + 2) the jet's final
@@ -329,7 +337,8 @@ def kirchhoff_jet_speed(x0: float, x1: float) -> float:
 
 def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5) -> dict:
     """A tank emptying through a side slot; returns jet speed / √(2gh) and Cd (means over the
-    window), the head range and the head the particle count would give instead."""
+    window), the head range, the head the particle count would give instead, and the jet speed
+    and share of the particles from the walls' rows and from the interior."""
     width = 50 * S
     fill = 60 * S
     floor = fill + 6 * S
@@ -351,7 +360,7 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
     outer = width + rw
     window = int(round(0.2 / DT))
     times, counts, surfaces, counted = [], [], [], []
-    jets = []
+    jets, frames = [], []
     for _ in range(int(round(stop / DT))):
         fluid.step(DT)
         pos, vel = fluid.positions, fluid.velocities
@@ -370,11 +379,15 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
         counts.append(int(in_tank.sum()))
         surfaces.append(surface)
         counted.append(floor - in_tank.sum() * S * S / inner_width)
+        # Each frame's particles by id, to tell the jet's particles by where they came from.
+        frames.append((np.array(fluid.ids), pos))
         if fluid.time >= start - 1e-9:
-            jets.append((fluid.time, pos, vel))
+            jets.append((len(frames) - 1, fluid.time, pos, vel))
     times, counts, surfaces = np.array(times), np.array(counts), np.array(surfaces)
     ratios = []
-    for t, pos, vel in jets:
+    by_origin: dict[str, list] = {"interior": [], "wall layers": []}
+    back = int(round(0.3 / DT))
+    for k, t, pos, vel in jets:
         # Past the contraction: from one to two slot widths beyond the wall's outer face an ideal
         # jet moves at 0.9998 of its final speed (``kirchhoff_jet_speed``; at a/3–2a/3, where this
         # scene read it before, 0.975). Bernoulli from the surface along each particle's path,
@@ -385,7 +398,17 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
         if jet.sum() >= 3:
             left = t - (pos[jet, 0] - width) / np.maximum(vel[jet, 0], 1.0)
             fall = pos[jet, 1] - np.interp(left, times, surfaces)
-            ratios.append(float(np.median(np.hypot(*vel[jet].T) / np.sqrt(2 * G * fall))))
+            ratio = np.hypot(*vel[jet].T) / np.sqrt(2 * G * fall)
+            ratios.append(float(np.median(ratio)))
+            # Where they were 0.3 s before: in the row against the slot's wall or the floor (their
+            # centres within a spacing of its face), or inside the water.
+            ids0, pos0 = frames[k - back]
+            order = np.argsort(ids0)
+            found = np.searchsorted(ids0, frames[k][0][jet], sorter=order)
+            then = pos0[order[np.minimum(found, len(order) - 1)]]
+            layer = (then[:, 0] > width - rw - S) | (then[:, 1] > floor - rw - S)
+            by_origin["wall layers"].append((ratio[layer], int(layer.sum())))
+            by_origin["interior"].append((ratio[~layer], int((~layer).sum())))
     heads = centre - surfaces
     first = int(round(start / DT)) - 1
     cds = []
@@ -395,7 +418,10 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
         cds.append(q / (slot * math.sqrt(2 * G * h)))
     return {"speed": float(np.mean(ratios)) if ratios else float("nan"), "cd": float(np.mean(cds)),
             "head": (float(heads[first]), float(heads[-1])),
-            "count_head": float(np.mean(centre - np.array(counted[first:])) - np.mean(heads[first:]))}
+            "count_head": float(np.mean(centre - np.array(counted[first:])) - np.mean(heads[first:])),
+            "origin": {name: (float(np.median(np.concatenate([r for r, _ in got]))),
+                              sum(n for _, n in got) / max(1, sum(n for g in by_origin.values() for _, n in g)))
+                       for name, got in by_origin.items()}}
 
 
 def torricelli_rows(solver: str, backend: str) -> list[Row]:
@@ -406,6 +432,8 @@ def torricelli_rows(solver: str, backend: str) -> list[Row]:
             f"{m['speed']:.3f} (head {m['head'][0]:.0f}→{m['head'][1]:.0f} px)", m["speed"] >= 0.92),
         Row(name, "discharge coefficient Cd", "0.55–0.67", f"{m['cd']:.3f}", 0.55 <= m["cd"] <= 0.67),
         Row(name, "head from the particle count − gauge head, px", "", f"{m['count_head']:+.1f}"),
+        *(Row(name, f"jet speed of the particles from {origin} (0.3 s before), share", "",
+              f"{speed:.3f}, {share:.2f}") for origin, (speed, share) in m["origin"].items()),
     ]
 
 
@@ -827,8 +855,9 @@ SCENES = {
     "layers": layers_rows,
 }
 """Scenes run by default, in table order."""
-EXTRA = {"speed": speed_rows}
-"""Scenes run only when named with ``--only`` (timings want a quiet machine)."""
+EXTRA = {"speed": speed_rows, "slosh3": slosh_amplitude_rows}
+"""Scenes run only when named with ``--only`` (timings want a quiet machine; ``slosh3`` is
+``slosh`` at three amplitudes)."""
 
 
 def format_table(rows: list[tuple[str, Row]]) -> str:
