@@ -17,7 +17,7 @@ import numpy as np
 
 from liquidplay.fluid import neighbors, pbf, sph
 from liquidplay.fluid.complex_product import fma_intrinsic, fused_multiply_add
-from liquidplay.fluid.neighbors import cap_ranges, cell_keys, pairs_sorted
+from liquidplay.fluid.neighbors import MAX_CANDIDATES, cell_keys, pairs_sorted
 from liquidplay.fluid.scratch import Scratch
 
 __all__ = ["NUMPY", "NumpyBackend", "NumbaBackend", "compiled_loop", "get_backend", "njit_cached", "numba_available"]
@@ -129,10 +129,13 @@ class NumpyBackend:
         """The compiled twin of ``loop`` on this backend, or None: run the numpy reference."""
         return None
 
-    def pairs(self, z, h, keys=None, ncols=None):
+    def pairs(self, z, h, keys=None, ncols=None, scratch=False):
         """Unique pairs closer than ``h`` of positions ``z`` in cell order.
 
         ``keys``/``ncols`` are the sorted cell keys of the sort that put them in order, if known.
+        ``scratch``: the pairs may be views of this backend's work arrays, valid only until its
+        next search (the fluid's substep, which searches again in the next one); else they are
+        the caller's own arrays.
         """
         return pairs_sorted(z.real, z.imag, h, keys, ncols)
 
@@ -205,12 +208,14 @@ class NumbaBackend(NumpyBackend):
         self._work_n = np.empty(0)
         self._work_pairs = np.empty(0)
         self._work_views = ((-1, -1), None)  # (n, npairs) and the views ``_work`` gave for them
+        self._pair_work = (np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp))
+        """The search's candidate arrays (``pairs``), grown as needed."""
         self._clamp_box = (None, _NO_CLAMP)  # the last clamp tuple and its array
 
     def kernel(self, loop, uses=()):
         return compiled_loop(loop, uses)
 
-    def pairs(self, z, h, keys=None, ncols=None):
+    def pairs(self, z, h, keys=None, ncols=None, scratch=False):
         if len(z) < 2:
             empty = np.zeros(0, dtype=np.intp)
             return empty, empty
@@ -218,8 +223,17 @@ class NumbaBackend(NumpyBackend):
         y = np.ascontiguousarray(z.imag)
         if keys is None:
             keys, ncols = cell_keys(x, y, h)
-        own_end, lo, hi = cap_ranges(*self.kernel(neighbors.ranges_from_keys_loop)(keys, ncols))
-        return self.kernel(neighbors.pairs_from_ranges_loop)(x, y, own_end, lo, hi, h)
+        own_end, lo, hi = self.kernel(neighbors.ranges_from_keys_loop)(keys, ncols)
+        loop = self.kernel(neighbors.pairs_from_ranges_loop)
+        pi, pj = self._pair_work
+        m = loop(x, y, own_end, lo, hi, h, MAX_CANDIDATES, pi, pj)
+        if m < 0:
+            size = max(-m, int(1.25 * pi.size))
+            self._pair_work = pi, pj = np.empty(size, dtype=np.intp), np.empty(size, dtype=np.intp)
+            m = loop(x, y, own_end, lo, hi, h, MAX_CANDIDATES, pi, pj)
+        if scratch:
+            return pi[:m], pj[:m]
+        return pi[:m].copy(), pj[:m].copy()
 
     def _work(self, n, npairs):
         """Scratch (8, n) and (3, npairs) for the compiled iteration, reused across calls and

@@ -297,15 +297,19 @@ def ranges_from_keys_loop(keys, ncols):
     return own_end, lo, hi
 
 
-def pairs_from_ranges_loop(x, y, own_end, lo, hi, radius):
+def pairs_from_ranges_loop(x, y, own_end, lo, hi, radius, cap, pi, pj):
     """The compiled twin of ``pairs_sorted``: unique pairs closer than ``radius`` from the candidate
-    ranges of ``ranges_from_keys_loop`` (capped), in the same order."""
+    ranges of ``ranges_from_keys_loop``, each cut to ``cap`` points (``cap_ranges``' rule), in the
+    same order. The pairs are written into ``pi`` and ``pj`` (the caller's work arrays, reused
+    from search to search: fresh arrays of every candidate were page-faulted in afresh at each
+    search, half its time), which must hold every candidate; returns the pair count m (the pairs
+    are ``pi[:m]``, ``pj[:m]``), or −(the candidate count) without writing when they are shorter."""
     n = x.shape[0]
     total = 0
     for k in range(n):
-        total += own_end[k] - k - 1 + hi[k] - lo[k]
-    pi = np.empty(total, dtype=np.intp)
-    pj = np.empty(total, dtype=np.intp)
+        total += min(own_end[k], k + 1 + cap) - k - 1 + min(hi[k], lo[k] + cap) - lo[k]
+    if total > pi.shape[0] or total > pj.shape[0]:
+        return -total
     r2max = radius * radius
     m = 0
     for k in range(n):
@@ -313,19 +317,20 @@ def pairs_from_ranges_loop(x, y, own_end, lo, hi, radius):
         yk = y[k]
         # Branch-free compaction: write every candidate, keep it by advancing m. In moving water
         # the distance test is a coin flip the branch predictor cannot learn.
-        for q in range(k + 1, own_end[k]):
+        for q in range(k + 1, min(own_end[k], k + 1 + cap)):
             dx = xk - x[q]
             dy = yk - y[q]
             pi[m] = k
             pj[m] = q
             m += dx * dx + dy * dy < r2max
-        for q in range(lo[k], hi[k]):
+        start = lo[k]
+        for q in range(start, min(hi[k], start + cap)):
             dx = xk - x[q]
             dy = yk - y[q]
             pi[m] = k
             pj[m] = q
             m += dx * dx + dy * dy < r2max
-    return pi[:m].copy(), pj[:m].copy()
+    return m
 
 
 def cell_keys_loop(x, y, inv_w, inv_h):

@@ -104,6 +104,8 @@ class Substep:
     ncols: int = 0
     i: np.ndarray | None = None
     j: np.ndarray | None = None
+    """The substep's pairs (i < j, closer than h); they may be views of the backend's search work
+    arrays (``pairs(scratch=True)``), valid until the next substep's search."""
     index: CellIndex | None = None
     """The particles' cell index (coupled PBF only: bodies find their candidates in it)."""
     rho: np.ndarray | None = None
@@ -236,10 +238,10 @@ def find_neighbours(fluid, s: Substep) -> None:
     """The pairs, and each particle's mass ratio in the order the later passes see."""
     s.inv_mass, s.ratio = fluid._inverse_masses(), fluid._step_ratios()
     if s.keys is not None:
-        s.i, s.j = fluid.backend.pairs(s.p, fluid.h, s.keys, s.ncols)
+        s.i, s.j = fluid.backend.pairs(s.p, fluid.h, s.keys, s.ncols, scratch=True)
         s.index = CellIndex.of_sorted(s.p, s.keys, s.ncols, fluid.h) if s.coupled else None
     else:
-        s.i, s.j = fluid.backend.pairs(s.x, fluid.h)
+        s.i, s.j = fluid.backend.pairs(s.x, fluid.h, scratch=True)
 
 
 def list_walls(fluid, s: Substep) -> None:
