@@ -171,3 +171,21 @@ def test_compiled_cell_keys_equal_the_numpy_reference_bit_for_bit():
         assert twin.tobytes() == keys.tobytes() and twin_ncols == ncols
     with pytest.raises(ValueError, match="radius"):
         cell_keys(z.real, z.imag, 0.0, NumbaBackend())
+
+
+@needs_numba
+def test_compiled_cell_index_equals_the_numpy_reference_bit_for_bit():
+    from liquidplay.fluid.backend import NumbaBackend
+    from liquidplay.fluid.neighbors import CellIndex, cell_keys
+
+    rng = np.random.default_rng(4)
+    z = rng.uniform(-50, 800, 3000) + 1j * rng.uniform(-3, 600, 3000)
+    keys, ncols = cell_keys(z.real, z.imag, 12.0)
+    order = np.argsort(keys, kind="stable")
+    z, keys = z[order], keys[order]
+    numpy_index = CellIndex.of_sorted(z, keys, ncols, 12.0)
+    twin = CellIndex.of_sorted(z, keys, ncols, 12.0, NumbaBackend())
+    assert twin.origin == numpy_index.origin == complex(z.real.min(), z.imag.min())
+    assert twin.keyed.tobytes() == z.tobytes() and twin.keyed is not z
+    z[0] += 1.0  # the index keeps the positions it was built from
+    assert twin.keyed[0] != z[0]

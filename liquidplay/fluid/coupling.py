@@ -281,6 +281,8 @@ class BodyCoupling:
         self.count = 0
         self._layout = None
         self._buffer = None
+        self._write_buffer = None
+        """(``pymunk.batch.Buffer``, its rows) for ``end_step``'s velocity write, kept between steps."""
         self._batch_ids = None
         self._batch_rows = None
         self._space_velocities = None
@@ -661,21 +663,27 @@ class BodyCoupling:
         w = self._w0.take(changed) + dw.take(changed)
         space = self.bodies[0].space
         table = self._space_velocities
-        if (table is not None and len(changed) == len(table) and space is not None
-                and math.isinf(space.sleep_time_threshold)):
-            # Every body of the Space changed: one batch call sets them all. Otherwise only the
-            # bodies the water touched are written, one by one (a batch call sets every body of
-            # the Space, and setting a velocity wakes a sleeping body).
+        if table is not None and space is not None and math.isinf(space.sleep_time_threshold):
+            # One batch call sets every body of the Space: the changed ones to v0 + Δv, the others
+            # to the velocities read in ``begin_step``, which they still have (writing them back
+            # changes nothing while no body sleeps). With sleeping on, only the bodies the water
+            # touched are written, one by one (setting a velocity wakes a sleeping body). One by
+            # one costs ~7 us a body: 42 of 50 floating bodies took 0.38 ms a frame.
             rows = self._batch_rows.take(changed)
             table[rows, 0], table[rows, 1], table[rows, 2] = v.real, v.imag, w
             F = _batch.BodyFields
             layout = self._write_layout
-            out = np.empty((len(table), layout.float_stride))
+            held = self._write_buffer
+            if held is None or held[1].shape[0] != len(table):
+                # The Buffer reads the rows straight from this array (it is never resized).
+                out = np.empty((len(table), layout.float_stride))
+                buf = _batch.Buffer()
+                buf.set_float_buf(out.reshape(-1))
+                self._write_buffer = held = (buf, out)
+            buf, out = held
             out[:, layout[F.VELOCITY][0]] = table[:, 0]
             out[:, layout[F.VELOCITY][0] + 1] = table[:, 1]
             out[:, layout[F.ANGULAR_VELOCITY][0]] = table[:, 2]
-            buf = _batch.Buffer()
-            buf.set_float_buf(out.ravel())
             _batch.set_space_bodies(space, F.VELOCITY | F.ANGULAR_VELOCITY, buf)
             return
         for b, vx, vy, wb in zip(changed.tolist(), v.real.tolist(), v.imag.tolist(), w.tolist()):

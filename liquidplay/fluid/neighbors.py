@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["CellIndex", "MAX_CANDIDATES", "cell_keys", "cell_keys_loop", "cell_order", "candidate_ranges",
-           "cap_ranges", "ranges_from_keys", "pairs_sorted", "find_pairs"]
+           "cap_ranges", "ranges_from_keys", "pairs_sorted", "find_pairs", "keyed_copy_loop"]
 
 MAX_CANDIDATES = 64
 """Most candidates a point takes from each of its two ranges (see the module docstring)."""
@@ -75,8 +75,14 @@ class CellIndex:
     """(n,) complex positions the keys were computed from (a copy: later moves do not alter it)."""
 
     @classmethod
-    def of_sorted(cls, z: np.ndarray, keys: np.ndarray, ncols: int, radius: float) -> "CellIndex":
-        """The index of points ``z`` (complex, already in cell order) and their sorted ``keys``."""
+    def of_sorted(cls, z: np.ndarray, keys: np.ndarray, ncols: int, radius: float, backend=None) -> "CellIndex":
+        """The index of points ``z`` (complex, already in cell order) and their sorted ``keys``.
+        ``backend``: a fluid backend whose compiled twin (``keyed_copy_loop``) takes the copy and
+        the origin in one pass."""
+        loop = backend.kernel(keyed_copy_loop) if backend is not None and len(z) else None
+        if loop is not None:
+            keyed, x0, y0 = loop(z)
+            return cls(keys, int(ncols), complex(x0, y0), float(radius), keyed)
         origin = complex(float(z.real.min()), float(z.imag.min())) if len(z) else 0j
         return cls(keys, int(ncols), origin, float(radius), z.copy())
 
@@ -353,3 +359,18 @@ def cell_keys_loop(x, y, inv_w, inv_h):
     for k in range(n):
         keys[k] = int((y[k] - y0) * inv_h) * ncols + cx[k]
     return keys, ncols
+
+
+def keyed_copy_loop(z):
+    """The compiled twin of ``CellIndex.of_sorted``'s copy of ``z`` and its smallest x and y (the
+    index's origin), in one pass instead of three; for at least one point."""
+    n = z.shape[0]
+    keyed = np.empty(n, dtype=np.complex128)
+    x0 = z[0].real
+    y0 = z[0].imag
+    for k in range(n):
+        p = z[k]
+        keyed[k] = p
+        x0 = min(x0, p.real)
+        y0 = min(y0, p.imag)
+    return keyed, x0, y0

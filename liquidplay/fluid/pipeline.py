@@ -239,7 +239,7 @@ def find_neighbours(fluid, s: Substep) -> None:
     s.inv_mass, s.ratio = fluid._inverse_masses(), fluid._step_ratios()
     if s.keys is not None:
         s.i, s.j = fluid.backend.pairs(s.p, fluid.h, s.keys, s.ncols, scratch=True)
-        s.index = CellIndex.of_sorted(s.p, s.keys, s.ncols, fluid.h) if s.coupled else None
+        s.index = CellIndex.of_sorted(s.p, s.keys, s.ncols, fluid.h, fluid.backend) if s.coupled else None
     else:
         s.i, s.j = fluid.backend.pairs(s.x, fluid.h, scratch=True)
 
