@@ -335,16 +335,15 @@ def kirchhoff_jet_speed(x0: float, x1: float) -> float:
     return float(speed[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
-def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5) -> dict:
-    """A tank emptying through a side slot; returns jet speed / √(2gh) and Cd (means over the
-    window), the head range, the head the particle count would give instead, and the jet speed
-    and share of the particles from the walls' rows and from the interior."""
-    width = 50 * S
-    fill = 60 * S
-    floor = fill + 6 * S
-    slot = 6 * S
-    centre = floor - 8 * S
-    rw = 2.0
+SLOT_TANK = {"width": 50 * S, "fill": 60 * S, "floor": 66 * S, "slot": 6 * S, "centre": 58 * S, "rw": 2.0}
+"""The Torricelli scene's geometry, px: the tank's inner wall x = width, its floor y = floor, filled
+``fill`` deep; the slot ``slot`` tall centred at y = centre (8 spacings above the floor) between
+the rounded ends of segments of radius ``rw``."""
+
+
+def slot_tank(solver: str, backend: str) -> Fluid:
+    """The Torricelli scene (``SLOT_TANK``) at rest: the tank, the slot, the drains beyond."""
+    width, fill, floor, slot, centre, rw = (SLOT_TANK[k] for k in ("width", "fill", "floor", "slot", "centre", "rw"))
     fluid = make_fluid(solver, backend, (0.0, 0.0, width + 480.0, floor + 150.0))
     for a, b in (((0.0, floor), (width, floor)),
                  ((width, 0.0), (width, centre - 0.5 * slot - rw)),
@@ -355,8 +354,29 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
     fluid.add_drain((width + 2 * rw, floor + 60.0, width + 480.0, floor + 150.0))
     fluid.add_drain((width + 420.0, 0.0, width + 480.0, floor + 150.0))
     fluid.add_box((0.0, floor - fill, width - rw, floor))
-    inner_width = width - rw
+    return fluid
+
+
+def gauge_surface(pos: np.ndarray) -> float:
+    """The slot tank's free surface (y, px) as a gauge reads it: the median over the columns more
+    than 5 spacings from either wall of the highest particle, less half a spacing (where a rest
+    lattice's top row puts its volume's edge)."""
+    width = SLOT_TANK["width"]
     columns = int(math.ceil(width / S))
+    in_tank = pos[:, 0] < width
+    top = np.full(columns, np.inf)
+    np.minimum.at(top, (pos[in_tank, 0] // S).astype(int), pos[in_tank, 1])
+    gauge = top[5:columns - 5]
+    return float(np.median(gauge[np.isfinite(gauge)])) - 0.5 * S
+
+
+def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5) -> dict:
+    """A tank emptying through a side slot; returns jet speed / √(2gh) and Cd (means over the
+    window), the head range, the head the particle count would give instead, and the jet speed
+    and share of the particles from the walls' rows and from the interior."""
+    width, floor, slot, centre, rw = (SLOT_TANK[k] for k in ("width", "floor", "slot", "centre", "rw"))
+    fluid = slot_tank(solver, backend)
+    inner_width = width - rw
     outer = width + rw
     window = int(round(0.2 / DT))
     times, counts, surfaces, counted = [], [], [], []
@@ -365,16 +385,10 @@ def torricelli(solver: str, backend: str, start: float = 0.5, stop: float = 1.5)
         fluid.step(DT)
         pos, vel = fluid.positions, fluid.velocities
         in_tank = pos[:, 0] < width
-        # The free surface as a gauge reads it: the median over the columns more than 5 spacings
-        # from either wall of the highest particle, less half a spacing (where a rest lattice's
-        # top row puts its volume's edge). The particle count over the width reads it only for
-        # water at ρ0 everywhere: PBF's is 1 % denser at depth and packs its row along the floor
-        # and each side wall at 2/3 of a spacing, which put that surface 10 px too high.
-        col = (pos[in_tank, 0] // S).astype(int)
-        top = np.full(columns, np.inf)
-        np.minimum.at(top, col, pos[in_tank, 1])
-        gauge = top[5:columns - 5]
-        surface = float(np.median(gauge[np.isfinite(gauge)])) - 0.5 * S
+        # The particle count over the width reads the surface only for water at ρ0 everywhere:
+        # PBF's is 1 % denser at depth and packs its row along the floor and each side wall at 2/3
+        # of a spacing, which put that surface 10 px above the gauge's.
+        surface = gauge_surface(pos)
         times.append(fluid.time)
         counts.append(int(in_tank.sum()))
         surfaces.append(surface)
