@@ -15,6 +15,7 @@ from liquidplay import Fluid, FluidDef, FluidKind
 from liquidplay.fluid.coupling import filters_collide
 from liquidplay.fluid.sources import SpoutDef
 from liquidplay.world import World
+from tests.conftest import BACKENDS
 
 DT = 1 / 60
 G = 980.0
@@ -146,6 +147,35 @@ def test_box_twice_as_dense_as_water_sinks_to_the_floor():
     assert TOP - 3 * s <= body.position.y + BOX_H / 2 <= TOP
     assert body.position.y - BOX_H / 2 > _surface_top(fluid, 0, 72) + s
     assert abs(body.velocity.y) < 20
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_heavy_box_drains_the_film_beneath_it_down_to_one_row(backend):
+    """A box of 2.5 ρ0 in water 14 spacings deep comes to rest on one row of particles: its
+    bottom within a spacing of the floor (a particle's diameter; two rows would leave two). The
+    floor is a static segment 30 px inside the world bounds, so only the walls' density near the
+    body (``pipeline._walls_by_bodies``) can count it; without it the film stays two rows thick
+    (gap 2.0 spacings)."""
+    s, width, depth = 6.0, 216.0, 84.0
+    top = depth + 30.0
+    space = pymunk.Space()
+    space.gravity = (0, G)
+    fluid = Fluid(space, FluidDef(backend=backend), bounds=(-30.0, -30.0, width + 30.0, top + 30.0))
+    sb = space.static_body
+    space.add(pymunk.Segment(sb, (0, 0), (0, top), 0.0), pymunk.Segment(sb, (width, 0), (width, top), 0.0),
+              pymunk.Segment(sb, (0, top), (width, top), 0.0))
+    body, shape = _box_body(space, (0.45 * width, top - depth + 24.0), (42.0, 24.0), 2.5 * fluid.definition.rest_density)
+    shape.friction = 0.0
+    fluid.add_box((0, top - depth, width, top))
+    world = World(space, fluid)
+    gaps = []
+    for frame in range(150):
+        world.step(DT)
+        if frame >= 120:
+            gaps.append((top - shape.cache_bb().top) / s)
+    # One row at contact reads 0.98-1.00 spacings; the margin is well short of a second row.
+    assert max(gaps) <= 1.1
+    assert min(gaps) > 0.5  # on the row, not through it
 
 
 def test_circle_of_half_the_water_density_floats_half_submerged():
@@ -360,8 +390,9 @@ def test_very_light_and_very_heavy_bodies_stay_stable():
             lo = x + 50 if x < W / 2 else x - 110
             drafts.append(light.position.y + 20 - _surface_top(fluid, lo, lo + 60))
     assert np.isfinite(light.position).all() and np.isfinite(heavy.position).all()
-    # On the floor, give or take the film of water trapped beneath it (see the sinking test).
-    assert TOP - 3 * fluid.definition.spacing <= heavy.position.y + 20 <= TOP
+    # On the floor: on at most a row of water (see the sinking test), or on the floor segment
+    # itself, which pymunk lets a resting contact overlap by a fraction of a pixel (0.28 px).
+    assert TOP - 1.1 * fluid.definition.spacing <= heavy.position.y + 20 <= TOP + 1.0
     # Afloat: less than half of it under the surface beside it (the wave at times leaves water on
     # its top), never sunk below it.
     s = fluid.definition.spacing

@@ -132,3 +132,35 @@ def test_a_fixed_iteration_count_runs_every_iteration():
 def test_bad_iteration_and_wall_fields_raise_a_clear_error(fields, message):
     with pytest.raises(ValueError, match=message):
         FluidDef(**fields)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_list_for_some_particles_holds_their_walls_and_leaves_the_bounds_out_on_request(backend):
+    """``WallList.build_for``: the list of a subset of the particles is the full list's entries of
+    those particles (indices into all of them); without the bounds it drops the bounds' particles
+    and the edges lying on a bound (the bounds' own rows count there), keeping the others."""
+    from liquidplay.fluid.backend import get_backend
+    from liquidplay.fluid.boundary import Colliders
+    from liquidplay.fluid.wall_list import WallList
+
+    be = get_backend(backend)
+    space = pymunk.Space()
+    on_bound = pymunk.Segment(space.static_body, (0, 200), (200, 200), 0.0)  # the bottom bound
+    inside = pymunk.Segment(space.static_body, (100, 0), (100, 150), 0.0)
+    space.add(on_bound, inside)
+    walls = Colliders.from_shapes([on_bound, inside], margin=S / 2)
+    walls.backend = be
+    box = (0.0, 0.0, 200.0, 200.0)
+    p = np.array([50 + 197j, 97 + 100j, 150 + 100j, 103 + 198j])
+    args = (box, 2 * S - S / 2, S / 2, S / 2, be)
+    full = WallList.build(walls, p, *args)
+    some = np.array([0, 1, 3])
+    part = WallList.build_for(walls, p, some, *args)
+    keep = np.isin(full.tp, some)
+    assert part.tp.tolist() == full.tp[keep].tolist() and part.tc.tolist() == full.tc[keep].tolist()
+    assert part.near.tolist() == [k for k in full.near.tolist() if k in some]
+    assert len(part.psi) == len(p)
+    off = WallList.build_for(walls, p, some, *args, bounds=False)
+    assert len(off.near) == 0
+    assert 3 in part.tp.tolist() and 3 in part.near.tolist()  # on the floor segment and the bound
+    assert off.tc.tolist() == [1] and off.tp.tolist() == [1]  # only the inside segment's triple

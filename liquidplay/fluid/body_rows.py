@@ -32,6 +32,14 @@ high).
 
 A particle's frames are found once per substep (``frames``); during the iterations its distance
 follows its own move along n̂.
+
+The same search lists the particles within h of a body (``film_reach``): those of them near a
+static wall or a bound also count the walls' rows (``wall_list``, ``pipeline._walls_by_bodies``).
+Between a heavy body and a floor that counts nothing, the film's row on the floor is under-dense
+and has no pressure, packs tighter than the lattice along the floor (9 particles where 6 fit
+under a box 48 px wide) and carries the row above it, and the body rests on two rows. With the
+floor's rows counted too, a 2 ρ0 box 48 × 24 px in water 20 spacings deep rests on one row, 0.85
+spacings above the floor (``benchmarks/fluid_targets.py --only body``; 2.13 without them).
 """
 
 from __future__ import annotations
@@ -45,6 +53,8 @@ from liquidplay.fluid.neighbors import CellIndex
 from liquidplay.fluid.pbf import lattice_beyond_wall
 
 __all__ = ["BodyRows", "Frames", "rows_inside", "row_tables"]
+
+_NO_PARTICLES = np.zeros(0, dtype=np.intp)
 
 
 def row_tables(spacing: float, h: float, samples: int = 64):
@@ -112,16 +122,27 @@ class BodyRows:
         """How far from a surface its rows count (units): the nearest row lies spacing/2 inside it,
         so a particle farther than h − spacing/2 has none within h."""
         self.most = self.psi.shape[0] - 1
+        self.film_reach = self.h
+        """How far from a surface a particle counts as near the body (units): a particle between a
+        body and a wall within h of both is the film the body rests on, and it counts the walls'
+        density (``pipeline.solve_density``) as well as the body's rows."""
 
-    def frames(self, bodies: Colliders, rows: np.ndarray, z: np.ndarray, index: CellIndex, backend) -> Frames | None:
+    def frames(self, bodies: Colliders, rows: np.ndarray, z: np.ndarray, index: CellIndex,
+               backend) -> tuple[Frames | None, np.ndarray]:
         """The frames of particles ``z`` (complex, in ``index``'s order) within ``reach`` of a shape
-        of ``bodies`` holding rows (``rows`` per shape), or None when there are none."""
+        of ``bodies`` holding rows (``rows`` per shape), or None when there are none; and the
+        particles within ``film_reach`` of such a shape (sorted indices), those the walls' density
+        counts for (``pipeline.solve_density``)."""
         if bodies is None or bodies.count == 0 or len(z) == 0:
-            return None
-        pi, ci, distance, normal = bodies.surface_frames(z, index, self.reach, rows)
-        if len(pi) == 0:
-            return None
-        return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi))
+            return None, _NO_PARTICLES
+        pi, ci, distance, normal = bodies.surface_frames(z, index, self.film_reach, rows)
+        near = np.unique(pi)
+        keep = np.flatnonzero(distance < self.reach)
+        if len(keep) == 0:
+            return None, near
+        if len(keep) < len(pi):
+            pi, ci, distance, normal = pi.take(keep), ci.take(keep), distance.take(keep), normal.take(keep)
+        return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi)), near
 
     def sums(self, f: Frames, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per frame at the particles' positions ``z`` now: the rows' Ψ and G n̂ (complex), the

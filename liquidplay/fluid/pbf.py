@@ -162,7 +162,8 @@ def project_density(
     step λ_i w_i ∇Ψ_i along their gradient (no mirrored λ: with it the step overshot twice and
     water resting by the walls shimmered at 40–60 px/s); and a (n,) array that receives each
     particle's factor c_i of that step c_i·gradient (what the walls pushed it by: their
-    impulse); or None.
+    impulse); or None. With ``bounds`` too (the walls near a body, ``pipeline._walls_by_bodies``,
+    in a fluid whose bounds carry rows) the bounds keep their mirrored step.
 
     The kernels' constants are taken out of the pair sums (the pairs carry (h² − r²)³ and
     (h − r)² r̂ only) and put back on the per-particle sums; the density and the squared
@@ -184,10 +185,11 @@ def project_density(
     grad = _spiky_direction(dz, r, s, i)
     per_particle = vector_total(i, j, sums, n)
     rho = per_particle.real + h**6
-    wall_grad = None
+    wall_grad = bound_grad = None
     if inv_mass is not None and bounds is not None:
-        psi, wall_grad = bound_density(z, *bounds)
+        psi, bound_grad = bound_density(z, *bounds)
         rho += psi
+        wall_grad = bound_grad
     if body is not None:
         body_k, body_psi, body_g = body
         rho += sum_at(body_k, body_psi, n)
@@ -231,14 +233,12 @@ def project_density(
     grad *= coef
     if inv_mass is not None:
         step = vector_difference(i, j, grad, n)
-        if wall is not None:  # (the caller passes no bounds then: the walls' density has them)
-            np.multiply(lam, inv_mass, out=wall[2])
-            z += inv_mass * step
-            z += wall[2] * wall_grad
-            return rho
-        if wall_grad is not None:
-            step += 2.0 * lam * wall_grad
+        if bound_grad is not None:
+            step += 2.0 * lam * bound_grad
         z += inv_mass * step
+        if wall is not None:
+            np.multiply(lam, inv_mass, out=wall[2])
+            z += wall[2] * wall[1]
         return rho
     z += vector_difference(i, j, grad, n)
     if wall is not None:

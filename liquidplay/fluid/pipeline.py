@@ -76,7 +76,7 @@ from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order
 from liquidplay.fluid.pbf import chebyshev_weight
 from liquidplay.fluid.response import contact_velocity_loop, fix_impulses, merge_first_contacts, wall_velocity
-from liquidplay.fluid.wall_list import WALL_SLACK, WallList, bound_cover
+from liquidplay.fluid.wall_list import WALL_SLACK, WallList, bound_cover, wall_tables
 
 __all__ = ["DFSPH", "PBF", "PIPELINES", "SPH", "Substep", "passes_for"]
 
@@ -255,10 +255,15 @@ def list_walls(fluid, s: Substep) -> None:
     s.near_walls = near = WallList.build(walls, s.p, fluid.bounds, fluid.h - fluid.radius, fluid.radius,
                                          WALL_SLACK * d.spacing, fluid.backend)
     if d.wall_density and len(near.near):
-        cached = fluid._wall_cover
-        if cached is None or cached[0] is not walls:
-            fluid._wall_cover = cached = (walls, bound_cover(walls, fluid.bounds, d.spacing))
-        near.cover = cached[1]
+        near.cover = _bound_cover(fluid, walls)
+
+
+def _bound_cover(fluid, walls: Colliders):
+    """``wall_list.bound_cover`` of the static ``walls``, kept while they are the same."""
+    cached = fluid._wall_cover
+    if cached is None or cached[0] is not walls:
+        fluid._wall_cover = cached = (walls, bound_cover(walls, fluid.bounds, fluid.definition.spacing))
+    return cached[1]
 
 
 def solve_density(fluid, s: Substep) -> None:
@@ -293,9 +298,11 @@ def solve_density(fluid, s: Substep) -> None:
     clamped_previous = np.zeros(len(p), dtype=complex) if accelerate and s.clamped is not None else None
     weight = 1.0
     rho = fluid._rho
-    frames = _body_frames(fluid, s, g)
+    frames, by_bodies = _body_frames(fluid, s, g)
     body = None if frames is None else (frames, fluid._body_rows)
     near = s.near_walls
+    # The walls' density: everywhere (``wall_density``) or for the particles near a body.
+    dense = near if d.wall_density else _walls_by_bodies(fluid, s, by_bodies)
     wall = None
     bound_rows = None if d.wall_density else fluid._bound_rows  # the walls' density has the bounds
     per_dt = fluid.mass / s.dt
@@ -309,15 +316,15 @@ def solve_density(fluid, s: Substep) -> None:
             weight = chebyshev_weight(it, d.chebyshev, weight) if not last else 1.0
             if g is not None:
                 previous[g.grain] = p.take(g.grain)
-        if d.wall_density:
-            wall = near.density(p, fluid._wall_tables, fluid.bounds, fluid.backend)
+        if dense is not None:
+            wall = dense.density(p, fluid._wall_tables, fluid.bounds, fluid.backend)
         rho = fluid.backend.pbf_iteration(p, li, lj, fluid.h, fluid.mass, d.rest_density, d.relaxation,
                                           d.scorr_k, d.scorr_dq * fluid.h, 4, fluid._grad_ref, d.omega,
                                           clamp=None if last else inside_bounds, clamped=s.clamped,
                                           clamped_previous=clamped_previous, previous=previous, weight=weight,
                                           inv_mass=s.inv_mass, bounds=bound_rows, body=body, wall=wall)
         if wall is not None:
-            near.credit(fluid._wall_impulse, per_dt, s.ratio, weight, fluid.backend)
+            dense.credit(fluid._wall_impulse, per_dt, s.ratio, weight, fluid.backend)
         if adaptive and not last and it + 1 >= d.min_iterations:
             # mean max(ρ/ρ0 − 1, 0) ≤ tolerance, as Σ max(ρ, ρ0) ≤ (1 + tolerance) ρ0 n.
             last = float(np.maximum(rho, d.rest_density).sum()) <= limit
@@ -347,22 +354,52 @@ def solve_density(fluid, s: Substep) -> None:
 def _body_frames(fluid, s: Substep, g: Grains | None):
     """The frames of the bodies' rows (``body_rows``) for this substep's density solve: the
     particles near a body shape (``BodyRows.reach``), but grains (no pressure) and wall particles
-    (pinned); None without any."""
+    (pinned); None without any. And the particles within ``BodyRows.film_reach`` of a body shape
+    (the same ones left out), or None."""
     if fluid._body_rows is None or not s.coupled or s.bodies is None or s.index is None:
-        return None
-    f = fluid._body_rows.frames(s.bodies, fluid._coupling.shape_rows, s.p, s.index, fluid.backend)
-    if f is None:
-        return None
+        return None, None
+    f, by_bodies = fluid._body_rows.frames(s.bodies, fluid._coupling.shape_rows, s.p, s.index, fluid.backend)
     anchor = fluid._extras.anchor
     held = None if anchor is None else ~np.isnan(anchor.real)
     if g is not None:
         held = (g.mu_particle > 0) if held is None else held | (g.mu_particle > 0)
     if held is not None:
+        by_bodies = by_bodies.take(np.flatnonzero(~held.take(by_bodies)))
+    if f is None:
+        return None, by_bodies
+    if held is not None:
         keep = np.flatnonzero(~held.take(f.particle))
         if len(keep) == 0:
-            return None
+            return None, by_bodies
         f = Frames(*(a.take(keep) for a in (f.particle, f.collider, f.rows, f.distance, f.normal, f.anchor)))
-    return f
+    return f, by_bodies
+
+
+def _walls_by_bodies(fluid, s: Substep, particles: np.ndarray | None) -> WallList | None:
+    """The walls' density (``wall_list``) for the ``particles`` near a body, or None when none of
+    them lies within its reach of a static wall or a bound.
+
+    Water squeezed between a heavy body and a wall that counts nothing stays a film two rows thick
+    that carries the body: its row on the wall is under-dense (the rows beyond the wall are
+    missing), so it has no pressure to flow out sideways, packs tighter than the lattice along
+    the wall and holds up the row the body presses on. With the wall's rows counted that row
+    carries pressure too and the film drains to one row (``body_rows``). Elsewhere the walls
+    count nothing unless ``FluidDef.wall_density`` is on (off by default: the dam-break front
+    then runs 12.8 % ahead of Martin & Moyce). Where the bounds already carry pressure
+    (``pbf.bound_rows``, kinds of other density) only the static walls are added."""
+    if particles is None or len(particles) == 0:
+        return None
+    d = fluid.definition
+    bounds = s.inv_mass is None or fluid._bound_rows is None
+    dense = WallList.build_for(s.walls, s.p, particles, fluid.bounds, fluid.h - fluid.radius, fluid.radius,
+                               WALL_SLACK * d.spacing, fluid.backend, bounds)
+    if len(dense.tp) == 0 and len(dense.near) == 0:
+        return None
+    if fluid._wall_tables is None:
+        fluid._wall_tables = wall_tables(d.spacing, fluid.h)
+    if len(dense.near):
+        dense.cover = _bound_cover(fluid, s.walls)
+    return dense
 
 
 def _begin_grains(fluid, s: Substep) -> Grains | None:

@@ -173,6 +173,18 @@ def bound_cover(walls: Colliders, box, spacing: float):
     return lo, hi
 
 
+def _on_bounds(start: np.ndarray, tangent: np.ndarray, radius: np.ndarray, box, spacing: float) -> np.ndarray:
+    """Per edge (start point, unit tangent, the shape's radius): whether it lies on a side of
+    ``box`` = (x0, y0, x1, y1), parallel to it with its surface within a spacing of it (the rule of
+    ``bound_cover``)."""
+    x0, y0, x1, y1 = box
+    reach = radius + spacing
+    horizontal = np.abs(tangent.real) >= 0.999
+    vertical = np.abs(tangent.imag) >= 0.999
+    return ((horizontal & ((np.abs(start.imag - y0) <= reach) | (np.abs(start.imag - y1) <= reach)))
+            | (vertical & ((np.abs(start.real - x0) <= reach) | (np.abs(start.real - x1) <= reach))))
+
+
 @dataclass
 class WallList:
     """One substep's contact list (module docstring), indices in the substep's particle order."""
@@ -231,6 +243,23 @@ class WallList:
         m = len(parts[2])
         return cls(*parts, np.zeros(n), np.zeros(n, dtype=complex), np.zeros(n), np.zeros(m, dtype=complex),
                    np.zeros(m, dtype=complex), _NO_COVER)
+
+    @classmethod
+    def build_for(cls, walls: Colliders, p: np.ndarray, particles: np.ndarray, box, reach: float,
+                  particle_radius: float, slack: float, backend, bounds: bool = True) -> "WallList":
+        """``build`` for the particles ``particles`` (sorted indices into ``p``) only, its indices
+        those of ``p`` and its buffers the length of ``p``; ``bounds`` False leaves the bounds out,
+        and the edges lying on them (``bound_cover``'s rule), when the bounds already count
+        through ``pbf.bound_rows``."""
+        part = cls.build(walls, p.take(particles), box, reach, particle_radius, slack, backend)
+        n = len(p)
+        if bounds:
+            near, keep = particles.take(part.near), slice(None)
+        else:
+            near, keep = part.near[:0], np.flatnonzero(~_on_bounds(part.ta, part.tt, part.tr, box, 2.0 * particle_radius))
+        return cls(particles.take(part.pi), part.ci, particles.take(part.tp[keep]), part.tc[keep], part.ta[keep],
+                   part.tt[keep], part.tn[keep], part.tl[keep], part.tr[keep], near, np.zeros(n),
+                   np.zeros(n, dtype=complex), np.zeros(n), part.tg[keep], part.carry[keep], _NO_COVER)
 
     def project(self, z: np.ndarray, x: np.ndarray, walls: Colliders, particle_radius: float,
                 wall_impulse: np.ndarray, per_dt: float, ratio: np.ndarray | None, previous: np.ndarray | None,
