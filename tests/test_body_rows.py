@@ -37,7 +37,7 @@ def test_a_particle_of_the_rest_lattice_a_radius_from_a_body_has_the_lattices_de
     rows = BodyRows(SPACING, H)
     particle = 0.5 * SPACING * 1j  # a radius below the face
     z, index = _index(np.array([particle]))
-    frames, _ = rows.frames(bodies, np.array([4]), z, index, NUMPY)
+    frames = rows.frames(bodies, np.array([4]), z, index, NUMPY)
     psi, g = rows.sums(frames, z)
     # The water side of the lattice, counted here directly: points a·s, s/2 + b·s (b ≥ 0).
     a, b = np.meshgrid(np.arange(-3, 4) * SPACING, 0.5 * SPACING + np.arange(0, 4) * SPACING)

@@ -54,8 +54,6 @@ from liquidplay.fluid.pbf import lattice_beyond_wall
 
 __all__ = ["BodyRows", "Frames", "rows_inside", "row_tables"]
 
-_NO_PARTICLES = np.zeros(0, dtype=np.intp)
-
 
 def row_tables(spacing: float, h: float, samples: int = 64):
     """The rest lattice's rows beyond a flat surface, seen from a particle at distance d in
@@ -124,25 +122,27 @@ class BodyRows:
         self.most = self.psi.shape[0] - 1
         self.film_reach = self.h
         """How far from a surface a particle counts as near the body (units): a particle between a
-        body and a wall within h of both is the film the body rests on, and it counts the walls'
-        density (``pipeline.solve_density``) as well as the body's rows."""
+        body and a wall within h of both is in the film the body rests on, and it counts the walls'
+        density as well as the body's rows (``film``)."""
 
-    def frames(self, bodies: Colliders, rows: np.ndarray, z: np.ndarray, index: CellIndex,
-               backend) -> tuple[Frames | None, np.ndarray]:
+    def frames(self, bodies: Colliders, rows: np.ndarray, z: np.ndarray, index: CellIndex, backend) -> Frames | None:
         """The frames of particles ``z`` (complex, in ``index``'s order) within ``reach`` of a shape
-        of ``bodies`` holding rows (``rows`` per shape), or None when there are none; and the
-        particles within ``film_reach`` of such a shape (sorted indices), those the walls' density
-        counts for (``pipeline.solve_density``)."""
+        of ``bodies`` holding rows (``rows`` per shape), or None when there are none."""
         if bodies is None or bodies.count == 0 or len(z) == 0:
-            return None, _NO_PARTICLES
-        pi, ci, distance, normal = bodies.surface_frames(z, index, self.film_reach, rows)
-        near = np.unique(pi)
-        keep = np.flatnonzero(distance < self.reach)
-        if len(keep) == 0:
-            return None, near
-        if len(keep) < len(pi):
-            pi, ci, distance, normal = pi.take(keep), ci.take(keep), distance.take(keep), normal.take(keep)
-        return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi)), near
+            return None
+        pi, ci, distance, normal = bodies.surface_frames(z, index, self.reach, rows)
+        if len(pi) == 0:
+            return None
+        return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi))
+
+    def film(self, bodies: Colliders, rows: np.ndarray, z: np.ndarray, index: CellIndex) -> np.ndarray:
+        """The particles of ``z`` (complex, in ``index``'s order) within ``film_reach`` of a shape
+        of ``bodies`` with ``rows`` > 0 (sorted indices): those that count the walls' density
+        (``pipeline._walls_by_bodies``)."""
+        pi, _, _, _ = bodies.surface_frames(z, index, self.film_reach, rows)
+        seen = np.zeros(len(z), dtype=bool)
+        seen[pi] = True
+        return np.flatnonzero(seen)
 
     def sums(self, f: Frames, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per frame at the particles' positions ``z`` now: the rows' Ψ and G n̂ (complex), the

@@ -355,15 +355,21 @@ def _body_frames(fluid, s: Substep, g: Grains | None):
     """The frames of the bodies' rows (``body_rows``) for this substep's density solve: the
     particles near a body shape (``BodyRows.reach``), but grains (no pressure) and wall particles
     (pinned); None without any. And the particles within ``BodyRows.film_reach`` of a body shape
-    (the same ones left out), or None."""
+    that may lie close enough to a static wall or a bound for both to reach them
+    (``_shapes_near_walls``), the same ones left out; None without any."""
     if fluid._body_rows is None or not s.coupled or s.bodies is None or s.index is None:
         return None, None
-    f, by_bodies = fluid._body_rows.frames(s.bodies, fluid._coupling.shape_rows, s.p, s.index, fluid.backend)
+    rows = fluid._coupling.shape_rows
+    f = fluid._body_rows.frames(s.bodies, rows, s.p, s.index, fluid.backend)
+    near = _shapes_near_walls(fluid, s)
+    by_bodies = None
+    if near is not None:
+        by_bodies = fluid._body_rows.film(s.bodies, np.where(near, rows, 0), s.p, s.index)
     anchor = fluid._extras.anchor
     held = None if anchor is None else ~np.isnan(anchor.real)
     if g is not None:
         held = (g.mu_particle > 0) if held is None else held | (g.mu_particle > 0)
-    if held is not None:
+    if held is not None and by_bodies is not None:
         by_bodies = by_bodies.take(np.flatnonzero(~held.take(by_bodies)))
     if f is None:
         return None, by_bodies
@@ -373,6 +379,30 @@ def _body_frames(fluid, s: Substep, g: Grains | None):
             return None, by_bodies
         f = Frames(*(a.take(keep) for a in (f.particle, f.collider, f.rows, f.distance, f.normal, f.anchor)))
     return f, by_bodies
+
+
+_PAIR_TEST_LIMIT = 50_000
+"""Bodies × walls above which ``_shapes_near_walls`` takes every shape as near (its box test is a
+dense matrix of that size)."""
+
+
+def _shapes_near_walls(fluid, s: Substep) -> np.ndarray | None:
+    """Per body shape: whether its inflated box lies within the film's reach (``BodyRows.film_reach``
+    plus the walls' density reach and ``WALL_SLACK``) of a bound or of a static wall's inflated
+    box; None when none does, so the film search (``BodyRows.film``) runs for those only."""
+    b = s.bodies
+    reach = fluid._body_rows.film_reach + fluid.h - fluid.radius + WALL_SLACK * fluid.definition.spacing
+    bx0, bx1, by0, by1 = b._box
+    x0, y0, x1, y1 = fluid.bounds
+    near = (bx0 - x0 < reach) | (x1 - bx1 < reach) | (by0 - y0 < reach) | (y1 - by1 < reach)
+    w = s.walls
+    if w.count and b.count * w.count > _PAIR_TEST_LIMIT:
+        near[:] = True
+    elif w.count:
+        wx0, wx1, wy0, wy1 = w._box
+        near |= ((bx0[:, None] < wx1[None, :] + reach) & (bx1[:, None] > wx0[None, :] - reach)
+                 & (by0[:, None] < wy1[None, :] + reach) & (by1[:, None] > wy0[None, :] - reach)).any(axis=1)
+    return near if near.any() else None
 
 
 def _walls_by_bodies(fluid, s: Substep, particles: np.ndarray | None) -> WallList | None:
