@@ -76,6 +76,8 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   water 20 spacings deep in a tank 360 px wide (static frictionless segments on the world
   bounds), run with ``World`` (fluid, then ``space.step``) for 5 s: the gap between the box's
   lowest point and the floor, in spacings, averaged over the last second (target ≤ 1).
+  ``bodies`` (only with ``--only bodies``): the same with the floor the bound alone or the tank
+  30 px inside the bounds, a ball of radius 18 px, densities 1.5–4 ρ0, water 10 and 40 deep.
 - ``layers`` — two-layer Archimedes: a box 72 × 36 px of density 0.9 ρ0 in a tank 240 px wide
   (world bounds) holding water 72 px deep under an oil layer (``FluidKind`` density 0.8) 48 px
   thick, released with its bottom on the interface (its body in the oil), run with ``World`` for
@@ -660,20 +662,29 @@ def _corner_rows(m: dict, solver: str, name: str) -> list[Row]:
 
 
 # -- scene: a heavy body on the floor --------------------------------------------------------------
-def body_gap(solver: str, backend: str, seconds: float = 5.0) -> dict:
-    """A 2 ρ0 box released in a tank; returns its gap to the floor in spacings over the last
-    second: mean and (min, max)."""
-    width, depth = 60 * S, 20 * S
+def body_gap(solver: str, backend: str, seconds: float = 5.0, floor: str = "segments", shape: str = "box",
+             density: float = 2.0, depth_spacings: int = 20) -> dict:
+    """A body of ``density`` ρ0 released in a tank; returns its gap to the floor in spacings over
+    the last second: mean and (min, max). ``floor``: "segments" (the scene of the table: floor
+    and side walls static segments on the world bounds), "bound" (the side walls only: the floor
+    is the bound alone) or "inside" (the segments with the world bounds 30 px outside them);
+    ``shape``: the box 48 × 24 px or a ball of radius 18 px; water ``depth_spacings`` deep."""
+    width, depth = 60 * S, depth_spacings * S
     height = depth + 10 * S
-    fluid = make_fluid(solver, backend, (0.0, 0.0, width, height))
-    for a, b in (((0.0, height), (width, height)), ((0.0, 0.0), (0.0, height)),
-                 ((width, 0.0), (width, height))):
+    off = 30.0 if floor == "inside" else 0.0
+    fluid = make_fluid(solver, backend, (-off, -off, width + off, height + off))
+    walls = [((0.0, height), (width, height))] if floor != "bound" else []
+    walls += [((0.0, 0.0), (0.0, height)), ((width, 0.0), (width, height))]
+    for a, b in walls:
         static_segment(fluid, a, b)
     body = pymunk.Body()
     body.position = (0.5 * width, height - depth + 2 * S + 12.0)
-    box = pymunk.Poly.create_box(body, (8 * S, 4 * S))
-    box.density = 2.0 * fluid.definition.rest_density
-    fluid.space.add(body, box)
+    if shape == "box":
+        piece = pymunk.Poly.create_box(body, (8 * S, 4 * S))
+    else:
+        piece = pymunk.Circle(body, 3 * S)
+    piece.density = density * fluid.definition.rest_density
+    fluid.space.add(body, piece)
     fluid.add_box((0.0, height - depth, width, height))
     world = World(fluid.space, fluid=fluid)
     frames = int(round(seconds / DT))
@@ -681,7 +692,7 @@ def body_gap(solver: str, backend: str, seconds: float = 5.0) -> dict:
     for f in range(frames):
         world.step(DT)
         if f >= frames - int(round(1.0 / DT)):
-            gaps.append((height - box.cache_bb().top) / S)  # bb.top is the largest y: the bottom
+            gaps.append((height - piece.cache_bb().top) / S)  # bb.top is the largest y: the bottom
     return {"gap": float(np.mean(gaps)), "range": (float(np.min(gaps)), float(np.max(gaps)))}
 
 
@@ -690,6 +701,31 @@ def body_rows(solver: str, backend: str) -> list[Row]:
     lo, hi = m["range"]
     return [Row("box 48 × 24 px, 2 ρ0, in water 20 s deep", "rest gap above the floor, spacings",
                 "≤ 1", f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f})", m["gap"] <= 1.0)]
+
+
+BODY_VARIANTS = (
+    ("box 2 ρ0, the floor only the world bound", dict(floor="bound")),
+    ("box 2 ρ0, tank 30 px inside the bounds", dict(floor="inside")),
+    ("ball r = 18 px, 2 ρ0", dict(shape="ball")),
+    ("ball r = 18 px, 2 ρ0, the floor only the world bound", dict(shape="ball", floor="bound")),
+    ("box 1.5 ρ0", dict(density=1.5)),
+    ("box 3 ρ0", dict(density=3.0)),
+    ("box 4 ρ0", dict(density=4.0)),
+    ("ball r = 18 px, 1.5 ρ0", dict(shape="ball", density=1.5)),
+    ("box 2 ρ0, water 10 s deep", dict(depth_spacings=10)),
+    ("box 2 ρ0, water 40 s deep", dict(depth_spacings=40)),
+)
+"""The ``bodies`` scene: the ``body`` scene with another floor, shape, density or depth."""
+
+
+def body_variant_rows(solver: str, backend: str) -> list[Row]:
+    rows = []
+    for name, kw in BODY_VARIANTS:
+        m = body_gap(solver, backend, **kw)
+        lo, hi = m["range"]
+        rows.append(Row(name, "rest gap above the floor, spacings", "≤ 1",
+                        f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f})", m["gap"] <= 1.0))
+    return rows
 
 
 # -- scene: a body floating in water under oil -----------------------------------------------------
@@ -869,9 +905,9 @@ SCENES = {
     "layers": layers_rows,
 }
 """Scenes run by default, in table order."""
-EXTRA = {"speed": speed_rows, "slosh3": slosh_amplitude_rows}
+EXTRA = {"speed": speed_rows, "slosh3": slosh_amplitude_rows, "bodies": body_variant_rows}
 """Scenes run only when named with ``--only`` (timings want a quiet machine; ``slosh3`` is
-``slosh`` at three amplitudes)."""
+``slosh`` at three amplitudes; ``bodies`` is ``body`` in ten variants)."""
 
 
 def format_table(rows: list[tuple[str, Row]]) -> str:

@@ -140,11 +140,11 @@ def test_box_twice_as_dense_as_water_sinks_to_the_floor():
     world = World(space, fluid)
     for _ in range(150):
         world.step(DT)
-    # It goes under and down to the floor; a film of two or three particle rows stays trapped
-    # beneath it (the body counts in the particles' density, ``body_rows``, but the floor does
-    # not, so the floor's row is under-dense and the film carries load like a solid).
+    # It goes under and down to the floor, onto one row of particles (0.98 spacings numba, 1.01
+    # numpy): near a body the floor counts in the particles' density too, so the film drains
+    # (``pipeline._walls_by_bodies``; without it two rows stay, 2.03-2.09 spacings).
     s = fluid.definition.spacing
-    assert TOP - 3 * s <= body.position.y + BOX_H / 2 <= TOP
+    assert TOP - 1.1 * s <= body.position.y + BOX_H / 2 <= TOP
     assert body.position.y - BOX_H / 2 > _surface_top(fluid, 0, 72) + s
     assert abs(body.velocity.y) < 20
 

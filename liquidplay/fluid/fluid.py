@@ -164,7 +164,9 @@ class FluidDef:
     corners do not pack tighter than the bulk; each wall is credited the impulse of its push
     (``contacts``). Segments, polygon edges and the bounds (except where a shape lies on them);
     not circles. With ``walls_each_iteration`` a tank 90 particles deep (4 fixed iterations)
-    settles at 1.29 / 3.1 % mean / max compression, 6 iterations at 0.80 / 2.0 %."""
+    settles at 1.29 / 3.1 % mean / max compression, 6 iterations at 0.80 / 2.0 %. Off, the
+    particles within h of a body near a wall count it all the same (``body_rows``: the film under
+    a heavy body drains)."""
     density_tolerance: float = bounded(0.0, Range(0, 0.05, "dimensionless"))
     """PBF: stop the constraint iterations of a substep once the mean compression
     max(ρ_i/ρ0 − 1, 0) the solver sees is at most this (dimensionless; the IISPH/DFSPH rule),

@@ -27,7 +27,8 @@ solve_density          PBF density constraint, Jacobi + Chebyshev   ``pbf``
                        and bodies after the last (static walls      ``wall_list``
                        after each from the list:
                        ``walls_each_iteration``; the walls'
-                       density inside each: ``wall_density``)
+                       density inside each: ``wall_density``,
+                       and near a body always)
 respond_to_contacts    v = (p − x)/dt, friction, restitution,       ``response``
                        impulses to walls and bodies
 project_compression    the velocities' compression rate removed     ``divergence``
