@@ -189,3 +189,25 @@ def test_compiled_cell_index_equals_the_numpy_reference_bit_for_bit():
     assert twin.keyed.tobytes() == z.tobytes() and twin.keyed is not z
     z[0] += 1.0  # the index keeps the positions it was built from
     assert twin.keyed[0] != z[0]
+
+
+@needs_numba
+def test_compiled_search_hands_out_its_own_pairs_unless_asked_for_scratch():
+    from liquidplay.fluid.backend import NumbaBackend
+
+    rng = np.random.default_rng(5)
+    backend = NumbaBackend()
+    z = rng.uniform(0, 60, 400) + 1j * rng.uniform(0, 60, 400)
+    z = z[cell_order(z.real, z.imag, 4.0)]
+    want = sorted(zip(*(a.tolist() for a in pairs_sorted(z.real, z.imag, 4.0))))
+    owned = backend.pairs(z, 4.0)
+    kept = (owned[0].copy(), owned[1].copy())
+    work = backend.pairs(z, 4.0, scratch=True)
+    for got in (owned, work):
+        assert sorted(zip(got[0].tolist(), got[1].tolist())) == want
+    # A second search of other points (fewer: into the same work arrays) leaves the owned pairs
+    # as they were, and overwrites the scratch ones (views of the work arrays).
+    w = rng.uniform(100, 130, 200) + 1j * rng.uniform(0, 30, 200)
+    other = backend.pairs(w[cell_order(w.real, w.imag, 4.0)], 4.0, scratch=True)
+    assert np.array_equal(owned[0], kept[0]) and np.array_equal(owned[1], kept[1])
+    assert np.shares_memory(work[0], other[0]) and not np.shares_memory(owned[0], other[0])
