@@ -114,3 +114,60 @@ def test_the_slosh_keeps_more_of_its_amplitude_with_the_projection_than_with_xsp
     assert m["extrema"] >= 4
     assert abs(m["period"] / m["theory"] - 1) <= 0.03
     assert m["kept"] >= 0.75
+
+
+def _project_with(v, z, i, j, iterations, limit=0.0, inside=None, omega=1.0):
+    _, grad_ref = rest_lattice_sums(6.0, H)
+    return divergence.project_compression(v, z, i, j, H, MASS, RHO0, 0.05, grad_ref, iterations, None, limit, inside,
+                                          omega)
+
+
+def test_the_tolerance_stops_the_steps_once_the_compression_left_is_within_it():
+    """SPH's adaptive count (``FluidDef.sph_velocity_tolerance``): with a limit between the
+    compression rates left after k − 1 and after k fixed steps, the projection ends exactly
+    where k fixed steps end; a limit above everything still runs the first step; 0 runs all."""
+    z, v, i, j = _cloud(seed=11)
+    fixed = [v] + [_project_with(v, z, i, j, k) for k in range(1, 7)]
+    # Σ max(C_i, 0)/n over the particles the spread gate lets the projection act on (all of this
+    # jittered lattice but a corner's), C_i the compression rate the next step would correct.
+    dz = z[i] - z[j]
+    w = np.maximum(H * H - np.abs(dz) ** 2, 0.0) ** 3
+    moments = (np.bincount(i, w * a, len(z)) + np.bincount(j, w * a, len(z))
+               for a in (dz.real ** 2, dz.imag ** 2, dz.real * dz.imag))
+    acts = divergence.spread_ratio(*moments) >= divergence.SPREAD
+    left = [np.maximum(_compression_rate(u, z, i, j), 0.0)[acts].sum() / len(z) for u in fixed]
+    assert all(a > b for a, b in zip(left[1:], left[2:]))  # each step leaves less
+    k = 3
+    limit = 0.5 * (left[k - 1] + left[k])
+    np.testing.assert_array_equal(_project_with(v, z, i, j, 6, limit=limit), fixed[k])
+    np.testing.assert_array_equal(_project_with(v, z, i, j, 6, limit=1e9), fixed[1])
+    np.testing.assert_array_equal(_project_with(v, z, i, j, 6, limit=0.0), fixed[6])
+
+
+def test_only_the_particles_inside_are_corrected_and_omega_scales_a_step():
+    z, v, i, j = _cloud(seed=12)
+    np.testing.assert_array_equal(_project_with(v, z, i, j, 3, inside=np.zeros(len(v), dtype=bool)), v)
+    full, half = (_project_with(v, z, i, j, 1, omega=w) - v for w in (1.0, 0.5))
+    np.testing.assert_allclose(half, 0.5 * full, rtol=0, atol=1e-12 * np.abs(full).max())
+    # A particle left out still moves when its neighbours' multipliers push it, but its own
+    # closing-in is no longer corrected: fewer particles inside, less change.
+    inside = z.real < 60.0
+    part = _project_with(v, z, i, j, 3, inside=inside) - v
+    assert 0 < np.sum(np.abs(part) ** 2) < np.sum(np.abs(_project_with(v, z, i, j, 3) - v) ** 2)
+
+
+@needs_numba
+def test_the_compiled_projection_matches_the_reference_with_a_tolerance_a_mask_and_omega():
+    from liquidplay.fluid.backend import compiled_loop
+
+    z, v, i, j = _cloud(seed=13)
+    _, grad_ref = rest_lattice_sums(6.0, H)
+    inside = z.real < 80.0
+    ref_steps = [np.maximum(_compression_rate(_project_with(v, z, i, j, k, inside=inside, omega=0.5), z, i, j), 0)
+                 for k in (2, 3)]
+    limit = 0.5 * float(ref_steps[0][inside].sum() + ref_steps[1][inside].sum()) / len(v)
+    loop = compiled_loop(divergence.project_compression_loop)
+    got = loop(v, z, i, j, H, MASS, RHO0, 0.05, grad_ref, 8, None, limit, inside, 0.5)
+    want = _project_with(v, z, i, j, 8, limit=limit, inside=inside, omega=0.5)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(v).max())
+    assert np.abs(want - _project_with(v, z, i, j, 8, inside=inside, omega=0.5)).max() > 1e-6  # it stopped early

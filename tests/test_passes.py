@@ -107,12 +107,13 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
     checked = []
     for run in PIPELINES[solver]:
         got = {}
-        velocity = "v" if run.__name__ == "predicted_tension" else "v_new"
+        velocity = "v" if run.__name__ in ("predicted_tension", "sph_compression") else "v_new"
         before = getattr(states["numpy"], velocity)
         for name, fluid in fluids.items():
             run(fluid, states[name])
             got[name] = _arrays(fluid, states[name])
-        if run.__name__ in ("predicted_tension", "kind_tension", "kind_viscosity", "project_compression", "viscosity"):
+        if run.__name__ in ("predicted_tension", "kind_tension", "kind_viscosity", "project_compression", "viscosity",
+                            "sph_compression"):
             assert np.abs(getattr(states["numpy"], velocity) - before).max() > 1e-3, run.__name__  # it acted
         if run.__name__ == "solve_density" and solver == "pbf":
             assert states["numpy"].grains is not None and len(states["numpy"].grains.gi) > 100  # grains took part
@@ -148,8 +149,8 @@ def test_each_solver_names_its_passes_in_order():
         "predicted_tension", "list_walls", "solve_density", "respond_to_contacts", "project_compression", "viscosity", "hold_wall_particles",
         "kind_viscosity", "credit_bounds", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
-        "sort", "find_neighbours", "sph_forces", "integrate", "move_bodies", "collide", "respond_to_pushes",
-        "kind_tension", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
+        "sort", "find_neighbours", "sph_forces", "integrate", "sph_compression", "move_bodies", "collide",
+        "respond_to_pushes", "kind_tension", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="dfsph")).passes == (
         "sort_with_stiffness", "find_neighbours", "dfsph_pressure", "move_bodies", "collide", "respond_to_pushes",
         "report_held", "kind_tension", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")

@@ -38,6 +38,14 @@ the depth (the defaults 0.65–0.71; ``benchmarks/RESULTS.md``), its period 2.6�
 the price is a livelier surface and one to three more pair passes a substep. With XSPH smoothing
 the bulk harder and the surface hardly (``FluidDef.xsph=0.1, xsph_surface=0.05``) still water is
 stiller than at the defaults and the slosh keeps 0.80–0.81, but its period is 4 % short.
+
+SPH uses the same projection on its new velocity before it moves the particles
+(``FluidDef.sph_velocity_iterations``, ``pipeline.sph_compression``): weakly compressible water
+stores a squeeze's kinetic energy in its equation of state and gives it back, and the projection
+dissipates it instead. There it corrects only particles inside the water (``inside``: the free
+surface is left to the equation of state), under-relaxed (``omega``), and repeats its steps only
+while the compression rate left is above a tolerance (``limit``): calm water takes one step, an
+impact up to the cap.
 """
 
 from __future__ import annotations
@@ -70,11 +78,16 @@ def spread_ratio(mxx: np.ndarray, myy: np.ndarray, mxy: np.ndarray) -> np.ndarra
 
 def project_compression(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarray, h: float, mass: float,
                         rho0: float, relaxation: float, grad_ref: float, iterations: int,
-                        inv_mass: np.ndarray | None = None) -> np.ndarray:
+                        inv_mass: np.ndarray | None = None, limit: float = 0.0, inside: np.ndarray | None = None,
+                        omega: float = 1.0) -> np.ndarray:
     """``iterations`` Jacobi steps of the compression-rate projection (module docstring) of the
     velocities ``v`` (complex px/s) at positions ``z`` (complex px) over the pairs ``i < j``;
     ``relaxation`` (ε) is dimensionless, scaled by ``grad_ref`` as PBF's is; ``inv_mass`` (n,)
-    w = m0/m, or None (every particle m0): the mass-weighted steps. Returns new
+    w = m0/m, or None (every particle m0): the mass-weighted steps. ``limit`` (1/s, > 0): after
+    the first step, stop before any step at which the compression rate to correct, Σ max(C_i, 0)
+    over the particles it acts on, is at most ``limit`` · n; 0 runs every step. ``inside`` (n,)
+    bool: only those particles are corrected (None: all but the line-like ones). ``omega``
+    (dimensionless, (0, 1]) scales each step's multipliers (under-relaxed Jacobi). Returns new
     velocities (``v`` is not modified). The scatters are real ``bincount`` sums, one per
     component: numpy runs them several times faster than a complex ``add.at``."""
     n = len(v)
@@ -105,13 +118,19 @@ def project_compression(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarr
     spread = spread_ratio(pair_total(i, j, w * dx * dx, n), pair_total(i, j, w * dy * dy, n),
                           pair_total(i, j, w * dx * dy, n))
     acts = spread >= SPREAD
+    if inside is not None:
+        acts &= inside
     vx, vy = v.real.copy(), v.imag.copy()
-    for _ in range(iterations):
+    for step in range(iterations):
         rate = pair_total(i, j, (vx.take(i) - vx.take(j)) * gx + (vy.take(i) - vy.take(j)) * gy, n)
         rate *= k
         lam = np.maximum(rate, 0.0)
         lam *= acts
+        if step > 0 and limit > 0.0 and lam.sum() <= limit * n:
+            break
         lam /= denom
+        if omega != 1.0:
+            lam *= omega
         f = lam.take(i) + lam.take(j)
         f = -f
         if inv_mass is None:
@@ -123,9 +142,10 @@ def project_compression(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarr
     return vx + 1j * vy
 
 
-def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, iterations, inv_mass):
-    """The compiled twin of ``project_compression``: the same sums in pair order (``inv_mass`` None:
-    numba compiles it without the mass weights)."""
+def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, iterations, inv_mass, limit=0.0,
+                             inside=None, omega=1.0):
+    """The compiled twin of ``project_compression``: the same sums in pair order (``inv_mass`` or
+    ``inside`` None: numba compiles it without them)."""
     n = v.shape[0]
     npairs = pi.shape[0]
     out = v.copy()
@@ -185,7 +205,7 @@ def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, 
         half = 0.5 * (mxx[a] + myy[a])
         disc = math.sqrt(max(half * half - (mxx[a] * myy[a] - mxy[a] * mxy[a]), 0.0))
         hi = half + disc
-        acts[a] = hi > 0.0 and (half - disc) / hi >= SPREAD
+        acts[a] = hi > 0.0 and (half - disc) / hi >= SPREAD and (inside is None or inside[a])
     vx = np.empty(n)
     vy = np.empty(n)
     for a in range(n):
@@ -193,7 +213,7 @@ def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, 
         vy[a] = out[a].imag
     rate = np.empty(n)
     lam = np.empty(n)
-    for _ in range(iterations):
+    for step in range(iterations):
         rate[:] = 0.0
         for m in range(npairs):
             a = pi[m]
@@ -201,9 +221,19 @@ def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, 
             c = (vx[a] - vx[b]) * gx[m] + (vy[a] - vy[b]) * gy[m]
             rate[a] += c
             rate[b] += c
+        total = 0.0
         for a in range(n):
             c = rate[a] * k
-            lam[a] = c / denom[a] if c > 0.0 and acts[a] else 0.0
+            if c > 0.0 and acts[a]:
+                lam[a] = c / denom[a]
+                total += c
+            else:
+                lam[a] = 0.0
+        if step > 0 and limit > 0.0 and total <= limit * n:
+            break
+        if omega != 1.0:
+            for a in range(n):
+                lam[a] *= omega
         for m in range(npairs):
             a = pi[m]
             b = pj[m]

@@ -44,6 +44,8 @@ credit_bounds          the bounds clamp's push to walls on them     here
 sort                   all particle arrays into x's cell order      ``neighbors``
 sph_forces             pressure + viscosity accelerations, ρ        ``sph``
 integrate              symplectic Euler v += a·dt, p = x + v·dt     here
+sph_compression        SPH: the new velocity's compression rate     ``divergence``
+                       removed inside the water, then p again
 collide                p out of bodies, walls and bounds            ``boundary``, ``coupling``
                                                                     and ``collide``
 respond_to_pushes      a pushed particle leaves with its move's     ``response``
@@ -71,7 +73,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid import dfsph, divergence, granular, pbf
+from liquidplay.fluid import dfsph, divergence, granular, pbf, sph
 from liquidplay.fluid.body_rows import Frames
 from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order
@@ -600,6 +602,25 @@ def integrate(fluid, s: Substep) -> None:
     s.p = s.x + s.v * s.dt
 
 
+def sph_compression(fluid, s: Substep) -> None:
+    """SPH: the compression rate removed from the new velocity before it moves the particles
+    (``divergence``; ``FluidDef.sph_velocity_iterations`` steps at most, fewer once the
+    compression left is within ``sph_velocity_tolerance``), then p = x + v·dt again. Only
+    particles inside the water (ρ ≥ ``pbf.FULL``·ρ0 by this substep's density) are corrected,
+    under-relaxed by ``sph.PROJECTION_OMEGA``: the free surface keeps its own dynamics. Nothing
+    at 0 steps."""
+    d = fluid.definition
+    if d.sph_velocity_iterations <= 0:
+        return
+    inside = s.rho >= pbf.FULL * d.rest_density
+    args = (s.v, s.x, s.i, s.j, fluid.h, fluid.mass, d.rest_density, d.relaxation, fluid._grad_ref,
+            d.sph_velocity_iterations, s.inv_mass, d.sph_velocity_tolerance / s.dt, inside, sph.PROJECTION_OMEGA)
+    loop = fluid.backend.kernel(divergence.project_compression_loop)
+    v = divergence.project_compression(*args) if loop is None else loop(*args)
+    s.v = fluid._cap_speed(v, s.dt)
+    s.p = s.x + s.v * s.dt
+
+
 def collide(fluid, s: Substep) -> None:
     s.last = fluid._collide(s.p, s.x, s.walls, s.bodies, s.dt)
 
@@ -700,8 +721,8 @@ PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbo
        share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
 
-SPH = (sort, find_neighbours, sph_forces, integrate, move_bodies, collide, respond_to_pushes, kind_tension,
-       hold_wall_particles, kind_viscosity, commit, share_with_bodies)
+SPH = (sort, find_neighbours, sph_forces, integrate, sph_compression, move_bodies, collide, respond_to_pushes,
+       kind_tension, hold_wall_particles, kind_viscosity, commit, share_with_bodies)
 """Weakly compressible SPH (Müller et al. 2003), as many substeps as the CFL bound asks."""
 
 

@@ -34,6 +34,20 @@ particle, are exactly m0 f_i, and a_i is the equal-mass acceleration times m0/m_
 (``density_contrast``). Pair forces stay equal and opposite: momentum Σ m_i v_i is conserved.
 
 The stable substep is the CFL bound dt ≤ λ h / (c + v_max) with c = √k (Becker & Teschner 2007).
+
+Energy. The equation of state is a spring: a disc of water squeezed in zero gravity stores its
+kinetic energy as compression and returns it (0.79 of it at μ = 800, c = 3,200 px/s), and
+viscosity alone cannot damp the disc's breathing mode within the explicit step (its e-folding
+would need ν ≈ c/k ≈ 10⁵ px²/s against the viscous bound 0.125 h²/Δt ≈ 10⁴). So each substep,
+after symplectic Euler's velocity and before the move, the compression rate of the new velocity
+is removed where the water is full (``divergence.project_compression``, the divergence-free
+solve of Bender & Koschier 2015 in PBF's constraint form, ``pipeline.sph_compression``): a squeeze
+is dissipated instead of stored (0.003 of its energy comes back), the pressure term still sets
+the hydrostatic pressure, and the kinetic energy of free flight never rises. The projection also
+damps the sound waves μ = 800 was needed for, so μ is 200: enough to hold the dam-break front
+to Martin & Moyce on frictionless floors. Leaving the free surface (ρ < 0.95 ρ0) to the
+equation of state keeps the slosh period (−1.1 % against −3 to −4 % with it) and the dam-break
+front (6.8 % against 12 % off, a surge toe squeezed out ahead).
 """
 
 from __future__ import annotations
@@ -47,7 +61,14 @@ from liquidplay.fluid.pbf import _spiky_direction, pair_separation
 from liquidplay.fluid.scatter import pair_total, sum_at, vector_difference
 from liquidplay.fluid.scratch import FRESH
 
-__all__ = ["accelerations", "cfl_substep", "density_contrast"]
+__all__ = ["PROJECTION_OMEGA", "accelerations", "cfl_substep", "density_contrast"]
+
+PROJECTION_OMEGA = 0.5
+"""Under-relaxation of each step of SPH's compression-rate projection (``pipeline.sph_compression``),
+dimensionless. With one full step (1) a still pool by wall joints jitters at ~10 px/s (95th
+percentile), an undamped checkerboard of Jacobi's overshoot; at 0.5 it rests at 1–3 px/s (the
+projection off, μ = 800: 2–8 px/s). At 0.7 the flat pool is as still but the V floor's joint
+moves at 5× the water around it."""
 
 
 def cfl_substep(h: float, sound_speed: float, v_max: float, courant: float = 0.4) -> float:

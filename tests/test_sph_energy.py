@@ -1,0 +1,68 @@
+"""SPH's kinetic energy in free flight (``FluidDef.sph_velocity_iterations``, ``pipeline.sph_compression``):
+a squeeze is dissipated, not stored in the equation of state and given back."""
+
+import numpy as np
+import pymunk
+import pytest
+
+from liquidplay.fluid import Fluid, FluidDef
+from tests.conftest import BACKENDS
+
+DT = 1 / 60
+
+
+def _squeezed_disc(backend: str, **fields) -> Fluid:
+    """A disc of radius 60 px on the rest lattice in zero gravity, far from the bounds, moving
+    inward at v = −(100 px/s)·r/R (``benchmarks/fluid_targets.py``'s squeeze)."""
+    fluid = Fluid(pymunk.Space(), FluidDef(spacing=6.0, solver="sph", backend=backend, **fields),
+                  bounds=(0, 0, 2000, 2000))
+    fluid.add_circle((1000.0, 1000.0), 60.0)
+    rel = np.array(fluid.positions) - 1000.0
+    fluid.add_velocity(-100.0 * rel / 60.0)
+    return fluid
+
+
+def _energies(fluid: Fluid, frames: int) -> np.ndarray:
+    e = [fluid.kinetic_energy()]
+    for _ in range(frames):
+        fluid.step(DT)
+        e.append(fluid.kinetic_energy())
+    return np.array(e) / e[0]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_squeezed_sph_disc_never_gains_kinetic_energy(backend):
+    """Real water cannot be squeezed: the inward motion is lost, none of it comes back. Over 0.5 s
+    the kinetic energy falls every frame, and at the end under 5 % of the start is left as motion
+    (measured on both backends: 0.019 E0, the largest one-frame change −3.7·10⁻⁴ E0). Without
+    the projection (the control) the disc stores the squeeze as compression and rebounds: one
+    frame gains 0.71 E0 (+0.68 E0 at the former defaults, μ = 800 without the projection)."""
+    e = _energies(_squeezed_disc(backend), 30)
+    assert np.diff(e).max() <= 0.0
+    assert e[-1] < 0.05
+    control = _energies(_squeezed_disc(backend, sph_velocity_iterations=0), 6)
+    assert np.diff(control).max() > 0.1
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_projection_keeps_a_free_sph_disc_s_momentum_and_spin(backend):
+    """A disc drifting at (20, −10) px/s and spinning at 0.8 rad/s in zero gravity: every pair
+    exchange of the pressure, the viscosity and the projection is equal, opposite and along the
+    line between the particles, so momentum is kept to rounding and angular momentum about the
+    centre of mass as well (the rigid motion closes in nowhere)."""
+    fluid = Fluid(pymunk.Space(), FluidDef(spacing=6.0, solver="sph", backend=backend), bounds=(0, 0, 2000, 2000))
+    fluid.add_circle((1000.0, 1000.0), 60.0)
+    rel = np.array(fluid.positions) - 1000.0
+    fluid.add_velocity(np.array([20.0, -10.0]) + 0.8 * np.stack((-rel[:, 1], rel[:, 0]), axis=1))
+
+    def angular() -> float:
+        p = fluid.positions - fluid.positions.mean(axis=0)
+        u = fluid.velocities - fluid.velocities.mean(axis=0)
+        return float((p[:, 0] * u[:, 1] - p[:, 1] * u[:, 0]).sum())
+
+    p0, l0 = fluid.momentum(), angular()
+    scale = fluid.mass * float(np.hypot(*fluid.velocities.T).sum())
+    for _ in range(60):
+        fluid.step(DT)
+    assert np.abs(fluid.momentum() - p0).max() <= 1e-9 * scale
+    assert angular() / l0 >= 0.999
