@@ -162,6 +162,7 @@ def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, 
     mxx = np.zeros(n)
     myy = np.zeros(n)
     mxy = np.zeros(n)
+    rate = np.zeros(n)  # the first step's rate, summed in this pass (it needs only the gradients)
     for m in range(npairs):
         a = pi[m]
         b = pj[m]
@@ -185,6 +186,9 @@ def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, 
         f = s / r if r > 0.0 else 0.0
         gx[m] = dx * f
         gy[m] = dy * f
+        c = (v[a].real - v[b].real) * gx[m] + (v[a].imag - v[b].imag) * gy[m]
+        rate[a] += c
+        rate[b] += c
         sumx[a] += gx[m]
         sumy[a] += gy[m]
         sumx[b] -= gx[m]
@@ -211,16 +215,16 @@ def project_compression_loop(v, z, pi, pj, h, mass, rho0, relaxation, grad_ref, 
     for a in range(n):
         vx[a] = out[a].real
         vy[a] = out[a].imag
-    rate = np.empty(n)
     lam = np.empty(n)
     for step in range(iterations):
-        rate[:] = 0.0
-        for m in range(npairs):
-            a = pi[m]
-            b = pj[m]
-            c = (vx[a] - vx[b]) * gx[m] + (vy[a] - vy[b]) * gy[m]
-            rate[a] += c
-            rate[b] += c
+        if step > 0:
+            rate[:] = 0.0
+            for m in range(npairs):
+                a = pi[m]
+                b = pj[m]
+                c = (vx[a] - vx[b]) * gx[m] + (vy[a] - vy[b]) * gy[m]
+                rate[a] += c
+                rate[b] += c
         total = 0.0
         for a in range(n):
             c = rate[a] * k
