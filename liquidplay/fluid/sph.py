@@ -46,8 +46,9 @@ is dissipated instead of stored (0.003 of its energy comes back), the pressure t
 the hydrostatic pressure, and the kinetic energy of free flight never rises. The projection also
 damps the sound waves μ = 800 was needed for, so μ is 200: enough to hold the dam-break front
 to Martin & Moyce on frictionless floors. Leaving the free surface (ρ < 0.95 ρ0) to the
-equation of state keeps the slosh period (−1.1 % against −3 to −4 % with it) and the dam-break
-front (6.8 % against 12 % off, a surge toe squeezed out ahead).
+equation of state keeps the slosh period and the dam-break front (−1.1 % and 6.8 % off at the
+defaults; corrected at the surface too, at μ = 25–100: −3 to −4 % and 12–13 %, the surge's toe
+squeezed out ahead).
 """
 
 from __future__ import annotations
