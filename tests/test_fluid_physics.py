@@ -211,11 +211,9 @@ def test_surface_tension_rounds_a_square_blob_into_the_circle_of_equal_area(sigm
     """Müller's colour-field surface tension (SPH): a 120 × 120 px square of water in zero gravity
     pulls into a disc of the same area, radius 120/√π ≈ 67.7 px. Without it (the control) the
     corners stay out near the square's half-diagonal, 85 px. Müller's viscosity damps the
-    blob's shape oscillations (the central form leaves them ringing past the 2 s measured).
-    The compression-rate projection is off: with it the blob keeps ringing (99th-percentile radius
-    70–93 px over 4 s; ``FluidDef.surface_tension``)."""
+    blob's shape oscillations (the central form leaves them ringing past the 2 s measured)."""
     d = FluidDef(solver="sph", surface_tension=sigma, sound_speed=800.0, viscosity=200.0,
-                 viscosity_form="muller", backend="numpy", sph_velocity_iterations=0)
+                 viscosity_form="muller", backend="numpy")
     fluid = Fluid(_space(0.0), d, bounds=(0, 0, 1000, 1000))
     fluid.add_box((440, 440, 560, 560))
     for _ in range(120):

@@ -51,11 +51,12 @@ def _scene(solver: str, densities: bool = False, **fields):
         s.density = 3.0
         s.friction = 0.8
         space.add(body, s)
-    # The compression projection on (off by default), so it acts as well as XSPH; with
+    # The compression projections on (off by default; PBF's and SPH's), so they act as well as XSPH; with
     # ``densities`` XSPH gives the surface a share of its own (``xsph_surface``).
     kinds = (FluidKind(), GOO) if solver != "pbf" else (FluidKind(), GOO, HEAVY_SAND if densities else SAND)
     kinds += (OIL, HEAVY) if densities else ()
     fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=kinds, velocity_iterations=1,
+                                  sph_velocity_iterations=10,
                                   xsph_surface=0.5 if densities else 1.0, **fields),
                   bounds=(0, 0, 320, 300))
     fluid.add_box((24, 180, 200, 296), velocity=(120, 0))

@@ -1,5 +1,6 @@
-"""SPH's kinetic energy in free flight (``FluidDef.sph_velocity_iterations``, ``pipeline.sph_compression``):
-a squeeze is dissipated, not stored in the equation of state and given back."""
+"""SPH's kinetic energy in free flight with the compression-rate projection
+(``FluidDef.sph_velocity_iterations``, ``pipeline.sph_compression``): a squeeze is dissipated,
+not stored in the equation of state and given back."""
 
 import numpy as np
 import pymunk
@@ -9,6 +10,8 @@ from liquidplay.fluid import Fluid, FluidDef
 from tests.conftest import BACKENDS
 
 DT = 1 / 60
+PROJECTED = dict(sph_velocity_iterations=10, viscosity=200.0)
+"""SPH with the projection (off by default) and the viscosity that goes with it."""
 
 
 def _squeezed_disc(backend: str, **fields) -> Fluid:
@@ -34,13 +37,13 @@ def _energies(fluid: Fluid, frames: int) -> np.ndarray:
 def test_a_squeezed_sph_disc_never_gains_kinetic_energy(backend):
     """Real water cannot be squeezed: the inward motion is lost, none of it comes back. Over 0.5 s
     the kinetic energy falls every frame, and at the end under 5 % of the start is left as motion
-    (measured on both backends: 0.019 E0, the largest one-frame change −3.7·10⁻⁴ E0). Without
-    the projection (the control) the disc stores the squeeze as compression and rebounds: one
-    frame gains 0.71 E0 (+0.68 E0 at the former defaults, μ = 800 without the projection)."""
-    e = _energies(_squeezed_disc(backend), 30)
+    (measured on both backends: 0.019 E0, the largest one-frame change −3.7·10⁻⁴ E0). At the
+    defaults (the control: no projection, μ = 800) the disc stores the squeeze as compression and
+    rebounds: one frame gains 0.68 E0."""
+    e = _energies(_squeezed_disc(backend, **PROJECTED), 30)
     assert np.diff(e).max() <= 0.0
     assert e[-1] < 0.05
-    control = _energies(_squeezed_disc(backend, sph_velocity_iterations=0), 6)
+    control = _energies(_squeezed_disc(backend), 6)
     assert np.diff(control).max() > 0.1
 
 
@@ -50,7 +53,8 @@ def test_the_projection_keeps_a_free_sph_disc_s_momentum_and_spin(backend):
     exchange of the pressure, the viscosity and the projection is equal, opposite and along the
     line between the particles, so momentum is kept to rounding and angular momentum about the
     centre of mass as well (the rigid motion closes in nowhere)."""
-    fluid = Fluid(pymunk.Space(), FluidDef(spacing=6.0, solver="sph", backend=backend), bounds=(0, 0, 2000, 2000))
+    fluid = Fluid(pymunk.Space(), FluidDef(spacing=6.0, solver="sph", backend=backend, **PROJECTED),
+                  bounds=(0, 0, 2000, 2000))
     fluid.add_circle((1000.0, 1000.0), 60.0)
     rel = np.array(fluid.positions) - 1000.0
     fluid.add_velocity(np.array([20.0, -10.0]) + 0.8 * np.stack((-rel[:, 1], rel[:, 0]), axis=1))

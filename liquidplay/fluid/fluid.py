@@ -207,13 +207,13 @@ class FluidDef:
     """SPH only: speed of sound c (units/s); stiffness k = c². [100, 20000]. Water at rest is
     compressed by g·depth/c² (Monaghan's pressure term): at the default a tank 90 particles deep
     settles 2.8 % compressed on average; the CFL substeps grow in proportion to c."""
-    viscosity: float = bounded(200.0, Range(0, 5000, "mass/(px·s)"))
-    """SPH only: dynamic viscosity μ, mass/(unit·s). [0, 5000]. With the compression-rate
-    projection (``sph_velocity_iterations``) damping its sound waves, what it still does is keep
-    the dam-break front on Martin & Moyce's (the bounds are frictionless): 6.8 % off at 200, 7.7 %
-    at 100, 9 % at 50, 20 % at 25; each halving keeps a little more of a slosh (0.72 per period at
-    200, 0.77 at 100). Without the projection it must be ~800 (about 0.02·ρ0·h·c) or the sound
-    waves make a still tank boil."""
+    viscosity: float = bounded(800.0, Range(0, 5000, "mass/(px·s)"))
+    """SPH only: dynamic viscosity μ, mass/(unit·s). [0, 5000]. Weakly compressible SPH needs it
+    to damp its sound waves: about 0.02–0.03·ρ0·h·c (770–1150 at the defaults). With the
+    compression-rate projection (``sph_velocity_iterations``) damping them instead, μ = 200 is
+    enough: what it still does there is hold the dam-break front to Martin & Moyce on frictionless
+    floors (6.8 % off at 200, 7.7 % at 100, 9 % at 50, 20 % at 25), and each halving keeps a
+    little more of a slosh (0.72 per period at 200, 0.77 at 100)."""
     viscosity_form: str = "central"
     """SPH only: "central" — Cleary's pair force along the line between the particles, which
     conserves angular momentum — or "muller" — Müller 2003's Laplacian kernel along the velocity
@@ -222,20 +222,24 @@ class FluidDef:
     """SPH only: "monaghan" — p_i/ρ_i² + p_j/ρ_j², which carries the full pressure gradient, so
     water at rest settles at p = ρ0·g·d — or "muller" — Müller 2003's (p_i + p_j)/(2ρ_j), which
     carries half of it in the bulk and settles twice as compressed (p = 2ρ0·g·d)."""
-    sph_velocity_iterations: int = bounded(10, Range(0, 10, "dimensionless", integer=True))
+    sph_velocity_iterations: int = bounded(0, Range(0, 10, "dimensionless", integer=True))
     """SPH only: the most Jacobi steps per substep of the projection that removes the compression
     rate from the new velocity before it moves the particles (``liquidplay.fluid.divergence``,
-    ``pipeline.sph_compression``); 0 disables it. [0, 10]. Weakly compressible water stores a
-    squeeze's kinetic energy in its equation of state and returns it (a disc squeezed in zero
-    gravity rebounds with 0.79 of its energy at μ = 800 without it); the projection dissipates it
-    (0.003), so kinetic energy never rises in free flight. Calm water runs one step
+    ``pipeline.sph_compression``); 0 (the default) disables it. [0, 10]. Weakly compressible
+    water stores a squeeze's kinetic energy in its equation of state and returns it (a disc
+    squeezed in zero gravity rebounds with 0.79 of its energy at the defaults); with 10 steps and
+    ``viscosity=200`` the projection dissipates it (0.003 comes back) and kinetic energy never
+    rises in free flight, the slosh keeps 0.72 per period instead of 0.57, still water by wall
+    joints rests at 1–3 px/s instead of 2–8 (``benchmarks/RESULTS.md``). Off by default for its
+    cost: SPH's frame at 10,000 particles takes 1.5–1.8× as long with numba, and the numpy
+    backend's frame goes from 2.8× numba's to 3.6–4× (over the 3× bound). Calm water runs one step
     (``sph_velocity_tolerance``)."""
     sph_velocity_tolerance: float = bounded(2e-4, Range(0, 0.01, "dimensionless"))
     """SPH only: after the first step, the projection stops once the compression its particles'
     velocities would cause over the substep, mean max(Dρ_i/Dt, 0)·Δt/ρ0, is at most this,
     dimensionless; 0 always runs ``sph_velocity_iterations``. [0, 0.01]. At 2·10⁻⁴ a squeeze
-    takes the cap in its first four substeps and one step after, the bench's 10k dam break 1.2 a substep on average (the
-    first 45 frames: 81 % one step, 18 % two)."""
+    takes the cap in its first four substeps and one step after, the bench's 10k dam break 1.2
+    a substep on average (the first 45 frames: 81 % one step, 18 % two)."""
     surface_tension: float = bounded(0.0, Range(0, 50000, "mass·px/s²"))
     """SPH only: Müller colour-field surface tension σ, mass·unit/s². 0 disables. [0, 50000]
     (at the default spacing, ~5,000 visibly rounds a free blob within a second, with

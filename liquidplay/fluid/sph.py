@@ -38,16 +38,18 @@ The stable substep is the CFL bound dt ≤ λ h / (c + v_max) with c = √k (Bec
 Energy. The equation of state is a spring: a disc of water squeezed in zero gravity stores its
 kinetic energy as compression and returns it (0.79 of it at μ = 800, c = 3,200 px/s), and
 viscosity alone cannot damp the disc's breathing mode within the explicit step (its e-folding
-would need ν ≈ c/k ≈ 10⁵ px²/s against the viscous bound 0.125 h²/Δt ≈ 10⁴). So each substep,
-after symplectic Euler's velocity and before the move, the compression rate of the new velocity
-is removed where the water is full (``divergence.project_compression``, the divergence-free
-solve of Bender & Koschier 2015 in PBF's constraint form, ``pipeline.sph_compression``): a squeeze
-is dissipated instead of stored (0.003 of its energy comes back), the pressure term still sets
-the hydrostatic pressure, and the kinetic energy of free flight never rises. The projection also
-damps the sound waves μ = 800 was needed for, so μ is 200: enough to hold the dam-break front
-to Martin & Moyce on frictionless floors. Leaving the free surface (ρ < 0.95 ρ0) to the
-equation of state keeps the slosh period and the dam-break front (−1.1 % and 6.8 % off at the
-defaults; corrected at the surface too, at μ = 25–100: −3 to −4 % and 12–13 %, the surge's toe
+would need ν ≈ c/k ≈ 10⁵ px²/s against the viscous bound 0.125 h²/Δt ≈ 10⁴). With
+``FluidDef.sph_velocity_iterations`` (off by default: it costs SPH's frame 1.5–1.8×), each
+substep, after symplectic Euler's velocity and before the move, the compression rate of the new
+velocity is removed where the water is full (``divergence.project_compression``, the
+divergence-free solve of Bender & Koschier 2015 in PBF's constraint form,
+``pipeline.sph_compression``): a squeeze is dissipated instead of stored (0.003 of its energy
+comes back), the pressure term still sets the hydrostatic pressure, and the kinetic energy of
+free flight never rises. The projection also damps the sound waves μ = 800 is needed for, so
+μ = 200 goes with it: enough to hold the dam-break front to Martin & Moyce on frictionless
+floors. Leaving the free surface (ρ < 0.95 ρ0) to the
+equation of state keeps the slosh period and the dam-break front (−1.1 % and 6.8 % off with
+μ = 200; corrected at the surface too, at μ = 25–100: −3 to −4 % and 12–13 %, the surge's toe
 squeezed out ahead).
 """
 
