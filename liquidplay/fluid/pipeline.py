@@ -46,6 +46,7 @@ sph_forces             pressure + viscosity accelerations, ρ        ``sph``
 integrate              symplectic Euler v += a·dt, p = x + v·dt     here
 sph_compression        SPH: the new velocity's compression rate     ``divergence``
                        removed inside the water, then p again
+                       (``sph_velocity_iterations``; else nothing)
 collide                p out of bodies, walls and bounds            ``boundary``, ``coupling``
                                                                     and ``collide``
 respond_to_pushes      a pushed particle leaves with its move's     ``response``
