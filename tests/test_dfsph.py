@@ -215,6 +215,35 @@ def test_a_free_dfsph_blob_conserves_momentum_to_1e_9_and_never_gains_energy(bac
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_a_slab_sliding_on_the_floor_loses_the_momentum_of_stokes_first_problem(backend):
+    """A slab 60 px deep and 600 long resting on a frictionless floor segment (lying on the
+    world bound) set sliding at U, the walls' viscosity equal to the water's: the floor is
+    no-slip to the water's viscosity, so after t it has taken the momentum of Stokes' first problem, ∫τ dt = 2ρ0·U·√(νt/π) per unit length
+    of floor (the wall shear μU/√(πνt) of an impulsively started plate, in the slab's frame),
+    and the slab's mean velocity has fallen by 2√(νt/π)/H (ν = μ/ρ0 = 400 px²/s, t = 1 s:
+    0.376; measured 0.364). A free-slip floor keeps all of it. The segment's impulse is the
+    momentum the water lost (the segment and the bound under it drag once)."""
+    mu, depth, length, speed = 400.0, 60.0, 600.0, 100.0
+    space = _space()
+    floor = pymunk.Segment(space.static_body, (0, 300), (3000, 300), 0.0)
+    floor.friction = 0.0
+    space.add(floor)
+    fluid = Fluid(space, FluidDef(solver="dfsph", backend=backend, dfsph_viscosity=mu, dfsph_wall_viscosity=mu),
+                  bounds=(0, 0, 3000, 300))
+    fluid.add_box((1000, 300 - depth, 1000 + length, 300))
+    fluid.add_velocity(np.tile([speed, 0.0], (fluid.count, 1)))
+    p0 = fluid.momentum()[0]
+    impulse = 0.0
+    for _ in range(60):
+        fluid.step(DT)
+        impulse += fluid.contacts.impulses[fluid.contacts.shapes.index(floor), 0]
+    lost = 1.0 - fluid.velocities[:, 0].mean() / speed
+    nu, t = mu / fluid.definition.rest_density, 1.0
+    assert lost == pytest.approx(2.0 * np.sqrt(nu * t / np.pi) / depth, rel=0.10)
+    assert impulse == pytest.approx(p0 - fluid.momentum()[0], rel=1e-9)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_a_dfsph_step_with_no_neighbour_pairs_is_free_fall(backend):
     fluid = Fluid(_space(), FluidDef(solver="dfsph", backend=backend), bounds=(0, 0, 800, 600))
     fluid.add_particles([[100.0, 100.0], [300.0, 100.0], [500.0, 300.0]])

@@ -27,6 +27,10 @@ Pressure acts on velocities only. Each substep of length Δt (``Fluid._step_dfsp
 
        a_i = g + Σ_j 8μ/(ρ_i ρ_j) (v_ij·x_ij)/(|x_ij|² + 0.01h²) m ∇W_ij
 
+   and, with ``FluidDef.dfsph_wall_viscosity`` μ_w > 0, the same term against the walls' rows
+   at rest (``WallDensity.drag``), on the tangential velocity and implicit in Δt: the walls
+   no-slip rather than free-slip (``WallClip.drag``);
+
 3. the divergence-free solve (BK17 Algorithm 2), until the mean |Dρ/Dt|·Δt/ρ0 is below
    ``divergence_tolerance``::
 
@@ -241,12 +245,28 @@ class WallDensity:
         own = mass * float(cubic_spline(np.hypot(gx.ravel()[upper], gy.ravel()[upper]) / h, h).sum())
         at_rest = np.interp(0.5 * spacing, d, table)
         self.d = d
-        self.psi = table * ((rho0 - own) / at_rest if at_rest > 0 else 0.0)
+        scale = (rho0 - own) / at_rest if at_rest > 0 else 0.0
+        self.psi = table * scale
         self.slope = np.gradient(self.psi, d)
+        # The same rows at rest, seen by Cleary's viscosity (``viscosity``): against a wall row
+        # at depth y the pair term's tangential part sums to v_t·∫ x² W'(r)/(r(r² + 0.01h²)) dx
+        # (the normal part cancels by symmetry, and the constraints hold the normal velocity).
+        drag = np.zeros_like(d)
+        for k in range(int(np.ceil(h / spacing)) + 1):
+            y = d[:, None] + 0.5 * spacing + k * spacing
+            r = np.hypot(x[None, :], y)
+            drag -= (x[None, :] ** 2 * cubic_slope(r / h, h) / (r * (r * r + 0.01 * h * h))).sum(axis=1) * dx
+        self.drag_table = drag * (mass / spacing) * scale
 
     def at(self, distance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ψ and dΨ/dd at ``distance`` (0 beyond h)."""
         return np.interp(distance, self.d, self.psi, right=0.0), np.interp(distance, self.d, self.slope, right=0.0)
+
+    def drag(self, distance: np.ndarray) -> np.ndarray:
+        """D(d) = −Σ_rows (m/s) ∫ x² W'(r)/(r(r² + 0.01h²)) dx (mass/unit⁴, ≥ 0; 0 beyond h), scaled
+        as Ψ: Cleary's viscosity against the wall's rows at rest slows a particle's tangential
+        velocity at dv_t/dt = −8μ D(d)/(ρ_i ρ0) · v_t."""
+        return np.interp(distance, self.d, self.drag_table, right=0.0)
 
 
 # -- pass 2: the rate of density change --------------------------------------------------------
@@ -395,6 +415,8 @@ class WallClip:
     """(n,) the walls' density at each particle (``wall_terms``)."""
     grad: np.ndarray = None
     """(k,) complex gradient of each contact's wall density, dΨ/dd·n (0 for a repeated wall)."""
+    repeat: np.ndarray = None
+    """(k,) bool: the contact's normal repeats an earlier one of its particle's (``wall_terms``)."""
     dt: float = 0.0
     """The substep (s)."""
 
@@ -445,11 +467,39 @@ class WallClip:
                 repeat[at[same]] = True
         psi[repeat] = 0.0
         slope[repeat] = 0.0
+        self.repeat = repeat
         self.grad = slope * self.normal
         self.wall_rho = np.bincount(self.particles, weights=psi, minlength=n).astype(float)
         gx = np.bincount(self.particles, weights=self.grad.real, minlength=n)
         gy = np.bincount(self.particles, weights=self.grad.imag, minlength=n)
         return (gx + 1j * gy).astype(complex)
+
+    def drag(self, v: np.ndarray, rho: np.ndarray, walls: "WallDensity", mu: float, rho0: float,
+             dt: float) -> np.ndarray:
+        """``v`` with the walls' viscous drag applied (a new array when there are contacts): the
+        walls' rows at rest (``WallDensity.drag``) in Cleary's viscosity of ``mu``
+        (mass/(unit·s)), so a wall is no-slip to the same viscosity as the water itself, and
+        not free-slip. Integrated implicitly, v_t ← v_t / (1 + Δt·8μD/(ρ_i ρ0)), so the drag
+        never reverses a particle's sliding; contacts of one particle one after the other, as in
+        ``apply``; the change is booked on the contacts (for the walls' impulses). Needs
+        ``wall_terms`` first (a wall lying on a bound drags once)."""
+        if len(self.particles) == 0 or mu <= 0.0:
+            return v
+        rate = (8.0 * mu * dt / rho0) * walls.drag(self.distance)
+        rate[self.repeat] = 0.0
+        v = v.copy()
+        for r in range(int(self.rank.max()) + 1):
+            at = np.flatnonzero((self.rank == r) & (rate > 0.0))
+            if len(at) == 0:
+                continue
+            k = self.particles.take(at)
+            n = self.normal.take(at)
+            vk = v.take(k)
+            vt = vk - (vk.real * n.real + vk.imag * n.imag) * n
+            change = -vt * (1.0 - 1.0 / (1.0 + rate.take(at) / rho.take(k)))
+            self.dv[at] += change
+            v[k] = vk + change
+        return v
 
     def apply(self, v: np.ndarray, kappa: np.ndarray | None = None) -> np.ndarray:
         """``v`` with every contact's constraint met (a new array when any acted). ``kappa``: the
@@ -595,10 +645,11 @@ class DFSPHSolver:
         self._ids = ids.copy()
 
     def substep(self, z, v, i, j, gravity, dt: float, viscosity_mu: float, density_tolerance: float,
-                divergence_tolerance: float, max_iterations: int, clip: WallClip):
+                divergence_tolerance: float, max_iterations: int, clip: WallClip, wall_viscosity: float = 0.0):
         """Steps 1–4 of the module docstring for particles ``z`` (cell order, pairs ``i, j``) moving
         at ``v`` (complex units/s) under ``gravity`` (complex units/s², per particle or one),
-        the walls' constraints ``clip`` held after every change: returns the velocities to
+        the walls' constraints ``clip`` held after every change, and the walls' viscous drag of
+        ``wall_viscosity`` (``WallClip.drag``; 0: free-slip): returns the velocities to
         advect with and the densities (mass/unit²)."""
         self._clip = clip
         ops = self.ops
@@ -612,7 +663,7 @@ class DFSPHSolver:
         acc = gravity
         if viscosity_mu > 0.0 and len(i):
             acc = acc + ops.viscosity(z, v, rho, i, j, grad, self.h, viscosity_mu)
-        v = clip.apply(v + acc * dt)
+        v = clip.apply(clip.drag(v + acc * dt, rho, self.walls, wall_viscosity, self.rho0, dt))
         v, self._kappa_v, report.divergence_iterations, report.divergence_error = self._solve(
             v, i, j, grad, wall_grad, factor, dt, divergence_tolerance, max_iterations, self._kappa_v,
             lambda d: np.where(bulk, d, np.where(full, np.maximum(d, 0.0), 0.0)) * dt, WARM_V, bulk)

@@ -264,6 +264,14 @@ class FluidDef:
     """DFSPH only: dynamic viscosity μ of Cleary's central form, mass/(unit·s). [0, 5000]. It
     damps the particle-scale jitter the solves leave (a still tank 30 deep: 16 px/s rms at 0,
     7.5 at 100); the slosh mode it barely touches (ν k² ≈ 0.01/s)."""
+    dfsph_wall_viscosity: float = bounded(0.0, Range(0, 5000, "mass/(px·s)"))
+    """DFSPH only: viscosity μ_w between the water and the walls and bounds, mass/(unit·s),
+    Cleary's form against the walls' rows at rest (``dfsph.WallClip.drag``). [0, 5000]. 0 (the
+    default): the walls are free-slip (Coulomb friction apart); equal to ``dfsph_viscosity``:
+    no-slip to the water's own viscosity (a slab sliding on the floor loses the momentum of
+    Stokes' first problem). At 100 the dam break's front keeps within −5 to +9 % of Martin &
+    Moyce from T = 2 on (free-slip +6 to +14 %), but not its first points (``benchmarks/
+    RESULTS.md``)."""
     friction: float = bounded(1.0, Range(0, 2, "dimensionless"))
     """Multiplies each wall shape's ``friction`` (pymunk convention: contact friction is the
     product; a pymunk shape's own default is 0). Coulomb μ, dimensionless. [0, 2]."""

@@ -667,7 +667,8 @@ def dfsph_pressure(fluid, s: Substep) -> None:
     s.clip = clip = dfsph.WallClip.build(s.x, s.walls, fluid._walls_friction * d.friction, fluid.bounds,
                                          d.bounds_friction, fluid.radius, fluid._max_travel(s.dt), s.dt)
     v, s.rho = fluid._dfsph.substep(s.x, fluid._v, s.i, s.j, fluid._gravity(), s.dt, d.dfsph_viscosity,
-                                    d.dfsph_density_error, d.dfsph_divergence_error, d.dfsph_max_iterations, clip)
+                                    d.dfsph_density_error, d.dfsph_divergence_error, d.dfsph_max_iterations, clip,
+                                    d.dfsph_wall_viscosity)
     on_wall = np.flatnonzero(clip.owner >= 0)
     if len(on_wall):
         np.add.at(fluid._wall_impulse, clip.owner.take(on_wall), -fluid.mass * clip.dv.take(on_wall))
