@@ -478,8 +478,8 @@ class WallClip:
              dt: float) -> np.ndarray:
         """``v`` with the walls' viscous drag applied (a new array when there are contacts): the
         walls' rows at rest (``WallDensity.drag``) in Cleary's viscosity of ``mu``
-        (mass/(unit·s)), so a wall is no-slip to the same viscosity as the water itself, and
-        not free-slip. Integrated implicitly, v_t ← v_t / (1 + Δt·8μD/(ρ_i ρ0)), so the drag
+        (mass/(unit·s), ``FluidDef.dfsph_wall_viscosity``; at the water's own μ a wall is
+        no-slip to it rather than free-slip). Integrated implicitly, v_t ← v_t / (1 + Δt·8μD/(ρ_i ρ0)), so the drag
         never reverses a particle's sliding; contacts of one particle one after the other, as in
         ``apply``; the change is booked on the contacts (for the walls' impulses). Needs
         ``wall_terms`` first (a wall lying on a bound drags once)."""
