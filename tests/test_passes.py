@@ -51,12 +51,12 @@ def _scene(solver: str, densities: bool = False, **fields):
         s.density = 3.0
         s.friction = 0.8
         space.add(body, s)
-    # The compression projections on (off by default; PBF's and SPH's), so they act as well as XSPH; with
-    # ``densities`` XSPH gives the surface a share of its own (``xsph_surface``).
+    # The compression projections on (off by default; PBF's and SPH's) and PBF's vorticity confinement, so
+    # they act as well as XSPH; with ``densities`` XSPH gives the surface a share of its own (``xsph_surface``).
     kinds = (FluidKind(), GOO) if solver != "pbf" else (FluidKind(), GOO, HEAVY_SAND if densities else SAND)
     kinds += (OIL, HEAVY) if densities else ()
     fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=kinds, velocity_iterations=1,
-                                  sph_velocity_iterations=10,
+                                  sph_velocity_iterations=10, vorticity=20.0,
                                   xsph_surface=0.5 if densities else 1.0, **fields),
                   bounds=(0, 0, 320, 300))
     fluid.add_box((24, 180, 200, 296), velocity=(120, 0))
@@ -116,7 +116,7 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
             run(fluid, states[name])
             got[name] = _arrays(fluid, states[name])
         if run.__name__ in ("predicted_tension", "kind_tension", "kind_viscosity", "project_compression", "viscosity",
-                            "sph_compression"):
+                            "confine_vorticity", "sph_compression"):
             assert np.abs(getattr(states["numpy"], velocity) - before).max() > 1e-3, run.__name__  # it acted
         if run.__name__ == "solve_density" and solver == "pbf":
             assert states["numpy"].grains is not None and len(states["numpy"].grains.gi) > 100  # grains took part
@@ -149,7 +149,8 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
 def test_each_solver_names_its_passes_in_order():
     assert Fluid(pymunk.Space(), FluidDef(solver="pbf")).passes == (
         "predict", "move_bodies", "collide_predicted", "sort_by_prediction", "find_neighbours",
-        "predicted_tension", "list_walls", "solve_density", "respond_to_contacts", "project_compression", "viscosity", "hold_wall_particles",
+        "predicted_tension", "list_walls", "solve_density", "respond_to_contacts", "project_compression", "viscosity",
+        "confine_vorticity", "hold_wall_particles",
         "kind_viscosity", "credit_bounds", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
         "sort", "find_neighbours", "sph_forces", "integrate", "sph_compression", "move_bodies", "collide",

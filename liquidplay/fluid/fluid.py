@@ -49,6 +49,7 @@ from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.fluid.tension import KindTension
 from liquidplay.fluid.viscosity import KindViscosity
+from liquidplay.fluid.vorticity import curl_scale
 from liquidplay.fluid.wall_list import wall_tables
 from liquidplay.ranges import (COLOR_MIXING, DENSITY_RATIO, GRAIN_FRICTION, GRAVITY_SCALE, LIFETIME, SEED, SPACING, TENSION,
                                VISCOSITY, Range, bounded, check_ranges)
@@ -213,6 +214,14 @@ class FluidDef:
     velocity_iterations: int = bounded(0, Range(0, 10, "dimensionless", integer=True))
     """PBF: Jacobi steps per substep of the projection that removes the velocities' compression
     rate after the density solve (``liquidplay.fluid.divergence``); 0 disables it. [0, 10]."""
+    vorticity: float = bounded(0.0, Range(0, 1000, "px/s"))
+    """PBF: vorticity confinement ε, px/s (Macklin & Müller 2013 §5; ``liquidplay.fluid.vorticity``):
+    after XSPH each particle is pushed around the nearest concentration of the velocity's curl
+    with the acceleration ε·|ω| (ω in 1/s), so eddies that smoothing would smear out keep
+    turning; 0 (the default) skips the pass. [0, 1000]. One substep gives a vortex of radius h
+    a relative gain of about 2εΔt/h (1 % at ε ≈ 14 px/s at the default spacing and substeps). It
+    is an external force per particle: it adds energy and does not keep a free blob's momentum
+    (``benchmarks/RESULTS.md``, "Vorticity confinement")."""
     sound_speed: float = bounded(3400.0, Range(100, 20000, "px/s"))
     """SPH only: speed of sound c (units/s); stiffness k = c². [100, 20000]. Water at rest is
     compressed by g·depth/c² (Monaghan's pressure term): at the default a tank 90 particles deep
@@ -398,6 +407,8 @@ class Fluid:
         lattice_w, self._grad_ref = pbf.rest_lattice_sums(d.spacing, self.h)
         self._kappa = spiky_density_scale(d.spacing, self.h) if d.pbf_kernel == "spiky" else 0.0
         """PBF's density kernel: 0 for poly6, κ for the spiky density (``FluidDef.pbf_kernel``)."""
+        self._curl_scale = curl_scale(d.spacing, self.h)
+        """The vorticity's lattice factor (``vorticity.curl_scale``, ``FluidDef.vorticity``)."""
         # Mass calibrated so that particles on the rest lattice are exactly at rest density.
         self.mass = d.rest_density / lattice_w
         self._sph_mass = sph.rest_mass(d.spacing, self.h, d.rest_density)

@@ -35,6 +35,10 @@ project_compression    the velocities' compression rate removed     ``divergence
                        (Jacobi steps of a DFSPH-style projection)
 viscosity              XSPH velocity smoothing (a share of it at    ``pbf``
                        the free surface: ``xsph_surface``)
+confine_vorticity      vorticity confinement: each particle pushed  ``vorticity``
+                       around the nearest concentration of the
+                       velocity's curl (``FluidDef.vorticity``;
+                       else nothing)
 kind_tension           SPH, DFSPH: the same on the velocity the     ``tension``
                        substep ends with
 hold_wall_particles    wall particles back on their anchors, v = 0  ``behaviours``
@@ -74,7 +78,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid import dfsph, divergence, granular, pbf, sph
+from liquidplay.fluid import dfsph, divergence, granular, pbf, sph, vorticity
 from liquidplay.fluid.body_rows import Frames
 from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order
@@ -556,6 +560,19 @@ def viscosity(fluid, s: Substep) -> None:
                                  d.xsph_surface)
 
 
+def confine_vorticity(fluid, s: Substep) -> None:
+    """Vorticity confinement on the smoothed velocities (``vorticity``), ε =
+    ``FluidDef.vorticity`` px/s; nothing at 0. After XSPH, so that it puts back the spin the
+    smoothing took; over the liquid's pairs (grains do not swirl) and the solve's last densities."""
+    d = fluid.definition
+    if d.vorticity <= 0.0:
+        return
+    i, j = (s.i, s.j) if s.grains is None else (s.grains.li, s.grains.lj)
+    args = (s.v_new, s.p, i, j, s.rho, fluid.h, fluid.mass, fluid._curl_scale, d.vorticity, s.dt)
+    loop = fluid.backend.kernel(vorticity.confine_loop)
+    s.v_new = vorticity.confine(*args) if loop is None else loop(*args)
+
+
 def credit_bounds(fluid, s: Substep) -> None:
     """Give the wall a particle rests on the impulse the bounds clamp gave it, along that wall's
     normal. Only walls lying on the bounds can hold such a particle: it sits a radius from the
@@ -746,7 +763,8 @@ def share_with_bodies(fluid, s: Substep) -> None:
 
 
 PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, predicted_tension,
-       list_walls, solve_density, respond_to_contacts, project_compression, viscosity, hold_wall_particles, kind_viscosity, credit_bounds, commit,
+       list_walls, solve_density, respond_to_contacts, project_compression, viscosity, confine_vorticity,
+       hold_wall_particles, kind_viscosity, credit_bounds, commit,
        share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
 
