@@ -214,14 +214,16 @@ class FluidDef:
     velocity_iterations: int = bounded(0, Range(0, 10, "dimensionless", integer=True))
     """PBF: Jacobi steps per substep of the projection that removes the velocities' compression
     rate after the density solve (``liquidplay.fluid.divergence``); 0 disables it. [0, 10]."""
-    vorticity: float = bounded(0.0, Range(0, 1000, "px/s"))
+    vorticity: float = bounded(0.0, Range(0, 200, "px/s"))
     """PBF: vorticity confinement ε, px/s (Macklin & Müller 2013 §5; ``liquidplay.fluid.vorticity``):
     after XSPH each particle is pushed around the nearest concentration of the velocity's curl
     with the acceleration ε·|ω| (ω in 1/s), so eddies that smoothing would smear out keep
-    turning; 0 (the default) skips the pass. [0, 1000]. One substep gives a vortex of radius h
-    a relative gain of about 2εΔt/h (1 % at ε ≈ 14 px/s at the default spacing and substeps). It
-    is an external force per particle: it adds energy and does not keep a free blob's momentum
-    (``benchmarks/RESULTS.md``, "Vorticity confinement")."""
+    turning; 0 (the default) skips the pass. [0, 200]. One substep gives a vortex of radius h
+    a relative gain of about 2εΔt/h (1 % at ε ≈ 14 px/s at the default spacing and substeps);
+    still water by wall joints moves at 6 px/s at ε = 10, 14 at 30, 52 at 100 (the defaults'
+    4.5–5.3), and from ~300 it boils. It keeps no more of a slosh (0.68–0.72 per period at
+    ε = 10–30), and as an external force per particle it adds energy and does not keep a free
+    blob's momentum (``benchmarks/RESULTS.md``, "Vorticity confinement")."""
     sound_speed: float = bounded(3400.0, Range(100, 20000, "px/s"))
     """SPH only: speed of sound c (units/s); stiffness k = c². [100, 20000]. Water at rest is
     compressed by g·depth/c² (Monaghan's pressure term): at the default a tank 90 particles deep

@@ -34,7 +34,10 @@ Units and scale: ω in 1/s, ε (``FluidDef.vorticity``) in px/s, f in px/s². At
 radius ~h turning at ω, the speed is ~ωh/2 and one substep adds Δt ε ω of it: a relative gain
 of 2 ε Δt/h per substep, 1 % at ε ≈ 14 px/s with h = 12 px (6 px spacing) and Δt = 1/240 s (4
 substeps of a 1/60 s frame). ε of a few px/s to a few tens is the range where it acts without
-running away; at ε ≳ h/(2Δt) ≈ 1,400 px/s a vortex would double in one substep.
+running away; at ε ≳ h/(2Δt) ≈ 1,400 px/s a vortex would double in one substep (in practice
+the water boils from ~300). A slosh is a potential flow, so what the pass finds and spins up
+in it is the particle-scale jitter's curl: it keeps no more of the wave (``benchmarks/RESULTS.md``,
+"Vorticity confinement", with every target's figures at ε = 3–100).
 
 What it does to the invariants. The force is an external one per particle (each particle's
 own ω and N; no partner takes an opposite share): it is not pairwise antisymmetric, so the
@@ -44,9 +47,10 @@ the point of it (f lies along the flow at a vortex's rim). Linear and angular mo
 therefore kept only where the force vanishes (ε = 0, or uniform |ω|), and a free-flying blob's
 momentum drifts by the unbalanced share of its forces (``benchmarks/fluid_targets.py --only
 freeflight`` prints it; ``benchmarks/RESULTS.md``, "Vorticity confinement"). A force made
-pairwise (each particle's f_i taken back from its neighbours in proportion to W_ij) would keep
-Σ m v, but for a vortex larger than h it cancels most of the force it is there to apply (the
-neighbours that pay for f_i turn the same way), so the paper's form is the one built.
+pairwise (each particle's f_i taken back from its neighbours in proportion to W_ij) keeps Σ m v,
+but it is then f less its neighbourhood's mean, a high-pass filter of a force field that is
+smooth over h: at a Lamb–Oseen vortex of core radius 8 spacings (the test's) it kept 2 % of the
+force and 1.2 % of its power along the flow. So the paper's form is the one built.
 
 Positions and velocities are complex numbers (x + iy); ``i, j`` are the unique pairs (i < j) of
 the substep, and pairs that moved apart to h or more during the solve contribute nothing.
@@ -87,28 +91,30 @@ def curl_scale(spacing: float, h: float) -> float:
     return 1.0 / (volume * float((x * x / d * slope).sum()))
 
 
-def _pair_gradients(z: np.ndarray, i: np.ndarray, j: np.ndarray, h: float) -> np.ndarray:
-    """∇_i W_spiky of each pair (complex, units⁻³): −30/(π h⁵) (h − r)² (z_i − z_j)/r, 0 at
-    r = 0 (coincident particles carry no direction) and from r = h."""
+def _pair_gradients(z: np.ndarray, i: np.ndarray, j: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """∇_i W_spiky of each pair as its x and y parts (units⁻³): −30/(π h⁵) (h − r)² (z_i − z_j)/r,
+    0 at r = 0 (coincident particles carry no direction) and from r = h."""
     dz = z.take(i) - z.take(j)
     r = np.sqrt(squared_length(dz))
     s = np.maximum(h - r, 0.0)
-    f = np.divide(s * s, r, out=np.zeros_like(r), where=r > 0.0)
+    s *= s
+    f = np.divide(s, r, out=np.zeros_like(r), where=r > 0.0)
     f *= -30.0 / (math.pi * h**5)
-    return dz * f
+    return dz.real * f, dz.imag * f
 
 
 def vorticity(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarray, rho: np.ndarray, h: float,
-              mass: float, scale: float, gradients: np.ndarray | None = None) -> np.ndarray:
+              mass: float, scale: float, gradients: tuple | None = None) -> np.ndarray:
     """ω_i (1/s, (n,)) of velocities ``v`` (complex px/s) at positions ``z`` (complex px) over the
     pairs ``i < j`` (eq. 15, module docstring); ``rho`` (n,) the densities (mass/px²) that give
-    each particle's volume m/ρ, ``scale``: ``curl_scale``. ``gradients``: the pairs' ∇_i W if
-    already computed."""
+    each particle's volume m/ρ, ``scale``: ``curl_scale``. ``gradients``: the pairs' ∇_i W
+    (``_pair_gradients``) if already computed."""
     n = len(v)
-    g = _pair_gradients(z, i, j, h) if gradients is None else gradients
+    gx, gy = _pair_gradients(z, i, j, h) if gradients is None else gradients
     volume = mass / rho
-    # ∇_i W_ij × (v_j − v_i) = Im(conj(g) (v_j − v_i)); the pair's j sees −g and −Δv: the same.
-    c = (np.conj(g) * (v.take(j) - v.take(i))).imag
+    dv = v.take(j) - v.take(i)
+    # ∇_i W_ij × (v_j − v_i); the pair's j sees −∇W and −Δv: the same product.
+    c = gx * dv.imag - gy * dv.real
     omega = sum_at(i, c * volume.take(j), n) + sum_at(j, c * volume.take(i), n)
     omega *= scale
     return omega
@@ -118,22 +124,24 @@ def confine(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarray, rho: np.
             scale: float, strength: float, dt: float) -> np.ndarray:
     """Δt = ``dt`` of vorticity confinement of strength ε = ``strength`` (px/s) on the velocities
     ``v`` (module docstring); returns the new velocities (``v`` itself when ε = 0 or there are no
-    pairs). The numpy reference of ``confine_loop``."""
+    pairs). The numpy reference of ``confine_loop``; its scatters are real ``bincount`` sums, one
+    per component (numpy runs them several times faster than a complex ``add.at``)."""
     if strength <= 0.0 or len(i) == 0:
         return v
     n = len(v)
-    g = _pair_gradients(z, i, j, h)
-    omega = vorticity(v, z, i, j, rho, h, mass, scale, g)
+    gx, gy = _pair_gradients(z, i, j, h)
+    omega = vorticity(v, z, i, j, rho, h, mass, scale, (gx, gy))
     size = np.abs(omega)
     volume = mass / rho
-    e = (size.take(j) - size.take(i)) * g
-    eta = np.zeros(n, dtype=complex)
-    np.add.at(eta, i, e * volume.take(j))
-    np.add.at(eta, j, e * volume.take(i))
-    floor = np.maximum(np.abs(eta), (NOISE / h) * size)
-    unit = np.divide(eta, floor, out=np.zeros_like(eta), where=floor > 0.0)
-    # ε ω (N_y, −N_x) = ε ω · (−i N) in complex form.
-    return v + (dt * strength) * omega * (-1j * unit)
+    d = size.take(j) - size.take(i)
+    wi = d * volume.take(j)
+    wj = d * volume.take(i)
+    ex = sum_at(i, wi * gx, n) + sum_at(j, wj * gx, n)
+    ey = sum_at(i, wi * gy, n) + sum_at(j, wj * gy, n)
+    floor = np.maximum(np.sqrt(ex * ex + ey * ey), (NOISE / h) * size)
+    w = np.divide((dt * strength) * omega, floor, out=np.zeros(n), where=floor > 0.0)
+    # ε ω (N_y, −N_x) Δt.
+    return v + (w * ey - 1j * (w * ex))
 
 
 def confine_loop(v, z, pi, pj, rho, h, mass, scale, strength, dt):
