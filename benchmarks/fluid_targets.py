@@ -50,9 +50,24 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   bounds; "inside": the world bounds lie 30 px outside them. Settled 8 s, then averaged over
   2.4 s (SPH's deep water still pulses, with a period of ~1.2 s). Measured: mean and max
   compression (each averaged over 12 snapshots 0.2 s apart); hydrostatic slope dp/dd from the side
-  wall segments' force per length against their mid depth (fully submerged segments), vs ρ0·g;
-  floor force vs the water's weight N·m·g (ρ0·g·d·L with d = N·m/(ρ0·L); a rest area of s² per
-  particle would overstate it by 1.5 %: the poly6 lattice sum makes m = 0.986 ρ0·s²);
+  wall segments' force per length against their mid depth (fully submerged segments, clear of the
+  floor's corner), vs ρ0·g. The water rests on a wall in rows 4–6 px apart and a row at a joint
+  pushes the one segment it lies on, so a 60 px segment's force per length reads up to a row's
+  share (±7 %) high or low with where the rows fall against its joints (at 45 deep PBF's water
+  reads 0.979–1.077 as every joint moves by 0–10 px, its total force unchanged). So while the
+  forces are averaged the joints take 12 placements 1 px apart in turn, frame by frame (the
+  same lines of wall), and the slope is the mean of the placements' slopes; their lowest and
+  highest are reported. PBF's and SPH's water does not feel where the joints are (one segment a
+  side or segments 6 px long: floor force within 0.12 % of each other, PBF's compression within
+  0.02 %); DFSPH's does (floor force 0.988–1.015 of the weight, mean compression 0.10–0.22 %;
+  its solves hold a particle by a contact with each segment within reach, not followed
+  further), so its figures here are of water whose joints move.
+  Reported too: the side walls' whole force against ½ρ0·g·d² each (d = N s²/L), 0.92 for PBF
+  at 45 and at 90 deep: row by row its wall pressure rises at 1.01–1.02 ρ0·g but reaches zero
+  11 and 26 px below that surface (the compressed column's own surface lies 2 and 7.5 px lower,
+  and the top two rows press on no wall). Floor force vs the water's weight N·m·g (ρ0·g·d·L
+  with d = N·m/(ρ0·L); a rest area of s² per particle would overstate it by 1.5 %: the poly6
+  lattice sum makes m = 0.986 ρ0·s²);
   for SPH also the slope of its own pressure c²(ρ − ρ0) (densities the solver reports) in the
   bulk, more than 3 spacings from walls, floor and surface, vs ρ0·g (averaged as compression).
 - ``dambreak`` — Martin & Moyce's column, a = 120 px wide and 2a tall, in a closed box 16a long
@@ -83,10 +98,18 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
 - ``corners`` — a pool in a tank of frictionless segments lying 30 px inside the world bounds:
   vertical walls 240 px apart and a flat floor (square corners), or a V floor (two segments
   meeting 60 px below their wall ends); water 30 spacings above the floor's ends. Settled 3 s,
-  then watched for 1 s: the largest particle speed within two spacings of any of the three
-  segment joints, against the flow around them (95th percentile speed within 2–6 spacings of a
-  joint); pass if the first is at most twice the second. Also the substeps per frame (SPH's CFL
-  count) and the mean compression at the end.
+  then watched for 1 s: in every frame and at each of the three segment joints, the fastest
+  particle within two spacings of the joint against the fastest 2–6 spacings from it; pass if
+  the largest ratio is at most 2 (a particle driven into a corner, as SPH's were at the speed
+  cap before its contact response gave a pushed particle its move's velocity, reads 12–370).
+  Reported beside: the largest speed within two spacings of any joint over the second against
+  the flow around (the 95th percentile within 2–6 spacings of all three joints, median over the
+  frames). That pair compares one frame with the others' median and misses what moves in a few
+  lines: in PBF's V pool at 3.30 s the particle by the left joint moves at 14.8 px/s, twice the
+  pair's 5.3, as the slowest of a chain in the row next to the walls' rows sliding down the wall
+  and along the slope (its neighbours 2–4 spacings out at 15.4–19.4 px/s), while the pool still
+  settles (rms speed 8.6 px/s at 3–4 s) and the chain is under 5 % of the ring. Also the
+  substeps per frame (SPH's CFL count) and the mean compression at the end.
 - ``body`` — a box 48 × 24 px of density 2 ρ0 released, centred, 2 spacings under the surface of
   water 20 spacings deep in a tank 360 px wide (static frictionless segments on the world
   bounds), run with ``World`` (fluid, then ``space.step``) for 5 s: the gap between the box's
@@ -487,10 +510,18 @@ def torricelli_rows(solver: str, backend: str) -> list[Row]:
 
 
 # -- scene: still tank ------------------------------------------------------------------------
+JOINT_PLACEMENTS = 12
+"""The still tank's side-wall joints take this many placements 1 px apart while its forces are
+averaged (``tank_scene``): 12 px spans two or three of the rows resting on the wall."""
+
+
 def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s: float = 8.0,
-               average_s: float = 2.4, columns: int = 40, panel_rows: int = 10) -> dict:
+               average_s: float = 2.4, columns: int = 40, panel_rows: int = 10,
+               placements: int = JOINT_PLACEMENTS) -> dict:
     """A settled tank; returns its measures (see the module docstring, ``tank``). The side walls
-    are segments ``panel_rows`` spacings long."""
+    are segments ``panel_rows`` spacings long; while the forces are averaged every joint moves up
+    1 px at a time through ``placements`` placements, an equal share of the frames each (the
+    lowest and the top segment that much shorter: the same two lines of wall)."""
     width = columns * S
     depth = rows_deep * S
     top = 12 * S  # air above the water
@@ -499,17 +530,21 @@ def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s
     fluid = make_fluid(solver, backend, (-margin, -margin, width + margin, height + margin))
     floor = static_segment(fluid, (0.0, height), (width, height))
     panel = panel_rows * S
-    sides = []
-    y = height
-    while y > 1e-9:
-        y_top = max(y - panel, 0.0)
-        sides.append((static_segment(fluid, (0.0, y_top), (0.0, y)), 0.5 * (y + y_top), y - y_top, +1))
-        sides.append((static_segment(fluid, (width, y_top), (width, y)), 0.5 * (y + y_top), y - y_top, -1))
-        y = y_top
+
+    def side_walls(shift: float) -> list:
+        """(segment, mid height, length, +1 left / −1 right) of both walls' segments."""
+        sides, y = [], height
+        while y > 1e-9:
+            y_top = max(y - panel + (shift if y == height else 0.0), 0.0)
+            for x, sign in ((0.0, +1), (width, -1)):
+                sides.append((static_segment(fluid, (x, y_top), (x, y)), 0.5 * (y + y_top), y - y_top, sign))
+            y = y_top
+        return sides
+
+    sides = side_walls(0.0)
     fluid.add_box((0.0, height - depth, width, height))
     for _ in range(int(round(settle_s / DT))):
         fluid.step(DT)
-    segs = [floor] + [s[0] for s in sides]
     d = fluid.definition
     rest_depth = fluid.count * S * S / width
     surface = height - rest_depth
@@ -527,19 +562,45 @@ def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s
             eos = float(np.polyfit(dd[bulk], p[bulk], 1)[0]) / (d.rest_density * G)
         snapshots.append((mean_c, max_c, eos))
 
-    force = wall_force(fluid, segs, int(round(average_s / DT)), sample)
+    # The water rests on a wall in rows 4–6 px apart and a row at a joint pushes the one segment
+    # it lies on, so a segment's force is its rows' and its force per length is off by up to a
+    # row's share, high or low with where the rows fall against the joints: the placements
+    # average that out. They take turns frame by frame, so each one's forces are averaged over
+    # the whole window (deep water still breathes: PBF's side force swings ±14 % with a ~0.47 s
+    # period at 90 deep). Side panels fully below the surface and clear of the floor's corner
+    # give the slope: pressure = normal force / length at mid depth.
+    frames = int(round(average_s / DT))
+    floor_force, side_force = 0.0, 0.0
+    placed = {}  # placement → [geometry (mid, length) per segment, summed forces, frames]
+    for f in range(frames):
+        k = f % placements
+        if f and placements > 1:
+            fluid.space.remove(*(seg for seg, *_ in sides))
+            sides = side_walls(float(k))
+            fluid.walls_changed()
+        force = wall_force(fluid, [floor] + [seg for seg, *_ in sides], 1)
+        if f % 12 == 11:
+            sample()
+        floor_force += force[0, 1]
+        side_force += np.abs(force[1:, 0]).sum()
+        entry = placed.setdefault(k, [[(mid, length) for _, mid, length, _ in sides], 0.0, 0])
+        entry[1] = entry[1] + np.abs(force[1:, 0])
+        entry[2] += 1
+    slopes = []
+    for geometry, summed, n in placed.values():
+        mids, press = [], []
+        for (mid, length), f in zip(geometry, summed / n):
+            if mid - 0.5 * length >= surface + S and mid + 0.5 * length < height - 0.5 * S:
+                mids.append(mid - surface)
+                press.append(f / length)
+        slopes.append(float(np.polyfit(mids, press, 1)[0]) / (d.rest_density * G) if len(mids) >= 2 else float("nan"))
     mean_c, max_c, eos = np.mean(snapshots, axis=0)
     # Newton: the floor carries the water's weight, its mass times g.
-    floor_ratio = force[0, 1] / (fluid.count * fluid.mass * G)
-    # Side panels fully below the surface and clear of the floor's corner: pressure = normal
-    # force / length at mid depth.
-    mids, press = [], []
-    for (seg, mid, length, _sign), f in zip(sides, force[1:]):
-        if mid - 0.5 * length >= surface + S and mid + 0.5 * length < height - 0.5 * S:
-            mids.append(mid - surface)
-            press.append(abs(f[0]) / length)
-    slope = float(np.polyfit(mids, press, 1)[0]) / (d.rest_density * G) if len(mids) >= 2 else float("nan")
-    out = {"mean": float(mean_c), "max": float(max_c), "wall_slope": slope, "floor": floor_ratio,
+    floor_ratio = floor_force / frames / (fluid.count * fluid.mass * G)
+    # Both side walls' whole force against ½ρ0·g·d² each.
+    side_total = side_force / frames / (d.rest_density * G * rest_depth ** 2)
+    out = {"mean": float(mean_c), "max": float(max_c), "wall_slope": float(np.mean(slopes)),
+           "placement_slopes": (min(slopes), max(slopes)), "floor": floor_ratio, "side_total": side_total,
            "substeps": fluid.last_substeps}
     if solver == "sph":
         out["eos_slope"] = float(eos)
@@ -558,6 +619,9 @@ def tank_rows(solver: str, backend: str) -> list[Row]:
                 Row(name, "max compression", "≤ 5 %", _pct(m["max"]), m["max"] <= 0.05),
                 Row(name, "side-wall pressure slope / ρ0·g", "1 ± 0.05", f"{m['wall_slope']:.3f}",
                     abs(m["wall_slope"] - 1) <= 0.05),
+                Row(name, "the same at one joint placement: lowest–highest of the placements", "",
+                    "{:.3f}–{:.3f}".format(*m["placement_slopes"])),
+                Row(name, "side walls' whole force / ½ρ0·g·d² each", "", f"{m['side_total']:.3f}"),
                 Row(name, "floor force / weight N·m·g", "1 ± 0.05", f"{m['floor']:.3f}",
                     abs(m["floor"] - 1) <= 0.05),
             ]
@@ -697,9 +761,23 @@ def dambreak_gate_rows(solver: str, backend: str) -> list[Row]:
 
 
 # -- scene: SPH corners --------------------------------------------------------------------------
+def joint_speed_ratio(to_joint: np.ndarray, speed: np.ndarray) -> tuple[float, tuple[float, float]]:
+    """The largest, over the joints, of the fastest particle's speed within 2 spacings of a joint
+    over the fastest 2–6 spacings from it, in one frame: ``to_joint`` (n, joints) distances (px),
+    ``speed`` (n,) px/s. Returns the ratio and its (near, ring) speeds; 0 where no joint has
+    particles on both sides of 2 spacings."""
+    ratio, worst = 0.0, (0.0, 0.0)
+    for d in to_joint.T:
+        by_joint, ring = speed[d < 2 * S], speed[(d >= 2 * S) & (d < 6 * S)]
+        if len(by_joint) and len(ring) and by_joint.max() > ratio * ring.max():
+            ratio, worst = float(by_joint.max() / ring.max()), (float(by_joint.max()), float(ring.max()))
+    return ratio, worst
+
+
 def corners(solver: str, backend: str, vee: float, settle_s: float = 3.0, watch_s: float = 1.0) -> dict:
     """A still pool in a tank of frictionless segments whose floor is a V ``vee`` px deep (0: a
-    flat floor, square corners); returns the corner and surrounding speeds, the substeps and the
+    flat floor, square corners); returns the joints' largest speed ratio (``joint_speed_ratio``,
+    over the frames) with its speeds, the corner and surrounding speeds, the substeps and the
     final mean compression."""
     width, margin = 40 * S, 30.0
     rows = 30
@@ -718,20 +796,25 @@ def corners(solver: str, backend: str, vee: float, settle_s: float = 3.0, watch_
     for _ in range(int(round(settle_s / DT))):
         fluid.step(DT)
     corner_max, around = 0.0, []
+    ratio, worst = 0.0, (0.0, 0.0)
     substeps = []
     for _ in range(int(round(watch_s / DT))):
         fluid.step(DT)
         substeps.append(fluid.last_substeps)
         pos = fluid.positions
         speed = np.hypot(*fluid.velocities.T)
-        dist = np.min(np.hypot(pos[:, None, 0] - joints[None, :, 0], pos[:, None, 1] - joints[None, :, 1]), axis=1)
+        to_joint = np.hypot(pos[:, None, 0] - joints[None, :, 0], pos[:, None, 1] - joints[None, :, 1])
+        dist = np.min(to_joint, axis=1)
         near = dist < 2 * S
         if near.any():
             corner_max = max(corner_max, float(speed[near].max()))
         ring = (dist >= 2 * S) & (dist < 6 * S)
         around.append(float(np.percentile(speed[ring], 95)))
+        now, fastest = joint_speed_ratio(to_joint, speed)
+        if now > ratio:
+            ratio, worst = now, fastest
     mean_c, _ = compression(fluid)
-    return {"corner": corner_max, "around": float(np.median(around)),
+    return {"corner": corner_max, "around": float(np.median(around)), "joint_ratio": ratio, "joint_worst": worst,
             "substeps": (min(substeps), max(substeps)), "mean": mean_c}
 
 
@@ -744,10 +827,13 @@ def corner_rows(solver: str, backend: str) -> list[Row]:
 
 def _corner_rows(m: dict, solver: str, name: str) -> list[Row]:
     lo, hi = m["substeps"]
+    near, ring = m["joint_worst"]
     rows = [
-        Row(name, "max speed within 2 s of a joint, px/s", "≤ 2 × around",
-            f"{m['corner']:.1f}", m["corner"] <= 2 * m["around"]),
-        Row(name, "flow around: 95th pct speed 2–6 s from a joint, px/s", "", f"{m['around']:.1f}"),
+        Row(name, "fastest within 2 s of a joint / fastest 2–6 s from it, same joint and frame (max)", "≤ 2",
+            f"{m['joint_ratio']:.2f} ({near:.1f} / {ring:.1f} px/s)", m["joint_ratio"] <= 2),
+        Row(name, "max speed within 2 s of a joint over the 1 s, px/s", "", f"{m['corner']:.1f}"),
+        Row(name, "flow around: 95th pct speed 2–6 s from a joint, px/s (median over the 1 s)", "",
+            f"{m['around']:.1f}"),
         Row(name, "substeps per frame (min–max over 1 s)", "", f"{lo}–{hi}"),
     ]
     if solver == "sph":

@@ -61,6 +61,47 @@ def test_pbf_tank_walls_inside_the_bounds_carry_hydrostatic_pressure(targets, ba
     assert m["floor"] == pytest.approx(1.0, abs=0.10)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_pbf_tank_side_walls_on_the_bounds_feel_hydrostatic_pressure_wherever_their_joints_lie(targets, backend):
+    """Water rests on a wall in rows 4–6 px apart and a row at a joint pushes one segment, so at
+    one placement of the joints the side walls' slope over 60 px segments of a tank 45 deep reads
+    a row's share off ρ0·g (1.045 at the scene's own joints, both backends; up to 1.09 at others);
+    averaged over 12 placements 1 px apart it is ρ0·g within 3 % (measured 1.003 numba, 1.000
+    numpy), and the floor carries the water's weight."""
+    m = targets.tank_scene("pbf", backend, rows_deep=45, inside=False, settle_s=2.0, average_s=1.2,
+                           columns=24, panel_rows=10)
+    assert m["wall_slope"] == pytest.approx(1.0, abs=0.03)
+    low, high = m["placement_slopes"]
+    assert max(high - 1.0, 1.0 - low) > 0.04  # one placement alone is a row off
+    assert m["floor"] == pytest.approx(1.0, abs=0.02)
+
+
+def test_joint_speed_ratio_flags_a_particle_racing_by_a_joint_but_not_a_chain_sliding_through(targets):
+    """The corner scene's reading, on a still lattice (speeds ≤ 1 px/s) around a joint at the
+    origin: one particle a spacing from the joint at 50 px/s reads ≥ 40; a row of particles
+    sliding at 15 px/s from 4 spacings out to 1 spacing from the joint reads 1 (as fast as the
+    flow it belongs to), although its speed is over twice the ring's 95th percentile, the
+    statistic that reads such a chain as a racing particle."""
+    s = targets.S
+    g = np.arange(-8, 9) * s
+    pos = np.stack(np.meshgrid(g + 0.5 * s, g + 0.5 * s), axis=-1).reshape(-1, 2)
+    dist = np.hypot(pos[:, 0], pos[:, 1])[:, None]
+    still = np.random.default_rng(1).uniform(0.0, 1.0, len(pos))
+
+    racing = still.copy()
+    racing[np.argmin(np.abs(dist[:, 0] - s))] = 50.0
+    ratio, (near, ring) = targets.joint_speed_ratio(dist, racing)
+    assert ratio >= 40 and near == 50.0 and ring <= 1.0
+
+    chain = still.copy()
+    row = np.flatnonzero((pos[:, 1] == 0.5 * s) & (pos[:, 0] > 0) & (dist[:, 0] < 4 * s))
+    chain[row] = 15.0
+    ratio, (near, ring) = targets.joint_speed_ratio(dist, chain)
+    assert ratio == pytest.approx(1.0) and near == ring == 15.0
+    in_ring = (dist[:, 0] >= 2 * s) & (dist[:, 0] < 6 * s)
+    assert near > 2 * np.percentile(chain[in_ring], 95)
+
+
 def test_kirchhoff_reference_jet_contracts_to_pi_over_pi_plus_2_and_is_done_accelerating_past_one_slot(targets):
     """The ideal jet the Torricelli scene's window is chosen by: its free streamline leaves the
     lip (0, 1) and ends at half-width π/(π + 2) (Kirchhoff's contraction coefficient 0.611), the
