@@ -52,7 +52,7 @@ import numpy as np
 from liquidplay.fluid.boundary import Colliders, _Grid, candidates_loop, resolve_pairs_loop
 from liquidplay.fluid.kernels import density_terms
 
-__all__ = ["WALL_SLACK", "WallList", "WallTables", "bound_cover", "wall_tables"]
+__all__ = ["WALL_SLACK", "WallList", "WallTables", "bound_cover", "line_tables", "wall_tables"]
 
 WALL_SLACK = 0.5
 """How far, in spacings, the iterations of one substep may move a particle towards a wall and
@@ -87,12 +87,29 @@ def wall_tables(spacing: float, h: float, kappa: float = 0.0) -> WallTables:
     (cached per set of values); ``kappa`` > 0 sums the spiky density κ (h − r)³ in place of poly6's
     (h² − r²)³ (``kernels.density_terms``)."""
     key = (float(spacing), float(h), float(kappa))
-    if key in _TABLES:
-        return _TABLES[key]
-    d = np.linspace(0.0, h, _D_STEPS + 1)
+    if key not in _TABLES:
+        d = np.linspace(0.0, h, _D_STEPS + 1)
+        rows = np.arange(int(math.ceil(h / spacing)) + 1)
+        _TABLES[key] = _integrals(d[:, None, None] + spacing * (0.5 + rows[None, :, None]), spacing, h, kappa)
+    return _TABLES[key]
+
+
+def line_tables(spacing: float, h: float, kappa: float = 0.0) -> WallTables:
+    """``WallTables`` of one row of the rest lattice (a line of column density 1/``spacing``) at
+    distance d in [0, h] from the particle, in place of the rows behind a wall at d + s/2 + b·s:
+    the integrals F, G_n, G_t of a single row, for rows that end where a wall's do not (the
+    bodies' rows at a polygon's corners, ``body_rows``). Cached per set of values."""
+    key = ("line", float(spacing), float(h), float(kappa))
+    if key not in _TABLES:
+        d = np.linspace(0.0, h, _D_STEPS + 1)
+        _TABLES[key] = _integrals(d[:, None, None], spacing, h, kappa)
+    return _TABLES[key]
+
+
+def _integrals(y: np.ndarray, spacing: float, h: float, kappa: float) -> WallTables:
+    """The tables of rows at distances ``y`` (_D_STEPS + 1, rows, 1) from the particle, summed
+    over the rows: F, G_n, G_t of the module docstring on the (d, u) grid."""
     t = np.linspace(-h, h, _U_STEPS * _FINE + 1)
-    rows = np.arange(int(math.ceil(h / spacing)) + 1)
-    y = d[:, None, None] + spacing * (0.5 + rows[None, :, None])
     r = np.hypot(t[None, None, :], y)
     inside = r < h
     q = np.where(inside, h * h - r * r, 0.0)
@@ -102,11 +119,9 @@ def wall_tables(spacing: float, h: float, kappa: float = 0.0) -> WallTables:
     dt = t[1] - t[0]
     out = []
     for g in parts:
-        cum = np.concatenate((np.zeros((len(d), 1)), np.cumsum(0.5 * (g[:, 1:] + g[:, :-1]) * dt, axis=1)), axis=1)
+        cum = np.concatenate((np.zeros((y.shape[0], 1)), np.cumsum(0.5 * (g[:, 1:] + g[:, :-1]) * dt, axis=1)), axis=1)
         out.append(cum[:, ::_FINE] / spacing)
-    tables = WallTables(float(h), h / _D_STEPS, 2.0 * h / _U_STEPS, np.ascontiguousarray(np.stack(out, axis=2)))
-    _TABLES[key] = tables
-    return tables
+    return WallTables(float(h), h / _D_STEPS, 2.0 * h / _U_STEPS, np.ascontiguousarray(np.stack(out, axis=2)))
 
 
 def _lookup(table: np.ndarray, fd: np.ndarray, fu: np.ndarray) -> np.ndarray:
