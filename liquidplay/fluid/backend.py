@@ -73,14 +73,7 @@ _NO_CLAMP = np.zeros(0)
 _NO_CLAMPED = np.zeros(0, dtype=complex)
 _NO_FULL = np.zeros(0, dtype=np.bool_)
 _NO_BOUNDS = (np.zeros(0), 1.0, np.zeros(0), np.zeros(0))
-_NO_BODY = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0, dtype=complex),
-            np.zeros(0, dtype=complex), 1.0, np.zeros((1, 2)), np.zeros((1, 2)))
-
-
-def _body_arrays(frames, rows):
-    """The compiled density loop's arguments for the bodies' rows (``pbf.project_density_loop``)."""
-    return (frames.particle, frames.rows, frames.distance, frames.normal, frames.anchor, rows.step, rows.psi,
-            rows.g)
+_NO_BODY = (np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0, dtype=complex))
 
 
 def compiled_loop(loop, uses=()):
@@ -156,7 +149,7 @@ class NumpyBackend:
         old = z.copy() if previous is not None else None
         if body is not None:
             frames, rows = body
-            body = (frames.particle, *rows.sums(frames, z))
+            body = (frames.particle, *rows.sums(frames, z, self))
         rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                                   self._scratch, inv_mass, bounds, body, wall, kappa)
         # In place, in the same order as previous + weight·(z − previous): no temporaries.
@@ -257,6 +250,9 @@ class NumbaBackend(NumpyBackend):
                       clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0, inv_mass=None,
                       bounds=None, body=None, wall=None, kappa=0.0):
         work_n, work_pairs = self._work(len(z), len(i))
+        if body is not None:
+            frames, rows = body
+            body = (frames.particle, *rows.sums(frames, z, self))
         box = _NO_CLAMP
         if clamp is not None:
             last, box = self._clamp_box
@@ -271,7 +267,7 @@ class NumbaBackend(NumpyBackend):
             _NO_CLAMPED if previous is None else previous, float(weight),
             inv_mass,
             *(_NO_BOUNDS if bounds is None else (np.asarray(bounds[0], dtype=float), *bounds[1])),
-            *(_NO_BODY if body is None else _body_arrays(*body)),
+            *(_NO_BODY if body is None else body),
             *((_NO_CLAMP, _NO_CLAMPED, _NO_CLAMP) if wall is None else wall), float(kappa))
 
     def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None, full=None, surface=1.0):

@@ -14,11 +14,27 @@ h − spacing/2: farther out no row lies within h), the rows of the rest lattice
 it, as the world bounds do (``pbf.bound_rows``; Akinci et al. 2012, "Versatile rigid-fluid
 coupling for incompressible SPH", give a body's boundary particles the same role, and Macklin
 et al. 2014, "Unified particle physics", §7.1, count solid particles in the fluid's density).
-The surface is taken as flat at the particle's nearest point: at
+A circle's or a segment's surface is taken as flat at the particle's nearest point: at
 distance d along the outward normal n̂ the rows add Ψ(d) to the particle's density sum and
 G(d) n̂ to its constraint gradient, so its λ is that of a particle in the bulk. Only rows inside
-the shape count: a row at depth spacing/2 + b·spacing belongs to a shape thicker than that (a
-plank 8 px thick holds one row, a box 24 px thick the two that h reaches).
+the shape count: a row at depth spacing/2 + b·spacing belongs to a shape thicker than that.
+
+A polygon's rows belong to its faces, and each face's rows end at its corners, as the walls'
+density ends at each edge's end points (``wall_list``): the polygon's inside splits along the
+bisectors of its corners into one region per face (``face_cuts``), and across it between
+opposite faces (``row_share``), and each face holds the lattice's rows behind it in its region,
+each row averaged along the face (a line of 1/spacing particles per unit length,
+``wall_list.line_tables``), read at the row's signed distance from the particle. The rows of all
+faces then fill the polygon once. A flat face through the nearest point instead reaches past a
+corner into the water beside the face: a particle just outside a box's corner counted the rows
+of a half plane through that corner, 0.12 of the lattice's sum where the lattice inside the box
+holds 0.04, and the particles under a face's ends counted rows beyond the face's end. Between
+those phantom rows a heavy box resting on one row leaned on a corner (7–10° tilts), and a film
+of three rows stayed under a box of 1.5 ρ0 (``benchmarks/fluid_targets.py --only bodies``).
+Against the lattice inside a 48 × 24 px box, over the particles around one corner, the faces'
+rows are off by 0.95 % of the bulk lattice's sum on average (3.4 % at most; the flat face 2.9 %
+and 25 %). Far from the corners a face's averaged row gives a particle of the rest lattice a
+radius from it 0.9988 ρ0 (the lattice's rows summed in line with the particle: ρ0).
 
 The rows move nobody: a particle pushed towards a body by its neighbours' λ reaches the body's
 surface and the contact projection puts it back, and that projection is what gives the body its
@@ -30,16 +46,19 @@ Measured with a box held at a fixed depth in still water, the water's force on i
 6.7 % steeper with depth than ρ0·g, and floating boxes rode 2 px high (0.9 ρ0 under oil: 10 px
 high).
 
-A particle's frames are found once per substep (``frames``); during the iterations its distance
-follows its own move along n̂.
+A particle's frames are found once per substep (``frames``); during the iterations a flat
+surface's distance follows the particle's own move along n̂, and a polygon's faces are measured
+from the particle's position.
 
 The same search lists the particles within h of a body (``film_reach``): those of them near a
 static wall or a bound also count the walls' rows (``wall_list``, ``pipeline._walls_by_bodies``).
 Between a heavy body and a floor that counts nothing, the film's row on the floor is under-dense
 and has no pressure, packs tighter than the lattice along the floor (9 particles where 6 fit
 under a box 48 px wide) and carries the row above it, and the body rests on two rows. With the
-floor's rows counted too, a 2 ρ0 box 48 × 24 px in water 20 spacings deep rests on one row, 0.85
-spacings above the floor (``benchmarks/fluid_targets.py --only body``; 2.13 without them).
+floor's rows counted too, a 2 ρ0 box 48 × 24 px in water 20 spacings deep rests flat on one row,
+1.01–1.03 spacings above the floor: the row's diameter and the fraction of a pixel the contact
+projection holds it above the row (``benchmarks/fluid_targets.py --only body``; two rows
+without the floor's rows).
 """
 
 from __future__ import annotations
@@ -52,8 +71,9 @@ from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex
 from liquidplay.fluid.kernels import density_terms
 from liquidplay.fluid.pbf import lattice_beyond_wall
+from liquidplay.fluid.wall_list import _lookup, line_tables
 
-__all__ = ["BodyRows", "Frames", "rows_inside", "row_tables"]
+__all__ = ["BodyRows", "Faces", "Frames", "face_cuts", "faces_of", "row_share", "rows_inside", "row_tables"]
 
 
 def row_tables(spacing: float, h: float, samples: int = 64, kappa: float = 0.0):
@@ -93,6 +113,80 @@ def rows_inside(local: np.ndarray, counts: np.ndarray, radii: np.ndarray, spacin
 
 
 @dataclass
+class Faces:
+    """The bodies' polygon faces for their rows, per shape (m) and edge (K, padded as
+    ``boundary.edge_frames`` pads): each face's rows lie behind it and end where its corners'
+    bisectors cross them (``face_cuts``)."""
+
+    start: np.ndarray
+    """(m, K) complex start vertex of each edge of the core."""
+    tangent: np.ndarray
+    """(m, K) complex unit tangent (start to end)."""
+    normal: np.ndarray
+    """(m, K) complex outward unit normal."""
+    length: np.ndarray
+    """(m, K) length (units), 0 for padding."""
+    cut_start: np.ndarray
+    cut_end: np.ndarray
+    """(m, K) tan(θ/2) at the edge's start and end vertex, θ the turn between the two edges
+    meeting there (1 at a square corner): a row at depth e behind the core's edge runs from
+    e·cut_start to length − e·cut_end along it."""
+    half: np.ndarray
+    """(m, K) half the shape's width across each edge, from its surface (units): the rows of
+    an edge fill the shape to its middle, the opposite edge's the rest (``row_share``)."""
+    radius: np.ndarray
+    """(m,) the shape's radius (units)."""
+    polygon: np.ndarray
+    """(m,) bool: a polygon (3 vertices or more); the others' rows are flat (``row_tables``)."""
+
+
+def face_cuts(tangent: np.ndarray, length: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per edge of padded convex polygons ((m, K) unit tangents, lengths, real vertex
+    ``counts``): tan(θ/2) at its start and end vertex, θ the angle the outline turns there.
+
+    A convex polygon's interior splits into one region per edge along the bisectors of its
+    corners (the points nearer that edge than any other): the rest lattice's row at depth e
+    behind an edge belongs to it between the two bisectors, from e·tan(θ_a/2) after its start
+    to e·tan(θ_b/2) before its end. The rows of all edges then fill the polygon once, as the
+    lattice does, and no row reaches past a corner into the water beside the face."""
+    m, k = tangent.shape
+    idx = np.arange(k)[None, :]
+    cnt = np.maximum(counts, 1)[:, None]
+    prev = tangent[np.arange(m)[:, None], (idx - 1) % cnt]
+    nxt = tangent[np.arange(m)[:, None], (idx + 1) % cnt]
+
+    def half_turn(t0, t1):
+        cross = np.abs((np.conj(t0) * t1).imag)
+        dot = (np.conj(t0) * t1).real
+        return np.where(1.0 + dot > 1e-9, cross / np.maximum(1.0 + dot, 1e-9), 1e9)
+
+    real = (idx < counts[:, None]) & (length > 0)
+    return np.where(real, half_turn(prev, tangent), 0.0), np.where(real, half_turn(tangent, nxt), 0.0)
+
+
+def faces_of(bodies: Colliders) -> Faces:
+    """The ``Faces`` of the bodies' colliders at their poses now."""
+    length = bodies.edge_len
+    counts = bodies.vertex_counts
+    tangent = (bodies.edge_b - bodies.edge_a) / np.where(length > 0, length, 1.0)
+    cut_start, cut_end = face_cuts(tangent, length, counts)
+    radius = np.asarray(bodies.radii, dtype=float)
+    # The width across each edge: the farthest vertex behind its line (padding repeats a vertex).
+    depth = ((bodies.edge_a[:, :, None] - bodies.verts[:, None, :]) * np.conj(bodies.edge_n)[:, :, None]).real
+    half = 0.5 * depth.max(axis=2) + radius[:, None]
+    return Faces(bodies.edge_a, tangent, bodies.edge_n, np.where(counts[:, None] >= 3, length, 0.0), cut_start,
+                 cut_end, half, radius, counts >= 3)
+
+
+def row_share(half, depth, spacing):
+    """The share (0 to 1) of the rest lattice's row at ``depth`` behind a face (units) that the
+    face holds when it holds the lattice to ``half`` deep: the row stands for the lattice within
+    spacing/2 of it, so a shape of any thickness holds its own mass (a plank 8 px thick 8/6 of a
+    row: two thirds of a row from each face)."""
+    return np.clip((half - depth) / spacing + 0.5, 0.0, 1.0)
+
+
+@dataclass
 class Frames:
     """The (particle, body shape) pairs of one substep within ``BodyRows.reach`` of the shape's
     surface."""
@@ -109,6 +203,9 @@ class Frames:
     """(m,) complex outward unit normal of the surface at the particle's nearest point."""
     anchor: np.ndarray
     """(m,) complex the particle's position when found."""
+    faces: Faces | None = None
+    """The shapes' faces (polygons' rows end at their corners), or None: every shape's rows flat
+    at the particle's nearest point."""
 
 
 class BodyRows:
@@ -118,6 +215,9 @@ class BodyRows:
         self.spacing = float(spacing)
         self.h = float(h)
         self.step, self.psi, self.g = row_tables(self.spacing, self.h, kappa=kappa)
+        self.line = line_tables(self.spacing, self.h, kappa)
+        """One row's integrals (``wall_list.line_tables``): a polygon face's rows, each ending at
+        the face's corners."""
         self.reach = self.h - 0.5 * self.spacing
         """How far from a surface its rows count (units): the nearest row lies spacing/2 inside it,
         so a particle farther than h − spacing/2 has none within h."""
@@ -140,11 +240,22 @@ class BodyRows:
         pi, ci, distance, normal, listed = bodies.surface_frames(z, index, self.reach, rows, film, self.film_reach)
         if len(pi) == 0:
             return None, listed
-        return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi)), listed
+        return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi), faces_of(bodies)), listed
 
-    def sums(self, f: Frames, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per frame at the particles' positions ``z`` now: the rows' Ψ and G n̂ (complex), the
-        sums ``pbf.project_density`` carries without their kernel constants."""
+    def sums(self, f: Frames, z: np.ndarray, backend=None) -> tuple[np.ndarray, np.ndarray]:
+        """Per frame at the particles' positions ``z`` now: the rows' Ψ and their gradient
+        (complex), the sums ``pbf.project_density`` carries without their kernel constants. A
+        circle's or segment's rows are flat at the particle's nearest point (``row_tables``,
+        the distance following the particle's move along the normal); a polygon's are each
+        face's rows, ending at its corners (``Faces``, ``face_sums``). On the numba backend one
+        compiled call (``sums_loop``)."""
+        faces = f.faces
+        loop = None if backend is None or faces is None else backend.kernel(sums_loop)
+        if loop is not None:
+            return loop(z, f.particle, f.collider, f.rows, f.distance, f.normal, f.anchor, self.step, self.psi,
+                        self.g, faces.polygon, faces.start, faces.tangent, faces.normal, faces.length,
+                        faces.cut_start, faces.cut_end, faces.half, faces.radius, self.line.table, self.h, self.line.step_d,
+                        self.line.step_u, self.spacing)
         d = f.distance + ((z.take(f.particle) - f.anchor) * np.conj(f.normal)).real
         t = np.clip(d / self.step, 0.0, None)
         last = self.psi.shape[1] - 1
@@ -157,4 +268,132 @@ class BodyRows:
         if np.any(beyond):
             psi[beyond] = 0.0
             g[beyond] = 0.0
-        return psi, g * f.normal
+        g = g * f.normal
+        if faces is not None:
+            poly = np.flatnonzero(faces.polygon.take(f.collider))
+            if len(poly):
+                psi[poly], g[poly] = self.face_sums(faces, z.take(f.particle.take(poly)), f.collider.take(poly),
+                                                    f.rows.take(poly))
+        return psi, g
+
+    def face_sums(self, faces: Faces, p: np.ndarray, c: np.ndarray, rows: np.ndarray):
+        """Ψ and gradient (complex) at points ``p`` of the rows of polygons ``c`` (``rows`` each,
+        at depths s/2 + b·s behind each face and ending at its corners' bisectors): per face and
+        row, the line integrals of ``wall_list.line_tables`` between the row's two ends, at the
+        row's signed distance y from the point (the gradient G_n along the face's normal turns
+        with the sign of y, G_t along its tangent does not), each row weighted by its share
+        (``row_share``)."""
+        tables = self.line
+        table, h = tables.table, tables.h
+        a = faces.start[c]
+        rel = p[:, None] - a
+        d = (rel * np.conj(faces.normal[c])).real - faces.radius.take(c)[:, None]
+        u = (rel * np.conj(faces.tangent[c])).real
+        length = faces.length[c]
+        psi = np.zeros(len(p))
+        grad = np.zeros(len(p), dtype=complex)
+        k = a.shape[1]
+        for b in range(self.most):
+            depth = self.spacing * (0.5 + b)
+            e = np.maximum(depth - faces.radius.take(c), 0.0)[:, None]
+            lo = e * faces.cut_start[c]
+            hi = length - e * faces.cut_end[c]
+            y = d + depth
+            share = row_share(faces.half[c], depth, self.spacing)
+            live = np.flatnonzero(((rows > b)[:, None] & (length > 0) & (hi > lo) & (np.abs(y) < h)
+                                   & (share > 0.0)).ravel())
+            if len(live) == 0:
+                continue
+            yl = np.abs(y.ravel().take(live))
+            ul = u.ravel().take(live)
+            fd = yl / tables.step_d
+            fa = (np.clip(lo.ravel().take(live) - ul, -h, h) + h) / tables.step_u
+            fb = (np.clip(hi.ravel().take(live) - ul, -h, h) + h) / tables.step_u
+            terms = _lookup(table, fd, fb) - _lookup(table, fd, fa)
+            terms *= share.ravel().take(live)[:, None]
+            side = np.sign(y.ravel().take(live))
+            g = side * terms[:, 1] * faces.normal[c].ravel().take(live) + terms[:, 2] * faces.tangent[c].ravel().take(live)
+            frame = live // k
+            psi += np.bincount(frame, terms[:, 0], len(p))
+            np.add.at(grad, frame, g)
+        return psi, grad
+
+
+def sums_loop(z, particle, collider, rows, distance, normal, anchor, step, flat_psi, flat_g, polygon, start, tangent,
+              face_normal, length, cut_start, cut_end, half, radius, table, h, step_d, step_u, spacing):
+    """``BodyRows.sums`` for numba: per frame the flat rows of a circle or segment, or each face's
+    rows of a polygon (``BodyRows.face_sums``), in the same arithmetic. Returns (Ψ, gradient)."""
+    m = particle.shape[0]
+    psi = np.zeros(m)
+    grad = np.zeros(m, dtype=np.complex128)
+    last = flat_psi.shape[1] - 1
+    kmax = start.shape[1]
+    nd = table.shape[0] - 1
+    nu = table.shape[1] - 1
+    most = flat_psi.shape[0] - 1
+    for r in range(m):
+        c = collider[r]
+        p = z[particle[r]]
+        b_rows = rows[r]
+        if not polygon[c]:
+            nr = normal[r]
+            dz = p - anchor[r]
+            t = (distance[r] + (dz.real * nr.real + dz.imag * nr.imag)) / step
+            if t < 0.0:
+                t = 0.0
+            if t >= last:
+                continue
+            e = min(int(t), last - 1)
+            f = min(t - e, 1.0)
+            psi[r] = flat_psi[b_rows, e] + f * (flat_psi[b_rows, e + 1] - flat_psi[b_rows, e])
+            gs = flat_g[b_rows, e] + f * (flat_g[b_rows, e + 1] - flat_g[b_rows, e])
+            grad[r] = complex(gs * nr.real, gs * nr.imag)
+            continue
+        for k in range(kmax):
+            ln = length[c, k]
+            if ln <= 0.0:
+                continue
+            rel = p - start[c, k]
+            n = face_normal[c, k]
+            tg = tangent[c, k]
+            d = rel.real * n.real + rel.imag * n.imag - radius[c]
+            u = rel.real * tg.real + rel.imag * tg.imag
+            for b in range(min(b_rows, most)):
+                depth = spacing * (0.5 + b)
+                e = max(depth - radius[c], 0.0)
+                lo = e * cut_start[c, k]
+                hi = ln - e * cut_end[c, k]
+                y = d + depth
+                share = min(max((half[c, k] - depth) / spacing + 0.5, 0.0), 1.0)
+                if hi <= lo or abs(y) >= h or share <= 0.0:
+                    continue
+                fd = abs(y) / step_d
+                fa = (min(max(lo - u, -h), h) + h) / step_u
+                fb = (min(max(hi - u, -h), h) + h) / step_u
+                i0 = min(int(fd), nd - 1)
+                wd = fd - i0
+                ja = min(int(fa), nu - 1)
+                wa = fa - ja
+                jb = min(int(fb), nu - 1)
+                wb = fb - jb
+                out0 = 0.0
+                out1 = 0.0
+                out2 = 0.0
+                for q in range(3):
+                    lo_b = table[i0, jb, q] + wb * (table[i0, jb + 1, q] - table[i0, jb, q])
+                    hi_b = table[i0 + 1, jb, q] + wb * (table[i0 + 1, jb + 1, q] - table[i0 + 1, jb, q])
+                    v = lo_b + wd * (hi_b - lo_b)
+                    lo_a = table[i0, ja, q] + wa * (table[i0, ja + 1, q] - table[i0, ja, q])
+                    hi_a = table[i0 + 1, ja, q] + wa * (table[i0 + 1, ja + 1, q] - table[i0 + 1, ja, q])
+                    v -= lo_a + wd * (hi_a - lo_a)
+                    v *= share
+                    if q == 0:
+                        out0 = v
+                    elif q == 1:
+                        out1 = v
+                    else:
+                        out2 = v
+                side = 1.0 if y > 0 else (-1.0 if y < 0 else 0.0)
+                psi[r] += out0
+                grad[r] += (side * out1) * n + out2 * tg
+    return psi, grad

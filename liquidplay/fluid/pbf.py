@@ -448,8 +448,7 @@ def density_loop(z, pi, pj, h, mass):
 
 def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                   work_n, work_pairs, clamp, clamped, clamped_previous, previous, weight, inv_mass,
-                  bound_box, bound_step, bound_psi, bound_g, body_k, body_rows, body_d, body_n, body_anchor,
-                  body_step, body_psi, body_g, wall_psi, wall_grad, wall_scale, kappa):
+                  bound_box, bound_step, bound_psi, bound_g, body_k, body_psi, body_g, wall_psi, wall_grad, wall_scale, kappa):
     """The compiled twin of ``project_density`` (eq. 11-14) with the Chebyshev step and the bounds
     clamp fused in: one Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
 
@@ -466,10 +465,9 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     corrections of the module docstring; numba compiles the None case without them, so equal
     masses pay nothing in the pair loops). ``bound_box`` (x0, y0, x1, y1) or empty, with
     ``bound_step``, ``bound_psi`` and ``bound_g`` (``bound_rows``): the bounds' rows take part
-    (weighted only). ``body_k``, ``body_rows``, ``body_d``, ``body_n``, ``body_anchor``: the
-    frames of the bodies' rows (``body_rows.Frames``; empty for none) with their tables
-    ``body_step``, ``body_psi``, ``body_g`` (``body_rows.row_tables``), whatever the masses: Ψ and
-    G n̂ at each particle's distance now (``BodyRows.sums``), in ρ and Σ∇W only. ``wall_psi``
+    (weighted only). ``body_k``, ``body_psi``, ``body_g`` (complex): per frame of the bodies'
+    rows (empty for none) its particle and the rows' Ψ and gradient at its position now
+    (``body_rows.BodyRows.sums``), whatever the masses, in ρ and Σ∇W only. ``wall_psi``
     (n,) and ``wall_grad`` (complex, n), or empty: the walls' density, and ``wall_scale`` (n,)
     receives each particle's factor of its walls' step (``project_density``'s ``wall``).
     ``kappa``: 0 for poly6's density, κ > 0 for the spiky kernel's (``project_density``).
@@ -591,25 +589,12 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             # Kept for the step below: the rows' share moves the particle by w_k 2 λ_k G n̂.
             dx_acc[k] = wx
             dy_acc[k] = wy
-    last_sample = body_psi.shape[1] - 1
     for r in range(body_k.shape[0]):
-        # The bodies' rows (``BodyRows.sums``): Ψ into ρ, G n̂ into Σ∇W (not into the step).
+        # The bodies' rows (``BodyRows.sums``): Ψ into ρ, their gradient into Σ∇W (not into the step).
         k = body_k[r]
-        nr = body_n[r]
-        dz = complex(x[k], y[k]) - body_anchor[r]
-        t = (body_d[r] + (dz.real * nr.real + dz.imag * nr.imag)) / body_step
-        if t < 0.0:
-            t = 0.0
-        if t >= last_sample:
-            continue
-        e = min(int(t), last_sample - 1)
-        f = min(t - e, 1.0)
-        b = body_rows[r]
-        ps = body_psi[b, e] + f * (body_psi[b, e + 1] - body_psi[b, e])
-        gs = body_g[b, e] + f * (body_g[b, e + 1] - body_g[b, e])
-        rho[k] += c6 * ps
-        gxs[k] += vol * cs * (gs * nr.real)
-        gys[k] += vol * cs * (gs * nr.imag)
+        rho[k] += c6 * body_psi[r]
+        gxs[k] += vol * cs * body_g[r].real
+        gys[k] += vol * cs * body_g[r].imag
     has_wall = wall_psi.shape[0] == n
     g0 = vol * cs
     if has_wall:
