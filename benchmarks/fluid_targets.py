@@ -846,7 +846,8 @@ def _corner_rows(m: dict, solver: str, name: str) -> list[Row]:
 def body_gap(solver: str, backend: str, seconds: float = 5.0, floor: str = "segments", shape: str = "box",
              density: float = 2.0, depth_spacings: int = 20) -> dict:
     """A body of ``density`` ρ0 released in a tank; returns its gap to the floor in spacings over
-    the last second: mean and (min, max). ``floor``: "segments" (the scene of the table: floor
+    the last second: mean and (min, max), and the box's mean tilt there (degrees; 0 for the
+    ball): a box resting on one corner reads the gap under that corner. ``floor``: "segments" (the scene of the table: floor
     and side walls static segments on the world bounds), "bound" (the side walls only: the floor
     is the bound alone) or "inside" (the segments with the world bounds 30 px outside them);
     ``shape``: the box 48 × 24 px or a ball of radius 18 px; water ``depth_spacings`` deep."""
@@ -869,19 +870,22 @@ def body_gap(solver: str, backend: str, seconds: float = 5.0, floor: str = "segm
     fluid.add_box((0.0, height - depth, width, height))
     world = World(fluid.space, fluid=fluid)
     frames = int(round(seconds / DT))
-    gaps = []
+    gaps, tilts = [], []
     for f in range(frames):
         world.step(DT)
         if f >= frames - int(round(1.0 / DT)):
             gaps.append((height - piece.cache_bb().top) / S)  # bb.top is the largest y: the bottom
-    return {"gap": float(np.mean(gaps)), "range": (float(np.min(gaps)), float(np.max(gaps)))}
+            # The box's tilt from flat: its angle to the nearest quarter turn.
+            tilts.append(abs(math.remainder(body.angle, 0.5 * math.pi)) if shape == "box" else 0.0)
+    return {"gap": float(np.mean(gaps)), "range": (float(np.min(gaps)), float(np.max(gaps))),
+            "tilt": math.degrees(float(np.mean(tilts)))}
 
 
 def body_rows(solver: str, backend: str) -> list[Row]:
     m = body_gap(solver, backend)
     lo, hi = m["range"]
     return [Row("box 48 × 24 px, 2 ρ0, in water 20 s deep", "rest gap above the floor, spacings",
-                "≤ 1", f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f})", m["gap"] <= 1.0)]
+                "≤ 1", f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f}; tilt {m['tilt']:.1f}°)", m["gap"] <= 1.0)]
 
 
 BODY_VARIANTS = (
@@ -904,8 +908,9 @@ def body_variant_rows(solver: str, backend: str) -> list[Row]:
     for name, kw in BODY_VARIANTS:
         m = body_gap(solver, backend, **kw)
         lo, hi = m["range"]
+        tilt = f"; tilt {m['tilt']:.1f}°" if kw.get("shape") != "ball" else ""
         rows.append(Row(name, "rest gap above the floor, spacings", "≤ 1",
-                        f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f})", m["gap"] <= 1.0))
+                        f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f}{tilt})", m["gap"] <= 1.0))
     return rows
 
 
