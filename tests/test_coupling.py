@@ -398,11 +398,12 @@ def test_very_light_and_very_heavy_bodies_stay_stable():
     heavy_shape.friction = 0.0
     _fill(fluid, D)
     world = World(space, fluid)
-    spins, sinks, water, drafts = [], [], [], []
+    spins, sinks, water, drafts, fastest = [], [], [], [], []
     for frame in range(180):
         world.step(DT)
         assert np.all(np.isfinite(fluid.positions))
         if frame >= 120:  # the last second
+            fastest.append(float(np.abs(fluid.velocities).max()))
             spins.append(light.angular_velocity)
             sinks.append(light.velocity.y)
             near = np.abs(fluid.positions[:, 0] - light.position.x) < 100
@@ -424,7 +425,9 @@ def test_very_light_and_very_heavy_bodies_stay_stable():
     # 2 rad/s (0.4-1.4 measured); a runaway would be far above both.
     assert np.sqrt(np.mean(np.square(sinks))) < 2.0 * np.sqrt(np.mean(water))
     assert np.sqrt(np.mean(np.square(spins))) < 2.0
-    assert np.abs(fluid.velocities).max() < 300
+    # No runaway: a runaway particle runs at the speed cap, half a kernel radius a substep
+    # (1,440 px/s); the wave's splashes at the walls reach 340-430 px/s in the last second.
+    assert max(fastest) < 600
 
 
 def test_a_very_light_box_floats_at_its_draft_in_still_water():
