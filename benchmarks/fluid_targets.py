@@ -57,13 +57,14 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   reads 0.979–1.077 as every joint moves by 0–10 px, its total force unchanged). So while the
   forces are averaged the joints take 12 placements 1 px apart in turn, frame by frame (the
   same lines of wall), and the slope is the mean of the placements' slopes; their lowest and
-  highest are reported. PBF's and SPH's water does not feel where the joints are (one segment a
-  side or segments 6 px long: floor force within 0.12 % of each other, PBF's compression within
-  0.02 %); DFSPH's does (floor force 0.988–1.015 of the weight, mean compression 0.10–0.22 %;
-  its solves hold a particle by a contact with each segment within reach, not followed
-  further), so its figures here are of water whose joints move.
+  highest are reported. PBF's water on the bounds does not feel where the joints are (one
+  segment a side or segments 6 px long: floor force within 0.04 %, compression within 0.02 %),
+  SPH's hardly (floor force within 0.12 %, mean compression 0.82–0.92 %); DFSPH's does (floor
+  force 0.988–1.015 of the weight, mean compression 0.10–0.22 %; its solves hold a particle by a
+  contact with each segment within reach, not followed further), so its figures here are of
+  water whose joints move.
   Reported too: the side walls' whole force against ½ρ0·g·d² each (d = N s²/L), 0.92 for PBF
-  at 45 and at 90 deep: row by row its wall pressure rises at 1.01–1.02 ρ0·g but reaches zero
+  and SPH (DFSPH 0.97) at 45 and at 90 deep: row by row PBF's wall pressure rises at 1.01–1.02 ρ0·g but reaches zero
   11 and 26 px below that surface (the compressed column's own surface lies 2 and 7.5 px lower,
   and the top two rows press on no wall). Floor force vs the water's weight N·m·g (ρ0·g·d·L
   with d = N·m/(ρ0·L); a rest area of s² per particle would overstate it by 1.5 %: the poly6
