@@ -98,7 +98,7 @@ import numpy as np
 from liquidplay.fluid.kernels import cubic_rest_mass as rest_mass
 from liquidplay.fluid.kernels import cubic_slope, cubic_spline
 from liquidplay.fluid.pbf import _unit
-from liquidplay.fluid.scatter import pair_difference, pair_total
+from liquidplay.fluid.scatter import pair_total, vector_pair_difference
 
 __all__ = ["DFSPHSolver", "SolveReport", "cubic_spline", "cubic_slope", "cfl_substep", "rest_mass",
            "factors", "density_change", "kick", "viscosity"]
@@ -130,7 +130,7 @@ def factors(z: np.ndarray, i: np.ndarray, j: np.ndarray, h: float, mass: float):
     rho *= mass
     g = mass * cubic_slope(q, h)
     grad = g * _unit(dz, r, i)
-    sum_grad = pair_difference(i, j, grad.real, n) + 1j * pair_difference(i, j, grad.imag, n)
+    sum_grad = vector_pair_difference(i, j, grad, n)
     count = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
     return rho, sum_grad, pair_total(i, j, g * g, n), grad, count
 
@@ -247,7 +247,10 @@ class WallDensity:
 def density_change(v: np.ndarray, i: np.ndarray, j: np.ndarray, grad: np.ndarray, n: int) -> np.ndarray:
     """Dρ_i/Dt = Σ_j m (v_i − v_j)·∇W_ij (mass/unit²/s) from the pair gradients of ``factors``."""
     dv = v.take(i) - v.take(j)
-    return pair_total(i, j, dv.real * grad.real + dv.imag * grad.imag, n)
+    # dv·∇W as the products of the interleaved parts, then their sums (the same values as
+    # dv.real·g.real + dv.imag·g.imag, in two passes over contiguous memory instead of three).
+    prod = np.multiply(dv.view(np.float64), np.ascontiguousarray(grad).view(np.float64), out=dv.view(np.float64))
+    return pair_total(i, j, np.add(prod[0::2], prod[1::2]), n)
 
 
 def density_change_loop(v, pi, pj, grad, n):
@@ -270,7 +273,7 @@ def kick(v: np.ndarray, kappa: np.ndarray, i: np.ndarray, j: np.ndarray, grad: n
     ``kappa`` (units²/s² per mass/unit², i.e. κ/ρ of BK17), equal and opposite per pair."""
     n = len(v)
     c = (dt * (kappa.take(i) + kappa.take(j))) * grad
-    return v - (pair_difference(i, j, c.real, n) + 1j * pair_difference(i, j, c.imag, n))
+    return v - vector_pair_difference(i, j, c, n)
 
 
 def kick_loop(v, kappa, pi, pj, grad, dt):
@@ -336,7 +339,7 @@ def viscosity(z, v, rho, i, j, grad, h: float, mu: float) -> np.ndarray:
     f = (8.0 * mu) * (dv.real * dz.real + dv.imag * dz.imag) / (
         (rho.take(i) * rho.take(j)) * (r2 + 0.01 * h * h))
     a = f * grad
-    return pair_difference(i, j, a.real, n) + 1j * pair_difference(i, j, a.imag, n)
+    return vector_pair_difference(i, j, a, n)
 
 
 def viscosity_loop(z, v, rho, pi, pj, grad, h, mu):

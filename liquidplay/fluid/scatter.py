@@ -1,25 +1,33 @@
 """Sums over particle pairs, scattered back to the particles (the numpy reference's gather/scatter).
 
-``np.bincount`` with weights returns float64, except when the index is empty: then it returns
-int64 zeros, and an in-place ``+= float`` on the result fails. A frame in which no two particles
-are neighbours is ordinary (a spray of drops, the first frame of a spout), so every pair sum of
-the numpy backend goes through these functions, which always return float64.
+Every pair sum of the numpy backend goes through these functions, which always return float64
+(or complex128): a frame in which no two particles are neighbours is ordinary (a spray of drops,
+the first frame of a spout). Each side is summed with ``np.add.at``, one addition after another
+in pair order: the same sums as ``np.bincount``'s (which returns int64 zeros for an empty index,
+on which an in-place ``+= float`` fails), and faster, most of all for strided weights such as a
+complex array's ``.real``, which ``bincount`` copies first (10k dam break: 1.15 against 1.24 ns a
+pair contiguous, 1.17 against 1.69 strided).
 
-Vectors (complex x + iy) go through ``vector_difference`` / ``vector_total``: one ``np.add.at``
-of complex weights per side costs about what one float ``np.bincount`` does (numpy ≥ 1.25 has a
-fast path for 1-D ``add.at``), so a vector sum is half the scatters of summing its parts.
+Vectors (complex x + iy) go through ``vector_difference`` / ``vector_total`` /
+``vector_pair_difference``: one ``np.add.at`` of complex weights per side costs about what one
+float scatter does (numpy ≥ 1.25 has a fast path for 1-D ``add.at``), so a vector sum is half
+the scatters of summing its parts.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["sum_at", "pair_difference", "pair_total", "vector_difference", "vector_total", "squared_length"]
+__all__ = ["sum_at", "pair_difference", "pair_total", "vector_difference", "vector_pair_difference", "vector_total",
+           "squared_length"]
 
 
 def sum_at(index: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
-    """(n,) float64: ``out[k] = Σ weights[m]`` over the m with ``index[m] == k``."""
-    return np.bincount(index, weights=weights, minlength=n).astype(np.float64, copy=False)
+    """(n,) float64: ``out[k] = Σ weights[m]`` over the m with ``index[m] == k``, added in order
+    from 0 (``index`` holds particles 0 … n − 1)."""
+    out = np.zeros(n)
+    np.add.at(out, index, weights)
+    return out
 
 
 def pair_difference(i: np.ndarray, j: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
@@ -40,6 +48,20 @@ def vector_difference(i: np.ndarray, j: np.ndarray, w: np.ndarray, n: int) -> np
     np.add.at(out, i, w)
     np.subtract.at(out, j, w)
     return out
+
+
+def vector_pair_difference(i: np.ndarray, j: np.ndarray, w: np.ndarray, n: int) -> np.ndarray:
+    """``pair_difference`` of complex weights: (n,) complex, the i side and the j side each summed
+    apart in pair order, then subtracted. Its parts are bit for bit ``pair_difference`` of the
+    real and of the imaginary parts (with two complex scatters instead of four float ones);
+    ``vector_difference`` instead subtracts the j side from the i side's running sum (another
+    rounding, one accumulator)."""
+    plus = np.zeros(n, dtype=complex)
+    np.add.at(plus, i, w)
+    minus = np.zeros(n, dtype=complex)
+    np.add.at(minus, j, w)
+    plus -= minus
+    return plus
 
 
 def vector_total(i: np.ndarray, j: np.ndarray, w: np.ndarray, n: int) -> np.ndarray:
