@@ -146,7 +146,10 @@ class NumpyBackend:
         ``body``: (``body_rows.Frames``, ``body_rows.BodyRows``): the bodies' rows take part, or None;
         ``wall``: (Ψ, gradient, step factor) of the walls' density (``wall_list``), or None.
         ``kappa``: 0 for poly6's density, κ for the spiky kernel's (``pbf.project_density``)."""
-        old = z.copy() if previous is not None else None
+        old = None
+        if previous is not None:
+            old = self._scratch("old_z", len(z), complex)
+            np.copyto(old, z)
         if body is not None:
             frames, rows = body
             body = (frames.particle, *rows.sums(frames, z, self))
@@ -158,7 +161,7 @@ class NumpyBackend:
                 z -= previous
                 z *= weight
                 z += previous
-            previous[:] = old
+            np.copyto(previous, old)
             if clamped_previous is not None:
                 now = clamped.copy()
                 clamped -= clamped_previous

@@ -167,15 +167,18 @@ def pairs_sorted(x: np.ndarray, y: np.ndarray, radius: float, keys: np.ndarray |
     xp = np.concatenate((x, np.zeros(pad)))
     yp = np.concatenate((y, np.zeros(pad)))
     first = np.arange(1, n + 1, dtype=np.intp)
-    found_i, found_j = [], []
-    _pairs_in_band(x, y, xp, yp, first, own_end - first, radius, work, found_i, found_j, following=True)
-    _pairs_in_band(x, y, xp, yp, lo, hi - lo, radius, work, found_i, found_j)
-    if not found_i:
-        empty = np.zeros(0, dtype=np.intp)
-        return empty, empty
-    m = sum(len(k) for k in found_i)
-    return (np.concatenate(found_i, out=work("pairs_i", m, np.intp)),
-            np.concatenate(found_j, out=work("pairs_j", m, np.intp)))
+    own_count = own_end - first
+    next_count = hi - lo
+    # Every pair found is one of the candidates: the results are written straight into arrays
+    # that could hold them all (views of ``work``'s, or trimmed copies for fresh arrays).
+    most = int(own_count.sum()) + int(next_count.sum())
+    out_i = work("pairs_i", most, np.intp)
+    out_j = work("pairs_j", most, np.intp)
+    m = _pairs_in_band(x, y, xp, yp, first, own_count, radius, work, out_i, out_j, 0, following=True)
+    m = _pairs_in_band(x, y, xp, yp, lo, next_count, radius, work, out_i, out_j, m)
+    if work is FRESH:
+        return out_i[:m].copy(), out_j[:m].copy()
+    return out_i[:m], out_j[:m]
 
 
 _OFFSETS = np.arange(MAX_CANDIDATES + 1, dtype=np.intp)[:, None]
@@ -183,9 +186,11 @@ _OFFSETS = np.arange(MAX_CANDIDATES + 1, dtype=np.intp)[:, None]
 
 
 def _pairs_in_band(x: np.ndarray, y: np.ndarray, xp: np.ndarray, yp: np.ndarray, first: np.ndarray,
-                   count: np.ndarray, radius: float, work, found_i: list, found_j: list, following: bool = False):
-    """Appends to ``found_i``/``found_j`` the pairs (k, first[k] + d), 0 ≤ d < count[k], closer
-    than ``radius``, by (k, d); ``xp``/``yp``: the coordinates padded by ``MAX_CANDIDATES + 1``.
+                   count: np.ndarray, radius: float, work, out_i: np.ndarray, out_j: np.ndarray, m: int,
+                   following: bool = False) -> int:
+    """Writes into ``out_i``/``out_j`` from position ``m`` on the pairs (k, first[k] + d),
+    0 ≤ d < count[k], closer than ``radius``, by (k, d); returns the position after the last.
+    ``xp``/``yp``: the coordinates padded by ``MAX_CANDIDATES + 1``.
 
     Candidates are laid out as a (width, points) table: row d holds
     every point's d-th candidate, so each arithmetic step is one long vectorised pass without index
@@ -200,7 +205,7 @@ def _pairs_in_band(x: np.ndarray, y: np.ndarray, xp: np.ndarray, yp: np.ndarray,
     n = len(x)
     width = int(count.max()) if n else 0
     if width <= 0:
-        return
+        return m
     if following:
         # shifted_x[d, k] = xp[k + d]: the candidates of the own row without an index table.
         step = xp.strides[0]
@@ -208,11 +213,13 @@ def _pairs_in_band(x: np.ndarray, y: np.ndarray, xp: np.ndarray, yp: np.ndarray,
         shifted_y = np.lib.stride_tricks.as_strided(yp, (width, n + 1), (step, step), writeable=False)
     r2max = radius * radius
     block = max(1, _CHUNK // width)
-    for a in range(0, n, block):
-        b = min(n, a + block)
-        w = int(count[a:b].max())
+    starts = np.arange(0, n, block)
+    widths = np.maximum.reduceat(count, starts).tolist()
+    end = first + count  # one past each point's last candidate
+    for a, w in zip(starts.tolist(), widths):
         if w <= 0:
             continue
+        b = min(n, a + block)
         size = w * (b - a)
         dx = work("band_dx", size).reshape(w, b - a)
         dy = work("band_dy", size).reshape(w, b - a)
@@ -229,19 +236,25 @@ def _pairs_in_band(x: np.ndarray, y: np.ndarray, xp: np.ndarray, yp: np.ndarray,
         dy *= dy
         dx += dy
         keep = np.less(dx, r2max, out=work("band_keep", size, np.bool_).reshape(w, b - a))
+        # flat = k·w + d over the block's points k (from a) and their candidates d; the
+        # candidate's index first[a + k] + d is flat + base[k].
         flat = np.flatnonzero(keep.T)
-        k = flat // w
-        d = flat - k * w
+        k = np.floor_divide(flat, w)
+        base = np.arange(0, -w * (b - a), -w, dtype=np.intp)
+        base += first[a:b]
+        j = np.add(flat, base.take(k), out=flat)
         k += a
         # The table's cells past a point's count (its block is as wide as its widest point) are
         # dropped among the close ones only: a test per pair found, not a mask over every cell.
-        inside = np.less(d, count.take(k))
+        inside = np.less(j, end.take(k))
         if not inside.all():
             kept = np.flatnonzero(inside)
-            k, d = k.take(kept), d.take(kept)
-        d += first.take(k)
-        found_i.append(k)
-        found_j.append(d)
+            k, j = k.take(kept), j.take(kept)
+        found = len(k)
+        out_i[m:m + found] = k
+        out_j[m:m + found] = j
+        m += found
+    return m
 
 
 def find_pairs(points: np.ndarray, radius: float, backend=None) -> tuple[np.ndarray, np.ndarray]:

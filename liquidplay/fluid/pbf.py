@@ -227,7 +227,8 @@ def project_density(
         rho += wall[0]
         wall_grad = wall[1] if wall_grad is None else wall_grad + wall[1]
     rho *= (4.0 / (math.pi * h**8)) * mass
-    c = rho / rho0 - 1.0
+    c = np.divide(rho, rho0, out=work("lam", n))
+    c -= 1.0
     np.maximum(c, 0.0, out=c)
     # ∇_{p_i} C_i = k Σ_j grad_ij with k = (m/ρ0) cs; λ_i (eq. 11) scaled by k so that the
     # position step is Σ (λ_i + λ_j) grad_ij (eq. 12) with no constant per pair.
@@ -240,7 +241,8 @@ def project_density(
         gsum += wall_grad
     if body is not None:
         gsum += body_grad
-    denom = squared_length(gsum)
+    # gsum is done with: its parts are squared in place.
+    denom = squared_length(gsum, work("denom", n), gsum.view(np.float64))
     if inv_mass is not None:
         # w_i |∇_i C_i|² + Σ_j w_j |∇_j C_i|²: each neighbour's share carries its own w.
         denom *= inv_mass
