@@ -529,7 +529,7 @@ WARM_V = 0.0
 """The same for the divergence solve: its stiffness answers the last substep's transients, and
 starting from it made a still tank boil (measured: 0.5 raised the velocity noise)."""
 
-def active_mean(error: np.ndarray, active: np.ndarray) -> float:
+def active_mean(error: np.ndarray, active: np.ndarray, members: np.ndarray | None = None) -> float:
     """Mean |error| over the ``active`` particles (those a solve constrains: the compressed ones,
     and in the divergence solve the bulk), 0 when none is: the solves' stopping measure.
 
@@ -538,9 +538,15 @@ def active_mean(error: np.ndarray, active: np.ndarray) -> float:
     deeper the water, the more), so its first frame gets no pressure (the two bottom rows of a
     column 40 or 90 rows deep fall at 0.49 g·Δt in it; 0.0–0.11 g·Δt on the active set's mean,
     ``benchmarks/dfsph_first_frame.py``). A deep column is still not carried in its first
-    frame: the pressure climbs it as the rows it compresses join the active set."""
-    k = int(np.count_nonzero(active))
-    return float(np.abs(error[active]).sum()) / k if k else 0.0
+    frame: the pressure climbs it as the rows it compresses join the active set.
+
+    ``members``: ``np.flatnonzero(active)`` when the caller has it (the CG iterations ask with one
+    active set each time: gathering its members costs less than masking every particle; the
+    same values in the same order, so the same sum)."""
+    if members is None:
+        members = np.flatnonzero(active)
+    k = len(members)
+    return float(np.abs(error.take(members)).sum()) / k if k else 0.0
 
 
 @dataclass(frozen=True)
@@ -708,8 +714,9 @@ class DFSPHSolver:
             z = pre * r
             pdir = z.copy()
             rz = float(r @ z)
+            members = np.flatnonzero(active)
             while iterations < max_iterations:
-                if active_mean(r, active) / self.rho0 <= 0.5 * tolerance or rz <= 0:
+                if active_mean(r, active, members) / self.rho0 <= 0.5 * tolerance or rz <= 0:
                     break
                 ap = apply_m(pdir)
                 pap = float(pdir @ ap)
