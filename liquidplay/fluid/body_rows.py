@@ -67,13 +67,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from liquidplay.fluid.boundary import Colliders
+from liquidplay.fluid.boundary import Colliders, edge_frames
 from liquidplay.fluid.neighbors import CellIndex
 from liquidplay.fluid.kernels import density_terms
 from liquidplay.fluid.pbf import lattice_beyond_wall
 from liquidplay.fluid.wall_list import _lookup, line_tables
 
-__all__ = ["BodyRows", "Faces", "Frames", "face_cuts", "faces_of", "row_share", "rows_inside", "row_tables"]
+__all__ = ["BodyRows", "Faces", "Frames", "face_cuts", "face_shapes", "faces_of", "row_share", "rows_inside", "row_tables"]
 
 
 def row_tables(spacing: float, h: float, samples: int = 64, kappa: float = 0.0):
@@ -125,7 +125,7 @@ class Faces:
     normal: np.ndarray
     """(m, K) complex outward unit normal."""
     length: np.ndarray
-    """(m, K) length (units), 0 for padding."""
+    """(m, K) length (units), 0 for padding (a shape that is no polygon is not read)."""
     cut_start: np.ndarray
     cut_end: np.ndarray
     """(m, K) tan(θ/2) at the edge's start and end vertex, θ the turn between the two edges
@@ -164,18 +164,29 @@ def face_cuts(tangent: np.ndarray, length: np.ndarray, counts: np.ndarray) -> tu
     return np.where(real, half_turn(prev, tangent), 0.0), np.where(real, half_turn(tangent, nxt), 0.0)
 
 
-def faces_of(bodies: Colliders) -> Faces:
-    """The ``Faces`` of the bodies' colliders at their poses now."""
-    length = bodies.edge_len
-    counts = bodies.vertex_counts
-    tangent = (bodies.edge_b - bodies.edge_a) / np.where(length > 0, length, 1.0)
+def face_shapes(verts: np.ndarray, counts: np.ndarray, radii: np.ndarray):
+    """What a pose does not change of each polygon's faces (padded core vertices ``verts`` (m, K)
+    complex in any frame, real vertex ``counts``, ``radii``): the corners' cuts at each edge's
+    start and end (``face_cuts``), half the shape's width across each edge from its surface (the
+    farthest vertex behind the edge's line), each edge's tangent as a turn of its outward normal
+    (±i; 0 for padding) and whether the shape is a polygon. Once per set of shapes
+    (``BodyCoupling``)."""
+    a, b, n, length = edge_frames(verts, counts)
+    tangent = (b - a) / np.where(length > 0, length, 1.0)
     cut_start, cut_end = face_cuts(tangent, length, counts)
+    depth = ((a[:, :, None] - verts[:, None, :]) * np.conj(n)[:, :, None]).real
+    half = 0.5 * depth.max(axis=2) + np.asarray(radii, dtype=float)[:, None]
+    return cut_start, cut_end, half, tangent * np.conj(n), counts >= 3
+
+
+def faces_of(bodies: Colliders, shapes=None) -> Faces:
+    """The ``Faces`` of the bodies' colliders at their poses now; ``shapes``: their
+    ``face_shapes`` (computed here when None)."""
     radius = np.asarray(bodies.radii, dtype=float)
-    # The width across each edge: the farthest vertex behind its line (padding repeats a vertex).
-    depth = ((bodies.edge_a[:, :, None] - bodies.verts[:, None, :]) * np.conj(bodies.edge_n)[:, :, None]).real
-    half = 0.5 * depth.max(axis=2) + radius[:, None]
-    return Faces(bodies.edge_a, tangent, bodies.edge_n, np.where(counts[:, None] >= 3, length, 0.0), cut_start,
-                 cut_end, half, radius, counts >= 3)
+    cut_start, cut_end, half, turn, polygon = (face_shapes(bodies.verts, bodies.vertex_counts, radius)
+                                               if shapes is None else shapes)
+    return Faces(bodies.edge_a, bodies.edge_n * turn, bodies.edge_n, bodies.edge_len, cut_start, cut_end, half,
+                 radius, polygon)
 
 
 def row_share(half, depth, spacing):
@@ -228,19 +239,20 @@ class BodyRows:
         density as well as the body's rows (``film``)."""
 
     def frames(self, bodies: Colliders, rows: np.ndarray, z: np.ndarray, index: CellIndex,
-               film: np.ndarray | None = None) -> tuple[Frames | None, np.ndarray]:
+               film: np.ndarray | None = None, shapes=None) -> tuple[Frames | None, np.ndarray]:
         """The frames of particles ``z`` (complex, in ``index``'s order) within ``reach`` of a shape
         of ``bodies`` holding rows (``rows`` per shape), or None when there are none; and, from the
         same search, the particles within ``film_reach`` of a shape holding rows that ``film``
         flags ((m,) bool, or None for none; sorted indices): those that count the walls' density
-        (``pipeline._walls_by_bodies``)."""
+        (``pipeline._walls_by_bodies``). ``shapes``: the shapes' ``face_shapes``, or None to
+        compute them."""
         none = np.zeros(0, dtype=np.intp)
         if bodies is None or bodies.count == 0 or len(z) == 0:
             return None, none
         pi, ci, distance, normal, listed = bodies.surface_frames(z, index, self.reach, rows, film, self.film_reach)
         if len(pi) == 0:
             return None, listed
-        return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi), faces_of(bodies)), listed
+        return Frames(pi, ci, rows.take(ci), distance, normal, z.take(pi), faces_of(bodies, shapes)), listed
 
     def sums(self, f: Frames, z: np.ndarray, backend=None) -> tuple[np.ndarray, np.ndarray]:
         """Per frame at the particles' positions ``z`` now: the rows' Ψ and their gradient
@@ -250,7 +262,7 @@ class BodyRows:
         face's rows, ending at its corners (``Faces``, ``face_sums``). On the numba backend one
         compiled call (``sums_loop``)."""
         faces = f.faces
-        loop = None if backend is None or faces is None else backend.kernel(sums_loop)
+        loop = None if backend is None or faces is None else backend.kernel(sums_loop, (_bilinear,))
         if loop is not None:
             return loop(z, f.particle, f.collider, f.rows, f.distance, f.normal, f.anchor, self.step, self.psi,
                         self.g, faces.polygon, faces.start, faces.tangent, faces.normal, faces.length,
@@ -319,6 +331,22 @@ class BodyRows:
         return psi, grad
 
 
+def _bilinear(table, i0, wd, fu, nu):
+    """The table's (F, G_n, G_t) at row ``i0`` + ``wd`` and column ``fu`` (in [0, nu]), read
+    bilinearly (``wall_list._lookup``'s arithmetic), for ``sums_loop``."""
+    j = min(int(fu), nu - 1)
+    w = fu - j
+    lo = table[i0, j, 0] + w * (table[i0, j + 1, 0] - table[i0, j, 0])
+    hi = table[i0 + 1, j, 0] + w * (table[i0 + 1, j + 1, 0] - table[i0 + 1, j, 0])
+    f = lo + wd * (hi - lo)
+    lo = table[i0, j, 1] + w * (table[i0, j + 1, 1] - table[i0, j, 1])
+    hi = table[i0 + 1, j, 1] + w * (table[i0 + 1, j + 1, 1] - table[i0 + 1, j, 1])
+    gn = lo + wd * (hi - lo)
+    lo = table[i0, j, 2] + w * (table[i0, j + 1, 2] - table[i0, j, 2])
+    hi = table[i0 + 1, j, 2] + w * (table[i0 + 1, j + 1, 2] - table[i0 + 1, j, 2])
+    return f, gn, lo + wd * (hi - lo)
+
+
 def sums_loop(z, particle, collider, rows, distance, normal, anchor, step, flat_psi, flat_g, polygon, start, tangent,
               face_normal, length, cut_start, cut_end, half, radius, table, h, step_d, step_u, spacing):
     """``BodyRows.sums`` for numba: per frame the flat rows of a circle or segment, or each face's
@@ -357,43 +385,37 @@ def sums_loop(z, particle, collider, rows, distance, normal, anchor, step, flat_
             n = face_normal[c, k]
             tg = tangent[c, k]
             d = rel.real * n.real + rel.imag * n.imag - radius[c]
+            if d >= h - 0.5 * spacing or d + half[c, k] + 0.5 * spacing <= -h:
+                continue  # no row of this face within h
             u = rel.real * tg.real + rel.imag * tg.imag
             for b in range(min(b_rows, most)):
                 depth = spacing * (0.5 + b)
-                e = max(depth - radius[c], 0.0)
-                lo = e * cut_start[c, k]
-                hi = ln - e * cut_end[c, k]
                 y = d + depth
                 share = min(max((half[c, k] - depth) / spacing + 0.5, 0.0), 1.0)
-                if hi <= lo or abs(y) >= h or share <= 0.0:
+                if abs(y) >= h or share <= 0.0:
                     continue
+                e = max(depth - radius[c], 0.0)
+                wa = e * cut_start[c, k] - u
+                wb = ln - e * cut_end[c, k] - u
+                if wb <= wa or wb <= -h or wa >= h:
+                    continue  # the row is empty or lies out of reach along the face
                 fd = abs(y) / step_d
-                fa = (min(max(lo - u, -h), h) + h) / step_u
-                fb = (min(max(hi - u, -h), h) + h) / step_u
                 i0 = min(int(fd), nd - 1)
                 wd = fd - i0
-                ja = min(int(fa), nu - 1)
-                wa = fa - ja
-                jb = min(int(fb), nu - 1)
-                wb = fb - jb
-                out0 = 0.0
-                out1 = 0.0
-                out2 = 0.0
-                for q in range(3):
-                    lo_b = table[i0, jb, q] + wb * (table[i0, jb + 1, q] - table[i0, jb, q])
-                    hi_b = table[i0 + 1, jb, q] + wb * (table[i0 + 1, jb + 1, q] - table[i0 + 1, jb, q])
-                    v = lo_b + wd * (hi_b - lo_b)
-                    lo_a = table[i0, ja, q] + wa * (table[i0, ja + 1, q] - table[i0, ja, q])
-                    hi_a = table[i0 + 1, ja, q] + wa * (table[i0 + 1, ja + 1, q] - table[i0 + 1, ja, q])
-                    v -= lo_a + wd * (hi_a - lo_a)
-                    v *= share
-                    if q == 0:
-                        out0 = v
-                    elif q == 1:
-                        out1 = v
-                    else:
-                        out2 = v
+                # The integrals from the row's start to its end (``face_sums``): at an end beyond
+                # h along the face the table's edge (0 before the particle, the whole row after).
+                if wb >= h:
+                    f = table[i0, nu, 0] + wd * (table[i0 + 1, nu, 0] - table[i0, nu, 0])
+                    gn = table[i0, nu, 1] + wd * (table[i0 + 1, nu, 1] - table[i0, nu, 1])
+                    gt = table[i0, nu, 2] + wd * (table[i0 + 1, nu, 2] - table[i0, nu, 2])
+                else:
+                    f, gn, gt = _bilinear(table, i0, wd, (wb + h) / step_u, nu)
+                if wa > -h:
+                    fa, gna, gta = _bilinear(table, i0, wd, (wa + h) / step_u, nu)
+                    f -= fa
+                    gn -= gna
+                    gt -= gta
                 side = 1.0 if y > 0 else (-1.0 if y < 0 else 0.0)
-                psi[r] += out0
-                grad[r] += (side * out1) * n + out2 * tg
+                psi[r] += share * f
+                grad[r] += (side * (share * gn)) * n + (share * gt) * tg
     return psi, grad

@@ -50,7 +50,7 @@ except ImportError:
     _chipmunk = None
 
 from liquidplay.fluid.backend import NUMPY
-from liquidplay.fluid.body_rows import BodyRows, rows_inside
+from liquidplay.fluid.body_rows import BodyRows, face_shapes, rows_inside
 from liquidplay.fluid.boundary import Colliders, edge_frames, shape_outline
 
 __all__ = ["BodyCoupling", "FluidContacts", "filters_collide"]
@@ -284,6 +284,9 @@ class BodyCoupling:
         """The fluid's ``BodyRows`` (PBF: the shapes' rows in its density), or None."""
         self.shape_rows = np.zeros(0, dtype=np.intp)
         """Per shape: the lattice rows inside it (``body_rows.rows_inside``; 0 without ``rows``)."""
+        self.shape_faces = None
+        """The shapes' ``body_rows.face_shapes`` (what their faces' rows keep from pose to pose), or
+        None without ``rows``."""
         self._key: tuple = ()
         self._handles = None
         self._source = None
@@ -357,8 +360,10 @@ class BodyCoupling:
         self.radii = np.array([rad for _, rad in outlines], dtype=float)
         if self.rows is None or m == 0:
             self.shape_rows = np.zeros(m, dtype=np.intp)
+            self.shape_faces = None
         else:
             self.shape_rows = rows_inside(local, self.vertex_counts, self.radii, self.rows.spacing, self.rows.most)
+            self.shape_faces = face_shapes(local, self.vertex_counts, self.radii)
         # Farthest point of each shape from its body's origin: bounds how far a rotation moves it.
         self.reach = np.abs(local).max(axis=1) + self.radii if m else np.zeros(0)
         # Each body's reach (units, from its origin): caps its spin in ``end_step``.

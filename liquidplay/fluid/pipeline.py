@@ -369,7 +369,7 @@ def _body_frames(fluid, s: Substep, g: Grains | None):
     if fluid._body_rows is None or not s.coupled or s.bodies is None or s.index is None:
         return None, None
     f, by_bodies = fluid._body_rows.frames(s.bodies, fluid._coupling.shape_rows, s.p, s.index,
-                                           _shapes_near_walls(fluid, s))
+                                           _shapes_near_walls(fluid, s), fluid._coupling.shape_faces)
     if len(by_bodies) == 0:
         by_bodies = None
     anchor = fluid._extras.anchor
@@ -384,7 +384,8 @@ def _body_frames(fluid, s: Substep, g: Grains | None):
         keep = np.flatnonzero(~held.take(f.particle))
         if len(keep) == 0:
             return None, by_bodies
-        f = Frames(*(a.take(keep) for a in (f.particle, f.collider, f.rows, f.distance, f.normal, f.anchor)))
+        f = Frames(*(a.take(keep) for a in (f.particle, f.collider, f.rows, f.distance, f.normal, f.anchor)),
+                   f.faces)
     return f, by_bodies
 
 
