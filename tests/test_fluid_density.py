@@ -145,7 +145,8 @@ def test_a_body_floats_in_oil_at_the_draft_of_the_oils_own_density(backend):
             far = p[(p[:, 0] < 45) | (p[:, 0] > TANK_W - 45)]
             top = np.sort(far[:, 1])[10] - fluid.radius
             drafts.append(body.position.y + BOX_H / 2 - top)
-    # Measured 27.9 (numpy) and 28.3 px (numba): within 5 %, as water's own floating test.
+    # Measured 25.7 (numpy) and 25.5 px (numba; 25.8 and 25.3 before the polygon faces' rows): within
+    # 6 %, as water's own floating test.
     assert float(np.mean(drafts)) == pytest.approx(draft, rel=0.12)
 
 
@@ -177,7 +178,8 @@ def test_a_body_floats_in_water_under_oil_at_the_two_layer_archimedes_depth(back
             level = 0.5 * (_interface(fluid, 1, 0, 0, 50)[0] + _interface(fluid, 1, 0, LAYERS_W - 50, LAYERS_W)[0])
             depths.append(body.position.y + BOX_H / 2 - level)
     draft = (0.9 - OIL.density) / (1.0 - OIL.density) * BOX_H
-    # Measured 18.3 (numba) and 20.3 px (numpy); without the bodies' rows 37.9 and 36.9 px.
+    # Measured 17.0 (numba) and 15.4 px (numpy); 18.1 and 17.8 with a polygon's rows flat at the
+    # nearest point (not ending at its corners); without the bodies' rows 37.9 and 36.9 px.
     # The target is one spacing.
     assert float(np.mean(depths)) == pytest.approx(draft, abs=SPACING)
 

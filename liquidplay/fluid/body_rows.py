@@ -333,7 +333,9 @@ class BodyRows:
 
 def _bilinear(table, i0, wd, fu, nu):
     """The table's (F, G_n, G_t) at row ``i0`` + ``wd`` and column ``fu`` (in [0, nu]), read
-    bilinearly (``wall_list._lookup``'s arithmetic), for ``sums_loop``."""
+    bilinearly (``wall_list._lookup_loop``'s arithmetic), for ``sums_loop``. Its own copy, in the
+    loop's file: numba's disk cache notices edits to the loop's own file only
+    (``backend.compiled_loop``)."""
     j = min(int(fu), nu - 1)
     w = fu - j
     lo = table[i0, j, 0] + w * (table[i0, j + 1, 0] - table[i0, j, 0])
