@@ -88,8 +88,8 @@ def project_compression(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarr
     over the particles it acts on, is at most ``limit`` · n; 0 runs every step. ``inside`` (n,)
     bool: only those particles are corrected (None: all but the line-like ones). ``omega``
     (dimensionless, (0, 1]) scales each step's multipliers (under-relaxed Jacobi). Returns new
-    velocities (``v`` is not modified). The scatters are real ``bincount`` sums, one per
-    component: numpy runs them several times faster than a complex ``add.at``."""
+    velocities (``v`` is not modified). The scatters are real sums (``scatter.sum_at``), one per
+    component."""
     n = len(v)
     if iterations <= 0 or len(i) == 0:
         return v

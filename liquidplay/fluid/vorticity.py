@@ -124,8 +124,8 @@ def confine(v: np.ndarray, z: np.ndarray, i: np.ndarray, j: np.ndarray, rho: np.
             scale: float, strength: float, dt: float) -> np.ndarray:
     """Δt = ``dt`` of vorticity confinement of strength ε = ``strength`` (px/s) on the velocities
     ``v`` (module docstring); returns the new velocities (``v`` itself when ε = 0 or there are no
-    pairs). The numpy reference of ``confine_loop``; its scatters are real ``bincount`` sums, one
-    per component (numpy runs them several times faster than a complex ``add.at``)."""
+    pairs). The numpy reference of ``confine_loop``; its scatters are real sums
+    (``scatter.sum_at``), one per component."""
     if strength <= 0.0 or len(i) == 0:
         return v
     n = len(v)
