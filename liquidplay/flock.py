@@ -536,7 +536,7 @@ class Flock:
         flocking = self._flocking_request(s, dt)
         if flocking is not None:
             requests.append(flocking)
-        accx, accy = allocate(requests, self.definition.max_force)
+        accx, accy = allocate(requests, self.definition.max_force, s.n)
         accx[self._stranded] = 0.0
         accy[self._stranded] = 0.0
         self._push_attached_bodies(accx, accy)

@@ -53,10 +53,14 @@ SEEK_ALL = 1e30
 """Inverse arrival radius that means "always full speed" in :func:`steer_rows`."""
 
 
-def allocate(requests, max_force: float):
+def allocate(requests, max_force: float, n: int | None = None):
     """Prioritised allocation of the ``max_force`` budget (Reynolds 1987): request k gets what
     requests 0…k−1 left of it, all at once via a running sum down the rows. ``requests`` is a
-    list of (ax, ay) arrays, most urgent first; returns the summed (ax, ay)."""
+    list of (ax, ay) arrays, one value per agent, most urgent first; returns the summed (ax, ay).
+    The list may be empty (every rule switched off asks for nothing): then ``n``, the number of
+    agents, gives the length of the zero accelerations returned."""
+    if not requests:
+        return np.zeros(n), np.zeros(n)
     rx = np.array([r[0] for r in requests])
     ry = np.array([r[1] for r in requests])
     m = np.sqrt(rx * rx + ry * ry)
