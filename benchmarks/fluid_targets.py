@@ -140,6 +140,7 @@ import dataclasses
 import math
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -235,6 +236,26 @@ OVERRIDES: dict = {}
 """FluidDef fields every scene sets (``--set name=value``), on top of the defaults."""
 
 
+@contextmanager
+def geometry(spacing: float = 6.0, dt: float = 1 / 60):
+    """Run the scenes inside the ``with`` block at particle spacing ``spacing`` (px) and frames of
+    ``dt`` (s) instead of 6 px and 1/60 s; restored on leaving. Every scene measures its lengths in
+    spacings except the dam break's column ``a``, the free-flight disc's radius, the drains beyond
+    the slot tank and the margins outside the walls (px), and steps ``dt`` per frame (the solvers
+    keep their own substeps per frame)."""
+    global S, DT, SLOT_TANK
+    if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"geometry: spacing must be a positive number of px, got {spacing!r}")
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= 0.1):
+        raise ValueError(f"geometry: dt must be a frame in (0, 0.1] s, got {dt!r}")
+    saved = S, DT, SLOT_TANK
+    S, DT, SLOT_TANK = float(spacing), float(dt), slot_tank_geometry(float(spacing))
+    try:
+        yield
+    finally:
+        S, DT, SLOT_TANK = saved
+
+
 def make_fluid(solver: str, backend: str, bounds, gravity: float = G) -> Fluid:
     space = pymunk.Space()
     space.gravity = (0.0, gravity)
@@ -288,12 +309,13 @@ def _pct(x: float) -> str:
 
 # -- scene: sloshing tank ------------------------------------------------------------------------
 def slosh(solver: str, backend: str, depth_rows: int = 30, seconds: float = 9.0,
-          amplitude: float = 0.05, mode: int = 1, centre: bool = False) -> dict:
-    """Sloshing in mode ``mode`` (η = A cos(mode·πx/L)); returns period, theory period and
-    amplitude kept per period. ``centre``: a(t) less its mean over the second half of the run
-    (water packed against the walls moves a(t) of an even mode off zero at rest)."""
+          amplitude: float = 0.05, mode: int = 1, centre: bool = False, aspect: float = 0.5) -> dict:
+    """Sloshing in mode ``mode`` (η = A cos(mode·πx/L)) of water ``depth_rows`` spacings deep in a
+    tank L = depth / ``aspect`` long; returns period, theory period and amplitude kept per period.
+    ``centre``: a(t) less its mean over the second half of the run (water packed against the
+    walls moves a(t) of an even mode off zero at rest)."""
     depth = depth_rows * S
-    length = 2 * depth
+    length = depth / aspect
     k = mode * math.pi / length
     height = depth + 10 * S
     fluid = make_fluid(solver, backend, (0.0, 0.0, length, height))
@@ -394,10 +416,17 @@ def kirchhoff_jet_speed(x0: float, x1: float) -> float:
     return float(speed[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
-SLOT_TANK = {"width": 50 * S, "fill": 60 * S, "floor": 66 * S, "slot": 6 * S, "centre": 58 * S, "rw": 2.0}
-"""The Torricelli scene's geometry, px: the tank's inner wall x = width, its floor y = floor, filled
-``fill`` deep; the slot ``slot`` tall centred at y = centre (8 spacings above the floor) between
-the rounded ends of segments of radius ``rw``."""
+def slot_tank_geometry(spacing: float) -> dict:
+    """The Torricelli scene's geometry at ``spacing`` (px), in px: the tank's inner wall x = width
+    (50 spacings), its floor y = floor, filled ``fill`` (60 spacings) deep; the slot ``slot`` (6
+    spacings) tall centred at y = centre (8 spacings above the floor) between the rounded ends of
+    segments of radius ``rw`` (2 px)."""
+    return {"width": 50 * spacing, "fill": 60 * spacing, "floor": 66 * spacing, "slot": 6 * spacing,
+            "centre": 58 * spacing, "rw": 2.0}
+
+
+SLOT_TANK = slot_tank_geometry(S)
+"""The Torricelli scene's geometry at the spacing ``S`` (``slot_tank_geometry``)."""
 
 
 def slot_tank(solver: str, backend: str) -> Fluid:
@@ -512,8 +541,9 @@ def torricelli_rows(solver: str, backend: str) -> list[Row]:
 
 # -- scene: still tank ------------------------------------------------------------------------
 JOINT_PLACEMENTS = 12
-"""The still tank's side-wall joints take this many placements 1 px apart while its forces are
-averaged (``tank_scene``): 12 px spans two or three of the rows resting on the wall."""
+"""The still tank's side-wall joints take this many placements a sixth of a spacing (1 px at 6 px)
+apart while its forces are averaged (``tank_scene``): two spacings span two or three of the rows
+resting on the wall."""
 
 
 def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s: float = 8.0,
@@ -521,8 +551,9 @@ def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s
                placements: int = JOINT_PLACEMENTS) -> dict:
     """A settled tank; returns its measures (see the module docstring, ``tank``). The side walls
     are segments ``panel_rows`` spacings long; while the forces are averaged every joint moves up
-    1 px at a time through ``placements`` placements, an equal share of the frames each (the
-    lowest and the top segment that much shorter: the same two lines of wall)."""
+    a sixth of a spacing (1 px at 6 px) at a time through ``placements`` placements, an equal share
+    of the frames each (the lowest and the top segment that much shorter: the same two lines of
+    wall)."""
     width = columns * S
     depth = rows_deep * S
     top = 12 * S  # air above the water
@@ -577,7 +608,7 @@ def tank_scene(solver: str, backend: str, rows_deep: int, inside: bool, settle_s
         k = f % placements
         if f and placements > 1:
             fluid.space.remove(*(seg for seg, *_ in sides))
-            sides = side_walls(float(k))
+            sides = side_walls(k * S / 6.0)  # 1 px apart at 6 px
             fluid.walls_changed()
         force = wall_force(fluid, [floor] + [seg for seg, *_ in sides], 1)
         if f % 12 == 11:
@@ -861,7 +892,7 @@ def body_gap(solver: str, backend: str, seconds: float = 5.0, floor: str = "segm
     for a, b in walls:
         static_segment(fluid, a, b)
     body = pymunk.Body()
-    body.position = (0.5 * width, height - depth + 2 * S + 12.0)
+    body.position = (0.5 * width, height - depth + 4 * S)
     if shape == "box":
         piece = pymunk.Poly.create_box(body, (8 * S, 4 * S))
     else:
