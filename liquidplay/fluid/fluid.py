@@ -138,7 +138,14 @@ class FluidDef:
     (Müller 2003 weakly compressible SPH, substeps from the CFL bound) or "dfsph" (Bender &
     Koschier's divergence-free SPH, ``liquidplay.fluid.dfsph``; experimental)."""
     substeps: int = bounded(4, Range(1, 16, "dimensionless", integer=True))
-    """PBF substeps per ``step`` call; DFSPH's fewest (more when its CFL bound asks). [1, 16]."""
+    """PBF substeps per 1/60 s of ``step``; DFSPH's fewest (more when its CFL bound asks). [1, 16].
+    A ``step(dt)`` runs round(substeps · 60 · dt) of them, at least 1 (``Fluid.substeps_for``): 8
+    at 1/30 s frames, 2 at 1/120 s, so the substep, and with it everything PBF does once a substep
+    (the speed cap of half a kernel radius per substep, the constraint iterations, XSPH's
+    smoothing), is the same at any frame rate, and a tank stepped at 1/30 s is bit-identical to
+    the same tank stepped twice as often at 1/60 s. With a fixed count per frame, 1/30 s frames
+    would cap the water at 720 px/s at the default spacing (the speed of a 264 px fall) and 1/120 s
+    frames lengthen a slosh's period by 6 % (``benchmarks/fluid_geometries.py``)."""
     iterations: int = bounded(4, Range(1, 10, "dimensionless", integer=True))
     """PBF constraint iterations per substep, at most (``density_tolerance`` stops them earlier
     once the water is within it; with the tolerance at 0, exactly this many). [1, 10]."""
@@ -996,12 +1003,12 @@ class Fluid:
         d = self.definition
         passes = pipeline.passes_for(d.solver)
         if d.solver == "pbf":
-            n_sub = d.substeps
+            n_sub = self.substeps_for(dt)
         elif d.solver == "dfsph":
-            # At least ``substeps``: at 1 substep a frame the walls inside the solves made a still
-            # tank boil (see dfsph's docstring).
+            # At least ``substeps`` per 1/60 s: at 1 substep a 1/60 s frame the walls inside the
+            # solves made a still tank boil (see dfsph's docstring).
             v_max = float(np.abs(self._v).max()) if self.count else 0.0
-            n_sub = min(max(d.substeps, math.ceil(dt / dfsph.cfl_substep(self.h, v_max, d.courant))),
+            n_sub = min(max(self.substeps_for(dt), math.ceil(dt / dfsph.cfl_substep(self.h, v_max, d.courant))),
                         d.max_sph_substeps)
         else:
             v_max = float(np.abs(self._v).max()) if self.count else 0.0
@@ -1020,6 +1027,12 @@ class Fluid:
         if coupled:
             cp.end_step(self._max_travel(dt_sub) / dt_sub)
         self.last_substeps = n_sub
+
+    def substeps_for(self, dt: float) -> int:
+        """PBF's substeps in a ``step(dt)`` (DFSPH's fewest): ``FluidDef.substeps`` per 1/60 s,
+        round(substeps · 60 · dt) and at least 1, so that the substep does not depend on the
+        frame rate (``dt`` in s)."""
+        return max(1, int(math.floor(self.definition.substeps * (dt * 60.0) + 0.5)))
 
     @property
     def passes(self) -> tuple[str, ...]:
