@@ -8,8 +8,10 @@ set the tank) at:
 - spacing 4 and 9 px at 1/60 s, the scene's lengths kept in px where the scene is measured in px
   (slosh 180 px deep in 360 px, dam-break column a = 120 px, free-flight disc r = 60 px) and in
   spacings where it is built from them (tank 40 × 45 particles, slot tank, pools, bodies);
-- frames of 1/30 and 1/120 s at 6 px (PBF keeps its 4 substeps a frame, so its substep is
-  1/120 and 1/480 s; SPH and DFSPH pick theirs from the CFL bound);
+- frames of 1/30 and 1/120 s at 6 px (PBF's ``substeps`` count per 1/60 s, so its substep
+  stays 1/240 s and these rows differ from the 1/60 s ones only by what happens once a frame:
+  drains, the contact report, the bodies' pymunk step; SPH and DFSPH pick theirs from the CFL
+  bound);
 - the slosh at depth/length 0.3 and 0.8, the dam break at a = 60 and 240 px, the tank 90 deep,
   and a ball (r = 3 spacings) beside the box (8 × 4 spacings), both of 2 ρ0;
 
@@ -23,7 +25,8 @@ of Martin & Moyce (1952); free flight: kinetic energy never rises in a frame, mo
 the floor.
 
 Run ``python benchmarks/fluid_geometries.py [--only FAMILY] [--solver pbf|sph|dfsph|all]
-[--backend numba|numpy]``; families: slosh, torricelli, tank, dambreak, freeflight, corners,
+[--backend numba|numpy] [--set FIELD=VALUE]`` (``--set`` as in ``fluid_targets``, e.g.
+``--set substeps=8``: PBF's substep is what its figures depend on); families: slosh, torricelli, tank, dambreak, freeflight, corners,
 body. PBF runs every row; SPH and DFSPH the cheap ones (``CHEAP``). The whole table takes about
 20 minutes of one core with numba.
 """
@@ -223,7 +226,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solver", choices=("pbf", "sph", "dfsph", "all"), default="all")
     parser.add_argument("--only", choices=list(FAMILIES), help="run one family")
     parser.add_argument("--backend", choices=("numpy", "numba"), default="numba")
+    parser.add_argument("--set", type=ft._override, action="append", default=[], metavar="FIELD=VALUE",
+                        help="override a FluidDef field in every scene (repeatable), e.g. --set substeps=8")
     args = parser.parse_args(argv)
+    ft.OVERRIDES.update(dict(args.set))
     solvers = ("pbf", "sph", "dfsph") if args.solver == "all" else (args.solver,)
     names = [args.only] if args.only else list(FAMILIES)
     rows = []
