@@ -2,9 +2,9 @@
 
 The speed cap (half a kernel radius per substep), the constraint iterations and XSPH all act
 once a substep, so a fixed count per ``step`` call would make the water's physics follow the
-game's frame rate (``benchmarks/fluid_geometries.py``: at 1/30 s frames free fall stopped at
-720 px/s; at 1/120 s a slosh's period was 5.5 % long and a still pool by a V floor's joints kept
-moving at 60 px/s).
+game's frame rate: at 1/30 s frames free fall would stop at 720 px/s, at 1/120 s a slosh's
+period would be 5.5 % long and a still pool by a V floor's joints would keep moving at 60 px/s
+(``benchmarks/RESULTS.md``, "The targets at other geometries").
 """
 
 import importlib.util
