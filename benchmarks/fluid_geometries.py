@@ -26,9 +26,10 @@ the floor.
 
 Run ``python benchmarks/fluid_geometries.py [--only FAMILY] [--solver pbf|sph|dfsph|all]
 [--backend numba|numpy] [--set FIELD=VALUE]`` (``--set`` as in ``fluid_targets``, e.g.
-``--set substeps=8``: PBF's substep is what its figures depend on); families: slosh, torricelli, tank, dambreak, freeflight, corners,
-body. PBF runs every row; SPH and DFSPH the cheap ones (``CHEAP``). The whole table takes about
-20 minutes of one core with numba.
+``--set substeps=8``: PBF's substep is what its figures depend on); families: slosh,
+torricelli, tank, dambreak, freeflight, corners, body, still (a still tank's speeds: water that
+does not settle). PBF runs every row; SPH and DFSPH the cheap ones (``CHEAP``). The whole table
+takes 10–20 minutes of one core with numba.
 """
 
 from __future__ import annotations
@@ -207,6 +208,35 @@ def body_rows(solver: str, backend: str) -> list[Row]:
     return rows
 
 
+# -- still water ------------------------------------------------------------------------------------
+def still_speeds(solver: str, backend: str, columns: int = 40, rows: int = 30, seconds: float = 6.0) -> list[float]:
+    """A tank ``columns`` × ``rows`` particles on the world bounds, started on the rest lattice:
+    the 95th-percentile particle speed (px/s) at every whole second (water that settles falls to
+    a few px/s; one that boils stays at tens)."""
+    width, depth = columns * ft.S, rows * ft.S
+    fluid = ft.make_fluid(solver, backend, (0.0, 0.0, width, depth + 10 * ft.S))
+    fluid.add_box((0.0, 10 * ft.S, width, depth + 10 * ft.S))
+    per_second = int(round(1.0 / ft.DT))
+    out = []
+    for f in range(int(round(seconds / ft.DT))):
+        fluid.step(ft.DT)
+        if f % per_second == per_second - 1:
+            out.append(float(np.percentile(np.hypot(*fluid.velocities.T), 95)))
+    return out
+
+
+def still_rows(solver: str, backend: str) -> list[Row]:
+    """The still tank's 95th-percentile speed at 1 … 6 s, at every spacing and frame (reported:
+    no target holds it; ``--set substeps=8`` shows PBF's water boil)."""
+    rows = []
+    for name, s, dt in GEOMETRIES:
+        with ft.geometry(s, dt):
+            speeds = still_speeds(solver, backend)
+        rows.append(Row(f"{name}: still tank 40 × 30 particles on the bounds",
+                        "95th-percentile speed at 1 … 6 s, px/s", "", " ".join(f"{v:.0f}" for v in speeds)))
+    return rows
+
+
 FAMILIES = {
     "slosh": slosh_rows,
     "torricelli": torricelli_rows,
@@ -215,9 +245,11 @@ FAMILIES = {
     "freeflight": freeflight_rows,
     "corners": corner_rows,
     "body": body_rows,
+    "still": still_rows,
 }
 """The target families, in table order."""
-CHEAP = {"pbf": set(FAMILIES), "sph": {"slosh", "dambreak", "freeflight"}, "dfsph": {"dambreak", "freeflight"}}
+CHEAP = {"pbf": set(FAMILIES), "sph": {"slosh", "dambreak", "freeflight", "still"},
+         "dfsph": {"dambreak", "freeflight", "still"}}
 """The families each solver runs (SPH's and DFSPH's substeps make the rest slow)."""
 
 
