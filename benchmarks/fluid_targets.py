@@ -314,6 +314,8 @@ def slosh(solver: str, backend: str, depth_rows: int = 30, seconds: float = 9.0,
     tank L = depth / ``aspect`` long; returns period, theory period and amplitude kept per period.
     ``centre``: a(t) less its mean over the second half of the run (water packed against the
     walls moves a(t) of an even mode off zero at rest)."""
+    if not (isinstance(aspect, (int, float)) and math.isfinite(aspect) and aspect > 0):
+        raise ValueError(f"slosh: aspect (depth/length) must be a positive number, got {aspect!r}")
     depth = depth_rows * S
     length = depth / aspect
     k = mode * math.pi / length
