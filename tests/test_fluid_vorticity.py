@@ -120,8 +120,13 @@ def test_a_bad_vorticity_strength_is_a_clear_error(bad):
 def test_confinement_spins_a_free_vortex_up_and_gives_it_energy_where_plain_pbf_keeps_its_spin(backend):
     """A Lamb–Oseen blob in zero gravity, 1 s. Without confinement PBF's central XSPH keeps its
     angular momentum (to 2·10⁻⁵ in 1 s) and only dissipates energy; ε = 30 px/s pushes its rim along the
-    flow (an external force per particle): spin and kinetic energy rise, momentum is not kept."""
-    got = {}
+    flow (an external force per particle): spin and kinetic energy rise, momentum is not kept.
+
+    The size of the push, through the whole step (``FluidDef.vorticity`` to the pass): over the
+    first frame, before the flow has changed, the spin Σ d × u the confinement adds is the torque
+    of f = ε ω θ̂ for 1/60 s, ε/60 · Σ r ω(r) with ω the analytic Lamb–Oseen vorticity (measured
+    0.974 of it on both backends: the SPH curl smooths the peak; an ε read twice would give 1.95)."""
+    got, first_frame = {}, {}
     for eps in (0.0, 30.0):
         space = pymunk.Space()
         fluid = Fluid(space, FluidDef(spacing=S, backend=backend, vorticity=eps, bounds=(-400, -400, 400, 400)))
@@ -135,9 +140,15 @@ def test_confinement_spins_a_free_vortex_up_and_gives_it_energy_where_plain_pbf_
             return float((d[:, 0] * u[:, 1] - d[:, 1] * u[:, 0]).sum()), float((u * u).sum()), u.sum(axis=0)
 
         spin0, energy0, _ = state()
-        for _ in range(60):
+        for frame in range(60):
             fluid.step(1 / 60)
+            if frame == 0:
+                first_frame[eps] = state()[0]
         spin, energy, momentum = state()
         got[eps] = spin / spin0, energy / energy0, float(np.abs(momentum).max() / np.abs(v0).sum())
     assert abs(got[0.0][0] - 1) < 1e-4 and got[0.0][1] < 1 and got[0.0][2] < 1e-9, got
     assert got[30.0][0] > 1.02 and got[30.0][1] > 1.2 and got[30.0][2] > 1e-4, got  # 1.045, 1.31, 2.2e-3
+    z0, _, _, _, _, r0 = _disc()
+    _, omega, _ = _lamb_oseen(z0, r0)
+    torque = 30.0 / 60 * float((r0 * omega).sum())
+    assert (first_frame[30.0] - first_frame[0.0]) / torque == pytest.approx(1.0, abs=0.05)
