@@ -233,6 +233,35 @@ def test_time_limit_loses():
     assert game.time == pytest.approx(2.0, abs=2 * FRAME)
 
 
+DRY_DUCK = {"id": "dry", "position": [330, 40], "radius": 10, "amount": 5}
+"""A duck in the open air above the drain chamber, where no water of the small level goes."""
+DRY_DRAIN = {"id": "dry", "box": [300, 20, 370, 60], "accepts": ["water"], "amount": 5}
+"""A drain there: it never fills."""
+
+
+def test_min_ducks_holds_the_win_until_that_many_ducks_are_filled():
+    # The solution fills the drain by frame 634 and the duck on the way; the dry duck stays empty.
+    ducks = [small_level()["ducks"][0], DRY_DUCK]
+    strict = game_of(ducks=ducks, rules={"min_ducks": 2})
+    strict.run(strict.level.solution, frames=700)
+    assert strict.goal_fill("drain") >= 40 and strict.stars == 1
+    assert strict.status == "playing"
+    one = game_of(ducks=ducks, rules={"min_ducks": 1})
+    one.run(one.level.solution)
+    assert one.status == "won" and one.stars == 1
+
+
+def test_any_drain_wins_with_one_full_drain_and_all_goals_waits_for_every_one():
+    drains = [small_level()["drains"][0], DRY_DRAIN]
+    anyone = game_of(drains=drains, rules={"win_requires": "any_drain"})
+    anyone.run(anyone.level.solution)
+    assert anyone.status == "won" and anyone.goal_fill("drain") >= 40 and anyone.goal_fill("dry") == 0
+    every = game_of(drains=drains)
+    every.run(every.level.solution, frames=700)
+    assert every.goal_fill("drain") >= 40 and every.goal_fill("dry") == 0
+    assert every.status == "playing"
+
+
 def test_too_little_water_left_loses():
     game = game_of(drains=[{"id": "drain", "box": [220, 200, 370, 258], "accepts": ["water"],
                             "amount": 20000}])
