@@ -151,6 +151,10 @@ def test_fan_blows_along_axis_inside_cone_and_fades_with_distance():
     assert u[1].tolist() == pytest.approx([300.0 * (1.0 - r / 400.0), 0.0])
     # Behind the fan, outside the cone (45° > 30°) and beyond its range: still air.
     assert np.all(u[2:] == 0.0)
+    # The falloff is the exponent of (1 − r/range).
+    steep = Fields([FanFlow(position=(0.0, 0.0), direction=0.0, speed=300.0, spread=math.radians(60.0),
+                            range=400.0, falloff=2.0)])
+    assert steep.velocity_at(pts[:1])[0].tolist() == pytest.approx([300.0 * 0.75**2, 0.0])
 
 
 def test_particles_outside_every_field_are_not_braked():
@@ -204,3 +208,52 @@ def test_body_moving_with_the_wind_feels_no_force():
     body.velocity = (150.0, -20.0)
     Fields([UniformFlow(velocity=(150.0, -20.0))]).apply_to_bodies(space)
     assert body.force.length == pytest.approx(0.0, abs=1e-12)
+
+
+def _body_with(*make_shapes):
+    """A dynamic body at the origin with the shapes ``make(body)`` of each maker."""
+    space = pymunk.Space()
+    body = pymunk.Body()
+    space.add(body)
+    for make in make_shapes:
+        shape = make(body)
+        shape.density = 1e-3
+        space.add(shape)
+    return space, body
+
+
+def test_a_segment_along_the_wind_feels_only_skin_friction_and_a_circle_its_drag():
+    """A two-sided plate edge-on to the wind takes ½ ρ C_f U² L along it, downwind; a circle
+    ½ ρ C_D (2r) U² at its centre (no torque)."""
+    rho, wind = 1e-4, 200.0
+    space, body = _body_with(lambda b: pymunk.Segment(b, (-50.0, 0.0), (50.0, 0.0), 1.0))
+    Fields([UniformFlow(velocity=(wind, 0.0))]).apply_to_bodies(space, air_density=rho, friction_coefficient=0.05)
+    assert body.force.x == pytest.approx(0.5 * rho * 0.05 * wind**2 * 100.0, rel=1e-9)
+    assert body.force.y == pytest.approx(0.0, abs=1e-12)
+    space, body = _body_with(lambda b: pymunk.Circle(b, 15.0))
+    Fields([UniformFlow(velocity=(0.0, -wind))]).apply_to_bodies(space, air_density=rho, circle_drag_coefficient=1.2)
+    assert body.force.y == pytest.approx(-0.5 * rho * 1.2 * 30.0 * wind**2, rel=1e-9)
+    assert body.force.x == pytest.approx(0.0, abs=1e-12) and body.torque == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_wedge_nose_into_the_wind_is_pushed_by_its_windward_faces_only():
+    """A triangle, apex upwind (a = 40 px long, base 2b = 60 px): its two slanted faces, length
+    ℓ = √(a² + b²), each take ½ ρ C_N (U b/ℓ)² ℓ along their normal, x-part × b/ℓ, so
+    F_x = ρ C_N U² b³/ℓ² in all (without skin friction); the base lies in the wake. Counting the
+    base instead gives ρ C_N U² b, counting every face the sum of both."""
+    rho, wind, a, b = 1e-4, 200.0, 40.0, 30.0
+    space, body = _body_with(lambda s: pymunk.Poly(s, [(-a, 0.0), (0.0, -b), (0.0, b)]))
+    Fields([UniformFlow(velocity=(wind, 0.0))]).apply_to_bodies(space, air_density=rho, friction_coefficient=0.0)
+    assert body.force.x == pytest.approx(rho * 2.0 * wind**2 * b**3 / (a * a + b * b), rel=1e-9)
+    assert body.force.y == pytest.approx(0.0, abs=1e-9 * body.force.x)
+
+
+def test_a_plank_spinning_in_still_air_is_braked_without_being_pushed():
+    """Drag on a body turning in still air opposes the turn (it takes energy: τ ω < 0) and, the
+    plank being symmetric about its centre, sums to no force."""
+    for w, angle in ((2.0, 0.3), (-2.0, 0.3), (2.0, 0.3 + math.pi / 2)):  # lying, then standing
+        space, body = _plank_space(angle)
+        body.angular_velocity = w
+        Fields([UniformFlow(velocity=(0.0, 0.0))]).apply_to_bodies(space, air_density=1e-4)
+        assert body.torque * w < 0.0
+        assert body.force.length == pytest.approx(0.0, abs=1e-9 * abs(body.torque))
