@@ -13,6 +13,7 @@ from liquidplay.flock import AgentKind, Flock, FlockDef
 from liquidplay.obstacles import distance_to_edges
 from liquidplay.vicsek import order_parameter, periodic_pairs, run_vicsek
 from liquidplay.world import World
+from tests.conftest import needs_numba
 
 DT = 1.0 / 30.0
 
@@ -75,6 +76,42 @@ def test_flock_without_alignment_stays_as_disordered_as_random_headings():
     for seed in (0, 1):
         phi, _ = _settle_wrapped(FlockDef(alignment_weight=0.0), seed, seconds=20.0, n=n)
         assert phi <= p99
+
+
+@pytest.mark.parametrize("backend", ["numpy", pytest.param("numba", marks=needs_numba)])
+def test_cohesion_alone_steers_each_agent_toward_its_neighbours_centre(backend):
+    """Three agents at rest, only the cohesion rule on: the first step's velocity of each points
+    from it to the mean position of the other two (both within the cohesion radius), and its size
+    is the rule's weight times Reynolds' steering (desired velocity max_speed along it, less the
+    velocity 0, within max_force) for dt. Without it (alignment alone, which agents at rest give
+    nothing to follow) nothing moves."""
+    def first_step(weight):
+        definition = FlockDef(separation_weight=0.0, alignment_weight=1.0 - weight, cohesion_weight=weight,
+                              wander_weight=0.0, min_speed=0.0, view_angle=2.0 * math.pi, backend=backend)
+        flock = Flock(None, definition, seed=0)
+        flock.add([[0.0, 0.0], [30.0, 0.0], [30.0, 30.0]], np.zeros((3, 2)))
+        start = flock.positions.copy()
+        flock.step(DT)
+        return start, flock.velocities, definition
+
+    start, v, definition = first_step(0.5)
+    assert definition.max_speed < definition.max_force  # from rest the steering is not truncated
+    for k in range(3):
+        toward = np.delete(start, k, axis=0).mean(axis=0) - start[k]
+        np.testing.assert_allclose(v[k], toward / np.hypot(*toward) * 0.5 * definition.max_speed * DT, rtol=1e-9)
+    assert np.all(first_step(0.0)[1] == 0.0)
+
+
+@pytest.mark.xfail(strict=True, raises=TypeError, reason="with every steering request off, allocate() of no "
+                   "requests returns scalars and Flock.step fails assigning into them")
+def test_a_flock_with_every_rule_off_steps_and_stays_still():
+    """Every weight may be 0 ("0 switches a rule off"): a flock at rest with all of them off
+    has nothing asking it to move."""
+    flock = Flock(None, FlockDef(separation_weight=0.0, alignment_weight=0.0, cohesion_weight=0.0,
+                                 wander_weight=0.0, min_speed=0.0), seed=0)
+    flock.add([[0.0, 0.0], [30.0, 0.0]], np.zeros((2, 2)))
+    flock.step(DT)
+    assert np.all(flock.velocities == 0.0)
 
 
 def test_vicsek_model_orders_at_low_noise_and_not_at_full_noise():
