@@ -165,6 +165,31 @@ def test_spout_emits_at_its_rate_and_drain_counts_by_kind():
     assert fluid.count == fluid.emitted.sum() - drain.total
 
 
+def test_a_spouts_particles_leave_at_its_speed_within_its_cone_and_width():
+    """What a ``SpoutDef`` says: each particle leaves at ``speed`` along ``angle`` ± ``spread``/2
+    (the jitter filling the cone), from within ``width``/2 across the nozzle, moved on by at
+    most one frame's travel."""
+    fluid = Fluid(pymunk.Space(), FluidDef(), bounds=(0, 0, 2000, 2000))
+    d = SpoutDef(position=(1000.0, 1000.0), angle=0.6, speed=300.0, rate=600.0, spread=0.4, width=12.0)
+    spout = fluid.add_spout(d)
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        spout.emit(fluid, DT, rng)
+    assert fluid.count == 300
+    v = fluid.velocities
+    np.testing.assert_allclose(np.hypot(v[:, 0], v[:, 1]), d.speed, rtol=1e-12)
+    off = np.arctan2(v[:, 1], v[:, 0]) - d.angle
+    assert np.abs(off).max() <= d.spread / 2 and np.abs(off).max() > 0.45 * d.spread
+    rel = fluid.positions - d.position
+    axis = np.array([math.cos(d.angle), math.sin(d.angle)])
+    across = rel @ np.array([-axis[1], axis[0]])
+    # Each has flown up to a frame's travel along its own direction: up to speed·dt·sin(spread/2) across.
+    assert np.abs(across).max() <= d.width / 2 + d.speed * DT * math.sin(d.spread / 2)
+    assert np.abs(across).max() > 0.45 * d.width
+    along = rel @ axis
+    assert along.min() > 0 and along.max() <= d.speed * DT
+
+
 @needs_numba
 def test_compiled_and_numpy_wall_projection_agree():
     def run(backend):
