@@ -178,6 +178,45 @@ def test_every_element_kind_parses(example):
     assert list(jsonschema.Draft202012Validator(schema()).iter_errors(data)) == []
 
 
+def test_a_built_scene_carries_the_levels_values_with_angles_in_radians(example):
+    """The level's numbers reach the live objects: a body's angle (degrees in the file, radians in
+    pymunk), density, friction and elasticity; a uniform flow's direction and a fan's direction
+    and cone; a spout's angle and spread; each fluid kind's gravity scale."""
+    import math
+
+    from liquidplay.build import build_scene
+    from liquidplay.fields import flow_velocity
+
+    data = copy.deepcopy(example)
+    data.update({
+        "bodies": [{"id": "crate", "type": "dynamic", "shape": {"box": [30, 30]}, "position": [400, 40],
+                    "angle": 30, "density": 2.5, "friction": 0.3, "elasticity": 0.6}],
+        "fields": [{"id": "fan", "type": "fan", "position": [700, 30], "direction": 180, "spread": 40,
+                    "speed": 100, "range": 200},
+                   {"id": "wind", "type": "uniform", "speed": 50, "direction": 90}],
+        "spouts": [{"id": "tap", "position": [400, 20], "fluid": "water", "angle": 45, "spread": 20}],
+    })
+    level = parse_level(data)
+    scene = build_scene(level, backend="numpy")
+    crate = scene.bodies["crate"]
+    (shape,) = scene.shapes["crate"]
+    assert crate.angle == pytest.approx(math.radians(30))
+    assert shape.density == 2.5 and shape.friction == 0.3 and shape.elasticity == 0.6
+    assert crate.mass == pytest.approx(2.5 * 30 * 30)
+    fan, wind = (scene.fields.flows[scene.field_index[k]] for k in ("fan", "wind"))
+    assert flow_velocity(wind, np.array([[0.0, 0.0]]))[0] == pytest.approx([0.0, 50.0], abs=1e-12)
+    # The fan blows toward −x in a 40° cone: 19° off its axis is inside, 21° outside.
+    ahead = np.array([[700 - 100 * math.cos(math.radians(a)), 30 + 100 * math.sin(math.radians(a))]
+                      for a in (0, 19, 21)])
+    u = flow_velocity(fan, ahead)
+    assert u[0] == pytest.approx([-50.0, 0.0]) and np.hypot(*u[1]) > 0 and np.all(u[2] == 0)
+    spout = scene.spouts["tap"].definition
+    assert spout.angle == pytest.approx(math.radians(45)) and spout.spread == pytest.approx(math.radians(20))
+    kinds = scene.fluid.definition.kinds
+    assert [k.gravity_scale for k in kinds] == [f.gravity_scale for f in level.fluids]
+    assert len({k.gravity_scale for k in kinds}) > 1  # the defaults do differ (steam and fire rise)
+
+
 # ---------------------------------------------------------------------------------------------
 # The error table: each mutation of the example gives a LevelError at the right JSON path
 # ---------------------------------------------------------------------------------------------
