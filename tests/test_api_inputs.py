@@ -199,7 +199,7 @@ def test_packed_start_degrades_instead_of_exhausting_memory():
 
 
 def test_compiled_loops_work_without_a_writable_cache():
-    pytest.importorskip("numba")
+    pytest.importorskip("numba", reason="tests the compiled loops: numba is not installed")
     # No locator finds a writable cache folder: numba's cache=True raised at import before.
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ, NUMBA_CACHE_LOCATOR_CLASSES="ZipCacheLocator", PYTHONPATH=root)

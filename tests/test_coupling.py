@@ -608,7 +608,7 @@ def test_compiled_coupling_agrees_with_the_numpy_reference(solver):
     """The numba loops of the coupling (poses, contacts, friction and impulses, the contact-mass
     solve) and the numpy path give the same step from the same state, to rounding, with both
     solvers (PBF finds body contacts through its cell index, SPH through the grid)."""
-    pytest.importorskip("numba")  # in the test extra: CI runs it
+    pytest.importorskip("numba", reason="compares the compiled loops with the numpy reference: numba is not installed")
     runs = []
     for compiled in (True, False):
         space, fluid = _mixed_bodies_scene(solver)  # the same start: the default backend

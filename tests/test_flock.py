@@ -423,7 +423,7 @@ def test_compiled_neighbour_rules_agree_with_the_numpy_reference(view_angle):
     """The numba pass over the pairs (separation, alignment, cohesion) and the numpy gathers
     give the same step from the same state, to rounding; the rule radii differ, so the
     per-rule radius cut is exercised."""
-    pytest.importorskip("numba")
+    pytest.importorskip("numba", reason="compares the compiled loops with the numpy reference: numba is not installed")
     from liquidplay.fluid.backend import NumpyBackend
 
     definition = FlockDef(view_angle=view_angle, separation_radius=14.0, alignment_radius=30.0,

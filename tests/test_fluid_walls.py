@@ -214,7 +214,7 @@ def test_fill_exclude_drops_points_deep_inside_a_solid_region():
 def test_compiled_wall_projection_agrees_with_the_numpy_reference():
     """The one-call compiled projection (grid candidates, two passes, averaged corners) moves
     particles exactly as the numpy path does, with the same contacts."""
-    pytest.importorskip("numba")
+    pytest.importorskip("numba", reason="compares the compiled loops with the numpy reference: numba is not installed")
     from liquidplay.fluid.boundary import Colliders
 
     rng = np.random.default_rng(0)

@@ -164,7 +164,7 @@ def test_numba_pairs_equal_numpy_pairs():
 def test_compiled_ranges_equal_the_numpy_searchsorted_ranges(spread):
     """Dense cell table (compact water) and linear merge (a few particles across a huge world)
     both give exactly the numpy ranges."""
-    pytest.importorskip("numba")
+    pytest.importorskip("numba", reason="compares the compiled loops with the numpy reference: numba is not installed")
     from liquidplay.fluid.backend import compiled_loop
     from liquidplay.fluid.neighbors import cell_keys, ranges_from_keys, ranges_from_keys_loop
 
