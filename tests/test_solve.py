@@ -171,19 +171,30 @@ def test_crossover_cuts_at_action_boundaries():
     rng = np.random.default_rng(1)
     a = tuple(random_genome(rng, space) + random_genome(rng, space))[:4]
     b = tuple(random_genome(rng, space) + random_genome(rng, space))[:4]
+    assert not set(a) & set(b)
+    mixed = 0
     for _ in range(100):
         child = crossover(rng, a, b, space)
         assert all(g in a or g in b for g in child)  # whole actions, never a spliced one
+        mixed += any(g in a for g in child) and any(g in b for g in child)
+    assert mixed > 30  # it does recombine: most children take actions from both parents
 
 
 def test_jitter_moves_points_and_frames_within_the_stated_bounds():
     space = plate_space()
     g = (DigGene(30, 12.0, ((100.0, 60.0), (100.0, 80.0))),)
     rng = np.random.default_rng(2)
+    shifts, moves = set(), []
     for _ in range(50):
         (j,) = jitter(rng, g, space, px=4.0, frames=3)
         assert abs(j.frame - 30) <= 3
         assert np.all(np.abs(np.subtract(j.points, g[0].points)) <= 4.0 + 0.05)
+        shifts.add(j.frame - 30)
+        moves.append(np.subtract(j.points, g[0].points))
+    # Uniform within the bounds: every frame shift of −3…3 turns up, the points move up to ±4 px.
+    assert shifts == set(range(-3, 4))
+    moves = np.abs(np.array(moves))
+    assert moves.max(axis=(0, 1)).min() > 3.5 and np.median(moves) > 1.0
     assert dig_length(g) == pytest.approx(20.0)
 
 
