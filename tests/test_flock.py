@@ -102,16 +102,17 @@ def test_cohesion_alone_steers_each_agent_toward_its_neighbours_centre(backend):
     assert np.all(first_step(0.0)[1] == 0.0)
 
 
-@pytest.mark.xfail(strict=True, raises=TypeError, reason="with every steering request off, allocate() of no "
-                   "requests returns scalars and Flock.step fails assigning into them")
-def test_a_flock_with_every_rule_off_steps_and_stays_still():
+@pytest.mark.parametrize("backend", ["numpy", pytest.param("numba", marks=needs_numba)])
+def test_a_flock_with_every_rule_off_steps_and_stays_still(backend):
     """Every weight may be 0 ("0 switches a rule off"): a flock at rest with all of them off
     has nothing asking it to move."""
     flock = Flock(None, FlockDef(separation_weight=0.0, alignment_weight=0.0, cohesion_weight=0.0,
-                                 wander_weight=0.0, min_speed=0.0), seed=0)
+                                 wander_weight=0.0, min_speed=0.0, backend=backend), seed=0)
     flock.add([[0.0, 0.0], [30.0, 0.0]], np.zeros((2, 2)))
+    start = flock.positions.copy()
     flock.step(DT)
     assert np.all(flock.velocities == 0.0)
+    np.testing.assert_array_equal(flock.positions, start)
 
 
 def test_vicsek_model_orders_at_low_noise_and_not_at_full_noise():
