@@ -2,8 +2,8 @@
 issue's independent numbers: a square blob in zero gravity relaxes towards a circle (circularity
 4πA/P² ≥ 0.95 within 2 s, no particle lost), momentum is conserved to rounding and the centre of
 mass of a free blob moves as a free body, a drop on a floor beads for a high tension while a
-low one spreads like water, and σ measured from one drop's capillary oscillation (Rayleigh's 2D
-mode 2) predicts another radius's frequency by ω ∝ R^(−3/2).
+low one spreads like water, and one σ fitted to four drops' capillary oscillations (Rayleigh's 2D
+mode 2, R = 30–60 px) predicts each drop's frequency, which scales as ω ∝ R^(−3/2).
 
 Circularity is measured on the blob's outline: the contour where the colour field
 c(x) = Σ_j V W_poly6(x − x_j) (1 inside the fluid at rest density, 0 outside) crosses ½, traced by
@@ -320,19 +320,23 @@ def _fit_damped_cosine(t: np.ndarray, y: np.ndarray, scale: float) -> tuple[floa
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_sigma_measured_on_one_drop_predicts_another_drops_capillary_frequency(backend):
-    """σ/ρ0 from a drop of R = 45 px's mode-2 oscillation (Rayleigh, 2D: ω² = 6σ/(ρR³)) predicts
-    the frequency of a drop of R = 30 px by the capillary scaling ω ∝ R^(−3/2) within 12 %
-    (measured: numba +3 %, numpy −5 %). The tolerance tells the scaling from its neighbours:
-    ω ∝ R^(−1) or R^(−2) would miss by about 20 %."""
+def test_one_sigma_predicts_every_drops_capillary_frequency_and_its_scaling(backend):
+    """Drops of R = 30, 40, 50 and 60 px oscillate in mode 2 as a liquid with one surface
+    tension: the least-squares exponent of ω against R is Rayleigh's −3/2 within 0.2 (ω ∝ R^(−1)
+    or R^(−2) lie 0.5 away; measured 1.49 numpy, 1.63 numba), and σ/ρ0 fitted to all four (ω² =
+    6σ/(ρR³), the geometric mean of ω²R³/6) predicts each drop's frequency within 12 % (each
+    drop's own σ scatters by up to 15 % about the fit, its ω up to 7 %: one drop read alone is
+    that noisy, so the fit takes four drops over a factor of two in size)."""
     gamma = 1e6
-    big, small = drop_oscillation(gamma, 45.0, backend), drop_oscillation(gamma, 30.0, backend)
-    assert big["quality"] > 0.9 and small["quality"] > 0.9  # a clean damped oscillation each
-    assert big["beta"] < 0.5 * big["omega"]  # underdamped: a period could be read
-    predicted = math.sqrt(6.0 * big["sigma"] / small["radius"] ** 3)
-    assert small["omega"] == pytest.approx(predicted, rel=0.12)
-    ratio = big["radius"] / small["radius"]
-    for power in (1.0, 2.0):
-        assert abs(small["omega"] / (big["omega"] * ratio**power) - 1.0) > 0.12
-    # What a `tension` means: σ/ρ0 ≈ 0.13 γ here (benchmarks/tension_calibration.py has the table).
-    assert 0.08 < big["sigma"] / gamma < 0.2
+    drops = [drop_oscillation(gamma, radius, backend) for radius in (30.0, 40.0, 50.0, 60.0)]
+    radii = np.array([d["radius"] for d in drops])
+    omegas = np.array([d["omega"] for d in drops])
+    for d in drops:
+        assert d["quality"] > 0.9  # a clean damped oscillation each
+        assert d["beta"] < 0.5 * d["omega"]  # underdamped: a period could be read
+    slope = np.polyfit(np.log(radii), np.log(omegas), 1)[0]
+    assert slope == pytest.approx(-1.5, abs=0.2)
+    sigma = float(np.exp(np.mean(np.log(omegas**2 * radii**3 / 6.0))))
+    np.testing.assert_allclose(omegas, np.sqrt(6.0 * sigma / radii**3), rtol=0.12)
+    # What a `tension` means: σ/ρ0 ≈ 0.12 γ here (benchmarks/tension_calibration.py has the table).
+    assert 0.08 < sigma / gamma < 0.2
