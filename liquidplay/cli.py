@@ -1,4 +1,4 @@
-"""The ``liquidplay`` command: ``bench``, ``check``, ``play``, ``render``, ``solve``.
+"""The ``liquidplay`` command: ``bench``, ``check``, ``edit``, ``play``, ``render``, ``solve``.
 
 Exit codes: 0 success, 1 a check failed, 2 usage or unreadable input, 130 interrupted (Ctrl-C),
 141 stdout closed.
@@ -21,6 +21,9 @@ __all__ = ["main"]
 BROKEN_PIPE = 141
 """Exit code when the reader of stdout went away: 128 + SIGPIPE, what a shell reports for a Unix
 tool that a closed pipe stopped."""
+
+BENCH_SUITES = ("fluid", "level", "play", "coupling", "behaviours", "flock", "terrain", "render", "solve")
+"""The names of ``liquidplay.bench.SUITES``, for ``bench --help`` without importing the fluid."""
 
 MAX_JOBS = 256
 """Largest ``--jobs``: more worker processes than this only exhaust the machine."""
@@ -88,9 +91,50 @@ def _cmd_solve(args) -> int:
     return run(args)
 
 
-def _cmd_play(args) -> int:
-    import os
+HEADLESS_DRIVERS = ("offscreen", "dummy")
+"""SDL video drivers that draw into memory only: a window opened with them is never seen."""
 
+
+def _video_driver() -> str:
+    """The SDL video driver pygame picks here (``pygame.error`` when none works). SDL's own
+    complaints while it probes (``XDG_RUNTIME_DIR is invalid``) are kept off the terminal: the
+    caller reports the outcome in one line."""
+    import pygame
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 2)
+            pygame.display.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    return pygame.display.get_driver()
+
+
+def _require_display(command: str) -> None:
+    """Refuse to open a window nobody can see. Without a display SDL falls back to a headless
+    driver and the game would run invisibly until killed. A driver the user chose in
+    ``SDL_VIDEODRIVER`` is taken as meant."""
+    if os.environ.get("SDL_VIDEODRIVER"):
+        return
+    import pygame
+
+    try:
+        driver = _video_driver()
+    except pygame.error as exc:
+        driver, why = None, str(exc)
+    if driver is None or driver in HEADLESS_DRIVERS:
+        found = f"SDL found no display ({why})" if driver is None else \
+            f"SDL found no display (only its {driver!r} driver, which shows nothing)"
+        headless = ("--frames N runs N frames headless; " if command == "play" else "") + \
+            "liquidplay render LEVEL --out x.png draws a level to a file"
+        raise UsageError(f"liquidplay {command}: needs a window, but {found}: run it on a desktop "
+                         f"(DISPLAY or WAYLAND_DISPLAY set); {headless}")
+
+
+def _cmd_play(args) -> int:
     if args.frames is not None:
         # A fixed number of frames is the headless mode (CI, smoke tests): no window needed.
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -98,12 +142,32 @@ def _cmd_play(args) -> int:
         raise UsageError(f"liquidplay play: --frames must be >= 0, got {args.frames}")
     if args.target is not None and not os.path.exists(args.target):
         raise UsageError(f"liquidplay play: no such file or folder: {args.target}")
+    if args.frames is None:
+        _require_display("play")
     from liquidplay import play
 
     return play.main(args.target, frames=args.frames)
 
 
 def _cmd_edit(args) -> int:
+    from liquidplay.level import LevelError, load_level
+
+    if args.level is not None:
+        if os.path.isdir(args.level):
+            raise UsageError(f"liquidplay edit: {args.level} is a folder: expected a level file "
+                             "(an existing one, or a new name to save to)")
+        if os.path.exists(args.level):
+            try:
+                load_level(args.level)
+            except LevelError as exc:
+                raise UsageError(f"liquidplay edit: {exc} (the editor opens only a level that "
+                                 "loads)") from None
+        else:
+            folder = os.path.dirname(os.path.abspath(args.level))
+            if not os.path.isdir(folder):
+                raise UsageError(f"liquidplay edit: no such folder: {folder} (a new level is saved "
+                                 "there, so the folder must exist)")
+    _require_display("edit")
     from liquidplay.editor import app
 
     return app.main(args.level)
@@ -120,8 +184,6 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 
 def _cmd_render(args) -> int:
-    import os
-
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     from liquidplay.level import LevelError
     from liquidplay.play import render_level
@@ -154,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     bench = sub.add_parser("bench", help="time the fixed benchmark scenes on this machine")
-    bench.add_argument("--suite", action="append", help="run only this suite (repeatable)")
+    bench.add_argument("--suite", action="append", help="run only this suite (repeatable): " + ", ".join(BENCH_SUITES))
     bench.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer and smaller scenes")
     bench.add_argument("--progress", action="store_true", help="report each scene on stderr "
@@ -245,6 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # pygame prints a banner on stdout when imported: it would land in front of render's summary
+    # and any output a script reads.
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -18,6 +18,7 @@ from __future__ import annotations
 import importlib.util
 
 import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -571,12 +572,12 @@ def main(target: str | Path | None = None, frames: int | None = None) -> int:
     """``liquidplay play [LEVEL | FOLDER]``: a single file opens at once, otherwise the select."""
     paths = find_levels(target)
     if not paths:
-        print(f"liquidplay play: no level files in {target}")
+        print(f"liquidplay play: no level files in {target}", file=sys.stderr)
         return 2
     start = 0 if target is not None and Path(target).is_file() else None
     app = PlayApp(paths, start=start)
     if start is not None and app.entries[0].level is None:
-        print(f"liquidplay play: {app.entries[0].error}")
+        print(f"liquidplay play: {app.entries[0].error}", file=sys.stderr)
         return 2
     app.run(frames)
     pygame.quit()

@@ -32,6 +32,8 @@ ROWS_LEVEL = ROOT / "tests" / "data" / "rows_level.json"  # level 1 in rows: cop
     ["render", "/no/such/level.json", "--out", "x.png"],
     ["play", "/no/such/level.json", "--frames", "1"],
     ["bench", "--json", "/no/such/folder/x.json"],
+    ["edit", "/no/such/folder/x.json"],
+    ["edit", str(ROOT / "levels")],
 ])
 def test_bad_arguments_exit_2_with_a_one_line_error(argv, capsys):
     try:
@@ -156,3 +158,67 @@ def test_a_ctrl_c_that_comes_back_as_a_systemerror_still_interrupts_the_check(mo
     monkeypatch.setattr(check, "_run_checks", plain_crash)
     report = check.check_level(level)
     assert not report.ok and report.problems == ["crashed: ValueError: a real crash"]
+
+
+def _typo_level(tmp_path) -> Path:
+    """Level 1 (in rows) with the key ``pools`` misspelt ``pool``."""
+    level = json.loads(ROWS_LEVEL.read_text("utf-8"))
+    level["pool"] = level.pop("pools")
+    path = tmp_path / "typo.json"
+    path.write_text(json.dumps(level))
+    return path
+
+
+@pytest.mark.parametrize("argv", [["edit"], ["play", "--frames", "1"]])
+def test_a_level_that_does_not_load_is_one_line_on_stderr(argv, tmp_path, capsys):
+    path = _typo_level(tmp_path)
+    assert cli.main([argv[0], str(path), *argv[1:]]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    assert lines[0].startswith(f"liquidplay {argv[0]}: ") and "$.pool" in lines[0] and "'pools'" in lines[0]
+
+
+def _no_display_env() -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    env["PYTHONPATH"] = str(ROOT)
+    return env
+
+
+@pytest.mark.parametrize("command", ["play", "edit"])
+def test_a_window_without_a_display_is_refused_not_run_invisibly(command, tmp_path):
+    env = _no_display_env()
+    probe = subprocess.run([sys.executable, "-c", "import pygame; pygame.display.init(); "
+                            "print(pygame.display.get_driver())"], env=env, capture_output=True,
+                           text=True, timeout=120)
+    if probe.returncode == 0 and probe.stdout.strip() not in cli.HEADLESS_DRIVERS:
+        pytest.skip(f"SDL finds a display here without DISPLAY ({probe.stdout.strip()!r})")
+    env["LIQUIDPLAY_DATA_DIR"] = str(tmp_path)
+    # Without the check the game runs on SDL's offscreen driver until killed: the timeout fails it.
+    proc = subprocess.run([sys.executable, "-m", "liquidplay", command, LEVEL], env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"liquidplay {command}: needs a window")
+    assert ("--frames" in lines[0]) == (command == "play") and "liquidplay render" in lines[0]
+    assert proc.stdout == ""
+
+
+def test_render_prints_only_its_summary_on_stdout(tmp_path):
+    out = tmp_path / "x.png"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SDL_VIDEODRIVER="dummy")
+    env.pop("PYGAME_HIDE_SUPPORT_PROMPT", None)
+    proc = subprocess.run([sys.executable, "-m", "liquidplay", "render", LEVEL, "--out", str(out)],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.splitlines() == [f"{out}: 0 frames, 0.00 s, playing, 0 ducks"]
+    assert out.stat().st_size > 1000
+
+
+def test_bench_help_names_every_suite():
+    from liquidplay import bench
+
+    assert set(cli.BENCH_SUITES) == set(bench.SUITES)
+    help_text = " ".join(cli.build_parser()._subparsers._group_actions[0].choices["bench"].format_help().split())
+    assert all(name in help_text for name in bench.SUITES)
