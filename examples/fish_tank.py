@@ -143,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
         frame += 1
         if args.frames is None:
             clock.tick(60)  # only waits: the physics always steps FRAME
+    if args.frames is not None and frame:
+        print(f"{frame} frames: {text}")  # a headless run's outcome: the last frame's status line
     if args.out:
         save_png(screen, args.out)
     pygame.quit()

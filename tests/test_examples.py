@@ -36,6 +36,7 @@ def test_example_runs_headless_and_saves_its_last_frame(script, tmp_path):
                           env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert out.exists() and out.stat().st_size > 1000
+    assert proc.stdout.splitlines()[-1].startswith("5 frames: ")  # the run says how it ended
     doc = script.read_text().split('"""')[1]
     assert "Controls" in doc and "--frames" in doc
 
