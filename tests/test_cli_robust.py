@@ -222,3 +222,23 @@ def test_bench_help_names_every_suite():
     assert set(cli.BENCH_SUITES) == set(bench.SUITES)
     help_text = " ".join(cli.build_parser()._subparsers._group_actions[0].choices["bench"].format_help().split())
     assert all(name in help_text for name in bench.SUITES)
+
+
+def test_a_json_syntax_error_shows_where_it_is(tmp_path, capsys):
+    text = ROWS_LEVEL.read_text("utf-8")
+    key = '"format": 1,'
+    assert key in text
+    path = tmp_path / "comma.json"
+    path.write_text(text.replace(key, '"format": 1', 1))  # the comma after it forgotten
+    assert cli.main(["check", "--quick", str(path)]) == 1
+    line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("error: ")]
+    assert len(line) == 1 and "expected valid JSON" in line[0]
+    row = next(i for i, ln in enumerate(text.splitlines(), 1) if key in ln)
+    assert f"<line {row + 1} column" in line[0]  # json finds it where the next key starts
+    hint = line[0].split("hint: ", 1)[1]
+    # ... and the excerpt shows the end of the line before, where the comma is missing.
+    assert hint.startswith("Expecting ',' delimiter: ") and '"format": 1 ⏎ ^"name"' in hint
+    empty = tmp_path / "empty.json"
+    empty.write_text("\n")
+    assert cli.main(["check", "--quick", str(empty)]) == 1
+    assert "hint: the file is empty" in capsys.readouterr().out

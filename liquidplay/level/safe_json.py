@@ -312,10 +312,33 @@ def decode(raw: bytes, file: str) -> Any:
                          exc.hint) from None
     except json.JSONDecodeError as exc:
         raise LevelError(file, "$", Note(f"<line {exc.lineno} column {exc.colno}>"), "valid JSON",
-                         exc.msg) from None
+                         _syntax_hint(exc)) from None
     except (RecursionError, ValueError) as exc:
         # The text pre-scan bounds depth, but keep the guarantee even if it were bypassed.
         raise LevelError(file, "$", Note("<unparsable>"), "valid JSON", type(exc).__name__) from None
+
+
+def _syntax_hint(exc: json.JSONDecodeError) -> str:
+    """json's own message, made to stand alone (``Unterminated string starting at`` names no
+    place), and the text around the column with ``^`` at it, so that a missing comma or quote
+    is found without counting columns."""
+    if not exc.doc.strip():
+        return "the file is empty"
+    msg = exc.msg
+    if msg.endswith(" starting at"):
+        msg = msg[: -len(" starting at")] + " that starts at ^"
+    elif msg.endswith(" at"):
+        msg += " ^"
+    lines = exc.doc.splitlines()
+    line = lines[exc.lineno - 1] if exc.lineno <= len(lines) else ""
+    col = exc.colno - 1
+    lo, hi = max(0, col - 30), col + 30
+    excerpt = ("…" if lo else "") + line[lo:col] + "^" + line[col:hi] + ("…" if len(line) > hi else "")
+    if not line[:col].strip() and exc.lineno > 1:
+        # At the start of a line the fault is often the end of the one before (a missing comma).
+        prev = lines[exc.lineno - 2].rstrip()
+        excerpt = ("…" if len(prev) > 30 else "") + prev[-30:].lstrip() + " ⏎ " + excerpt.strip()
+    return f"{msg}: {excerpt.strip()}"
 
 
 def read_capped(path: Path, file: str, limit: int = MAX_FILE_BYTES) -> bytes:
