@@ -504,6 +504,10 @@ def render_level(path: str | Path, out: str | Path, seconds: float | None = None
         # Before simulating: a long render must not end in a missing dependency.
         raise ImportError("writing a GIF needs Pillow: pip install 'liquidplay[gif]'")
     level = load_level(path)
+    if solution and not level.solution:
+        # Without this the render would play no input up to the time limit and look like a run.
+        raise ValueError(f"{path}: --solution: the level has no recorded solution (record one with "
+                         "liquidplay solve LEVEL --write-solution, or render without --solution)")
     pygame.display.init()
     pygame.font.init()
     actions = level.solution if solution else ()

@@ -242,3 +242,15 @@ def test_a_json_syntax_error_shows_where_it_is(tmp_path, capsys):
     empty.write_text("\n")
     assert cli.main(["check", "--quick", str(empty)]) == 1
     assert "hint: the file is empty" in capsys.readouterr().out
+
+
+def test_render_solution_of_a_level_without_one_is_refused(tmp_path, capsys):
+    level = json.loads(ROWS_LEVEL.read_text("utf-8"))
+    level.pop("solution", None)
+    level.pop("solution_file", None)
+    path = tmp_path / "nosolution.json"
+    path.write_text(json.dumps(level))
+    assert cli.main(["render", str(path), "--solution", "--out", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("liquidplay render: ") and "no recorded solution" in err[0]
+    assert not (tmp_path / "x.png").exists()
