@@ -213,6 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="2D game physics on pymunk: particle fluid, boids, wind fields and "
         "Where's-My-Water-style levels.",
     )
+    from liquidplay import __version__
+
+    parser.add_argument("--version", action="version", version=f"liquidplay {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     bench = sub.add_parser("bench", help="time the fixed benchmark scenes on this machine")

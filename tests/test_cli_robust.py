@@ -254,3 +254,11 @@ def test_render_solution_of_a_level_without_one_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("liquidplay render: ") and "no recorded solution" in err[0]
     assert not (tmp_path / "x.png").exists()
+
+
+def test_version(capsys):
+    from liquidplay import __version__
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"liquidplay {__version__}"
