@@ -192,8 +192,9 @@ def test_a_window_without_a_display_is_refused_not_run_invisibly(command, tmp_pa
     probe = subprocess.run([sys.executable, "-c", "import pygame; pygame.display.init(); "
                             "print(pygame.display.get_driver())"], env=env, capture_output=True,
                            text=True, timeout=120)
-    if probe.returncode == 0 and probe.stdout.strip() not in cli.HEADLESS_DRIVERS:
-        pytest.skip(f"SDL finds a display here without DISPLAY ({probe.stdout.strip()!r})")
+    driver = probe.stdout.strip().splitlines()[-1] if probe.stdout.strip() else ""  # after pygame's banner
+    if probe.returncode == 0 and driver not in cli.HEADLESS_DRIVERS:
+        pytest.skip(f"SDL finds a display here without DISPLAY ({driver!r})")
     env["LIQUIDPLAY_DATA_DIR"] = str(tmp_path)
     # Without the check the game runs on SDL's offscreen driver until killed: the timeout fails it.
     proc = subprocess.run([sys.executable, "-m", "liquidplay", command, LEVEL], env=env,
