@@ -263,3 +263,15 @@ def test_version(capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(["--version"])
     assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"liquidplay {__version__}"
+
+
+def test_the_editor_opens_with_its_keys_on_the_message_line(tmp_path):
+    """A new user sees the main keys without reading the source: the message line under the map
+    lists them (within the 150 characters it draws) until an action replaces it."""
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    from liquidplay.editor.app import KEYS_HINT, Editor
+
+    editor = Editor(tmp_path / "new.json")
+    assert editor.message == KEYS_HINT and len(KEYS_HINT) <= 150
+    for key in ("F5", "Ctrl+S", "V validate", "Ctrl+Z"):
+        assert key in editor.message

@@ -1,6 +1,6 @@
 """``liquidplay edit [LEVEL]``: a pygame level editor that only saves levels ``load_level`` accepts.
 
-Controls (shown in the window's help line):
+Controls (the message line under the map lists the main keys until the first action):
 
 * tools: ``1`` dirt brush, ``2`` rock brush, ``3`` algae, ``4`` hot, ``5`` cold, ``E`` eraser;
   ``[`` / ``]`` or the wheel change the brush radius (any size, 1–200 px); a drag paints a
@@ -56,6 +56,9 @@ ROTATE_STEP = 15.0
 """Degrees per rotate key press."""
 STATUS_HEIGHT = 40
 """Height of the status lines under the map, px."""
+KEYS_HINT = ("keys: 1-5 brush, E erase, B/O/P shapes, A place, S select, Tab/Enter edit, "
+             "V validate, F5 play-test, F6 keep as solution, Ctrl+Z undo, Ctrl+S save")
+"""The message line's text until the first action replaces it: the keys a new user needs."""
 PICK_RADIUS = 30.0
 """How near (px, world) a click must be to pick an element."""
 _TOOL_KEYS = {pygame.K_1: "dirt", pygame.K_2: "rock", pygame.K_3: "algae", pygame.K_4: "hot",
@@ -105,7 +108,7 @@ class Editor:
         self.selected: Optional[tuple[str, int]] = None
         self.prop_index = 0
         self.typing: Optional[str] = None
-        self.message = ""
+        self.message = KEYS_HINT
         self.problems: list[Problem] = []
         self.linking = False
         self._stroke: list[tuple[float, float]] = []
