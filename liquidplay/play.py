@@ -18,6 +18,7 @@ from __future__ import annotations
 import importlib.util
 
 import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -503,6 +504,10 @@ def render_level(path: str | Path, out: str | Path, seconds: float | None = None
         # Before simulating: a long render must not end in a missing dependency.
         raise ImportError("writing a GIF needs Pillow: pip install 'liquidplay[gif]'")
     level = load_level(path)
+    if solution and not level.solution:
+        # Without this the render would play no input up to the time limit and look like a run.
+        raise ValueError(f"{path}: --solution: the level has no recorded solution (record one with "
+                         "liquidplay solve LEVEL --write-solution, or render without --solution)")
     pygame.display.init()
     pygame.font.init()
     actions = level.solution if solution else ()
@@ -571,12 +576,12 @@ def main(target: str | Path | None = None, frames: int | None = None) -> int:
     """``liquidplay play [LEVEL | FOLDER]``: a single file opens at once, otherwise the select."""
     paths = find_levels(target)
     if not paths:
-        print(f"liquidplay play: no level files in {target}")
+        print(f"liquidplay play: no level files in {target}", file=sys.stderr)
         return 2
     start = 0 if target is not None and Path(target).is_file() else None
     app = PlayApp(paths, start=start)
     if start is not None and app.entries[0].level is None:
-        print(f"liquidplay play: {app.entries[0].error}")
+        print(f"liquidplay play: {app.entries[0].error}", file=sys.stderr)
         return 2
     app.run(frames)
     pygame.quit()

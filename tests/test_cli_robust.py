@@ -32,6 +32,8 @@ ROWS_LEVEL = ROOT / "tests" / "data" / "rows_level.json"  # level 1 in rows: cop
     ["render", "/no/such/level.json", "--out", "x.png"],
     ["play", "/no/such/level.json", "--frames", "1"],
     ["bench", "--json", "/no/such/folder/x.json"],
+    ["edit", "/no/such/folder/x.json"],
+    ["edit", str(ROOT / "levels")],
 ])
 def test_bad_arguments_exit_2_with_a_one_line_error(argv, capsys):
     try:
@@ -156,3 +158,120 @@ def test_a_ctrl_c_that_comes_back_as_a_systemerror_still_interrupts_the_check(mo
     monkeypatch.setattr(check, "_run_checks", plain_crash)
     report = check.check_level(level)
     assert not report.ok and report.problems == ["crashed: ValueError: a real crash"]
+
+
+def _typo_level(tmp_path) -> Path:
+    """Level 1 (in rows) with the key ``pools`` misspelt ``pool``."""
+    level = json.loads(ROWS_LEVEL.read_text("utf-8"))
+    level["pool"] = level.pop("pools")
+    path = tmp_path / "typo.json"
+    path.write_text(json.dumps(level))
+    return path
+
+
+@pytest.mark.parametrize("argv", [["edit"], ["play", "--frames", "1"]])
+def test_a_level_that_does_not_load_is_one_line_on_stderr(argv, tmp_path, capsys):
+    path = _typo_level(tmp_path)
+    assert cli.main([argv[0], str(path), *argv[1:]]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    assert lines[0].startswith(f"liquidplay {argv[0]}: ") and "$.pool" in lines[0] and "'pools'" in lines[0]
+
+
+def _no_display_env() -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    env["PYTHONPATH"] = str(ROOT)
+    return env
+
+
+@pytest.mark.parametrize("command", ["play", "edit"])
+def test_a_window_without_a_display_is_refused_not_run_invisibly(command, tmp_path):
+    env = _no_display_env()
+    probe = subprocess.run([sys.executable, "-c", "import pygame; pygame.display.init(); "
+                            "print(pygame.display.get_driver())"], env=env, capture_output=True,
+                           text=True, timeout=120)
+    driver = probe.stdout.strip().splitlines()[-1] if probe.stdout.strip() else ""  # after pygame's banner
+    if probe.returncode == 0 and driver not in cli.HEADLESS_DRIVERS:
+        pytest.skip(f"SDL finds a display here without DISPLAY ({driver!r})")
+    env["LIQUIDPLAY_DATA_DIR"] = str(tmp_path)
+    # Without the check the game runs on SDL's offscreen driver until killed: the timeout fails it.
+    proc = subprocess.run([sys.executable, "-m", "liquidplay", command, LEVEL], env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"liquidplay {command}: needs a window")
+    assert ("--frames" in lines[0]) == (command == "play") and "liquidplay render" in lines[0]
+    assert proc.stdout == ""
+
+
+def test_render_prints_only_its_summary_on_stdout(tmp_path):
+    out = tmp_path / "x.png"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SDL_VIDEODRIVER="dummy")
+    env.pop("PYGAME_HIDE_SUPPORT_PROMPT", None)
+    proc = subprocess.run([sys.executable, "-m", "liquidplay", "render", LEVEL, "--out", str(out)],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.splitlines() == [f"{out}: 0 frames, 0.00 s, playing, 0 ducks"]
+    assert out.stat().st_size > 1000
+
+
+def test_bench_help_names_every_suite():
+    from liquidplay import bench
+
+    assert set(cli.BENCH_SUITES) == set(bench.SUITES)
+    help_text = " ".join(cli.build_parser()._subparsers._group_actions[0].choices["bench"].format_help().split())
+    assert all(name in help_text for name in bench.SUITES)
+
+
+def test_a_json_syntax_error_shows_where_it_is(tmp_path, capsys):
+    text = ROWS_LEVEL.read_text("utf-8")
+    key = '"format": 1,'
+    assert key in text
+    path = tmp_path / "comma.json"
+    path.write_text(text.replace(key, '"format": 1', 1))  # the comma after it forgotten
+    assert cli.main(["check", "--quick", str(path)]) == 1
+    line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("error: ")]
+    assert len(line) == 1 and "expected valid JSON" in line[0]
+    row = next(i for i, ln in enumerate(text.splitlines(), 1) if key in ln)
+    assert f"<line {row + 1} column" in line[0]  # json finds it where the next key starts
+    hint = line[0].split("hint: ", 1)[1]
+    # ... and the excerpt shows the end of the line before, where the comma is missing.
+    assert hint.startswith("Expecting ',' delimiter: ") and '"format": 1 ⏎ ^"name"' in hint
+    empty = tmp_path / "empty.json"
+    empty.write_text("\n")
+    assert cli.main(["check", "--quick", str(empty)]) == 1
+    assert "hint: the file is empty" in capsys.readouterr().out
+
+
+def test_render_solution_of_a_level_without_one_is_refused(tmp_path, capsys):
+    level = json.loads(ROWS_LEVEL.read_text("utf-8"))
+    level.pop("solution", None)
+    level.pop("solution_file", None)
+    path = tmp_path / "nosolution.json"
+    path.write_text(json.dumps(level))
+    assert cli.main(["render", str(path), "--solution", "--out", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("liquidplay render: ") and "no recorded solution" in err[0]
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_version(capsys):
+    from liquidplay import __version__
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"liquidplay {__version__}"
+
+
+def test_the_editor_opens_with_its_keys_on_the_message_line(tmp_path):
+    """A new user sees the main keys without reading the source: the message line under the map
+    lists them (within the 150 characters it draws) until an action replaces it."""
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    from liquidplay.editor.app import KEYS_HINT, Editor
+
+    editor = Editor(tmp_path / "new.json")
+    assert editor.message == KEYS_HINT and len(KEYS_HINT) <= 150
+    for key in ("F5", "Ctrl+S", "V validate", "Ctrl+Z"):
+        assert key in editor.message
