@@ -323,16 +323,26 @@ def _fit_damped_cosine(t: np.ndarray, y: np.ndarray, scale: float) -> tuple[floa
 def test_sigma_measured_on_one_drop_predicts_another_drops_capillary_frequency(backend):
     """σ/ρ0 from a drop of R = 45 px's mode-2 oscillation (Rayleigh, 2D: ω² = 6σ/(ρR³)) predicts
     the frequency of a drop of R = 30 px by the capillary scaling ω ∝ R^(−3/2) within 12 %
-    (measured: numba +3 %, numpy −5 %). The tolerance tells the scaling from its neighbours:
-    ω ∝ R^(−1) or R^(−2) would miss by about 20 %."""
+    (measured: numba +1.7 %, numpy −3.3 %). The tolerance tells the scaling from its neighbours:
+    ω ∝ R^(−1) or R^(−2) would miss by about 20 % (measured +18 to +24 % and −17 to −21 %).
+
+    Each drop's ω is the mean of its two opposite kicks (squeezed along x, then along y): the
+    drop's own jitter is chaotic (the backends' rounding, 1e-13 px after a frame, reaches 0.5 px
+    by the kick), so one kick's ω is one draw of that noise, ±10 % at R = 30 (4.8 to 5.8 rad/s
+    across the backends and kicks)."""
     gamma = 1e6
-    big, small = drop_oscillation(gamma, 45.0, backend), drop_oscillation(gamma, 30.0, backend)
-    assert big["quality"] > 0.9 and small["quality"] > 0.9  # a clean damped oscillation each
-    assert big["beta"] < 0.5 * big["omega"]  # underdamped: a period could be read
-    predicted = math.sqrt(6.0 * big["sigma"] / small["radius"] ** 3)
-    assert small["omega"] == pytest.approx(predicted, rel=0.12)
-    ratio = big["radius"] / small["radius"]
+    drops = {r: [drop_oscillation(gamma, r, backend, kick) for kick in (KICK, -KICK)] for r in (45.0, 30.0)}
+    assert drops[45.0][0]["quality"] > 0.9 and drops[30.0][0]["quality"] > 0.9  # a clean damped oscillation each
+    # The opposite kicks too (the least clean: numpy's at R = 30, 0.889).
+    assert all(d["quality"] > 0.85 for d in drops[45.0] + drops[30.0])
+    assert all(d["beta"] < 0.5 * d["omega"] for d in drops[45.0])  # underdamped: a period could be read
+    big_omega, small_omega = (float(np.mean([d["omega"] for d in drops[r]])) for r in (45.0, 30.0))
+    big_radius, small_radius = drops[45.0][0]["radius"], drops[30.0][0]["radius"]
+    sigma = big_omega**2 * big_radius**3 / 6.0
+    predicted = math.sqrt(6.0 * sigma / small_radius**3)
+    assert small_omega == pytest.approx(predicted, rel=0.12)
+    ratio = big_radius / small_radius
     for power in (1.0, 2.0):
-        assert abs(small["omega"] / (big["omega"] * ratio**power) - 1.0) > 0.12
+        assert abs(small_omega / (big_omega * ratio**power) - 1.0) > 0.12
     # What a `tension` means: σ/ρ0 ≈ 0.13 γ here (benchmarks/tension_calibration.py has the table).
-    assert 0.08 < big["sigma"] / gamma < 0.2
+    assert 0.08 < sigma / gamma < 0.2
