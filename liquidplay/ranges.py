@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,6 +28,7 @@ __all__ = [
     "range_of",
     "ranged_fields",
     "check_ranges",
+    "time_step",
     "SPACING",
     "GRAVITY_SCALE",
     "DENSITY_RATIO",
@@ -171,3 +173,12 @@ GROUP_STIFFNESS = Range(0, 1, "dimensionless", lo_open=True)
 """Share of the way an elastic particle group moves back to its rest shape per 1/60 s."""
 GROUP_DAMPING = Range(0, 1, "dimensionless")
 """Share of an elastic group's motion relative to its rigid fit removed per 1/60 s."""
+
+
+def time_step(dt: Any) -> float:
+    """``dt`` as a float of seconds, checked to be a positive finite number (a bool or a string is
+    refused, not compared); ValueError naming ``dt`` and its value otherwise. The one check of
+    ``Fluid.step``, ``World.step`` and ``Flock.step``."""
+    if isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+    return float(dt)

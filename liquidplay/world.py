@@ -26,6 +26,8 @@ import math
 
 import pymunk
 
+from liquidplay.ranges import time_step
+
 __all__ = ["World"]
 
 
@@ -57,8 +59,7 @@ class World:
 
     def step(self, dt: float) -> None:
         """Advance everything by ``dt`` seconds in the order of the module docstring."""
-        if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        dt = time_step(dt)
         fluid, fields = self.fluid, self.fields
         if fields is not None:
             if fluid is not None and fluid.count:

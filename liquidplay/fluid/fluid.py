@@ -52,7 +52,7 @@ from liquidplay.fluid.viscosity import KindViscosity
 from liquidplay.fluid.vorticity import curl_scale
 from liquidplay.fluid.wall_list import wall_tables
 from liquidplay.ranges import (COLOR_MIXING, DENSITY_RATIO, GRAIN_FRICTION, GRAVITY_SCALE, LIFETIME, SEED, SPACING, TENSION,
-                               VISCOSITY, Range, bounded, check_ranges)
+                               VISCOSITY, Range, bounded, check_ranges, time_step)
 from liquidplay.readonly import read_only
 
 __all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
@@ -574,14 +574,23 @@ class Fluid:
         raise KeyError(f"no fluid kind {name!r}; kinds are {[k.name for k in self.definition.kinds]}")
 
     # -- adding and removing ---------------------------------------------------------------
-    def add_particles(self, positions, velocities=None, kind: int = 0) -> np.ndarray:
-        """Append particles; returns their ids. Positions (n, 2) in Space units."""
-        pts = np.asarray(positions, dtype=float).reshape(-1, 2)
+    def add_particles(self, positions, velocities=None, kind: int | str = 0) -> np.ndarray:
+        """Append particles; returns their ids. ``positions`` (n, 2) in Space units (n may be 0;
+        one (x, y) is one particle; a point outside the bounds is moved onto them, a particle
+        radius in), ``velocities`` one
+        (vx, vy) or one per particle (Space units/s), ``kind`` an index into
+        ``FluidDef.kinds`` or a kind's name."""
+        try:
+            pts = np.asarray(positions, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"add_particles: positions must be numbers (n, 2), got {positions!r:.80}") from None
+        if pts.ndim > 2 or (pts.ndim == 2 and pts.shape[1] != 2) or (pts.ndim < 2 and pts.size not in (0, 2)):
+            raise ValueError(f"add_particles: positions must have shape (n, 2), got shape {pts.shape}")
+        pts = pts.reshape(-1, 2)
         n = len(pts)
         if not np.all(np.isfinite(pts)):
-            raise ValueError("particle positions must be finite")
-        if not 0 <= int(kind) < len(self.definition.kinds):
-            raise ValueError(f"kind {kind} out of range 0..{len(self.definition.kinds) - 1}")
+            raise ValueError("add_particles: particle positions must be finite")
+        kind = self._kind_arg(kind, "add_particles")
         if self.count + n > self.definition.max_particles:
             raise ValueError(
                 f"adding {n} particles would exceed max_particles={self.definition.max_particles}"
@@ -589,7 +598,7 @@ class Fluid:
         try:
             vel = np.zeros((n, 2)) if velocities is None else np.broadcast_to(
                 np.asarray(velocities, dtype=float), (n, 2))
-        except ValueError:
+        except (TypeError, ValueError):
             raise ValueError(f"velocities must be one (vx, vy) or one per particle ({n}), "
                              f"got shape {np.shape(velocities)}") from None
         if not np.all(np.isfinite(vel)):
@@ -603,6 +612,42 @@ class Fluid:
         self._grains.note_kind(int(kind))
         return self.particles.append(z, vel[:, 0] + 1j * vel[:, 1], int(kind), self.definition.rest_density,
                                      self.time)
+
+    def _kind_arg(self, kind, what: str) -> int:
+        """``kind`` as an index into ``definition.kinds``: an integer in range or a kind's name.
+        ValueError naming ``what`` otherwise (a float or a bool is refused, not truncated)."""
+        kinds = self.definition.kinds
+        if isinstance(kind, str):
+            for k, spec in enumerate(kinds):
+                if spec.name == kind:
+                    return k
+            raise ValueError(f"{what}: no fluid kind named {kind!r}; kinds are {[k.name for k in kinds]}")
+        if isinstance(kind, (bool, np.bool_)) or not isinstance(kind, (int, np.integer)) \
+                or not 0 <= kind < len(kinds):
+            raise ValueError(f"{what}: kind must be an integer in [0, {len(kinds) - 1}] or a kind's name "
+                             f"{[k.name for k in kinds]}, got {kind!r}")
+        return int(kind)
+
+    def _rows(self, indices, what: str) -> np.ndarray:
+        """``indices`` as (k,) intp rows of the current particle order: integers in
+        [0, count) or a boolean mask with one entry per particle. Negative indices are refused
+        rather than counted from the end: rows are re-sorted at every step, so "the last
+        particle" names no particle in particular. ValueError naming ``what`` otherwise."""
+        a = np.asarray(indices)
+        n = self.count
+        if a.dtype == bool:
+            if a.shape != (n,):
+                raise ValueError(f"{what}: a boolean mask needs one entry per particle ({n}), got shape {a.shape}")
+            return np.flatnonzero(a)
+        if a.size == 0:
+            return np.zeros(0, dtype=np.intp)
+        if not np.issubdtype(a.dtype, np.integer):
+            raise ValueError(f"{what}: indices must be integer rows or a boolean mask, got {a.dtype} values")
+        a = a.reshape(-1)
+        bad = a[(a < 0) | (a >= n)]
+        if len(bad):
+            raise ValueError(f"{what}: index {int(bad[0])} out of range [0, {n - 1}] ({n} particles)")
+        return a.astype(np.intp, copy=False)
 
     def _lattice(self, x0, y0, x1, y1, what: str) -> np.ndarray:
         """Rest-lattice points of the box inside the bounds (clipped first: a box far larger than
@@ -669,29 +714,43 @@ class Fluid:
             pts = pts[~np.asarray(exclude(pts), dtype=bool)]
         return self.add_particles(self._outside_water(self._outside_walls(pts)), velocity, kind)
 
-    def add_box(self, box, kind: int = 0, velocity=(0.0, 0.0), exclude=None) -> np.ndarray:
+    def add_box(self, box, kind: int | str = 0, velocity=(0.0, 0.0), exclude=None) -> np.ndarray:
         """Fill the box (x0, y0, x1, y1) at rest spacing, skipping points inside walls and
         bodies and where water already is (``MERGE_REACH``); returns the new ids. ``exclude(points (n, 2)) -> bool (n,)`` drops more points
         (a terrain's ``solid_at``: cells deep inside a solid are far from its outline)."""
-        x0, y0, x1, y1 = (float(b) for b in box)
+        try:
+            x0, y0, x1, y1 = (float(b) for b in box)
+        except (TypeError, ValueError):
+            raise ValueError(f"add_box: box must be four numbers (x0, y0, x1, y1), got {box!r}") from None
+        kind = self._kind_arg(kind, "add_box")
         pts = self._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1), "add_box")
         return self._fill(pts, kind, velocity, exclude)
 
-    def add_circle(self, center, radius: float, kind: int = 0, velocity=(0.0, 0.0),
+    def add_circle(self, center, radius: float, kind: int | str = 0, velocity=(0.0, 0.0),
                    exclude=None) -> np.ndarray:
         """Fill a disc at rest spacing, skipping points inside walls and bodies, where water
         already is, and those ``exclude`` marks, as in ``add_box``; returns the new ids."""
-        cx, cy = (float(c) for c in center)
-        radius = float(radius)
+        try:
+            cx, cy = (float(c) for c in center)
+        except (TypeError, ValueError):
+            raise ValueError(f"add_circle: center must be two numbers (x, y), got {center!r}") from None
+        try:
+            radius = float(radius)
+        except (TypeError, ValueError):
+            radius = math.nan
         if not (math.isfinite(radius) and radius >= 0):
             raise ValueError(f"add_circle: radius must be a finite number >= 0, got {radius!r}")
+        kind = self._kind_arg(kind, "add_circle")
         pts = self._lattice(cx - radius, cy - radius, cx + radius, cy + radius, "add_circle")
         pts = pts[np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) <= radius]
         return self._fill(pts, kind, velocity, exclude)
 
     def remove(self, indices) -> int:
-        """Remove particles by current index; returns how many were removed."""
-        return self.particles.remove(indices)
+        """Remove particles by current row (integers in [0, count), or a boolean mask with one
+        entry per particle; ``_rows``); returns how many were removed (a row given twice counts
+        once). Rows are valid until the next ``step``; to remove by id use
+        ``np.isin(fluid.ids, ids)`` as the mask."""
+        return self.particles.remove(self._rows(indices, "remove"))
 
     def remove_in_shape(self, shape: pymunk.Shape) -> int:
         """Remove the particles whose disc touches ``shape`` (a Circle, Segment or Poly, where its
@@ -709,11 +768,11 @@ class Fluid:
             return 0
         return self.remove(np.flatnonzero(np.isin(self.ids, ids)))
 
-    def set_kinds(self, indices, kind: int) -> None:
-        """Change the kind of the particles at ``indices`` (reactions: water → poison, …)."""
-        if not 0 <= int(kind) < len(self.definition.kinds):
-            raise ValueError(f"kind {kind} out of range")
-        idx = np.asarray(indices, dtype=np.intp)
+    def set_kinds(self, indices, kind: int | str) -> None:
+        """Change the kind of the particles at ``indices`` (rows or a mask, as ``remove``) to
+        ``kind`` (an index or a kind's name; reactions: water → poison, …)."""
+        kind = self._kind_arg(kind, "set_kinds")
+        idx = self._rows(indices, "set_kinds")
         self._extras.kind_changed(idx[self._kind[idx] != kind], int(kind), self._kind, self.time, self._z)
         self._viscosity.note_kind(int(kind))
         self._tension.note_kind(int(kind))
@@ -721,14 +780,20 @@ class Fluid:
         self._kind[idx] = kind
 
     def set_positions(self, indices, positions) -> None:
-        """Move the particles at ``indices`` to ``positions`` (k, 2) px (rules, terrain push-out).
+        """Move the particles at ``indices`` (rows or a mask, as ``remove``) to ``positions``
+        (k, 2) px (rules, terrain push-out).
 
-        Velocities are kept; the next step starts its walls test from the new positions.
+        Velocities are kept; the next step starts its walls test from the new positions (a
+        position outside the bounds is put back inside by that step's collision pass).
         """
-        idx = np.asarray(indices, dtype=np.intp)
-        pts = np.asarray(positions, dtype=float).reshape(-1, 2)
-        if len(idx) != len(pts) or not np.all(np.isfinite(pts)):
-            raise ValueError("set_positions needs one finite (x, y) per index")
+        idx = self._rows(indices, "set_positions")
+        try:
+            pts = np.asarray(positions, dtype=float).reshape(-1, 2)
+        except (TypeError, ValueError):
+            pts = None
+        if pts is None or len(idx) != len(pts) or not np.all(np.isfinite(pts)):
+            raise ValueError(f"set_positions needs one finite (x, y) per index ({len(idx)}), "
+                             f"got {np.shape(positions)}")
         self._z[idx] = pts[:, 0] + 1j * pts[:, 1]
         anchor = self._extras.anchor
         if anchor is not None:
@@ -746,14 +811,25 @@ class Fluid:
         self._v += d[:, 0] + 1j * d[:, 1]
 
     def add_spout(self, spout: SpoutDef) -> Spout:
-        """Attach a spout that emits particles during ``step``; returns its live state."""
+        """Attach a spout that emits particles during ``step``; returns its live state.
+        ValueError for a spout whose ``kind`` this fluid does not have."""
+        if not isinstance(spout, SpoutDef):
+            raise ValueError(f"add_spout: expected a SpoutDef, got {spout!r}")
+        self._kind_arg(spout.kind, "add_spout: SpoutDef.kind")
         s = Spout(spout)
         self.spouts.append(s)
         return s
 
     def add_drain(self, box) -> Drain:
-        """A region (x0, y0, x1, y1) that removes the particles entering it, counted by kind."""
-        d = Drain(tuple(float(b) for b in box), len(self.definition.kinds))
+        """A region (x0, y0, x1, y1) that removes the particles entering it, counted by kind
+        (corners in either order); ValueError unless four finite numbers."""
+        try:
+            corners = tuple(float(b) for b in box)
+        except (TypeError, ValueError):
+            corners = ()
+        if len(corners) != 4 or not all(math.isfinite(c) for c in corners):
+            raise ValueError(f"add_drain: box must be four finite numbers (x0, y0, x1, y1), got {box!r}")
+        d = Drain(corners, len(self.definition.kinds))
         self.drains.append(d)
         return d
 
@@ -892,9 +968,9 @@ class Fluid:
 
     # -- stepping ----------------------------------------------------------------------------
     def step(self, dt: float) -> None:
-        """Advance the fluid by ``dt`` seconds (keep dt fixed: a varying step adds energy)."""
-        if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        """Advance the fluid by ``dt`` seconds, a positive finite number (keep dt fixed: a
+        varying step adds energy); ValueError otherwise, with the fluid left as it was."""
+        dt = time_step(dt)
         for spout in self.spouts:
             spout.emit(self, dt, self._rng)
         walls, sensors = self._begin_step()
@@ -1041,8 +1117,8 @@ class Fluid:
 
     def set_colors(self, indices, colors) -> None:
         """Set the RGBA (one (r, g, b, a), or one per index; channels in [0, 255]) of the
-        particles at ``indices``."""
-        idx = np.asarray(indices, dtype=np.intp).reshape(-1)
+        particles at ``indices`` (rows or a mask, as ``remove``)."""
+        idx = self._rows(indices, "set_colors")
         try:
             c = np.broadcast_to(np.asarray(colors, dtype=float), (len(idx), 4))
         except ValueError:
@@ -1062,8 +1138,9 @@ class Fluid:
 
     def set_lifetimes(self, indices, seconds) -> None:
         """The particles at ``indices`` die ``seconds`` (one, or one per index, ≥ 0; 0 is forever)
-        of fluid time from now, at the end of the step that reaches it."""
-        idx = np.asarray(indices, dtype=np.intp).reshape(-1)
+        of fluid time from now, at the end of the step that reaches it; ``indices`` are rows or
+        a mask, as ``remove``."""
+        idx = self._rows(indices, "set_lifetimes")
         try:
             t = np.broadcast_to(np.asarray(seconds, dtype=float), idx.shape)
         except ValueError:

@@ -360,9 +360,7 @@ def create_group(fluid, box=None, circle=None, shape=None, kind: int = 0, flags=
     mode = parse_flags(flags)
     stiffness = check_fraction("stiffness", stiffness, GROUP_STIFFNESS)
     damping = check_fraction("damping", damping, GROUP_DAMPING)
-    if not (isinstance(kind, (int, np.integer)) and 0 <= int(kind) < len(fluid.definition.kinds)):
-        raise ValueError(f"create_group: kind: got {kind!r}, expected an integer in "
-                         f"[0, {len(fluid.definition.kinds) - 1}]")
+    kind = fluid._kind_arg(kind, "create_group")
     pts = fill_points(fluid, box, circle, shape, exclude)
     if len(pts) == 0:
         raise ValueError("create_group: the region holds no particles (a group needs at least 1): it is "

@@ -49,6 +49,12 @@ class SpoutDef:
     """Whether the spout starts open."""
 
     def __post_init__(self) -> None:
+        try:
+            x, y = (float(v) for v in self.position)
+        except (TypeError, ValueError):
+            x = y = math.nan
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"SpoutDef.position: expected two finite numbers (x, y), got {self.position!r}")
         check_ranges(self, optional=("count",))
 
 
