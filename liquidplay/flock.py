@@ -41,7 +41,7 @@ import numpy as np
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.neighbors import cell_keys, find_pairs
 from liquidplay.flock_media import FluidGrid
-from liquidplay.ranges import SEED, Range, bounded, check_ranges
+from liquidplay.ranges import SEED, Range, bounded, check_ranges, time_step
 from liquidplay.readonly import read_only
 from liquidplay.steering import SEEK_ALL, allocate, seek, steer_rows
 from liquidplay.obstacles import (
@@ -361,8 +361,12 @@ class Flock:
         return self._frozen(self._dry)
 
     def set_velocities(self, indices, velocities) -> None:
-        """Set the velocities (px/s) of the agents ``indices`` (an index, slice, mask or array)."""
-        self._vel[indices] = velocities
+        """Set the velocities (px/s) of the agents ``indices`` (an index, slice, mask or array);
+        ValueError for a non-finite velocity, with nothing changed."""
+        v = np.asarray(velocities, dtype=float)
+        if not np.all(np.isfinite(v)):
+            raise ValueError("Flock.set_velocities: velocities must be finite")
+        self._vel[indices] = v
 
     @property
     def count(self) -> int:
@@ -376,15 +380,26 @@ class Flock:
                 if spec.name == kind:
                     return k
             raise KeyError(f"no agent kind named {kind!r}")
-        if not 0 <= int(kind) < len(self.definition.kinds):
-            raise IndexError(f"kind index {kind} out of range")
+        kinds = self.definition.kinds
+        if isinstance(kind, (bool, np.bool_)) or not isinstance(kind, (int, np.integer)) \
+                or not 0 <= kind < len(kinds):
+            raise ValueError(f"agent kind must be an integer in [0, {len(kinds) - 1}] or a kind's name "
+                             f"{[k.name for k in kinds]}, got {kind!r}")
         return int(kind)
 
     def add(self, positions, velocities=None, kind: int | str = 0) -> np.ndarray:
         """Add agents at ``positions`` (k, 2) px; ``velocities`` (k, 2) px/s or None for seeded
-        random headings at the mean of min and max speed. Returns the new indices."""
-        pos = np.asarray(positions, dtype=float).reshape(-1, 2)
+        random headings at the mean of min and max speed. Returns the new indices. ValueError,
+        with nothing added, for a non-finite number, a shape other than (k, 2) or an unknown
+        kind."""
+        pos = np.asarray(positions, dtype=float)
+        if pos.ndim > 2 or (pos.ndim == 2 and pos.shape[1] != 2) or (pos.ndim < 2 and pos.size not in (0, 2)):
+            raise ValueError(f"Flock.add: positions must have shape (k, 2), got shape {pos.shape}")
+        pos = pos.reshape(-1, 2)
+        if not np.all(np.isfinite(pos)):
+            raise ValueError("Flock.add: positions must be finite")
         k = len(pos)
+        ki = self.kind_index(kind)  # before the random headings: a refused call draws nothing
         if velocities is None:
             d = self.definition
             ang = self.rng.uniform(0.0, 2.0 * math.pi, k)
@@ -393,8 +408,9 @@ class Flock:
         else:
             vel = np.asarray(velocities, dtype=float).reshape(-1, 2)
             if len(vel) != k:
-                raise ValueError("velocities must match positions in length")
-        ki = self.kind_index(kind)
+                raise ValueError(f"Flock.add: velocities must match positions in length ({k}), got {len(vel)}")
+            if not np.all(np.isfinite(vel)):
+                raise ValueError("Flock.add: velocities must be finite")
         start = self.count
         self._pos = np.concatenate((self._pos, pos))
         self._vel = np.concatenate((self._vel, vel))
@@ -526,6 +542,7 @@ class Flock:
         integration; constraints; media bookkeeping. Urgent requests come first because the
         allocation serves requests in list order.
         """
+        dt = time_step(dt)
         self.events = []
         if self.count == 0:
             self.time += dt
