@@ -23,6 +23,7 @@ Each may be confined to a :class:`BoxRegion` or :class:`CircleRegion` (zero outs
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, replace
 from typing import Union
 
@@ -43,6 +44,36 @@ __all__ = [
 ]
 
 
+def _finite(*values) -> bool:
+    """Whether every value is a real number (not a bool) and finite."""
+    return all(isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) for v in values)
+
+
+def _check_number(what: str, value) -> None:
+    if not _finite(value):
+        raise ValueError(f"{what}: expected a finite number, got {value!r}")
+
+
+def _check_point(what: str, value) -> None:
+    try:
+        ok = len(value) == 2 and _finite(*value)
+    except TypeError:
+        ok = False
+    if not ok:
+        raise ValueError(f"{what}: expected two finite numbers (x, y), got {value!r}")
+
+
+def _check_core(what: str, core) -> None:
+    # r = 0 at the centre with a zero core would divide 0 by 0.
+    if not (_finite(core) and core > 0):
+        raise ValueError(f"{what}.core_radius: expected a finite number > 0 (px), got {core!r}")
+
+
+def _check_region(what: str, region) -> None:
+    if region is not None and not isinstance(region, (BoxRegion, CircleRegion)):
+        raise ValueError(f"{what}.region: expected None, a BoxRegion or a CircleRegion, got {region!r}")
+
+
 @dataclass(frozen=True)
 class BoxRegion:
     """Axis-aligned box ``x0 ≤ x ≤ x1, y0 ≤ y ≤ y1`` (px) that confines a flow."""
@@ -51,6 +82,11 @@ class BoxRegion:
     y0: float = 0.0  #: top edge, px (y grows downward)
     x1: float = 100.0  #: right edge, px, > x0
     y1: float = 100.0  #: bottom edge, px, > y0
+
+    def __post_init__(self) -> None:
+        if not (_finite(self.x0, self.y0, self.x1, self.y1) and self.x0 <= self.x1 and self.y0 <= self.y1):
+            raise ValueError(f"BoxRegion: expected finite edges with x0 <= x1 and y0 <= y1 (px), got "
+                             f"{(self.x0, self.y0, self.x1, self.y1)!r}")
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Boolean mask (n,) of points (n, 2) inside the box (edges included)."""
@@ -64,6 +100,11 @@ class CircleRegion:
 
     center: tuple[float, float] = (0.0, 0.0)  #: px
     radius: float = 100.0  #: px, > 0
+
+    def __post_init__(self) -> None:
+        _check_point("CircleRegion.center", self.center)
+        if not (_finite(self.radius) and self.radius > 0):
+            raise ValueError(f"CircleRegion.radius: expected a finite number > 0 (px), got {self.radius!r}")
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Boolean mask (n,) of points (n, 2) inside the disc (edge included)."""
@@ -84,6 +125,10 @@ class UniformFlow:
     enabled: bool = True  #: initial on/off state (switch at run time with Fields.set_enabled)
     name: str = ""  #: key for Fields.set_enabled / replace; empty: use the index
 
+    def __post_init__(self) -> None:
+        _check_point("UniformFlow.velocity", self.velocity)
+        _check_region("UniformFlow", self.region)
+
 
 @dataclass(frozen=True)
 class SourceFlow:
@@ -96,6 +141,12 @@ class SourceFlow:
     enabled: bool = True  #: initial on/off state
     name: str = ""  #: key for Fields.set_enabled / replace
 
+    def __post_init__(self) -> None:
+        _check_point("SourceFlow.center", self.center)
+        _check_number("SourceFlow.strength", self.strength)
+        _check_core("SourceFlow", self.core_radius)
+        _check_region("SourceFlow", self.region)
+
 
 @dataclass(frozen=True)
 class VortexFlow:
@@ -107,6 +158,12 @@ class VortexFlow:
     region: Region = None  #: confine to this region (None: everywhere)
     enabled: bool = True  #: initial on/off state
     name: str = ""  #: key for Fields.set_enabled / replace
+
+    def __post_init__(self) -> None:
+        _check_point("VortexFlow.center", self.center)
+        _check_number("VortexFlow.circulation", self.circulation)
+        _check_core("VortexFlow", self.core_radius)
+        _check_region("VortexFlow", self.region)
 
 
 @dataclass(frozen=True)
@@ -125,6 +182,18 @@ class FanFlow:
     region: Region = None  #: additional confinement (None: the cone alone)
     enabled: bool = True  #: initial on/off state
     name: str = ""  #: key for Fields.set_enabled / replace
+
+    def __post_init__(self) -> None:
+        _check_point("FanFlow.position", self.position)
+        _check_number("FanFlow.direction", self.direction)
+        _check_number("FanFlow.speed", self.speed)
+        if not (_finite(self.spread) and 0.0 < self.spread < math.pi):
+            raise ValueError(f"FanFlow.spread: expected radians in (0, π), got {self.spread!r}")
+        if not (_finite(self.range) and self.range > 0):
+            raise ValueError(f"FanFlow.range: expected a finite number > 0 (px), got {self.range!r}")
+        if not (_finite(self.falloff) and self.falloff >= 0):
+            raise ValueError(f"FanFlow.falloff: expected a finite number >= 0, got {self.falloff!r}")
+        _check_region("FanFlow", self.region)
 
 
 Flow = Union[UniformFlow, SourceFlow, VortexFlow, FanFlow]
