@@ -454,7 +454,16 @@ class BodyCoupling:
         a dynamic body lighter than ``LIGHTEST`` particle masses, or with a moment as small."""
         finite = np.isfinite(pos) & np.isfinite(rot) & np.isfinite(vel) & np.isfinite(w)
         limit = 1.0 / (self.LIGHTEST * self.particle_mass)
-        bad = np.flatnonzero(~finite | (inv_m > limit) | (inv_i > limit))
+        too_light = (inv_m > limit) | (inv_i > limit)
+        # An inverse of 0 is a kinematic body or an infinite moment, but also a dynamic body of
+        # mass or moment 0 (a shape without density): the coupling would hold that one still as
+        # if infinitely heavy, and pymunk refuses to step it. Only these few bodies are read.
+        dynamic = pymunk.Body.DYNAMIC
+        for b in np.flatnonzero((inv_m == 0) | (inv_i == 0)).tolist():
+            body = self.bodies[b]
+            if body.body_type == dynamic and not (body.mass > 0 and body.moment > 0):
+                too_light[b] = True
+        bad = np.flatnonzero(~finite | too_light)
         if len(bad) == 0:
             return
         b = int(bad[0])
