@@ -513,6 +513,15 @@ free surface may spread. Measured on a disc squeezed inward at 100 px/s in zero 
 largest one-frame rise of kinetic energy fell from 0.18 to 0.015 of its start energy against
 correcting compression only (0 disables)."""
 
+ROUNDING = 1e-9
+"""Relative share of ρ0 below which a density difference is rounding, not a state, dimensionless.
+The rest lattice is calibrated to ρ0 exactly, so a particle at rest sits on the two thresholds of
+the solves (ρ ≥ ``BULK``·ρ0 for the bulk, an error > 0 for the active set) and its last bit
+decided its side: the two backends, whose sums round differently (~1e-16), then solved different
+systems, and a column falling onto a wall came off it 2 px/s apart in its first substep there,
+70 px/s a frame later. Within this share of the thresholds a particle counts as at rest (in the
+bulk, not active)."""
+
 DRIFT = 0.5
 """Share of the present compression max(ρ − ρ0, 0) the constant-density solve removes in one
 substep (Baumgarte's stabilisation; the papers remove all of it). Removing all of it turns the
@@ -657,7 +666,7 @@ class DFSPHSolver:
         rho = rho + clip.wall_rho
         factor = alpha(sum_grad + wall_grad, sum_sq, self.h, self.mass)
         full = (count >= self.full_neighbours) | (clip.wall_rho > 0)
-        bulk = full & (rho >= BULK * self.rho0) if BULK > 0 else np.zeros(len(z), dtype=bool)
+        bulk = full & (rho >= (BULK - ROUNDING) * self.rho0) if BULK > 0 else np.zeros(len(z), dtype=bool)
         report = self.report
         acc = gravity
         if viscosity_mu > 0.0 and len(i):
@@ -692,8 +701,11 @@ class DFSPHSolver:
             return clip.apply(ops.kick(v, k, i, j, grad, dt) - (dt * k) * wall_grad, k)
 
         def active_of(error):
-            return error > 0.0 if signed is None else (error > 0.0) | signed
+            # An error of rounding's size is none (``ROUNDING``): it would join the active set
+            # and dilute the stopping mean.
+            return error > tiny if signed is None else (error > tiny) | signed
 
+        tiny = ROUNDING * self.rho0
         total = np.zeros(n)
         iterations = 0
         error = error_of(rate(v))
