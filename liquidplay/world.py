@@ -58,9 +58,13 @@ class World:
         self.frame = 0
 
     def step(self, dt: float) -> None:
-        """Advance everything by ``dt`` seconds in the order of the module docstring."""
+        """Advance everything by ``dt`` seconds in the order of the module docstring. A
+        ``ValueError`` the fluid raises for the Space (``Fluid.check_step``) comes before
+        anything moves."""
         dt = time_step(dt)
         fluid, fields = self.fluid, self.fields
+        if fluid is not None:
+            fluid.check_step()  # a frame the fluid refuses must not have run its fields first
         if fields is not None:
             if fluid is not None and fluid.count:
                 dv = fields.apply_to_particles(fluid.positions, fluid.velocities, dt, self.field_relaxation)

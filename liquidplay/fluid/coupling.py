@@ -370,10 +370,40 @@ class BodyCoupling:
         self._reach = np.ones(len(bodies))
         np.maximum.at(self._reach, self.owner, self.reach)
 
-    def begin_step(self, dt_sub: float) -> None:
-        """Read the bodies' state (once per step: a Python loop over bodies, not particles)."""
+    def check(self) -> tuple | None:
+        """Read the bodies' state and raise ValueError for one the water cannot push
+        (``_check_bodies``); returns the state for ``begin_step``, None without bodies. The fluid
+        calls it before its step changes anything, so a refused step leaves it as it was."""
+        if not self.count:
+            return None
+        state = self._read_state()
+        cog, inv_m, inv_i, friction, pos, rot, vel, w = state
+        self._check_bodies(pos, rot, vel, w, inv_m, inv_i)
+        return state
+
+    def begin_step(self, dt_sub: float, state: tuple | None = None) -> None:
+        """Take the bodies' state for this step: ``state`` from ``check``, or read now (once per
+        step: a Python loop over bodies, not particles)."""
         nb = len(self.bodies)
         self.dt_sub = dt_sub
+        if state is None:
+            state = self.check()
+        cog, inv_m, inv_i, friction, pos, rot, vel, w = state
+        self.friction = friction
+        # Each step sweeps from the bodies' actual poses: the fluid advances them exactly as the
+        # coming space.step will (kinematic) or nearly (dynamic: contacts and joints differ), and
+        # sweeping from the fluid's own end pose instead would replay that difference as a push.
+        self.pos, self.rot, self.cog_local = pos, rot, cog
+        self.vel, self.w, self.inv_m, self.inv_i = vel, w, inv_m, inv_i
+        self._v0, self._w0 = vel.copy(), w.copy()
+        self.impulses = np.zeros(len(self.shapes), dtype=complex)
+        self._j = np.zeros(nb, dtype=complex)
+        self._tau = np.zeros(nb)
+
+    def _read_state(self) -> tuple:
+        """(cog, 1/mass, 1/moment, friction, position, rotation, velocity, angular velocity) of
+        the bodies as pymunk holds them now."""
+        nb = len(self.bodies)
         cog, inv_m, inv_i, friction = self._read_constants()
         state = self._batch_state()
         if state is not None:
@@ -391,17 +421,7 @@ class BodyCoupling:
                 v = body.velocity
                 vel[b] = complex(v.x, v.y)
                 w[b] = body.angular_velocity
-        self._check_bodies(pos, rot, vel, w, inv_m, inv_i)
-        self.friction = friction
-        # Each step sweeps from the bodies' actual poses: the fluid advances them exactly as the
-        # coming space.step will (kinematic) or nearly (dynamic: contacts and joints differ), and
-        # sweeping from the fluid's own end pose instead would replay that difference as a push.
-        self.pos, self.rot, self.cog_local = pos, rot, cog
-        self.vel, self.w, self.inv_m, self.inv_i = vel, w, inv_m, inv_i
-        self._v0, self._w0 = vel.copy(), w.copy()
-        self.impulses = np.zeros(len(self.shapes), dtype=complex)
-        self._j = np.zeros(nb, dtype=complex)
-        self._tau = np.zeros(nb)
+        return cog, inv_m, inv_i, friction, pos, rot, vel, w
 
     def _read_constants(self):
         """Each body's centre of gravity (complex, body frame), 1/mass and 1/moment (0 for a

@@ -722,6 +722,9 @@ class Fluid:
             x0, y0, x1, y1 = (float(b) for b in box)
         except (TypeError, ValueError):
             raise ValueError(f"add_box: box must be four numbers (x0, y0, x1, y1), got {box!r}") from None
+        if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+            # Before min/max, which pass a NaN in one order and drop it in the other.
+            raise ValueError(f"add_box: coordinates must be finite, got {(x0, y0, x1, y1)!r}")
         kind = self._kind_arg(kind, "add_box")
         pts = self._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1), "add_box")
         return self._fill(pts, kind, velocity, exclude)
@@ -783,8 +786,9 @@ class Fluid:
         """Move the particles at ``indices`` (rows or a mask, as ``remove``) to ``positions``
         (k, 2) px (rules, terrain push-out).
 
-        Velocities are kept; the next step starts its walls test from the new positions (a
-        position outside the bounds is put back inside by that step's collision pass).
+        Velocities are kept; the next step starts its walls test from the new positions. A
+        position outside the bounds is moved onto them, a particle radius in, as ``add_particles``
+        does: the particles are always inside the bounds.
         """
         idx = self._rows(indices, "set_positions")
         try:
@@ -794,7 +798,9 @@ class Fluid:
         if pts is None or len(idx) != len(pts) or not np.all(np.isfinite(pts)):
             raise ValueError(f"set_positions needs one finite (x, y) per index ({len(idx)}), "
                              f"got {np.shape(positions)}")
-        self._z[idx] = pts[:, 0] + 1j * pts[:, 1]
+        x0, y0, x1, y1 = self.bounds
+        r = self.radius
+        self._z[idx] = np.clip(pts[:, 0], x0 + r, x1 - r) + 1j * np.clip(pts[:, 1], y0 + r, y1 - r)
         anchor = self._extras.anchor
         if anchor is not None:
             held = ~np.isnan(anchor.real.take(idx))
@@ -971,11 +977,12 @@ class Fluid:
         """Advance the fluid by ``dt`` seconds, a positive finite number (keep dt fixed: a
         varying step adds energy); ValueError otherwise, with the fluid left as it was."""
         dt = time_step(dt)
+        bodies = self._check_step()
         for spout in self.spouts:
             spout.emit(self, dt, self._rng)
         walls, sensors = self._begin_step()
         if self.count:
-            self._substeps(dt, walls)
+            self._substeps(dt, walls, bodies)
 
         # Groups, colour mixing, lifetimes (liquidplay.fluid.behaviours): after the solver, before
         # the drains and the contact report, which then see only the living.
@@ -1053,6 +1060,23 @@ class Fluid:
             v = np.where(fast, v * (vmax / np.where(fast, speed, 1.0)), v)
         return v
 
+    def check_step(self) -> None:
+        """Raise now the ValueError the next ``step`` would raise for the Space: non-finite
+        ``space.gravity``, a static shape with non-finite geometry, a body the water cannot push
+        (non-finite state, too light). ``World.step`` calls it before the fields act, so a
+        refused frame changes nothing."""
+        self._check_step()
+
+    def _check_step(self) -> tuple | None:
+        """Everything a step reads from the Space, checked before it changes anything (spouts
+        emit first): ``space.gravity``, the static walls' geometry and the bodies' state, each a
+        ValueError naming it. Returns the bodies' state for the coupling (``BodyCoupling.check``)."""
+        self._gravity_vector()
+        wall_shapes, moving, _ = self._split_shapes()
+        self._current_walls(wall_shapes)
+        self._coupling.select(moving)
+        return self._coupling.check()
+
     def _begin_step(self) -> tuple[Colliders, list[pymunk.Shape]]:
         """The step's walls (colliders) and sensors; the bodies' shapes selected for coupling,
         the contacts and the wall impulses cleared."""
@@ -1066,9 +1090,10 @@ class Fluid:
         self._touching = np.full(self.count, -1, dtype=np.intp)
         return walls, sensors
 
-    def _substeps(self, dt: float, walls: Colliders) -> None:
+    def _substeps(self, dt: float, walls: Colliders, bodies: tuple | None = None) -> None:
         """Run the solver's pipeline of passes (``liquidplay.fluid.pipeline``) once per substep:
-        ``FluidDef.substeps`` for PBF, as many as the CFL bound asks for SPH."""
+        ``FluidDef.substeps`` for PBF, as many as the CFL bound asks for SPH. ``bodies``: the
+        bodies' state ``_check_step`` read (None: read it now)."""
         d = self.definition
         passes = pipeline.passes_for(d.solver)
         if d.solver == "pbf":
@@ -1087,7 +1112,7 @@ class Fluid:
         cp = self._coupling
         coupled = cp.count > 0
         if coupled:
-            cp.begin_step(dt_sub)
+            cp.begin_step(dt_sub, bodies)
         self.last_iterations = []
         for _ in range(n_sub):
             state = pipeline.Substep(dt_sub, walls, coupled)
@@ -1184,7 +1209,9 @@ class Fluid:
 
     def query_shape(self, shape: pymunk.Shape) -> np.ndarray:
         """Sorted ids of the particles touching ``shape`` (a Circle, Segment or Poly, where its
-        body now is): the centre within the particle radius of the shape."""
+        body now is): the centre within the particle radius of the shape. A shape without a
+        body is taken in world coordinates; pymunk holds a shape's body weakly, so keep a
+        reference to a body made only for a query, or the shape may lose it."""
         return self._queries().touching_shape(shape, self.radius)
 
     def raycast_all(self, a, b) -> RayHits:
