@@ -107,6 +107,8 @@ def fill_points(fluid, box=None, circle=None, shape=None, exclude=None) -> np.nd
             x0, y0, x1, y1 = (float(b) for b in box)
         except (TypeError, ValueError):
             raise ValueError(f"create_group: box must be (x0, y0, x1, y1), got {box!r}") from None
+        if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+            raise ValueError(f"create_group: box coordinates must be finite, got {box!r}")
         pts = fluid._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1), "create_group")
     elif circle is not None:
         try:
@@ -346,6 +348,11 @@ class GroupTable:
         # Rigid: exactly on the fit, moving with the group's momenta.
         z_new = np.where(rigid, goal, z_new)
         v_new = np.where(rigid, rigid_velocity(v, z - c.take(g), arm, g, n_groups, count), v_new)
+        # The fit may put a particle past the bounds (a group pressed into a corner turns its rest
+        # shape there): back onto them, a particle radius in, as everywhere else.
+        x0, y0, x1, y1 = fluid.bounds
+        r = fluid.radius
+        z_new = np.clip(z_new.real, x0 + r, x1 - r) + 1j * np.clip(z_new.imag, y0 + r, y1 - r)
         # New arrays, not writes into the old: the query index knows positions by their array.
         z_all = fluid._z.copy()
         z_all[shaped] = z_new
