@@ -577,9 +577,8 @@ class Fluid:
     def add_particles(self, positions, velocities=None, kind: int | str = 0) -> np.ndarray:
         """Append particles; returns their ids. ``positions`` (n, 2) in Space units (n may be 0;
         one (x, y) is one particle; a point outside the bounds is moved onto them, a particle
-        radius in), ``velocities`` one
-        (vx, vy) or one per particle (Space units/s), ``kind`` an index into
-        ``FluidDef.kinds`` or a kind's name."""
+        radius in), ``velocities`` one (vx, vy) or one per particle (Space units/s), ``kind`` an
+        index into ``FluidDef.kinds`` or a kind's name."""
         try:
             pts = np.asarray(positions, dtype=float)
         except (TypeError, ValueError):

@@ -349,10 +349,12 @@ class GroupTable:
         z_new = np.where(rigid, goal, z_new)
         v_new = np.where(rigid, rigid_velocity(v, z - c.take(g), arm, g, n_groups, count), v_new)
         # The fit may put a particle past the bounds (a group pressed into a corner turns its rest
-        # shape there): back onto them, a particle radius in, as everywhere else.
+        # shape there): its centre is put back onto them. Onto the bounds themselves, not a
+        # particle radius in as the collision pass does: a rigid group slid against a bound fits
+        # up to 1.3 px into that margin (the next step's projection takes it back out), and
+        # clamping there would bend it by 7 %.
         x0, y0, x1, y1 = fluid.bounds
-        r = fluid.radius
-        z_new = np.clip(z_new.real, x0 + r, x1 - r) + 1j * np.clip(z_new.imag, y0 + r, y1 - r)
+        z_new = np.clip(z_new.real, x0, x1) + 1j * np.clip(z_new.imag, y0, y1)
         # New arrays, not writes into the old: the query index knows positions by their array.
         z_all = fluid._z.copy()
         z_all[shaped] = z_new
