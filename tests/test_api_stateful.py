@@ -55,7 +55,7 @@ KINDS = {"pbf": (WATER, STEAM, OIL, GOO, SAND), "sph": (WATER, STEAM, OIL, GOO),
 viscosity, grains), so every optional pass runs somewhere."""
 
 SCALE = max(1, int(os.environ.get("LIQUIDPLAY_API_FUZZ", "1")))
-EXAMPLES = 6 * SCALE
+EXAMPLES = 12 * SCALE
 STEPS = 30
 
 
@@ -508,13 +508,19 @@ class Twin:
     1e-5 px three frames on), while a backend that computes something else shows at once (the
     DFSPH solves' rounding threshold did: 2 px/s in one substep).
 
-    A DFSPH call in which a conjugate-gradient solve stopped at its iteration cap, unconverged,
-    is compared by its particles and outcome only: CG in floating point is not forward stable,
-    and on such a system (60 particles put on one bound: 50 iterations, error 0.08) the
-    backends' rounding comes out 3.4e-5 of the largest speed apart after one substep."""
+    DFSPH's solves stop at a tolerance, and the iterate they stop at carries the rounding of
+    every conjugate-gradient step, amplified by the system's condition: a third of a pool put on
+    one point comes out 3e-6 px apart after one frame with both solves converged. DFSPH is held
+    to ``DFSPH_AGREE`` instead (the threshold defect above was 7e-3 of the speed, 0.013 px);
+    a call in which a solve stopped at its iteration cap, unconverged, by its particles and
+    outcome only (60 particles put on one bound: 50 iterations, error 0.08, the backends 3.4e-5
+    of the largest speed apart after one substep)."""
 
     AGREE = 1e-6
     """px (and px/s, relative to the largest speed plus 1) after one call from the same state."""
+    DFSPH_AGREE = 1e-3
+    """The same for DFSPH, as a share of the spacing (px) and of the largest speed plus 1: its
+    solves' tolerances are 1e-3 of ρ0."""
 
     def __init__(self, solver: str) -> None:
         self.scenes = (Scene("numpy", solver), Scene("numba", solver))
@@ -558,16 +564,19 @@ class Twin:
         if not strict:
             return
         tol = self.AGREE
+        tol_p = self.DFSPH_AGREE * SPACING if fa.definition.solver == "dfsph" else tol
+        tol_v = self.DFSPH_AGREE if fa.definition.solver == "dfsph" else tol
         if fa.count:
-            assert np.abs(fa.positions[oa] - fb.positions[ob]).max() <= tol, "positions differ between backends"
+            assert np.abs(fa.positions[oa] - fb.positions[ob]).max() <= tol_p, "positions differ between backends"
             vscale = 1.0 + np.abs(fa.velocities).max()
-            assert np.abs(fa.velocities[oa] - fb.velocities[ob]).max() <= tol * vscale, "velocities differ"
+            assert np.abs(fa.velocities[oa] - fb.velocities[ob]).max() <= tol_v * vscale, "velocities differ"
         ga, gb = (s.flock for s in self.scenes)
         assert ga.count == gb.count
         if ga.count:
-            assert np.abs(ga.positions - gb.positions).max() <= tol, "agents differ between backends"
+            assert np.abs(ga.positions - gb.positions).max() <= tol_p, "agents differ between backends"
         for (ba, _), (bb, _) in zip(*(s.bodies for s in self.scenes)):
-            assert abs(ba.position - bb.position) <= tol and abs(ba.velocity - bb.velocity) <= tol * (1 + abs(ba.velocity))
+            assert abs(ba.position - bb.position) <= tol_p
+            assert abs(ba.velocity - bb.velocity) <= tol_v * (1 + abs(ba.velocity))
 
     def check(self) -> None:
         for scene in self.scenes:
