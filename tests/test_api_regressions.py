@@ -315,3 +315,20 @@ def test_a_nan_corner_of_a_fill_is_refused_in_any_position(box):
         fluid.add_box(box)
     with pytest.raises(ValueError, match="create_group"):
         fluid.create_group(box=box)
+
+
+@pytest.mark.parametrize("exclude", [lambda p: np.zeros(3, dtype=bool), lambda p: np.zeros((len(p), 2), dtype=bool)])
+def test_an_exclude_of_the_wrong_shape_is_named(exclude):
+    # numpy's boolean-index IndexError came out of add_box.
+    fluid = _fluid()
+    with pytest.raises(ValueError, match="exclude must return one bool per point"):
+        fluid.add_box((120, 120, 160, 160), exclude=exclude)
+    with pytest.raises(ValueError, match="exclude must return one bool per point"):
+        fluid.create_group(box=(120, 120, 160, 160), exclude=exclude)
+    assert fluid.count == 64
+
+
+def test_an_exclude_mask_of_numbers_is_read_as_truth_values():
+    fluid = _fluid()
+    ids = fluid.add_box((120, 120, 160, 160), exclude=lambda p: (p[:, 0] > 140).astype(int))
+    assert len(ids) and fluid.positions[-len(ids):, 0].max() <= 140

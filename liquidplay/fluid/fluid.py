@@ -376,6 +376,15 @@ class FluidDef:
         return self.spacing * self.smoothing_ratio
 
 
+def excluded(exclude, pts: np.ndarray) -> np.ndarray:
+    """The (n,) bool mask ``exclude(pts)`` returns for a fill's points ``pts`` (n, 2); ValueError
+    naming ``exclude`` unless it is one truth value per point."""
+    mask = np.asarray(exclude(pts))
+    if mask.shape != (len(pts),):
+        raise ValueError(f"exclude must return one bool per point ({len(pts)}), got shape {mask.shape}")
+    return mask.astype(bool)
+
+
 def _particle_array(name: str) -> property:
     """A read-write property for ``self.particles.<name>``."""
 
@@ -710,7 +719,7 @@ class Fluid:
 
     def _fill(self, pts: np.ndarray, kind: int, velocity, exclude) -> np.ndarray:
         if exclude is not None and len(pts):
-            pts = pts[~np.asarray(exclude(pts), dtype=bool)]
+            pts = pts[~excluded(exclude, pts)]
         return self.add_particles(self._outside_water(self._outside_walls(pts)), velocity, kind)
 
     def add_box(self, box, kind: int | str = 0, velocity=(0.0, 0.0), exclude=None) -> np.ndarray:

@@ -129,7 +129,9 @@ def fill_points(fluid, box=None, circle=None, shape=None, exclude=None) -> np.nd
                              verts.imag.max() + r, "create_group")
         pts = pts[shape_distance(pts[:, 0] + 1j * pts[:, 1], verts, r) <= 0]
     if exclude is not None and len(pts):
-        pts = pts[~np.asarray(exclude(pts), dtype=bool)]
+        from liquidplay.fluid.fluid import excluded  # fluid imports this module
+
+        pts = pts[~excluded(exclude, pts)]
     return fluid._outside_water(fluid._outside_walls(pts))
 
 
