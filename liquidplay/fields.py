@@ -17,7 +17,9 @@ Primitives (frozen definitions with full defaults):
 * :class:`FanFlow` – a cone of uniform flow along the fan axis, ``speed · (1 − r/range)^falloff``.
 
 Each may be confined to a :class:`BoxRegion` or :class:`CircleRegion` (zero outside), and a
-:class:`Fields` container switches them on and off at run time.
+:class:`Fields` container switches them on and off at run time. Every primitive and region
+checks its numbers when made (and when ``Fields.replace`` remakes it): a non-finite number, a
+core or range that is not positive, a spread outside (0, π) raise ``ValueError`` naming the field.
 """
 
 from __future__ import annotations
