@@ -332,3 +332,34 @@ def test_an_exclude_mask_of_numbers_is_read_as_truth_values():
     fluid = _fluid()
     ids = fluid.add_box((120, 120, 160, 160), exclude=lambda p: (p[:, 0] > 140).astype(int))
     assert len(ids) and fluid.positions[-len(ids):, 0].max() <= 140
+
+
+@needs_numba
+@pytest.mark.xfail(strict=True, reason="open: with grains, particles put exactly on one point make the two backends' "
+                   "density solves differ by 5e-3 px in one substep (found by test_api_stateful at "
+                   "LIQUIDPLAY_API_FUZZ=6); not yet reduced further")
+def test_pbf_backends_agree_with_grains_and_coincident_particles():
+    fluids = []
+    for backend in ("numpy", "numba"):
+        space = pymunk.Space()
+        space.gravity = (0, 900)
+        kinds = (FluidKind(), FluidKind("sand", grain_friction=0.6))
+        fluid = Fluid(space, FluidDef(spacing=8.0, backend=backend, kinds=kinds, bounds=(0, 0, 160, 120)))
+        fluid.add_box((1, 0, 56, 31), kind=1)
+        fluid.step(1 / 60)
+        rng = np.random.default_rng(60)
+        x, y = rng.uniform(-300, 500, 60), rng.uniform(-300, 500, 60)
+        fluid.add_particles(np.stack((x, y), axis=1))  # clamped onto the bounds: some coincide
+        fluids.append(fluid)
+    a, b = fluids
+    oa, ob = np.argsort(a.ids), np.argsort(b.ids)
+    z = b._z.copy()
+    z[ob] = a._z[oa]
+    b._z = z  # one state: the first step's rounding (1e-14 px) taken out
+    v = b._v.copy()
+    v[ob] = a._v[oa]
+    b._v = v
+    for fluid in fluids:
+        fluid.step(1 / 60)
+    oa, ob = np.argsort(a.ids), np.argsort(b.ids)
+    assert np.abs(a.positions[oa] - b.positions[ob]).max() < 1e-6
