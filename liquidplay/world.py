@@ -26,6 +26,8 @@ import math
 
 import pymunk
 
+from liquidplay.ranges import time_step
+
 __all__ = ["World"]
 
 
@@ -56,10 +58,13 @@ class World:
         self.frame = 0
 
     def step(self, dt: float) -> None:
-        """Advance everything by ``dt`` seconds in the order of the module docstring."""
-        if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        """Advance everything by ``dt`` seconds in the order of the module docstring. A
+        ``ValueError`` the fluid raises for the Space (``Fluid.check_step``) comes before
+        anything moves."""
+        dt = time_step(dt)
         fluid, fields = self.fluid, self.fields
+        if fluid is not None:
+            fluid.check_step()  # a frame the fluid refuses must not have run its fields first
         if fields is not None:
             if fluid is not None and fluid.count:
                 dv = fields.apply_to_particles(fluid.positions, fluid.velocities, dt, self.field_relaxation)

@@ -107,6 +107,8 @@ def fill_points(fluid, box=None, circle=None, shape=None, exclude=None) -> np.nd
             x0, y0, x1, y1 = (float(b) for b in box)
         except (TypeError, ValueError):
             raise ValueError(f"create_group: box must be (x0, y0, x1, y1), got {box!r}") from None
+        if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+            raise ValueError(f"create_group: box coordinates must be finite, got {box!r}")
         pts = fluid._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1), "create_group")
     elif circle is not None:
         try:
@@ -127,7 +129,9 @@ def fill_points(fluid, box=None, circle=None, shape=None, exclude=None) -> np.nd
                              verts.imag.max() + r, "create_group")
         pts = pts[shape_distance(pts[:, 0] + 1j * pts[:, 1], verts, r) <= 0]
     if exclude is not None and len(pts):
-        pts = pts[~np.asarray(exclude(pts), dtype=bool)]
+        from liquidplay.fluid.fluid import excluded  # fluid imports this module
+
+        pts = pts[~excluded(exclude, pts)]
     return fluid._outside_water(fluid._outside_walls(pts))
 
 
@@ -346,6 +350,13 @@ class GroupTable:
         # Rigid: exactly on the fit, moving with the group's momenta.
         z_new = np.where(rigid, goal, z_new)
         v_new = np.where(rigid, rigid_velocity(v, z - c.take(g), arm, g, n_groups, count), v_new)
+        # The fit may put a particle past the bounds (a group pressed into a corner turns its rest
+        # shape there): its centre is put back onto them. Onto the bounds themselves, not a
+        # particle radius in as the collision pass does: a rigid group slid against a bound fits
+        # up to 1.3 px into that margin (the next step's projection takes it back out), and
+        # clamping there would bend it by 7 %.
+        x0, y0, x1, y1 = fluid.bounds
+        z_new = np.clip(z_new.real, x0, x1) + 1j * np.clip(z_new.imag, y0, y1)
         # New arrays, not writes into the old: the query index knows positions by their array.
         z_all = fluid._z.copy()
         z_all[shaped] = z_new
@@ -360,9 +371,7 @@ def create_group(fluid, box=None, circle=None, shape=None, kind: int = 0, flags=
     mode = parse_flags(flags)
     stiffness = check_fraction("stiffness", stiffness, GROUP_STIFFNESS)
     damping = check_fraction("damping", damping, GROUP_DAMPING)
-    if not (isinstance(kind, (int, np.integer)) and 0 <= int(kind) < len(fluid.definition.kinds)):
-        raise ValueError(f"create_group: kind: got {kind!r}, expected an integer in "
-                         f"[0, {len(fluid.definition.kinds) - 1}]")
+    kind = fluid._kind_arg(kind, "create_group")
     pts = fill_points(fluid, box, circle, shape, exclude)
     if len(pts) == 0:
         raise ValueError("create_group: the region holds no particles (a group needs at least 1): it is "
