@@ -423,15 +423,35 @@ class Flock:
 
     def attach(self, index: int, body) -> None:
         """Tie agent ``index`` to a pymunk body: the agent takes the body's position and
-        velocity, and its steering acceleration is applied to the body as a force (mass × a)."""
-        self.detach(index)
-        self._attached.append((int(index), body))
-        self._pos[index] = tuple(body.position)
-        self._vel[index] = tuple(body.velocity)
+        velocity, and its steering acceleration is applied to the body as a force (mass × a).
+        ValueError, with nothing changed, for an index that names no agent or a body whose
+        position or velocity is not finite; TypeError for something that is not a pymunk Body."""
+        import pymunk
+
+        i = self._agent(index, "attach")
+        if not isinstance(body, pymunk.Body):
+            raise TypeError(f"Flock.attach: body must be a pymunk.Body, got {type(body).__name__}")
+        if not all(math.isfinite(v) for v in (*body.position, *body.velocity)):
+            raise ValueError(f"Flock.attach: the body's position {tuple(body.position)} and velocity "
+                             f"{tuple(body.velocity)} must be finite")
+        self.detach(i)
+        self._attached.append((i, body))
+        self._pos[i] = tuple(body.position)
+        self._vel[i] = tuple(body.velocity)
 
     def detach(self, index: int) -> None:
-        """Free agent ``index`` from its body (if any)."""
-        self._attached = [(i, b) for i, b in self._attached if i != int(index)]
+        """Free agent ``index`` from its body (if any). ValueError for an index that names no agent."""
+        i = self._agent(index, "detach")
+        self._attached = [(j, b) for j, b in self._attached if j != i]
+
+    def _agent(self, index, what: str) -> int:
+        """``index`` as an agent's row: an integer in [0, count), not a bool (ValueError otherwise,
+        naming the call ``what``)."""
+        if isinstance(index, (bool, np.bool_)) or not isinstance(index, (int, np.integer)) \
+                or not 0 <= index < self.count:
+            raise ValueError(f"Flock.{what}: index must be an integer in [0, {self.count - 1}] "
+                             f"(the agents added so far), got {index!r}")
+        return int(index)
 
     # ---------------------------------------------------------------------------------------
 

@@ -419,6 +419,33 @@ def test_attached_agent_follows_and_pushes_its_body():
     assert body.position.x > 120.0  # the agent's steering moved the body toward its goal
 
 
+@pytest.mark.parametrize("index", [-1, 1, 1.0, True, "0"])
+def test_attach_and_detach_refuse_an_index_that_names_no_agent(index):
+    """One agent: -1 would wrap to it, 1 is past the end, 1.0, True and "0" are not rows. Each is
+    a ValueError naming the call, and nothing is attached."""
+    body = pymunk.Body(2.0, 100.0)
+    flock = Flock(None, FlockDef(), seed=0)
+    flock.add([[0.0, 0.0]], [[0.0, 0.0]])
+    with pytest.raises(ValueError, match="Flock.attach: index"):
+        flock.attach(index, body)
+    with pytest.raises(ValueError, match="Flock.detach: index"):
+        flock.detach(index)
+    flock.step(DT)  # nothing was tied to the body
+    assert tuple(body.position) == (0.0, 0.0) and tuple(body.force) == (0.0, 0.0)
+
+
+def test_attach_refuses_what_is_not_a_body_or_a_body_that_is_not_finite():
+    flock = Flock(None, FlockDef(), seed=0)
+    flock.add([[0.0, 0.0]], [[0.0, 0.0]])
+    with pytest.raises(TypeError, match="pymunk.Body"):
+        flock.attach(0, (10.0, 10.0))
+    body = pymunk.Body(2.0, 100.0)
+    body.velocity = (math.nan, 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        flock.attach(0, body)
+    np.testing.assert_array_equal(flock.positions, [[0.0, 0.0]])
+
+
 @pytest.mark.parametrize("view_angle", [math.radians(270.0), 2.0 * math.pi])
 def test_compiled_neighbour_rules_agree_with_the_numpy_reference(view_angle):
     """The numba pass over the pairs (separation, alignment, cohesion) and the numpy gathers
