@@ -57,6 +57,18 @@ class World:
         self.time = 0.0
         self.frame = 0
 
+    def _check_bodies(self) -> None:
+        """A dynamic body with no mass or no moment (one whose shapes were all removed, or that
+        never had any and was given none by hand) makes pymunk's ``space.step`` fail an assertion
+        after the fluid and the flock have moved: refuse the frame first, naming the body."""
+        import pymunk
+
+        for body in self.space.bodies:
+            if body.body_type == pymunk.Body.DYNAMIC and not (body.mass > 0.0 and body.moment > 0.0):
+                raise ValueError(f"World.step: dynamic body {body!r} has mass {body.mass} and moment "
+                                 f"{body.moment}: give it shapes with a density, or a mass and a moment, "
+                                 "or remove it from the Space")
+
     def step(self, dt: float) -> None:
         """Advance everything by ``dt`` seconds in the order of the module docstring. A
         ``ValueError`` the fluid raises for the Space (``Fluid.check_step``) comes before
@@ -65,6 +77,7 @@ class World:
         fluid, fields = self.fluid, self.fields
         if fluid is not None:
             fluid.check_step()  # a frame the fluid refuses must not have run its fields first
+        self._check_bodies()
         if fields is not None:
             if fluid is not None and fluid.count:
                 dv = fields.apply_to_particles(fluid.positions, fluid.velocities, dt, self.field_relaxation)

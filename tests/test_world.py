@@ -50,3 +50,29 @@ def test_flock_state_is_read_only_like_the_fluids():
             view[0] = view[0]
     flock.set_velocities(1, (0.0, 50.0))
     assert flock.velocities[1].tolist() == [0.0, 50.0]
+
+
+def test_a_dynamic_body_without_mass_is_refused_before_anything_moves():
+    """A dynamic body whose only shape was removed has mass and moment 0: pymunk would step it
+    to a NaN position without a word. World.step refuses the frame first, naming the body; a
+    shapeless body given a mass and a moment by hand steps as pymunk has it."""
+    space = pymunk.Space()
+    space.gravity = (0.0, 980.0)
+    body = pymunk.Body()
+    body.position = (100.0, 100.0)
+    ball = pymunk.Circle(body, 5.0)
+    ball.density = 1.0
+    space.add(body, ball)
+    fluid = Fluid(space, FluidDef(bounds=(0, 0, 300, 300)))
+    fluid.add_box((20, 200, 280, 290))
+    world = World(space, fluid=fluid)
+    world.step(1 / 60)
+    space.remove(ball)
+    positions = fluid.positions.copy()
+    with pytest.raises(ValueError, match="dynamic body .* mass 0.0"):
+        world.step(1 / 60)
+    np.testing.assert_array_equal(fluid.positions, positions)
+    assert world.frame == 1 and np.isfinite(tuple(body.position)).all()
+    body.mass, body.moment = 2.0, 50.0
+    world.step(1 / 60)
+    assert world.frame == 2 and body.velocity.y > 0.0
