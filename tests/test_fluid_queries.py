@@ -210,3 +210,21 @@ def test_a_body_placed_into_cleared_water_floats_calmly_and_one_placed_over_wate
     assert abs(body.position.y - _surface(fluid, body.position.x)) < fluid.definition.spacing
     _, _, _, splash = _pool_with_box_placed_into_it(backend, clear=False)
     assert splash > 1000
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_ray_from_far_away_hits_what_the_same_ray_inside_the_bounds_hits(backend):
+    """A ray's segment is clipped to the particles' reach before it is cast: a ray from 10¹⁴ px
+    away along the same line enters the same particles in the same order at the same points (its
+    squared length, 4·10²⁸, and the pieces of its broad phase, ~3·10⁹ px each, are out of the
+    cast's way), and an end point past ±10¹⁵ px, where a float no longer resolves a particle, is
+    a ValueError rather than an empty answer."""
+    fluid = _cloud(backend)
+    near = fluid.raycast_all((-20.0, 150.0), (420.0, 150.0))
+    far = fluid.raycast_all((-1e14, 150.0), (1e14, 150.0))
+    assert len(near) > 5
+    assert far.ids.tolist() == near.ids.tolist()
+    np.testing.assert_allclose(far.points, near.points, rtol=0, atol=1e-9)
+    assert np.all(np.diff(far.fractions) >= 0.0) and np.all(np.abs(far.fractions - 0.5) < 1e-11)
+    with pytest.raises(ValueError, match="within"):
+        fluid.raycast((-1e300, 150.0), (1e300, 150.0))

@@ -163,10 +163,31 @@ class QueryIndex:
         return np.sort(self.ids.take(s[d <= radius]))
 
     def ray(self, a: complex, b: complex, radius: float) -> RayHits:
-        """Every particle of ``radius`` the segment a→b enters, nearest first."""
+        """Every particle of ``radius`` the segment a→b enters, nearest first. The segment is
+        first clipped to the particles' extent grown by the radius, so that a ray of any finite
+        length (its squared length may overflow a float) is cast over the part that can hit;
+        fractions stay along the whole a→b. ValueError for an end point beyond ``RAY_REACH``."""
+        if max(abs(a.real), abs(a.imag), abs(b.real), abs(b.imag)) > RAY_REACH:
+            raise ValueError(f"raycast: the segment's end points must lie within ±{RAY_REACH:g} px, got "
+                             f"({a.real:g}, {a.imag:g}) → ({b.real:g}, {b.imag:g})")
+        if len(self.keys) == 0 or a == b:
+            return _no_hits()
+        d = b - a
+        t0, t1 = _clip(a, d, self.z.real.min() - radius, self.z.imag.min() - radius,
+                       self.z.real.max() + radius, self.z.imag.max() + radius)
+        if t0 > t1:
+            return _no_hits()
+        if (t0, t1) != (0.0, 1.0):
+            hits = self._ray(a + t0 * d, a + t1 * d, radius)
+            frac = t0 + hits.fractions * (t1 - t0)
+            return RayHits(hits.ids, hits.points, hits.normals, frac)
+        return self._ray(a, b, radius)
+
+    def _ray(self, a: complex, b: complex, radius: float) -> RayHits:
+        """``ray`` on a segment that lies within the particles' reach."""
         d = b - a
         length = abs(d)
-        if length == 0.0 or len(self.keys) == 0:
+        if length == 0.0:
             return _no_hits()
         # The segment cut into pieces about half a cell row long, each piece's box grown by the
         # radius: the candidates hug the ray instead of filling its bounding box.
@@ -196,6 +217,28 @@ class QueryIndex:
         point = a + frac * d
         normal = (point - c.take(hit).take(order)) / radius
         return RayHits(ids, _pairs(point), _pairs(normal), frac)
+
+
+RAY_REACH = 1e15
+"""Largest |coordinate| of a ray's end points, px: a float there resolves 0.125 px, and a fraction
+along a segment that long resolves ~0.2 px; beyond it the ray's line is not defined to a
+particle's size."""
+
+
+def _clip(a: complex, d: complex, x0: float, y0: float, x1: float, y1: float) -> tuple[float, float]:
+    """The part [t0, t1] of the segment a + t·d, t ∈ [0, 1], inside the box (Liang–Barsky);
+    t0 > t1 when it misses the box."""
+    t0, t1 = 0.0, 1.0
+    for start, step, lo, hi in ((a.real, d.real, x0, x1), (a.imag, d.imag, y0, y1)):
+        if step == 0.0:
+            if not lo <= start <= hi:
+                return 1.0, 0.0
+            continue
+        u, v = (lo - start) / step, (hi - start) / step
+        if u > v:
+            u, v = v, u
+        t0, t1 = max(t0, u), min(t1, v)
+    return t0, t1
 
 
 def _no_hits() -> RayHits:
