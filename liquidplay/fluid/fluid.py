@@ -45,7 +45,7 @@ from liquidplay.fluid.groups import Group, create_group
 from liquidplay.fluid.kernels import spiky_density_scale
 from liquidplay.fluid.neighbors import CellIndex, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.particles import Particles
-from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of
+from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of, corners_of
 from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.fluid.tension import KindTension
 from liquidplay.fluid.viscosity import KindViscosity
@@ -733,15 +733,9 @@ class Fluid:
         """Fill the box (x0, y0, x1, y1) at rest spacing, skipping points inside walls and
         bodies and where water already is (``MERGE_REACH``); returns the new ids. ``exclude(points (n, 2)) -> bool (n,)`` drops more points
         (a terrain's ``solid_at``: cells deep inside a solid are far from its outline)."""
-        try:
-            x0, y0, x1, y1 = (float(b) for b in box)
-        except (TypeError, ValueError):
-            raise ValueError(f"add_box: box must be four numbers (x0, y0, x1, y1), got {box!r}") from None
-        if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
-            # Before min/max, which pass a NaN in one order and drop it in the other.
-            raise ValueError(f"add_box: coordinates must be finite, got {(x0, y0, x1, y1)!r}")
+        x0, y0, x1, y1 = corners_of(box, "add_box")
         kind = self._kind_arg(kind, "add_box")
-        pts = self._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1), "add_box")
+        pts = self._lattice(x0, y0, x1, y1, "add_box")
         return self._fill(pts, kind, velocity, exclude)
 
     def add_circle(self, center, radius: float, kind: int | str = 0, velocity=(0.0, 0.0),

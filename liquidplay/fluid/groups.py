@@ -39,7 +39,7 @@ import math
 import numpy as np
 
 from liquidplay.fluid.neighbors import find_pairs
-from liquidplay.fluid.queries import _world_outline, shape_distance
+from liquidplay.fluid.queries import _world_outline, corners_of, shape_distance
 from liquidplay.ranges import GROUP_DAMPING, GROUP_STIFFNESS, Range
 
 __all__ = ["FLAGS", "Group", "GroupTable", "create_group", "fill_points", "shape_fit"]
@@ -103,13 +103,7 @@ def fill_points(fluid, box=None, circle=None, shape=None, exclude=None) -> np.nd
     if len(given) != 1:
         raise ValueError(f"create_group: give exactly one of box, circle, shape (got {given or 'none'})")
     if box is not None:
-        try:
-            x0, y0, x1, y1 = (float(b) for b in box)
-        except (TypeError, ValueError):
-            raise ValueError(f"create_group: box must be (x0, y0, x1, y1), got {box!r}") from None
-        if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
-            raise ValueError(f"create_group: box coordinates must be finite, got {box!r}")
-        pts = fluid._lattice(min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1), "create_group")
+        pts = fluid._lattice(*corners_of(box, "create_group"), "create_group")
     elif circle is not None:
         try:
             (cx, cy), radius = circle

@@ -63,6 +63,19 @@ class RayHits:
         return len(self.ids)
 
 
+def corners_of(box, what: str) -> tuple[float, float, float, float]:
+    """``(x0, y0, x1, y1)`` of a fill's box given in either corner order, sorted; ValueError
+    naming ``what`` unless it is four finite numbers (a NaN is refused before min/max, which
+    would pass it in one order and drop it in the other)."""
+    try:
+        x0, y0, x1, y1 = (float(b) for b in box)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}: box must be four numbers (x0, y0, x1, y1), got {box!r}") from None
+    if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+        raise ValueError(f"{what}: box coordinates must be finite, got {box!r}")
+    return min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1)
+
+
 def box_of(aabb) -> tuple[float, float, float, float]:
     """``(x0, y0, x1, y1)`` of a 4-sequence or a ``pymunk.BB``; ValueError unless finite and
     ordered (x0 ≤ x1, y0 ≤ y1)."""
