@@ -36,7 +36,6 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, ru
 
 from liquidplay import (FanFlow, Fields, Flock, FlockDef, Fluid, FluidDef, FluidKind, SpoutDef, VortexFlow,
                         World)
-from liquidplay.fluid import dfsph
 from liquidplay.fluid.backend import numba_available
 
 BOUNDS = (0.0, 0.0, 160.0, 120.0)
@@ -82,30 +81,11 @@ class Scene:
         self.fields = Fields([FanFlow(position=(0.0, 60.0), direction=0.0, speed=150.0, name="fan"),
                               VortexFlow(center=(80.0, 60.0), circulation=2e4, name="swirl", enabled=False)])
         self.world = World(space, fluid=self.fluid, flock=self.flock, fields=self.fields)
-        self.capped = False
-        """Whether a DFSPH solve stopped at its iteration cap during the last call (``Twin``)."""
-        if solver == "dfsph":
-            self._watch_dfsph()
         self.bodies: list[tuple[pymunk.Body, list[pymunk.Shape]]] = []
         self.statics: list[pymunk.Shape] = []
         self.log: list[tuple[str, dict]] = []
         self.outcomes: list[str] = []
         self.failed = False
-
-    def _watch_dfsph(self) -> None:
-        """Make the DFSPH solver now (the first substep would, alike) and note when one of its
-        solves stops at ``dfsph_max_iterations`` instead of its tolerance."""
-        f = self.fluid
-        d = f.definition
-        solver = f._dfsph = dfsph.DFSPHSolver(d.spacing, f.h, d.rest_density, f.backend)
-        inner = solver._solve
-
-        def solve(*args, **kw):
-            out = inner(*args, **kw)
-            self.capped |= out[2] >= d.dfsph_max_iterations
-            return out
-
-        solver._solve = solve
 
     # -- bookkeeping -------------------------------------------------------------------------
     def snapshot(self) -> tuple:
@@ -528,12 +508,11 @@ class Twin:
             return None  # each scene keeps its own backend
         self.failed = True
         for scene in self.scenes:
-            scene.capped = False
             scene.do(action, **kw)
         a, b = self.scenes
         said = [s.outcomes[-1].split(": refused:")[0] for s in self.scenes]
         assert said[0] == said[1], f"{action}{kw}: numpy gave {a.outcomes[-1]!r}, numba {b.outcomes[-1]!r}"
-        self.compare(strict=not (a.capped or b.capped))
+        self.compare()
         self.sync()
         self.failed = False
         return None
@@ -553,12 +532,12 @@ class Twin:
         ga, gb = (s.flock for s in self.scenes)
         gb._pos[:], gb._vel[:] = ga._pos, ga._vel
 
-    def compare(self, strict: bool = True) -> None:
+    def compare(self) -> None:
         fa, fb = (s.fluid for s in self.scenes)
         assert fa.count == fb.count
         oa, ob = np.argsort(fa.ids), np.argsort(fb.ids)
         assert np.array_equal(fa.ids[oa], fb.ids[ob]) and np.array_equal(fa.kinds[oa], fb.kinds[ob])
-        if not strict or fa.definition.solver == "dfsph":
+        if fa.definition.solver == "dfsph":
             # DFSPH's solves stop at a tolerance, and a backend that stops one iteration
             # earlier ends the call elsewhere: from one synced state the two backends' pools
             # were seen 3.2 px apart after one step (a spout into a pool) and 2 px/s after an
