@@ -94,9 +94,11 @@ def _arrays(fluid: Fluid, s: Substep) -> dict:
 @needs_numba
 @pytest.mark.parametrize("solver, densities, fields", [(s, False, {}) for s in sorted(PIPELINES)]
                          + [("pbf", True, {}), ("sph", True, {}), ("pbf", False, WALLS), ("pbf", True, WALLS),
-                            ("pbf", False, {"pbf_kernel": "spiky"}), ("pbf", True, {**WALLS, "pbf_kernel": "spiky"})],
+                            ("pbf", False, {"pbf_kernel": "spiky"}), ("pbf", True, {**WALLS, "pbf_kernel": "spiky"}),
+                            ("pbf", False, {"pbf_kernel": "wendland", "smoothing_ratio": 2.3}),
+                            ("pbf", True, {**WALLS, "pbf_kernel": "wendland"})],
                          ids=["dfsph", "pbf", "sph", "pbf-densities", "sph-densities", "pbf-walls", "pbf-densities-walls",
-                              "pbf-spiky", "pbf-spiky-densities-walls"])
+                              "pbf-spiky", "pbf-spiky-densities-walls", "pbf-wendland", "pbf-wendland-densities-walls"])
 def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(solver, densities, fields):
     fluids = {name: _scene(solver, densities, **fields) for name in ("numpy", "numba")}
     assert fluids["numpy"]._z.tobytes() == fluids["numba"]._z.tobytes()  # deterministic start

@@ -1,7 +1,7 @@
 """PBF's density kernel (``FluidDef.pbf_kernel``) against finite differences and the rest lattice.
 
-With ``"spiky"`` the step of each iteration follows the true gradient of the constraint it
-projects; with the default ``"poly6"`` it does not (Macklin & Müller 2013 take poly6's density and
+With ``"spiky"`` and ``"wendland"`` the step of each iteration follows the true gradient of the
+constraint it projects; with ``"poly6"`` it does not (Macklin & Müller 2013 take poly6's density and
 the spiky kernel's gradient). Either way the calibrated rest lattice is at ρ0 exactly, so it is a
 fixed point of the solve, and the walls' rows complete a half lattice to the full one.
 """
@@ -18,11 +18,11 @@ from tests.conftest import BACKENDS
 
 SPACING = 6.0
 H = 2 * SPACING
-KERNELS = ["poly6", "spiky"]
+KERNELS = ["poly6", "spiky", "wendland"]
 
 
-def _kappa(kernel: str) -> float:
-    return kernels.spiky_density_scale(SPACING, H) if kernel == "spiky" else 0.0
+def _kernel(name: str) -> kernels.PbfKernel:
+    return kernels.pbf_kernel(name, SPACING, H)
 
 
 def _all_pairs(z: np.ndarray):
@@ -32,25 +32,28 @@ def _all_pairs(z: np.ndarray):
     return i[keep], j[keep], r2[keep]
 
 
-def _constraint(z: np.ndarray, kappa: float, mass: float, rho0: float) -> np.ndarray:
+def _constraint(z: np.ndarray, kernel: kernels.PbfKernel, mass: float, rho0: float) -> np.ndarray:
     i, j, r2 = _all_pairs(z)
-    return pbf.density(len(z), i, j, r2, H, mass, kappa) / rho0 - 1.0
+    return pbf.density(len(z), i, j, r2, H, mass, kernel) / rho0 - 1.0
 
 
-def _step_gradient(z: np.ndarray, k: int, kappa: float, mass: float, rho0: float) -> complex:
-    """∇_k C_k as the iteration takes it: (m/ρ0) c Σ_j (h − r)² r̂ (``pbf.gradient_constant``)."""
+def _step_gradient(z: np.ndarray, k: int, kernel: kernels.PbfKernel, mass: float, rho0: float) -> complex:
+    """∇_k C_k as the iteration takes it: (m/ρ0) c Σ_j slope r̂ (``PbfKernel.gradient_constant``,
+    ``gradient_share``)."""
     d = z[k] - np.delete(z, k)
     r = np.abs(d)
     near = r < H
-    return (mass / rho0) * pbf.gradient_constant(H, kappa) * complex(
-        np.sum((H - r[near]) ** 2 * d[near] / r[near]))
+    r, d = r[near], d[near]
+    return (mass / rho0) * kernel.gradient_constant * complex(
+        np.sum(kernels.gradient_share(r, H - r, kernel) * d / r))
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_the_iterations_step_is_the_constraints_own_gradient_only_with_the_spiky_kernel(kernel):
+def test_the_iterations_step_is_the_constraints_own_gradient_except_with_poly6(kernel):
     rng = np.random.default_rng(7)
     z = rng.uniform(0, 4 * H, 60) + 1j * rng.uniform(0, 4 * H, 60)
-    mass, rho0, kappa, eps = 1.7, 1.0, _kappa(kernel), 1e-5
+    mass, rho0, eps = 1.7, 1.0, 1e-5
+    name, kernel = kernel, _kernel(kernel)
     errors = []
     for k in range(60):
         if np.sum(np.abs(z - z[k]) < H) < 4:
@@ -60,11 +63,11 @@ def test_the_iterations_step_is_the_constraints_own_gradient_only_with_the_spiky
             plus, minus = z.copy(), z.copy()
             plus[k] += eps * unit
             minus[k] -= eps * unit
-            slope = (_constraint(plus, kappa, mass, rho0)[k] - _constraint(minus, kappa, mass, rho0)[k]) / (2 * eps)
+            slope = (_constraint(plus, kernel, mass, rho0)[k] - _constraint(minus, kernel, mass, rho0)[k]) / (2 * eps)
             numeric += slope * unit
-        errors.append(abs(_step_gradient(z, k, kappa, mass, rho0) - numeric) / abs(numeric))
+        errors.append(abs(_step_gradient(z, k, kernel, mass, rho0) - numeric) / abs(numeric))
     assert len(errors) > 30
-    if kernel == "spiky":
+    if name != "poly6":
         assert max(errors) < 1e-6
     else:
         # poly6's gradient vanishes as r → 0 and peaks at r = h/√5, the spiky one's grows to r = 0.
@@ -83,7 +86,9 @@ def test_the_rest_lattice_is_a_fixed_point_of_the_density_solve(backend, kernel)
     inside = np.all(np.abs(start - 200.0) < 100.0 - H, axis=1)
     rho = fluid.compute_densities()
     assert np.abs(rho[inside] / fluid.definition.rest_density - 1.0).max() < 1e-12
-    assert rho[~inside].max() < fluid.definition.rest_density  # the edge is under-dense: no pressure
+    # The edge is never over-dense (no pressure); its outermost rows lack neighbours.
+    assert rho[~inside].max() < fluid.definition.rest_density * (1 + 1e-12)
+    assert rho[~inside].min() < 0.9 * fluid.definition.rest_density
     for _ in range(10):
         fluid.step(1 / 60)
     end = np.array(fluid.positions)  # the fluid sorts its particles by cell: compare as sets
@@ -93,17 +98,17 @@ def test_the_rest_lattice_is_a_fixed_point_of_the_density_solve(backend, kernel)
 
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_the_bounds_rows_complete_a_half_lattice_to_the_rest_lattices_sum(kernel):
-    kappa = _kappa(kernel)
-    step, psi, _ = pbf.bound_rows(SPACING, H, kappa=kappa)
+    kernel = _kernel(kernel)
+    step, psi, _ = pbf.bound_rows(SPACING, H, kernel=kernel)
     d = 0.5 * SPACING  # a particle at rest one radius from the wall
     reach = int(math.ceil(H / SPACING)) + 1
     cols = np.arange(-reach, reach + 1) * SPACING
     rows = -np.arange(reach + 1) * SPACING  # its own row and those behind it, away from the wall
     r = np.hypot(*np.meshgrid(cols, rows)).ravel()
     r = r[r < H]
-    own = kernels.density_terms(H * H - r * r, H - r, kappa).sum()
+    own = kernels.density_share(H * H - r * r, H - r, kernel).sum()
     lattice_r = np.hypot(*np.meshgrid(cols, cols)).ravel()
     lattice_r = lattice_r[lattice_r < H]
-    lattice = kernels.density_terms(H * H - lattice_r ** 2, H - lattice_r, kappa).sum()
+    lattice = kernels.density_share(H * H - lattice_r ** 2, H - lattice_r, kernel).sum()
     beyond = np.interp(d, np.arange(len(psi)) * step, psi)
     assert own + beyond == pytest.approx(lattice, rel=1e-9)

@@ -18,6 +18,7 @@ import numpy as np
 from liquidplay.fluid import neighbors, pbf, sph
 from liquidplay.fluid.complex_product import fma_intrinsic, fused_multiply_add
 from liquidplay.fluid.neighbors import MAX_CANDIDATES, cell_keys, pairs_sorted
+from liquidplay.fluid.kernels import POLY6
 from liquidplay.fluid.scratch import FRESH, Scratch
 
 __all__ = ["NUMPY", "NumpyBackend", "NumbaBackend", "compiled_loop", "get_backend", "njit_cached", "numba_available"]
@@ -134,7 +135,7 @@ class NumpyBackend:
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                       clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0, inv_mass=None,
-                      bounds=None, body=None, wall=None, kappa=0.0):
+                      bounds=None, body=None, wall=None, kernel=None):
         """One PBF density iteration in place on ``z``; returns the densities. ``clamp``:
         (x_lo, y_lo, x_hi, y_hi) box the moved particles are then clipped to, or None;
         ``clamped`` (complex (n,), or None) accumulates each particle's move by that clip.
@@ -145,7 +146,7 @@ class NumpyBackend:
         ``bounds``: with it, (box, ``pbf.bound_rows``): the bounds' rows carry pressure.
         ``body``: (``body_rows.Frames``, ``body_rows.BodyRows``): the bodies' rows take part, or None;
         ``wall``: (Ψ, gradient, step factor) of the walls' density (``wall_list``), or None.
-        ``kappa``: 0 for poly6's density, κ for the spiky kernel's (``pbf.project_density``)."""
+        ``kernel``: the ``kernels.PbfKernel`` (None: poly6's density, ``pbf.project_density``)."""
         old = None
         if previous is not None:
             old = self._scratch("old_z", len(z), complex)
@@ -154,7 +155,7 @@ class NumpyBackend:
             frames, rows = body
             body = (frames.particle, *rows.sums(frames, z, self))
         rho = pbf.project_density(z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
-                                  self._scratch, inv_mass, bounds, body, wall, kappa)
+                                  self._scratch, inv_mass, bounds, body, wall, kernel)
         # In place, in the same order as previous + weight·(z − previous): no temporaries.
         if previous is not None:
             if weight != 1.0:
@@ -251,7 +252,7 @@ class NumbaBackend(NumpyBackend):
 
     def pbf_iteration(self, z, i, j, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                       clamp=None, clamped=None, clamped_previous=None, previous=None, weight=1.0, inv_mass=None,
-                      bounds=None, body=None, wall=None, kappa=0.0):
+                      bounds=None, body=None, wall=None, kernel=None):
         work_n, work_pairs = self._work(len(z), len(i))
         if body is not None:
             frames, rows = body
@@ -271,7 +272,8 @@ class NumbaBackend(NumpyBackend):
             inv_mass,
             *(_NO_BOUNDS if bounds is None else (np.asarray(bounds[0], dtype=float), *bounds[1])),
             *(_NO_BODY if body is None else body),
-            *((_NO_CLAMP, _NO_CLAMPED, _NO_CLAMP) if wall is None else wall), float(kappa))
+            *((_NO_CLAMP, _NO_CLAMPED, _NO_CLAMP) if wall is None else wall),
+            *((POLY6, 1.0, 1.0) if kernel is None else (kernel.code, kernel.scale, kernel.ref_ratio)))
 
     def xsph(self, v, z, i, j, rho, h, mass, strength, inv_mass=None, full=None, surface=1.0):
         if strength <= 0.0 or len(i) == 0:

@@ -69,23 +69,23 @@ import numpy as np
 
 from liquidplay.fluid.boundary import Colliders, edge_frames
 from liquidplay.fluid.neighbors import CellIndex
-from liquidplay.fluid.kernels import density_terms
+from liquidplay.fluid.kernels import density_share, gradient_share
 from liquidplay.fluid.pbf import lattice_beyond_wall
 from liquidplay.fluid.wall_list import _lookup, line_tables
 
 __all__ = ["BodyRows", "Faces", "Frames", "face_cuts", "face_shapes", "faces_of", "row_share", "rows_inside", "row_tables"]
 
 
-def row_tables(spacing: float, h: float, samples: int = 64, kappa: float = 0.0):
+def row_tables(spacing: float, h: float, samples: int = 64, kernel=None):
     """The rest lattice's rows beyond a flat surface, seen from a particle at distance d in
     [0, h] from it, for shapes holding 0, 1, 2, … rows: (step, Ψ, G) with Ψ[b, k] and G[b, k]
     the sums of (h² − r²)³ and (h − r)² (d_⊥/r) over the lattice points (columns a·spacing, rows
     spacing/2 + c·spacing for c < b, ``pbf.lattice_beyond_wall``) at d = k·step, as
-    ``pbf.bound_rows`` sums all of them (κ (h − r)³ in place of (h² − r²)³ for the spiky
-    density, ``kappa`` > 0)."""
+    ``pbf.bound_rows`` sums all of them (another ``kernels.PbfKernel``'s density and gradient
+    shares in their place: ``pbf.density_share``, ``pbf.gradient_share``)."""
     step, dy, r, q, s = lattice_beyond_wall(spacing, h, samples)
-    per_row_psi = density_terms(q, s, kappa).sum(axis=2)  # (samples + 1, rows)
-    per_row_g = (s * s * dy / r).sum(axis=2)
+    per_row_psi = density_share(q, s, kernel).sum(axis=2)  # (samples + 1, rows)
+    per_row_g = (gradient_share(r, s, kernel) * dy / r).sum(axis=2)
     psi = np.zeros((dy.shape[1] + 1, samples + 1))
     g = np.zeros((dy.shape[1] + 1, samples + 1))
     psi[1:] = np.cumsum(per_row_psi, axis=1).T
@@ -222,11 +222,11 @@ class Frames:
 class BodyRows:
     """The rows of the bodies' shapes for a PBF fluid of ``spacing`` and kernel support ``h``."""
 
-    def __init__(self, spacing: float, h: float, kappa: float = 0.0) -> None:
+    def __init__(self, spacing: float, h: float, kernel=None) -> None:
         self.spacing = float(spacing)
         self.h = float(h)
-        self.step, self.psi, self.g = row_tables(self.spacing, self.h, kappa=kappa)
-        self.line = line_tables(self.spacing, self.h, kappa)
+        self.step, self.psi, self.g = row_tables(self.spacing, self.h, kernel=kernel)
+        self.line = line_tables(self.spacing, self.h, kernel)
         """One row's integrals (``wall_list.line_tables``): a polygon face's rows, each ending at
         the face's corners."""
         self.reach = self.h - 0.5 * self.spacing

@@ -42,7 +42,7 @@ from liquidplay.fluid.contacts import FluidContacts
 from liquidplay.fluid.coupling import BodyCoupling, filters_collide
 from liquidplay.fluid.granular import KindGrains
 from liquidplay.fluid.groups import Group, create_group
-from liquidplay.fluid.kernels import spiky_density_scale
+from liquidplay.fluid.kernels import pbf_kernel
 from liquidplay.fluid.neighbors import CellIndex, cell_order, find_pairs, pairs_sorted
 from liquidplay.fluid.particles import Particles
 from liquidplay.fluid.queries import QueryIndex, RayHit, RayHits, box_of, corners_of
@@ -200,14 +200,18 @@ class FluidDef:
     scorr_dq: float = bounded(0.2, Range(0.1, 0.3, "dimensionless"))
     """PBF artificial-pressure reference distance Δq as a fraction of h. [0.1, 0.3]."""
     pbf_kernel: str = "poly6"
-    """PBF: the kernel the density constraint is summed with. "poly6" (the default): poly6's
-    density with the spiky kernel's gradient as the constraint's gradient, as Macklin & Müller
-    2013 do; the step then does not follow the density's own gradient. "spiky": density and
-    gradient from the spiky kernel, W = κ (h − r)³ (``kernels.spiky_density_scale``), so each
-    iteration projects along the true gradient of its constraint and no close pair goes unseen
-    (poly6 flattens out as r → 0). It keeps more of a slosh (0.77–0.80 per period against
+    """PBF: the kernel the density constraint is summed with (``kernels.PbfKernel``). "poly6" (the
+    default): poly6's density with the spiky kernel's gradient as the constraint's gradient, as
+    Macklin & Müller 2013 do; the step then does not follow the density's own gradient. "spiky":
+    density and gradient from the spiky kernel, W = κ (h − r)³ (``kernels.spiky_density_scale``),
+    so each iteration projects along the true gradient of its constraint and no close pair goes
+    unseen (poly6 flattens out as r → 0). It keeps more of a slosh (0.77–0.80 per period against
     0.65–0.71) and settles deep water less compressed, but a one-particle column stands on the
-    walls after a dam break (``benchmarks/RESULTS.md``, "PBF's density kernel")."""
+    walls after a dam break. "wendland": Wendland's C² function and its own gradient, which
+    vanishes as r → 0 and does not pair particles; with ``smoothing_ratio=2.3`` and ``xsph=0`` it
+    is the setting that meets both slosh targets (period and amplitude kept) with still water
+    that does not boil, at the price of standing wall columns and a faster dam-break front
+    (``benchmarks/RESULTS.md``, "PBF on Wendland's kernel")."""
     xsph: float = bounded(0.05, Range(0, 0.5, "dimensionless"))
     """XSPH viscosity c, dimensionless. [0, 0.5]."""
     xsph_surface: float = bounded(1.0, Range(0, 1, "dimensionless"))
@@ -348,7 +352,7 @@ class FluidDef:
         check_ranges(self)
         checks = [
             ("solver", self.solver in ("pbf", "sph", "dfsph")),
-            ("pbf_kernel", self.pbf_kernel in ("poly6", "spiky")),
+            ("pbf_kernel", self.pbf_kernel in ("poly6", "spiky", "wendland")),
             ("kinds", len(self.kinds) >= 1 and all(isinstance(k, FluidKind) for k in self.kinds)),
             ("backend", self.backend in ("auto", "numpy", "numba")),
             ("pressure_form", self.pressure_form in ("muller", "monaghan")),
@@ -423,8 +427,8 @@ class Fluid:
         self.h = d.h
         self.radius = 0.5 * d.spacing
         lattice_w, self._grad_ref = pbf.rest_lattice_sums(d.spacing, self.h)
-        self._kappa = spiky_density_scale(d.spacing, self.h) if d.pbf_kernel == "spiky" else 0.0
-        """PBF's density kernel: 0 for poly6, κ for the spiky density (``FluidDef.pbf_kernel``)."""
+        self._kernel = pbf_kernel(d.pbf_kernel, d.spacing, self.h)
+        """PBF's density kernel (``FluidDef.pbf_kernel``, ``kernels.PbfKernel``)."""
         self._curl_scale = curl_scale(d.spacing, self.h)
         """The vorticity's lattice factor (``vorticity.curl_scale``, ``FluidDef.vorticity``)."""
         # Mass calibrated so that particles on the rest lattice are exactly at rest density.
@@ -441,8 +445,8 @@ class Fluid:
         """Whether a particle of a kind of other density exists this step (``_begin_step``)."""
         if self._density_ratio is not None:
             # The bounds carry pressure for PBF's buoyancy (``pbf.bound_rows``).
-            self._bound_rows = (self.bounds, pbf.bound_rows(d.spacing, self.h, kappa=self._kappa))
-        self._wall_tables = wall_tables(d.spacing, self.h, self._kappa) if d.wall_density else None
+            self._bound_rows = (self.bounds, pbf.bound_rows(d.spacing, self.h, kernel=self._kernel))
+        self._wall_tables = wall_tables(d.spacing, self.h, self._kernel) if d.wall_density else None
         self._wall_cover = None
         """(walls, ``wall_list.bound_cover``) of the walls' density (``pipeline.list_walls``)."""
         self._rng = np.random.default_rng(d.seed)
@@ -472,7 +476,7 @@ class Fluid:
         """Particles removed at the end of their lifetime, by kind."""
         self._no_owner_cache: np.ndarray | None = None
         # PBF counts the bodies' rows in its density (``body_rows``); the SPH solvers do not.
-        self._body_rows = BodyRows(d.spacing, self.h, self._kappa) if d.solver == "pbf" else None
+        self._body_rows = BodyRows(d.spacing, self.h, self._kernel) if d.solver == "pbf" else None
         self._coupling = BodyCoupling(self.radius + 0.5 * self.h, self.mass, self._body_rows)
         self._dfsph: dfsph.DFSPHSolver | None = None
         """DFSPH's passes and warm-start stiffness (built at its first substep)."""
@@ -1262,7 +1266,7 @@ class Fluid:
         i, j = pairs_sorted(z.real, z.imag, self.h)
         _, r2, _ = pbf.pair_geometry(z, i, j)
         rho_sorted = pbf.density(len(z), i, j, r2, self.h, self.mass,
-                                 self._kappa if self.definition.solver == "pbf" else 0.0)
+                                 self._kernel if self.definition.solver == "pbf" else None)
         rho = np.empty_like(rho_sorted)
         rho[order] = rho_sorted
         return rho

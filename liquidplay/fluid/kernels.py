@@ -10,6 +10,7 @@ spiky        W(r)          10/(π h⁵) (h − r)³
 spiky        ∇W(r)         −30/(π h⁵) (h − r)² r̂
 viscosity    ∇²W(r)        40/(π h⁵) (h − r)
 poly6        ∇W(r)         −24/(π h⁸) (h² − r²)² r
+Wendland C²  W(r)          κ (h − r)⁴ (5h − 4(h − r)) · 4/(π h⁸) (PBF's ``PbfKernel``)
 cubic spline W(q), q = r/h σ (6q³ − 6q² + 1) for q ≤ ½, 2σ (1 − q)³ for ½ < q < 1
 cubic spline dW/dr         (6σ/h)(3q² − 2q) for ⅓ ≤ q ≤ ½, −(6σ/h)(1 − q)² for q > ½,
                            held at its peak −2σ/h for q < ⅓
@@ -32,6 +33,7 @@ and return arrays of the same shape. Values outside the support are zero.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,7 +47,10 @@ __all__ = [
     "poly6_gradient_factor",
     "spiky",
     "spiky_density_scale",
-    "density_terms",
+    "PbfKernel",
+    "density_share",
+    "gradient_share",
+    "pbf_kernel",
     "rest_lattice_distances",
     "spiky_gradient_factor",
     "viscosity_laplacian",
@@ -120,17 +125,105 @@ def spiky_density_scale(spacing: float, h: float) -> float:
     return float((q * q * q).sum() / (s * s * s).sum())
 
 
-def density_terms(q: np.ndarray, s: np.ndarray, kappa: float) -> np.ndarray:
-    """A pair's (or a lattice point's) share of PBF's density sum without the poly6 constant:
-    (h² − r²)³ from ``q`` = max(h² − r², 0) when ``kappa`` is 0 (poly6), else κ (h − r)³ from
-    ``s`` = max(h − r, 0) (the spiky kernel, ``spiky_density_scale``)."""
-    if kappa == 0.0:
-        return q * q * q
-    return kappa * s * s * s
+POLY6, SPIKY, WENDLAND = 0, 1, 2
+"""``PbfKernel.code``: the compiled loops' switch between PBF's density kernels."""
+
+
+@dataclass(frozen=True)
+class PbfKernel:
+    """PBF's density kernel (``FluidDef.pbf_kernel``) as the pair loops carry it: a pair's density
+    share without the constant 4/(π h⁸) (``terms``) and its gradient's radial factor without its
+    constant (``slope``: ∇W = ``gradient_constant`` · slope · r̂).
+
+    - ``POLY6`` (Macklin & Müller 2013): density (h² − r²)³, gradient the spiky kernel's
+      −30/(π h⁵) (h − r)² r̂, which is not the density's own.
+    - ``SPIKY``: density κ (h − r)³ (``spiky_density_scale``) and its own gradient.
+    - ``WENDLAND``: Wendland's C² function (Wendland 1995; Dehnen & Aly 2012, MNRAS 425),
+      W ∝ (1 − q)⁴ (1 + 4q) with q = r/h, written κ s⁴ (5h − 4s) with s = h − r; its own gradient
+      is −20 κ s³ r r̂, so ∇W = −20 κ · 4/(π h⁸) · s³ (p_i − p_j) needs no division by r. Its
+      gradient vanishes as r → 0 (a line of particles packed closer than the lattice is not held
+      up, as the spiky kernel holds one), and its Fourier transform is positive, which keeps SPH
+      particles from pairing at any neighbour count (Dehnen & Aly).
+
+    ``scale`` κ (units² for spiky, units for Wendland; 1 for poly6) gives the rest lattice the
+    sum of poly6's, so the particle mass calibrated on poly6 puts it at ρ0 under every kernel.
+    ``ref_ratio`` is the rest lattice's Σ|∇W|² over the spiky gradient's: PBF's relaxation ε is
+    relative to the kernel's own gradient sum.
+    """
+
+    code: int
+    h: float
+    scale: float
+    ref_ratio: float
+
+    @property
+    def name(self) -> str:
+        return ("poly6", "spiky", "wendland")[self.code]
+
+    def terms(self, q: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Density shares without 4/(π h⁸), from q = max(h² − r², 0) and s = max(h − r, 0)."""
+        if self.code == POLY6:
+            return q * q * q
+        if self.code == SPIKY:
+            return self.scale * s * s * s
+        return self.scale * (s * s) * (s * s) * (5.0 * self.h - 4.0 * s)
+
+    def slope(self, r: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """The gradient's radial factor without ``gradient_constant``: s² (poly6's step, spiky), s³ r (Wendland)."""
+        if self.code == WENDLAND:
+            return s * s * s * r
+        return s * s
+
+    @property
+    def gradient_constant(self) -> float:
+        """The constant c of a pair's gradient c · slope · r̂, in the density sum's units."""
+        return gradient_constant(self.code, self.h, self.scale)
+
+
+def gradient_constant(code: int, h: float, scale: float) -> float:
+    """``PbfKernel.gradient_constant`` from its parts: −30/(π h⁵) for poly6's step, the density's
+    own −3κ · 4/(π h⁸) (spiky) and −20κ · 4/(π h⁸) (Wendland)."""
+    if code == POLY6:
+        return -30.0 / (math.pi * h**5)
+    if code == SPIKY:
+        return -3.0 * scale * 4.0 / (math.pi * h**8)
+    return -20.0 * scale * 4.0 / (math.pi * h**8)
+
+
+def pbf_kernel(name: str, spacing: float, h: float) -> PbfKernel:
+    """The ``PbfKernel`` called ``name`` ("poly6", "spiky", "wendland") for a rest lattice of
+    ``spacing`` and support ``h``."""
+    code = ("poly6", "spiky", "wendland").index(name)
+    r = rest_lattice_distances(spacing, h)
+    q, s = h * h - r * r, h - r
+    if code == POLY6:
+        return PbfKernel(POLY6, h, 1.0, 1.0)
+    if code == SPIKY:
+        scale = spiky_density_scale(spacing, h)
+        return PbfKernel(SPIKY, h, scale, (gradient_constant(SPIKY, h, scale) * math.pi * h**5 / 30.0) ** 2)
+    scale = float((q * q * q).sum() / (s**4 * (5.0 * h - 4.0 * s)).sum())
+    kernel = PbfKernel(WENDLAND, h, scale, 1.0)
+    others = r[r > 0]
+    own = (kernel.gradient_constant * kernel.slope(others, h - others)) ** 2
+    spiky_sum = (spiky_gradient_factor(others, h)) ** 2
+    return PbfKernel(WENDLAND, h, scale, float(own.sum() / spiky_sum.sum()))
+
+
+def density_share(q: np.ndarray, s: np.ndarray, kernel: PbfKernel | None) -> np.ndarray:
+    """A pair's (or a lattice point's) share of PBF's density sum without 4/(π h⁸): (h² − r²)³
+    from ``q`` for poly6 (``kernel`` None), else ``kernel.terms``."""
+    return q * q * q if kernel is None or kernel.code == POLY6 else kernel.terms(q, s)
+
+
+def gradient_share(r: np.ndarray, s: np.ndarray, kernel: PbfKernel | None) -> np.ndarray:
+    """The radial factor of a pair's constraint gradient without its constant: (h − r)² for
+    poly6's step (``kernel`` None), else ``kernel.slope``."""
+    return s * s if kernel is None or kernel.code == POLY6 else kernel.slope(r, s)
 
 
 def cubic_spline(q: np.ndarray, h: float) -> np.ndarray:
-    """2D cubic spline W(q), q = r/h (units⁻²); zero from q = 1."""
+    """2D Wendland C²  W(r)          κ (h − r)⁴ (5h − 4(h − r)) · 4/(π h⁸) (PBF's ``PbfKernel``)
+cubic spline W(q), q = r/h (units⁻²); zero from q = 1."""
     q = np.asarray(q, dtype=float)
     s = 40.0 / (7.0 * math.pi * h * h)
     inner = s * (6.0 * q * q * q - 6.0 * q * q + 1.0)

@@ -52,7 +52,7 @@ import math
 import numpy as np
 
 from liquidplay.fluid.kernels import GOLDEN
-from liquidplay.fluid.kernels import density_terms, poly6_r2, rest_lattice_distances, spiky_gradient_factor
+from liquidplay.fluid.kernels import POLY6, WENDLAND, PbfKernel, density_share, gradient_share, poly6_r2, rest_lattice_distances, spiky_gradient_factor
 from liquidplay.fluid.scratch import FRESH
 from liquidplay.fluid.scatter import pair_total, squared_length, sum_at, vector_difference, vector_total
 
@@ -102,19 +102,21 @@ def _unit(dz: np.ndarray, r: np.ndarray, i: np.ndarray) -> np.ndarray:
 
 
 def density(n: int, i: np.ndarray, j: np.ndarray, r2: np.ndarray, h: float, mass: float,
-            kappa: float = 0.0) -> np.ndarray:
-    """SPH density ρ_i = Σ_j m W_poly6(r_ij), self term included (mass per unit²); with
-    ``kappa`` > 0 PBF's spiky density, W = κ (h − r)³ · 4/(π h⁸) (``project_density``)."""
-    if kappa == 0.0:
+            kernel: PbfKernel | None = None) -> np.ndarray:
+    """SPH density ρ_i = Σ_j m W_poly6(r_ij), self term included (mass per unit²); with a
+    ``kernel`` other than poly6, PBF's density under it, W = 4/(π h⁸) · ``kernel.terms``
+    (``project_density``)."""
+    if kernel is None or kernel.code == POLY6:
         w = poly6_r2(r2, h)
         rho = pair_total(i, j, w, n)
         rho += poly6_r2(0.0, h)
         rho *= mass
         return rho
-    c = kappa * 4.0 / (math.pi * h**8)
-    s = np.maximum(h - np.sqrt(r2), 0.0)
-    rho = pair_total(i, j, c * s * s * s, n)
-    rho += c * h**3
+    c = 4.0 / (math.pi * h**8)
+    r = np.sqrt(r2)
+    s = np.maximum(h - r, 0.0)
+    rho = pair_total(i, j, c * kernel.terms(np.maximum(h * h - r2, 0.0), s), n)
+    rho += c * float(kernel.terms(np.float64(0.0), np.float64(h)))
     rho *= mass
     return rho
 
@@ -131,15 +133,6 @@ def rest_lattice_sums(spacing: float, h: float) -> tuple[float, float]:
     others = r[r > 0]
     grad = spiky_gradient_factor(others, h)
     return w_sum, float((grad * grad).sum())
-
-
-def gradient_constant(h: float, kappa: float) -> float:
-    """The constant c of the constraint's pair gradient c (h − r)² r̂ before the volume m/ρ0,
-    in the density sum's units: the spiky kernel's −30/(π h⁵) beside poly6's density (``kappa``
-    0), else −3 κ · 4/(π h⁸), the gradient of the density κ (h − r)³ · 4/(π h⁸) itself."""
-    if kappa == 0.0:
-        return -30.0 / (math.pi * h**5)
-    return -3.0 * kappa * 4.0 / (math.pi * h**8)
 
 
 def project_density(
@@ -160,7 +153,7 @@ def project_density(
     bounds: tuple | None = None,
     body: tuple | None = None,
     wall: tuple | None = None,
-    kappa: float = 0.0,
+    kernel: PbfKernel | None = None,
 ) -> np.ndarray:
     """One Jacobi iteration of the PBF density constraint; returns the densities it saw.
 
@@ -180,11 +173,11 @@ def project_density(
     water resting by the walls shimmered at 40–60 px/s); and a (n,) array that receives each
     particle's factor c_i of that step c_i·gradient (what the walls pushed it by: their
     impulse); or None. With ``bounds`` too (the walls near a body, ``pipeline._walls_by_bodies``,
-    in a fluid whose bounds carry rows) the bounds keep their mirrored step. ``kappa``: 0 sums the
-    density with poly6 and takes the constraint's gradient from the spiky kernel (Macklin & Müller
-    2013); κ > 0 (``kernels.spiky_density_scale``) sums it as κ (h − r)³ a pair, so that the
-    gradient is the density's own (``FluidDef.pbf_kernel``); the tables of ``bounds``, ``body``
-    and ``wall`` must then be summed alike (``kernels.density_terms``).
+    in a fluid whose bounds carry rows) the bounds keep their mirrored step. ``kernel``
+    (``kernels.PbfKernel``, ``FluidDef.pbf_kernel``): None or poly6 sums the density with poly6
+    and takes the constraint's gradient from the spiky kernel (Macklin & Müller 2013); the spiky
+    and Wendland kernels sum it so that the gradient is the density's own. The tables of
+    ``bounds``, ``body`` and ``wall`` must be summed with the same kernel.
 
     The kernels' constants are taken out of the pair sums (the pairs carry (h² − r²)³ and
     (h − r)² r̂ only) and put back on the per-particle sums; the density and the squared
@@ -196,23 +189,26 @@ def project_density(
     # Per pair: real (h² − r²)³ for ρ (eq. 1), imag (h − r)⁴ for Σ|∇_j C_i|² (eq. 11), in the
     # memory of z_j's gather (done with): an iteration streams through four arrays of pairs.
     sums = work("zj", m, complex)
-    if kappa == 0.0:
+    code = POLY6 if kernel is None else kernel.code
+    if code == POLY6:
         np.multiply(q, q, out=sums.real)
         sums.real *= q
     r = np.sqrt(r2, out=r2)
     s = np.subtract(h, r, out=q)
     np.maximum(s, 0.0, out=s)
-    if kappa != 0.0:
-        # The spiky kernel's density κ (h − r)³, whose gradient is the one the step takes.
-        np.multiply(s, s, out=sums.real)
-        sums.real *= s
-        sums.real *= kappa
-    s *= s
+    if code != POLY6:
+        # The kernel's own density, whose gradient is the one the step takes.
+        sums.real[:] = kernel.terms(None, s)
+    if code == WENDLAND:
+        # Wendland's slope s³ r: the step below divides it by r again (s² for the others).
+        s = np.multiply(s * s * s, r, out=s)
+    else:
+        s *= s
     np.multiply(s, s, out=sums.imag)
-    # ∇W_spiky(p_i − p_j) = cs (h − r)² r̂: the pair's unit-free gradient (h − r)² (p_i − p_j)/r.
+    # ∇W(p_i − p_j) = cs · slope · r̂: the pair's unit-free gradient slope · (p_i − p_j)/r.
     grad = _spiky_direction(dz, r, s, i)
     per_particle = vector_total(i, j, sums, n)
-    rho = per_particle.real + (h**6 if kappa == 0.0 else kappa * h**3)
+    rho = per_particle.real + (h**6 if code == POLY6 else float(kernel.terms(None, np.float64(h))))
     wall_grad = bound_grad = None
     if inv_mass is not None and bounds is not None:
         psi, bound_grad = bound_density(z, *bounds)
@@ -232,10 +228,10 @@ def project_density(
     np.maximum(c, 0.0, out=c)
     # ∇_{p_i} C_i = k Σ_j grad_ij with k = (m/ρ0) cs; λ_i (eq. 11) scaled by k so that the
     # position step is Σ (λ_i + λ_j) grad_ij (eq. 12) with no constant per pair.
-    k = (mass / rho0) * gradient_constant(h, kappa)
+    k = (mass / rho0) * (-30.0 / (math.pi * h**5) if code == POLY6 else kernel.gradient_constant)
     ref = grad_ref * (mass / rho0) ** 2
-    if kappa != 0.0:
-        ref *= (gradient_constant(h, kappa) / gradient_constant(h, 0.0)) ** 2
+    if code != POLY6:
+        ref *= kernel.ref_ratio
     gsum = vector_difference(i, j, grad, n)
     if wall_grad is not None:
         gsum += wall_grad
@@ -260,7 +256,9 @@ def project_density(
     if scorr_k > 0.0:
         # Artificial pressure pushes close pairs apart (anti-clumping). Dividing by the lattice
         # gradient sum makes k the constraint violation it is equivalent to.
-        ratio = sums.real / density_terms(h * h - scorr_dq * scorr_dq, h - scorr_dq, kappa)
+        q_dq = h * h - scorr_dq * scorr_dq
+        at_dq = q_dq * q_dq * q_dq if code == POLY6 else kernel.terms(None, np.float64(h - scorr_dq))
+        ratio = sums.real / at_dq
         coef -= (omega * scorr_k * k / ref) * ratio**scorr_n
     grad *= coef
     if inv_mass is not None:
@@ -298,16 +296,16 @@ def lattice_beyond_wall(spacing: float, h: float, samples: int = 64):
     return step, dy, r, q, s
 
 
-def bound_rows(spacing: float, h: float, samples: int = 64, kappa: float = 0.0):
+def bound_rows(spacing: float, h: float, samples: int = 64, kernel: PbfKernel | None = None):
     """The rest lattice's rows beyond a flat wall, seen from a particle at distance d in [0, h]
     from it: (step, Ψ, G) with Ψ[k] = Σ (h² − r²)³ and G[k] = Σ (h − r)² (d_⊥/r) over the lattice
     points of ``lattice_beyond_wall`` at d = k·step (poly6's and the spiky gradient's sums
-    without their constants, as ``project_density`` carries its pairs; κ (h − r)³ in place of
-    (h² − r²)³ for the spiky density, ``kappa`` > 0). A particle at rest a radius from the wall
-    then has the rest lattice's density."""
+    without their constants, as ``project_density`` carries its pairs; another ``kernel``'s
+    ``terms`` and ``slope`` in their place). A particle at rest a radius from the wall then has
+    the rest lattice's density."""
     step, dy, r, q, s = lattice_beyond_wall(spacing, h, samples)
-    psi = density_terms(q, s, kappa).sum(axis=(1, 2))
-    g = (s * s * dy / r).sum(axis=(1, 2))
+    psi = density_share(q, s, kernel).sum(axis=(1, 2))
+    g = (gradient_share(r, s, kernel) * dy / r).sum(axis=(1, 2))
     return step, psi, g
 
 
@@ -450,7 +448,8 @@ def density_loop(z, pi, pj, h, mass):
 
 def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                   work_n, work_pairs, clamp, clamped, clamped_previous, previous, weight, inv_mass,
-                  bound_box, bound_step, bound_psi, bound_g, body_k, body_psi, body_g, wall_psi, wall_grad, wall_scale, kappa):
+                  bound_box, bound_step, bound_psi, bound_g, body_k, body_psi, body_g, wall_psi, wall_grad, wall_scale, kernel_code, kernel_scale,
+                  ref_ratio):
     """The compiled twin of ``project_density`` (eq. 11-14) with the Chebyshev step and the bounds
     clamp fused in: one Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
 
@@ -472,13 +471,21 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     (``body_rows.BodyRows.sums``), whatever the masses, in ρ and Σ∇W only. ``wall_psi``
     (n,) and ``wall_grad`` (complex, n), or empty: the walls' density, and ``wall_scale`` (n,)
     receives each particle's factor of its walls' step (``project_density``'s ``wall``).
-    ``kappa``: 0 for poly6's density, κ > 0 for the spiky kernel's (``project_density``).
+    ``kernel_code``, ``kernel_scale``, ``ref_ratio``: the ``kernels.PbfKernel``'s ``code``, ``scale``
+    and ``ref_ratio`` (``project_density``'s ``kernel``; poly6 takes none of them).
     """
     n = z.shape[0]
     npairs = pi.shape[0]
     c6 = 4.0 / (math.pi * h**8)
-    spiky = kappa != 0.0
-    cs = -30.0 / (math.pi * h**5) if not spiky else -3.0 * kappa * 4.0 / (math.pi * h**8)
+    own = kernel_code != POLY6  # the density's own gradient (spiky, Wendland)
+    wendland = kernel_code == WENDLAND
+    kappa = kernel_scale
+    if not own:
+        cs = -30.0 / (math.pi * h**5)
+    elif wendland:
+        cs = -20.0 * kappa * 4.0 / (math.pi * h**8)
+    else:
+        cs = -3.0 * kappa * 4.0 / (math.pi * h**8)
     h2 = h * h
     vol = mass / rho0
     x = work_n[0]
@@ -492,7 +499,12 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     gx = work_pairs[0]
     gy = work_pairs[1]
     wpair = work_pairs[2]
-    w0 = c6 * h2 * h2 * h2 if not spiky else c6 * kappa * h * h2
+    if not own:
+        w0 = c6 * h2 * h2 * h2
+    elif wendland:
+        w0 = c6 * kappa * h2 * h2 * h  # s⁴ (5h − 4s) at s = h
+    else:
+        w0 = c6 * kappa * h * h2
     rho = np.empty(n)
     for k in range(n):
         x[k] = z[k].real
@@ -517,7 +529,9 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             continue
         r = math.sqrt(r2)
         s = h - r
-        if spiky:
+        if wendland:
+            w = c6 * kappa * (s * s) * (s * s) * (5.0 * h - 4.0 * s)
+        elif own:
             w = c6 * kappa * s * s * s
         else:
             w = c6 * q * q * q
@@ -531,7 +545,10 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             inv = 1.0 / r
             ux = dx * inv
             uy = dy * inv
-        g = vol * cs * s * s
+        if wendland:
+            g = vol * cs * s * s * s * r  # −20κ s³ r r̂: no 1/r at r → 0
+        else:
+            g = vol * cs * s * s
         vx = g * ux
         vy = g * uy
         gx[m] = vx
@@ -606,8 +623,8 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             gxs[k] += g0 * wall_grad[k].real
             gys[k] += g0 * wall_grad[k].imag
     ref = grad_ref * vol * vol
-    if spiky:
-        ref *= (cs * math.pi * h**5 / 30.0) ** 2  # the spiky density's own gradient sum
+    if own:
+        ref *= ref_ratio  # the kernel's own gradient sum on the rest lattice
     soft = relaxation * ref
     for k in range(n):
         rho[k] *= mass
@@ -634,7 +651,12 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     if use_scorr:
         qd = h2 - scorr_dq * scorr_dq
         sd = h - scorr_dq
-        inv_wdq = 1.0 / (c6 * qd * qd * qd) if not spiky else 1.0 / (c6 * kappa * sd * sd * sd)
+        if wendland:
+            inv_wdq = 1.0 / (c6 * kappa * (sd * sd) * (sd * sd) * (5.0 * h - 4.0 * sd))
+        elif own:
+            inv_wdq = 1.0 / (c6 * kappa * sd * sd * sd)
+        else:
+            inv_wdq = 1.0 / (c6 * qd * qd * qd)
         scorr_scale = omega * scorr_k / ref
     for m in range(npairs):
         a = pi[m]

@@ -331,7 +331,7 @@ def solve_density(fluid, s: Substep) -> None:
                                           clamp=None if last else inside_bounds, clamped=s.clamped,
                                           clamped_previous=clamped_previous, previous=previous, weight=weight,
                                           inv_mass=s.inv_mass, bounds=bound_rows, body=body, wall=wall,
-                                          kappa=fluid._kappa)
+                                          kernel=fluid._kernel)
         if wall is not None:
             dense.credit(fluid._wall_impulse, per_dt, s.ratio, weight, fluid.backend)
         if adaptive and not last and it + 1 >= d.min_iterations:
@@ -356,7 +356,7 @@ def solve_density(fluid, s: Substep) -> None:
     fluid.last_iterations.append(it + 1)
     if g is not None:  # every particle's density, the grains' neighbours included
         _, r2, _ = pbf.pair_geometry(p, s.i, s.j)
-        rho = pbf.density(len(p), s.i, s.j, r2, fluid.h, fluid.mass, fluid._kappa)
+        rho = pbf.density(len(p), s.i, s.j, r2, fluid.h, fluid.mass, fluid._kernel)
     s.rho = rho
 
 
@@ -462,7 +462,7 @@ def _walls_by_bodies(fluid, s: Substep, particles: np.ndarray | None) -> WallLis
     if len(dense.tp) == 0 and len(dense.near) == 0:
         return None
     if fluid._wall_tables is None:
-        fluid._wall_tables = wall_tables(d.spacing, fluid.h, fluid._kappa)
+        fluid._wall_tables = wall_tables(d.spacing, fluid.h, fluid._kernel)
     if len(dense.near):
         dense.cover = _bound_cover(fluid, s.walls)
     return dense

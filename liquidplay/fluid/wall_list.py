@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from liquidplay.fluid.boundary import Colliders, _Grid, candidates_loop, resolve_pairs_loop
-from liquidplay.fluid.kernels import density_terms
+from liquidplay.fluid.kernels import density_share, gradient_share
 
 __all__ = ["WALL_SLACK", "WallList", "WallTables", "bound_cover", "line_tables", "wall_tables"]
 
@@ -82,31 +82,31 @@ class WallTables:
 _TABLES: dict = {}
 
 
-def wall_tables(spacing: float, h: float, kappa: float = 0.0) -> WallTables:
+def wall_tables(spacing: float, h: float, kernel=None) -> WallTables:
     """``WallTables`` of the rest lattice of ``spacing`` behind a flat wall, kernel radius ``h``
-    (cached per set of values); ``kappa`` > 0 sums the spiky density κ (h − r)³ in place of poly6's
-    (h² − r²)³ (``kernels.density_terms``)."""
-    key = (float(spacing), float(h), float(kappa))
+    (cached per set of values); ``kernel``: the ``kernels.PbfKernel`` whose density and gradient
+    are summed (None: poly6's density and the spiky gradient; ``pbf.density_share``)."""
+    key = (float(spacing), float(h), kernel)
     if key not in _TABLES:
         d = np.linspace(0.0, h, _D_STEPS + 1)
         rows = np.arange(int(math.ceil(h / spacing)) + 1)
-        _TABLES[key] = _integrals(d[:, None, None] + spacing * (0.5 + rows[None, :, None]), spacing, h, kappa)
+        _TABLES[key] = _integrals(d[:, None, None] + spacing * (0.5 + rows[None, :, None]), spacing, h, kernel)
     return _TABLES[key]
 
 
-def line_tables(spacing: float, h: float, kappa: float = 0.0) -> WallTables:
+def line_tables(spacing: float, h: float, kernel=None) -> WallTables:
     """``WallTables`` of one row of the rest lattice (a line of column density 1/``spacing``) at
     distance d in [0, h] from the particle, in place of the rows behind a wall at d + s/2 + b·s:
     the integrals F, G_n, G_t of a single row, for rows that end where a wall's do not (the
     bodies' rows at a polygon's corners, ``body_rows``). Cached per set of values."""
-    key = ("line", float(spacing), float(h), float(kappa))
+    key = ("line", float(spacing), float(h), kernel)
     if key not in _TABLES:
         d = np.linspace(0.0, h, _D_STEPS + 1)
-        _TABLES[key] = _integrals(d[:, None, None], spacing, h, kappa)
+        _TABLES[key] = _integrals(d[:, None, None], spacing, h, kernel)
     return _TABLES[key]
 
 
-def _integrals(y: np.ndarray, spacing: float, h: float, kappa: float) -> WallTables:
+def _integrals(y: np.ndarray, spacing: float, h: float, kernel) -> WallTables:
     """The tables of rows at distances ``y`` (_D_STEPS + 1, rows, 1) from the particle, summed
     over the rows: F, G_n, G_t of the module docstring on the (d, u) grid."""
     t = np.linspace(-h, h, _U_STEPS * _FINE + 1)
@@ -115,7 +115,8 @@ def _integrals(y: np.ndarray, spacing: float, h: float, kappa: float) -> WallTab
     q = np.where(inside, h * h - r * r, 0.0)
     s = np.where(inside, h - r, 0.0)
     rr = np.where(r > 0, r, 1.0)
-    parts = [density_terms(q, s, kappa).sum(axis=1), (s * s * y / rr).sum(axis=1), (s * s * (-t[None, None, :]) / rr).sum(axis=1)]
+    slope = gradient_share(r, s, kernel)
+    parts = [density_share(q, s, kernel).sum(axis=1), (slope * y / rr).sum(axis=1), (slope * (-t[None, None, :]) / rr).sum(axis=1)]
     dt = t[1] - t[0]
     out = []
     for g in parts:
