@@ -96,9 +96,11 @@ def _arrays(fluid: Fluid, s: Substep) -> dict:
                          + [("pbf", True, {}), ("sph", True, {}), ("pbf", False, WALLS), ("pbf", True, WALLS),
                             ("pbf", False, {"pbf_kernel": "spiky"}), ("pbf", True, {**WALLS, "pbf_kernel": "spiky"}),
                             ("pbf", False, {"pbf_kernel": "wendland", "smoothing_ratio": 2.3}),
-                            ("pbf", True, {**WALLS, "pbf_kernel": "wendland"})],
+                            ("pbf", True, {**WALLS, "pbf_kernel": "wendland"}),
+                            ("pbf", False, {"scorr_k": 0.01}), ("pbf", False, {"pbf_kernel": "wendland", "scorr_k": 0.01})],
                          ids=["dfsph", "pbf", "sph", "pbf-densities", "sph-densities", "pbf-walls", "pbf-densities-walls",
-                              "pbf-spiky", "pbf-spiky-densities-walls", "pbf-wendland", "pbf-wendland-densities-walls"])
+                              "pbf-spiky", "pbf-spiky-densities-walls", "pbf-wendland", "pbf-wendland-densities-walls",
+                              "pbf-scorr", "pbf-wendland-scorr"])
 def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(solver, densities, fields):
     fluids = {name: _scene(solver, densities, **fields) for name in ("numpy", "numba")}
     assert fluids["numpy"]._z.tobytes() == fluids["numba"]._z.tobytes()  # deterministic start

@@ -112,3 +112,24 @@ def test_the_bounds_rows_complete_a_half_lattice_to_the_rest_lattices_sum(kernel
     lattice = kernels.density_share(H * H - lattice_r ** 2, H - lattice_r, kernel).sum()
     beyond = np.interp(d, np.arange(len(psi)) * step, psi)
     assert own + beyond == pytest.approx(lattice, rel=1e-9)
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_one_iteration_with_artificial_pressure_agrees_between_the_backends(kernel):
+    """s_corr's reference W(Δq) is each kernel's own: the compiled iteration must read it as the
+    numpy reference does (a compressed random cloud, where every term of the step acts)."""
+    pytest.importorskip("numba", reason="compares the compiled iteration with the numpy reference")
+    from liquidplay.fluid.backend import NumbaBackend, NumpyBackend
+
+    rng = np.random.default_rng(3)
+    z = rng.uniform(0, 10 * SPACING, 300) + 1j * rng.uniform(0, 10 * SPACING, 300)
+    i, j, _ = _all_pairs(z)
+    mass, rho0 = 1.0, 0.5 * pbf.density(len(z), i, j, np.abs(z[i] - z[j]) ** 2, H, 1.0, _kernel(kernel)).mean()
+    _, grad_ref = pbf.rest_lattice_sums(SPACING, H)
+    moved = []
+    for backend in (NumpyBackend(), NumbaBackend()):
+        out = z.copy()
+        backend.pbf_iteration(out, i, j, H, mass, rho0, 0.05, 0.01, 0.2 * H, 4, grad_ref, 0.75, kernel=_kernel(kernel))
+        moved.append(out - z)
+    assert np.abs(moved[0]).max() > 0.1 * SPACING  # the cloud is compressed: the step acts
+    np.testing.assert_allclose(moved[1], moved[0], rtol=0, atol=1e-9 * SPACING)

@@ -477,10 +477,10 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     n = z.shape[0]
     npairs = pi.shape[0]
     c6 = 4.0 / (math.pi * h**8)
-    own = kernel_code != POLY6  # the density's own gradient (spiky, Wendland)
+    consistent = kernel_code != POLY6  # the density's own gradient (spiky, Wendland)
     wendland = kernel_code == WENDLAND
     kappa = kernel_scale
-    if not own:
+    if not consistent:
         cs = -30.0 / (math.pi * h**5)
     elif wendland:
         cs = -20.0 * kappa * 4.0 / (math.pi * h**8)
@@ -499,7 +499,7 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
     gx = work_pairs[0]
     gy = work_pairs[1]
     wpair = work_pairs[2]
-    if not own:
+    if not consistent:
         w0 = c6 * h2 * h2 * h2
     elif wendland:
         w0 = c6 * kappa * h2 * h2 * h  # s⁴ (5h − 4s) at s = h
@@ -531,7 +531,7 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
         s = h - r
         if wendland:
             w = c6 * kappa * (s * s) * (s * s) * (5.0 * h - 4.0 * s)
-        elif own:
+        elif consistent:
             w = c6 * kappa * s * s * s
         else:
             w = c6 * q * q * q
@@ -623,7 +623,7 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             gxs[k] += g0 * wall_grad[k].real
             gys[k] += g0 * wall_grad[k].imag
     ref = grad_ref * vol * vol
-    if own:
+    if consistent:
         ref *= ref_ratio  # the kernel's own gradient sum on the rest lattice
     soft = relaxation * ref
     for k in range(n):
@@ -653,7 +653,7 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
         sd = h - scorr_dq
         if wendland:
             inv_wdq = 1.0 / (c6 * kappa * (sd * sd) * (sd * sd) * (5.0 * h - 4.0 * sd))
-        elif own:
+        elif consistent:
             inv_wdq = 1.0 / (c6 * kappa * sd * sd * sd)
         else:
             inv_wdq = 1.0 / (c6 * qd * qd * qd)
