@@ -10,7 +10,7 @@ spiky        W(r)          10/(π h⁵) (h − r)³
 spiky        ∇W(r)         −30/(π h⁵) (h − r)² r̂
 viscosity    ∇²W(r)        40/(π h⁵) (h − r)
 poly6        ∇W(r)         −24/(π h⁸) (h² − r²)² r
-Wendland C²  W(r)          κ (h − r)⁴ (5h − 4(h − r)) · 4/(π h⁸) (PBF's ``PbfKernel``)
+Wendland C²  W(r)          κ · 4/(π h⁸) (h − r)⁴ (h + 4r) (PBF's ``PbfKernel``, κ per lattice)
 cubic spline W(q), q = r/h σ (6q³ − 6q² + 1) for q ≤ ½, 2σ (1 − q)³ for ½ < q < 1
 cubic spline dW/dr         (6σ/h)(3q² − 2q) for ⅓ ≤ q ≤ ½, −(6σ/h)(1 − q)² for q > ½,
                            held at its peak −2σ/h for q < ⅓
@@ -141,8 +141,7 @@ class PbfKernel:
     - ``WENDLAND``: Wendland's C² function (Wendland 1995; Dehnen & Aly 2012, MNRAS 425),
       W ∝ (1 − q)⁴ (1 + 4q) with q = r/h, written κ s⁴ (5h − 4s) with s = h − r; its own gradient
       is −20 κ s³ r r̂, so ∇W = −20 κ · 4/(π h⁸) · s³ (p_i − p_j) needs no division by r. Its
-      gradient vanishes as r → 0 (a line of particles packed closer than the lattice is not held
-      up, as the spiky kernel holds one), and its Fourier transform is positive, which keeps SPH
+      gradient vanishes as r → 0 and its Fourier transform is positive, which keeps SPH
       particles from pairing at any neighbour count (Dehnen & Aly).
 
     ``scale`` κ (units² for spiky, units for Wendland; 1 for poly6) gives the rest lattice the
@@ -222,8 +221,7 @@ def gradient_share(r: np.ndarray, s: np.ndarray, kernel: PbfKernel | None) -> np
 
 
 def cubic_spline(q: np.ndarray, h: float) -> np.ndarray:
-    """2D Wendland C²  W(r)          κ (h − r)⁴ (5h − 4(h − r)) · 4/(π h⁸) (PBF's ``PbfKernel``)
-cubic spline W(q), q = r/h (units⁻²); zero from q = 1."""
+    """2D cubic spline W(q), q = r/h (units⁻²); zero from q = 1."""
     q = np.asarray(q, dtype=float)
     s = 40.0 / (7.0 * math.pi * h * h)
     inner = s * (6.0 * q * q * q - 6.0 * q * q + 1.0)
