@@ -133,3 +133,21 @@ def test_one_iteration_with_artificial_pressure_agrees_between_the_backends(kern
         moved.append(out - z)
     assert np.abs(moved[0]).max() > 0.1 * SPACING  # the cloud is compressed: the step acts
     np.testing.assert_allclose(moved[1], moved[0], rtol=0, atol=1e-9 * SPACING)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_still_water_on_wendlands_kernel_stays_still_with_twice_the_substeps(backend):
+    """Water at rest is an exact solution. With the constraint's own gradient (Wendland) the solve
+    is a descent step, so more iterations a second leave still water stiller; poly6's density
+    stepped along the spiky gradient is not one, and at 8 substeps a frame the same tank moves at
+    60–90 px/s (95th percentile; ``benchmarks/fluid_geometries.py --only still --set substeps=8``)."""
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    width, depth = 40 * SPACING, 30 * SPACING
+    fluid = Fluid(space, FluidDef(spacing=SPACING, backend=backend, pbf_kernel="wendland", substeps=8),
+                  bounds=(0, 0, width, depth + 10 * SPACING))
+    fluid.add_box((0, 10 * SPACING, width, depth + 10 * SPACING))
+    for _ in range(180):
+        fluid.step(1 / 60)
+    speed = np.hypot(*fluid.velocities.T)
+    assert np.percentile(speed, 95) < 10.0  # px/s after 3 s; a fall of one spacing is 108 px/s
