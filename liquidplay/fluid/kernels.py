@@ -222,8 +222,7 @@ def gradient_share(r: np.ndarray, s: np.ndarray, kernel: PbfKernel | None) -> np
 
 
 def cubic_spline(q: np.ndarray, h: float) -> np.ndarray:
-    """2D Wendland C²  W(r)          κ (h − r)⁴ (5h − 4(h − r)) · 4/(π h⁸) (PBF's ``PbfKernel``)
-cubic spline W(q), q = r/h (units⁻²); zero from q = 1."""
+    """2D cubic spline W(q), q = r/h (units⁻²); zero from q = 1."""
     q = np.asarray(q, dtype=float)
     s = 40.0 / (7.0 * math.pi * h * h)
     inner = s * (6.0 * q * q * q - 6.0 * q * q + 1.0)
