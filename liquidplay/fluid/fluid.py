@@ -208,9 +208,11 @@ class FluidDef:
     unseen (poly6 flattens out as r → 0). It keeps more of a slosh (0.77–0.80 per period against
     0.65–0.71) and settles deep water less compressed, but a one-particle column stands on the
     walls after a dam break. "wendland": Wendland's C² function and its own gradient, which
-    vanishes as r → 0 and does not pair particles; with ``smoothing_ratio=2.3`` and ``xsph=0`` it
-    is the setting that meets both slosh targets (period and amplitude kept) with still water
-    that does not boil, at the price of standing wall columns and a faster dam-break front
+    vanishes as r → 0 and does not pair particles; with ``smoothing_ratio=2.3`` and ``xsph=0`` a
+    slosh keeps 0.845–0.851 per period (the target 0.85) with its period within 3 % of linear
+    theory, and still water settles without XSPH, for 1.24–1.30× the frame time; the price is
+    one-particle columns standing on the walls after a dam break (~110 particles), a dam-break
+    front up to 12.8 % ahead of Martin & Moyce's and 6 % maximum compression 45 rows deep
     (``benchmarks/RESULTS.md``, "PBF on Wendland's kernel")."""
     xsph: float = bounded(0.05, Range(0, 0.5, "dimensionless"))
     """XSPH viscosity c, dimensionless. [0, 0.5]."""
