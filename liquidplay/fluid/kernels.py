@@ -141,9 +141,11 @@ class PbfKernel:
     - ``WENDLAND``: Wendland's C² function (Wendland 1995; Dehnen & Aly 2012, MNRAS 425),
       W ∝ (1 − q)⁴ (1 + 4q) with q = r/h, written κ s⁴ (5h − 4s) with s = h − r; its own gradient
       is −20 κ s³ r r̂, so ∇W = −20 κ · 4/(π h⁸) · s³ (p_i − p_j) needs no division by r. Its
-      gradient vanishes as r → 0 (a line of particles packed closer than the lattice is not held
-      up, as the spiky kernel holds one), and its Fourier transform is positive, which keeps SPH
-      particles from pairing at any neighbour count (Dehnen & Aly).
+      gradient vanishes as r → 0, and its Fourier transform is positive, which keeps SPH
+      particles from pairing at any neighbour count (Dehnen & Aly). A line of particles one wide
+      sums to the rest lattice's density at 0.72 spacings apart (0.63 at h = 2.3 spacings; spiky
+      0.70, poly6 0.57), so, as under the spiky kernel, the constraint can hold a column up on a
+      wall (``benchmarks/RESULTS.md``, "PBF on Wendland's kernel").
 
     ``scale`` κ (units² for spiky, units for Wendland; 1 for poly6) gives the rest lattice the
     sum of poly6's, so the particle mass calibrated on poly6 puts it at ρ0 under every kernel.
