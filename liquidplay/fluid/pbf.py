@@ -52,7 +52,8 @@ import math
 import numpy as np
 
 from liquidplay.fluid.kernels import GOLDEN
-from liquidplay.fluid.kernels import POLY6, WENDLAND, PbfKernel, density_share, gradient_share, poly6_r2, rest_lattice_distances, spiky_gradient_factor
+from liquidplay.fluid.kernels import (POLY6, WENDLAND, PbfKernel, density_share, gradient_share, poly6_r2,
+                                     rest_lattice_distances, spiky_gradient_factor)
 from liquidplay.fluid.scratch import FRESH
 from liquidplay.fluid.scatter import pair_total, squared_length, sum_at, vector_difference, vector_total
 
