@@ -449,8 +449,8 @@ def density_loop(z, pi, pj, h, mass):
 
 def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq, scorr_n, grad_ref, omega,
                   work_n, work_pairs, clamp, clamped, clamped_previous, previous, weight, inv_mass,
-                  bound_box, bound_step, bound_psi, bound_g, body_k, body_psi, body_g, wall_psi, wall_grad, wall_scale, kernel_code, kernel_scale,
-                  ref_ratio):
+                  bound_box, bound_step, bound_psi, bound_g, body_k, body_psi, body_g, wall_psi, wall_grad, wall_scale,
+                  kernel_code, kernel_scale, ref_ratio):
     """The compiled twin of ``project_density`` (eq. 11-14) with the Chebyshev step and the bounds
     clamp fused in: one Jacobi PBF density iteration, in place on ``z``; returns the densities it saw.
 

@@ -116,7 +116,8 @@ def _integrals(y: np.ndarray, spacing: float, h: float, kernel) -> WallTables:
     s = np.where(inside, h - r, 0.0)
     rr = np.where(r > 0, r, 1.0)
     slope = gradient_share(r, s, kernel)
-    parts = [density_share(q, s, kernel).sum(axis=1), (slope * y / rr).sum(axis=1), (slope * (-t[None, None, :]) / rr).sum(axis=1)]
+    parts = [density_share(q, s, kernel).sum(axis=1), (slope * y / rr).sum(axis=1),
+             (slope * (-t[None, None, :]) / rr).sum(axis=1)]
     dt = t[1] - t[0]
     out = []
     for g in parts:
