@@ -158,10 +158,6 @@ class PbfKernel:
     scale: float
     ref_ratio: float
 
-    @property
-    def name(self) -> str:
-        return ("poly6", "spiky", "wendland")[self.code]
-
     def terms(self, q: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Density shares without 4/(π h⁸), from q = max(h² − r², 0) and s = max(h − r, 0)."""
         if self.code == POLY6:
@@ -196,13 +192,13 @@ def pbf_kernel(name: str, spacing: float, h: float) -> PbfKernel:
     """The ``PbfKernel`` called ``name`` ("poly6", "spiky", "wendland") for a rest lattice of
     ``spacing`` and support ``h``."""
     code = ("poly6", "spiky", "wendland").index(name)
-    r = rest_lattice_distances(spacing, h)
-    q, s = h * h - r * r, h - r
     if code == POLY6:
         return PbfKernel(POLY6, h, 1.0, 1.0)
     if code == SPIKY:
         scale = spiky_density_scale(spacing, h)
         return PbfKernel(SPIKY, h, scale, (gradient_constant(SPIKY, h, scale) * math.pi * h**5 / 30.0) ** 2)
+    r = rest_lattice_distances(spacing, h)
+    q, s = h * h - r * r, h - r
     scale = float((q * q * q).sum() / (s**4 * (5.0 * h - 4.0 * s)).sum())
     kernel = PbfKernel(WENDLAND, h, scale, 1.0)
     others = r[r > 0]
