@@ -52,8 +52,8 @@ import math
 import numpy as np
 
 from liquidplay.fluid.kernels import GOLDEN
-from liquidplay.fluid.kernels import (POLY6, WENDLAND, PbfKernel, density_share, gradient_share, poly6_r2,
-                                     rest_lattice_distances, spiky_gradient_factor)
+from liquidplay.fluid.kernels import (POLY6, WENDLAND, PbfKernel, density_share, gradient_constant, gradient_share,
+                                     poly6_r2, rest_lattice_distances, spiky_gradient_factor)
 from liquidplay.fluid.scratch import FRESH
 from liquidplay.fluid.scatter import pair_total, squared_length, sum_at, vector_difference, vector_total
 
@@ -229,7 +229,7 @@ def project_density(
     np.maximum(c, 0.0, out=c)
     # ∇_{p_i} C_i = k Σ_j grad_ij with k = (m/ρ0) cs; λ_i (eq. 11) scaled by k so that the
     # position step is Σ (λ_i + λ_j) grad_ij (eq. 12) with no constant per pair.
-    k = (mass / rho0) * (-30.0 / (math.pi * h**5) if code == POLY6 else kernel.gradient_constant)
+    k = (mass / rho0) * gradient_constant(code, h, 1.0 if kernel is None else kernel.scale)
     ref = grad_ref * (mass / rho0) ** 2
     if code != POLY6:
         ref *= kernel.ref_ratio
@@ -257,9 +257,7 @@ def project_density(
     if scorr_k > 0.0:
         # Artificial pressure pushes close pairs apart (anti-clumping). Dividing by the lattice
         # gradient sum makes k the constraint violation it is equivalent to.
-        q_dq = h * h - scorr_dq * scorr_dq
-        at_dq = q_dq * q_dq * q_dq if code == POLY6 else kernel.terms(None, np.float64(h - scorr_dq))
-        ratio = sums.real / at_dq
+        ratio = sums.real / density_share(h * h - scorr_dq * scorr_dq, np.float64(h - scorr_dq), kernel)
         coef -= (omega * scorr_k * k / ref) * ratio**scorr_n
     grad *= coef
     if inv_mass is not None:
