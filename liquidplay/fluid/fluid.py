@@ -50,7 +50,7 @@ from liquidplay.fluid.sources import Drain, Spout, SpoutDef
 from liquidplay.fluid.tension import KindTension
 from liquidplay.fluid.viscosity import KindViscosity
 from liquidplay.fluid.vorticity import curl_scale
-from liquidplay.fluid.wall_list import wall_tables
+from liquidplay.fluid.wall_list import WALL_INSET, wall_tables
 from liquidplay.ranges import (COLOR_MIXING, DENSITY_RATIO, GRAIN_FRICTION, GRAVITY_SCALE, LIFETIME, SEED, SPACING, TENSION,
                                VISCOSITY, Range, bounded, check_ranges, time_step)
 from liquidplay.readonly import read_only
@@ -428,6 +428,11 @@ class Fluid:
         self.bounds = d.bounds
         self.h = d.h
         self.radius = 0.5 * d.spacing
+        self.wall_radius = self.radius - (WALL_INSET * d.spacing if d.wall_density and d.solver == "pbf" else 0.0)
+        """How close a particle's centre may come to a static wall or a bound (units): the radius,
+        less ``wall_list.WALL_INSET`` spacings when the walls carry density (``wall_density``: the
+        density holds resting water at the radius, the projection only catches what passes it).
+        Bodies keep the radius."""
         lattice_w, self._grad_ref = pbf.rest_lattice_sums(d.spacing, self.h)
         self._kernel = pbf_kernel(d.pbf_kernel, d.spacing, self.h)
         """PBF's density kernel (``FluidDef.pbf_kernel``, ``kernels.PbfKernel``)."""
@@ -958,9 +963,9 @@ class Fluid:
         if bodies is not None:
             owner, vw = self._coupling.collide(bodies, z, z_start, self.radius, per_dt, normal, mu,
                                                self.definition.friction, self._n_walls, index, ratio)
-        contacts = walls.project(z, z_start, self.radius)
+        contacts = walls.project(z, z_start, self.wall_radius)
         x0, y0, x1, y1 = self.bounds
-        r = self.radius
+        r = self.wall_radius
         box = (x0 + r, y0 + r, x1 - r, y1 - r)
         d = self.definition
         loop = self.backend.kernel(settle_contacts_loop)

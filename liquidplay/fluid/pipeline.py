@@ -260,7 +260,7 @@ def list_walls(fluid, s: Substep) -> None:
     if not (d.walls_each_iteration or d.wall_density):
         return
     walls = s.walls
-    s.near_walls = near = WallList.build(walls, s.p, fluid.bounds, fluid.h - fluid.radius, fluid.radius,
+    s.near_walls = near = WallList.build(walls, s.p, fluid.bounds, fluid.h - fluid.radius, fluid.wall_radius,
                                          WALL_SLACK * d.spacing, fluid.backend)
     if d.wall_density and len(near.near):
         near.cover = _bound_cover(fluid, walls)
@@ -292,7 +292,7 @@ def solve_density(fluid, s: Substep) -> None:
     li, lj = (s.i, s.j) if g is None else (g.li, g.lj)
     p = s.p
     x0, y0, x1, y1 = fluid.bounds
-    r = fluid.radius
+    r = fluid.wall_radius
     inside_bounds = (x0 + r, y0 + r, x1 - r, y1 - r)
     # What the bounds clamp between iterations pushes, a wall lying on the bound must report
     # (else the floor of a tank drawn on the bounds carries a quarter of the water).
@@ -348,7 +348,7 @@ def solve_density(fluid, s: Substep) -> None:
             # The static walls of the substep's list; the next Chebyshev step extrapolates from
             # the projected iterate (``previous`` moves with it): the walls' push enters once,
             # as the impulse they were credited with, not amplified.
-            near.project(p, s.x, s.walls, fluid.radius, fluid._wall_impulse, per_dt, s.ratio, previous,
+            near.project(p, s.x, s.walls, fluid.wall_radius, fluid._wall_impulse, per_dt, s.ratio, previous,
                          fluid.backend)
         fluid._extras.pin(p)  # wall particles yield nothing to an iteration
         if last:
@@ -584,7 +584,7 @@ def credit_bounds(fluid, s: Substep) -> None:
     if len(moved) == 0:
         return
     z = s.p.take(moved)
-    c = s.walls.project(z.copy(), z, fluid.radius * (1.0 + 1e-6) + 1e-6, passes=1)
+    c = s.walls.project(z.copy(), z, fluid.wall_radius * (1.0 + 1e-6) + 1e-6, passes=1)
     if len(c.particles):
         k = moved.take(c.particles)
         push = s.clamped.take(k)

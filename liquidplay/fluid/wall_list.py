@@ -52,7 +52,17 @@ import numpy as np
 from liquidplay.fluid.boundary import Colliders, _Grid, candidates_loop, resolve_pairs_loop
 from liquidplay.fluid.kernels import density_share, gradient_share
 
-__all__ = ["WALL_SLACK", "WallList", "WallTables", "bound_cover", "line_tables", "wall_tables"]
+__all__ = ["WALL_INSET", "WALL_SLACK", "WallList", "WallTables", "bound_cover", "line_tables", "wall_tables"]
+
+WALL_INSET = 0.2
+"""With the walls' density on, how much closer than its radius, in spacings, the hard projection
+out of the static walls and the bounds lets a particle come (``Fluid.wall_radius``). The walls'
+density already holds resting water a radius off each wall (the rows behind it continue the rest
+lattice), so a projection at that same distance touches the rows resting on a wall every
+substep: it stops each small move into the wall dead, an inelastic contact that took a sloshing
+tank from 0.85 to 0.75 of its amplitude kept per period (Wendland's kernel at h = 2.3 spacings,
+``benchmarks/RESULTS.md``). 0.2 spacings inside, the projection catches only what the density
+did not hold back."""
 
 WALL_SLACK = 0.5
 """How far, in spacings, the iterations of one substep may move a particle towards a wall and

@@ -1,0 +1,102 @@
+"""The walls' density and the hard projection (``wall_list.WALL_INSET``, ``Fluid.wall_radius``):
+with ``wall_density`` on, the density holds resting water a radius off each wall and the
+projection out of the walls and the bounds sits 0.2 spacings closer, so it no longer stops the
+rows resting on a wall at every small move. Checked against the rest lattice, linear sloshing
+theory, Newton (the floor carries the water's weight) and tunnelling."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pymunk
+import pytest
+
+from liquidplay import Fluid, FluidDef
+from liquidplay.fluid.wall_list import WALL_INSET
+
+LIVELY = dict(pbf_kernel="wendland", smoothing_ratio=2.3, xsph=0.0, wall_density=True, substeps=5)
+"""README's lively PBF settings."""
+
+
+def test_the_hard_projection_sits_inside_the_radius_only_with_the_walls_density():
+    space = pymunk.Space()
+    plain = Fluid(space, FluidDef(spacing=6.0), bounds=(0, 0, 200, 200))
+    dense = Fluid(pymunk.Space(), FluidDef(spacing=6.0, wall_density=True), bounds=(0, 0, 200, 200))
+    sph = Fluid(pymunk.Space(), FluidDef(spacing=6.0, wall_density=True, solver="sph"), bounds=(0, 0, 200, 200))
+    assert plain.wall_radius == plain.radius == 3.0
+    assert dense.wall_radius == pytest.approx(3.0 - WALL_INSET * 6.0)
+    assert sph.wall_radius == sph.radius  # the walls' density is PBF's
+
+
+@pytest.mark.parametrize("on_bounds", [True, False], ids=["segments-on-bounds", "segments-inside"])
+def test_water_resting_on_the_walls_density_sits_a_radius_off_the_floor_and_weighs_on_it(on_bounds):
+    """A tank of frictionless segments 20 × 12 particles, settled 3 s with the walls' density:
+    the floor row rests where the rest lattice puts it, a radius (half a spacing) above the
+    floor, within a tenth of a spacing, and no particle comes within the inset's reach of the
+    projection; the floor, which then pushes only through the density, still carries the
+    water's whole weight (Newton)."""
+    s, g, dt = 6.0, 980.0, 1 / 60
+    inset = 0.0 if on_bounds else 30.0
+    space = pymunk.Space()
+    space.gravity = (0, g)
+    x0, x1, floor_y = inset, inset + 20 * s, 24 * s
+    floor = pymunk.Segment(space.static_body, (x0, floor_y), (x1, floor_y), 0)
+    sides = [pymunk.Segment(space.static_body, (x, 0), (x, floor_y), 0) for x in (x0, x1)]
+    for seg in (floor, *sides):
+        seg.friction = 0.0
+    space.add(floor, *sides)
+    fluid = Fluid(space, FluidDef(spacing=s, wall_density=True), bounds=(0, 0, x1 + inset, floor_y + inset))
+    fluid.add_box((x0, floor_y - 12 * s, x1, floor_y))
+    pushes = []
+    for frame in range(180):
+        fluid.step(dt)
+        if frame >= 120:
+            pushes.append(fluid.contacts.impulse_of(floor)[1] / dt)
+    height = floor_y - fluid.positions[:, 1]
+    bottom = height[height < s]
+    assert len(bottom) >= 18
+    assert np.mean(bottom) == pytest.approx(0.5 * s, abs=0.1 * s)
+    assert height.min() > fluid.wall_radius + 0.05 * s
+    assert np.mean(pushes) == pytest.approx(fluid.count * fluid.mass * g, rel=0.05)
+
+
+def test_fast_particles_do_not_cross_a_thin_wall_with_the_walls_density():
+    """The inset projection is still decided against the substep's start: drops fired at
+    2,000–12,000 px/s at a segment a radius thick all stay on their side."""
+    space = pymunk.Space()
+    fluid = Fluid(space, FluidDef(spacing=6.0, wall_density=True), bounds=(0, 0, 400, 2600))
+    wall_x = 200.0
+    space.add(pymunk.Segment(space.static_body, (wall_x, -50), (wall_x, 2650), 0.5 * fluid.radius))
+    k = np.arange(100)
+    fluid.add_particles(np.stack((wall_x - 40.0 - 0.0137 * k, 300.0 + 20.0 * k), 1),
+                        velocities=np.stack((2000.0 + 100.0 * k, np.zeros(100)), 1))
+    for _ in range(30):
+        fluid.step(1 / 60)
+        assert fluid.positions[:, 0].max() < wall_x
+    assert fluid.positions[:, 0].max() == pytest.approx(wall_x - 0.5 * fluid.radius - fluid.wall_radius, abs=0.5)
+
+
+def _targets():
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "fluid_targets.py"
+    spec = importlib.util.spec_from_file_location("liquidplay_fluid_targets_inset", path)
+    targets = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = targets
+    spec.loader.exec_module(targets)
+    return spec.name, targets
+
+
+def test_the_lively_settings_slosh_with_linear_theorys_period_and_little_damping():
+    """``benchmarks/fluid_targets.py``'s mode-1 slosh (h/L = 0.5, 30 particles deep, A = 5 % of
+    the depth, 6 s) under README's lively settings: the period within 3 % of 2π/√(gk tanh kh)
+    (measured −1.3 %) and ≥ 0.8 of the amplitude kept per period (measured 0.837 with numba;
+    the defaults keep 0.705; with the projection at the full radius these settings kept 0.75)."""
+    name, targets = _targets()
+    try:
+        targets.OVERRIDES.update(LIVELY)
+        m = targets.slosh("pbf", "auto", depth_rows=30, seconds=6.0)
+    finally:
+        sys.modules.pop(name, None)
+    assert m["extrema"] >= 4
+    assert abs(m["period"] / m["theory"] - 1) <= 0.03
+    assert m["kept"] >= 0.8
