@@ -1,8 +1,7 @@
 """The walls' density and the hard projection (``wall_list.WALL_INSET``, ``Fluid.wall_radius``):
-with ``wall_density`` on, the density holds resting water a radius off each wall and the
-projection out of the walls and the bounds sits 0.2 spacings closer, so it no longer stops the
-rows resting on a wall at every small move. Checked against the rest lattice, linear sloshing
-theory, Newton (the floor carries the water's weight) and tunnelling."""
+with ``wall_density`` on, the projection out of the static walls and the bounds sits 0.2
+spacings inside the particle radius. Checked against linear sloshing theory, Newton (the floor
+carries the water's weight), the compression target and tunnelling."""
 
 import importlib.util
 import sys
@@ -30,12 +29,11 @@ def test_the_hard_projection_sits_inside_the_radius_only_with_the_walls_density(
 
 
 @pytest.mark.parametrize("on_bounds", [True, False], ids=["segments-on-bounds", "segments-inside"])
-def test_water_resting_on_the_walls_density_sits_a_radius_off_the_floor_and_weighs_on_it(on_bounds):
-    """A tank of frictionless segments 20 × 12 particles, settled 3 s with the walls' density:
-    the floor row rests where the rest lattice puts it, a radius (half a spacing) above the
-    floor, within a tenth of a spacing, and no particle comes within the inset's reach of the
-    projection; the floor, which then pushes only through the density, still carries the
-    water's whole weight (Newton)."""
+def test_water_on_the_inset_projection_weighs_on_the_floor_and_stays_incompressible(on_bounds):
+    """A tank of frictionless segments 20 × 12 particles, settled 2 s with the walls' density:
+    the floor, whose projection now lies inside the radius, still carries the water's whole
+    weight (Newton), no particle comes much closer to it than the projection allows, and the water
+    stays within a percent of ρ0 on average."""
     s, g, dt = 6.0, 980.0, 1 / 60
     inset = 0.0 if on_bounds else 30.0
     space = pymunk.Space()
@@ -49,16 +47,15 @@ def test_water_resting_on_the_walls_density_sits_a_radius_off_the_floor_and_weig
     fluid = Fluid(space, FluidDef(spacing=s, wall_density=True), bounds=(0, 0, x1 + inset, floor_y + inset))
     fluid.add_box((x0, floor_y - 12 * s, x1, floor_y))
     pushes = []
-    for frame in range(180):
+    for frame in range(120):
         fluid.step(dt)
-        if frame >= 120:
+        if frame >= 60:
             pushes.append(fluid.contacts.impulse_of(floor)[1] / dt)
-    height = floor_y - fluid.positions[:, 1]
-    bottom = height[height < s]
-    assert len(bottom) >= 18
-    assert np.mean(bottom) == pytest.approx(0.5 * s, abs=0.1 * s)
-    assert height.min() > fluid.wall_radius + 0.05 * s
     assert np.mean(pushes) == pytest.approx(fluid.count * fluid.mass * g, rel=0.05)
+    # (a particle in a corner, projected out of both walls in turn, may end a hair closer)
+    assert (floor_y - fluid.positions[:, 1]).min() >= fluid.wall_radius - 0.05 * s
+    compression = np.maximum(fluid.compute_densities() / fluid.definition.rest_density - 1.0, 0.0)
+    assert compression.mean() <= 0.01
 
 
 def test_fast_particles_do_not_cross_a_thin_wall_with_the_walls_density():

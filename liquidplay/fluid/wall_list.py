@@ -56,13 +56,14 @@ __all__ = ["WALL_INSET", "WALL_SLACK", "WallList", "WallTables", "bound_cover", 
 
 WALL_INSET = 0.2
 """With the walls' density on, how much closer than its radius, in spacings, the hard projection
-out of the static walls and the bounds lets a particle come (``Fluid.wall_radius``). The walls'
-density already holds resting water a radius off each wall (the rows behind it continue the rest
-lattice), so a projection at that same distance touches the rows resting on a wall every
-substep: it stops each small move into the wall dead, an inelastic contact that took a sloshing
-tank from 0.85 to 0.75 of its amplitude kept per period (Wendland's kernel at h = 2.3 spacings,
-``benchmarks/RESULTS.md``). 0.2 spacings inside, the projection catches only what the density
-did not hold back."""
+out of the static walls and the bounds lets a particle come (``Fluid.wall_radius``); bodies keep
+the radius. At the radius, the row resting on a floor is held exactly on the rest lattice's
+first row by the projection at every substep, and a sloshing tank kept 0.75 of its amplitude per
+period (Wendland's kernel at h = 2.3 spacings, no XSPH; 0.85 without the walls' density). With
+the projection 0.2 spacings inside, the pressed floor row settles lower and looser, 0.30–0.35
+spacings above the floor with 16–18 particles where the lattice has 20, carried by the density
+and the projection together, and the slosh keeps 0.83 (0.4 spacings: the same). Why the clamped
+row took so much more of the slosh is not established (``benchmarks/RESULTS.md``)."""
 
 WALL_SLACK = 0.5
 """How far, in spacings, the iterations of one substep may move a particle towards a wall and
