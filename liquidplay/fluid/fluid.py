@@ -430,9 +430,9 @@ class Fluid:
         self.radius = 0.5 * d.spacing
         self.wall_radius = self.radius - (WALL_INSET * d.spacing if d.wall_density and d.solver == "pbf" else 0.0)
         """How close a particle's centre may come to a static wall or a bound (units): the radius,
-        less ``wall_list.WALL_INSET`` spacings when the walls carry density (``wall_density``: the
-        density holds resting water at the radius, the projection only catches what passes it).
-        Bodies keep the radius."""
+        less ``wall_list.WALL_INSET`` spacings when PBF's walls carry density (``wall_density``:
+        a projection at the radius pinned the floor row to the rest lattice and damped the
+        slosh). Bodies keep the radius."""
         lattice_w, self._grad_ref = pbf.rest_lattice_sums(d.spacing, self.h)
         self._kernel = pbf_kernel(d.pbf_kernel, d.spacing, self.h)
         """PBF's density kernel (``FluidDef.pbf_kernel``, ``kernels.PbfKernel``)."""
