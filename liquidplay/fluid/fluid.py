@@ -172,8 +172,12 @@ class FluidDef:
     in its constraint, so the rows next to a wall are not under-dense and the floor row and the
     corners do not pack tighter than the bulk; each wall is credited the impulse of its push
     (``contacts``). Segments, polygon edges and the bounds (except where a shape lies on them);
-    not circles. With ``walls_each_iteration`` a tank 90 particles deep (4 fixed iterations)
-    settles at 1.29 / 3.1 % mean / max compression, 6 iterations at 0.80 / 2.0 %. Off, the
+    not circles. The hard projection out of the walls and the bounds then sits
+    ``wall_list.WALL_INSET`` spacings inside the radius (``Fluid.wall_radius``: at the radius it
+    pinned the floor row and damped a slosh). With ``walls_each_iteration`` a tank 90 particles
+    deep (4 fixed iterations) settled at 1.29 / 3.1 % mean / max compression, 6 iterations at
+    0.80 / 2.0 % (the projection at the radius; inset, without ``walls_each_iteration``: 1.29 /
+    3.5 %). Off, the
     particles within h of a body near a wall count it all the same (``body_rows``: the film under
     a heavy body drains)."""
     density_tolerance: float = bounded(0.0, Range(0, 0.05, "dimensionless"))
