@@ -203,8 +203,8 @@ def body_rows(solver: str, backend: str) -> list[Row]:
             lo, hi = m["range"]
             size = f"box {8 * s:.0f} × {4 * s:.0f} px" if shape == "box" else f"ball r = {3 * s:.0f} px"
             tilt = f"; tilt {m['tilt']:.1f}°" if shape == "box" else ""
-            rows.append(Row(f"{name}: {size}, 2 ρ0", "rest gap above the floor, spacings", "≤ 1",
-                            f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f}{tilt})", bool(m["gap"] <= 1.0)))
+            rows.append(Row(f"{name}: {size}, 2 ρ0", "rest gap above the floor, spacings", "−0.5 … 1",
+                            f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f}{tilt})", ft._rests(m["gap"])))
     return rows
 
 

@@ -915,11 +915,23 @@ def body_gap(solver: str, backend: str, seconds: float = 5.0, floor: str = "segm
             "tilt": math.degrees(float(np.mean(tilts)))}
 
 
+REST_GAP = (-0.5, 1.0)
+"""The rest gaps, in spacings, of a body resting within a spacing of the floor: on the particles'
+film (up to 1) or on the floor itself, overlapping its collision skin by less than half a
+spacing (a ball on a segment reads −0.03 to −0.06). A body that fell through the floor reads
+hundreds of spacings below it, and fails."""
+
+
+def _rests(gap: float) -> bool:
+    return REST_GAP[0] <= gap <= REST_GAP[1]
+
+
 def body_rows(solver: str, backend: str) -> list[Row]:
     m = body_gap(solver, backend)
     lo, hi = m["range"]
     return [Row("box 48 × 24 px, 2 ρ0, in water 20 s deep", "rest gap above the floor, spacings",
-                "≤ 1", f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f}; tilt {m['tilt']:.1f}°)", m["gap"] <= 1.0)]
+                "−0.5 … 1", f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f}; tilt {m['tilt']:.1f}°)",
+                _rests(m["gap"]))]
 
 
 BODY_VARIANTS = (
@@ -943,8 +955,8 @@ def body_variant_rows(solver: str, backend: str) -> list[Row]:
         m = body_gap(solver, backend, **kw)
         lo, hi = m["range"]
         tilt = f"; tilt {m['tilt']:.1f}°" if kw.get("shape") != "ball" else ""
-        rows.append(Row(name, "rest gap above the floor, spacings", "≤ 1",
-                        f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f}{tilt})", m["gap"] <= 1.0))
+        rows.append(Row(name, "rest gap above the floor, spacings", "−0.5 … 1",
+                        f"{m['gap']:.2f} (last 1 s: {lo:.2f}–{hi:.2f}{tilt})", _rests(m["gap"])))
     return rows
 
 
