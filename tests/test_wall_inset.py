@@ -12,10 +12,8 @@ import pymunk
 import pytest
 
 from liquidplay import Fluid, FluidDef
+from liquidplay.fluid.fluid import LIVELY
 from liquidplay.fluid.wall_list import WALL_INSET
-
-LIVELY = dict(pbf_kernel="wendland", smoothing_ratio=2.3, xsph=0.0, wall_density=True, substeps=5)
-"""README's lively PBF settings."""
 
 
 def test_the_hard_projection_sits_inside_the_radius_only_with_the_walls_density():
@@ -83,9 +81,18 @@ def _targets():
     return spec.name, targets
 
 
+def test_lively_is_the_defaults_with_its_fields_and_takes_overrides():
+    d = FluidDef.lively(spacing=8.0, substeps=6)
+    plain = FluidDef()
+    assert (d.pbf_kernel, d.smoothing_ratio, d.xsph, d.wall_density) == ("wendland", 2.3, 0.0, True)
+    assert (d.spacing, d.substeps) == (8.0, 6)
+    assert d.iterations == plain.iterations and d.solver == plain.solver == "pbf"
+    assert FluidDef.lively() == FluidDef(**LIVELY)
+
+
 def test_the_lively_settings_slosh_with_linear_theorys_period_and_little_damping():
     """``benchmarks/fluid_targets.py``'s mode-1 slosh (h/L = 0.5, 30 particles deep, A = 5 % of
-    the depth, 6 s) under README's lively settings: the period within 3 % of 2π/√(gk tanh kh)
+    the depth, 6 s) under ``FluidDef.lively``'s settings: the period within 3 % of 2π/√(gk tanh kh)
     (measured −1.3 %) and ≥ 0.8 of the amplitude kept per period (measured 0.837 with numba;
     the defaults keep 0.705; with the projection at the full radius these settings kept 0.75)."""
     name, targets = _targets()

@@ -55,7 +55,7 @@ from liquidplay.ranges import (COLOR_MIXING, DENSITY_RATIO, GRAIN_FRICTION, GRAV
                                VISCOSITY, Range, bounded, check_ranges, time_step)
 from liquidplay.readonly import read_only
 
-__all__ = ["Fluid", "FluidContacts", "FluidDef", "FluidKind"]
+__all__ = ["LIVELY", "Fluid", "FluidContacts", "FluidDef", "FluidKind"]
 
 
 @dataclass(frozen=True)
@@ -116,6 +116,13 @@ class FluidKind:
                              "in [0, 255]")
         object.__setattr__(self, "color", color)
         check_ranges(self)
+
+
+LIVELY = {"pbf_kernel": "wendland", "smoothing_ratio": 2.3, "xsph": 0.0, "wall_density": True, "substeps": 5}
+"""The fields of ``FluidDef.lively``: the PBF setting that meets the most validation targets
+(all of ``benchmarks/fluid_targets.py``'s but the slosh amplitude's 0.85 and the dam break's
+10 %), not the default because it changes the figures everything else was measured at and costs
+1.6× the frame."""
 
 
 @dataclass(frozen=True)
@@ -391,6 +398,18 @@ class FluidDef:
     def h(self) -> float:
         """Kernel support radius (Space units)."""
         return self.spacing * self.smoothing_ratio
+
+    @classmethod
+    def lively(cls, **fields) -> "FluidDef":
+        """PBF water that keeps its motion: Wendland's kernel over 2.3 spacings without XSPH, the
+        walls' density and 5 substeps (``LIVELY``); ``fields`` set any other field or override
+        these. Against the defaults (``benchmarks/RESULTS.md``, "The projection inside the
+        radius"): a slosh keeps 0.82–0.85 of its amplitude per period (0.65–0.71), a tank's jet
+        reaches 0.93 √(2gh) (0.87), water 90 particles deep settles at 0.5 % mean / 3.7 % max
+        compression wherever its walls lie (1.4–1.8 / 6.8–15 %) and no columns stand on the
+        walls; the dam-break front leads Martin & Moyce by up to 16.5 % (7.7 %), and a frame
+        costs 1.6× as much."""
+        return cls(**{**LIVELY, **fields})
 
 
 def excluded(exclude, pts: np.ndarray) -> np.ndarray:
