@@ -361,16 +361,22 @@ class WallList:
         if len(self.near):
             x0, y0, x1, y1 = box
             p = z.take(self.near)
-            full = np.full(len(p), float(_U_STEPS))
             for side, (d, along, normal) in enumerate(((p.real - x0, p.imag, 1.0), (x1 - p.real, p.imag, -1.0),
                                                       (p.imag - y0, p.real, 1j), (y1 - p.imag, p.real, -1j))):
-                covered = np.any((cover[0][side][None, :] <= along[:, None])
-                                 & (along[:, None] <= cover[1][side][None, :]), axis=1)
+                # Only the particles within the bound's reach and off its covered stretches read
+                # the table (most of the list lies near one bound): the others would add zeros.
                 fd = np.maximum(d, 0.0) / tables.step_d
-                live = (fd < _D_STEPS) & ~covered
-                terms = _lookup(tables.table, np.minimum(fd, float(_D_STEPS)), full)
-                psi[self.near] += np.where(live, terms[:, 0], 0.0)
-                grad[self.near] += np.where(live, terms[:, 1], 0.0) * normal
+                k = np.flatnonzero(fd < _D_STEPS)
+                if len(k) and cover[0].shape[1]:
+                    at = along.take(k)[:, None]
+                    covered = np.any((cover[0][side][None, :] <= at) & (at <= cover[1][side][None, :]), axis=1)
+                    k = k[~covered]
+                if len(k) == 0:
+                    continue
+                terms = _lookup(tables.table, fd.take(k), np.full(len(k), float(_U_STEPS)))
+                at = self.near.take(k)
+                psi[at] += terms[:, 0]
+                grad[at] += terms[:, 1] * normal
         return psi, grad, self.scale
 
     def credit(self, wall_impulse: np.ndarray, per_dt: float, ratio: np.ndarray | None, weight: float,
