@@ -1,6 +1,11 @@
 """Shared test parameters: every fluid test runs on both backends, numba's skipped (with the
 reason shown by ``-rs``) where numba is not installed."""
 
+import contextlib
+import importlib.util
+import sys
+from pathlib import Path
+
 import pytest
 
 from liquidplay.fluid.backend import numba_available
@@ -9,6 +14,22 @@ needs_numba = pytest.mark.skipif(not numba_available(), reason="numba is not ins
 
 BACKENDS = [pytest.param("numpy", id="numpy"), pytest.param("numba", id="numba", marks=needs_numba)]
 """``@pytest.mark.parametrize("backend", BACKENDS)``: the numpy reference and the compiled loops."""
+
+
+@contextlib.contextmanager
+def fluid_targets(name: str):
+    """``benchmarks/fluid_targets.py`` loaded as module ``name`` for the ``with`` block, its own
+    ``OVERRIDES`` included. It is registered in ``sys.modules`` meanwhile (its dataclasses resolve
+    their module by name) and taken out afterwards."""
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "fluid_targets.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+        yield module
+    finally:
+        sys.modules.pop(name, None)
 
 
 def water_column(kinds, frames: int = 20):

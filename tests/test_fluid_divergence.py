@@ -1,10 +1,6 @@
 """PBF's compression-rate projection (``liquidplay.fluid.divergence``, ``FluidDef.velocity_iterations``)
 against conservation laws and linear sloshing theory."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -12,7 +8,7 @@ from liquidplay.fluid import divergence
 from liquidplay.fluid.kernels import spiky_gradient_factor
 from liquidplay.fluid.neighbors import find_pairs
 from liquidplay.fluid.pbf import rest_lattice_sums
-from tests.conftest import needs_numba, oil_and_heavy_inverse_masses
+from tests.conftest import fluid_targets, needs_numba, oil_and_heavy_inverse_masses
 
 H, MASS, RHO0 = 12.0, 36.0, 1.0
 
@@ -101,16 +97,9 @@ def test_the_slosh_keeps_more_of_its_amplitude_with_the_projection_than_with_xsp
     2π/√(gk tanh kh) within 3 % and the water keeps ≥ 0.75 of its amplitude per period (measured
     0.79 with numba, 0.81 with numpy; real water keeps > 0.95); with the defaults (XSPH 0.05, no
     projection) it keeps 0.69."""
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "fluid_targets.py"
-    spec = importlib.util.spec_from_file_location("liquidplay_fluid_targets_divergence", path)
-    targets = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = targets
-    try:
-        spec.loader.exec_module(targets)
+    with fluid_targets("liquidplay_fluid_targets_divergence") as targets:
         targets.OVERRIDES.update(xsph=0.01, velocity_iterations=1)
         m = targets.slosh("pbf", "auto", depth_rows=30, seconds=6.0)
-    finally:
-        sys.modules.pop(spec.name, None)
     assert m["extrema"] >= 4
     assert abs(m["period"] / m["theory"] - 1) <= 0.03
     assert m["kept"] >= 0.75

@@ -6,27 +6,21 @@ already met, are asserted.
 """
 
 import importlib.util
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from liquidplay import Fluid, FluidDef
+from tests.conftest import fluid_targets
 
-PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "fluid_targets.py"
 BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
     importlib.util.find_spec("numba") is None, reason="numba (the fast extra) is not installed"))]
 
 
 @pytest.fixture(scope="module")
 def targets():
-    spec = importlib.util.spec_from_file_location("liquidplay_fluid_targets", PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses resolve their module by name
-    spec.loader.exec_module(module)
-    yield module
-    sys.modules.pop(spec.name, None)
+    with fluid_targets("liquidplay_fluid_targets") as module:
+        yield module
 
 
 def test_independent_density_is_rest_density_inside_a_rest_lattice(targets):

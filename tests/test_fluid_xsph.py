@@ -4,8 +4,6 @@ Checked against conservation laws, the linearity of the pair sum in its weights,
 scene) still water and linear sloshing theory."""
 
 import importlib.util
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +11,7 @@ import pytest
 from liquidplay.fluid import pbf
 from liquidplay.fluid.backend import get_backend
 from liquidplay.fluid.neighbors import find_pairs
-from tests.conftest import needs_numba
+from tests.conftest import fluid_targets, needs_numba
 
 H, MASS, RHO0 = 12.0, 36.0, 1.0
 
@@ -85,15 +83,6 @@ def test_the_compiled_surface_share_matches_the_numpy_reference():
     np.testing.assert_allclose(got, _xsph("numpy", z, v, i, j, rho, 0.05), rtol=0, atol=1e-9 * np.abs(v).max())
 
 
-def _targets():
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "fluid_targets.py"
-    spec = importlib.util.spec_from_file_location("liquidplay_fluid_targets_xsph", path)
-    targets = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = targets
-    spec.loader.exec_module(targets)
-    return spec.name, targets
-
-
 def test_bulk_xsph_with_a_small_surface_share_keeps_still_water_still_and_the_slosh_livelier():
     """``benchmarks/fluid_targets.py``'s scenes with ``xsph=0.1, xsph_surface=0.05,
     velocity_iterations=1``: a still pool between square segment corners rests at a 95th
@@ -102,13 +91,10 @@ def test_bulk_xsph_with_a_small_surface_share_keeps_still_water_still_and_the_sl
     ≥ 0.77 of linear theory's undamped amplitude per period (measured 0.80 with numba and
     numpy; the defaults 0.69–0.72) with its period within 5 % of 2π/√(gk tanh kh) (measured
     −3.6 %, outside the 3 % target: see benchmarks/RESULTS.md)."""
-    name, targets = _targets()
-    try:
+    with fluid_targets("liquidplay_fluid_targets_xsph") as targets:
         targets.OVERRIDES.update(xsph=0.1, xsph_surface=0.05, velocity_iterations=1)
         pool = targets.corners("pbf", "auto", 0.0)
         m = targets.slosh("pbf", "auto", depth_rows=30, seconds=6.0)
-    finally:
-        sys.modules.pop(name, None)
     assert pool["around"] <= 3.0
     assert pool["corner"] <= 2 * pool["around"]
     assert m["extrema"] >= 4

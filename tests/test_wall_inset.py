@@ -3,10 +3,6 @@ with ``wall_density`` on, the projection out of the static walls and the bounds 
 spacings inside the particle radius. Checked against linear sloshing theory, Newton (the floor
 carries the water's weight), the compression target and tunnelling."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pymunk
 import pytest
@@ -14,6 +10,7 @@ import pytest
 from liquidplay import Fluid, FluidDef
 from liquidplay.fluid.fluid import LIVELY
 from liquidplay.fluid.wall_list import WALL_INSET
+from tests.conftest import fluid_targets
 
 
 def test_the_hard_projection_sits_inside_the_radius_only_with_the_walls_density():
@@ -72,15 +69,6 @@ def test_fast_particles_do_not_cross_a_thin_wall_with_the_walls_density():
     assert fluid.positions[:, 0].max() == pytest.approx(wall_x - 0.5 * fluid.radius - fluid.wall_radius, abs=0.5)
 
 
-def _targets():
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "fluid_targets.py"
-    spec = importlib.util.spec_from_file_location("liquidplay_fluid_targets_inset", path)
-    targets = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = targets
-    spec.loader.exec_module(targets)
-    return spec.name, targets
-
-
 def test_lively_is_the_defaults_with_its_fields_and_takes_overrides():
     d = FluidDef.lively(spacing=8.0, substeps=6)
     plain = FluidDef()
@@ -95,12 +83,9 @@ def test_the_lively_settings_slosh_with_linear_theorys_period_and_little_damping
     the depth, 6 s) under ``FluidDef.lively``'s settings: the period within 3 % of 2π/√(gk tanh kh)
     (measured −1.3 %) and ≥ 0.8 of the amplitude kept per period (measured 0.837 with numba;
     the defaults keep 0.705; with the projection at the full radius these settings kept 0.75)."""
-    name, targets = _targets()
-    try:
+    with fluid_targets("liquidplay_fluid_targets_inset") as targets:
         targets.OVERRIDES.update(LIVELY)
         m = targets.slosh("pbf", "auto", depth_rows=30, seconds=6.0)
-    finally:
-        sys.modules.pop(name, None)
     assert m["extrema"] >= 4
     assert abs(m["period"] / m["theory"] - 1) <= 0.03
     assert m["kept"] >= 0.8
