@@ -13,9 +13,10 @@ DT = 1 / 60
 S = 6.0
 
 
-def _first_row_density(floor: str, backend: str) -> np.ndarray:
+def _first_row_density(floor: str, backend: str, kernel: str = "wendland") -> np.ndarray:
     """The solver's density (walls' density on) of the bottom row of a rest lattice 8 rows deep,
-    resting a radius above a floor: one segment, a chain of short segments, or the bounds."""
+    resting a radius above a floor: one segment, a chain of short segments, or the bounds; ``kernel``:
+    the PBF kernel (each at its own default support)."""
     space = pymunk.Space()
     y_floor = 200.0
     if floor == "segment":
@@ -24,7 +25,7 @@ def _first_row_density(floor: str, backend: str) -> np.ndarray:
         xs = np.linspace(-50, 450, 60)  # joints every ~8.5 px, at no fixed phase to the lattice
         space.add(*[pymunk.Segment(space.static_body, (a, y_floor), (b, y_floor), 0.0) for a, b in zip(xs, xs[1:])])
     bottom = y_floor if floor != "bounds" else 200.0
-    fluid = Fluid(space, FluidDef(spacing=S, wall_density=True, backend=backend),
+    fluid = Fluid(space, FluidDef(spacing=S, wall_density=True, backend=backend, pbf_kernel=kernel),
                   bounds=(-100, -100, 500, bottom if floor == "bounds" else 300))
     xs = np.arange(100, 300, S) + 0.5 * S
     ys = bottom - 0.5 * S - S * np.arange(8)
@@ -41,7 +42,8 @@ def _first_row_density(floor: str, backend: str) -> np.ndarray:
     wall = s.near_walls.density(s.p, fluid._wall_tables, fluid.bounds, fluid.backend)
     d = fluid.definition
     rho = fluid.backend.pbf_iteration(s.p.copy(), s.i, s.j, fluid.h, fluid.mass, d.rest_density, d.relaxation,
-                                      0.0, 0.2 * fluid.h, 4, fluid._grad_ref, d.omega, wall=wall)
+                                      0.0, 0.2 * fluid.h, 4, fluid._grad_ref, d.omega, wall=wall,
+                                      kernel=fluid._kernel)
     z = fluid._z
     row = np.flatnonzero((np.abs(z.imag - ys[0]) < 1e-6) & (z.real > 130) & (z.real < 270))
     return rho[row] / d.rest_density
@@ -49,12 +51,13 @@ def _first_row_density(floor: str, backend: str) -> np.ndarray:
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("floor", ["segment", "chain", "bounds"])
-def test_the_rest_lattice_resting_on_a_wall_is_at_rest_density_with_the_walls_density(floor, backend):
+@pytest.mark.parametrize("kernel", ["wendland", "poly6"])
+def test_the_rest_lattice_resting_on_a_wall_is_at_rest_density_with_the_walls_density(kernel, floor, backend):
     """The rest lattice is at ρ0 by construction of the particle mass; its bottom row, a radius
     above a wall, counts the lattice continued behind the wall, so it reads ρ0 too (within the
     along-the-wall average: 1 %), whether the wall is one segment, a chain of short segments
-    joined end to end (the joints read no denser) or a world bound."""
-    rho = _first_row_density(floor, backend)
+    joined end to end (the joints read no denser) or a world bound, with either kernel."""
+    rho = _first_row_density(floor, backend, kernel)
     assert len(rho) > 20
     np.testing.assert_allclose(rho, 1.0, atol=0.01)
 
@@ -164,3 +167,22 @@ def test_a_list_for_some_particles_holds_their_walls_and_leaves_the_bounds_out_o
     assert len(off.near) == 0
     assert 3 in part.tp.tolist() and 3 in part.near.tolist()  # on the floor segment and the bound
     assert off.tc.tolist() == [1] and off.tp.tolist() == [1]  # only the inside segment's triple
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_segment_of_no_length_next_to_water_neither_crashes_nor_spoils_it(backend):
+    """A segment from a point to itself (a level or a caller may make one) has no face: it carries
+    no density (there is no direction to continue the lattice in) but still holds particles off
+    like a point of its radius; the water stays finite and in the box."""
+    space = pymunk.Space()
+    space.gravity = (0, 980)
+    space.add(pymunk.Segment(space.static_body, (100, 100), (100, 100), 0.0),
+              pymunk.Segment(space.static_body, (60, 150), (60, 150), 2.0))
+    fluid = Fluid(space, FluidDef(spacing=S, wall_density=True, backend=backend), bounds=(0, 0, 200, 200))
+    fluid.add_box((40, 60, 160, 190))
+    n = fluid.count
+    for _ in range(30):
+        fluid.step(DT)
+    p = fluid.positions
+    assert fluid.count == n and np.isfinite(p).all() and np.isfinite(fluid.velocities).all()
+    assert np.hypot(p[:, 0] - 60, p[:, 1] - 150).min() >= 2.0 + fluid.wall_radius - 1e-6

@@ -475,8 +475,10 @@ def _build(walls: Colliders, p: np.ndarray, h: float, particle_radius: float, sl
         r = walls.radii.take(cc)
         side = ((p.take(pp) - a) * np.conj(n)).real
         solid = counts.take(real) >= 3
-        # A polygon's edge faces outward only; a segment faces the particle's side.
-        ok = np.flatnonzero(~(solid & (side <= -r)) & (np.abs(side) < r + h + slack))
+        # A polygon's edge faces outward only; a segment faces the particle's side. An edge of no
+        # length (a segment from a point to itself) has no face to carry density.
+        ok = np.flatnonzero(~(solid & (side <= -r)) & (np.abs(side) < r + h + slack)
+                            & (walls.edge_len[cc, e] > 0))
         nn = np.where(solid | (side >= 0), n, -n).take(ok)
         along = walls.edge_b[cc, e].take(ok) - a.take(ok)
         length = walls.edge_len[cc, e].take(ok)
@@ -546,8 +548,8 @@ def build_loop(p, x, y, ox, oy, cell, ncols, nrows, cell_start, cell_items, bx0,
             side = (q.real - a.real) * nv.real + (q.imag - a.imag) * nv.imag
             if solid and side <= -radii[c]:
                 continue
-            if abs(side) >= radii[c] + band:
-                continue
+            if abs(side) >= radii[c] + band or edge_len[c, e] <= 0.0:
+                continue  # out of reach, or an edge of no length (no face)
             tp[t] = pi[r]
             tc[t] = c
             ta[t] = a
