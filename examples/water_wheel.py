@@ -29,7 +29,8 @@ PADDLES = 6
 WHEEL_DENSITY = 1.5  # mass per px² (water is 1.0): a heavy oak wheel, steady under the jet
 SPOUT_POSITION = (250.0, 120.0)  # px: above the left paddles, so the wheel turns anticlockwise
 SPOUT_RATE = 600.0  # particles/s
-SPOUT_SPEED = 150.0  # px/s
+SPOUT_SPEED = 600.0  # px/s: rate × spacing² / width, so the stream leaves at the water's rest density
+# (slower, the spout's rows come out closer than a spacing and the stream bursts apart at once)
 COG_CENTER = (620.0, 240.0)  # px
 COG_RADIUS = 40.0  # px
 GEAR_RATIO = 3.0  # the cog turns this many times per wheel turn

@@ -226,15 +226,9 @@ PAIR_PASSES = {
 }
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-@pytest.mark.parametrize("pass_name", sorted(PAIR_PASSES))
-def test_each_pair_pass_with_oil_and_a_heavy_kind_conserves_momentum_in_free_flight(backend, pass_name):
-    """Two blocks of oil (0.8) and a heavy kind (2.0) mixed at random collide with random
-    velocities, no gravity and no wall within reach, with one pair pass acting between them: its
-    exchanges are split by inverse mass, so Σ m_i v_i is kept to 1e-9 and (a dissipative pass)
-    the kinetic energy never rises. The equal-mass exchanges these passes had lost 2–30 % of the
-    momentum's scale here."""
-    own, settings, rise = PAIR_PASSES[pass_name]
+def _colliding_blocks(backend, own: dict, settings: dict):
+    """The fluid after 90 frames of the two mixed blocks' collision, its kinetic energy at each
+    frame and its momentum at the start."""
     kinds = (FluidKind("oil", density=0.8, **own), FluidKind("heavy", density=2.0, **own))
     fluid = Fluid(pymunk.Space(), FluidDef(kinds=kinds, backend=backend, bounds=(0, 0, 2000, 2000), **settings))
     fluid.add_box((900, 950, 960, 1010), velocity=(150, 0))
@@ -248,9 +242,23 @@ def test_each_pair_pass_with_oil_and_a_heavy_kind_conserves_momentum_in_free_fli
     for _ in range(90):
         fluid.step(DT)
         energy.append(fluid.kinetic_energy())
+    return fluid, energy, p0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("pass_name", sorted(PAIR_PASSES))
+def test_each_pair_pass_with_oil_and_a_heavy_kind_conserves_momentum_in_free_flight(backend, pass_name):
+    """Two blocks of oil (0.8) and a heavy kind (2.0) mixed at random collide with random
+    velocities, no gravity and no wall within reach, with one pair pass acting between them: its
+    exchanges are split by inverse mass, so Σ m_i v_i is kept to 1e-9 and (a dissipative pass)
+    the kinetic energy never rises. The equal-mass exchanges these passes had lost 2–30 % of the
+    momentum's scale here."""
+    own, settings, rise = PAIR_PASSES[pass_name]
+    fluid, energy, p0 = _colliding_blocks(backend, own, settings)
     scale = float(np.abs(fluid.masses[:, None] * fluid.velocities).sum())
     assert np.abs(fluid.momentum() - p0).max() <= 1e-9 * scale
-    assert energy[-1] < 0.7 * energy[0]  # the pass acted (the blocks met and merged or bounced)
+    _, without, _ = _colliding_blocks(backend, {}, {})
+    assert abs(energy[-1] - without[-1]) > 0.02 * energy[0]  # the pass acted: the blocks end otherwise
     if rise is not None:
         assert np.diff(energy).max() <= rise * energy[0]
 

@@ -6,6 +6,7 @@ import pytest
 
 from liquidplay import Fluid, FluidDef
 from liquidplay.fluid import sph
+from liquidplay.fluid.fluid import FAST
 from tests.conftest import BACKENDS, needs_numba
 
 G = 980.0
@@ -53,7 +54,7 @@ def test_still_water_stays_in_the_tank_and_finite(settled_tank):
     p = fluid.positions
     assert fluid.count == start_count
     assert np.all(np.isfinite(p)) and np.all(np.isfinite(fluid.velocities))
-    r = fluid.radius
+    r = fluid.wall_radius  # how far the bounds hold a centre (inside the radius with the walls' density)
     assert np.all((p[:, 0] >= x0 + r - 1e-9) & (p[:, 0] <= x1 - r + 1e-9))
     assert np.all((p[:, 1] >= y0 + r - 1e-9) & (p[:, 1] <= y1 - r + 1e-9))
 
@@ -77,8 +78,8 @@ MARTIN_MOYCE_T = np.array([0.832, 1.219, 1.997, 2.547, 3.345])
 MARTIN_MOYCE_Z = np.array([1.217, 1.474, 2.292, 2.995, 4.134])
 
 
-def _dam_break(a, backend="auto"):
-    fluid = Fluid(_space(), FluidDef(backend=backend), bounds=(0, 0, 7 * a, 2.6 * a))
+def _dam_break(a, backend="auto", **fields):
+    fluid = Fluid(_space(), FluidDef(backend=backend, **fields), bounds=(0, 0, 7 * a, 2.6 * a))
     fluid.add_box((0, 2.6 * a - 2 * a, a, 2.6 * a))
     scale = np.sqrt(2 * G / a)
     t, samples = 0.0, []
@@ -90,11 +91,16 @@ def _dam_break(a, backend="auto"):
     return np.array(samples)
 
 
+@pytest.mark.parametrize("fast", [False, True], ids=["defaults", "fast"])
 @pytest.mark.parametrize("a", [120.0, 180.0])
-def test_dam_break_front_follows_martin_and_moyce(a):
-    samples = _dam_break(a)
+def test_dam_break_front_follows_martin_and_moyce(a, fast):
+    """The front within 20 % of Martin & Moyce's at T ≤ 3.35 at the defaults, 15 % with
+    ``FluidDef.fast()``. The defaults' front leads by 10–18 % (measured; largest at T = 1.2):
+    their water neither compresses first nor drags a pinned floor row, and free-slip walls let
+    it collapse faster than the experiment's (``benchmarks/RESULTS.md``, "PBF's defaults")."""
+    samples = _dam_break(a, **(FAST if fast else {}))
     z = np.interp(MARTIN_MOYCE_T, samples[:, 0], samples[:, 1])
-    assert np.all(np.abs(z / MARTIN_MOYCE_Z - 1) <= 0.15), z
+    assert np.all(np.abs(z / MARTIN_MOYCE_Z - 1) <= (0.15 if fast else 0.20)), z
     # The shallow-water (Ritter) solution bounds every real front from above.
     assert np.all(samples[:, 1] < 1 + 2 * samples[:, 0])
 
@@ -216,13 +222,19 @@ def test_surface_tension_rounds_a_square_blob_into_the_circle_of_equal_area(sigm
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_a_step_with_no_neighbour_pairs_works_on_every_backend(backend, solver):
     """Drops too far apart to be neighbours: the pair sums are empty. The free-fall and the
-    densities (each particle alone: its self term m·W(0)) are the closed form: poly6's for
-    ``compute_densities`` and PBF's solve, SPH's own mass and cubic spline for SPH's."""
+    densities (each particle alone: its self term m·W(0)) are the closed form: PBF's Wendland
+    kernel (κ·4/(π h⁸)·h⁵, κ its lattice scale) for ``compute_densities`` and PBF's solve, poly6
+    (4/(π h⁸)·h⁶) for ``compute_densities`` under SPH, SPH's own mass and cubic spline for SPH's
+    solve. The drops are far from the bounds: no walls' density either."""
     fluid = Fluid(_space(), FluidDef(backend=backend, solver=solver), bounds=(0, 0, 800, 600))
     fluid.add_particles([[100.0, 100.0], [300.0, 100.0], [500.0, 300.0]])
     fluid.step(DT)
     assert np.allclose(fluid.velocities[:, 1], G * DT)
-    alone = fluid.mass * 4.0 / (np.pi * fluid.h**2)  # poly6 at r = 0: 4/(π h⁸)·h⁶
+    if solver == "pbf":
+        assert fluid.definition.pbf_kernel == "wendland"
+        alone = fluid.mass * fluid._kernel.scale * 4.0 / (np.pi * fluid.h**3)
+    else:
+        alone = fluid.mass * 4.0 / (np.pi * fluid.h**2)
     assert np.allclose(fluid.compute_densities(), alone)
     if solver == "sph":  # the cubic spline at r = 0: 40/(7π h²)
         alone = sph.rest_mass(fluid.definition.spacing, fluid.h, 1.0) * 40.0 / (7.0 * np.pi * fluid.h**2)

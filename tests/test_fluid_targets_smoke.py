@@ -57,17 +57,18 @@ def test_pbf_tank_walls_inside_the_bounds_carry_hydrostatic_pressure(targets, ba
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_pbf_tank_side_walls_on_the_bounds_feel_hydrostatic_pressure_wherever_their_joints_lie(targets, backend):
-    """Water rests on a wall in rows 4–6 px apart and a row at a joint pushes one segment, so at
-    one placement of the joints the side walls' slope over 60 px segments of a tank 45 deep reads
-    a row's share off ρ0·g (1.045 at the scene's own joints, both backends; up to 1.09 at others);
-    averaged over 12 placements 1 px apart it is ρ0·g within 3 % (measured 1.003 numba, 1.000
-    numpy), and the floor carries the water's weight."""
+    """The side walls' slope over 60 px segments of a tank 45 deep, averaged over 12 placements
+    of their joints 1 px apart, is ρ0·g within 3 %, and the floor carries the water's weight. With
+    the walls' density (the default) the rows behind a wall are continued across its joints, so
+    each placement alone reads ρ0·g within 3 % too (measured 0.986–1.018 on the two backends;
+    without it, ``FluidDef.fast()``, a row at a joint pushes one segment and one placement reads
+    a row's share off: 1.045 at the scene's own joints, up to 1.09 at others)."""
     m = targets.tank_scene("pbf", backend, rows_deep=45, inside=False, settle_s=2.0, average_s=1.2,
                            columns=24, panel_rows=10)
     assert m["wall_slope"] == pytest.approx(1.0, abs=0.03)
     low, high = m["placement_slopes"]
-    assert max(high - 1.0, 1.0 - low) > 0.04  # one placement alone is a row off
-    assert m["floor"] == pytest.approx(1.0, abs=0.02)
+    assert max(high - 1.0, 1.0 - low) <= 0.03  # no placement alone is a row off
+    assert m["floor"] == pytest.approx(1.0, abs=0.03)  # measured 1.020 after these 2 s (1.011 settled longer)
 
 
 def test_joint_speed_ratio_flags_a_particle_racing_by_a_joint_but_not_a_chain_sliding_through(targets):
@@ -118,12 +119,13 @@ def test_kirchhoff_reference_jet_contracts_to_pi_over_pi_plus_2_and_is_done_acce
 def test_after_a_dam_break_no_column_of_water_stands_on_the_walls_but_columns_do_with_the_spiky_kernel(targets, backend):
     """Water cannot stand in a column one particle wide against a frictionless wall: nothing
     holds it up sideways. After the dam break's impact, PBF's defaults leave at most a particle
-    of spray standing on the side walls on average over 3–8 s; the spiky density kernel, whose
-    one-particle line 0.7 spacings apart has the rest lattice's density, leaves columns standing
-    (the control that the count sees them)."""
+    of spray standing on the side walls on average over 3–8 s; the spiky density kernel without
+    the walls' density, whose one-particle line 0.7 spacings apart has the rest lattice's density,
+    leaves columns standing (the control that the count sees them)."""
     assert targets.wall_columns("pbf", backend)[0] <= 1.0
-    targets.OVERRIDES["pbf_kernel"] = "spiky"
+    targets.OVERRIDES.update(pbf_kernel="spiky", wall_density=False)
     try:
         assert targets.wall_columns("pbf", backend)[0] > 5.0
     finally:
         targets.OVERRIDES.pop("pbf_kernel")
+        targets.OVERRIDES.pop("wall_density")

@@ -8,6 +8,7 @@ import pytest
 
 from liquidplay import Fluid, FluidDef
 from liquidplay.fluid.backend import get_backend
+from liquidplay.fluid.fluid import FAST
 from liquidplay.fluid.sources import SpoutDef
 from tests.conftest import needs_numba
 
@@ -83,7 +84,10 @@ def test_no_particle_ends_a_frame_inside_a_segment_circle_or_poly():
                 for s in shapes:
                     worst = min(worst, s.point_query(tuple(p)).distance)
     assert spout.emitted > 500
-    assert worst >= fluid.radius - 1e-6
+    # The walls hold a particle's centre ``wall_radius`` off (the radius less WALL_INSET with the
+    # walls' density, the default), never closer.
+    assert worst >= fluid.wall_radius - 1e-6
+    assert fluid.wall_radius >= 0.5 * fluid.radius
 
 
 def test_fills_skip_points_inside_walls():
@@ -289,24 +293,27 @@ def test_a_tank_floor_carries_the_weight_of_the_water_wherever_its_segments_lie(
 
 
 def test_walls_each_iteration_settles_water_on_segments_inside_as_on_the_bounds():
-    """Where the tank's segments lie must not change how the water packs: with the walls
-    projected after every iteration, the most compressed particle of a tank whose segments lie
-    inside the bounds is within a percent of the tank on the bounds (the bounds are enforced
-    inside every iteration). Projected after the last iteration only, the floor row is pushed
-    into the floor by it and put back by the projection, and the corners pack far tighter."""
+    """Where the tank's segments lie must not change how the water packs. Without the walls'
+    density (``FluidDef.fast()``), projected after the last iteration only, the floor row is
+    pushed into the floor by it and put back by the projection, and the corners pack far tighter;
+    with the walls projected after every iteration the most compressed particle of a tank whose
+    segments lie inside the bounds is within a percent of the tank on the bounds (the bounds are
+    enforced inside every iteration). With the walls' density (the default) the segments carry
+    the rows behind them as the bounds do, and the two tanks agree within a percent without it."""
     s, dt = 6.0, 1 / 60
 
-    def max_compression(on_bounds, each):
-        fluid, _, _ = _segment_tank(on_bounds, 20 * s, 45 * s, walls_each_iteration=each)
+    def max_compression(on_bounds, each, **fields):
+        fluid, _, _ = _segment_tank(on_bounds, 20 * s, 45 * s, walls_each_iteration=each, **fields)
         for _ in range(240):
             fluid.step(dt)
         return float(np.max(fluid.compute_densities()) / fluid.definition.rest_density - 1.0)
 
-    on_bounds = max_compression(True, False)
-    inside_each = max_compression(False, True)
-    inside_last = max_compression(False, False)
+    on_bounds = max_compression(True, False, **FAST)
+    inside_each = max_compression(False, True, **FAST)
+    inside_last = max_compression(False, False, **FAST)
     assert inside_each == pytest.approx(on_bounds, abs=0.01)
     assert inside_last > on_bounds + 0.02
+    assert max_compression(False, False) == pytest.approx(max_compression(True, False), abs=0.01)
 
 
 def test_sph_particles_in_a_corner_move_no_faster_than_the_water_around_them():

@@ -51,12 +51,12 @@ def _scene(solver: str, densities: bool = False, **fields):
         s.density = 3.0
         s.friction = 0.8
         space.add(body, s)
-    # The compression projections on (off by default; PBF's and SPH's) and PBF's vorticity confinement, so
-    # they act as well as XSPH; with ``densities`` XSPH gives the surface a share of its own (``xsph_surface``).
+    # The compression projections on (off by default; PBF's and SPH's), PBF's vorticity confinement and
+    # XSPH (off by default too), so they act; with ``densities`` XSPH gives the surface a share of its own (``xsph_surface``).
     kinds = (FluidKind(), GOO) if solver != "pbf" else (FluidKind(), GOO, HEAVY_SAND if densities else SAND)
     kinds += (OIL, HEAVY) if densities else ()
     fluid = Fluid(space, FluidDef(spacing=6, solver=solver, backend="numpy", kinds=kinds, velocity_iterations=1,
-                                  sph_velocity_iterations=10, vorticity=20.0,
+                                  sph_velocity_iterations=10, vorticity=20.0, xsph=0.05,
                                   xsph_surface=0.5 if densities else 1.0, **fields),
                   bounds=(0, 0, 320, 300))
     fluid.add_box((24, 180, 200, 296), velocity=(120, 0))
@@ -95,12 +95,13 @@ def _arrays(fluid: Fluid, s: Substep) -> dict:
 @pytest.mark.parametrize("solver, densities, fields", [(s, False, {}) for s in sorted(PIPELINES)]
                          + [("pbf", True, {}), ("sph", True, {}), ("pbf", False, WALLS), ("pbf", True, WALLS),
                             ("pbf", False, {"pbf_kernel": "spiky"}), ("pbf", True, {**WALLS, "pbf_kernel": "spiky"}),
-                            ("pbf", False, {"pbf_kernel": "wendland", "smoothing_ratio": 2.3}),
-                            ("pbf", True, {**WALLS, "pbf_kernel": "wendland"}),
-                            ("pbf", False, {"scorr_k": 0.01}), ("pbf", False, {"pbf_kernel": "wendland", "scorr_k": 0.01})],
+                            ("pbf", False, {"pbf_kernel": "poly6", "wall_density": False}),
+                            ("pbf", True, {**WALLS, "pbf_kernel": "poly6"}),
+                            ("pbf", False, {"wall_density": False}),
+                            ("pbf", False, {"scorr_k": 0.01}), ("pbf", False, {"pbf_kernel": "poly6", "scorr_k": 0.01})],
                          ids=["dfsph", "pbf", "sph", "pbf-densities", "sph-densities", "pbf-walls", "pbf-densities-walls",
-                              "pbf-spiky", "pbf-spiky-densities-walls", "pbf-wendland", "pbf-wendland-densities-walls",
-                              "pbf-scorr", "pbf-wendland-scorr"])
+                              "pbf-spiky", "pbf-spiky-densities-walls", "pbf-poly6", "pbf-poly6-densities-walls",
+                              "pbf-no-wall-density", "pbf-scorr", "pbf-poly6-scorr"])
 def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(solver, densities, fields):
     fluids = {name: _scene(solver, densities, **fields) for name in ("numpy", "numba")}
     assert fluids["numpy"]._z.tobytes() == fluids["numba"]._z.tobytes()  # deterministic start
@@ -124,7 +125,7 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
             assert np.abs(getattr(states["numpy"], velocity) - before).max() > 1e-3, run.__name__  # it acted
         if run.__name__ == "solve_density" and solver == "pbf":
             assert states["numpy"].grains is not None and len(states["numpy"].grains.gi) > 100  # grains took part
-        if run.__name__ == "list_walls" and fields.get("wall_density"):
+        if run.__name__ == "list_walls" and fluids["numpy"].definition.wall_density:
             near = states["numpy"].near_walls
             assert len(near.pi) > 10 and len(near.tp) > 50 and len(near.near) > 50  # walls and bounds listed
         ref, twin = got["numpy"], got["numba"]

@@ -140,11 +140,14 @@ def test_still_water_on_wendlands_kernel_stays_still_with_twice_the_substeps(bac
     """Water at rest is an exact solution. With the constraint's own gradient (Wendland) the solve
     is a descent step, so more iterations a second leave still water stiller; poly6's density
     stepped along the spiky gradient is not one, and at 8 substeps a frame the same tank moves at
-    60–90 px/s (95th percentile; ``benchmarks/fluid_geometries.py --only still --set substeps=8``)."""
+    60–90 px/s (95th percentile; ``benchmarks/fluid_geometries.py --only still --set substeps=8``).
+    Both at the earlier defaults' other settings (``FluidDef.fast()``: h = 2 spacings, XSPH 0.05,
+    no walls' density, 4 iterations)."""
     space = pymunk.Space()
     space.gravity = (0, 980)
     width, depth = 40 * SPACING, 30 * SPACING
-    fluid = Fluid(space, FluidDef(spacing=SPACING, backend=backend, pbf_kernel="wendland", substeps=8),
+    fluid = Fluid(space, FluidDef.fast(spacing=SPACING, backend=backend, pbf_kernel="wendland", smoothing_ratio=2.0,
+                                       substeps=8),
                   bounds=(0, 0, width, depth + 10 * SPACING))
     fluid.add_box((0, 10 * SPACING, width, depth + 10 * SPACING))
     for _ in range(180):

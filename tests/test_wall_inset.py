@@ -8,15 +8,15 @@ import pymunk
 import pytest
 
 from liquidplay import Fluid, FluidDef
-from liquidplay.fluid.fluid import LIVELY
+from liquidplay.fluid.fluid import FAST
 from liquidplay.fluid.wall_list import WALL_INSET
 from tests.conftest import fluid_targets
 
 
 def test_the_hard_projection_sits_inside_the_radius_only_with_the_walls_density():
     space = pymunk.Space()
-    plain = Fluid(space, FluidDef(spacing=6.0), bounds=(0, 0, 200, 200))
-    dense = Fluid(pymunk.Space(), FluidDef(spacing=6.0, wall_density=True), bounds=(0, 0, 200, 200))
+    plain = Fluid(space, FluidDef(spacing=6.0, wall_density=False), bounds=(0, 0, 200, 200))
+    dense = Fluid(pymunk.Space(), FluidDef(spacing=6.0), bounds=(0, 0, 200, 200))  # on by default
     sph = Fluid(pymunk.Space(), FluidDef(spacing=6.0, wall_density=True, solver="sph"), bounds=(0, 0, 200, 200))
     assert plain.wall_radius == plain.radius == 3.0
     assert dense.wall_radius == pytest.approx(3.0 - WALL_INSET * 6.0)
@@ -69,23 +69,35 @@ def test_fast_particles_do_not_cross_a_thin_wall_with_the_walls_density():
     assert fluid.positions[:, 0].max() == pytest.approx(wall_x - 0.5 * fluid.radius - fluid.wall_radius, abs=0.5)
 
 
-def test_lively_is_the_defaults_with_its_fields_and_takes_overrides():
-    d = FluidDef.lively(spacing=8.0, substeps=6)
+def test_fast_is_the_defaults_with_its_fields_and_takes_overrides():
+    d = FluidDef.fast(spacing=8.0, substeps=6)
     plain = FluidDef()
-    assert (d.pbf_kernel, d.smoothing_ratio, d.xsph, d.wall_density) == ("wendland", 2.3, 0.0, True)
+    assert (d.pbf_kernel, d.xsph, d.wall_density, d.iterations) == ("poly6", 0.05, False, 4)
+    assert (plain.pbf_kernel, plain.xsph, plain.wall_density, plain.iterations) == ("wendland", 0.0, True, 5)
     assert (d.spacing, d.substeps) == (8.0, 6)
-    assert d.iterations == plain.iterations and d.solver == plain.solver == "pbf"
-    assert FluidDef.lively() == FluidDef(**LIVELY)
+    assert d.h == 2.0 * 8.0 and plain.h == pytest.approx(2.3 * 6.0)  # each kernel's own support
+    assert d.solver == plain.solver == "pbf"
+    assert FluidDef.fast() == FluidDef(**FAST)
 
 
-def test_the_lively_settings_slosh_with_linear_theorys_period_and_little_damping():
+def test_the_support_is_the_solvers_own_unless_set():
+    assert FluidDef(solver="sph").h == FluidDef(solver="dfsph").h == FluidDef(pbf_kernel="spiky").h == 12.0
+    assert FluidDef(smoothing_ratio=2.1).h == pytest.approx(12.6)
+    assert FluidDef(solver="sph", smoothing_ratio=2.3).h == pytest.approx(13.8)
+    with pytest.raises(ValueError, match="smoothing_ratio"):
+        FluidDef(smoothing_ratio=3.0)
+
+
+@pytest.mark.parametrize("fields", [{}, FAST], ids=["defaults", "fast"])
+def test_the_default_water_sloshes_with_linear_theorys_period_and_little_damping(fields):
     """``benchmarks/fluid_targets.py``'s mode-1 slosh (h/L = 0.5, 30 particles deep, A = 5 % of
-    the depth, 6 s) under ``FluidDef.lively``'s settings: the period within 3 % of 2π/√(gk tanh kh)
-    (measured −1.3 %) and ≥ 0.8 of the amplitude kept per period (measured 0.837 with numba;
-    the defaults keep 0.705; with the projection at the full radius these settings kept 0.75)."""
+    the depth, 6 s): the period within 3 % of 2π/√(gk tanh kh) at the defaults (measured −1.5 %)
+    and ``FluidDef.fast()`` (−0.5 %); the defaults keep ≥ 0.8 of the amplitude per period
+    (measured 0.838 with numba; with the walls' projection at the full radius they kept 0.75),
+    the fast setting's XSPH takes more (0.705 measured, ≥ 0.65 required)."""
     with fluid_targets("liquidplay_fluid_targets_inset") as targets:
-        targets.OVERRIDES.update(LIVELY)
+        targets.OVERRIDES.update(fields)
         m = targets.slosh("pbf", "auto", depth_rows=30, seconds=6.0)
     assert m["extrema"] >= 4
     assert abs(m["period"] / m["theory"] - 1) <= 0.03
-    assert m["kept"] >= 0.8
+    assert m["kept"] >= (0.65 if fields else 0.8)

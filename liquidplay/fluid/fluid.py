@@ -55,7 +55,7 @@ from liquidplay.ranges import (COLOR_MIXING, DENSITY_RATIO, GRAIN_FRICTION, GRAV
                                VISCOSITY, Range, bounded, check_ranges, time_step)
 from liquidplay.readonly import read_only
 
-__all__ = ["LIVELY", "Fluid", "FluidContacts", "FluidDef", "FluidKind"]
+__all__ = ["FAST", "Fluid", "FluidContacts", "FluidDef", "FluidKind"]
 
 
 @dataclass(frozen=True)
@@ -118,11 +118,9 @@ class FluidKind:
         check_ranges(self)
 
 
-LIVELY = {"pbf_kernel": "wendland", "smoothing_ratio": 2.3, "xsph": 0.0, "wall_density": True, "substeps": 5}
-"""The fields of ``FluidDef.lively``: the PBF setting that meets the most validation targets
-(all of ``benchmarks/fluid_targets.py``'s but the slosh amplitude's 0.85 and the dam break's
-10 %), not the default because it changes the figures everything else was measured at and costs
-1.6× the frame."""
+FAST = {"pbf_kernel": "poly6", "xsph": 0.05, "wall_density": False, "iterations": 4}
+"""The fields of ``FluidDef.fast``: PBF's earlier defaults (poly6 over 2 spacings, XSPH 0.05, no
+walls' density, 4 iterations), ~0.65× the default frame at the price of a more damped, more compressible water."""
 
 
 @dataclass(frozen=True)
@@ -135,8 +133,10 @@ class FluidDef:
 
     spacing: float = bounded(6.0, SPACING)
     """Rest distance between neighbouring particles (Space units); also the particle diameter. [2, 40]."""
-    smoothing_ratio: float = bounded(2.0, Range(1.8, 2.6, "dimensionless"))
-    """Kernel support h as a multiple of ``spacing``, dimensionless. [1.8, 2.6]."""
+    smoothing_ratio: float | None = bounded(None, Range(1.8, 2.6, "dimensionless"))
+    """Kernel support h as a multiple of ``spacing``, dimensionless. [1.8, 2.6]. None (the default)
+    takes the solver's own (``support_ratio``): 2.3 for PBF on Wendland's kernel (which does not
+    pair particles at that reach, and keeps a slosh's amplitude with it), 2 otherwise."""
     rest_density: float = bounded(1.0, Range(0.01, 100, "mass/px²"))
     """ρ0, mass per Space unit² (pymunk's shape density convention: water next to a body of
     density 0.5 makes it float half submerged). [0.01, 100]."""
@@ -153,9 +153,11 @@ class FluidDef:
     the same tank stepped twice as often at 1/60 s. With a fixed count per frame, 1/30 s frames
     would cap the water at 720 px/s at the default spacing (the speed of a 264 px fall) and 1/120 s
     frames lengthen a slosh's period by 6 % (``benchmarks/fluid_geometries.py``)."""
-    iterations: int = bounded(4, Range(1, 10, "dimensionless", integer=True))
+    iterations: int = bounded(5, Range(1, 10, "dimensionless", integer=True))
     """PBF constraint iterations per substep, at most (``density_tolerance`` stops them earlier
-    once the water is within it; with the tolerance at 0, exactly this many). [1, 10]."""
+    once the water is within it; with the tolerance at 0, exactly this many). [1, 10]. At 4 a
+    squeezed blob's kinetic energy rises again by ~1e-5 of its start in a frame (a compression
+    left over springs back) and 90-deep water's mean compression is 0.9 % (0.63 % at 5)."""
     chebyshev: float = bounded(0.8, Range(0, 0.92, "dimensionless"))
     """PBF: spectral-radius estimate ρ of the Chebyshev acceleration of the constraint
     iterations (Wang 2015), dimensionless; 0 disables it. [0, 0.92]. At 0.8 and 4 fixed iterations
@@ -172,8 +174,8 @@ class FluidDef:
     and the projection puts it back: a tank 90 particles deep with its segments inside settled at
     1.80 / 15 % mean / max compression against 1.39 / 6.9 % with it (4 iterations, no walls'
     density)."""
-    wall_density: bool = False
-    """PBF: the static walls and the bounds carry density (Akinci et al. 2012, with the rest
+    wall_density: bool = True
+    """PBF (on by default): the static walls and the bounds carry density (Akinci et al. 2012, with the rest
     lattice continued behind each wall instead of boundary particles; ``liquidplay.fluid.wall_list``):
     a particle near a wall counts the lattice rows behind it in its density and their gradient
     in its constraint, so the rows next to a wall are not under-dense and the floor row and the
@@ -210,23 +212,24 @@ class FluidDef:
     that adds kinetic energy (about +0.09 % per frame in a spinning blob)."""
     scorr_dq: float = bounded(0.2, Range(0.1, 0.3, "dimensionless"))
     """PBF artificial-pressure reference distance Δq as a fraction of h. [0.1, 0.3]."""
-    pbf_kernel: str = "poly6"
-    """PBF: the kernel the density constraint is summed with (``kernels.PbfKernel``). "poly6" (the
-    default): poly6's density with the spiky kernel's gradient as the constraint's gradient, as
+    pbf_kernel: str = "wendland"
+    """PBF: the kernel the density constraint is summed with (``kernels.PbfKernel``). "poly6":
+    poly6's density with the spiky kernel's gradient as the constraint's gradient, as
     Macklin & Müller 2013 do; the step then does not follow the density's own gradient. "spiky":
     density and gradient from the spiky kernel, W = κ (h − r)³ (``kernels.spiky_density_scale``),
     so each iteration projects along the true gradient of its constraint and no close pair goes
     unseen (poly6 flattens out as r → 0). It keeps more of a slosh (0.77–0.80 per period against
     0.65–0.71) and settles deep water less compressed, but a one-particle column stands on the
     walls after a dam break. "wendland": Wendland's C² function and its own gradient, which
-    vanishes as r → 0 and does not pair particles; with ``smoothing_ratio=2.3`` and ``xsph=0`` a
-    slosh keeps 0.845–0.851 per period (the target 0.85) with its period within 3 % of linear
-    theory, and still water settles without XSPH, for 1.24–1.30× the frame time; the price is
-    one-particle columns standing on the walls after a dam break (~110 particles), a dam-break
-    front up to 12.8 % ahead of Martin & Moyce's and 6 % maximum compression 45 rows deep
-    (``benchmarks/RESULTS.md``, "PBF on Wendland's kernel")."""
-    xsph: float = bounded(0.05, Range(0, 0.5, "dimensionless"))
-    """XSPH viscosity c, dimensionless. [0, 0.5]."""
+    vanishes as r → 0 and does not pair particles, so its support reaches 2.3 spacings (the
+    default ``smoothing_ratio`` for it): the default. With ``xsph=0`` and the walls' density (the
+    defaults) a slosh keeps 0.83–0.84 of its amplitude per period (poly6's setting ``FAST``:
+    0.65–0.71) with its period within 3 % of linear theory, water 90 particles deep settles at
+    0.6 % mean / 3.9 % max compression (1.4–1.8 / 6.8–15 %) and a tank's jet reaches 0.92 √(2gh)
+    (0.87), for ~1.5× ``FAST``'s frame (with its 5 iterations) (``benchmarks/RESULTS.md``, "PBF's defaults")."""
+    xsph: float = bounded(0.0, Range(0, 0.5, "dimensionless"))
+    """PBF: XSPH viscosity c, dimensionless. [0, 0.5]. Off by default: Wendland's kernel settles
+    still water without it, and at 0.05 it takes ~0.1 of a slosh's amplitude per period."""
     xsph_surface: float = bounded(1.0, Range(0, 1, "dimensionless"))
     """PBF: the share of ``xsph`` a pair takes when one of its particles is not inside the water
     (density below ``pbf.FULL`` = 0.95 ρ0: the free surface, spray), dimensionless; 1 smooths
@@ -362,7 +365,7 @@ class FluidDef:
             value = getattr(self, f.name)
             if isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isfinite(value):
                 raise ValueError(f"FluidDef.{f.name}: must be a finite number, got {value!r}")
-        check_ranges(self)
+        check_ranges(self, optional=("smoothing_ratio",))
         checks = [
             ("solver", self.solver in ("pbf", "sph", "dfsph")),
             ("pbf_kernel", self.pbf_kernel in ("poly6", "spiky", "wendland")),
@@ -395,21 +398,27 @@ class FluidDef:
         object.__setattr__(self, "bounds", bounds)
 
     @property
+    def support_ratio(self) -> float:
+        """h / spacing, dimensionless: ``smoothing_ratio``, or when it is None the solver's own,
+        2.3 for PBF on Wendland's kernel and 2 otherwise."""
+        if self.smoothing_ratio is not None:
+            return self.smoothing_ratio
+        return 2.3 if self.solver == "pbf" and self.pbf_kernel == "wendland" else 2.0
+
+    @property
     def h(self) -> float:
         """Kernel support radius (Space units)."""
-        return self.spacing * self.smoothing_ratio
+        return self.spacing * self.support_ratio
 
     @classmethod
-    def lively(cls, **fields) -> "FluidDef":
-        """PBF water that keeps its motion: Wendland's kernel over 2.3 spacings without XSPH, the
-        walls' density and 5 substeps (``LIVELY``); ``fields`` set any other field or override
-        these. Against the defaults (``benchmarks/RESULTS.md``, "The projection inside the
-        radius"): a slosh keeps 0.82–0.85 of its amplitude per period (0.65–0.71), a tank's jet
-        reaches 0.93 √(2gh) (0.87), water 90 particles deep settles at 0.5 % mean / 3.7 % max
-        compression wherever its walls lie (1.4–1.8 / 6.8–15 %) and no columns stand on the
-        walls; the dam-break front leads Martin & Moyce by up to 16.5 % (7.7 %), and a frame
-        costs 1.6× as much."""
-        return cls(**{**LIVELY, **fields})
+    def fast(cls, **fields) -> "FluidDef":
+        """PBF at ~0.65× the default frame: poly6 over 2 spacings with XSPH 0.05, no walls'
+        density and 4 iterations (``FAST``); ``fields`` set any other field or override these. The price
+        (``benchmarks/RESULTS.md``, "PBF's defaults"): a slosh keeps 0.65–0.71 of its amplitude
+        per period (0.83–0.84), a jet 0.87 √(2gh), water 90 particles deep settles 1.4–1.8 % mean
+        / 6.8–15 % max compressed and a heavy body rests on a film a spacing thick; its dam-break
+        front runs closer to Martin & Moyce's (7.7 % against 16 %)."""
+        return cls(**{**FAST, **fields})
 
 
 def excluded(exclude, pts: np.ndarray) -> np.ndarray:
@@ -738,10 +747,13 @@ class Fluid:
                 colliders.project(moved, z.copy(), self.radius * 0.999, passes=1)
         return pts[np.abs(moved - z) < 1e-9]
 
-    MERGE_REACH = 0.75
+    MERGE_REACH = 0.85
     """A fill skips the lattice points closer than this many spacings to a particle already
-    there, dimensionless: 0.75 spacings exceeds the farthest any point inside a rest lattice lies
-    from its nearest particle (1/√2), so a fill over water adds nothing inside it."""
+    there, dimensionless: more than the farthest any point inside a rest lattice lies from its
+    nearest particle (1/√2), so a fill over water adds nothing inside it. At 0.75 a fill's row
+    lying 0.75–0.85 spacings over a settled surface (a box filled over a pool: 2 of 272 points)
+    was pushed out at ~900 px/s in its first frame (Wendland's kernel without XSPH; 360 px/s,
+    the fall's own speed, at 0.85)."""
 
     def _outside_water(self, pts: np.ndarray) -> np.ndarray:
         """Rows of ``pts`` not within ``MERGE_REACH`` spacings of a particle already in the fluid:
