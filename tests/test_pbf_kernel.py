@@ -154,3 +154,21 @@ def test_still_water_on_wendlands_kernel_stays_still_with_twice_the_substeps(bac
         fluid.step(1 / 60)
     speed = np.hypot(*fluid.velocities.T)
     assert np.percentile(speed, 95) < 10.0  # px/s after 3 s; a fall of one spacing is 108 px/s
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_stack_of_particles_at_one_point_comes_apart_on_wendlands_kernel(backend):
+    """Wendland's gradient vanishes at r = 0, so particles placed at one point (``set_positions``,
+    or the bounds clamping several into a corner) would stay stacked forever as one heavy
+    particle; a coincident pair steps along its golden-angle direction with the slope's peak
+    instead (``pbf.coincident_slope``). Five particles at one point in zero gravity end a frame
+    more than half a spacing apart, finite (five at one point are five times the rest density:
+    they leave at the speed cap, which is what limits them)."""
+    fluid = Fluid(pymunk.Space(), FluidDef(spacing=SPACING, backend=backend), bounds=(0, 0, 400, 400))
+    assert fluid.definition.pbf_kernel == "wendland"
+    fluid.add_particles(np.full((5, 2), 200.0))
+    fluid.step(1 / 60)
+    p = fluid.positions
+    gaps = np.hypot(*(p[:, None] - p[None]).transpose(2, 0, 1))[np.triu_indices(5, 1)]
+    assert gaps.min() > 0.5 * SPACING
+    assert np.isfinite(p).all() and np.isfinite(fluid.velocities).all()

@@ -203,6 +203,9 @@ def project_density(
     if code == WENDLAND:
         # Wendland's slope s³ r: the step below divides it by r again (s² for the others).
         s = np.multiply(s * s * s, r, out=s)
+        # It vanishes at r = 0, so coincident particles would stay stacked: such a pair steps
+        # along its golden-angle direction with the slope's peak, at r = h/4 (``coincident_slope``).
+        s[r < 1e-9] = coincident_slope(h)
     else:
         s *= s
     np.multiply(s, s, out=sums.imag)
@@ -321,6 +324,14 @@ def bound_density(z: np.ndarray, box, rows):
         psi += np.interp(d, samples, psi_table, right=0.0)
         grad += np.interp(d, samples, g_table, right=0.0) * normal
     return psi, grad
+
+
+def coincident_slope(h: float) -> float:
+    """Wendland's slope s³ r at its peak, r = h/4: (3h/4)³ · h/4 = 0.10546875 h⁴ (units⁴), the
+    slope a coincident pair (r < 1e-9) steps with along its golden-angle direction. The kernel's
+    own slope there is 0, and a stack of particles at one point (a corner clamps them there)
+    would never come apart."""
+    return 0.10546875 * h ** 4
 
 
 def _spiky_direction(dz: np.ndarray, r: np.ndarray, s2: np.ndarray, i: np.ndarray) -> np.ndarray:
@@ -545,7 +556,8 @@ def project_density_loop(z, pi, pj, h, mass, rho0, relaxation, scorr_k, scorr_dq
             ux = dx * inv
             uy = dy * inv
         if wendland:
-            g = vol * cs * s * s * s * r  # −20κ s³ r r̂: no 1/r at r → 0
+            # −20κ s³ r r̂: no 1/r at r → 0; a coincident pair takes the peak (``coincident_slope``).
+            g = vol * cs * (s * s * s * r if r >= 1e-9 else 0.10546875 * h * h * h * h)
         else:
             g = vol * cs * s * s
         vx = g * ux
