@@ -171,8 +171,9 @@ def test_spout_emits_at_its_rate_and_drain_counts_by_kind():
 
 def test_a_spouts_particles_leave_at_its_speed_within_its_cone_and_width():
     """What a ``SpoutDef`` says: each particle leaves at ``speed`` along ``angle`` ± ``spread``/2
-    (the jitter filling the cone), from within ``width``/2 across the nozzle, moved on by at
-    most one frame's travel."""
+    (the jitter filling the cone), from the middles of the nozzle's slots a spacing wide (its edge
+    slots' within half a spacing of ``width``/2), moved on by at
+    most a frame's and a row's travel (a row of the jet may be split between two frames)."""
     fluid = Fluid(pymunk.Space(), FluidDef(), bounds=(0, 0, 2000, 2000))
     d = SpoutDef(position=(1000.0, 1000.0), angle=0.6, speed=300.0, rate=600.0, spread=0.4, width=12.0)
     spout = fluid.add_spout(d)
@@ -188,10 +189,31 @@ def test_a_spouts_particles_leave_at_its_speed_within_its_cone_and_width():
     axis = np.array([math.cos(d.angle), math.sin(d.angle)])
     across = rel @ np.array([-axis[1], axis[0]])
     # Each has flown up to a frame's travel along its own direction: up to speed·dt·sin(spread/2) across.
-    assert np.abs(across).max() <= d.width / 2 + d.speed * DT * math.sin(d.spread / 2)
-    assert np.abs(across).max() > 0.45 * d.width
+    edge = d.width / 2 - FluidDef().spacing / 2  # the middle of an edge slot
+    assert np.abs(across).max() <= edge + d.speed * DT * math.sin(d.spread / 2)
+    assert np.abs(across).max() > 0.9 * edge
     along = rel @ axis
-    assert along.min() > 0 and along.max() <= d.speed * DT
+    row = round(d.width / FluidDef().spacing) / d.rate  # s between rows
+    assert along.min() > 0 and along.max() <= d.speed * (DT + row) + 1e-9
+
+
+@pytest.mark.parametrize("solver", ["pbf", "sph"])
+def test_a_spout_whose_rate_matches_its_width_and_speed_pours_a_jet_that_keeps_its_speed(solver):
+    """Free flight (no gravity): a jet 36 px wide at 600 px/s and 600 particles/s leaves on the
+    rest lattice (rows of six slots a spacing apart, a spacing behind each other), so nothing in it
+    pushes: after 30 frames of pouring every particle still moves at the spout's speed within 1 %
+    and none has come back behind the nozzle. Placed at random across the nozzle and at random
+    times in the frame, the same jet's pairs came far closer than a spacing and the solve threw
+    them apart, up to 1,450 px/s within four frames."""
+    fluid = Fluid(pymunk.Space(), FluidDef(solver=solver), bounds=(0, 0, 800, 2000))
+    fluid.add_spout(SpoutDef(position=(400.0, 50.0), angle=math.pi / 2, speed=600.0, rate=600.0, spread=0.0,
+                             width=36.0))
+    for _ in range(30):
+        fluid.step(DT)
+    assert fluid.count == 300
+    speed = np.hypot(*fluid.velocities.T)
+    assert np.abs(speed / 600.0 - 1).max() <= 0.01
+    assert fluid.positions[:, 1].min() >= 50.0
 
 
 @needs_numba

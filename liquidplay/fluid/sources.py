@@ -66,6 +66,8 @@ class Spout:
         self.enabled = definition.enabled
         self.emitted = 0
         self._carry = 0.0
+        self._clock = 0.0
+        """Seconds the spout has been emitting: row k of the jet leaves at k · slots / rate."""
 
     @property
     def exhausted(self) -> bool:
@@ -79,6 +81,7 @@ class Spout:
         if not self.enabled or self.exhausted or d.rate <= 0:
             return 0
         self._carry += d.rate * dt
+        self._clock += dt
         n = int(self._carry)
         if d.count is not None:
             n = min(n, d.count - self.emitted)
@@ -90,10 +93,26 @@ class Spout:
         angles = base + d.spread * (rng.random(n) - 0.5)
         direction = np.exp(1j * angles)
         width = d.width if d.width > 0 else fluid.definition.spacing
-        across = 1j * np.exp(1j * base) * width * (rng.random(n) - 0.5)
-        # Spread the frame's particles along the jet as if emitted at even times in the frame,
-        # so a fast spout does not stack them on one point.
-        age = (np.arange(n) + 0.5) / n * dt
+        slots = max(1, round(width / fluid.definition.spacing))
+        if slots == 1:
+            # A single file: each particle at a random place across the nozzle, the frame's
+            # particles at even times in it: a row of one cannot crowd itself (the poured sand
+            # heaps of ``tests/test_fluid_sand.py`` were measured with this scatter; in one exact
+            # file they read other angles).
+            across = 1j * np.exp(1j * base) * width * (rng.random(n) - 0.5)
+            age = (np.arange(n) + 0.5) / n * dt
+        else:
+            # Wider, the jet leaves in rows, one particle at the middle of each of the nozzle's
+            # slots a spacing wide, row k at k · slots / rate seconds: a jet whose rate matches
+            # its speed and width leaves on the rest lattice (only ``spread`` is random). Points
+            # at random places and times put pairs far closer than a spacing, and the density
+            # solve threw them apart (a 36 px spout's stream scattered at the speed cap from the
+            # nozzle; a jitter of a tenth of a slot across still took a free jet from 600 to
+            # 800 px/s in four frames). ``age``: how long ago its row left (a row may be split
+            # between frames), at most a frame and a row for a spout held back (``max_particles``).
+            index = self.emitted + np.arange(n)
+            across = 1j * np.exp(1j * base) * width * ((index % slots + 0.5) / slots - 0.5)
+            age = np.clip(self._clock - (index // slots) * (slots / d.rate), 0.0, dt + slots / d.rate)
         z = complex(*d.position) + across + direction * d.speed * age
         v = direction * d.speed
         fluid.add_particles(np.stack((z.real, z.imag), 1), np.stack((v.real, v.imag), 1), d.kind)
