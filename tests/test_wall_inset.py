@@ -91,10 +91,10 @@ def test_the_support_is_the_solvers_own_unless_set():
 @pytest.mark.parametrize("fields", [{}, FAST], ids=["defaults", "fast"])
 def test_the_default_water_sloshes_with_linear_theorys_period_and_little_damping(fields):
     """``benchmarks/fluid_targets.py``'s mode-1 slosh (h/L = 0.5, 30 particles deep, A = 5 % of
-    the depth, 6 s): the period within 3 % of 2π/√(gk tanh kh) at the defaults (measured −1.5 %)
-    and ``FluidDef.fast()`` (−0.5 %); the defaults keep ≥ 0.8 of the amplitude per period
-    (measured 0.838 with numba; with the walls' projection at the full radius they kept 0.75),
-    the fast setting's XSPH takes more (0.705 measured, ≥ 0.65 required)."""
+    the depth, 6 s): the period within 3 % of 2π/√(gk tanh kh) at the defaults (measured −0.8 %
+    over these 6 s) and ``FluidDef.fast()`` (+0.2 %); the defaults keep ≥ 0.8 of the amplitude
+    per period (measured 0.830 with numba; with the walls' projection at the full radius such
+    water kept 0.75), the fast setting's XSPH takes more (0.687 measured, ≥ 0.65 required)."""
     with fluid_targets("liquidplay_fluid_targets_inset") as targets:
         targets.OVERRIDES.update(fields)
         m = targets.slosh("pbf", "auto", depth_rows=30, seconds=6.0)

@@ -120,7 +120,8 @@ class FluidKind:
 
 FAST = {"pbf_kernel": "poly6", "xsph": 0.05, "wall_density": False, "iterations": 4}
 """The fields of ``FluidDef.fast``: PBF's earlier defaults (poly6 over 2 spacings, XSPH 0.05, no
-walls' density, 4 iterations), ~0.65× the default frame at the price of a more damped, more compressible water."""
+walls' density, 4 iterations), 0.63× the default frame at the price of a more damped, more
+compressible water."""
 
 
 @dataclass(frozen=True)
@@ -223,10 +224,11 @@ class FluidDef:
     walls after a dam break. "wendland": Wendland's C² function and its own gradient, which
     vanishes as r → 0 and does not pair particles, so its support reaches 2.3 spacings (the
     default ``smoothing_ratio`` for it): the default. With ``xsph=0`` and the walls' density (the
-    defaults) a slosh keeps 0.83–0.84 of its amplitude per period (poly6's setting ``FAST``:
+    defaults) a slosh keeps 0.83 of its amplitude per period (poly6's setting ``FAST``:
     0.65–0.71) with its period within 3 % of linear theory, water 90 particles deep settles at
-    0.6 % mean / 3.9 % max compression (1.4–1.8 / 6.8–15 %) and a tank's jet reaches 0.92 √(2gh)
-    (0.87), for ~1.5× ``FAST``'s frame (with its 5 iterations) (``benchmarks/RESULTS.md``, "PBF's defaults")."""
+    0.6 % mean / 3.3–3.8 % max compression (1.4–1.8 / 6.8–15 %) and a tank's jet reaches
+    0.92 √(2gh) (0.87), for 1.6× ``FAST``'s frame with its 5 iterations
+    (``benchmarks/RESULTS.md``, "PBF's defaults")."""
     xsph: float = bounded(0.0, Range(0, 0.5, "dimensionless"))
     """PBF: XSPH viscosity c, dimensionless. [0, 0.5]. Off by default: Wendland's kernel settles
     still water without it, and at 0.05 it takes ~0.1 of a slosh's amplitude per period."""
@@ -412,10 +414,10 @@ class FluidDef:
 
     @classmethod
     def fast(cls, **fields) -> "FluidDef":
-        """PBF at ~0.65× the default frame: poly6 over 2 spacings with XSPH 0.05, no walls'
+        """PBF at 0.63× the default frame: poly6 over 2 spacings with XSPH 0.05, no walls'
         density and 4 iterations (``FAST``); ``fields`` set any other field or override these. The price
         (``benchmarks/RESULTS.md``, "PBF's defaults"): a slosh keeps 0.65–0.71 of its amplitude
-        per period (0.83–0.84), a jet 0.87 √(2gh), water 90 particles deep settles 1.4–1.8 % mean
+        per period (0.83), a jet 0.87 √(2gh), water 90 particles deep settles 1.4–1.8 % mean
         / 6.8–15 % max compressed and a heavy body rests on a film a spacing thick; its dam-break
         front runs closer to Martin & Moyce's (7.7 % against 16 %)."""
         return cls(**{**FAST, **fields})
