@@ -752,10 +752,10 @@ class Fluid:
     MERGE_REACH = 0.85
     """A fill skips the lattice points closer than this many spacings to a particle already
     there, dimensionless: more than the farthest any point inside a rest lattice lies from its
-    nearest particle (1/√2), so a fill over water adds nothing inside it. At 0.75 a fill's row
-    lying 0.75–0.85 spacings over a settled surface (a box filled over a pool: 2 of 272 points)
-    was pushed out at ~900 px/s in its first frame (Wendland's kernel without XSPH; 360 px/s,
-    the fall's own speed, at 0.85)."""
+    nearest particle (1/√2), so a fill over water adds nothing inside it; and far enough that a
+    fill's first row does not overlap a settled surface's top row: a row 0.75–0.85 spacings over
+    it is pushed out at ~900 px/s in its first frame (Wendland's kernel without XSPH), where the
+    fall's own speed is 360 px/s."""
 
     def _outside_water(self, pts: np.ndarray) -> np.ndarray:
         """Rows of ``pts`` not within ``MERGE_REACH`` spacings of a particle already in the fluid:

@@ -105,11 +105,11 @@ class Spout:
             # Wider, the jet leaves in rows, one particle at the middle of each of the nozzle's
             # slots a spacing wide, row k at k · slots / rate seconds: a jet whose rate matches
             # its speed and width leaves on the rest lattice (only ``spread`` is random). Points
-            # at random places and times put pairs far closer than a spacing, and the density
-            # solve threw them apart (a 36 px spout's stream scattered at the speed cap from the
-            # nozzle; a jitter of a tenth of a slot across still took a free jet from 600 to
-            # 800 px/s in four frames). ``age``: how long ago its row left (a row may be split
-            # between frames), at most a frame and a row for a spout held back (``max_particles``).
+            # at random places and times would put pairs far closer than a spacing, which the
+            # density solve throws apart (a 36 px jet reaches the speed cap within four frames);
+            # even a tenth of a slot of jitter across speeds a free 600 px/s jet up to 800 px/s
+            # in four frames. ``age``: how long ago its row left (a row may be split between
+            # frames), at most a frame and a row for a spout held back (``max_particles``).
             index = self.emitted + np.arange(n)
             across = 1j * np.exp(1j * base) * width * ((index % slots + 0.5) / slots - 0.5)
             age = np.clip(self._clock - (index // slots) * (slots / d.rate), 0.0, dt + slots / d.rate)
