@@ -203,8 +203,8 @@ def test_a_spout_whose_rate_matches_its_width_and_speed_pours_a_jet_that_keeps_i
     rest lattice (rows of six slots a spacing apart, a spacing behind each other), so nothing in it
     pushes: after 30 frames of pouring every particle still moves at the spout's speed within 1 %
     and none has come back behind the nozzle. Placed at random across the nozzle and at random
-    times in the frame, the same jet's pairs came far closer than a spacing and the solve threw
-    them apart, up to 1,450 px/s within four frames."""
+    times in the frame, the same jet's pairs would come far closer than a spacing and the solve
+    would throw them apart (up to 1,450 px/s within four frames)."""
     fluid = Fluid(pymunk.Space(), FluidDef(solver=solver), bounds=(0, 0, 800, 2000))
     fluid.add_spout(SpoutDef(position=(400.0, 50.0), angle=math.pi / 2, speed=600.0, rate=600.0, spread=0.0,
                              width=36.0))

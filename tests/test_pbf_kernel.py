@@ -141,7 +141,7 @@ def test_still_water_on_wendlands_kernel_stays_still_with_twice_the_substeps(bac
     is a descent step, so more iterations a second leave still water stiller; poly6's density
     stepped along the spiky gradient is not one, and at 8 substeps a frame the same tank moves at
     60–90 px/s (95th percentile; ``benchmarks/fluid_geometries.py --only still --set substeps=8``).
-    Both at the earlier defaults' other settings (``FluidDef.fast()``: h = 2 spacings, XSPH 0.05,
+    Both at ``FluidDef.fast()``'s other settings (h = 2 spacings, XSPH 0.05,
     no walls' density, 4 iterations)."""
     space = pymunk.Space()
     space.gravity = (0, 980)

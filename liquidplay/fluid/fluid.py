@@ -119,8 +119,8 @@ class FluidKind:
 
 
 FAST = {"pbf_kernel": "poly6", "xsph": 0.05, "wall_density": False, "iterations": 4}
-"""The fields of ``FluidDef.fast``: PBF's earlier defaults (poly6 over 2 spacings, XSPH 0.05, no
-walls' density, 4 iterations), 0.63× the default frame at the price of a more damped, more
+"""The fields of ``FluidDef.fast``: poly6 over 2 spacings, XSPH 0.05, no walls' density and 4
+iterations, 0.63× the default frame at the price of a more damped, more
 compressible water."""
 
 
