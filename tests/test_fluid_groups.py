@@ -38,16 +38,21 @@ def test_a_rigid_group_keeps_every_pair_distance_through_a_fall_and_a_collision(
     d0 = _pair_distances(_members(fluid, box))
     worst = 0.0
     lowest = 0.0
-    for _ in range(180):
+    sinking = []
+    for frame in range(180):
         fluid.step(FRAME)
         p = _members(fluid, box)
         worst = max(worst, float(np.abs(_pair_distances(p) / d0 - 1).max()))
         lowest = max(lowest, float(p[:, 1].max()))
+        if frame >= 150:
+            sinking.append(fluid.velocities[box.indices(), 1].mean())
     assert worst < 1e-3
     (cx, cy), _ = box.pose()
-    # It fell ~250 px and came to rest on the segment (surface at 357 + a particle radius).
+    # It fell ~250 px and came to rest on the segment (surface at 357 + a particle radius): it
+    # still rocks as it slides along the floor (its members' mean fall speed swings between
+    # about −1 and 10 px/s from frame to frame), so the speed is averaged over the last half second.
     assert lowest > 350 and cy > 300
-    assert abs(fluid.velocities[box.indices(), 1].mean()) < 10
+    assert abs(np.mean(sinking)) < 10
     assert box.count == 60
 
 

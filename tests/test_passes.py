@@ -154,7 +154,7 @@ def test_every_pass_agrees_between_the_numpy_reference_and_its_compiled_twin(sol
 def test_each_solver_names_its_passes_in_order():
     assert Fluid(pymunk.Space(), FluidDef(solver="pbf")).passes == (
         "predict", "move_bodies", "collide_predicted", "sort_by_prediction", "find_neighbours",
-        "predicted_tension", "list_walls", "solve_density", "respond_to_contacts", "project_compression", "viscosity",
+        "predicted_tension", "list_walls", "settle_placed", "solve_density", "respond_to_contacts", "project_compression", "viscosity",
         "confine_vorticity", "hold_wall_particles",
         "kind_viscosity", "credit_bounds", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (

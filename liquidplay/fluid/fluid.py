@@ -496,6 +496,7 @@ class Fluid:
         self._viscosity = KindViscosity(d.kinds, d.spacing, self.h)
         self._tension = KindTension(d.kinds, self.h, self.mass, d.rest_density)
         self._grains = KindGrains(d.kinds)
+        self._placed: list[np.ndarray] = []  # ids put down since the last step (``pipeline.settle_placed``)
         self._walls: Colliders | None = None
         self._split = None
         self._split_key: list = []  # the Space's shapes the cached split was made from
@@ -670,8 +671,10 @@ class Fluid:
         self._viscosity.note_kind(int(kind))
         self._tension.note_kind(int(kind))
         self._grains.note_kind(int(kind))
-        return self.particles.append(z, vel[:, 0] + 1j * vel[:, 1], int(kind), self.definition.rest_density,
-                                     self.time)
+        ids = self.particles.append(z, vel[:, 0] + 1j * vel[:, 1], int(kind), self.definition.rest_density,
+                                    self.time)
+        self._placed.append(ids)
+        return ids
 
     def _kind_arg(self, kind, what: str) -> int:
         """``kind`` as an index into ``definition.kinds``: an integer in range or a kind's name.
@@ -863,6 +866,7 @@ class Fluid:
             held = ~np.isnan(anchor.real.take(idx))
             anchor[idx[held]] = self._z.take(idx[held])  # a wall particle moved is held there
         self._query_index = None
+        self._placed.append(self._ids.take(idx))
 
     def add_velocity(self, dv) -> None:
         """Add ``dv`` (n, 2) units/s to every particle's velocity (fields, explosions, …)."""
@@ -1040,6 +1044,7 @@ class Fluid:
         walls, sensors = self._begin_step()
         if self.count:
             self._substeps(dt, walls, bodies)
+        self._placed = []  # settled within the frame, or by the solver (SPH, DFSPH) as it is
 
         # Groups, colour mixing, lifetimes (liquidplay.fluid.behaviours): after the solver, before
         # the drains and the contact report, which then see only the living.

@@ -274,6 +274,123 @@ def _bound_cover(fluid, walls: Colliders):
     return cached[1]
 
 
+def cap_travel(p: np.ndarray, x: np.ndarray, travel: float) -> None:
+    """Shorten in place every move from ``x`` to ``p`` (complex px) longer than ``travel`` px to
+    that length. The walls' broad phase finds a particle's colliders within the largest travel of
+    a substep (``boundary``), which the speed cap keeps true of the prediction; the density solve
+    can move a particle further when it starts deeply overlapped (particles put down on others:
+    without this, 46 of 600 put down at random against a thin segment crossed it in one frame),
+    and such a particle would pass a wall unseen."""
+    move = p - x
+    far = np.flatnonzero(np.abs(move) > travel)
+    if len(far):
+        step = move.take(far)
+        p[far] = x.take(far) + step * (travel / np.abs(step))
+
+
+PLACED_COMPRESSION = 0.001
+"""Compression of a particle just put down that ``settle_placed`` leaves to the water, by the
+particles' own density: 1 + this times ρ0 (the rest lattice sums to ρ0 within rounding, a random
+fill at ρ0 reads 1.5–2 ρ0 in its clumps). What is left above it becomes speed at 1/Δt: settled
+to 1.02 ρ0 instead, a random fill at rest in zero gravity still left at 95–115 px/s."""
+
+WALL_PLACED_COMPRESSION = 0.04
+"""The same by the density with the walls' share in it (a fill on the rest lattice reads
+1.03 ρ0 in the corners of a tank under the walls' density, which is no placement's doing)."""
+
+SETTLE_ITERATIONS = (30, 8)
+"""Most PBF iterations of each round of ``settle_placed``: against the particles' own density,
+then with the walls' (a random fill at ρ0 in zero gravity leaves at 9 px/s, 95th percentile,
+after 30; at 80 px/s after 8). A round stops once the particles it judges are within the
+limits: one iteration for particles put down apart."""
+
+SETTLE_ROUNDS = 3
+"""Most rounds of ``settle_placed`` in one substep. A round moves no particle further than the
+substep's largest travel (``Fluid._max_travel``, the walls' broad phase reach), and is then
+projected out of the walls: a random fill's clumps need up to about two spacings."""
+
+
+def settle_placed(fluid, s: Substep) -> None:
+    """Pre-stabilisation of particles just put down (Macklin et al. 2014 §5.1).
+
+    PBF turns an overlap into speed at 1/Δt: a fill put down at random positions at ρ0 left at
+    the speed cap (1,656 px/s at the default spacing), and particles added or moved onto others
+    (``add_particles``, ``set_positions``: a spout, a rule, the game's push-out of water from
+    rock) kicked their neighbours. In the first substep after such a placement, the placed
+    particles' compression is projected away on the start and the predicted positions alike,
+    so it moves them and the particles they overlap but gives nobody speed: a placement's
+    overlap is no compression the water built, and its energy is not the water's to keep.
+
+    The projection is the density iteration itself, over the pairs with a placed particle or one
+    it overlaps in them (each of those judged by its whole density), against a rest density
+    raised by ``PLACED_COMPRESSION`` (compression-only: a particle at most that dense does not
+    move), then with the walls' density to ``WALL_PLACED_COMPRESSION``; in rounds that each move
+    a particle at most the substep's largest travel, their start positions then projected out of
+    walls and bodies against where they were, so nothing is carried through a wall. What is
+    left after ``SETTLE_ROUNDS`` stays for the next substep. A placement that overlaps nothing
+    moves no particle, so water it does not touch is the solver's alone, to the bit. Grains keep
+    their own pre-stabilisation (``granular``), a group's particles the shape the group gives
+    them (``groups``)."""
+    if not fluid._placed:
+        return
+    placed = np.isin(fluid._ids, np.concatenate(fluid._placed), kind="table")
+    fluid._placed = []
+    if fluid._grains.present:
+        placed &= fluid._grains.kind_mu.take(fluid._kind) == 0.0
+    if fluid._extras.group is not None:
+        placed &= fluid._extras.group < 0  # a group's particles keep the shape it gives them
+    near = placed.copy()
+    near[s.i.take(np.flatnonzero(placed.take(s.j)))] = True
+    near[s.j.take(np.flatnonzero(placed.take(s.i)))] = True
+    touching = np.flatnonzero(near.take(s.i) | near.take(s.j))
+    if len(touching) == 0:
+        return
+    i, j = s.i.take(touching), s.j.take(touching)
+    judged = np.flatnonzero(near)
+    d = fluid.definition
+    limits = ((1.0 + PLACED_COMPRESSION) * d.rest_density, (1.0 + WALL_PLACED_COMPRESSION) * d.rest_density)
+    travel = fluid._max_travel(s.dt)
+    moved_any = False
+    for _ in range(SETTLE_ROUNDS):
+        # The compression of the start positions: the prediction adds the substep's own (gravity
+        # pressing water into the floor is no placement). The pairs are the prediction's.
+        z = s.x.copy()
+        settled = True
+        for walls, limit, count in zip((False, True), limits, SETTLE_ITERATIONS):
+            wall = None
+            within = False
+            for _ in range(count):
+                if walls and d.wall_density:
+                    wall = s.near_walls.density(z, fluid._wall_tables, fluid.bounds, fluid.backend)
+                rho = fluid.backend.pbf_iteration(
+                    z, i, j, fluid.h, fluid.mass, limit, d.relaxation, 0.0, 0.0, 4, fluid._grad_ref, d.omega,
+                    inv_mass=s.inv_mass, bounds=fluid._bound_rows if walls else None, wall=wall,
+                    kernel=fluid._kernel)
+                fluid._extras.pin(z)  # wall particles yield nothing
+                within = not np.any(rho.take(judged) > limit)
+                if within:
+                    break
+            settled = settled and within
+        rows = np.flatnonzero(z != s.x)
+        if len(rows) == 0:
+            break
+        was = s.x.take(rows)
+        moved = z.take(rows)
+        cap_travel(moved, was, travel)
+        # The start positions must stay on their side of every wall and body: projected out of
+        # them against where they were, as a prediction is (no impulse: nothing struck them).
+        fluid._collide(moved, was, s.walls, s.bodies, s.dt, count_displacement=False, particles=rows)
+        s.p[rows] += moved - was
+        s.x[rows] = moved
+        moved_any = True
+        if settled:
+            break
+    if moved_any:
+        list_walls(fluid, s)  # the walls near the moved predictions
+    if not settled:
+        fluid._placed = [fluid._ids.take(np.flatnonzero(placed))]  # the rest in the next substep
+
+
 def solve_density(fluid, s: Substep) -> None:
     """The PBF iterations. Between them only the bounds are enforced (inside the iteration's own
     pass); walls and bodies are projected after the prediction and after the last iteration:
@@ -340,6 +457,7 @@ def solve_density(fluid, s: Substep) -> None:
         if g is not None:
             _sweep_grains(fluid, s, g, last)
         if last:
+            cap_travel(p, s.x, fluid._max_travel(s.dt))
             before = p.copy() if g is not None else None
             s.last = fluid._collide(p, s.x, s.walls, s.bodies, s.dt, index=s.index)
             if g is not None:
@@ -764,7 +882,7 @@ def share_with_bodies(fluid, s: Substep) -> None:
 
 
 PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbours, predicted_tension,
-       list_walls, solve_density, respond_to_contacts, project_compression, viscosity, confine_vorticity,
+       list_walls, settle_placed, solve_density, respond_to_contacts, project_compression, viscosity, confine_vorticity,
        hold_wall_particles, kind_viscosity, credit_bounds, commit,
        share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
