@@ -13,6 +13,10 @@ PBF turns an overlap into speed at 1/Δt unless the placement is settled first
   3 px / (1/240 s) = 720 px/s), against the calm pool's 99th percentile before.
 - ``wall``: 600 particles at random in a 56 × 120 px strip against a thin static segment (1 px
   radius), zero gravity; how many are beyond it after 10 frames (the walls' guarantee: none).
+- ``spout``: the frame's cost where the settling runs every frame: a spout 24 px wide pouring
+  240 particles a second at 200 px/s (rows 3.3 px apart, closer than the rest lattice) from
+  above a pool 600 px wide and 150 deep, and the same spout 80 px under its surface; thread CPU
+  ms, median of 150 frames after 30.
 
     python benchmarks/placement.py [--backend numba|numpy] [--fast]
 """
@@ -20,11 +24,13 @@ PBF turns an overlap into speed at 1/Δt unless the placement is settled first
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 import pymunk
 
 from liquidplay.fluid import Fluid, FluidDef
+from liquidplay.fluid.sources import SpoutDef
 
 FRAME = 1 / 60
 G = 980.0
@@ -79,12 +85,27 @@ def wall(backend: str, fast: bool) -> None:
     print(f"wall: particles beyond a thin segment after 10 frames: {int((fluid.positions[:, 0] > 200).sum())} of 600")
 
 
+def spout(backend: str, fast: bool) -> None:
+    for where, y in (("above the pool", 100.0), ("in the pool", 330.0)):
+        fluid = make(G, (0, 0, 600, 400), backend, fast)
+        fluid.add_box((0, 250, 600, 400))
+        fluid.add_spout(SpoutDef(position=(300, y), speed=200, rate=240, count=20000, width=24.0))
+        for _ in range(30):
+            fluid.step(FRAME)
+        times = []
+        for _ in range(150):
+            t0 = time.thread_time()
+            fluid.step(FRAME)
+            times.append(time.thread_time() - t0)
+        print(f"spout {where}: {1000 * np.median(times):.2f} ms a frame at {fluid.count} particles")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--fast", action="store_true", help="FluidDef.fast() instead of the defaults")
     a = ap.parse_args()
-    for scene in (cloud, pool, wall):
+    for scene in (cloud, pool, wall, spout):
         scene(a.backend, a.fast)
 
 

@@ -158,10 +158,10 @@ def test_each_solver_names_its_passes_in_order():
         "confine_vorticity", "hold_wall_particles",
         "kind_viscosity", "credit_bounds", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="sph")).passes == (
-        "sort", "find_neighbours", "sph_forces", "integrate", "sph_compression", "move_bodies", "collide",
+        "sort", "find_neighbours", "settle_placed", "sph_forces", "integrate", "sph_compression", "move_bodies", "collide",
         "respond_to_pushes", "kind_tension", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
     assert Fluid(pymunk.Space(), FluidDef(solver="dfsph")).passes == (
-        "sort_with_stiffness", "find_neighbours", "dfsph_pressure", "move_bodies", "collide", "respond_to_pushes",
+        "sort_with_stiffness", "find_neighbours", "settle_placed", "dfsph_pressure", "move_bodies", "collide", "respond_to_pushes",
         "report_held", "kind_tension", "hold_wall_particles", "kind_viscosity", "commit", "share_with_bodies")
 
 

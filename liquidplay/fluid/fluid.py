@@ -497,6 +497,7 @@ class Fluid:
         self._tension = KindTension(d.kinds, self.h, self.mass, d.rest_density)
         self._grains = KindGrains(d.kinds)
         self._placed: list[np.ndarray] = []  # ids put down since the last step (``pipeline.settle_placed``)
+        self._settling = False  # a settling of overlapping placements under way (``pipeline.settle_placed``)
         self._walls: Colliders | None = None
         self._split = None
         self._split_key: list = []  # the Space's shapes the cached split was made from
@@ -1044,7 +1045,7 @@ class Fluid:
         walls, sensors = self._begin_step()
         if self.count:
             self._substeps(dt, walls, bodies)
-        self._placed = []  # settled within the frame, or by the solver (SPH, DFSPH) as it is
+        self._placed, self._settling = [], False  # what a frame did not settle the solver takes as it is
 
         # Groups, colour mixing, lifetimes (liquidplay.fluid.behaviours): after the solver, before
         # the drains and the contact report, which then see only the living.

@@ -79,6 +79,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from liquidplay.fluid import dfsph, divergence, granular, pbf, sph, vorticity
+from liquidplay.fluid.backend import NUMPY
 from liquidplay.fluid.body_rows import Frames
 from liquidplay.fluid.boundary import Colliders
 from liquidplay.fluid.neighbors import CellIndex, cell_keys, cell_order
@@ -274,18 +275,19 @@ def _bound_cover(fluid, walls: Colliders):
     return cached[1]
 
 
-def cap_travel(p: np.ndarray, x: np.ndarray, travel: float) -> None:
+def cap_travel(p: np.ndarray, x: np.ndarray, travel: float) -> int:
     """Shorten in place every move from ``x`` to ``p`` (complex px) longer than ``travel`` px to
     that length. The walls' broad phase finds a particle's colliders within the largest travel of
     a substep (``boundary``), which the speed cap keeps true of the prediction; the density solve
     can move a particle further when it starts deeply overlapped (particles put down on others:
     without this, 46 of 600 put down at random against a thin segment crossed it in one frame),
-    and such a particle would pass a wall unseen."""
+    and such a particle would pass a wall unseen. Returns how many moves it shortened."""
     move = p - x
     far = np.flatnonzero(np.abs(move) > travel)
     if len(far):
         step = move.take(far)
         p[far] = x.take(far) + step * (travel / np.abs(step))
+    return len(far)
 
 
 PLACED_COMPRESSION = 0.001
@@ -298,16 +300,26 @@ WALL_PLACED_COMPRESSION = 0.04
 """The same by the density with the walls' share in it (a fill on the rest lattice reads
 1.03 ρ0 in the corners of a tank under the walls' density, which is no placement's doing)."""
 
-SETTLE_ITERATIONS = (30, 8)
-"""Most PBF iterations of each round of ``settle_placed``: against the particles' own density,
-then with the walls' (a random fill at ρ0 in zero gravity leaves at 9 px/s, 95th percentile,
-after 30; at 80 px/s after 8). A round stops once the particles it judges are within the
-limits: one iteration for particles put down apart."""
+OVERLAP = 0.75
+"""Closest a particle just put down may come to another, in spacings, before ``settle_placed``
+takes the placement for an overlap (settled water's nearest neighbours lie 0.96–1 spacing apart,
+``add_box`` merges into water from 0.85)."""
 
-SETTLE_ROUNDS = 3
+SETTLE_ITERATIONS = (12, 4)
+"""Most PBF iterations of each round of ``settle_placed``: against the particles' own density,
+then with the walls'. A random fill at ρ0 in zero gravity then leaves at 15 px/s (95th
+percentile; 6 px/s after 30 and 8, but a spout pouring into a pool then cost 17 ms more a frame
+at 3,220 particles, 2.8 with these). A round stops once the particles it judges are within the
+limits."""
+
+SETTLE_ROUNDS = 8
 """Most rounds of ``settle_placed`` in one substep. A round moves no particle further than the
-substep's largest travel (``Fluid._max_travel``, the walls' broad phase reach), and is then
-projected out of the walls: a random fill's clumps need up to about two spacings."""
+substep's largest travel (``Fluid._max_travel``, the walls' broad phase reach) and is then
+projected out of the walls; another round follows only while the travel cut a move short and
+the placement is not yet settled. A random fill's clumps need up to about two spacings, a
+hundred particles put at one point several rounds (with two, what was left came apart in the
+compiled solve, whose last bits differ from numpy's, and the backends ended a frame up to
+19 px apart)."""
 
 
 def settle_placed(fluid, s: Substep) -> None:
@@ -321,30 +333,45 @@ def settle_placed(fluid, s: Substep) -> None:
     so it moves them and the particles they overlap but gives nobody speed: a placement's
     overlap is no compression the water built, and its energy is not the water's to keep.
 
-    The projection is the density iteration itself, over the pairs with a placed particle or one
-    it overlaps in them (each of those judged by its whole density), against a rest density
-    raised by ``PLACED_COMPRESSION`` (compression-only: a particle at most that dense does not
-    move), then with the walls' density to ``WALL_PLACED_COMPRESSION``; in rounds that each move
-    a particle at most the substep's largest travel, their start positions then projected out of
-    walls and bodies against where they were, so nothing is carried through a wall. What is
-    left after ``SETTLE_ROUNDS`` stays for the next substep. A placement that overlaps nothing
-    moves no particle, so water it does not touch is the solver's alone, to the bit. Grains keep
-    their own pre-stabilisation (``granular``), a group's particles the shape the group gives
-    them (``groups``)."""
+    Only a placement that comes closer to another particle than ``OVERLAP`` spacings is settled
+    (a spout's rows, a fill on the lattice and water merged into a pool are not, and cost one
+    distance test over their pairs). The projection is the density iteration itself, over the
+    pairs with a placed particle or one within its reach in them (each of those judged by its whole
+    density), against a rest density raised by ``PLACED_COMPRESSION`` (compression-only: a
+    particle at most that dense does not move), then with the walls' density to
+    ``WALL_PLACED_COMPRESSION``; in rounds that each move a particle at most the substep's
+    largest travel, their start positions then projected out of walls and bodies against where
+    they were, so nothing is carried through a wall. What ``SETTLE_ROUNDS`` leave goes on in the
+    next substep, and what the frame leaves to the solver. The iterations are the numpy
+    reference's on either backend: a degenerate placement (a hundred particles put at one point)
+    comes apart chaotically, and over its iterations the backends' last-bit differences grew to
+    2·10⁻⁶ px; with one arithmetic the settled state is the same on both. Grains keep their own
+    pre-stabilisation (``granular``), a group's particles the shape the group gives them
+    (``groups``)."""
     if not fluid._placed:
         return
     placed = np.isin(fluid._ids, np.concatenate(fluid._placed), kind="table")
     fluid._placed = []
+    carried, fluid._settling = fluid._settling, False  # a settling carried over from the last substep
     if fluid._grains.present:
         placed &= fluid._grains.kind_mu.take(fluid._kind) == 0.0
     if fluid._extras.group is not None:
         placed &= fluid._extras.group < 0  # a group's particles keep the shape it gives them
-    near = placed.copy()
-    near[s.i.take(np.flatnonzero(placed.take(s.j)))] = True
-    near[s.j.take(np.flatnonzero(placed.take(s.i)))] = True
-    touching = np.flatnonzero(near.take(s.i) | near.take(s.j))
+    touching = np.flatnonzero(placed.take(s.i) | placed.take(s.j))
     if len(touching) == 0:
         return
+    pi, pj = s.i.take(touching), s.j.take(touching)
+    if not carried:
+        # Only a placement closer to another particle than OVERLAP spacings is settled: a
+        # spout's rows, a fill on the lattice and water merged into a pool are not.
+        if not np.any(np.abs(s.x.take(pi) - s.x.take(pj)) < OVERLAP * fluid.definition.spacing):
+            return
+    # The placed particles and every particle within their reach are judged, each by its whole
+    # density: the pairs with one of them in it.
+    near = placed.copy()
+    near[pi] = True
+    near[pj] = True
+    touching = np.flatnonzero(near.take(s.i) | near.take(s.j))
     i, j = s.i.take(touching), s.j.take(touching)
     judged = np.flatnonzero(near)
     d = fluid.definition
@@ -360,11 +387,11 @@ def settle_placed(fluid, s: Substep) -> None:
             wall = None
             within = False
             for _ in range(count):
-                if walls and d.wall_density:
-                    wall = s.near_walls.density(z, fluid._wall_tables, fluid.bounds, fluid.backend)
-                rho = fluid.backend.pbf_iteration(
+                if walls and d.wall_density and s.near_walls is not None:  # PBF's walls' density
+                    wall = s.near_walls.density(z, fluid._wall_tables, fluid.bounds, NUMPY)
+                rho = NUMPY.pbf_iteration(
                     z, i, j, fluid.h, fluid.mass, limit, d.relaxation, 0.0, 0.0, 4, fluid._grad_ref, d.omega,
-                    inv_mass=s.inv_mass, bounds=fluid._bound_rows if walls else None, wall=wall,
+                    inv_mass=s.inv_mass, bounds=fluid._bound_rows if walls and wall is None else None, wall=wall,
                     kernel=fluid._kernel)
                 fluid._extras.pin(z)  # wall particles yield nothing
                 within = not np.any(rho.take(judged) > limit)
@@ -376,19 +403,21 @@ def settle_placed(fluid, s: Substep) -> None:
             break
         was = s.x.take(rows)
         moved = z.take(rows)
-        cap_travel(moved, was, travel)
+        shortened = cap_travel(moved, was, travel)
         # The start positions must stay on their side of every wall and body: projected out of
         # them against where they were, as a prediction is (no impulse: nothing struck them).
         fluid._collide(moved, was, s.walls, s.bodies, s.dt, count_displacement=False, particles=rows)
-        s.p[rows] += moved - was
+        if s.p is not None:  # PBF's prediction moves with its start
+            s.p[rows] += moved - was
         s.x[rows] = moved
         moved_any = True
-        if settled:
-            break
-    if moved_any:
+        if settled or not shortened:
+            break  # another round only helps a move the travel cut short
+    if moved_any and s.near_walls is not None:
         list_walls(fluid, s)  # the walls near the moved predictions
     if not settled:
         fluid._placed = [fluid._ids.take(np.flatnonzero(placed))]  # the rest in the next substep
+        fluid._settling = True
 
 
 def solve_density(fluid, s: Substep) -> None:
@@ -887,12 +916,12 @@ PBF = (predict, move_bodies, collide_predicted, sort_by_prediction, find_neighbo
        share_with_bodies)
 """Position Based Fluids (Macklin & Müller 2013), ``FluidDef.substeps`` times per step."""
 
-SPH = (sort, find_neighbours, sph_forces, integrate, sph_compression, move_bodies, collide, respond_to_pushes,
+SPH = (sort, find_neighbours, settle_placed, sph_forces, integrate, sph_compression, move_bodies, collide, respond_to_pushes,
        kind_tension, hold_wall_particles, kind_viscosity, commit, share_with_bodies)
 """Weakly compressible SPH (Müller et al. 2003), as many substeps as the CFL bound asks."""
 
 
-DFSPH = (sort_with_stiffness, find_neighbours, dfsph_pressure, move_bodies, collide, respond_to_pushes, report_held,
+DFSPH = (sort_with_stiffness, find_neighbours, settle_placed, dfsph_pressure, move_bodies, collide, respond_to_pushes, report_held,
          kind_tension, hold_wall_particles, kind_viscosity, commit, share_with_bodies)
 """Divergence-free SPH (Bender & Koschier 2015, 2017), the CFL bound's substeps but at least
 ``FluidDef.substeps``."""
