@@ -307,10 +307,10 @@ takes the placement for an overlap (settled water's nearest neighbours lie 0.96�
 
 SETTLE_ITERATIONS = (12, 4)
 """Most PBF iterations of each round of ``settle_placed``: against the particles' own density,
-then with the walls'. A random fill at ρ0 in zero gravity then leaves at 15 px/s (95th
-percentile; 6 px/s after 30 and 8, but a spout pouring into a pool then cost 17 ms more a frame
-at 3,220 particles, 2.8 with these). A round stops once the particles it judges are within the
-limits."""
+then with the walls'. A random fill at ρ0 in zero gravity then leaves at 22 px/s (95th
+percentile; 6 px/s after 30 and 8, but a spout pouring into a pool under its surface, whose
+neighbours stay hydrostatically compressed, then cost 17 ms more a frame at 3,220 particles).
+A stage stops once the particles it judges are within its limit."""
 
 SETTLE_ROUNDS = 8
 """Most rounds of ``settle_placed`` in one substep. A round moves no particle further than the
