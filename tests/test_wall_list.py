@@ -169,6 +169,38 @@ def test_a_list_for_some_particles_holds_their_walls_and_leaves_the_bounds_out_o
     assert off.tc.tolist() == [1] and off.tp.tolist() == [1]  # only the inside segment's triple
 
 
+def test_a_list_restricted_to_some_particles_gives_them_the_whole_lists_density_to_the_bit():
+    """``WallList.restricted``: the walls' and bounds' density of a few particles, renumbered,
+    equals what the whole list gives them (``pipeline.settle_placed`` settles a placement on
+    the few particles it touches with it); particles near no wall read zero."""
+    from liquidplay.fluid.backend import NUMPY
+    from liquidplay.fluid.boundary import Colliders
+    from liquidplay.fluid.wall_list import WallList, bound_cover, wall_tables
+
+    space = pymunk.Space()
+    floor = pymunk.Segment(space.static_body, (0, 200), (200, 200), 0.0)  # on the bottom bound
+    post = pymunk.Segment(space.static_body, (100, 60), (100, 150), 1.0)
+    box = pymunk.Poly(space.static_body, [(30, 40), (60, 40), (60, 70), (30, 70)])
+    space.add(floor, post, box)
+    walls = Colliders.from_shapes([floor, post, box], margin=S / 2)
+    walls.backend = NUMPY
+    bounds = (0.0, 0.0, 200.0, 200.0)
+    h = 2.3 * S
+    rng = np.random.default_rng(3)
+    p = rng.uniform(S / 2, 200 - S / 2, 300) + 1j * rng.uniform(S / 2, 200 - S / 2, 300)
+    whole = WallList.build(walls, p, bounds, h - S / 2, S / 2, S / 2, NUMPY)
+    whole.cover = bound_cover(walls, bounds, S)
+    tables = wall_tables(S, h)
+    psi, grad, _ = whole.density(p, tables, bounds, NUMPY)
+    rows = np.unique(np.concatenate((whole.tp[::3], whole.near[::2], [0, 1, 2])))
+    part = whole.restricted(rows)
+    assert len(part.psi) == len(rows) and len(part.pi) == 0
+    psi_part, grad_part, _ = part.density(p.take(rows), tables, bounds, NUMPY)
+    assert np.any(psi_part > 0) and np.any(psi_part == 0)
+    assert psi_part.tolist() == psi.take(rows).tolist()
+    assert grad_part.tolist() == grad.take(rows).tolist()
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_a_segment_of_no_length_next_to_water_neither_crashes_nor_spoils_it(backend):
     """A segment from a point to itself (a level or a caller may make one) has no face: it carries

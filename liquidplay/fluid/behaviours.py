@@ -179,6 +179,16 @@ class ParticleExtras:
                 v[held] = 0
         return v
 
+    def pin_rows(self, z: np.ndarray, rows: np.ndarray) -> None:
+        """``pin`` for a few particles: ``z`` (complex, in place) holds the positions of the
+        particles ``rows``; the wall particles among them go back on their anchors."""
+        if self.anchor is None:
+            return
+        anchor = self.anchor.take(rows)
+        held = np.flatnonzero(~np.isnan(anchor.real))
+        if len(held):
+            z[held] = anchor.take(held)
+
     # -- the pass after the solver ---------------------------------------------------------------
     def after_solve(self, fluid, dt: float) -> None:
         """Groups, colour mixing and lifetimes, in that order (module docstring)."""

@@ -367,42 +367,49 @@ def settle_placed(fluid, s: Substep) -> None:
         if not np.any(np.abs(s.x.take(pi) - s.x.take(pj)) < OVERLAP * fluid.definition.spacing):
             return
     # The placed particles and every particle within their reach are judged, each by its whole
-    # density: the pairs with one of them in it.
+    # density: the pairs with one of them in it. The iterations run on those pairs' particles
+    # alone (``local``, sorted), renumbered: per-particle arrays of a few dozen, not of the fluid.
     near = placed.copy()
     near[pi] = True
     near[pj] = True
     touching = np.flatnonzero(near.take(s.i) | near.take(s.j))
     i, j = s.i.take(touching), s.j.take(touching)
-    judged = np.flatnonzero(near)
+    local = np.unique(np.concatenate((i, j)))
+    i, j = np.searchsorted(local, i), np.searchsorted(local, j)
+    judged = np.flatnonzero(near.take(local))
+    inv_mass = None if s.inv_mass is None else s.inv_mass.take(local)
     d = fluid.definition
+    walls_nearby = s.near_walls.restricted(local) if d.wall_density and s.near_walls is not None else None
     limits = ((1.0 + PLACED_COMPRESSION) * d.rest_density, (1.0 + WALL_PLACED_COMPRESSION) * d.rest_density)
     travel = fluid._max_travel(s.dt)
     moved_any = False
+    start = s.x.take(local)
     for _ in range(SETTLE_ROUNDS):
         # The compression of the start positions: the prediction adds the substep's own (gravity
         # pressing water into the floor is no placement). The pairs are the prediction's.
-        z = s.x.copy()
+        z = start.copy()
         settled = True
         for walls, limit, count in zip((False, True), limits, SETTLE_ITERATIONS):
             wall = None
             within = False
             for _ in range(count):
-                if walls and d.wall_density and s.near_walls is not None:  # PBF's walls' density
-                    wall = s.near_walls.density(z, fluid._wall_tables, fluid.bounds, NUMPY)
+                if walls and walls_nearby is not None:  # PBF's walls' density
+                    wall = walls_nearby.density(z, fluid._wall_tables, fluid.bounds, NUMPY)
                 rho = NUMPY.pbf_iteration(
                     z, i, j, fluid.h, fluid.mass, limit, d.relaxation, 0.0, 0.0, 4, fluid._grad_ref, d.omega,
-                    inv_mass=s.inv_mass, bounds=fluid._bound_rows if walls and wall is None else None, wall=wall,
+                    inv_mass=inv_mass, bounds=fluid._bound_rows if walls and wall is None else None, wall=wall,
                     kernel=fluid._kernel)
-                fluid._extras.pin(z)  # wall particles yield nothing
+                fluid._extras.pin_rows(z, local)  # wall particles yield nothing
                 within = not np.any(rho.take(judged) > limit)
                 if within:
                     break
             settled = settled and within
-        rows = np.flatnonzero(z != s.x)
-        if len(rows) == 0:
+        changed = np.flatnonzero(z != start)
+        if len(changed) == 0:
             break
-        was = s.x.take(rows)
-        moved = z.take(rows)
+        rows = local.take(changed)
+        was = start.take(changed)
+        moved = z.take(changed)
         shortened = cap_travel(moved, was, travel)
         # The start positions must stay on their side of every wall and body: projected out of
         # them against where they were, as a prediction is (no impulse: nothing struck them).
@@ -410,6 +417,7 @@ def settle_placed(fluid, s: Substep) -> None:
         if s.p is not None:  # PBF's prediction moves with its start
             s.p[rows] += moved - was
         s.x[rows] = moved
+        start[changed] = moved
         moved_any = True
         if settled or not shortened:
             break  # another round only helps a move the travel cut short

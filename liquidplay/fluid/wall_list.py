@@ -292,6 +292,25 @@ class WallList:
             tp = particles.take(tp)
         return cls._of_parts((pi, ci, tp, tc, ta, tt, tn, tl, tr, near), len(p))
 
+    def restricted(self, rows: np.ndarray) -> "WallList":
+        """The density part of this list for the particles ``rows`` (sorted indices) alone,
+        renumbered as positions in ``rows``, with buffers of ``len(rows)`` and no contacts: the
+        walls' density of a few particles (``pipeline.settle_placed``) without the pass over
+        every particle near a wall. Each particle keeps its triples in their order, so its sums
+        are the ones ``density`` gives it in the whole list, to the bit."""
+        def local(particles):
+            at = np.minimum(np.searchsorted(rows, particles), max(len(rows) - 1, 0))
+            keep = np.flatnonzero(rows.take(at) == particles) if len(rows) else np.zeros(0, dtype=np.intp)
+            return keep, at.take(keep)
+
+        kept, tp = local(self.tp)
+        near = local(self.near)[1]
+        triples = (a.take(kept) for a in (self.tc, self.ta, self.tt, self.tn, self.tl, self.tr))
+        none = np.zeros(0, dtype=np.intp)
+        out = WallList._of_parts((none, none, tp, *triples, near), len(rows))
+        out.cover = self.cover
+        return out
+
     def project(self, z: np.ndarray, x: np.ndarray, walls: Colliders, particle_radius: float,
                 wall_impulse: np.ndarray, per_dt: float, ratio: np.ndarray | None, previous: np.ndarray | None,
                 backend) -> None:
