@@ -5,9 +5,10 @@ frames, its own tank sizes. This script reruns the target families through the s
 functions (``fluid_targets.geometry`` sets the spacing and the frame; the scenes' own parameters
 set the tank) at:
 
-- spacing 4 and 9 px at 1/60 s, the scene's lengths kept in px where the scene is measured in px
-  (slosh 180 px deep in 360 px, dam-break column a = 120 px, free-flight disc r = 60 px) and in
-  spacings where it is built from them (tank 40 × 45 particles, slot tank, pools, bodies);
+- spacing 4 and 9 px at 1/60 s (``--spacings`` names others), the scene's lengths kept in px
+  where the scene is measured in px (slosh 180 px deep in 360 px, dam-break column a = 120 px,
+  free-flight disc r = 60 px) and in spacings where it is built from them (tank 40 × 45
+  particles, slot tank, pools, bodies);
 - frames of 1/30 and 1/120 s at 6 px (PBF's ``substeps`` count per 1/60 s, so its substep
   stays 1/240 s and these rows differ from the 1/60 s ones only by what happens once a frame:
   drains, the contact report, the bodies' pymunk step; SPH and DFSPH pick theirs from the CFL
@@ -25,7 +26,7 @@ of Martin & Moyce (1952); free flight: kinetic energy never rises in a frame, mo
 the floor.
 
 Run ``python benchmarks/fluid_geometries.py [--only FAMILY] [--solver pbf|sph|dfsph|all]
-[--backend numba|numpy] [--set FIELD=VALUE]`` (``--set`` as in ``fluid_targets``, e.g.
+[--backend numba|numpy] [--set FIELD=VALUE] [--spacings 3,4,9]`` (``--set`` as in ``fluid_targets``, e.g.
 ``--set substeps=8``: PBF's substep is what its figures depend on); families: slosh,
 torricelli, tank, dambreak, freeflight, corners, body, still (a still tank's speeds: water that
 does not settle). PBF runs every row; SPH and DFSPH the cheap ones (``CHEAP``). The whole table
@@ -142,6 +143,8 @@ def dambreak_rows(solver: str, backend: str) -> list[Row]:
         scene = f"{name}: dam break a = {a:.0f} px ({a / s:.0f} particles wide)"
         rows.append(Row(scene, "max relative error of Z vs Martin & Moyce, T 0.83–9.24", "≤ 10 %",
                         f"{100 * err:.2f} % at T = {at}", bool(err <= 0.10)))
+        each = np.interp(MARTIN_MOYCE_T, samples[:, 0], samples[:, 1]) / MARTIN_MOYCE_Z - 1
+        rows.append(Row(scene, "error of Z at each T, %", "", " ".join(f"{100 * e:+.0f}" for e in each)))
     if solver == "pbf":
         for name, s, dt in (REFERENCE, *SPACINGS):
             with ft.geometry(s, dt):
@@ -253,6 +256,17 @@ CHEAP = {"pbf": set(FAMILIES), "sph": {"slosh", "dambreak", "freeflight", "still
 """The families each solver runs (SPH's and DFSPH's substeps make the rest slow)."""
 
 
+def _spacings(text: str) -> tuple[float, ...]:
+    """``--spacings``: comma-separated spacings in px, each in [2, 20]."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if not values or not all(math.isfinite(v) and 2.0 <= v <= 20.0 for v in values):
+        raise argparse.ArgumentTypeError(f"expected spacings in px between 2 and 20, comma-separated, got {text!r}")
+    return values
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--solver", choices=("pbf", "sph", "dfsph", "all"), default="all")
@@ -260,8 +274,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--backend", choices=("numpy", "numba"), default="numba")
     parser.add_argument("--set", type=ft._override, action="append", default=[], metavar="FIELD=VALUE",
                         help="override a FluidDef field in every scene (repeatable), e.g. --set substeps=8")
+    parser.add_argument("--spacings", type=_spacings, metavar="PX[,PX...]",
+                        help="the spacings beside the 6 px reference, px (default 4,9)")
     args = parser.parse_args(argv)
     ft.OVERRIDES.update(dict(args.set))
+    if args.spacings:
+        global SPACINGS, GEOMETRIES
+        SPACINGS = tuple((f"{s:g} px", s, 1 / 60) for s in args.spacings)
+        GEOMETRIES = (REFERENCE, *SPACINGS, *FRAMES)
     solvers = ("pbf", "sph", "dfsph") if args.solver == "all" else (args.solver,)
     names = [args.only] if args.only else list(FAMILIES)
     rows = []

@@ -54,7 +54,8 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   floor's corner), vs ρ0·g. The water rests on a wall in rows 4–6 px apart and a row at a joint
   pushes the one segment it lies on, so a 60 px segment's force per length reads up to a row's
   share (±7 %) high or low with where the rows fall against its joints (at 45 deep PBF's water
-  reads 0.979–1.077 as every joint moves by 0–10 px, its total force unchanged). So while the
+  under ``FluidDef.fast()`` reads 0.979–1.077 as every joint moves by 0–10 px, its total force
+  unchanged). So while the
   forces are averaged the joints take 12 placements 1 px apart in turn, frame by frame (the
   same lines of wall), and the slope is the mean of the placements' slopes; their lowest and
   highest are reported. PBF's water on the bounds does not feel where the joints are (one
@@ -63,8 +64,9 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   force 0.988–1.015 of the weight, mean compression 0.10–0.22 %; its solves hold a particle by a
   contact with each segment within reach, not followed further), so its figures here are of
   water whose joints move.
-  Reported too: the side walls' whole force against ½ρ0·g·d² each (d = N s²/L), 0.92 for PBF
-  and SPH (DFSPH 0.97) at 45 and at 90 deep: row by row PBF's wall pressure rises at 1.01–1.02 ρ0·g but reaches zero
+  Reported too: the side walls' whole force against ½ρ0·g·d² each (d = N s²/L): at 90 deep 0.99
+  for PBF at its defaults; 0.92 for SPH and for PBF under ``FluidDef.fast()`` (DFSPH 0.97) at 45
+  and at 90 deep, where row by row the wall pressure rises at 1.01–1.02 ρ0·g but reaches zero
   11 and 26 px below that surface (the compressed column's own surface lies 2 and 7.5 px lower,
   and the top two rows press on no wall). Floor force vs the water's weight N·m·g (ρ0·g·d·L
   with d = N·m/(ρ0·L); a rest area of s² per particle would overstate it by 1.5 %: the poly6
@@ -106,8 +108,8 @@ Scenes (``--only`` names; all but ``speed`` run by default, in this order):
   Reported beside: the largest speed within two spacings of any joint over the second against
   the flow around (the 95th percentile within 2–6 spacings of all three joints, median over the
   frames). That pair compares one frame with the others' median and misses what moves in a few
-  lines: in PBF's V pool at 3.30 s the particle by the left joint moves at 14.8 px/s, twice the
-  pair's 5.3, as the slowest of a chain in the row next to the walls' rows sliding down the wall
+  lines: in PBF's V pool under ``FluidDef.fast()`` at 3.30 s the particle by the left joint
+  moves at 14.8 px/s, twice the pair's 5.3, as the slowest of a chain in the row next to the walls' rows sliding down the wall
   and along the slope (its neighbours 2–4 spacings out at 15.4–19.4 px/s), while the pool still
   settles (rms speed 8.6 px/s at 3–4 s) and the chain is under 5 % of the ring. Also the
   substeps per frame (SPH's CFL count) and the mean compression at the end.
