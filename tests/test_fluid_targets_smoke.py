@@ -47,6 +47,18 @@ def test_spinning_disc_in_free_flight_conserves_momentum_to_1e_9(targets, solver
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_a_dfsph_box_of_twice_the_waters_density_rests_on_one_row(targets, backend):
+    """The table's body scene with DFSPH, 3 s: the 2 ρ0 box comes to rest within a spacing of the
+    floor (on one row of particles: 0.85–1.01 spacings over the last second, both backends).
+    Particles of the rest lattice at ρ0 exactly are out of the divergence solve's bulk
+    (``dfsph.ROUNDING``); counted in it, their expansion was corrected too and the film held two
+    rows (1.92–2.00)."""
+    m = targets.body_gap("dfsph", backend, seconds=3.0)
+    assert m["range"][1] <= 1.1
+    assert m["range"][0] > 0.5  # on the row, not through it
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_pbf_tank_walls_inside_the_bounds_carry_hydrostatic_pressure(targets, backend):
     """Side-wall segments feel p = ρ0 g d (slope within 10 %), the floor the water's weight."""
     m = targets.tank_scene("pbf", backend, rows_deep=30, inside=True, settle_s=3.0, average_s=1.0,

@@ -507,9 +507,9 @@ class WallClip:
 
 
 BULK = 1.0
-"""A particle with a full neighbourhood (or a wall) and at least this share of ρ0 is in the bulk:
-the divergence solve corrects its expansion as well as its compression (κ^v may pull). Only the
-free surface may spread. Measured on a disc squeezed inward at 100 px/s in zero gravity: its
+"""A particle with a full neighbourhood (or a wall) and more than this share of ρ0 (by more than
+``ROUNDING``) is in the bulk: the divergence solve corrects its expansion as well as its
+compression (κ^v may pull). Only the free surface may spread. Measured on a disc squeezed inward at 100 px/s in zero gravity: its
 largest one-frame rise of kinetic energy fell from 0.18 to 0.015 of its start energy against
 correcting compression only (0 disables)."""
 
@@ -519,8 +519,11 @@ The rest lattice is calibrated to ρ0 exactly, so a particle at rest sits on the
 the solves (ρ ≥ ``BULK``·ρ0 for the bulk, an error > 0 for the active set) and its last bit
 decided its side: the two backends, whose sums round differently (~1e-16), then solved different
 systems, and a column falling onto a wall came off it 2 px/s apart in its first substep there,
-70 px/s a frame later. Within this share of the thresholds a particle counts as at rest (in the
-bulk, not active)."""
+70 px/s a frame later. Within this share of the thresholds a particle counts as at rest: not in
+the bulk, not active. In the bulk, the lattice's particles at ρ0 had their expansion corrected
+too, and held together as a solid would: a 2 ρ0 box rested on two rows of them (1.96 spacings,
+``benchmarks/fluid_targets.py --solver dfsph --only body``; 0.99 out of the bulk), a still pool's
+joints moved at 2.0× the water around (1.58) and a slosh kept 0.76 a period (0.79)."""
 
 DRIFT = 0.5
 """Share of the present compression max(ρ − ρ0, 0) the constant-density solve removes in one
@@ -666,7 +669,7 @@ class DFSPHSolver:
         rho = rho + clip.wall_rho
         factor = alpha(sum_grad + wall_grad, sum_sq, self.h, self.mass)
         full = (count >= self.full_neighbours) | (clip.wall_rho > 0)
-        bulk = full & (rho >= (BULK - ROUNDING) * self.rho0) if BULK > 0 else np.zeros(len(z), dtype=bool)
+        bulk = full & (rho >= (BULK + ROUNDING) * self.rho0) if BULK > 0 else np.zeros(len(z), dtype=bool)
         report = self.report
         acc = gravity
         if viscosity_mu > 0.0 and len(i):
