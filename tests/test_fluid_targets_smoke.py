@@ -51,7 +51,7 @@ def test_a_dfsph_box_of_twice_the_waters_density_rests_on_one_row(targets, backe
     """The table's body scene with DFSPH, 3 s: the 2 ρ0 box comes to rest within a spacing of the
     floor (on one row of particles: 0.85–1.01 spacings over the last second, both backends).
     Particles of the rest lattice at ρ0 exactly are out of the divergence solve's bulk
-    (``dfsph.ROUNDING``); counted in it, their expansion was corrected too and the film held two
+    (``dfsph.ROUNDING``); counted in it, their expansion is corrected too and the film holds two
     rows (1.92–2.00)."""
     m = targets.body_gap("dfsph", backend, seconds=3.0)
     assert m["range"][1] <= 1.1

@@ -520,10 +520,11 @@ the solves (ρ ≥ ``BULK``·ρ0 for the bulk, an error > 0 for the active set) 
 decided its side: the two backends, whose sums round differently (~1e-16), then solved different
 systems, and a column falling onto a wall came off it 2 px/s apart in its first substep there,
 70 px/s a frame later. Within this share of the thresholds a particle counts as at rest: not in
-the bulk, not active. In the bulk, the lattice's particles at ρ0 had their expansion corrected
-too, and held together as a solid would: a 2 ρ0 box rested on two rows of them (1.96 spacings,
-``benchmarks/fluid_targets.py --solver dfsph --only body``; 0.99 out of the bulk), a still pool's
-joints moved at 2.0× the water around (1.58) and a slosh kept 0.76 a period (0.79)."""
+the bulk, not active. Counted in the bulk, the lattice's particles at ρ0 would have their
+expansion corrected too and hold together as a solid does: a 2 ρ0 box then rests on two rows of
+them (1.96 spacings, ``benchmarks/fluid_targets.py --solver dfsph --only body``; 0.99 out of the
+bulk), a still pool's joints move at 2.0× the water around (1.58) and a slosh keeps 0.76 a
+period (0.79)."""
 
 DRIFT = 0.5
 """Share of the present compression max(ρ − ρ0, 0) the constant-density solve removes in one
