@@ -509,9 +509,9 @@ class WallClip:
 BULK = 1.0
 """A particle with a full neighbourhood (or a wall) and more than this share of ρ0 (by more than
 ``ROUNDING``) is in the bulk: the divergence solve corrects its expansion as well as its
-compression (κ^v may pull). Only the free surface may spread. Measured on a disc squeezed inward at 100 px/s in zero gravity: its
-largest one-frame rise of kinetic energy fell from 0.18 to 0.015 of its start energy against
-correcting compression only (0 disables)."""
+compression (κ^v may pull). Only the free surface may spread. Measured on a disc squeezed
+inward at 100 px/s in zero gravity: its largest one-frame rise of kinetic energy is 0.015 of
+its start energy, against 0.18 correcting compression only (0 disables)."""
 
 ROUNDING = 1e-9
 """Relative share of ρ0 below which a density difference is rounding, not a state, dimensionless.
