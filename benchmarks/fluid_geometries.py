@@ -26,8 +26,9 @@ of Martin & Moyce (1952); free flight: kinetic energy never rises in a frame, mo
 the floor.
 
 Run ``python benchmarks/fluid_geometries.py [--only FAMILY] [--solver pbf|sph|dfsph|all]
-[--backend numba|numpy] [--set FIELD=VALUE] [--spacings 3,4,9]`` (``--set`` as in ``fluid_targets``, e.g.
-``--set substeps=8``: PBF's substep is what its figures depend on); families: slosh,
+[--backend numba|numpy] [--set FIELD=VALUE] [--spacings 3,4,9]`` (``--set`` as in
+``fluid_targets``, e.g. ``--set substeps=8``: PBF's substep is what its figures depend on;
+``--spacings`` replaces 4 and 9 px); families: slosh,
 torricelli, tank, dambreak, freeflight, corners, body, still (a still tank's speeds: water that
 does not settle). PBF runs every row; SPH and DFSPH the cheap ones (``CHEAP``). The whole table
 takes 10–20 minutes of one core with numba.
